@@ -1,0 +1,1 @@
+"""Mapped into the ctroad package (see pyproject.toml)."""
