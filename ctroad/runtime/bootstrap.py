@@ -1,0 +1,72 @@
+"""Start a node program so that it dies with its launcher, whatever the program is.
+
+``python -m ctroad.runtime.bootstrap --module pkg.mod`` (or ``--entry pkg.mod:func``)
+arms two guards, then runs the module as ``__main__`` (or calls the function):
+
+1. ``prctl(PR_SET_PDEATHSIG, SIGTERM)``: the kernel sends SIGTERM when the launcher
+   thread that started us dies, even by SIGKILL (Linux only; done via ctypes).
+2. A watchdog thread: if our parent pid changes (re-parented: the launcher is gone),
+   SIGTERM ourselves, and if still alive after a grace period, exit hard. This covers
+   the race where the launcher died before step 1, and non-Linux systems.
+"""
+from __future__ import annotations
+
+import argparse
+import ctypes
+import importlib
+import os
+import runpy
+import signal
+import sys
+import threading
+import time
+
+from ctroad.runtime.config import ENV_LAUNCHER_PID
+
+PR_SET_PDEATHSIG = 1
+WATCH_PERIOD_S = 0.25
+GRACE_S = 3.0
+
+
+def arm_parent_death(expected_ppid: int) -> None:
+    """Arm both guards against outliving process `expected_ppid`."""
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGTERM), 0, 0, 0)
+    except (OSError, AttributeError):
+        pass  # not Linux: the watchdog alone guards
+
+    def watch() -> None:
+        while os.getppid() == expected_ppid:
+            time.sleep(WATCH_PERIOD_S)
+        print("launcher is gone: stopping", file=sys.stderr, flush=True)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(GRACE_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(prog="ctroad.runtime.bootstrap", description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    g = ap.add_mutually_exclusive_group(required=True)
+    g.add_argument("--module", help="module to run as __main__")
+    g.add_argument("--entry", help="module:function to call; its return value is the exit code")
+    ap.add_argument("args", nargs=argparse.REMAINDER, help="arguments for the program")
+    a = ap.parse_args()
+    ppid = os.environ.get(ENV_LAUNCHER_PID)
+    if ppid:
+        arm_parent_death(int(ppid))
+    rest = a.args[1:] if a.args[:1] == ["--"] else a.args
+    if a.module:
+        sys.argv = [a.module, *rest]
+        runpy.run_module(a.module, run_name="__main__", alter_sys=True)
+        return
+    mod_name, _, func = a.entry.partition(":")
+    sys.argv = [a.entry, *rest]
+    sys.exit(getattr(importlib.import_module(mod_name), func)())
+
+
+if __name__ == "__main__":
+    main()

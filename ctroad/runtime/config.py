@@ -1,0 +1,90 @@
+"""What a node process is told by its launcher: name, parameters, remapping, bus, clock.
+
+The launcher passes it in environment variables (one JSON value each), so any program,
+not only ones written against this runtime, can be started the same way.
+"""
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from typing import Mapping
+
+from ctroad import CtroadError
+from ctroad.runtime.bus import DEFAULT_HWM, BusAddress
+from ctroad.runtime.clock import MODES, WALL
+
+ENV_NAME = "CTROAD_NODE_NAME"
+ENV_PARAMS = "CTROAD_PARAMS"
+ENV_REMAP = "CTROAD_REMAP"
+ENV_BUS = "CTROAD_BUS"
+ENV_CLOCK = "CTROAD_CLOCK"
+ENV_WAIT_START = "CTROAD_WAIT_START"
+ENV_HWM = "CTROAD_HWM"
+ENV_LAUNCHER_PID = "CTROAD_LAUNCHER_PID"
+
+
+class ConfigError(CtroadError):
+    """A node's configuration is malformed."""
+
+
+@dataclass
+class NodeConfig:
+    """Settings of one node, read once at its start.
+
+    Attributes:
+        name: node name, unique in the graph.
+        params: parameter values (JSON-compatible).
+        remap: topic name in the code → name on the wire.
+        bus: proxy addresses; None only for the in-memory test double.
+        clock_mode: "wall" or "lockstep".
+        wait_for_start: hold timers until the launcher's Start (True under a launcher).
+        hwm: socket high-water marks, messages.
+    """
+
+    name: str
+    params: dict = field(default_factory=dict)
+    remap: dict = field(default_factory=dict)
+    bus: BusAddress | None = None
+    clock_mode: str = WALL
+    wait_for_start: bool = False
+    hwm: int = DEFAULT_HWM
+
+    def __post_init__(self) -> None:
+        if self.clock_mode not in MODES:
+            raise ConfigError(f"node {self.name}: clock mode {self.clock_mode!r} is not one of {MODES}")
+
+    def to_env(self) -> dict[str, str]:
+        """Environment variables that `from_env` reads back."""
+        env = {ENV_NAME: self.name, ENV_PARAMS: json.dumps(self.params),
+               ENV_REMAP: json.dumps(self.remap), ENV_CLOCK: self.clock_mode,
+               ENV_WAIT_START: "1" if self.wait_for_start else "0", ENV_HWM: str(self.hwm)}
+        if self.bus is not None:
+            env[ENV_BUS] = self.bus.to_env()
+        return env
+
+    @classmethod
+    def from_env(cls, default_name: str, environ: Mapping[str, str] | None = None) -> "NodeConfig":
+        """Read the launcher's variables; without a launcher, find a running graph.
+
+        Raises:
+            ConfigError: a variable is malformed, or no bus can be found.
+        """
+        env = os.environ if environ is None else environ
+        name = env.get(ENV_NAME, default_name)
+        try:
+            params = json.loads(env.get(ENV_PARAMS, "{}"))
+            remap = json.loads(env.get(ENV_REMAP, "{}"))
+            hwm = int(env.get(ENV_HWM, DEFAULT_HWM))
+        except ValueError as exc:
+            raise ConfigError(f"node {name}: malformed launcher variable: {exc}") from None
+        if not isinstance(params, dict) or not isinstance(remap, dict):
+            raise ConfigError(f"node {name}: {ENV_PARAMS} and {ENV_REMAP} must be JSON objects")
+        if ENV_BUS in env:
+            bus = BusAddress.from_env(env[ENV_BUS])
+        else:
+            from ctroad.runtime.graphs import find_graph
+            bus = find_graph().bus
+        return cls(name=name, params=params, remap=remap, bus=bus,
+                   clock_mode=env.get(ENV_CLOCK, WALL),
+                   wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm)

@@ -1,0 +1,375 @@
+"""The Node base class: publish, subscribe, timers, parameters, one event loop.
+
+Writing a node::
+
+    class Relay(Node):
+        def setup(self):                       # read settings once, declare I/O
+            self.gain = self.param("gain", 1.0)
+            self.out = self.publisher(DEMO_RELAYED)
+            self.subscribe(DEMO_DATA, self.on_data)
+            self.create_timer(10_000_000, self.tick)   # 100 Hz, ns
+        def on_data(self, msg): self.out.publish(msg)
+        def on_stop(self): ...                 # flush what you hold
+
+    if __name__ == "__main__":
+        run_node(Relay, "relay")
+
+Timers start when the graph starts (the launcher's Start, sent once every node's
+subscriptions are at the proxy). In lockstep mode they fire on clock ticks, and a node
+that waits for answers calls ``hold(key)`` / ``release(key)``: the driver advances time
+only when every node has handled the tick and holds nothing.
+"""
+from __future__ import annotations
+
+import math
+import os
+import time
+import signal
+import socket
+import sys
+import traceback
+from typing import Any, Callable
+
+import zmq
+
+from ctroad import CtroadError
+from ctroad.messages import DecodeError, Message, Topic, decode, encode
+from ctroad.messages.topics import check_name
+from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, PROBE_NAME, READY,
+                                     START, ClockAck, ClockTick, Heartbeat, LogLine, NodeParams,
+                                     Ready, Start)
+from ctroad.runtime.bus import BusClient, FramingError, SeqTracker, default_ident, split
+from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
+from ctroad.runtime.config import NodeConfig
+
+HEARTBEAT_PERIOD_NS = 500_000_000
+PROBE_PERIOD_NS = 20_000_000
+_REQUIRED = object()
+
+
+class NodeError(CtroadError):
+    """A node was used against its rules (bad parameter, publish before open, ...)."""
+
+
+class Publisher:
+    """Publishes one topic; made by :meth:`Node.publisher`."""
+
+    def __init__(self, node: "Node", topic: Topic, wire_name: str) -> None:
+        self.node, self.topic, self.wire_name = node, topic, wire_name
+        self._type = topic.msg_type
+
+    def publish(self, msg: Message) -> bool:
+        """Send `msg`. Returns False if the send queue was full (the drop is counted).
+
+        Raises:
+            TypeError: `msg` is not of the topic's type.
+        """
+        if type(msg) is not self._type:
+            raise TypeError(f"topic {self.wire_name} carries {self._type.TYPE_NAME} "
+                            f"({self._type.__qualname__}), got {type(msg).__qualname__}")
+        return self.node._transport.send(self.wire_name, encode(msg), self.topic.latched)
+
+
+class _Sub:
+    def __init__(self, topic: Topic, wire_name: str) -> None:
+        self.topic, self.wire_name, self.callbacks = topic, wire_name, []
+
+
+class Node:
+    """Base of every node. Override `setup`, and optionally `on_start`, `on_stop`.
+
+    The constructor does no I/O; :meth:`run` opens the bus, runs the loop and closes.
+    """
+
+    def __init__(self, config: NodeConfig, transport: Any = None) -> None:
+        self.config = config
+        self.name = config.name
+        self.clock = make_clock(config.clock_mode)
+        self._ident = default_ident(self.name)
+        self._transport = transport if transport is not None else (
+            BusClient(self._ident, config.bus, hwm=config.hwm) if config.bus else None)
+        self._subs: dict[str, _Sub] = {}
+        self._pubs: dict[str, Publisher] = {}
+        self._timers: list[Timer] = []
+        self._holds: set = set()
+        self._params_read: set[str] = set()
+        self._seq = SeqTracker()
+        self._started = False
+        self._stopping = False
+        self.stop_reason = ""
+        self.rx = 0
+        self.decode_errors: dict[str, int] = {}
+
+    # ------------------------------------------------------------------ for subclasses
+    def setup(self) -> None:
+        """Read parameters, create publishers, subscriptions and timers."""
+
+    def on_start(self) -> None:
+        """Called once when the graph starts (timers begin at the same time)."""
+
+    def on_stop(self) -> None:
+        """Called once on the way out: flush files, publish final messages."""
+
+    def param(self, name: str, default: Any = _REQUIRED) -> Any:
+        """The value of parameter `name`, or `default`.
+
+        Raises:
+            NodeError: required and missing, or of another type than `default`.
+        """
+        self._params_read.add(name)
+        if name not in self.config.params:
+            if default is _REQUIRED:
+                raise NodeError(f"node {self.name}: parameter {name!r} is required")
+            return default
+        value = self.config.params[name]
+        if default is not _REQUIRED and default is not None:
+            if isinstance(default, float) and type(value) is int:
+                value = float(value)
+            elif type(value) is not type(default):
+                raise NodeError(f"node {self.name}: parameter {name!r} must be "
+                                f"{type(default).__name__}, got {value!r}")
+        return value
+
+    def wire_name(self, topic: Topic) -> str:
+        """The name `topic` has on the wire for this node, after remapping."""
+        return check_name(self.config.remap.get(topic.name, topic.name))
+
+    def publisher(self, topic: Topic) -> Publisher:
+        """A publisher for `topic` (one per topic per node)."""
+        wire = self.wire_name(topic)
+        if wire not in self._pubs:
+            self._pubs[wire] = Publisher(self, topic, wire)
+        return self._pubs[wire]
+
+    def subscribe(self, topic: Topic, callback: Callable[[Message], None]) -> None:
+        """Call `callback(msg)` for every valid message on `topic`.
+
+        Subscriptions made in `setup` are covered by readiness; later ones are not.
+        """
+        wire = self.wire_name(topic)
+        sub = self._subs.get(wire)
+        if sub is None:
+            sub = self._subs[wire] = _Sub(topic, wire)
+            if self._transport is not None and self._transport.is_open:
+                self._transport.subscribe(wire)
+        sub.callbacks.append(callback)
+
+    def create_timer(self, period_ns: int, callback: Callable[[], None]) -> Timer:
+        """Call `callback()` every `period_ns` of clock time, from the graph's start."""
+        t = Timer(period_ns, callback, order=len(self._timers))
+        self._timers.append(t)
+        if self._started:
+            t.start(self.clock.timer_ns())
+        return t
+
+    def hold(self, key: Any) -> None:
+        """Lockstep: do not let time advance until `release(key)` (an answer is awaited)."""
+        self._holds.add(key)
+
+    def release(self, key: Any) -> bool:
+        """Lockstep: the answer for `key` arrived. Returns False if `key` was not held."""
+        if key not in self._holds:
+            return False
+        self._holds.discard(key)
+        if not self._holds:
+            self._ack()
+        return True
+
+    def log(self, text: str, level: str = "info") -> None:
+        """Print a line (the launcher prefixes it with the node name) and publish it."""
+        print(f"{level}: {text}", file=sys.stderr, flush=True)
+        if self._transport is not None and self._transport.is_open:
+            self._transport.send(LOG.name, encode(LogLine(self.name, level, self.clock.now_ns(), text)))
+
+    def stop(self, reason: str = "stop requested") -> None:
+        """Leave the event loop after the current callback."""
+        if not self._stopping:
+            self._stopping = True
+            self.stop_reason = reason
+
+    @property
+    def started(self) -> bool:
+        return self._started
+
+    # ------------------------------------------------------------------ machinery
+    def _setup_all(self) -> None:
+        self.subscribe(START, self._on_start_msg)
+        if self.clock.mode == LOCKSTEP:
+            self.subscribe(CLOCK, self._on_tick)
+        self.setup()
+        unused = sorted(set(self.config.params) - self._params_read)
+        if unused:
+            self.log(f"parameters given but never read: {', '.join(unused)}", "warning")
+        self._transport.send(PARAMS.name, encode(NodeParams(self.name, dict(self.config.params))),
+                             latched=True)
+
+    def _begin(self) -> None:
+        if self._started:
+            return
+        self._started = True
+        now = self.clock.timer_ns()
+        for t in self._timers:
+            t.start(now)
+        self.on_start()
+
+    def _on_start_msg(self, msg: Start) -> None:
+        if self.config.wait_for_start:
+            self._begin()
+
+    def _on_tick(self, tick: ClockTick) -> None:
+        assert isinstance(self.clock, LockstepClock)
+        self.clock.advance_to(tick.now_ns, tick.seq)
+        self._fire_timers()
+        self._ack()
+
+    def _ack(self) -> None:
+        if self.clock.mode == LOCKSTEP and self.clock.tick_seq:
+            self._transport.send(CLOCK_ACK.name, encode(
+                ClockAck(self.name, self.clock.tick_seq, len(self._holds))))
+
+    def _fire_timers(self) -> None:
+        if not self._started:
+            return
+        for t in due_timers(self._timers, self.clock.timer_ns()):
+            if self._stopping:
+                return
+            t.fired += 1
+            t.callback()
+
+    def _bad_frame(self, topic: str, reason: str) -> None:
+        n = self.decode_errors.get(topic, 0) + 1
+        self.decode_errors[topic] = n
+        if n == 1:  # log once per topic: a flood of garbage must not flood the log
+            self.log(f"dropped bad message on {topic}: {reason} "
+                     "(further bad messages on this topic are counted, not logged)", "warning")
+
+    def _dispatch(self, frames: list[bytes]) -> None:
+        try:
+            f = split(frames)
+        except FramingError as exc:
+            self._bad_frame(exc.name or "?", exc.reason)
+            return
+        if f.name == PROBE_NAME:
+            self._transport.handle_probe(f)
+            return
+        sub = self._subs.get(f.name)
+        if sub is None or not self._seq.accept(f):
+            return
+        try:
+            msg = decode(f.body, f.name, sub.topic.msg_type)
+        except DecodeError as exc:
+            self._bad_frame(f.name, exc.reason)
+            return
+        self.rx += 1
+        for cb in sub.callbacks:
+            cb(msg)
+
+    def _heartbeat(self) -> None:
+        state = "stopping" if self._stopping else "running" if self._started else (
+            "ready" if self._transport.ready else "starting")
+        t = self._transport
+        self._transport.send(HEARTBEAT.name, encode(Heartbeat(
+            node=self.name, pid=os.getpid(), state=state, stamp_ns=self.clock.now_ns(),
+            publishes={w: p.topic.msg_type.TYPE_NAME for w, p in self._pubs.items()},
+            subscribes={w: s.topic.msg_type.TYPE_NAME for w, s in self._subs.items()},
+            rx=self.rx, tx=t.tx, tx_dropped=t.tx_dropped, rx_gaps=self._seq.gaps,
+            decode_errors=sum(self.decode_errors.values()))))
+
+    def run(self) -> int:
+        """Open the bus, run the event loop until stopped, flush, close. Returns an exit code."""
+        bus = self._transport
+        if not isinstance(bus, BusClient):
+            raise NodeError(f"node {self.name}: run() needs a bus (config.bus is None)")
+        wake_r, wake_w = socket.socketpair()
+        wake_r.setblocking(False)
+        wake_w.setblocking(False)
+        signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
+        for s in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(s, lambda signum, _f: self.stop(f"signal {signal.Signals(signum).name}"))
+        code = 0
+        bus.open()
+        try:
+            for wire in self._subs:  # made before run(), e.g. by a test
+                bus.subscribe(wire)
+            self._setup_all()
+            # The probe subscription goes last: when the probe comes back, every
+            # subscription before it on the same pipe is at the proxy too.
+            bus.subscribe(PROBE_NAME, bus.ident)
+            code = self._loop(bus, wake_r)
+        except Exception:
+            self.log(f"crashed:\n{traceback.format_exc()}", "error")
+            code = 1
+        finally:
+            try:
+                self.on_stop()
+            except Exception:
+                self.log(f"on_stop failed:\n{traceback.format_exc()}", "error")
+                code = 1
+            self._stopping = True
+            try:
+                self._heartbeat()
+            finally:
+                bus.close()
+                signal.set_wakeup_fd(-1)
+                wake_r.close()
+                wake_w.close()
+        return code
+
+    def _loop(self, bus: BusClient, wake_r: socket.socket) -> int:
+        poller = zmq.Poller()
+        poller.register(bus.sub, zmq.POLLIN)
+        poller.register(bus.pub, zmq.POLLIN)
+        poller.register(wake_r, zmq.POLLIN)
+        wall = self.clock.mode != LOCKSTEP
+        ready_sent = False
+        next_probe = next_hb = time.monotonic_ns()
+        while not self._stopping:
+            now = time.monotonic_ns()
+            if not bus.ready and now >= next_probe:
+                bus.send_probe()
+                next_probe = now + PROBE_PERIOD_NS
+            if bus.ready and not ready_sent:
+                ready_sent = True
+                bus.send(READY.name, encode(Ready(self.name, os.getpid())))
+                if not self.config.wait_for_start:
+                    self._begin()
+                next_hb = now
+            if now >= next_hb:
+                self._heartbeat()
+                next_hb = now + HEARTBEAT_PERIOD_NS
+            if wall:
+                self._fire_timers()
+            deadline = next_hb if bus.ready else min(next_hb, next_probe)
+            if wall and self._started:
+                pending = [t.next_ns for t in self._timers if not t.cancelled and t.next_ns is not None]
+                if pending:
+                    deadline = min(deadline, min(pending))  # monotonic, same base
+            timeout = max(0, math.ceil((deadline - time.monotonic_ns()) / 1e6))
+            events = dict(poller.poll(timeout))
+            if bus.sub in events:
+                for _ in range(1000):  # bounded, so timers and heartbeats still run
+                    try:
+                        frames = bus.sub.recv_multipart(zmq.NOBLOCK)
+                    except zmq.Again:
+                        break
+                    self._dispatch(frames)
+                    if self._stopping:
+                        break
+            if bus.pub in events:
+                bus.handle_subscriptions()
+            if wake_r.fileno() in events:
+                try:
+                    wake_r.recv(4096)
+                except BlockingIOError:
+                    pass
+        return 0
+
+
+def run_node(cls: type[Node], default_name: str) -> None:
+    """Entry point of a node module: build from the launcher's settings, run, exit."""
+    try:
+        node = cls(NodeConfig.from_env(default_name))
+    except CtroadError as exc:
+        print(f"error: {exc}", file=sys.stderr, flush=True)
+        sys.exit(2)
+    sys.exit(node.run())

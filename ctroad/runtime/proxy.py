@@ -1,0 +1,66 @@
+"""The bus proxy process: XSUB (publishers connect) ↔ XPUB (subscribers connect).
+
+Run as ``python -m ctroad.runtime.proxy --pub ADDR --sub ADDR [--hwm N]``. It prints
+``proxy ready`` once both sockets are bound, and stops on SIGINT or SIGTERM.
+"""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+
+import zmq
+
+from ctroad.runtime.bus import DEFAULT_HWM
+
+
+class _Stop(Exception):
+    pass
+
+
+def _raise_stop(signum: int, _frame: object) -> None:
+    raise _Stop(signum)
+
+
+def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
+    """Bind and forward until a signal arrives. Raises zmq.ZMQError if an address is taken."""
+    ctx = zmq.Context()
+    front = ctx.socket(zmq.XSUB)
+    back = ctx.socket(zmq.XPUB)
+    for s in (front, back):
+        s.setsockopt(zmq.LINGER, 0)
+        s.setsockopt(zmq.SNDHWM, hwm)
+        s.setsockopt(zmq.RCVHWM, hwm)
+    # Forward every subscription, duplicates included, so each publisher's XPUB sees
+    # every late joiner and can re-send its latched messages.
+    back.setsockopt(zmq.XPUB_VERBOSE, 1)
+    front.bind(pub_addr)
+    back.bind(sub_addr)
+    # Subscribe to everything upstream: publishers then never drop a message for a
+    # subscriber whose subscription has not reached them yet; filtering happens here.
+    front.send(b"\x01")
+    signal.signal(signal.SIGTERM, _raise_stop)
+    signal.signal(signal.SIGINT, _raise_stop)
+    print("proxy ready", flush=True)
+    try:
+        zmq.proxy(front, back)
+    except (_Stop, zmq.ContextTerminated):
+        pass
+    finally:
+        front.close()
+        back.close()
+        ctx.term()
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="ctroad.runtime.proxy", description=__doc__)
+    ap.add_argument("--pub", required=True, help="address publishers connect to (XSUB side)")
+    ap.add_argument("--sub", required=True, help="address subscribers connect to (XPUB side)")
+    ap.add_argument("--hwm", type=int, default=DEFAULT_HWM, help="high-water mark, messages")
+    a = ap.parse_args(argv)
+    serve(a.pub, a.sub, a.hwm)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
