@@ -177,7 +177,10 @@ class Node:
 
     def log(self, text: str, level: str = "info") -> None:
         """Print a line (the launcher prefixes it with the node name) and publish it."""
-        print(f"{level}: {text}", file=sys.stderr, flush=True)
+        try:
+            print(f"{level}: {text}", file=sys.stderr, flush=True)
+        except OSError:
+            pass  # the launcher is gone with our pipe; the bus copy may still get out
         if self._transport is not None and self._transport.is_open:
             self._transport.send(LOG.name, encode(LogLine(self.name, level, self.clock.now_ns(), text)))
 
@@ -218,8 +221,10 @@ class Node:
 
     def _on_tick(self, tick: ClockTick) -> None:
         assert isinstance(self.clock, LockstepClock)
-        self.clock.advance_to(tick.now_ns, tick.seq)
-        self._fire_timers()
+        if tick.seq > self.clock.tick_seq:
+            self.clock.advance_to(tick.now_ns, tick.seq)
+            self._fire_timers()
+        # A repeated tick (the driver re-sends it when a node joins late) is only re-acked.
         self._ack()
 
     def _ack(self) -> None:

@@ -1,0 +1,28 @@
+"""`ctroad launch FILE [name:=value ...]`: run a graph from a launch file."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser(
+        "launch", help="run a node graph from a launch file",
+        description="Validate a YAML launch file (and its includes), then start the bus and "
+                    "every node; Ctrl-C stops them all (a second Ctrl-C escalates). "
+                    "Exit code: 0 clean, 1 a node failed, 2 invalid launch file.")
+    p.add_argument("file", help="launch file (YAML)")
+    p.add_argument("overrides", nargs="*", metavar="name:=value", help="argument overrides")
+    p.add_argument("--check", action="store_true", help="validate only, start nothing")
+    p.set_defaults(func=handler)
+
+
+def handler(args: argparse.Namespace) -> int:
+    from ctroad.runtime.launch_file import load_launch, parse_overrides
+    from ctroad.runtime.launcher import Launcher
+
+    spec = load_launch(args.file, parse_overrides(args.overrides))
+    if args.check:
+        print(f"{spec.file}: valid, {len(spec.nodes)} nodes: "
+              + ", ".join(n.name for n in spec.nodes))
+        return 0
+    return Launcher(spec).run()

@@ -1,0 +1,311 @@
+"""The launcher: start the proxy and the nodes of a validated launch spec, tell the
+sources when every subscription is in place, respawn, drive a lockstep clock, and shut
+everything down in a way users can trust.
+
+Shutdown: SIGINT to every node, then SIGTERM, then SIGKILL, each after its timeout and
+each step logged; a second SIGINT/SIGTERM to the launcher escalates at once; nothing is
+respawned once shutdown has begun; the proxy goes last, so nodes can flush through it.
+Exit code: 0 if every node ended cleanly, 1 if any failed (crashed, had to be killed,
+was never ready).
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import socket
+import sys
+import tempfile
+import threading
+import time
+from typing import TextIO
+
+import zmq
+
+from ctroad.messages import DecodeError, decode, encode
+from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, PROBE_NAME, READY, START,
+                                     ClockAck, Heartbeat, Ready, Start)
+from ctroad.runtime.bus import BusClient, FramingError, make_address, split
+from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
+from ctroad.runtime.graphs import announce
+from ctroad.runtime.launch_file import LaunchSpec, NodeSpec
+from ctroad.runtime.lockstep import LockstepDriver
+from ctroad.runtime.supervisor import ManagedProcess, describe_exit, wait_all
+
+PROXY_STOP_S = 2.0
+KILL_WAIT_S = 2.0
+
+
+def _free_port(host: str) -> int:
+    with socket.socket() as s:
+        s.bind((host, 0))
+        return s.getsockname()[1]
+
+
+class Launcher:
+    """Runs one launch spec. The constructor does no I/O; `run()` does it all."""
+
+    def __init__(self, spec: LaunchSpec, out: TextIO | None = None) -> None:
+        self.spec = spec
+        self.out = out or sys.stdout
+        self.lock = threading.Lock()
+        self.nodes: dict[str, ManagedProcess] = {}
+        self.failed: dict[str, str] = {}
+        self.ready: dict[str, int] = {}          # node → pid that reported ready
+        self.started = False
+        self.shutting_down = False
+        self._signals = 0
+        self._handled_signals = 0
+        self._step = -1
+        self._step_deadline = 0.0
+        self.driver: LockstepDriver | None = None
+
+    def log(self, text: str) -> None:
+        with self.lock:
+            self.out.write(f"[launch] {text}\n")
+            self.out.flush()
+
+    # ------------------------------------------------------------------ setup
+    def _node_argv(self, n: NodeSpec) -> list[str]:
+        target = ["--module", n.module] if n.module else ["--entry", n.entry_point]
+        return [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap", *target, "--", *n.argv]
+
+    def _node_env(self, n: NodeSpec, bus) -> dict[str, str]:
+        env = dict(os.environ)
+        env.update(n.env)
+        cfg = NodeConfig(name=n.name, params=n.params, remap=n.remap, bus=bus,
+                         clock_mode=self.spec.clock_mode, wait_for_start=True, hwm=self.spec.hwm)
+        env.update(cfg.to_env())
+        env[ENV_LAUNCHER_PID] = str(os.getpid())
+        env["PYTHONUNBUFFERED"] = "1"   # line-buffered output, so prefixes interleave cleanly
+        return env
+
+    def _on_signal(self, signum: int, _frame: object) -> None:
+        self._signals += 1  # acted upon in the main loop
+
+    # ------------------------------------------------------------------ run
+    def run(self) -> int:
+        """Run the graph until it ends or is stopped. Returns the exit code."""
+        spec = self.spec
+        run_dir = tempfile.mkdtemp(prefix="ctroad-")   # short path: ipc names are ≤ 107 bytes
+        if spec.transport == "tcp":
+            pub_port = spec.pub_port or _free_port(spec.host)
+            sub_port = spec.sub_port or _free_port(spec.host)
+            address = make_address("tcp", run_dir, spec.host, pub_port, sub_port)
+        else:
+            address = make_address("ipc", run_dir)
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        proxy = ManagedProcess("bus", [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap",
+                                       "--module", "ctroad.runtime.proxy", "--", "--pub", address.pub,
+                                       "--sub", address.sub, "--hwm", str(spec.hwm)],
+                               {**os.environ, ENV_LAUNCHER_PID: str(os.getpid())}, self.out, self.lock)
+        bus = BusClient(f"launcher/{os.getpid()}", address, hwm=spec.hwm)
+        graph_file = None
+        try:
+            self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {address.pub} | {address.sub}, "
+                     f"clock {spec.clock_mode}")
+            proxy.start()
+            bus.open()
+            for t in (READY, HEARTBEAT, CLOCK_ACK):
+                bus.subscribe(t.name)
+            bus.subscribe(PROBE_NAME, bus.ident)
+            if not self._wait_bus(bus, proxy):
+                return 1
+            graph_file = announce(spec.file, address)
+            for n in spec.nodes:
+                mp = ManagedProcess(n.name, self._node_argv(n), self._node_env(n, address),
+                                    self.out, self.lock, n.respawn, n.required)
+                self.nodes[n.name] = mp
+                mp.start()
+                self.log(f"started {n.name} (pid {mp.pid})")
+            self._loop(bus, proxy)
+        finally:
+            self._stop_all_now()
+            bus.close()
+            proxy.signal(signal.SIGTERM)
+            if not wait_all([proxy], PROXY_STOP_S):
+                proxy.signal(signal.SIGKILL)
+                wait_all([proxy], KILL_WAIT_S)
+            proxy.drain()
+            for mp in self.nodes.values():
+                mp.drain()
+            if graph_file is not None:
+                graph_file.unlink(missing_ok=True)
+            shutil.rmtree(run_dir, ignore_errors=True)
+            for s, h in old.items():
+                signal.signal(s, h)
+        if self.failed:
+            self.log("failed: " + "; ".join(f"{k} {v}" for k, v in sorted(self.failed.items())))
+            return 1
+        self.log("all nodes ended cleanly")
+        return 0
+
+    def _wait_bus(self, bus: BusClient, proxy: ManagedProcess) -> bool:
+        """Probe until our own message comes back through the proxy."""
+        end = time.monotonic() + 10.0
+        while time.monotonic() < end and not self._signals:
+            if not proxy.alive():
+                self.log(f"bus proxy {describe_exit(proxy.proc.returncode)}")
+                self.failed["bus"] = "did not start"
+                return False
+            bus.send_probe()
+            if bus.sub.poll(20):
+                f = split(bus.sub.recv_multipart())
+                bus.handle_probe(f)
+                if bus.ready:
+                    return True
+        self.failed.setdefault("bus", "not reachable within 10 s")
+        return False
+
+    def _stop_all_now(self) -> None:
+        """Last resort on the way out (e.g. an exception): no child may outlive us."""
+        live = [mp for mp in self.nodes.values() if mp.alive()]
+        for mp in live:
+            mp.signal(signal.SIGKILL)
+            self.failed.setdefault(mp.name, "killed on launcher exit")
+        wait_all(live, KILL_WAIT_S)
+        for mp in live:
+            mp.poll_exit()
+
+    # ------------------------------------------------------------------ main loop
+    def _loop(self, bus: BusClient, proxy: ManagedProcess) -> None:
+        spec = self.spec
+        ready_deadline = time.monotonic() + spec.ready_timeout_s
+        poller = zmq.Poller()
+        poller.register(bus.sub, zmq.POLLIN)
+        poller.register(bus.pub, zmq.POLLIN)
+        while True:
+            now = time.monotonic()
+            if self._signals > self._handled_signals:
+                self._handled_signals = self._signals
+                if self.shutting_down:
+                    self.log("second signal: escalating now")
+                    self._next_step()
+                else:
+                    self._begin_shutdown("signal received")
+            self._reap(now)
+            if not proxy.alive() and not self.shutting_down:
+                self.failed["bus"] = describe_exit(proxy.proc.returncode)
+                self._begin_shutdown("bus proxy ended")
+            if self.shutting_down:
+                if not any(mp.alive() for mp in self.nodes.values()):
+                    return
+                if now >= self._step_deadline:
+                    still = [n for n, mp in self.nodes.items() if mp.alive()]
+                    self.log(f"shutdown: still running after {self._step_timeout():g} s: {', '.join(still)}")
+                    self._next_step()
+            elif not any(mp.alive() or mp.respawn_at is not None for mp in self.nodes.values()):
+                self.log("every node has ended")
+                return
+            if not self.started and not self.shutting_down:
+                if all(self.ready.get(n) == mp.pid for n, mp in self.nodes.items()):
+                    self._start_graph(bus)
+                elif now > ready_deadline:
+                    missing = [n for n, mp in self.nodes.items() if self.ready.get(n) != mp.pid]
+                    for n in missing:
+                        self.failed[n] = f"not ready within {spec.ready_timeout_s:g} s"
+                    self._begin_shutdown(f"not ready within {spec.ready_timeout_s:g} s: {', '.join(missing)}")
+            events = dict(poller.poll(20))
+            if bus.sub in events:
+                self._drain(bus)
+            if bus.pub in events:
+                bus.handle_subscriptions()   # late joiners get the latched Start
+            if self.driver is not None and not self.shutting_down:
+                self._drive(bus)
+
+    def _start_graph(self, bus: BusClient) -> None:
+        self.started = True
+        self.log(f"all {len(self.nodes)} nodes ready: starting the graph")
+        bus.send(START.name, encode(Start(str(os.getpid()), self.spec.clock_mode, time.time_ns())),
+                 latched=True)
+        if self.spec.clock_mode == "lockstep":
+            self.driver = LockstepDriver(list(self.nodes), self.spec.tick_ns, self.spec.ticks)
+
+    def _drive(self, bus: BusClient) -> None:
+        if self.driver.done:
+            self.driver = None
+            self._begin_shutdown(f"lockstep run of {self.spec.ticks} ticks complete")
+            return
+        tick = self.driver.next_tick()
+        if tick is not None:
+            bus.send(CLOCK.name, encode(tick))
+
+    def _drain(self, bus: BusClient) -> None:
+        for _ in range(1000):
+            try:
+                frames = bus.sub.recv_multipart(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            try:
+                f = split(frames)
+                if f.name == READY.name:
+                    msg = decode(f.body, f.name, Ready)
+                    self._mark_ready(bus, msg.node, msg.pid)
+                elif f.name == HEARTBEAT.name:
+                    hb = decode(f.body, f.name, Heartbeat)
+                    if hb.state in ("ready", "running"):
+                        self._mark_ready(bus, hb.node, hb.pid)
+                elif f.name == CLOCK_ACK.name and self.driver is not None:
+                    self.driver.on_ack(decode(f.body, f.name, ClockAck))
+            except (FramingError, DecodeError) as exc:
+                self.log(f"ignored a bad runtime message: {exc}")
+
+    def _mark_ready(self, bus: BusClient, name: str, pid: int) -> None:
+        mp = self.nodes.get(name)
+        if mp is None or mp.pid != pid or self.ready.get(name) == pid:
+            return
+        self.ready[name] = pid
+        if self.started:
+            self.log(f"{name} (pid {pid}) is ready again")
+            if self.driver is not None and self.driver.seq:
+                bus.send(CLOCK.name, encode(self.driver.current()))  # let it ack the current tick
+
+    def _reap(self, now: float) -> None:
+        for name, mp in self.nodes.items():
+            code = mp.poll_exit()
+            if code is not None:
+                asked = self.shutting_down and (code == 0 or -code in (signal.SIGINT, signal.SIGTERM))
+                self.log(f"{name} (pid {mp.pid}) {describe_exit(code)}")
+                if self.shutting_down and -code == signal.SIGKILL:
+                    self.failed[name] = "had to be killed"
+                elif not asked and code != 0:
+                    self.failed[name] = describe_exit(code)
+                if self.shutting_down:
+                    continue
+                r = mp.respawn
+                if r.enabled and mp.starts - 1 < r.max:
+                    mp.respawn_at = now + r.delay_s
+                    self.log(f"respawning {name} in {r.delay_s:g} s ({mp.starts}/{r.max} respawns)")
+                elif r.enabled:
+                    self.log(f"not respawning {name}: cap of {r.max} respawns reached")
+                if mp.respawn_at is None and mp.required:
+                    self._begin_shutdown(f"required node {name} ended")
+            elif mp.respawn_at is not None and now >= mp.respawn_at and not self.shutting_down:
+                mp.start()
+                self.log(f"respawned {name} (pid {mp.pid})")
+
+    # ------------------------------------------------------------------ shutdown
+    _STEPS = (signal.SIGINT, signal.SIGTERM, signal.SIGKILL)
+
+    def _step_timeout(self) -> float:
+        return (self.spec.sigint_timeout_s, self.spec.sigterm_timeout_s, KILL_WAIT_S)[self._step]
+
+    def _begin_shutdown(self, reason: str) -> None:
+        self.shutting_down = True
+        for mp in self.nodes.values():
+            mp.respawn_at = None          # no respawn once shutdown has begun
+        self.log(f"shutdown: {reason}")
+        self._next_step()
+
+    def _next_step(self) -> None:
+        if self._step >= len(self._STEPS) - 1:
+            return
+        self._step += 1
+        sig = self._STEPS[self._step]
+        live = [n for n, mp in self.nodes.items() if mp.alive()]
+        if live:
+            self.log(f"shutdown: sending {sig.name} to {', '.join(live)} "
+                     f"(waiting up to {self._step_timeout():g} s)")
+        for n in live:
+            self.nodes[n].signal(sig)
+        self._step_deadline = time.monotonic() + self._step_timeout()
