@@ -5,11 +5,13 @@ args:
   count: 0
   out: ""
   gain: 1.0
+  seed: 0
   payload_bytes: 16
+  answers: {default: false, doc: "sink answers each sample and the source holds lockstep time for it"}
 nodes:
   - name: sink
     module: ctroad.nodes.demo_sink
-    params: {out: $(arg out), expect: $(arg count)}
+    params: {out: $(arg out), expect: $(arg count), ack: $(arg answers)}
   - name: relay
     module: ctroad.nodes.demo_relay
     respawn: {delay_s: 0.2, max: 3}
@@ -19,4 +21,6 @@ nodes:
       rate_hz: $(arg rate_hz)
       count: $(arg count)
       gain: $(arg gain)
+      seed: $(arg seed)
       payload_bytes: $(arg payload_bytes)
+      hold_for_ack: $(arg answers)

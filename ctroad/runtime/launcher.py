@@ -105,6 +105,7 @@ class Launcher:
             self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {address.pub} | {address.sub}, "
                      f"clock {spec.clock_mode}")
             proxy.start()
+            self.log(f"started bus (pid {proxy.pid})")
             bus.open()
             for t in (READY, HEARTBEAT, CLOCK_ACK):
                 bus.subscribe(t.name)
