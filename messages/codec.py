@@ -88,7 +88,8 @@ def _default(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         if obj.dtype.hasobject:
             raise TypeError("numpy arrays of dtype object cannot be sent")
-        arr = np.ascontiguousarray(obj)
+        # Not ascontiguousarray: it turns 0-d arrays into 1-d ones.
+        arr = obj if obj.flags.c_contiguous else obj.copy(order="C")
         return msgpack.ExtType(_EXT_NDARRAY, msgpack.packb(
             [arr.dtype.str, list(arr.shape), arr.tobytes()], use_bin_type=True))
     if isinstance(obj, Message):

@@ -1,0 +1,119 @@
+"""The codec: round trips, and every kind of bad frame raising DecodeError with the topic."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import msgpack
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra import numpy as hnp
+
+from ctroad.messages import DecodeError, Message, TopicError, decode, encode, lookup, topic
+from ctroad.messages.demo import DEMO_DATA, DemoConfig, DemoSample
+from ctroad.messages.runtime import Heartbeat
+
+
+@dataclass
+class Rich(Message, type_name="test/Rich", version=3):
+    a: int
+    b: float
+    c: str | None
+    arr: np.ndarray
+    items: list[int] = field(default_factory=list)
+    table: dict[str, float] = field(default_factory=dict)
+    pair: tuple[int, str] = (0, "")
+    inner: DemoConfig | None = None
+
+
+def test_round_trip_of_every_field_kind():
+    m = Rich(1, 2.5, None, np.arange(12, dtype=np.float32).reshape(3, 4), [1, 2], {"x": 1.0},
+             (3, "y"), DemoConfig(2.0, "g"))
+    out = decode(encode(m), "/t", Rich)
+    assert (out.a, out.b, out.c, out.items, out.table, out.pair, out.inner) == \
+        (1, 2.5, None, [1, 2], {"x": 1.0}, (3, "y"), DemoConfig(2.0, "g"))
+    assert out.arr.dtype == np.float32 and out.arr.shape == (3, 4)
+    np.testing.assert_array_equal(out.arr, m.arr)
+
+
+@settings(max_examples=60, deadline=None)
+@given(hnp.arrays(dtype=st.sampled_from([np.uint8, np.int32, np.float64, np.complex64, np.bool_,
+                                         np.dtype(">f4")]),
+                  shape=hnp.array_shapes(min_dims=0, max_dims=4, max_side=5)))
+def test_arrays_survive_bit_for_bit(arr):
+    out = decode(encode(DemoSample(1, 2, 0.5, arr)), "/t", DemoSample).payload
+    assert out.dtype == arr.dtype and out.shape == arr.shape
+    assert out.tobytes() == arr.tobytes()
+
+
+def test_non_contiguous_array_is_sent_in_c_order():
+    a = np.arange(20).reshape(4, 5)[:, ::2]
+    np.testing.assert_array_equal(decode(encode(DemoSample(1, 2, 0.5, a)), "/t").payload, a)
+
+
+def _body(type_name, version, fields):
+    return msgpack.packb([type_name, version, fields], use_bin_type=True)
+
+
+GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5,
+        "payload": msgpack.ExtType(1, msgpack.packb(["|u1", [2], b"ab"], use_bin_type=True))}
+
+
+@pytest.mark.parametrize("body, reason", [
+    (b"\xc1\xff garbage", "not msgpack"),
+    (msgpack.packb({"a": 1}), "not a message envelope"),
+    (_body("no/Such", 1, {}), "unknown message type"),
+    (_body("ctroad/DemoSample", 9, GOOD), "version 9"),
+    (_body("ctroad/DemoSample", 1, {k: v for k, v in GOOD.items() if k != "value"}), "missing field(s) value"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "extra": 1}), "unexpected field(s) extra"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": "one"}), "field seq: expected int, got str"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": True}), "field seq: expected int, got bool"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": [1, 2]}), "expected numpy array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(
+        1, msgpack.packb(["<f8", [3], b"ab"], use_bin_type=True))}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(
+        1, msgpack.packb(["|O", [1], b"abcdefgh"], use_bin_type=True))}), "dtype object"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(7, b"")}), "unknown msgpack extension"),
+    (_body("ctroad/DemoConfig", 1, {"gain": 1.0, "label": "x"}), "expected message type 'ctroad/DemoSample'"),
+])
+def test_bad_frames_raise_one_named_error(body, reason):
+    with pytest.raises(DecodeError) as e:
+        decode(body, "/demo/data", DemoSample)
+    assert e.value.topic == "/demo/data"
+    assert reason in e.value.reason
+    assert "/demo/data" in str(e.value)
+
+
+def test_oversized_frame_is_refused_unread():
+    with pytest.raises(DecodeError, match="exceeds the 100-byte limit"):
+        decode(b"\x00" * 101, "/demo/data", DemoSample, max_bytes=100)
+
+
+def test_int_is_accepted_for_float_but_not_the_reverse():
+    ok = _body("ctroad/DemoConfig", 1, {"gain": 2, "label": "x"})
+    assert decode(ok, "/t", DemoConfig).gain == 2.0 and type(decode(ok, "/t").gain) is float
+    with pytest.raises(DecodeError, match="expected int, got float"):
+        decode(_body("ctroad/DemoSample", 1, {**GOOD, "seq": 1.0}), "/t")
+
+
+def test_unencodable_value_is_a_type_error():
+    with pytest.raises(TypeError, match="object"):
+        encode(DemoSample(1, 2, 0.5, np.array([object()])))
+    with pytest.raises(TypeError):
+        encode({"not": "a message"})
+
+
+def test_type_names_and_topics_cannot_be_spelled_twice():
+    with pytest.raises(TypeError, match="already used"):
+        @dataclass
+        class Clash(Message, type_name="ctroad/Heartbeat"):
+            x: int
+    with pytest.raises(TopicError, match="already registered"):
+        topic("/demo/data", Heartbeat)
+    with pytest.raises(TopicError, match="bad topic name"):
+        topic("no_slash", Heartbeat)
+    assert lookup("/demo/data") is not None and lookup("/demo/data").msg_type is DemoSample
+    with pytest.raises(TopicError, match="unknown topic"):
+        lookup("/nope")
+    assert DEMO_DATA.name == "/demo/data"
