@@ -1,0 +1,142 @@
+"""Launch files: each kind of bad file gives its own clear error, and starts nothing."""
+from __future__ import annotations
+
+import textwrap
+
+import pytest
+
+from ctroad.runtime.launch_file import LaunchError, load_launch, parse_overrides
+from tests.runtime.conftest import LAUNCH_DIR, ctroad
+
+SINK = "  - name: sink\n    module: ctroad.nodes.demo_sink\n"
+
+
+def write(tmp_path, name, text):
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def test_demo_files_are_valid_and_args_substitute_with_types():
+    spec = load_launch(LAUNCH_DIR / "demo_graph.yaml", parse_overrides(["rate_hz:=250", "out:=/tmp/x y"]))
+    src = next(n for n in spec.nodes if n.name == "source")
+    assert src.params["rate_hz"] == 250 and src.params["hold_for_ack"] is False
+    assert next(n for n in spec.nodes if n.name == "sink").params["out"] == "/tmp/x y"
+    relay = next(n for n in spec.nodes if n.name == "relay")
+    assert relay.respawn.enabled and relay.respawn.max == 3 and relay.respawn.delay_s == 0.2
+    ls = load_launch(LAUNCH_DIR / "demo_lockstep.yaml", {"out": "/tmp/o"})
+    assert ls.clock_mode == "lockstep" and ls.ticks == 400 and len(ls.nodes) == 3
+    assert next(n for n in ls.nodes if n.name == "source").params["gain"] == 3.0
+
+
+def test_inline_substitution_and_include_args(tmp_path):
+    write(tmp_path, "child.yaml", """\
+        args: {who: {doc: required}}
+        nodes:
+          - name: sink
+            module: ctroad.nodes.demo_sink
+            params: {out: "/tmp/$(arg who).txt"}
+            env: {LEVEL: 3}
+    """)
+    top = write(tmp_path, "top.yaml", """\
+        args: {name: bob}
+        include:
+          - {file: child.yaml, args: {who: $(arg name)}}
+    """)
+    spec = load_launch(top, {"name": "ann"})
+    assert spec.nodes[0].params["out"] == "/tmp/ann.txt" and spec.nodes[0].env == {"LEVEL": "3"}
+
+
+BAD = {
+    "unknown_key": ("nodes:\n  - name: sink\n    module: ctroad.nodes.demo_sink\n    respwn: true\n",
+                    r"bad\.yaml:4:5: nodes\[0\]: unknown key 'respwn' \(expected one of: name, module"),
+    "unknown_top_key": ("node:\n" + SINK, r"bad\.yaml:1:1: top level: unknown key 'node'"),
+    "wrong_type": ("nodes:\n  - name: sink\n    module: ctroad.nodes.demo_sink\n    respawn: {delay_s: soon}\n",
+                   r"bad\.yaml:4:24: nodes\[0\]\.respawn\.delay_s: expected seconds >= 0, got 'soon'"),
+    "wrong_type_bool": ("nodes:\n  - name: sink\n    module: ctroad.nodes.demo_sink\n    required: 1\n",
+                        r"bad\.yaml:4:15: nodes\[0\]\.required: expected true or false, got 1"),
+    "missing_module": ("nodes:\n  - name: sink\n    module: ctroad.nodes.no_such_node\n",
+                       r"bad\.yaml:3:13: nodes\[0\]\.module: module 'ctroad\.nodes\.no_such_node' not found"),
+    "missing_package": ("nodes:\n  - name: sink\n    module: nopkg_xyz.node\n",
+                        r"bad\.yaml:3:13: nodes\[0\]\.module: module 'nopkg_xyz\.node' cannot be found"),
+    "missing_function": ("nodes:\n  - name: sink\n    entry_point: ctroad.nodes.demo_sink:nothing\n",
+                         r"bad\.yaml:3:18: nodes\[0\]\.entry_point: module 'ctroad\.nodes\.demo_sink' defines no function 'nothing'"),
+    "both_module_and_entry": ("nodes:\n  - name: sink\n    module: a\n    entry_point: a:b\n",
+                              r"bad\.yaml:2:5: nodes\[0\]: node sink: give exactly one of 'module' or 'entry_point'"),
+    "missing_name": ("nodes:\n  - module: ctroad.nodes.demo_sink\n", r"bad\.yaml:2:5: nodes\[0\]: missing key 'name'"),
+    "duplicate_node": ("nodes:\n" + SINK + SINK, r"bad\.yaml:4: node name 'sink' is already used at .*bad\.yaml:2"),
+    "bad_remap": ("nodes:\n" + SINK + "    remap: {/demo/relayed: not-a-topic}\n",
+                  r"bad\.yaml:4:12: nodes\[0\]\.remap: bad topic name 'not-a-topic'"),
+    "unknown_arg_use": ("nodes:\n" + SINK + "    params: {out: $(arg nowhere)}\n",
+                        r"bad\.yaml:4:19: nodes\[0\]\.params\.out: \$\(arg nowhere\): no such argument \(declared: none\)"),
+    "required_arg": ("args: {out: {doc: x}}\nnodes:\n" + SINK, r"bad\.yaml: argument 'out' is required \(give out:=VALUE\)"),
+    "bad_clock": ("clock: {mode: lockstep, tick_ns: 0}\nnodes:\n" + SINK,
+                  r"bad\.yaml:1:34: clock\.tick_ns: expected an integer > 0 \(ns\), got 0"),
+    "bad_transport": ("bus: {transport: udp}\nnodes:\n" + SINK, r"bad\.yaml:1:18: bus\.transport: expected ipc or tcp, got 'udp'"),
+    "not_yaml": ("nodes: [\n", r"bad\.yaml:2:1: not valid YAML"),
+    "empty": ("", r"bad\.yaml: empty launch file"),
+    "no_nodes": ("args: {a: 1}\n", r"bad\.yaml: no nodes to launch"),
+    "missing_include": ("include: [nothere.yaml]\n", r"bad\.yaml:1:11: include: cannot read launch file .*nothere\.yaml"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_each_bad_file_has_its_own_error(tmp_path, case):
+    text, pattern = BAD[case]
+    with pytest.raises(LaunchError, match=pattern):
+        load_launch(write(tmp_path, "bad.yaml", text))
+
+
+def test_include_cycle_names_the_chain(tmp_path):
+    write(tmp_path, "a.yaml", "include: [b.yaml]\nnodes:\n" + SINK)
+    write(tmp_path, "b.yaml", "include: [a.yaml]\n")
+    with pytest.raises(LaunchError, match=r"b\.yaml:1:11: include\[0\]: include cycle: a\.yaml → b\.yaml → a\.yaml"):
+        load_launch(tmp_path / "a.yaml")
+
+
+def test_included_file_may_not_set_the_bus(tmp_path):
+    write(tmp_path, "child.yaml", "bus: {transport: tcp}\nnodes:\n" + SINK)
+    write(tmp_path, "top.yaml", "include: [child.yaml]\n")
+    with pytest.raises(LaunchError, match=r"child\.yaml:1:6: bus: allowed only in the top-level"):
+        load_launch(tmp_path / "top.yaml")
+
+
+def test_overrides():
+    assert parse_overrides(["a:=1", "b:=x", "c:=true", "d:=", "e:=[1"]) == \
+        {"a": 1, "b": "x", "c": True, "d": "", "e": "[1"}
+    with pytest.raises(LaunchError, match="expected name:=value"):
+        parse_overrides(["a=1"])
+    with pytest.raises(LaunchError, match=r"unknown argument 'nope' \(declared: rate_hz, count"):
+        load_launch(LAUNCH_DIR / "demo_graph.yaml", {"nope": 1})
+
+
+def test_cli_exits_2_and_starts_nothing(tmp_path, runtime_env):
+    marker = tmp_path / "sink_started.txt"
+    bad = write(tmp_path, "bad.yaml", f"""\
+        nodes:
+          - name: sink
+            module: ctroad.nodes.demo_sink
+            params: {{out: {marker}}}
+          - name: broken
+            module: ctroad.nodes.demo_relay
+            respawn: {{max: many}}
+    """)
+    r = ctroad("launch", str(bad), env=runtime_env)
+    assert r.returncode == 2
+    assert "ctroad launch: error:" in r.stderr and "nodes[1].respawn.max: expected an integer >= 0, got 'many'" in r.stderr
+    assert "[launch] started" not in r.stdout
+    assert not marker.exists()
+    ok = ctroad("launch", "--check", str(LAUNCH_DIR / "demo_graph.yaml"), env=runtime_env)
+    assert ok.returncode == 0 and "valid, 3 nodes" in ok.stdout
+
+
+@pytest.mark.parametrize("argv", [["launch"], ["topic"], ["topic", "echo"], ["topic", "hz"],
+                                  ["topic", "list"], ["node"], ["node", "list"]])
+def test_help_everywhere(argv, runtime_env):
+    r = ctroad(*argv, "--help", env=runtime_env)
+    assert r.returncode == 0 and "usage: ctroad" in r.stdout
+
+
+def test_introspection_without_a_graph_is_a_clear_error(runtime_env):
+    r = ctroad("node", "list", env=runtime_env)
+    assert r.returncode == 2 and "no running graph found" in r.stderr
