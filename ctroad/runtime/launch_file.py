@@ -21,6 +21,7 @@ column, the field, and what was expected. Format::
         env: {OMP_NUM_THREADS: 1}
         respawn: {delay_s: 0.5, max: 3}     # or true / false
         required: false                     # its exit stops the graph
+        joins_bus: true                     # false: a program that never reports ready
         argv: []                            # extra command-line arguments
 
 Only the top-level file may hold bus, clock, shutdown and ready_timeout_s.
@@ -68,6 +69,7 @@ class NodeSpec:
     env: dict = field(default_factory=dict)
     respawn: RespawnSpec = field(default_factory=RespawnSpec)
     required: bool = False
+    joins_bus: bool = True
     argv: list = field(default_factory=list)
 
 
@@ -195,7 +197,7 @@ def _check_module(f: _File, node: yaml.Node, fld: str, module: str, func: str | 
 
 
 def _node(f: _File, node: yaml.Node, fld: str) -> NodeSpec:
-    keys = ("name", "module", "entry_point", "params", "remap", "env", "respawn", "required", "argv")
+    keys = ("name", "module", "entry_point", "params", "remap", "env", "respawn", "required", "joins_bus", "argv")
     m = f.mapping(node, fld, keys)
     if "name" not in m:
         raise f.err(node, fld, "missing key 'name'")
@@ -248,6 +250,8 @@ def _node(f: _File, node: yaml.Node, fld: str) -> NodeSpec:
                                                "true, false or {delay_s, max}"))
     if "required" in m:
         spec.required = f.typed(m["required"], f"{fld}.required", bool, "true or false")
+    if "joins_bus" in m:
+        spec.joins_bus = f.typed(m["joins_bus"], f"{fld}.joins_bus", bool, "true or false")
     if "argv" in m:
         spec.argv = f.value(m["argv"], f"{fld}.argv")
         if not isinstance(spec.argv, list) or not all(isinstance(a, (str, int, float)) for a in spec.argv):

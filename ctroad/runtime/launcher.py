@@ -59,6 +59,8 @@ class Launcher:
         self._step = -1
         self._step_deadline = 0.0
         self.driver: LockstepDriver | None = None
+        # Nodes whose readiness (and lockstep acks) the graph waits for.
+        self.members = [n.name for n in spec.nodes if n.joins_bus]
 
     def log(self, text: str) -> None:
         with self.lock:
@@ -199,10 +201,10 @@ class Launcher:
                 self.log("every node has ended")
                 return
             if not self.started and not self.shutting_down:
-                if all(self.ready.get(n) == mp.pid for n, mp in self.nodes.items()):
+                missing = [n for n in self.members if self.ready.get(n) != self.nodes[n].pid]
+                if not missing:
                     self._start_graph(bus)
                 elif now > ready_deadline:
-                    missing = [n for n, mp in self.nodes.items() if self.ready.get(n) != mp.pid]
                     for n in missing:
                         self.failed[n] = f"not ready within {spec.ready_timeout_s:g} s"
                     self._begin_shutdown(f"not ready within {spec.ready_timeout_s:g} s: {', '.join(missing)}")
@@ -216,11 +218,11 @@ class Launcher:
 
     def _start_graph(self, bus: BusClient) -> None:
         self.started = True
-        self.log(f"all {len(self.nodes)} nodes ready: starting the graph")
+        self.log(f"all {len(self.members)} nodes ready: starting the graph")
         bus.send(START.name, encode(Start(str(os.getpid()), self.spec.clock_mode, time.time_ns())),
                  latched=True)
         if self.spec.clock_mode == "lockstep":
-            self.driver = LockstepDriver(list(self.nodes), self.spec.tick_ns, self.spec.ticks)
+            self.driver = LockstepDriver(self.members, self.spec.tick_ns, self.spec.ticks)
 
     def _drive(self, bus: BusClient) -> None:
         if self.driver.done:

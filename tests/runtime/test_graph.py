@@ -1,0 +1,174 @@
+"""The source → relay → sink graph as real processes on real sockets."""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import struct
+import time
+
+import pytest
+import zmq
+
+from ctroad.messages import encode
+from ctroad.messages.demo import DemoConfig
+from ctroad.messages.runtime import Heartbeat
+from ctroad.runtime.graphs import find_graph, running_graphs
+from ctroad.runtime.introspect import collect_heartbeats, messages
+from tests.runtime.conftest import LAUNCH_DIR, ctroad, pid_alive, wait_until
+
+GRAPH = LAUNCH_DIR / "demo_graph.yaml"
+READY = r"all 3 nodes ready: starting the graph"
+
+
+def take(it, n):
+    out = []
+    for m in it:
+        out.append(m)
+        if len(out) >= n:
+            break
+    return out
+
+
+def assert_all_gone(lg, timeout=10.0):
+    pids = lg.all_pids()
+    assert len(pids) >= 5, lg.output()        # launcher, bus and three nodes
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids), timeout), \
+        [p for p in pids if pid_alive(p)]
+
+
+def test_1khz_for_10s_loses_nothing_and_ctrl_c_leaves_no_process(launch, tmp_path, runtime_env):
+    out = tmp_path / "sink.txt"
+    lg = launch(GRAPH, "rate_hz:=1000", "count:=10000", f"out:={out}")
+    assert lg.wait_for(READY, 30), lg.output()
+    # Introspection against the live graph, while the traffic runs.
+    nodes = ctroad("node", "list", env=runtime_env)
+    assert nodes.returncode == 0 and all(re.search(rf"^{n}  pid \d+  running", nodes.stdout, re.M)
+                                         for n in ("source", "relay", "sink")), nodes.stdout
+    topics = ctroad("topic", "list", env=runtime_env).stdout
+    assert "/demo/data [ctroad/DemoSample]  publishers: source  subscribers: relay" in topics
+    hz = ctroad("topic", "hz", "/demo/data", "-n", "1", env=runtime_env)
+    rate = float(re.search(r"([\d.]+) Hz", hz.stdout).group(1))
+    assert rate > 100, hz.stdout              # ~1000; loose: the machine is shared
+    echo = ctroad("topic", "echo", "/demo/relayed", "-n", "2", env=runtime_env)
+    assert echo.stdout.count("ctroad/DemoSample{seq: ") == 2
+    assert lg.wait_for(r"\[sink\] info: received all 10000 samples", 60), lg.output()[-3000:]
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0, lg.output()[-3000:]
+    seqs = [int(line.split()[0]) for line in out.read_text().splitlines()]
+    assert sorted(seqs) == list(range(1, 10001))
+    assert "shutdown: sending SIGINT to sink, relay, source" in lg.output()
+    assert_all_gone(lg)
+    assert running_graphs() == []
+
+
+def test_kill_9_of_a_respawning_node_brings_it_back(launch, runtime_env):
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    # A latched topic reaches a subscriber that joins long after it was published.
+    assert take(messages(bus, "/demo/config", timeout_s=5), 1) == [DemoConfig(1.0, "source")]
+    old = lg.child_pids()["relay"][0]
+    os.kill(old, signal.SIGKILL)
+    assert lg.wait_for(rf"relay \(pid {old}\) killed by SIGKILL", 10)
+    assert lg.wait_for(r"respawned relay \(pid \d+\)", 10), lg.output()
+    new = lg.child_pids()["relay"][-1]
+    assert new != old and lg.wait_for(rf"relay \(pid {new}\) is ready again", 15), lg.output()
+    assert lg.wait_for(r"\[relay\] info: gain 1.0", 10, count=2)   # latched config again
+    assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5
+    lg.signal(signal.SIGTERM)
+    assert lg.wait(30) == 1                   # a node failed (it was killed), and says so
+    assert "failed: relay killed by SIGKILL" in lg.output()
+    assert_all_gone(lg)
+
+
+def test_kill_9_of_the_launcher_leaves_no_node_behind(launch):
+    lg = launch(GRAPH, "rate_hz:=100")
+    assert lg.wait_for(READY, 30), lg.output()
+    pids = lg.all_pids()
+    os.kill(lg.pid, signal.SIGKILL)
+    lg.wait(5)
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids), 10), \
+        [p for p in pids if pid_alive(p)]
+
+
+def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    ctx = zmq.Context()
+    pub = ctx.socket(zmq.XPUB)
+    pub.setsockopt(zmq.LINGER, 1000)
+    try:
+        pub.connect(bus.pub)
+        assert pub.poll(5000), "the proxy never subscribed"   # wait out the slow joiner
+        pub.recv()
+        header = struct.pack("<QqB", 1, 0, 0) + b"attacker/1"
+        wrong = encode(Heartbeat("evil", 1, "running", 0))
+        for i in range(10):
+            pub.send_multipart([b"/demo/data\x00", os.urandom(30)])                 # bad framing
+            pub.send_multipart([b"/demo/data\x00", header, os.urandom(50 + i)])     # bad body
+            pub.send_multipart([b"/demo/data\x00", struct.pack("<QqB", 100 + i, 0, 0)
+                                + b"attacker/2", wrong])                            # wrong type
+    finally:
+        pub.close()
+        ctx.term()
+
+    def relay_errors():
+        hb = collect_heartbeats(bus, 0.7).get("relay")
+        return hb.decode_errors if hb else 0
+    assert wait_until(lambda: relay_errors() >= 21, 10), relay_errors()
+    assert lg.output().count("[relay] warning: dropped bad message on /demo/data") == 1
+    assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5   # still serving
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0, lg.output()[-2000:]
+    assert_all_gone(lg)
+
+
+def test_lockstep_runs_give_identical_outputs(launch, tmp_path):
+    outs = []
+    for i in range(2):
+        out = tmp_path / f"run{i}.txt"
+        lg = launch(LAUNCH_DIR / "demo_lockstep.yaml", f"out:={out}")
+        assert lg.wait(60) == 0, lg.output()[-3000:]
+        assert "lockstep run of 400 ticks complete" in lg.output()
+        assert_all_gone(lg)
+        outs.append(out.read_text())
+    lines = outs[0].splitlines()
+    assert len(lines) == 200 and lines[-1].split()[2] == "400000000"   # 500 Hz over 0.4 s simulated
+    assert outs[0] == outs[1]
+
+
+def test_tcp_bus_on_loopback(launch, tmp_path):
+    out = tmp_path / "sink.txt"
+    top = tmp_path / "tcp.yaml"
+    top.write_text(f"bus: {{transport: tcp}}\ninclude:\n  - file: {GRAPH}\n"
+                   f"    args: {{count: 50, rate_hz: 200, out: {out}}}\n")
+    lg = launch(top)
+    assert lg.wait_for(r"received all 50 samples", 30), lg.output()
+    assert re.search(r"bus tcp://127\.0\.0\.1:\d+ \| tcp://127\.0\.0\.1:\d+", lg.output())
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0
+    assert len(out.read_text().splitlines()) == 50
+
+
+@pytest.mark.parametrize("how", ["second_signal", "timeout"])
+def test_shutdown_escalates(launch, how):
+    timeout = 30 if how == "second_signal" else 1
+    lg = launch(LAUNCH_DIR / "demo_stubborn.yaml", f"sigint_timeout_s:={timeout}")
+    assert lg.wait_for(r"all 1 nodes ready", 30), lg.output()
+    t0 = time.monotonic()
+    lg.signal(signal.SIGTERM)                  # SIGTERM to the launcher acts like Ctrl-C
+    assert lg.wait_for(r"sending SIGINT to stubborn, sink", 10)
+    if how == "second_signal":
+        assert lg.wait_for(r"sink \(pid \d+\) exited with code 0", 10)
+        lg.signal(signal.SIGINT)               # a second Ctrl-C: do not wait 30 s
+        assert lg.wait_for(r"second signal: escalating now", 10)
+    else:
+        assert lg.wait_for(r"shutdown: still running after 1 s: stubborn", 10)
+    assert lg.wait_for(r"sending SIGTERM to stubborn", 10)
+    assert lg.wait(15) == 0, lg.output()
+    assert time.monotonic() - t0 < 15
+    assert re.search(r"stubborn \(pid \d+\) killed by SIGTERM", lg.output())
+    pids = lg.all_pids()
+    assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
