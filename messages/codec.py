@@ -12,13 +12,16 @@ Wire form of a message body (one msgpack value)::
 
     [type_name: str, version: int, {field: value, ...}]
 
-numpy arrays travel as msgpack extension 1 holding ``[dtype.str, shape, raw bytes]``
-(C order); a nested message travels as extension 2 holding its own body. Nothing is
+numpy arrays travel as msgpack extension 1 holding ``u8 len, dtype.str, u8 ndim,
+ndim × i64 shape, raw bytes`` (little-endian header; data in C order, in the array's
+own dtype, byte order included); a nested message travels as extension 2 holding its own body. Nothing is
 ever pickled: decoding only builds registered dataclasses from plain values.
 """
 from __future__ import annotations
 
 import dataclasses
+import math
+import struct
 import types
 import typing
 from typing import Any, Callable, ClassVar
@@ -36,6 +39,7 @@ _EXT_NDARRAY = 1
 _EXT_MESSAGE = 2
 
 _TYPES: dict[str, type["Message"]] = {}
+_DTYPES: dict[bytes, np.dtype] = {}   # parsed dtype strings: np.dtype() costs ~1 µs
 
 
 class DecodeError(CtroadError):
@@ -90,8 +94,10 @@ def _default(obj: Any) -> Any:
             raise TypeError("numpy arrays of dtype object cannot be sent")
         # Not ascontiguousarray: it turns 0-d arrays into 1-d ones.
         arr = obj if obj.flags.c_contiguous else obj.copy(order="C")
-        return msgpack.ExtType(_EXT_NDARRAY, msgpack.packb(
-            [arr.dtype.str, list(arr.shape), arr.tobytes()], use_bin_type=True))
+        ds = arr.dtype.str.encode()
+        # A flat binary header, not a nested msgpack: half the cost on the hot path.
+        head = struct.pack(f"<B{len(ds)}sB{arr.ndim}q", len(ds), ds, arr.ndim, *arr.shape)
+        return msgpack.ExtType(_EXT_NDARRAY, head + arr.tobytes())
     if isinstance(obj, Message):
         return msgpack.ExtType(_EXT_MESSAGE, encode(obj))
     if isinstance(obj, np.generic):
@@ -117,17 +123,26 @@ def encode(msg: Message) -> bytes:
 def _ext_hook(code: int, data: bytes) -> Any:
     if code == _EXT_NDARRAY:
         try:
-            dtype_s, shape, raw = msgpack.unpackb(data, raw=False)
-            dtype = np.dtype(dtype_s)
-            shape = tuple(int(s) for s in shape)
+            n = data[0]
+            ds = data[1:1 + n]
+            ndim = data[1 + n]
+            shape = struct.unpack_from(f"<{ndim}q", data, 2 + n)
+            dtype = _DTYPES.get(ds)
+            if dtype is None:
+                dtype = np.dtype(ds.decode("ascii"))
+                if dtype.hasobject:
+                    raise _Invalid("array of dtype object refused")
+                if len(_DTYPES) < 256:  # bounded: garbage must not grow it forever
+                    _DTYPES[ds] = dtype
+        except _Invalid:
+            raise
         except Exception as exc:  # any malformation of the extension payload
             raise _Invalid(f"malformed array: {exc}") from None
-        if dtype.hasobject:
-            raise _Invalid("array of dtype object refused")
-        if not isinstance(raw, bytes) or len(raw) != int(np.prod(shape, dtype=np.int64)) * dtype.itemsize:
+        start = 2 + n + 8 * ndim
+        if min(shape, default=0) < 0 or len(data) - start != math.prod(shape) * dtype.itemsize:
             raise _Invalid(f"array bytes do not match dtype {dtype.str} and shape {shape}")
         # Read-only view on the frame: no copy on the hot path.
-        return np.frombuffer(raw, dtype=dtype).reshape(shape)
+        return np.frombuffer(data, dtype=dtype, offset=start).reshape(shape)
     if code == _EXT_MESSAGE:
         return _decode_obj(data)
     raise _Invalid(f"unknown msgpack extension {code}")

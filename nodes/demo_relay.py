@@ -31,5 +31,10 @@ class DemoRelay(Node):
         self.out.publish(dataclasses.replace(msg, value=msg.value * self.gain))
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """Entry point (``entry_point: ctroad.nodes.demo_relay:main`` in a launch file)."""
     run_node(DemoRelay, "demo_relay")
+
+
+if __name__ == "__main__":
+    main()

@@ -40,5 +40,10 @@ class DemoSink(Node):
             self.file.close()
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """Entry point (``entry_point: ctroad.nodes.demo_sink:main`` in a launch file)."""
     run_node(DemoSink, "demo_sink")
+
+
+if __name__ == "__main__":
+    main()

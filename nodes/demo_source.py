@@ -40,5 +40,10 @@ class DemoSource(Node):
         self.release(msg.seq)
 
 
-if __name__ == "__main__":
+def main() -> None:
+    """Entry point (``entry_point: ctroad.nodes.demo_source:main`` in a launch file)."""
     run_node(DemoSource, "demo_source")
+
+
+if __name__ == "__main__":
+    main()

@@ -10,10 +10,15 @@ the name makes ZeroMQ's prefix matching exact (``/a`` does not match ``/ab``); t
 suffix is only used by the readiness probe. Receivers use (sender, seq) to count
 messages lost on the way (gaps) and to drop latched re-sends they already have.
 
-Publishers use an XPUB socket, so they see subscriptions as they arrive and can re-send
-their latched messages to late joiners; the proxy's XSUB subscribes to everything, so a
-publisher never filters out a message for a subscriber whose subscription is still
-travelling (the slow joiner); each node proves its own path with a probe round trip.
+Publishers use an XPUB socket in manual mode. They see every subscription as it
+arrives (and re-send their latched messages to late joiners), and on the first one from
+the proxy they subscribe the proxy's pipe to *everything*: a publisher then never
+filters out a message for a subscriber whose subscription is still travelling (the
+slow joiner); the proxy's XPUB does all the filtering. (Measured with libzmq 4.3.5: a
+bound XSUB does not replay its subscriptions to publishers that connect later, so
+"the proxy subscribes to everything" alone is not enough.) Each node proves its path
+with a probe round trip: its probe comes back only once its publisher passes everything
+and its own subscriptions, sent before the probe's, are at the proxy.
 """
 from __future__ import annotations
 
@@ -159,6 +164,7 @@ class BusClient:
         pub.setsockopt(zmq.SNDHWM, self.hwm)
         pub.setsockopt(zmq.RCVHWM, self.hwm)
         pub.setsockopt(zmq.XPUB_VERBOSE, 1)   # every late joiner's subscribe reaches us
+        pub.setsockopt(zmq.XPUB_MANUAL, 1)    # we decide the filter: pass all (see top)
         pub.setsockopt(zmq.XPUB_NODROP, 1)    # full queue → EAGAIN, so drops are counted
         pub.connect(self.address.pub)
         sub = self.ctx.socket(zmq.SUB)
@@ -205,8 +211,15 @@ class BusClient:
         return True
 
     def send_probe(self) -> None:
-        """Send the readiness probe to ourselves (see `handle_probe`)."""
+        """Send the readiness probe to ourselves (see `handle_probe`).
+
+        Each attempt also re-sends the probe subscription (SUB sockets do not dedupe):
+        the proxy forwards it to every publisher connected by then, ours included, so
+        our publisher gets a first subscription (and opens its filter) however late
+        its connection came up.
+        """
         from ctroad.messages.runtime import PROBE_NAME
+        self.sub.setsockopt(zmq.SUBSCRIBE, wire_prefix(PROBE_NAME, self.ident))
         self.send(PROBE_NAME, b"", suffix=self.ident)
 
     def handle_probe(self, frame: Frame) -> bool:
@@ -223,6 +236,9 @@ class BusClient:
     def handle_subscriptions(self) -> int:
         """Read subscription frames from the XPUB; re-send latched messages they ask for.
 
+        Call it often (every loop turn): until the first subscription is read, this
+        publisher sends nothing.
+
         Returns the number of latched messages re-sent.
         """
         self._need()
@@ -232,6 +248,8 @@ class BusClient:
                 sub = self.pub.recv(zmq.NOBLOCK)
             except zmq.Again:
                 return resent
+            # Whatever it says, open the pipe it came on (the proxy) to every topic.
+            self.pub.setsockopt(zmq.SUBSCRIBE, b"")
             if not sub or sub[0] != 1:
                 continue  # unsubscribe
             prefix = sub[1:]

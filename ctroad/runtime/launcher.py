@@ -152,6 +152,7 @@ class Launcher:
                 self.failed["bus"] = "did not start"
                 return False
             bus.send_probe()
+            bus.handle_subscriptions()
             if bus.sub.poll(20):
                 f = split(bus.sub.recv_multipart())
                 bus.handle_probe(f)
@@ -211,8 +212,7 @@ class Launcher:
             events = dict(poller.poll(20))
             if bus.sub in events:
                 self._drain(bus)
-            if bus.pub in events:
-                bus.handle_subscriptions()   # late joiners get the latched Start
+            bus.handle_subscriptions()   # late joiners get the latched Start (every turn: see Node)
             if self.driver is not None and not self.shutting_down:
                 self._drive(bus)
 

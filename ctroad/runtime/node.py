@@ -360,8 +360,9 @@ class Node:
                     self._dispatch(frames)
                     if self._stopping:
                         break
-            if bus.pub in events:
-                bus.handle_subscriptions()
+            # Every turn, not only on POLLIN: an XPUB may hold subscriptions replayed on
+            # attach without signalling them until it is next used.
+            bus.handle_subscriptions()
             if wake_r.fileno() in events:
                 try:
                     wake_r.recv(4096)

@@ -36,8 +36,8 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
     back.setsockopt(zmq.XPUB_VERBOSE, 1)
     front.bind(pub_addr)
     back.bind(sub_addr)
-    # Subscribe to everything upstream: publishers then never drop a message for a
-    # subscriber whose subscription has not reached them yet; filtering happens here.
+    # The XSUB filters what it receives by its own subscriptions: take everything and
+    # let the XPUB side filter per subscriber. (Publishers open their own filter: bus.py.)
     front.send(b"\x01")
     signal.signal(signal.SIGTERM, _raise_stop)
     signal.signal(signal.SIGINT, _raise_stop)

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+import struct
+
 import msgpack
 import numpy as np
 import pytest
@@ -56,8 +58,12 @@ def _body(type_name, version, fields):
     return msgpack.packb([type_name, version, fields], use_bin_type=True)
 
 
-GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5,
-        "payload": msgpack.ExtType(1, msgpack.packb(["|u1", [2], b"ab"], use_bin_type=True))}
+def _arr(dtype: bytes, shape: tuple, raw: bytes) -> msgpack.ExtType:
+    return msgpack.ExtType(1, struct.pack(f"<B{len(dtype)}sB{len(shape)}q", len(dtype), dtype,
+                                          len(shape), *shape) + raw)
+
+
+GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5, "payload": _arr(b"|u1", (2,), b"ab")}
 
 
 @pytest.mark.parametrize("body, reason", [
@@ -70,10 +76,11 @@ GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5,
     (_body("ctroad/DemoSample", 1, {**GOOD, "seq": "one"}), "field seq: expected int, got str"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "seq": True}), "field seq: expected int, got bool"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "payload": [1, 2]}), "expected numpy array"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(
-        1, msgpack.packb(["<f8", [3], b"ab"], use_bin_type=True))}), "do not match"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(
-        1, msgpack.packb(["|O", [1], b"abcdefgh"], use_bin_type=True))}), "dtype object"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"<f8", (3,), b"ab")}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"<f8", (-1, -2), b"ab")}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"|O", (1,), b"abcdefgh")}), "dtype object"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"zz9", (1,), b"a")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(1, b"\x05ab")}), "malformed array"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(7, b"")}), "unknown msgpack extension"),
     (_body("ctroad/DemoConfig", 1, {"gain": 1.0, "label": "x"}), "expected message type 'ctroad/DemoSample'"),
 ])

@@ -5,6 +5,8 @@ import os
 import re
 import signal
 import struct
+import subprocess
+import sys
 import time
 
 import pytest
@@ -75,11 +77,49 @@ def test_kill_9_of_a_respawning_node_brings_it_back(launch, runtime_env):
     new = lg.child_pids()["relay"][-1]
     assert new != old and lg.wait_for(rf"relay \(pid {new}\) is ready again", 15), lg.output()
     assert lg.wait_for(r"\[relay\] info: gain 1.0", 10, count=2)   # latched config again
+
+    def sink_count():
+        counts = re.findall(r"\[sink\] info: received (\d+) samples", lg.output())
+        return int(counts[-1]) if counts else 0
+    resumed_from = sink_count()
+    # The sink, subscribed long before the new relay existed, gets its traffic again
+    # (checked before anything else subscribes to /demo/relayed: a fresh subscription
+    # would reach the new relay and hide a publisher that filters on stale knowledge).
+    assert wait_until(lambda: sink_count() > resumed_from + 200, 10), lg.output()[-2000:]
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5
     lg.signal(signal.SIGTERM)
     assert lg.wait(30) == 1                   # a node failed (it was killed), and says so
     assert "failed: relay killed by SIGKILL" in lg.output()
     assert_all_gone(lg)
+
+
+def test_a_publisher_joining_late_loses_nothing(launch, tmp_path, runtime_env):
+    """The slow joiner on the publisher side: a source started long after the sink and
+    relay subscribed sends from its very first message, and nothing is lost."""
+    out = tmp_path / "sink.txt"
+    top = tmp_path / "no_source.yaml"
+    top.write_text(f"""\
+nodes:
+  - name: sink
+    module: ctroad.nodes.demo_sink
+    params: {{out: {out}, expect: 300}}
+  - name: relay
+    module: ctroad.nodes.demo_relay
+""")
+    lg = launch(top)
+    assert lg.wait_for(r"all 2 nodes ready", 30), lg.output()
+    env = {**runtime_env, "CTROAD_NODE_NAME": "late_source",
+           "CTROAD_PARAMS": '{"count": 300, "rate_hz": 1000.0}'}
+    src = subprocess.Popen([sys.executable, "-m", "ctroad.nodes.demo_source"], env=env,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        assert lg.wait_for(r"\[sink\] info: received all 300 samples", 20), lg.output()[-2000:]
+    finally:
+        src.kill()
+        src.wait(10)
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0
+    assert sorted(int(x.split()[0]) for x in out.read_text().splitlines()) == list(range(1, 301))
 
 
 def test_kill_9_of_the_launcher_leaves_no_node_behind(launch):
@@ -139,16 +179,34 @@ def test_lockstep_runs_give_identical_outputs(launch, tmp_path):
     assert outs[0] == outs[1]
 
 
-def test_tcp_bus_on_loopback(launch, tmp_path):
+def test_tcp_bus_entry_point_remap_and_env(launch, tmp_path):
     out = tmp_path / "sink.txt"
     top = tmp_path / "tcp.yaml"
-    top.write_text(f"bus: {{transport: tcp}}\ninclude:\n  - file: {GRAPH}\n"
-                   f"    args: {{count: 50, rate_hz: 200, out: {out}}}\n")
+    top.write_text(f"""\
+bus: {{transport: tcp}}
+nodes:
+  - name: source
+    module: ctroad.nodes.demo_source
+    params: {{count: 50, rate_hz: 200}}
+    remap: {{/demo/data: /demo/raw}}
+  - name: relay
+    entry_point: ctroad.nodes.demo_relay:main
+    remap: {{/demo/data: /demo/raw}}
+    env: {{CTROAD_TEST_MARK: relay-env-ok}}
+  - name: sink
+    entry_point: ctroad.nodes.demo_sink:main
+    params: {{out: {out}, expect: 50}}
+""")
     lg = launch(top)
     assert lg.wait_for(r"received all 50 samples", 30), lg.output()
     assert re.search(r"bus tcp://127\.0\.0\.1:\d+ \| tcp://127\.0\.0\.1:\d+", lg.output())
+    relay_pid = lg.child_pids()["relay"][0]
+    environ = open(f"/proc/{relay_pid}/environ", "rb").read().split(b"\0")
+    assert b"CTROAD_TEST_MARK=relay-env-ok" in environ
+    topics = ctroad("topic", "list", env=dict(os.environ)).stdout
+    assert "/demo/raw [ctroad/DemoSample]  publishers: source  subscribers: relay" in topics
     lg.signal(signal.SIGINT)
-    assert lg.wait(30) == 0
+    assert lg.wait(30) == 0, lg.output()
     assert len(out.read_text().splitlines()) == 50
 
 

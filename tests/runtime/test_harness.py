@@ -80,3 +80,13 @@ def test_parameters_are_checked_for_type(tmp_path):
 def test_unread_parameters_are_reported(capsys):
     NodeHarness(DemoRelay, params={"typo_param": 1})
     assert "never read: typo_param" in capsys.readouterr().err
+
+
+def test_gaps_are_counted_per_sender():
+    h = NodeHarness(DemoRelay)
+    body = encode(DemoSample(1, 0, 1.0, PAYLOAD))
+    h.feed_body("/demo/data", body, sender="a/1")        # seq 1
+    h._seq += 3                                           # seqs 2, 3, 4 lost on the way
+    h.feed_body("/demo/data", body, sender="a/1")        # seq 5
+    h.feed_body("/demo/data", body, sender="b/2")        # another sender: its first message
+    assert h.node._seq.gaps == 3 and len(h.sent(DEMO_RELAYED)) == 3
