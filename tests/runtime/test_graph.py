@@ -60,6 +60,7 @@ def test_1khz_for_10s_loses_nothing_and_ctrl_c_leaves_no_process(launch, tmp_pat
     seqs = [int(line.split()[0]) for line in out.read_text().splitlines()]
     assert sorted(seqs) == list(range(1, 10001))
     assert "shutdown: sending SIGINT to sink, relay, source" in lg.output()
+    assert "respawning" not in lg.output()    # relay has respawn on: not once shutdown began
     assert_all_gone(lg)
     assert running_graphs() == []
 
@@ -228,5 +229,51 @@ def test_shutdown_escalates(launch, how):
     assert lg.wait(15) == 0, lg.output()
     assert time.monotonic() - t0 < 15
     assert re.search(r"stubborn \(pid \d+\) killed by SIGTERM", lg.output())
+    pids = lg.all_pids()
+    assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
+
+
+def test_respawn_cap_and_required_node_end_the_graph_with_a_failure(launch, tmp_path):
+    top = tmp_path / "crashy.yaml"
+    top.write_text("""\
+nodes:
+  - name: sink
+    module: ctroad.nodes.demo_sink
+  - name: relay
+    module: ctroad.nodes.demo_relay
+    params: {crash_after: 30}
+    respawn: {delay_s: 0.1, max: 1}
+    required: true
+  - name: source
+    module: ctroad.nodes.demo_source
+    params: {rate_hz: 300.0}
+""")
+    lg = launch(top)
+    assert lg.wait(30) == 1, lg.output()
+    out = lg.output()
+    assert "respawning relay in 0.1 s (1/1 respawns)" in out
+    assert "not respawning relay: cap of 1 respawns reached" in out
+    assert "shutdown: required node relay ended" in out
+    assert "[relay] error: crashed:" in out and "crash_after reached" in out
+    assert re.search(r"failed: relay exited with code 1", out)
+    assert_all_gone(lg)
+
+
+def test_a_node_never_ready_fails_the_launch(launch, tmp_path):
+    top = tmp_path / "never.yaml"
+    top.write_text("""\
+ready_timeout_s: 1
+shutdown: {sigint_timeout_s: 0.5, sigterm_timeout_s: 2}
+nodes:
+  - name: mute
+    module: ctroad.nodes.demo_stubborn
+  - name: sink
+    module: ctroad.nodes.demo_sink
+""")
+    lg = launch(top)
+    assert lg.wait(30) == 1, lg.output()
+    out = lg.output()
+    assert "shutdown: not ready within 1 s: mute" in out and "all 2 nodes ready" not in out
+    assert "failed: mute not ready within 1 s" in out
     pids = lg.all_pids()
     assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
