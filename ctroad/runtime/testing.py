@@ -10,16 +10,14 @@ duplicate/gap tracking, decode validation), only the sockets are replaced.
 """
 from __future__ import annotations
 
-import struct
 from typing import Any
 
 from ctroad.messages import Message, Topic, decode, encode
-from ctroad.runtime.bus import Frame, wire_prefix
+from ctroad.runtime.bus import Frame, make_frame
 from ctroad.runtime.clock import LOCKSTEP
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.node import Node
 
-_HEADER = struct.Struct("<QqB")
 
 
 class MemoryTransport:
@@ -72,8 +70,8 @@ class NodeHarness:
     def feed_body(self, wire_name: str, body: bytes, sender: str = "test/0") -> None:
         """Deliver one body on `wire_name`, correctly framed."""
         self._seq += 1
-        header = _HEADER.pack(self._seq, self.node.clock.now_ns(), 0) + sender.encode()
-        self.feed_frames([wire_prefix(wire_name), header, body])
+        self.feed_frames([make_frame(wire_name, self._seq, self.node.clock.now_ns(), 0,
+                                     sender.encode(), body)])
 
     def feed(self, topic: Topic, msg: Message) -> None:
         """Deliver `msg` on `topic` (after the node's remapping)."""

@@ -1,0 +1,42 @@
+"""Goal functions GF_x: the configuration a group would rather be in.
+
+The paper has two kinds: *fixed* (the waist upright, (0, 0)) and *periodic* (an
+animation plus an interpolator: the arm swing). ctroad phase-locks periodic goals
+to the distance walked rather than to time, so the arms swing in step with the
+legs whatever the speed, and stand still when the avatar does.
+"""
+from __future__ import annotations
+
+from typing import Protocol
+
+import numpy as np
+
+from ctroad.motion.clips import Clip
+
+
+class GoalFunction(Protocol):
+    def sample(self, times_s: np.ndarray, distances_m: np.ndarray) -> np.ndarray:
+        """(n,) key-frame times and walked distances -> (n, dof) goal configurations."""
+
+
+class FixedGoal:
+    def __init__(self, value):
+        self.value = np.asarray(value, dtype=float)
+
+    def sample(self, times_s, distances_m):
+        return np.broadcast_to(self.value, (len(np.atleast_1d(times_s)), self.value.size)).copy()
+
+
+class PeriodicGoal:
+    """clip(distance / stride_length + phase_offset)."""
+
+    def __init__(self, clip: Clip, stride_length: float, phase_offset: float = 0.0):
+        if not clip.periodic:
+            raise ValueError(f"clip {clip.name!r} is not periodic")
+        self.clip = clip
+        self.stride_length = float(stride_length)
+        self.phase_offset = float(phase_offset)
+
+    def sample(self, times_s, distances_m):
+        phase = np.atleast_1d(np.asarray(distances_m, dtype=float)) / self.stride_length + self.phase_offset
+        return self.clip.sample(phase)

@@ -1,0 +1,173 @@
+"""Collision queries for one group along one segment of key frames.
+
+A local planner plans group ``x`` over key frames ``t_0 … t_n`` on top of what
+the groups above it already decided (the root path; for an arm, also the waist's
+key frames). :class:`SegmentContext` turns "is configuration q free at depth d"
+and "is the motion from q_a at d-1 to q_b at d free" into clearance queries.
+
+The motion check is exact, not sampled: between two key frames playback
+interpolates every DOF linearly, so no point of the group moves further than
+``B = sum_j L_j |dq_j|`` (``L_j``: the farthest any of the group's points can be
+from DOF j's joint). If the clearances at the two ends add up to more than B,
+every intermediate configuration is collision-free; otherwise the motion is
+bisected (one more check per midpoint) up to a depth limit.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ctroad.avatar.kinematics import Kinematics
+from ctroad.avatar.skeleton import Skeleton
+from ctroad.collision.checker import CollisionChecker
+
+
+def lipschitz(skeleton: Skeleton, group: str) -> np.ndarray:
+    """(D,) bound on how far (m) a point of `group`'s shapes moves per unit of each DOF."""
+    joints = skeleton.joints
+    shapes = [skeleton.shapes[s] for s in skeleton.group_shapes(group)]
+    out = np.zeros(len(skeleton.dof_index))
+
+    def chain(joint: str) -> list[str]:
+        names = []
+        while joint is not None:
+            names.append(joint)
+            joint = joints[joint].parent
+        return names
+
+    for shape in shapes:
+        path = chain(shape.joint)  # shape's joint up to the root
+        reach = float(np.linalg.norm(shape.local[:3, 3])) + shape.bound_radius
+        # walk up: reach from each ancestor's origin = offsets below it + the shape
+        for name in path:
+            for dof in joints[name].dofs:
+                i = skeleton.dof_index[dof]
+                lj = 1.0 if skeleton.dofs[dof].kind == "translation" else reach
+                out[i] = max(out[i], lj)
+            reach += float(np.linalg.norm(joints[name].offset))
+    return out
+
+
+class SelfCollisionCache:
+    """An arm's self-collision results, kept across calls.
+
+    Self-collision of an arm with the torso, shoulders, neck and head depends on
+    the arm's own DOFs only (not on time, the root or the waist), so the clearance
+    of a configuration and the verdict on a motion between two configurations are
+    computed once for the activity graph's life. Bounded: cleared past `limit`."""
+
+    def __init__(self, limit: int = 200_000):
+        self.limit = limit
+        self.nodes: dict[bytes, float] = {}
+        self.edges: dict[tuple[bytes, bytes], bool] = {}
+
+    def trim(self) -> None:
+        if len(self.nodes) + len(self.edges) > self.limit:
+            self.nodes.clear()
+            self.edges.clear()
+
+
+class SegmentContext:
+    """Clearance and motion queries for `group` at depths 0..n of one segment.
+
+    parents: (n+1, D) full configurations holding the already-planned groups
+    (root, and the waist for an arm) at each key frame; other entries unused.
+    """
+
+    def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
+                 lipschitz_env: np.ndarray, lipschitz_self: np.ndarray,
+                 self_cache: SelfCollisionCache | None = None):
+        self.checker = checker
+        self.kin: Kinematics = checker.kin
+        self.group = group
+        self.parents = np.asarray(parents, dtype=float)
+        self.sl = checker.skeleton.group_slice(group)
+        self._base = self.kin.group_base(group, self.parents)  # (n+1, 4, 4)
+        self._has_self = bool(checker._self_pairs.get(group))
+        self._self = self_cache if self_cache is not None else SelfCollisionCache()
+        self._l_env = lipschitz_env.copy()
+        self._l_self = lipschitz_self
+        # Root translation is bounded by its Euclidean length, not per axis.
+        self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
+        self._l_env[self._xz] = 0.0
+
+    @property
+    def depth(self) -> int:
+        return len(self.parents) - 1
+
+    # -- configurations ------------------------------------------------------------------
+    def clearance(self, depth: int, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(m, dof) group configurations at key frame `depth` -> (env (m,), self (m,)).
+        Counts m collision checks (self-collision is cached per configuration)."""
+        configs = np.atleast_2d(configs)
+        local = self.kin.group_shapes_local(self.group, configs)
+        env = self.checker.env_clearance(self.group, self._base[depth][None, None] @ local)
+        return env, self._self_clearance(configs, local)
+
+    def _self_clearance(self, configs: np.ndarray, local: np.ndarray) -> np.ndarray:
+        out = np.full(len(configs), self.checker.cap)
+        if not self._has_self:
+            return out
+        keys = [c.tobytes() for c in configs]
+        todo = [i for i, k in enumerate(keys) if k not in self._self.nodes]
+        if todo:
+            values = self.checker.self_clearance(self.group, local[todo])
+            for i, v in zip(todo, values):
+                self._self.nodes[keys[i]] = float(v)
+        for i, k in enumerate(keys):
+            out[i] = self._self.nodes[k]
+        return out
+
+    # -- motions -------------------------------------------------------------------------
+    def motion_bounds(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[float, float]:
+        """(B_env, B_self): bounds on any point's displacement over the motion, in
+        the world and relative to the avatar's own torso."""
+        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq[self.sl] = np.abs(qb - qa)
+        b_env = float(np.hypot(*dq[self._xz]) + dq @ self._l_env)
+        b_self = float(dq[self.sl] @ self._l_self[self.sl])
+        return b_env, b_self
+
+    def motion_free(self, depth: int, qa: np.ndarray, qb: np.ndarray, ca: tuple[float, float],
+                    cb: tuple[float, float], max_depth: int) -> bool:
+        """Is the interpolated motion from qa (key frame depth-1, clearances ca) to qb
+        (key frame depth, clearances cb) collision-free at every instant?"""
+        b_env, b_self = self.motion_bounds(depth, qa, qb)
+        if not self._certify_env(depth, qa, qb, 0.0, 1.0, ca[0], cb[0], b_env, max_depth):
+            return False
+        if not self._has_self or ca[1] + cb[1] > b_self:
+            return True
+        key = (qa.tobytes(), qb.tobytes())
+        ok = self._self.edges.get(key)
+        if ok is None:
+            ok = self._certify_self(qa, qb, ca[1], cb[1], b_self, max_depth)
+            self._self.edges[key] = ok
+            self._self.trim()
+        return ok
+
+    def _certify_env(self, depth, qa, qb, s0, s1, ca, cb, bound, levels) -> bool:
+        if ca + cb > bound:
+            return True
+        if levels == 0 or ca <= 0 or cb <= 0:
+            return False
+        sm = (s0 + s1) / 2
+        qm = (qa + qb) / 2
+        p = (1 - sm) * self.parents[depth - 1] + sm * self.parents[depth]
+        base = self.kin.group_base(self.group, p[None, :])[0]
+        local = self.kin.group_shapes_local(self.group, qm[None, :])
+        cm = float(self.checker.env_clearance(self.group, base[None, None] @ local)[0])
+        if cm <= 0:
+            return False
+        return (self._certify_env(depth, qa, qm, s0, sm, ca, cm, bound / 2, levels - 1)
+                and self._certify_env(depth, qm, qb, sm, s1, cm, cb, bound / 2, levels - 1))
+
+    def _certify_self(self, qa, qb, ca, cb, bound, levels) -> bool:
+        if ca + cb > bound:
+            return True
+        if levels == 0 or ca <= 0 or cb <= 0:
+            return False
+        qm = (qa + qb) / 2
+        cm = float(self._self_clearance(qm[None, :], self.kin.group_shapes_local(self.group, qm[None, :]))[0])
+        if cm <= 0:
+            return False
+        return (self._certify_self(qa, qm, ca, cm, bound / 2, levels - 1)
+                and self._certify_self(qm, qb, cm, cb, bound / 2, levels - 1))

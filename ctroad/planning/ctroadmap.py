@@ -1,0 +1,323 @@
+"""The C-T space roadmap search of the paper's figure 6, and its improvements.
+
+The search runs depth-first over the DAG whose nodes are (activity-graph vertex,
+key-frame depth): from (q, d) the successors are q itself and q's neighbours in
+the graph (the CTN rule: a group moves at most one edge per key frame), tried
+nearest-to-the-goal first; a successor must be collision-free at its key-frame
+time. When every successor of a node collides, one random configuration within
+``r`` of it is tried and, if free, pushed and added to the graph (Enhance). A
+path to depth n is a success.
+
+``paper_faithful()`` is that pseudocode as written, plus the work budget (so it
+always ends; a call that exhausts it is a failure). ``improved()`` switches on
+what the pseudocode lacks, each independently:
+
+* ``visited``: a (vertex, depth) is expanded at most once per call (without it
+  DFS re-expands the same node through every path that reaches it);
+* ``lazy``: successors are checked when popped, not when pushed (DFS usually
+  follows the first one, so checking its siblings is wasted work), with each
+  (vertex, depth) checked at most once;
+* ``motion_check``: the motion between two key frames must be free at every
+  instant (see :mod:`ctroad.planning.context`), not only at the key frames;
+* ``expand_tries``: several random neighbours per dead end, keeping the free one
+  nearest the goal;
+* ``lookahead_frames``: the search goes this many key frames deeper than the
+  queue's size, and only what fits in the queue is committed. The paper's depth
+  is n = |Q|, so a segment committed when an obstacle was just beyond the
+  horizon can leave the limb no time to get out of its way (a dead end the next
+  call cannot repair); looking further ahead removes most of those.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
+
+_PRECHECKED = -1
+
+
+class CTRoadmapSearch:
+    def __init__(self, *, name: str = "ctroadmap", visited: bool = True, lazy: bool = True,
+                 motion_check: bool = True, expand_tries: int = 4, motion_max_depth: int = 6,
+                 lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True):
+        self.name = name
+        self.anticipate = anticipate
+        # Key frames searched beyond the queue's free slots (committed: only what fits),
+        # and how many more after a failed call, until the avatar is past the failure.
+        self.lookahead_frames = int(lookahead_frames)
+        self.adaptive_lookahead = int(adaptive_lookahead)
+        self.visited = visited
+        self.lazy = lazy
+        self.motion_check = motion_check
+        self.expand_tries = max(1, int(expand_tries))
+        self.motion_max_depth = int(motion_max_depth)
+
+    def options(self) -> dict:
+        return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
+                    expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
+                    lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
+                    anticipate=self.anticipate)
+
+    def solve(self, p: LocalProblem, budget: int) -> PlanResult:
+        return _Search(self, p, budget).run()
+
+
+def improved(**options) -> CTRoadmapSearch:
+    return CTRoadmapSearch(name="ctroadmap", **options)
+
+
+def paper_faithful(**options) -> CTRoadmapSearch:
+    defaults = dict(visited=False, lazy=False, motion_check=False, expand_tries=1, lookahead_frames=0,
+                    adaptive_lookahead=0, anticipate=False)
+    defaults.update(options)
+    return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
+
+
+class _Search:
+    """One call's state."""
+
+    def __init__(self, planner: CTRoadmapSearch, p: LocalProblem, budget: int):
+        self.o = planner
+        self.p = p
+        self.budget = budget
+        self.g = p.graph
+        self.g.settle()
+        self.stats = PlanStats()
+        self.checker = p.context.checker
+        self._checks0 = self.checker.checks[p.group]
+        self._cache: dict[tuple[int, int], tuple[float, float]] = {}
+        self._temp: dict[int, np.ndarray] = {}  # negative ids: configurations not in the graph
+        near, dist = self.g.nearest(p.start)
+        if dist < 1e-9:
+            self.start = near
+        else:
+            self.start = -2
+            self._temp[-2] = np.asarray(p.start, dtype=float)
+        self.path: list = [None] * (p.n + 1)
+        self.stack: list[tuple[int, int, int]] = []
+        self.families: list[list[int]] = []  # [parent vertex, parent depth, remaining, valid, dead]
+        self.expanded: set[tuple[int, int]] = set()
+        self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
+        self._edges: dict[tuple[int, int, int], bool] = {}
+        # Lazy search defers motion checks to whole candidate paths (LazyPRM-style):
+        # most edges are never on a candidate path, so most are never checked.
+        self.defer_edges = planner.lazy and planner.motion_check
+
+    # -- helpers -------------------------------------------------------------------------
+    def used(self) -> int:
+        return self.checker.checks[self.p.group] - self._checks0
+
+    def cfg(self, i: int) -> np.ndarray:
+        return self._temp[i] if i < 0 else self.g.vertex(i)
+
+    def successors(self, i: int) -> list[int]:
+        if i < 0:
+            return [i] + self.g.within(self.cfg(i)).tolist()
+        return [i] + self.g.neighbors(i)
+
+    def clearance(self, i: int, d: int) -> tuple[float, float]:
+        key = (i, d)
+        if key not in self._cache or not self.o.lazy:
+            env, own = self.p.context.clearance(d, self.cfg(i)[None, :])
+            self._cache[key] = (float(env[0]), float(own[0]))
+        return self._cache[key]
+
+    def node_free(self, c: tuple[float, float]) -> bool:
+        return min(c) > self.p.margin
+
+    def edge_free(self, d: int, parent: tuple, qb: np.ndarray, cb: tuple[float, float]) -> bool:
+        """Motion check now (eager use); with deferred edges this is done on whole paths."""
+        if not self.o.motion_check or self.defer_edges:
+            return True
+        return self.p.context.motion_free(d, parent[1], qb, parent[2], cb, self.o.motion_max_depth)
+
+    # -- the search ----------------------------------------------------------------------
+    def run(self) -> PlanResult:
+        t0 = time.perf_counter()
+        result = self._run()
+        self.stats.checks = self.used()
+        self.stats.elapsed_s = time.perf_counter() - t0
+        result.stats = self.stats
+        return result
+
+    def _run(self) -> PlanResult:
+        p = self.p
+        self.desire = self._anticipated_desire() if self.o.anticipate else p.goals
+        start_c = self.clearance(self.start, 0) if self.o.motion_check else (np.inf, np.inf)
+        self.path[0] = (self.start, self.cfg(self.start), start_c, _PRECHECKED)
+        self._expand(self.start, 0)
+        while self.stack:
+            if self.used() >= self.budget:
+                self.stats.budget_exhausted = True
+                return PlanResult(False, None, reason="budget exhausted")
+            i, d, fam = self.stack.pop()
+            if self.o.visited and (i, d) in self.expanded and d < p.n:
+                self._sibling_done(fam, ok=False, dead=True)
+                continue
+            q = self.cfg(i)
+            if fam == _PRECHECKED or not self.o.lazy:
+                c = self._cache[(i, d)]
+            else:
+                c = self.clearance(i, d)
+                ok = self.node_free(c) and self.edge_free(d, self.path[d - 1], q, c)
+                self._sibling_done(fam, ok)
+                if not ok:
+                    continue
+            self.path[d] = (i, q, c, fam)
+            if d == p.n:
+                bad = self._first_bad_edge() if self.defer_edges else None
+                if bad is None:
+                    return PlanResult(True, np.array([step[1] for step in self.path[1:]]))
+                self._drop_below(bad)
+                continue
+            self._expand(i, d)
+        return PlanResult(False, None, reason="no path of full depth")
+
+    def _anticipated_desire(self) -> np.ndarray:
+        """Goals with collisions foreseen: see the ``anticipate`` option."""
+        p = self.p
+        idx, verts = self.g.vertices()
+        desire = p.goals.copy()
+        targets: dict[int, np.ndarray] = {}
+        for d in range(1, p.n + 1):
+            order = np.argsort(np.linalg.norm(verts - p.goals[d], axis=1), kind="stable")
+            first = int(idx[order[0]])
+            if self.node_free(self.clearance(first, d)):
+                continue
+            # the free vertex nearest the goal at this key frame, looked for in small batches
+            for start in range(1, len(order), 8):
+                batch = [int(idx[k]) for k in order[start:start + 8]]
+                batch = [j for j in batch if (j, d) not in self._cache]
+                if not batch:
+                    continue
+                env, own = p.context.clearance(d, np.array([self.cfg(j) for j in batch]))
+                found = None
+                for j, e, o in zip(batch, env, own):
+                    self._cache[(j, d)] = (float(e), float(o))
+                    if found is None and self.node_free(self._cache[(j, d)]):
+                        found = j
+                if found is not None:
+                    targets[d] = self.cfg(found)
+                    break
+            if self.used() >= self.budget // 2:
+                break
+        # From the last obstacle back to the first, so that earlier ones win where
+        # the frames they need overlap.
+        for d in sorted(targets, reverse=True):
+            target = targets[d]
+            frames = int(np.ceil(np.linalg.norm(target - p.goals[d]) / self.g.r)) + 1
+            for k in range(max(1, d - frames), d + 1):
+                desire[k] = target
+        return desire
+
+    # -- deferred motion checks (lazy edges) ----------------------------------------------
+    def _first_bad_edge(self) -> int | None:
+        """Check the motions of a full-depth path; the depth of the first colliding one."""
+        for k in range(1, self.p.n + 1):
+            a, b = self.path[k - 1], self.path[k]
+            key = (a[0], b[0], k)
+            ok = self._edges.get(key)
+            if ok is None:
+                ok = self.p.context.motion_free(k, a[1], b[1], a[2], b[2], self.o.motion_max_depth)
+                if a[0] >= -1 and b[0] >= -1:
+                    self._edges[key] = ok
+            if not ok:
+                return k
+        return None
+
+    def _drop_below(self, k: int) -> None:
+        """The motion into path[k] collides: forget what was pushed under it, let the
+        nodes of this path be expanded again through other parents, and count path[k]
+        as a failed sibling."""
+        if k < self.p.n:
+            del self.stack[self.mark[k]:]
+        for j in range(k, self.p.n):
+            self.expanded.discard((self.path[j][0], j))
+        fam = self.path[k][3]
+        if fam >= 0 and self.o.lazy:
+            self.families[fam][3] -= 1
+            self._sibling_done(fam, ok=False, counted=True)
+
+    def _expand(self, i: int, d: int) -> None:
+        """Push the successors of (i, d), farthest from the goal first."""
+        self.mark[d] = len(self.stack)
+        if self.o.visited:
+            self.expanded.add((i, d))
+        self.stats.expanded += 1
+        succ = self.successors(i)
+        dead = 0
+        if self.o.visited:
+            # Skip what this call already knows: expanded (its subtree failed) or colliding.
+            cache = self._cache
+            kept = [j for j in succ if (j, d + 1) not in cache or self.node_free(cache[(j, d + 1)])]
+            succ = [j for j in kept if (j, d + 1) not in self.expanded]
+            dead = len(kept) - len(succ)
+        if succ:
+            qs = np.array([self.cfg(j) for j in succ])
+            dist = np.linalg.norm(qs - self.desire[d + 1], axis=1)
+            order = np.argsort(-dist, kind="stable")
+            succ = [succ[k] for k in order]
+        if self.o.lazy:
+            if not succ:
+                if not dead:  # every successor collides (a dead subtree is no reason to expand)
+                    self._random_expand(i, d)
+                return
+            self.families.append([i, d, len(succ), 0, dead])
+            fam = len(self.families) - 1
+            self.stack.extend((j, d + 1, fam) for j in succ)
+            return
+        # Eager (the paper's): test every successor now, push the free ones.
+        count = 0
+        if succ:
+            env, own = self.p.context.clearance(d + 1, np.array([self.cfg(j) for j in succ]))
+            for j, e, o in zip(succ, env, own):
+                c = (float(e), float(o))
+                if self.node_free(c) and self.edge_free(d + 1, self.path[d], self.cfg(j), c):
+                    self._cache[(j, d + 1)] = c
+                    self.stack.append((j, d + 1, 0))
+                    count += 1
+        if count == 0:
+            self._random_expand(i, d)
+
+    def _sibling_done(self, fam: int, ok: bool, counted: bool = False, dead: bool = False) -> None:
+        """One successor of a family resolved. When all did and every one collided,
+        the paper's random expansion runs at the family's parent."""
+        if fam < 0 or not self.o.lazy:
+            return
+        record = self.families[fam]
+        if not counted:
+            record[2] -= 1
+            record[3] += int(ok)
+            record[4] += int(dead)
+        if record[2] == 0 and record[3] == 0 and record[4] == 0:
+            self._random_expand(record[0], record[1])
+
+    def _random_expand(self, i: int, d: int) -> None:
+        """Search_New_Neighbor + Enhance at (i, d): a random free configuration
+        within r of vertex i, at key frame d+1, added to the graph."""
+        p = self.p
+        q0 = self.cfg(i)
+        parent = self.path[d]
+        best, best_c, best_dist = None, None, np.inf
+        for _ in range(self.o.expand_tries):
+            direction = p.rng.normal(size=q0.shape)
+            direction /= np.linalg.norm(direction) or 1.0
+            radius = self.g.r * p.rng.uniform() ** (1.0 / q0.size)
+            q = np.clip(q0 + radius * direction, p.lower, p.upper)
+            if np.linalg.norm(q - q0) >= self.g.r:
+                continue
+            env, own = p.context.clearance(d + 1, q[None, :])
+            c = (float(env[0]), float(own[0]))
+            if not (self.node_free(c) and self.edge_free(d + 1, parent, q, c)):
+                continue
+            dist = float(np.linalg.norm(q - self.desire[d + 1]))
+            if dist < best_dist:
+                best, best_c, best_dist = q, c, dist
+        if best is None:
+            return
+        j = self.g.add(best)
+        self.stats.added += 1
+        self._cache[(j, d + 1)] = best_c
+        self.stack.append((j, d + 1, _PRECHECKED))

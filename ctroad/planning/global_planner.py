@@ -1,0 +1,221 @@
+"""The global planner: a root path for the torso's footprint, timed at walking speed.
+
+The user's command says forward, backward or stop (and a turn rate). Walking
+straight, the planner follows a *lane* (a line through a point, along a heading,
+kept by the caller): it plans the lateral offset from the lane over stations
+``ds`` apart up to ``horizon_m`` ahead, by dynamic programming on a lattice. The
+cost pulls the path back onto the lane and penalises swerving; a cell is usable
+only where the root's shapes (pelvis, the stride volume of the legs) and the
+upright torso clear every obstacle by ``footprint_margin_m``. So the path is
+straight where the torso fits and goes around what it cannot pass, as the paper
+asks. Turning, the path is an arc at the commanded rate.
+
+The path is then timed: the root is at arc length ``v (t_i - t_0)`` at each
+requested key-frame time ``t_i``; the walked distance (which the legs and the
+arm swing are phase-locked to) grows forwards and shrinks backwards.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ctroad.collision.checker import CollisionChecker
+from ctroad.params import Params
+
+
+@dataclass(frozen=True)
+class Command:
+    """What the user asks: speed as a fraction of walking speed (-1 … 1), turn rate (rad/s)."""
+
+    speed: float = 0.0
+    turn: float = 0.0
+
+    @property
+    def direction(self) -> int:
+        return int(np.sign(self.speed)) if abs(self.speed) > 1e-9 else 0
+
+
+@dataclass(frozen=True)
+class Lane:
+    origin: np.ndarray  # (2,) x, z
+    yaw: float
+
+    @property
+    def ahead(self) -> np.ndarray:
+        return np.array([np.sin(self.yaw), np.cos(self.yaw)])
+
+    @property
+    def left(self) -> np.ndarray:
+        u = self.ahead
+        return np.array([u[1], -u[0]])
+
+
+@dataclass
+class RootPlan:
+    success: bool
+    poses: np.ndarray | None = None      # (n+1, 3) x, z, yaw at each key-frame time
+    distances: np.ndarray | None = None  # (n+1,) signed distance walked
+    reason: str = ""
+    checks: int = 0
+
+
+class GlobalPlanner:
+    def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
+                 max_slope: float = 0.5):
+        self.checker = checker
+        self.params = params
+        self.ds = ds
+        self.dl = dl
+        self.max_slope = max_slope  # lateral m per forward m
+        self._cells: dict[tuple, bool] = {}
+
+    def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
+             times_s: np.ndarray) -> RootPlan:
+        """start: (3,) root pose at times_s[0]; times_s: (n+1,) key-frame times (s)."""
+        checks0 = self.checker.checks["root"]
+        times_s = np.asarray(times_s, dtype=float)
+        v = self.params.walk_speed * abs(command.speed)
+        arc = v * (times_s - times_s[0])
+        if command.direction == 0:
+            poses = np.repeat(np.asarray(start, float)[None, :], len(times_s), axis=0)
+            return RootPlan(True, poses, np.full(len(times_s), start_distance))
+        if abs(command.turn) > 1e-9:
+            plan = self._arc(start, start_distance, command, times_s, arc)
+        else:
+            plan = self._lane(start, start_distance, lane, command.direction, arc)
+        plan.checks = self.checker.checks["root"] - checks0
+        return plan
+
+    # -- walking along the lane ---------------------------------------------------------
+    def _lane(self, start, start_distance, lane: Lane, sign: int, arc: np.ndarray) -> RootPlan:
+        p = self.params
+        rel = np.asarray(start[:2]) - lane.origin
+        a0, l0 = float(rel @ lane.ahead), float(rel @ lane.left)
+        stations = int(np.ceil(max(p.horizon_m, arc[-1] + self.ds) / self.ds))
+        # Stations sit on a grid along the lane, so cached cells are exact.
+        first = (np.floor(a0 / self.ds + 1e-9) + 1) if sign > 0 else (np.ceil(a0 / self.ds - 1e-9) - 1)
+        grid_a = (first + sign * np.arange(stations)) * self.ds
+        straight = self._straight(lane, l0, grid_a)
+        if straight is not None:
+            return self._timed(start, start_distance, lane, sign, a0, l0, grid_a, straight, arc)
+        lateral = np.arange(-round(p.lateral_range_m / self.dl), round(p.lateral_range_m / self.dl) + 1) * self.dl
+        step = int(np.floor(self.max_slope * self.ds / self.dl + 1e-9))
+        inf = np.inf
+        cost = np.where(np.abs(lateral - l0) <= self.max_slope * self.ds + 1e-9, 0.0, inf)
+        back = np.zeros((stations, len(lateral)), dtype=int)
+        for k in range(1, stations + 1):
+            a = grid_a[k - 1]
+            free = self._free_row(lane, a, lateral)
+            if k == 1:
+                new = np.where(free, cost + np.abs(lateral) * self.ds + np.abs(lateral - l0), inf)
+                back[0] = -1
+            else:
+                best = np.full(len(lateral), inf)
+                arg = np.zeros(len(lateral), dtype=int)
+                for shift in range(-step, step + 1):
+                    prev = np.roll(cost, shift)
+                    if shift > 0:
+                        prev[:shift] = inf
+                    elif shift < 0:
+                        prev[shift:] = inf
+                    cand = prev + abs(shift) * self.dl
+                    better = cand < best
+                    best[better] = cand[better]
+                    arg[better] = (np.arange(len(lateral)) - shift)[better]
+                new = np.where(free, best + np.abs(lateral) * self.ds, inf)
+                back[k - 1] = arg
+            if not np.isfinite(new).any():
+                needed = int(np.ceil(arc[-1] / self.ds))
+                if k <= needed + 1:
+                    return RootPlan(False, reason=f"no way past {abs(a - a0):.2f} m ahead")
+                stations = k - 1
+                break
+            cost = new
+        # Trace back the cheapest lateral profile.
+        j = int(np.argmin(cost))
+        profile = np.empty(stations)
+        for k in range(stations, 0, -1):
+            profile[k - 1] = lateral[j]
+            j = back[k - 1][j] if k > 1 else j
+        return self._timed(start, start_distance, lane, sign, a0, l0, grid_a[:stations], profile, arc)
+
+    def _straight(self, lane: Lane, l0: float, grid_a: np.ndarray) -> np.ndarray | None:
+        """The lateral profile that heads back onto the lane as fast as allowed and then
+        keeps to it, if every cell of it is free (the common case: no DP needed)."""
+        k = np.arange(1, len(grid_a) + 1)
+        profile = np.sign(l0) * np.maximum(abs(l0) - k * self.max_slope * self.ds, 0.0)
+        profile = np.round(profile / self.dl) * self.dl
+        for a, l in zip(grid_a, profile):
+            if not self._free_row(lane, a, np.array([l]))[0]:
+                return None
+        return profile
+
+    def _timed(self, start, start_distance, lane: Lane, sign: int, a0: float, l0: float, grid_a: np.ndarray,
+               profile: np.ndarray, arc: np.ndarray) -> RootPlan:
+        """Time a lateral profile (one value per grid station) at walking speed."""
+        profile = np.concatenate([[l0], profile])
+        along = np.concatenate([[a0], grid_a])
+        pts = lane.origin + along[:, None] * lane.ahead + profile[:, None] * lane.left
+        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        if arc[-1] > s[-1] + 1e-9:
+            return RootPlan(False, reason="path shorter than the segment")
+        x = np.interp(arc, s, pts[:, 0])
+        z = np.interp(arc, s, pts[:, 1])
+        # Face along the path, smoothed over about half a metre so the body turns
+        # gradually instead of snapping at every kink of the lattice path.
+        slope = np.gradient(profile, np.abs(along - a0))
+        width = max(1, int(round(0.25 / self.ds)))
+        padded = np.pad(slope, width, mode="edge")
+        slope = np.convolve(padded, np.ones(2 * width + 1) / (2 * width + 1), mode="valid")
+        yaw_path = lane.yaw + sign * np.arctan(slope)
+        yaw = np.interp(arc, s, yaw_path)
+        yaw[0] = start[2]
+        poses = np.stack([x, z, yaw], axis=1)
+        poses[0] = start
+        return RootPlan(True, poses, start_distance + sign * arc)
+
+    def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
+        """Which lateral cells at station `a` along the lane are free (cached per lane)."""
+        key0 = (round(lane.origin[0], 6), round(lane.origin[1], 6), round(lane.yaw, 6), round(a / self.ds))
+        out = np.empty(len(lateral), dtype=bool)
+        todo = []
+        for idx, l in enumerate(lateral):
+            key = key0 + (round(l / self.dl),)
+            hit = self._cells.get(key)
+            if hit is None:
+                todo.append((idx, key))
+            else:
+                out[idx] = hit
+        if todo:
+            pts = np.array([lane.origin + a * lane.ahead + lateral[idx] * lane.left for idx, _ in todo])
+            poses = np.column_stack([pts, np.full(len(todo), lane.yaw)])
+            free = self.checker.root_clear(poses, margin=self.params.footprint_margin_m)
+            for (idx, key), f in zip(todo, free):
+                self._cells[key] = bool(f)
+                out[idx] = bool(f)
+        if len(self._cells) > 200_000:  # bounded memory over a long walk
+            self._cells.clear()
+        return out
+
+    # -- turning --------------------------------------------------------------------------
+    def _arc(self, start, start_distance, command: Command, times_s, arc) -> RootPlan:
+        dt = times_s - times_s[0]
+        yaw = start[2] + command.turn * dt
+        sign = command.direction
+        # integrate the heading finely, then sample at the key-frame times
+        fine_t = np.linspace(0, dt[-1], max(2, int(np.ceil(arc[-1] / 0.05)) + 1))
+        fine_yaw = start[2] + command.turn * fine_t
+        v = self.params.walk_speed * abs(command.speed) * sign
+        dx = v * np.sin(fine_yaw)
+        dz = v * np.cos(fine_yaw)
+        step = np.diff(fine_t, prepend=0.0)
+        fx = start[0] + np.cumsum(dx * step)
+        fz = start[1] + np.cumsum(dz * step)
+        poses_fine = np.column_stack([fx, fz, fine_yaw])
+        if not self.checker.root_clear(poses_fine, margin=self.params.footprint_margin_m).all():
+            return RootPlan(False, reason="turning path blocked")
+        poses = np.column_stack([np.interp(dt, fine_t, fx), np.interp(dt, fine_t, fz), yaw])
+        poses[0] = start
+        return RootPlan(True, poses, start_distance + sign * arc)

@@ -1,0 +1,161 @@
+"""Planning one segment of key frames for all four groups, in the paper's order.
+
+root (the global planner) -> waist -> the two arms (each on top of the waist's
+answer for the same segment). :class:`GroupPlanner` is one local group's planner
+with its activity graph and goal function: the local-planner node wraps exactly
+one of these; :class:`SegmentPlanner` chains them in one process.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.collision.checker import CollisionChecker
+from ctroad.motion.activity_graph import ActivityGraph
+from ctroad.motion.clips import Clip, load_clips
+from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
+from ctroad.params import Params
+from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
+from ctroad.planning.context import SegmentContext, SelfCollisionCache, lipschitz
+from ctroad.planning.global_planner import Command, GlobalPlanner, Lane, RootPlan
+
+GROUP_SEED = {"root": 0, "waist": 1, "hl": 2, "hr": 3}
+
+
+@dataclass
+class SegmentRequest:
+    """Plan key frames 1..n after the start (key frame 0).
+
+    start: (D,) full configuration at times_s[0]; start_distance: walked distance
+    there (m); times_s: (n+1,) key-frame times (s)."""
+
+    segment_id: int
+    start: np.ndarray
+    start_distance: float
+    times_s: np.ndarray
+    command: Command
+    lane: Lane
+
+
+@dataclass
+class SegmentPlan:
+    segment_id: int
+    success: bool
+    frames: dict[str, np.ndarray] = field(default_factory=dict)  # group -> (n, dof) key frames 1..n
+    distances: np.ndarray | None = None
+    stats: dict[str, PlanStats] = field(default_factory=dict)
+    root_checks: int = 0
+    failed_group: str | None = None
+    reason: str = ""
+
+
+def goal_functions(skeleton: Skeleton, clips: dict[str, Clip]) -> dict[str, GoalFunction]:
+    """The paper's goals: the waist upright and untwisted; each arm the periodic swing,
+    the right arm half a stride behind the left."""
+    stride = skeleton.walk_cycle["stride_length"]
+    swing = clips["arm_swing"]
+    return {
+        "waist": FixedGoal(np.zeros(len(skeleton.groups["waist"]))),
+        "hl": PeriodicGoal(swing, stride, 0.0),
+        "hr": PeriodicGoal(swing, stride, 0.5),
+    }
+
+
+def build_graph(group: str, clips: dict[str, Clip], params: Params) -> ActivityGraph:
+    names = params.waist_clips if group == "waist" else params.arm_clips
+    missing = [n for n in names if n not in clips]
+    if missing:
+        raise ValueError(f"clips not found for group {group}: {missing}")
+    r = params.r_waist if group == "waist" else params.r_arm
+    return ActivityGraph.from_clips([clips[n] for n in names], params.k_per_clip, r, max_added=params.max_added)
+
+
+class GroupPlanner:
+    """One local group's planner: its activity graph, goal function and search."""
+
+    def __init__(self, group: str, checker: CollisionChecker, params: Params, planner, *, seed: int,
+                 clips: dict[str, Clip] | None = None):
+        if group not in LOCAL_GROUPS:
+            raise ValueError(f"not a local group: {group!r}")
+        self.group = group
+        self.checker = checker
+        self.skeleton = checker.skeleton
+        self.params = params
+        self.planner = planner
+        self.seed = int(seed)
+        clips = clips or load_clips()
+        self.graph = build_graph(group, clips, params)
+        self.goal = goal_functions(self.skeleton, clips)[group]
+        self.lower, self.upper = self.skeleton.group_limits(group)
+        self._lip = lipschitz(self.skeleton, group)
+        self.self_cache = SelfCollisionCache()
+
+    def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
+             distances: np.ndarray) -> PlanResult:
+        """parents: (n+1, D) full configurations with the groups above this one filled in."""
+        context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
+                                 self_cache=self.self_cache)
+        problem = LocalProblem(
+            group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
+            goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,
+            lower=self.lower, upper=self.upper,
+            rng=np.random.default_rng([self.seed, int(segment_id), GROUP_SEED[self.group]]),
+            margin=self.params.margin_m,
+        )
+        return self.planner.solve(problem, self.params.check_budget)
+
+
+class SegmentPlanner:
+    """All four groups in one process, in the paper's decoupled order."""
+
+    def __init__(self, skeleton: Skeleton, checker: CollisionChecker, params: Params, planner_factory, *,
+                 seed: int):
+        self.skeleton = skeleton
+        self.params = params
+        self.global_planner = GlobalPlanner(checker, params)
+        clips = load_clips()
+        self.groups = {g: GroupPlanner(g, checker, params, planner_factory(), seed=seed, clips=clips)
+                       for g in LOCAL_GROUPS}
+
+    def plan_root(self, req: SegmentRequest) -> RootPlan:
+        return self.global_planner.plan(req.start[self.skeleton.group_slice("root")], req.start_distance,
+                                        req.lane, req.command, req.times_s)
+
+    def plan(self, req: SegmentRequest) -> SegmentPlan:
+        sk = self.skeleton
+        out = SegmentPlan(req.segment_id, False)
+        root = self.plan_root(req)
+        out.root_checks = root.checks
+        if not root.success:
+            out.failed_group, out.reason = "root", root.reason
+            return out
+        out.distances = root.distances
+        n1 = len(req.times_s)
+        parents = np.repeat(np.asarray(req.start, float)[None, :], n1, axis=0)
+        parents[:, sk.group_slice("root")] = root.poses
+        out.frames["root"] = root.poses[1:]
+        waist = self._plan_group("waist", req, parents, root, out)
+        if waist is None:
+            return out
+        parents[1:, sk.group_slice("waist")] = waist
+        # The arms are planned independently on top of the waist (in the process graph
+        # they run in parallel), so both are always planned: each one's activity graph
+        # then evolves the same way in one process as in the graph.
+        arms = [self._plan_group(g, req, parents, root, out) for g in ("hl", "hr")]
+        if any(a is None for a in arms):
+            return out
+        out.success = True
+        return out
+
+    def _plan_group(self, group: str, req: SegmentRequest, parents, root: RootPlan, out: SegmentPlan):
+        sl = self.skeleton.group_slice(group)
+        result = self.groups[group].plan(req.segment_id, parents, req.start[sl], req.times_s, root.distances)
+        out.stats[group] = result.stats
+        if not result.success:
+            if out.failed_group is None:
+                out.failed_group, out.reason = group, result.reason
+            return None
+        out.frames[group] = result.keyframes
+        return result.keyframes

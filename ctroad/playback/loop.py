@@ -1,0 +1,212 @@
+"""The paper's control loop: flow A (plan), B (play), C (reset), as a pure object.
+
+:class:`Playback` owns the key-frame queue and decides, by the clock it is given,
+what to show and when to ask for a plan; it never plans itself. The in-process
+runner and the playback node drive it the same way::
+
+    pb.command(now_ns, cmd)          # the user's latest command
+    frame = pb.show(now_ns)          # flow B: interpolate, guard, consume
+    req = pb.want_plan(now_ns)       # flow A: a SegmentRequest, or None
+    ...                              # somebody plans req
+    pb.on_plan(plan)                 # commit if all four groups succeeded
+
+Rules (PAPER.md section 5, made exact):
+* A plan is requested when the queue was reset, or once more than one key frame
+  has been consumed since the last request; after a failure, again one
+  ``T_interval`` later. The request starts at the queue's tail (at the shown
+  configuration after a reset) and asks for ``n + lookahead_frames`` key frames;
+  of a successful answer, the first ``n - pending`` frames are committed (the rest
+  was look-ahead). After a failure the request grows by ``adaptive_lookahead``
+  frames (up to twice that) until the avatar is a metre past the failure.
+* Only one request is outstanding; an answer for another segment id is stale and
+  is dropped.
+* Flow C resets the queue to the shown configuration: when the queue runs dry
+  while the user wants to move, when the user stops, when the command's
+  direction reverses, and when the guard refuses a frame.
+* The guard: every configuration to be shown is collision-checked first; one that
+  collides is counted in ``collisions_shown`` and, with the guard on, not shown.
+"""
+from __future__ import annotations
+
+import enum
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ctroad.avatar.skeleton import Skeleton
+from ctroad.avatar.walk_cycle import leg_angles
+from ctroad.collision.checker import CollisionChecker, Contact
+from ctroad.params import Params
+from ctroad.planning.global_planner import Command, Lane
+from ctroad.planning.segment import SegmentPlan, SegmentRequest
+from ctroad.playback.queue import KeyFrameQueue
+
+NS = 1_000_000_000
+
+
+class Flow(str, enum.Enum):
+    PLAN = "plan"    # A
+    PLAY = "play"    # B
+    RESET = "reset"  # C
+
+
+@dataclass
+class PlaybackStats:
+    frames_shown: int = 0
+    collisions_shown: int = 0     # frames whose configuration collided (see module doc)
+    guard_checks: int = 0
+    requests: int = 0
+    answers: int = 0
+    successes: int = 0
+    failures: int = 0
+    stale_answers: int = 0
+    resets: int = 0
+    starvations: int = 0          # the queue ran dry while the user wanted to move
+    keyframes_committed: int = 0
+    contacts: list[Contact] = field(default_factory=list)  # first few, for diagnosis
+
+
+@dataclass(frozen=True)
+class ShownFrame:
+    time_ns: int
+    q: np.ndarray       # (D,) configuration shown (legs included)
+    distance: float
+    flow: Flow
+    queue_length: int
+    colliding: bool     # the sampled configuration collided (shown only without the guard)
+
+
+class Playback:
+    def __init__(self, skeleton: Skeleton, checker: CollisionChecker, params: Params, queue_size: int, *,
+                 start: np.ndarray, lane: Lane, guard: bool = True, lookahead_frames: int = 0,
+                 adaptive_lookahead: int = 0, now_ns: int = 0):
+        self.skeleton = skeleton
+        self.checker = checker
+        self.params = params
+        self.guard = guard
+        self.lookahead_frames = int(lookahead_frames)
+        self.adaptive_lookahead = int(adaptive_lookahead)
+        self._boost = 0
+        self._boost_until_m = 0.0
+        self.interval_ns = int(round(params.t_interval_s * NS))
+        self.queue = KeyFrameQueue(skeleton, queue_size, self.interval_ns)
+        self.lane = lane
+        self.stats = PlaybackStats()
+        self._cmd = Command()
+        self._segment = 0
+        self._outstanding: SegmentRequest | None = None
+        self._consumed_since_request = 0
+        self._retry_at_ns: int | None = None
+        self._dry = False
+        self.flow = Flow.RESET
+        q = np.asarray(start, dtype=float)
+        self._shown_q = q
+        self._shown_distance = 0.0
+        self.queue.reset(now_ns, q, 0.0)
+        self._needs_plan = False
+
+    # -- inputs --------------------------------------------------------------------------
+    def command(self, now_ns: int, cmd: Command) -> None:
+        previous = self._cmd
+        self._cmd = cmd
+        if abs(cmd.turn) > 1e-9 or abs(previous.turn) > 1e-9:
+            root = self._shown_q[self.skeleton.group_slice("root")]
+            self.lane = Lane(root[:2].copy(), float(root[2]))
+        if cmd.direction != previous.direction or (cmd.turn != previous.turn and cmd.direction != 0):
+            self._reset(now_ns)
+            self._needs_plan = cmd.direction != 0
+
+    def on_plan(self, plan: SegmentPlan, now_ns: int) -> bool:
+        """Commit a segment if it answers the outstanding request and every group
+        succeeded. Returns whether it was committed."""
+        req = self._outstanding
+        if req is None or plan.segment_id != req.segment_id:
+            self.stats.stale_answers += 1
+            return False
+        self._outstanding = None
+        self.stats.answers += 1
+        if not plan.success:
+            self.stats.failures += 1
+            self._retry_at_ns = now_ns + self.interval_ns
+            if self.adaptive_lookahead:
+                self._boost = min(self._boost + self.adaptive_lookahead, 2 * self.adaptive_lookahead)
+                self._boost_until_m = req.start_distance + 1.0
+            return False
+        self.stats.successes += 1
+        self._retry_at_ns = None
+        m = self.queue.free_slots(now_ns)
+        tail = self.queue.tail
+        if tail.time_ns != int(round(req.times_s[0] * NS)):
+            self.stats.stale_answers += 1  # the queue was reset while planning
+            return False
+        qs = np.repeat(req.start[None, :], len(req.times_s) - 1, axis=0)
+        for group, frames in plan.frames.items():
+            qs[:, self.skeleton.group_slice(group)] = frames
+        qs[:, self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, plan.distances[1:])
+        times = [tail.time_ns + (i + 1) * self.interval_ns for i in range(m)]
+        self.queue.commit(times, qs[:m], plan.distances[1:m + 1])
+        self.stats.keyframes_committed += m
+        self._dry = False
+        self.flow = Flow.PLAY
+        return True
+
+    # -- flow B ----------------------------------------------------------------------------
+    def show(self, now_ns: int) -> ShownFrame:
+        consumed = self.queue.consume(now_ns)
+        self._consumed_since_request += consumed
+        q, distance = self.queue.sample(now_ns)
+        q[self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, distance)[0]
+        colliding = False
+        if not np.array_equal(q, self._shown_q):
+            self.stats.guard_checks += 1
+            contacts = self.checker.contacts(q)
+            colliding = bool(contacts)
+            if colliding:
+                self.stats.collisions_shown += 1
+                if len(self.stats.contacts) < 20:
+                    self.stats.contacts.extend(contacts[: 20 - len(self.stats.contacts)])
+        if colliding and self.guard:
+            self._reset(now_ns)  # refuse the frame: hold the last one shown
+        else:
+            self._shown_q, self._shown_distance = q, distance
+        if self.queue.pending(now_ns) == 0 and self._cmd.direction != 0 and self.flow == Flow.PLAY:
+            # ran dry while the user wants to move: flow C
+            self.stats.starvations += 1
+            self._reset(now_ns)
+        self.stats.frames_shown += 1
+        return ShownFrame(now_ns, self._shown_q.copy(), self._shown_distance, self.flow,
+                          self.queue.pending(now_ns), colliding)
+
+    # -- flow A ----------------------------------------------------------------------------
+    def want_plan(self, now_ns: int) -> SegmentRequest | None:
+        if self._outstanding is not None or self._cmd.direction == 0:
+            return None
+        if self._retry_at_ns is not None and now_ns < self._retry_at_ns:
+            return None
+        due = self._needs_plan or self._retry_at_ns is not None or self._consumed_since_request > 1
+        if not due:
+            return None
+        if self.flow == Flow.RESET and self.queue.pending(now_ns) == 0 and self.queue.tail.time_ns < now_ns:
+            self.queue.reset(now_ns, self._shown_q, self._shown_distance)
+        tail = self.queue.tail
+        if self._boost and tail.distance > self._boost_until_m:
+            self._boost = 0
+        depth = self.queue.size + self.lookahead_frames + self._boost
+        times = np.array([(tail.time_ns + i * self.interval_ns) / NS for i in range(depth + 1)])
+        self._segment += 1
+        req = SegmentRequest(self._segment, tail.q.copy(), tail.distance, times, self._cmd, self.lane)
+        self._outstanding = req
+        self._consumed_since_request = 0
+        self._needs_plan = False
+        self.stats.requests += 1
+        if self.flow != Flow.RESET:
+            self.flow = Flow.PLAN if self.queue.pending(now_ns) == 0 else self.flow
+        return req
+
+    def _reset(self, now_ns: int) -> None:
+        self.queue.reset(now_ns, self._shown_q, self._shown_distance)
+        self._outstanding = None
+        self._retry_at_ns = None
+        self._needs_plan = True
+        self.flow = Flow.RESET
+        self.stats.resets += 1

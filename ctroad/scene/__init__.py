@@ -1,0 +1,4 @@
+"""Scenes as data: obstacles, the start pose, the finish line, the time limit."""
+from ctroad.scene.model import Obstacle, Scene, load_scene, resolve_scene, SCENE_NAMES
+
+__all__ = ["Obstacle", "Scene", "load_scene", "resolve_scene", "SCENE_NAMES"]

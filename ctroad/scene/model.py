@@ -1,0 +1,175 @@
+"""Scene files: load, validate, and the geometry the rest of ctroad needs.
+
+A scene file (YAML) lists obstacles (box, cylinder, or a mesh file trimesh can
+load), the avatar's start pose, the finish line (a distance along the start
+heading) and the time limit. Every bad field is a :class:`DataFileError` naming
+the file, the line, the field and what was expected.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ctroad.datafile import DataFileError, Document
+
+OBSTACLE_TYPES = ("box", "cylinder", "mesh")
+SCENE_NAMES = ("A", "B", "C", "D")
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle. ``pose`` maps the obstacle's frame to the world.
+
+    In its own frame a box is centred with edge lengths ``size``; a cylinder is
+    centred with its axis along z (``radius``, ``height``); a mesh has
+    ``vertices`` (v, 3) and ``faces`` (f, 3), already scaled.
+    """
+
+    name: str
+    kind: str
+    pose: np.ndarray
+    size: np.ndarray | None = None
+    radius: float = 0.0
+    height: float = 0.0
+    vertices: np.ndarray | None = None
+    faces: np.ndarray | None = None
+
+    def corners_local(self) -> np.ndarray:
+        """Points whose convex hull contains the obstacle, in its own frame: (m, 3)."""
+        if self.kind == "box":
+            half = self.size / 2
+        elif self.kind == "cylinder":
+            half = np.array([self.radius, self.radius, self.height / 2])
+        else:
+            return self.vertices
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        return signs * half
+
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]:
+        """World axis-aligned bounding box (lo (3,), hi (3,))."""
+        pts = self.corners_local() @ self.pose[:3, :3].T + self.pose[:3, 3]
+        return pts.min(axis=0), pts.max(axis=0)
+
+
+@dataclass(frozen=True)
+class Scene:
+    name: str
+    description: str
+    obstacles: tuple[Obstacle, ...]
+    start: np.ndarray  # (3,) root x, z, yaw
+    finish_distance: float  # metres along the start heading
+    time_limit_s: float
+    source: Path | None = None
+
+    @property
+    def heading(self) -> np.ndarray:
+        """Unit (x, z) direction the avatar faces at the start."""
+        yaw = self.start[2]
+        return np.array([np.sin(yaw), np.cos(yaw)])
+
+    def progress(self, x: float, z: float) -> float:
+        """Signed distance from the start along the start heading (m)."""
+        return float(np.dot(np.array([x, z]) - self.start[:2], self.heading))
+
+    def passed(self, x: float, z: float) -> bool:
+        return self.progress(x, z) >= self.finish_distance
+
+
+def scenes_dir() -> Path:
+    import ctroad.scenes
+
+    return Path(ctroad.scenes.__file__).parent
+
+
+def resolve_scene(name_or_path: str | Path) -> Path:
+    """'A'…'D' (any case) -> the bundled scene file; anything else is a path."""
+    text = str(name_or_path)
+    if text.upper() in SCENE_NAMES:
+        return scenes_dir() / f"scene_{text.lower()}.yaml"
+    path = Path(text)
+    if not path.exists():
+        raise DataFileError(path, "", f"no such scene file (expected a path or one of {', '.join(SCENE_NAMES)})")
+    return path
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load and validate a scene. Raises DataFileError on any bad field."""
+    doc = Document.load(resolve_scene(name_or_path))
+    doc.mapping((), ["name", "description", "start", "finish_distance", "time_limit_s", "obstacles"],
+                required=["name", "start", "finish_distance", "obstacles"])
+    name = doc.string(("name",))
+    description = doc.string(("description",)) if "description" in doc.data else ""
+    doc.mapping(("start",), ["x", "z", "yaw_deg"], required=["x", "z"])
+    start = np.array([
+        doc.number(("start", "x")), doc.number(("start", "z")),
+        np.radians(doc.number(("start", "yaw_deg"))) if "yaw_deg" in doc.data["start"] else 0.0,
+    ])
+    finish = doc.number(("finish_distance",), positive=True)
+    limit = doc.number(("time_limit_s",), positive=True) if "time_limit_s" in doc.data else 30.0
+    obstacles = []
+    names = set()
+    for i, _ in enumerate(doc.sequence(("obstacles",))):
+        ob = _load_obstacle(doc, ("obstacles", i))
+        if ob.name in names:
+            raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
+        names.add(ob.name)
+        obstacles.append(ob)
+    return Scene(name, description, tuple(obstacles), start, finish, limit, doc.file)
+
+
+_FIELDS = {
+    "box": (["size"], ["size"]),
+    "cylinder": (["radius", "height"], ["radius", "height"]),
+    "mesh": (["file", "scale"], ["file"]),
+}
+
+
+def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
+    raw = doc.get(p)
+    if not isinstance(raw, dict):
+        raise doc.error(p, f"expected a mapping describing an obstacle, got {raw!r}")
+    if "type" not in raw:
+        raise doc.error(p, f"missing required field 'type' ({', '.join(OBSTACLE_TYPES)})")
+    kind = doc.string(p + ("type",), OBSTACLE_TYPES)
+    extra, required = _FIELDS[kind]
+    doc.mapping(p, ["name", "type", "center", "rotation_deg", *extra], required=["name", "center", *required])
+    name = doc.string(p + ("name",))
+    pose = np.eye(4)
+    pose[:3, 3] = doc.vector(p + ("center",), 3)
+    rot = np.eye(3)
+    if "rotation_deg" in raw:
+        rot = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
+    if kind == "box":
+        pose[:3, :3] = rot
+        return Obstacle(name, kind, pose, size=np.array(doc.vector(p + ("size",), 3, positive=True)))
+    if kind == "cylinder":
+        # Cylinders stand upright (axis along world y) before `rotation_deg`.
+        upright = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
+        pose[:3, :3] = rot @ upright
+        return Obstacle(name, kind, pose, radius=doc.number(p + ("radius",), positive=True),
+                        height=doc.number(p + ("height",), positive=True))
+    pose[:3, :3] = rot
+    file = doc.string(p + ("file",))
+    path = (doc.file.parent / file) if not Path(file).is_absolute() else Path(file)
+    scale = doc.number(p + ("scale",), positive=True) if "scale" in raw else 1.0
+    try:
+        import trimesh
+
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as exc:  # trimesh raises many kinds; all mean the same to a user
+        raise doc.error(p + ("file",), f"expected a mesh file trimesh can load, got {file!r} ({exc})") from None
+    if len(mesh.faces) == 0:
+        raise doc.error(p + ("file",), f"expected a mesh with triangles, {file!r} has none")
+    return Obstacle(name, kind, pose, vertices=np.asarray(mesh.vertices, float) * scale,
+                    faces=np.asarray(mesh.faces, np.int64))
+
+
+def _euler_xyz(angles: np.ndarray) -> np.ndarray:
+    rx, ry, rz = angles
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return mz @ my @ mx

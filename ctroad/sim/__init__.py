@@ -1,0 +1,1 @@
+"""The pass test in one process: the scripted user and the deterministic runner."""

@@ -1,0 +1,131 @@
+"""One pass test, in one process, deterministically: ``ctroad run``.
+
+The clock is simulated: playback ticks at ``frame_rate``; a plan requested in a
+tick is computed at once and committed in the same tick (zero planning latency
+in simulated time, as the lockstep clock of the process graph has it). So a run
+depends only on the scene, the queue size, the seed, the planner and the
+parameters, and its ``keyframes_sha256`` is its fingerprint.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ctroad.avatar.skeleton import Skeleton, load_skeleton
+from ctroad.collision.checker import CollisionChecker
+from ctroad.params import Params
+from ctroad.planning import registry
+from ctroad.planning.global_planner import Lane
+from ctroad.planning.segment import SegmentPlanner
+from ctroad.playback.loop import NS, Playback, ShownFrame
+from ctroad.scene.model import Scene, load_scene
+from ctroad.sim.driver import PassTestDriver
+
+
+@dataclass
+class RunRecord:
+    summary: dict
+    frames: list[ShownFrame] = field(default_factory=list)  # kept when asked (tests, rendering)
+    call_latencies_s: list[float] = field(default_factory=list)
+    call_checks: list[int] = field(default_factory=list)
+
+
+def initial_configuration(skeleton: Skeleton, scene: Scene, planner_core: SegmentPlanner) -> np.ndarray:
+    """Standing at the start pose, arms at the swing's phase 0, waist upright."""
+    q = np.zeros(len(skeleton.dof_index))
+    q[skeleton.group_slice("root")] = scene.start
+    for group, gp in planner_core.groups.items():
+        q[skeleton.group_slice(group)] = gp.goal.sample(np.zeros(1), np.zeros(1))[0]
+    return q
+
+
+def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
+                  params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
+                  skeleton: Skeleton | None = None, max_time_s: float | None = None) -> RunRecord:
+    params = params or Params()
+    scene = scene if isinstance(scene, Scene) else load_scene(scene)
+    skeleton = skeleton or load_skeleton()
+    registry.create(planner)  # fail early, listing the known names
+    checker = CollisionChecker(skeleton, scene)
+    core = SegmentPlanner(skeleton, checker, params, lambda: registry.create(planner), seed=seed)
+    local = next(iter(core.groups.values())).planner
+    guard = (not getattr(local, "plays_unchecked", False)) if guard is None else guard
+    start = initial_configuration(skeleton, scene, core)
+    lane = Lane(scene.start[:2].copy(), float(scene.start[2]))
+    pb = Playback(skeleton, checker, params, queue_size, start=start, lane=lane, guard=guard,
+                  lookahead_frames=getattr(local, "lookahead_frames", 0),
+                  adaptive_lookahead=getattr(local, "adaptive_lookahead", 0))
+    driver = PassTestDriver(params)
+    dt_ns = int(round(NS / params.frame_rate))
+    limit_s = scene.time_limit_s if max_time_s is None else max_time_s
+    record = RunRecord(summary={})
+    passed_at = None
+    root_checks = 0
+    local_checks = 0
+    progress = 0.0
+    wall0 = time.perf_counter()
+    tick = 0
+    while True:
+        now_ns = tick * dt_ns
+        t_s = now_ns / NS
+        if t_s > limit_s + 1e-9:
+            break
+        pb.command(now_ns, driver.command(t_s, progress))
+        frame = pb.show(now_ns)
+        if keep_frames:
+            record.frames.append(frame)
+        root = frame.q[skeleton.group_slice("root")]
+        progress = scene.progress(root[0], root[1])
+        if scene.passed(root[0], root[1]):
+            passed_at = t_s
+            break
+        req = pb.want_plan(now_ns)
+        if req is not None:
+            t0 = time.perf_counter()
+            plan = core.plan(req)
+            record.call_latencies_s.append(time.perf_counter() - t0)
+            checks = sum(s.checks for s in plan.stats.values())
+            record.call_checks.append(checks)
+            local_checks += checks
+            root_checks += plan.root_checks
+            pb.on_plan(plan, now_ns)
+        tick += 1
+    stats = pb.stats
+    calls = stats.answers
+    lat = np.array(record.call_latencies_s) * 1e3 if record.call_latencies_s else np.zeros(1)
+    lower_bound = 3 * queue_size  # n checks per local group per call
+    per_call = np.array(record.call_checks) / lower_bound if record.call_checks else np.zeros(1)
+    record.summary = {
+        "scene": scene.name,
+        "queue_size": queue_size,
+        "seed": seed,
+        "planner": planner,
+        "guard": guard,
+        "passed": passed_at is not None,
+        "straight": passed_at is not None and driver.stuck_times == 0,
+        "stuck_times": driver.stuck_times,
+        "passed_time_s": round(passed_at, 4) if passed_at is not None else None,
+        "planner_calls_total": calls,
+        "planner_success_rate": round(stats.successes / calls, 4) if calls else None,
+        "planner_failed_rate": round(stats.failures / calls, 4) if calls else None,
+        "collision_checks_total": local_checks,
+        "collisions_shown": stats.collisions_shown,
+        "keyframes_sha256": pb.queue.fingerprint(),
+        "keyframes_committed": stats.keyframes_committed,
+        "root_checks_total": root_checks,
+        "guard_checks": stats.guard_checks,
+        "starvations": stats.starvations,
+        "resets": stats.resets,
+        "sim_time_s": round(tick * dt_ns / NS, 4),
+        "checks_per_call_over_lower_bound_median": round(float(np.median(per_call)), 3),
+        "plan_call_ms_p50": round(float(np.percentile(lat, 50)), 3),
+        "plan_call_ms_p99": round(float(np.percentile(lat, 99)), 3),
+        "graph_vertices": {g: gp.graph.size for g, gp in core.groups.items()},
+        "vertices_added": {g: gp.graph.total_added for g, gp in core.groups.items()},
+        "wall_time_s": round(time.perf_counter() - wall0, 3),
+        "first_contacts": [f"{c.shape}~{c.other}" for c in stats.contacts[:5]],
+        "params": params.to_dict(),
+    }
+    return record
