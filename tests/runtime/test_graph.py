@@ -4,7 +4,6 @@ from __future__ import annotations
 import os
 import re
 import signal
-import struct
 import subprocess
 import sys
 import time
@@ -15,6 +14,7 @@ import zmq
 from ctroad.messages import encode
 from ctroad.messages.demo import DemoConfig
 from ctroad.messages.runtime import Heartbeat
+from ctroad.runtime.bus import make_frame
 from ctroad.runtime.graphs import find_graph, running_graphs
 from ctroad.runtime.introspect import collect_heartbeats, messages
 from tests.runtime.conftest import LAUNCH_DIR, ctroad, pid_alive, wait_until
@@ -144,13 +144,12 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
         pub.connect(bus.pub)
         assert pub.poll(5000), "the proxy never subscribed"   # wait out the slow joiner
         pub.recv()
-        header = struct.pack("<QqB", 1, 0, 0) + b"attacker/1"
         wrong = encode(Heartbeat("evil", 1, "running", 0))
         for i in range(10):
-            pub.send_multipart([b"/demo/data\x00", os.urandom(30)])                 # bad framing
-            pub.send_multipart([b"/demo/data\x00", header, os.urandom(50 + i)])     # bad body
-            pub.send_multipart([b"/demo/data\x00", struct.pack("<QqB", 100 + i, 0, 0)
-                                + b"attacker/2", wrong])                            # wrong type
+            pub.send_multipart([b"/demo/data\x00\x00", os.urandom(30)])            # bad framing
+            pub.send(b"/demo/data\x00\x00" + os.urandom(10))                        # short header
+            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"attacker/1", os.urandom(50)))  # bad body
+            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"attacker/2", wrong))  # wrong type
     finally:
         pub.close()
         ctx.term()
@@ -158,7 +157,7 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
     def relay_errors():
         hb = collect_heartbeats(bus, 0.7).get("relay")
         return hb.decode_errors if hb else 0
-    assert wait_until(lambda: relay_errors() >= 21, 10), relay_errors()
+    assert wait_until(lambda: relay_errors() >= 40, 10), relay_errors()
     assert lg.output().count("[relay] warning: dropped bad message on /demo/data") == 1
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5   # still serving
     lg.signal(signal.SIGINT)

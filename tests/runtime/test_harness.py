@@ -30,9 +30,10 @@ def test_bad_frames_are_counted_logged_once_and_dropped(capsys):
     h = NodeHarness(DemoRelay)
     h.feed_body("/demo/data", b"\x00garbage")
     h.feed_body("/demo/data", encode(Heartbeat("x", 1, "running", 0)))
-    h.feed_frames([b"/demo/data\x00"])                     # wrong number of frames
+    h.feed_frames([b"/demo/data\x00\x00", b"x"])           # wrong number of frames
+    h.feed_frames([b"/demo/data\x00\x00abc"])               # too short for a header
     h.feed(DEMO_DATA, DemoSample(1, 0, 1.0, PAYLOAD))      # still served
-    assert h.node.decode_errors == {"/demo/data": 3}
+    assert h.node.decode_errors == {"/demo/data": 4}
     assert len(h.sent(DEMO_RELAYED)) == 1
     err = capsys.readouterr().err
     assert err.count("dropped bad message on /demo/data") == 1
