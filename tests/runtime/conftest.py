@@ -6,90 +6,11 @@ the launcher (by its process group) and every pid the launcher reported starting
 from __future__ import annotations
 
 import os
-import re
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-LAUNCH_DIR = REPO / "launch"
-#: `ctroad` without relying on the console script being on PATH.
-CTROAD = [sys.executable, "-c", "import sys; from ctroad.cli import main; sys.exit(main())"]
-_STARTED_RE = re.compile(r"\[launch\] (?:started|respawned) (\w+) \(pid (\d+)\)")
-
-
-def pid_alive(pid: int) -> bool:
-    """True if `pid` runs (a zombie, dead but not reaped, counts as ended)."""
-    try:
-        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
-    except (FileNotFoundError, ProcessLookupError, IndexError):
-        return False
-    return state not in ("Z", "X")
-
-
-def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return bool(pred())
-
-
-class Launch:
-    """A `ctroad launch` process with its output captured to a file."""
-
-    def __init__(self, argv: list[str], log_path: Path, env: dict) -> None:
-        self.log_path = log_path
-        self._log = open(log_path, "w")
-        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env, start_new_session=True)
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def output(self) -> str:
-        return self.log_path.read_text()
-
-    def wait_for(self, pattern: str, timeout: float = 30.0, count: int = 1) -> bool:
-        rx = re.compile(pattern)
-        return wait_until(lambda: len(rx.findall(self.output())) >= count, timeout)
-
-    def child_pids(self) -> dict[str, list[int]]:
-        out: dict[str, list[int]] = {}
-        for name, pid in _STARTED_RE.findall(self.output()):
-            out.setdefault(name, []).append(int(pid))
-        return out
-
-    def all_pids(self) -> list[int]:
-        return [self.pid] + [p for ps in self.child_pids().values() for p in ps]
-
-    def signal(self, sig: int) -> None:
-        os.kill(self.pid, sig)
-
-    def wait(self, timeout: float = 30.0) -> int:
-        return self.proc.wait(timeout)
-
-    def kill_everything(self) -> None:
-        for pid in self.all_pids():
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        try:
-            os.killpg(self.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            pass
-        self._log.close()
+from .support import CTROAD, Launch
 
 
 @pytest.fixture
@@ -115,9 +36,3 @@ def launch(tmp_path, runtime_env):
     yield start
     for lg in started:
         lg.kill_everything()
-
-
-def ctroad(*args: str, env: dict | None = None, timeout: float = 30.0) -> subprocess.CompletedProcess:
-    """Run the `ctroad` CLI to completion, capturing its output."""
-    return subprocess.run([*CTROAD, *args], capture_output=True,
-                          text=True, env=env, timeout=timeout)

@@ -7,7 +7,7 @@ import pytest
 import zmq
 
 from ctroad.runtime.bus import BusAddress, BusClient, BusError, make_address, split
-from tests.runtime.conftest import wait_until
+from .support import wait_until
 
 
 def subscribed(xsub: zmq.Socket, c: BusClient) -> bool:

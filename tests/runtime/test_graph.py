@@ -17,7 +17,7 @@ from ctroad.messages.runtime import Heartbeat
 from ctroad.runtime.bus import make_frame
 from ctroad.runtime.graphs import find_graph, running_graphs
 from ctroad.runtime.introspect import collect_heartbeats, messages
-from tests.runtime.conftest import LAUNCH_DIR, ctroad, pid_alive, wait_until
+from .support import LAUNCH_DIR, ctroad, pid_alive, wait_until
 
 GRAPH = LAUNCH_DIR / "demo_graph.yaml"
 READY = r"all 3 nodes ready: starting the graph"

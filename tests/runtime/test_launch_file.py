@@ -6,7 +6,7 @@ import textwrap
 import pytest
 
 from ctroad.runtime.launch_file import LaunchError, load_launch, parse_overrides
-from tests.runtime.conftest import LAUNCH_DIR, ctroad
+from .support import LAUNCH_DIR, ctroad
 
 SINK = "  - name: sink\n    module: ctroad.nodes.demo_sink\n"
 
