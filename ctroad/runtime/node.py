@@ -23,10 +23,11 @@ from __future__ import annotations
 
 import math
 import os
-import time
 import signal
 import socket
 import sys
+import threading
+import time
 import traceback
 from typing import Any, Callable
 
@@ -95,6 +96,7 @@ class Node:
         self._params_read: set[str] = set()
         self._seq = SeqTracker()
         self._started = False
+        self._setup_done = False
         self._stopping = False
         self.stop_reason = ""
         self.rx = 0
@@ -200,6 +202,7 @@ class Node:
         if self.clock.mode == LOCKSTEP:
             self.subscribe(CLOCK, self._on_tick)
         self.setup()
+        self._setup_done = True
         unused = sorted(set(self.config.params) - self._params_read)
         if unused:
             self.log(f"parameters given but never read: {', '.join(unused)}", "warning")
@@ -288,9 +291,13 @@ class Node:
         wake_r, wake_w = socket.socketpair()
         wake_r.setblocking(False)
         wake_w.setblocking(False)
-        signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
-        for s in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(s, lambda signum, _f: self.stop(f"signal {signal.Signals(signum).name}"))
+        # Signals can only be handled in the main thread; a node run in another thread
+        # (a test, an in-process runner) is stopped with stop() instead.
+        in_main = threading.current_thread() is threading.main_thread()
+        if in_main:
+            signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
+            for s in (signal.SIGINT, signal.SIGTERM):
+                signal.signal(s, lambda signum, _f: self.stop(f"signal {signal.Signals(signum).name}"))
         code = 0
         bus.open()
         try:
@@ -301,12 +308,16 @@ class Node:
             # subscription before it on the same pipe is at the proxy too.
             bus.subscribe(PROBE_NAME, bus.ident)
             code = self._loop(bus, wake_r)
+        except CtroadError as exc:  # a usage error (bad parameter...): no traceback
+            self.log(str(exc), "error")
+            code = 2
         except Exception:
             self.log(f"crashed:\n{traceback.format_exc()}", "error")
             code = 1
         finally:
             try:
-                self.on_stop()
+                if self._setup_done:  # on_stop may rely on what setup made
+                    self.on_stop()
             except Exception:
                 self.log(f"on_stop failed:\n{traceback.format_exc()}", "error")
                 code = 1
@@ -315,7 +326,8 @@ class Node:
                 self._heartbeat()
             finally:
                 bus.close()
-                signal.set_wakeup_fd(-1)
+                if in_main:
+                    signal.set_wakeup_fd(-1)
                 wake_r.close()
                 wake_w.close()
         return code

@@ -124,3 +124,30 @@ def test_type_names_and_topics_cannot_be_spelled_twice():
     with pytest.raises(TopicError, match="unknown topic"):
         lookup("/nope")
     assert DEMO_DATA.name == "/demo/data"
+
+
+_plain = st.recursive(
+    st.none() | st.booleans() | st.integers(-2**63, 2**64 - 1) | st.floats() | st.text(max_size=8)
+    | st.binary(max_size=8),
+    lambda kids: st.lists(kids, max_size=4) | st.dictionaries(st.text(max_size=4), kids, max_size=4),
+    max_leaves=12)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(
+    st.binary(max_size=64),
+    st.builds(lambda f: _body("ctroad/DemoSample", 1, f), st.dictionaries(
+        st.sampled_from(["seq", "stamp_ns", "value", "payload", "x"]), _plain, max_size=5)),
+    st.builds(lambda t, v, f: msgpack.packb([t, v, f]), st.sampled_from(
+        ["ctroad/DemoSample", "ctroad/Heartbeat", "test/Rich", "x"]), st.integers(0, 3), _plain),
+    st.builds(lambda code, data: _body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(code, data)}),
+              st.integers(0, 3), st.binary(max_size=40)),
+))
+def test_any_bytes_give_a_message_or_decode_error(data):
+    """Whatever arrives, decode never raises anything but DecodeError."""
+    try:
+        msg = decode(data, "/fuzz")
+    except DecodeError as exc:
+        assert exc.topic == "/fuzz"
+    else:
+        assert isinstance(msg, Message)

@@ -276,3 +276,29 @@ nodes:
     assert "failed: mute not ready within 1 s" in out
     pids = lg.all_pids()
     assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
+
+
+def test_a_node_runs_in_a_thread_and_a_bad_parameter_is_a_clean_error(launch, tmp_path):
+    """Node.run() outside the main thread (no signal handlers); setup errors exit 2."""
+    import threading
+
+    from ctroad.nodes.demo_sink import DemoSink
+    from ctroad.runtime.config import NodeConfig
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    good = DemoSink(NodeConfig("thread_sink", bus=bus))
+    bad = DemoSink(NodeConfig("bad_sink", params={"expect": "many"}, bus=bus))
+    codes = {}
+    threads = [threading.Thread(target=lambda n=n: codes.__setitem__(n.name, n.run())) for n in (good, bad)]
+    for t in threads:
+        t.start()
+    try:
+        assert wait_until(lambda: len(good.seqs) > 50, 15)
+    finally:
+        good.stop()
+        for t in threads:
+            t.join(10)
+    assert codes == {"thread_sink": 0, "bad_sink": 2}
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0
