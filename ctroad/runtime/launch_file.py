@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import ast
 import importlib.util
+import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -45,6 +46,7 @@ _ARG_RE = re.compile(r"\$\(arg ([A-Za-z_][A-Za-z0-9_]*)\)")
 _NODE_NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _ENTRY_RE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 _REQUIRED = object()
+_RESERVED_NAMES = ("launch", "bus")
 
 
 class LaunchError(CtroadError):
@@ -204,6 +206,8 @@ def _node(f: _File, node: yaml.Node, fld: str) -> NodeSpec:
     name = f.typed(m["name"], f"{fld}.name", str, "a node name")
     if not _NODE_NAME_RE.match(name):
         raise f.err(m["name"], f"{fld}.name", f"expected letters, digits and '_', got {name!r}")
+    if name in _RESERVED_NAMES:
+        raise f.err(m["name"], f"{fld}.name", f"{name!r} is reserved (the launcher's own output)")
     spec = NodeSpec(name=name, where=f.where(node))
     if ("module" in m) == ("entry_point" in m):
         raise f.err(node, fld, f"node {name}: give exactly one of 'module' or 'entry_point'")
@@ -221,6 +225,11 @@ def _node(f: _File, node: yaml.Node, fld: str) -> NodeSpec:
         spec.params = f.value(m["params"], f"{fld}.params")
         if not isinstance(spec.params, dict):
             raise f.err(m["params"], f"{fld}.params", "expected a mapping of parameter values")
+        try:
+            json.dumps(spec.params, allow_nan=True)   # how they travel to the node
+        except (TypeError, ValueError) as exc:
+            raise f.err(m["params"], f"{fld}.params", f"expected plain values "
+                        f"(numbers, strings, booleans, lists, mappings): {exc}") from None
     if "remap" in m:
         spec.remap = f.value(m["remap"], f"{fld}.remap")
         if not isinstance(spec.remap, dict):
