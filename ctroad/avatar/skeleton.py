@@ -122,6 +122,9 @@ def load_skeleton(path: str | Path | None = None) -> Skeleton:
             "hip_amplitude": doc.number(("walk_cycle", "hip_amplitude"), minimum=0),
             "knee_amplitude": doc.number(("walk_cycle", "knee_amplitude"), minimum=0),
         }
+    for group in PLANNED_GROUPS:
+        if group not in groups:
+            raise doc.error(("groups",), f"missing required group '{group}'")
     # DOF order of a full configuration vector: group by group, in the file's order.
     dof_index: dict[str, int] = {}
     for group in groups.values():
@@ -131,6 +134,9 @@ def load_skeleton(path: str | Path | None = None) -> Skeleton:
     dof_group = {d: g for g, names in groups.items() for d in names}
     for name, joint in joints.items():
         if joint.dofs:
+            for i, d in enumerate(joint.dofs):
+                if d not in dof_group:
+                    raise doc.error(("joints", name, "dofs", i), f"DOF {d!r} is in no group; expected it under 'groups'")
             owners = {dof_group[d] for d in joint.dofs}
             if len(owners) != 1:
                 raise doc.error(("joints", name, "dofs"), f"expected DOFs of one group, got DOFs of {sorted(owners)}")
@@ -140,9 +146,6 @@ def load_skeleton(path: str | Path | None = None) -> Skeleton:
         else:
             raise doc.error(("joints", name, "dofs"), "expected the root joint to have DOFs")
     shape_group = {s.name: joint_group[s.joint] for s in shapes.values()}
-    for group in PLANNED_GROUPS:
-        if group not in groups:
-            raise doc.error(("groups",), f"missing required group '{group}'")
     if not walk and "legs" in groups:
         raise doc.error((), "missing required field 'walk_cycle' (the skeleton has a legs group)")
     return Skeleton(

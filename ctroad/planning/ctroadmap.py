@@ -41,9 +41,11 @@ _PRECHECKED = -1
 class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, lazy: bool = True,
                  motion_check: bool = True, expand_tries: int = 4, motion_max_depth: int = 6,
-                 lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True):
+                 lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True,
+                 goal_node: bool = True):
         self.name = name
         self.anticipate = anticipate
+        self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure.
         self.lookahead_frames = int(lookahead_frames)
@@ -58,7 +60,7 @@ class CTRoadmapSearch:
         return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
                     expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
                     lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
-                    anticipate=self.anticipate)
+                    anticipate=self.anticipate, goal_node=self.goal_node)
 
     def solve(self, p: LocalProblem, budget: int) -> PlanResult:
         return _Search(self, p, budget).run()
@@ -70,7 +72,7 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, lazy=False, motion_check=False, expand_tries=1, lookahead_frames=0,
-                    adaptive_lookahead=0, anticipate=False)
+                    adaptive_lookahead=0, anticipate=False, goal_node=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -112,10 +114,17 @@ class _Search:
     def cfg(self, i: int) -> np.ndarray:
         return self._temp[i] if i < 0 else self.g.vertex(i)
 
-    def successors(self, i: int) -> list[int]:
-        if i < 0:
-            return [i] + self.g.within(self.cfg(i)).tolist()
-        return [i] + self.g.neighbors(i)
+    def successors(self, i: int, d: int) -> list[int]:
+        """CTN of (i, d): i itself and its graph neighbours (and, with ``goal_node``,
+        the goal configuration of key frame d+1 when it is within r)."""
+        out = [i] + (self.g.within(self.cfg(i)).tolist() if i < 0 else self.g.neighbors(i))
+        if self.o.goal_node:
+            gid = -(10 + d + 1)
+            goal = self.p.goals[d + 1]
+            if gid != i and np.linalg.norm(goal - self.cfg(i)) < self.g.r:
+                self._temp[gid] = goal
+                out.append(gid)
+        return out
 
     def clearance(self, i: int, d: int) -> tuple[float, float]:
         key = (i, d)
@@ -221,8 +230,7 @@ class _Search:
             ok = self._edges.get(key)
             if ok is None:
                 ok = self.p.context.motion_free(k, a[1], b[1], a[2], b[2], self.o.motion_max_depth)
-                if a[0] >= -1 and b[0] >= -1:
-                    self._edges[key] = ok
+                self._edges[key] = ok
             if not ok:
                 return k
         return None
@@ -246,7 +254,7 @@ class _Search:
         if self.o.visited:
             self.expanded.add((i, d))
         self.stats.expanded += 1
-        succ = self.successors(i)
+        succ = self.successors(i, d)
         dead = 0
         if self.o.visited:
             # Skip what this call already knows: expanded (its subtree failed) or colliding.

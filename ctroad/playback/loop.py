@@ -79,7 +79,7 @@ class ShownFrame:
 class Playback:
     def __init__(self, skeleton: Skeleton, checker: CollisionChecker, params: Params, queue_size: int, *,
                  start: np.ndarray, lane: Lane, guard: bool = True, lookahead_frames: int = 0,
-                 adaptive_lookahead: int = 0, now_ns: int = 0):
+                 adaptive_lookahead: int = 0, now_ns: int = 0, keep_history: bool = False):
         self.skeleton = skeleton
         self.checker = checker
         self.params = params
@@ -89,7 +89,7 @@ class Playback:
         self._boost = 0
         self._boost_until_m = 0.0
         self.interval_ns = int(round(params.t_interval_s * NS))
-        self.queue = KeyFrameQueue(skeleton, queue_size, self.interval_ns)
+        self.queue = KeyFrameQueue(skeleton, queue_size, self.interval_ns, keep_history=keep_history)
         self.lane = lane
         self.stats = PlaybackStats()
         self._cmd = Command()

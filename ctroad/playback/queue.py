@@ -29,7 +29,7 @@ class QueueError(ValueError):
 
 
 class KeyFrameQueue:
-    def __init__(self, skeleton: Skeleton, size: int, interval_ns: int):
+    def __init__(self, skeleton: Skeleton, size: int, interval_ns: int, *, keep_history: bool = False):
         if size < 1:
             raise QueueError(f"queue size must be >= 1, got {size}")
         self.skeleton = skeleton
@@ -40,6 +40,8 @@ class KeyFrameQueue:
                                       + skeleton.group_slice(g).start for g in PLANNED_GROUPS])
         self._hash = hashlib.sha256()
         self.committed = 0
+        # (frame, "reset" | "commit") in order, when asked for (tests, analysis)
+        self.history: list[tuple[KeyFrame, str]] | None = [] if keep_history else None
 
     # -- state ---------------------------------------------------------------------------
     @property
@@ -67,6 +69,8 @@ class KeyFrameQueue:
     def reset(self, now_ns: int, q: np.ndarray, distance: float) -> None:
         """Flow C: drop everything; the shown configuration becomes the only frame."""
         self._frames = [KeyFrame(int(now_ns), np.array(q, dtype=float), float(distance))]
+        if self.history is not None:
+            self.history.append((self._frames[0], "reset"))
 
     def commit(self, times_ns: list[int], qs: np.ndarray, distances: np.ndarray) -> None:
         """Append key frames (all four groups already filled in `qs`: (m, D)).
@@ -78,6 +82,8 @@ class KeyFrameQueue:
                 raise QueueError(f"key frame at {t} ns does not follow the tail (expected {expected} ns)")
             frame = KeyFrame(int(t), np.array(q, dtype=float), float(d))
             self._frames.append(frame)
+            if self.history is not None:
+                self.history.append((frame, "commit"))
             self._hash.update(struct.pack("<q", frame.time_ns))
             self._hash.update(np.ascontiguousarray(frame.q[self._upper], dtype="<f8").tobytes())
             self.committed += 1

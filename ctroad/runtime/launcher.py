@@ -203,7 +203,13 @@ class Launcher:
                 return
             if not self.started and not self.shutting_down:
                 missing = [n for n in self.members if self.ready.get(n) != self.nodes[n].pid]
-                if not missing:
+                gone = [n for n in missing if not self.nodes[n].alive()
+                        and self.nodes[n].respawn_at is None]
+                if gone:  # it will never be ready: do not wait for the timeout
+                    for n in gone:
+                        self.failed.setdefault(n, "ended before the graph was ready")
+                    self._begin_shutdown(f"ended before the graph was ready: {', '.join(gone)}")
+                elif not missing:
                     self._start_graph(bus)
                 elif now > ready_deadline:
                     for n in missing:

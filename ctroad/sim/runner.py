@@ -28,6 +28,7 @@ from ctroad.sim.driver import PassTestDriver
 class RunRecord:
     summary: dict
     frames: list[ShownFrame] = field(default_factory=list)  # kept when asked (tests, rendering)
+    history: list = field(default_factory=list)  # (KeyFrame, "reset" | "commit"), kept when asked
     call_latencies_s: list[float] = field(default_factory=list)
     call_checks: list[int] = field(default_factory=list)
 
@@ -56,7 +57,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
     lane = Lane(scene.start[:2].copy(), float(scene.start[2]))
     pb = Playback(skeleton, checker, params, queue_size, start=start, lane=lane, guard=guard,
                   lookahead_frames=getattr(local, "lookahead_frames", 0),
-                  adaptive_lookahead=getattr(local, "adaptive_lookahead", 0))
+                  adaptive_lookahead=getattr(local, "adaptive_lookahead", 0), keep_history=keep_frames)
     driver = PassTestDriver(params)
     dt_ns = int(round(NS / params.frame_rate))
     limit_s = scene.time_limit_s if max_time_s is None else max_time_s
@@ -93,6 +94,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
             pb.on_plan(plan, now_ns)
         tick += 1
     stats = pb.stats
+    record.history = pb.queue.history or []
     calls = stats.answers
     lat = np.array(record.call_latencies_s) * 1e3 if record.call_latencies_s else np.zeros(1)
     lower_bound = 3 * queue_size  # n checks per local group per call

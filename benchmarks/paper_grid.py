@@ -1,0 +1,155 @@
+"""The paper's experiment, side by side: scenes A-D x |Q| 3..7 x 3 seeds, in process.
+
+For the paper-faithful search (``ctroadmap-paper``) and the improved one
+(``ctroadmap``), every cell's averages (over passing runs, as the paper's Table 1)
+are printed beside the paper's own figures (``ctroad/data/paper_table1.csv``,
+from the paper's Table 1). Also: collision checks per planning call over the
+lower bound (n per local group per call), the improved/faithful ratio of checks
+per call measured in the same run, and planning-call latency.
+
+    python benchmarks/paper_grid.py [--jobs 2] [--seeds 0,1,2] [--out bench_out]
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+PLANNERS = ("ctroadmap-paper", "ctroadmap")
+SCENES = ("A", "B", "C", "D")
+QUEUES = (3, 4, 5, 6, 7)
+
+
+def one(job):
+    scene, q, seed, planner = job
+    from ctroad.sim.runner import run_pass_test
+
+    rec = run_pass_test(scene, q, seed, planner)
+    s = rec.summary
+    s["call_ms"] = [x * 1e3 for x in rec.call_latencies_s]
+    s["call_checks"] = rec.call_checks
+    return s
+
+
+def paper_rows() -> dict:
+    import ctroad
+
+    path = Path(ctroad.__file__).parent / "data" / "paper_table1.csv"
+    with open(path) as fh:
+        return {(r["scene"], int(r["queue_size"])): r for r in csv.DictReader(fh)}
+
+
+def mean(values):
+    values = [v for v in values if v is not None]
+    return statistics.fmean(values) if values else None
+
+
+def fmt(v, digits=2):
+    if v is None or v == "":
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.{digits}f}"
+    return str(v)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--seeds", default="0,1,2")
+    ap.add_argument("--scenes", default="ABCD")
+    ap.add_argument("--queues", default="3,4,5,6,7")
+    ap.add_argument("--out", default="bench_out")
+    args = ap.parse_args()
+    seeds = [int(s) for s in args.seeds.split(",")]
+    queues = [int(q) for q in args.queues.split(",")]
+    jobs = [(sc, q, seed, pl) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
+    t0 = time.perf_counter()
+    results = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        for i, s in enumerate(pool.map(one, jobs), 1):
+            results.append(s)
+            print(f"\r[{i}/{len(jobs)}] {s['planner']} {s['scene']} |Q|={s['queue_size']} seed={s['seed']}",
+                  end="", file=sys.stderr, flush=True)
+    print(f"\n{len(jobs)} runs in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+
+    table1 = paper_rows()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for sc in args.scenes:
+        for q in queues:
+            row = {"scene": sc, "queue_size": q}
+            t = table1.get((sc, q), {})
+            for key in ("pass_within_30s_rate", "straight_rate", "stuck_times", "passed_time_s",
+                        "planner_calls_total", "planner_success_rate", "collision_checks_total", "real_time"):
+                row[f"table1_{key}"] = t.get(key, "")
+            per_call = {}
+            for pl in PLANNERS:
+                tag = "faithful" if pl == "ctroadmap-paper" else "improved"
+                runs = [r for r in results if r["planner"] == pl and r["scene"] == sc and r["queue_size"] == q]
+                ok = [r for r in runs if r["passed"]]
+                row[f"{tag}_pass"] = len(ok) / len(runs)
+                row[f"{tag}_straight"] = sum(r["straight"] for r in runs) / len(runs)
+                row[f"{tag}_stuck"] = mean([r["stuck_times"] for r in ok])
+                row[f"{tag}_time_s"] = mean([r["passed_time_s"] for r in ok])
+                row[f"{tag}_calls"] = mean([r["planner_calls_total"] for r in ok])
+                row[f"{tag}_success"] = mean([r["planner_success_rate"] for r in ok])
+                row[f"{tag}_checks"] = mean([r["collision_checks_total"] for r in runs])
+                row[f"{tag}_collisions_shown"] = sum(r["collisions_shown"] for r in runs)
+                calls = [c for r in runs for c in r["call_checks"]]
+                per_call[tag] = statistics.median(calls) if calls else None
+                row[f"{tag}_checks_per_call_over_lb"] = per_call[tag] / (3 * q) if calls else None
+                ms = [m for r in runs for m in r["call_ms"]]
+                row[f"{tag}_call_ms_p50"] = float(np.percentile(ms, 50)) if ms else None
+                row[f"{tag}_call_ms_p99"] = float(np.percentile(ms, 99)) if ms else None
+            row["improved_over_faithful_checks_per_call"] = (
+                per_call["improved"] / per_call["faithful"] if per_call.get("faithful") else None)
+            rows.append(row)
+    with open(out / "paper_grid.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+    lines = [
+        "| cell | Table 1 (paper): pass / straight / stuck / checks / real time "
+        "| faithful: pass / straight / stuck / checks / shown "
+        "| improved: pass / straight / stuck / time s / calls / success / checks / shown "
+        "| checks per call over lower bound: faithful / improved | improved/faithful | improved call ms p50 / p99 |",
+        "|" + "---|" * 6,
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['scene']},{r['queue_size']} "
+            f"| {fmt(r['table1_pass_within_30s_rate'])} / {fmt(r['table1_straight_rate'])} / "
+            f"{fmt(r['table1_stuck_times'])} / {fmt(r['table1_collision_checks_total'])} / {fmt(r['table1_real_time'])} "
+            f"| {fmt(r['faithful_pass'])} / {fmt(r['faithful_straight'])} / {fmt(r['faithful_stuck'], 1)} / "
+            f"{fmt(r['faithful_checks'], 0)} / {r['faithful_collisions_shown']} "
+            f"| {fmt(r['improved_pass'])} / {fmt(r['improved_straight'])} / {fmt(r['improved_stuck'], 1)} / "
+            f"{fmt(r['improved_time_s'], 1)} / {fmt(r['improved_calls'], 1)} / {fmt(r['improved_success'])} / "
+            f"{fmt(r['improved_checks'], 0)} / {r['improved_collisions_shown']} "
+            f"| {fmt(r['faithful_checks_per_call_over_lb'], 1)} / {fmt(r['improved_checks_per_call_over_lb'], 1)} "
+            f"| {fmt(r['improved_over_faithful_checks_per_call'])} "
+            f"| {fmt(r['improved_call_ms_p50'], 1)} / {fmt(r['improved_call_ms_p99'], 1)} |"
+        )
+    d7 = [m for r in results if r["planner"] == "ctroadmap" and r["scene"] == "D" and r["queue_size"] == 7
+          for m in r["call_ms"]]
+    table = "\n".join(lines)
+    (out / "paper_grid.md").write_text(table + "\n")
+    print(table)
+    if d7:
+        from ctroad.params import Params
+
+        print(f"\nplanning call (all groups), improved, scene D |Q|=7: p50 {np.percentile(d7, 50):.1f} ms, "
+              f"p99 {np.percentile(d7, 99):.1f} ms, beside T_interval = {Params().t_interval_s * 1e3:.0f} ms")
+    print(f"\nwrote {out / 'paper_grid.md'} and {out / 'paper_grid.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,124 @@
+"""Triangle meshes for what the renderer draws, built once (trimesh, no GL).
+
+Everything is built in its own frame so that per frame only node poses change:
+a body part's mesh is in its shape frame (capsules along z, as in
+:class:`ctroad.avatar.skeleton.Shape`), an obstacle's in its obstacle frame.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from ctroad.avatar.skeleton import Shape, Skeleton
+from ctroad.collision.checker import NOT_A_BODY_PART
+from ctroad.scene.model import Obstacle, Scene
+
+LEG_RADIUS = 0.06  # m; the legs have no collision shapes, they are drawn only
+FOOT_SIZE = np.array([0.10, 0.06, 0.24])  # m (x, y, z) box under each ankle
+
+
+@dataclass(frozen=True)
+class Part:
+    """One drawn body part: `mesh` in a frame that is `local` (4, 4) in `joint`'s
+    frame. `shape` is the collision shape's name (None for drawn-only parts)."""
+
+    name: str
+    joint: str
+    local: np.ndarray
+    mesh: trimesh.Trimesh
+    shape: str | None
+    smooth: bool
+
+
+def _frame_with_z(direction: np.ndarray) -> np.ndarray:
+    z = direction / np.linalg.norm(direction)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.column_stack([x, np.cross(z, x), z])
+
+
+def shape_mesh(shape: Shape) -> trimesh.Trimesh:
+    """A collision shape as triangles, in the shape's own frame."""
+    if shape.kind == "box":
+        return trimesh.creation.box(extents=shape.size)
+    if shape.kind == "capsule":
+        return trimesh.creation.capsule(height=shape.length, radius=shape.radius, count=[16, 16])
+    return trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
+
+
+def body_parts(skeleton: Skeleton) -> list[Part]:
+    """The avatar's collision shapes (minus swept volumes such as `stride`), plus a
+    capsule for every leg segment and a box for each foot."""
+    parts = [Part(s.name, s.joint, s.local, shape_mesh(s), s.name, s.kind != "box")
+             for s in skeleton.shapes.values() if s.name not in NOT_A_BODY_PART]
+    leg_joints = {j for g in skeleton.groups.get("legs", ()) for j, joint in skeleton.joints.items()
+                  if g in joint.dofs}
+    # A leg segment runs from a joint whose DOFs are leg DOFs to each of its children.
+    for child in skeleton.joints.values():
+        if child.parent in leg_joints:
+            length = float(np.linalg.norm(child.offset))
+            local = np.eye(4)
+            local[:3, :3] = _frame_with_z(child.offset)
+            local[:3, 3] = child.offset / 2
+            mesh = trimesh.creation.capsule(height=length, radius=LEG_RADIUS, count=[16, 16])
+            parts.append(Part(f"leg:{child.parent}", child.parent, local, mesh, None, True))
+            if child.name not in {j.parent for j in skeleton.joints.values()}:  # an ankle: add a foot
+                foot = np.eye(4)
+                # Sole on the floor when standing (the ankle is 4 cm up), toes forward.
+                foot[:3, 3] = [0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05]
+                parts.append(Part(f"foot:{child.name}", child.name, foot,
+                                  trimesh.creation.box(extents=FOOT_SIZE), None, False))
+    return parts
+
+
+def obstacle_mesh(obstacle: Obstacle) -> trimesh.Trimesh:
+    """An obstacle as triangles, in the obstacle's own frame (cylinder axis z)."""
+    if obstacle.kind == "box":
+        return trimesh.creation.box(extents=obstacle.size)
+    if obstacle.kind == "cylinder":
+        return trimesh.creation.cylinder(radius=obstacle.radius, height=obstacle.height, sections=32)
+    return trimesh.Trimesh(vertices=obstacle.vertices, faces=obstacle.faces, process=False)
+
+
+def lane_frame(scene: Scene) -> np.ndarray:
+    """(4, 4) frame at the start on the ground, its +z along the start heading."""
+    yaw = float(scene.start[2])
+    m = np.eye(4)
+    m[:3, :3] = [[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]]
+    m[0, 3], m[2, 3] = scene.start[0], scene.start[1]
+    return m
+
+
+def ground_tiles(scene: Scene, tile: float = 1.0, half_width: float = 8.0,
+                 behind: float = 8.0, beyond: float = 10.0) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
+    """Two meshes (light and dark squares) of a checkerboard floor at y = 0, in the
+    lane frame (:func:`lane_frame`). The checker pattern is there so that motion
+    reads in the video even where no obstacle is in view."""
+    xs = np.arange(-half_width, half_width, tile)
+    zs = np.arange(-behind, scene.finish_distance + beyond, tile)
+    quads = [[], []]
+    for i, x in enumerate(xs):
+        for j, z in enumerate(zs):
+            quads[(i + j) % 2].append((x, z))
+    out = []
+    for cells in quads:
+        cells = np.array(cells)
+        corners = np.array([[0, 0], [tile, 0], [tile, tile], [0, tile]])
+        v2 = (cells[:, None, :] + corners[None]).reshape(-1, 2)
+        vertices = np.column_stack([v2[:, 0], np.zeros(len(v2)), v2[:, 1]])
+        base = 4 * np.arange(len(cells))[:, None]
+        # Wound so the normals point up (+y).
+        faces = np.concatenate([base + [0, 2, 1], base + [0, 3, 2]])
+        out.append(trimesh.Trimesh(vertices=vertices, faces=faces, process=False))
+    return out[0], out[1]
+
+
+def finish_line(scene: Scene, width: float = 6.0, depth: float = 0.12) -> trimesh.Trimesh:
+    """A flat strip across the lane at the finish distance, in the lane frame,
+    raised 5 mm above the floor so it does not z-fight with it."""
+    strip = trimesh.creation.box(extents=[width, 0.01, depth])
+    strip.apply_translation([0.0, 0.0, scene.finish_distance])
+    return strip

@@ -1,0 +1,82 @@
+"""The one door to pyrender: EGL platform, the numpy-2 shim, and MSAA control.
+
+Import pyrender only as ``from ctroad.render.gl import pyrender``. Importing this
+module creates no GL context; :func:`offscreen` does.
+
+Why each step:
+
+* ``PYOPENGL_PLATFORM`` must be set before PyOpenGL is first imported, or PyOpenGL
+  binds to GLX and fails without a display. EGL on Mesa (llvmpipe) works here;
+  OSMesa does not with pyrender's pinned PyOpenGL 3.1.0. A value already set by
+  the user is respected.
+* pyrender 0.1.45 uses ``np.infty`` (removed in numpy 2) in ``Mesh.bounds``.
+* pyrender's offscreen path hard-codes a 4x multisampled framebuffer. On llvmpipe
+  MSAA costs ~25-35 % per frame, so :func:`offscreen` can ask for 0 samples (a
+  plain single-sampled renderbuffer, valid GL) instead.
+* Never fork a process after it created a GL context (it hangs): spawn workers.
+"""
+from __future__ import annotations
+
+import os
+import threading
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+import numpy as np  # noqa: E402
+
+if not hasattr(np, "infty"):  # numpy >= 2
+    np.infty = np.inf  # type: ignore[attr-defined]
+
+import pyrender  # noqa: E402
+import pyrender.renderer as _pr_renderer  # noqa: E402
+
+__all__ = ["pyrender", "offscreen", "RenderUnavailable", "msaa_samples"]
+
+
+class RenderUnavailable(RuntimeError):
+    """No offscreen GL context could be created (EGL missing or broken)."""
+
+
+# Sample count used when pyrender (lazily, on the first render of a size) creates
+# its "multisample" framebuffer. Thread-local because a GL context is current in
+# one thread only; set around every render call by :func:`msaa_samples`.
+_samples = threading.local()
+_original_storage = _pr_renderer.glRenderbufferStorageMultisample
+
+
+def _storage_multisample(target, samples, internalformat, width, height):
+    return _original_storage(target, getattr(_samples, "value", samples), internalformat, width, height)
+
+
+_pr_renderer.glRenderbufferStorageMultisample = _storage_multisample
+
+
+class msaa_samples:
+    """Context manager: framebuffers pyrender creates inside use `n` samples (0 = off)."""
+
+    def __init__(self, n: int):
+        self.n = int(n)
+
+    def __enter__(self):
+        self._prev = getattr(_samples, "value", None)
+        _samples.value = self.n
+
+    def __exit__(self, *exc):
+        if self._prev is None:
+            del _samples.value
+        else:
+            _samples.value = self._prev
+
+
+def offscreen(width: int, height: int) -> "pyrender.OffscreenRenderer":
+    """Create an offscreen renderer (width, height in pixels), or raise
+    :class:`RenderUnavailable` with the platform and the underlying error."""
+    try:
+        return pyrender.OffscreenRenderer(int(width), int(height))
+    except Exception as exc:  # PyOpenGL/EGL raise many kinds; all mean "no GL here"
+        platform = os.environ.get("PYOPENGL_PLATFORM")
+        raise RenderUnavailable(
+            f"cannot create an offscreen GL context (PYOPENGL_PLATFORM={platform!r}): "
+            f"{type(exc).__name__}: {exc}. Needs EGL (Mesa libegl1 + libgl1-mesa-dri) "
+            "and PYOPENGL_PLATFORM unset or 'egl'."
+        ) from exc

@@ -1,0 +1,229 @@
+"""The offscreen renderer: a pass test's scene and avatar seen by a chase camera.
+
+    with Renderer(load_scene("A"), width=640, height=480) as r:
+        image = r.render(frame)          # (480, 640, 3) uint8, frame: ShownFrame
+
+All geometry is built once in the constructor (no GL there); :meth:`open`
+creates the EGL context, :meth:`render` only moves nodes, flips a few visibility
+flags (each coloured part has a red twin for collisions) and draws. Rendering
+must happen in the process (and thread) that opened the renderer; never fork
+after :meth:`open`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ctroad.avatar.kinematics import Kinematics
+from ctroad.avatar.skeleton import Skeleton, load_skeleton
+from ctroad.collision.checker import CollisionChecker
+from ctroad.playback.loop import ShownFrame
+from ctroad.render.camera import ChaseCamera, look_at
+from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_frame, obstacle_mesh
+from ctroad.render.gl import msaa_samples, offscreen, pyrender
+from ctroad.render.overlay import draw_overlay
+from ctroad.scene.model import Scene
+
+# Linear RGBA colours. Nothing but a collision is saturated red, so "red pixels"
+# means "something collides" (the tests rely on it).
+COLOURS = {
+    "sky": (0.72, 0.82, 0.92, 1.0),
+    "floor_light": (0.60, 0.60, 0.57, 1.0),
+    "floor_dark": (0.46, 0.47, 0.46, 1.0),
+    "finish": (0.98, 0.85, 0.10, 1.0),
+    "box": (0.38, 0.55, 0.78, 1.0),
+    "cylinder": (0.30, 0.66, 0.55, 1.0),
+    "mesh": (0.62, 0.60, 0.70, 1.0),
+    "shirt": (0.16, 0.42, 0.52, 1.0),
+    "skin": (0.93, 0.80, 0.66, 1.0),
+    "trousers": (0.22, 0.24, 0.34, 1.0),
+    "shoes": (0.12, 0.12, 0.12, 1.0),
+    "collision": (0.95, 0.05, 0.04, 1.0),
+}
+_PART_COLOUR = {"head": "skin", "neck": "skin", "l_hand": "skin", "r_hand": "skin", "pelvis": "trousers"}
+
+
+GHOST_ALPHA = 0.3
+
+
+def _material(name: str, ghost: bool = False) -> "pyrender.MetallicRoughnessMaterial":
+    rgba = COLOURS[name][:3] + ((GHOST_ALPHA,) if ghost else (1.0,))
+    return pyrender.MetallicRoughnessMaterial(baseColorFactor=rgba, metallicFactor=0.0, roughnessFactor=0.85,
+                                              alphaMode="BLEND" if ghost else "OPAQUE")
+
+
+def _segment_hits_box(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Does the segment a-b (3,) meet the axis-aligned box [lo, hi]? (slab test)"""
+    d = b - a
+    t0, t1 = 0.0, 1.0
+    for k in range(3):
+        if abs(d[k]) < 1e-12:
+            if a[k] < lo[k] or a[k] > hi[k]:
+                return False
+            continue
+        u, v = (lo[k] - a[k]) / d[k], (hi[k] - a[k]) / d[k]
+        t0, t1 = max(t0, min(u, v)), min(t1, max(u, v))
+        if t0 > t1:
+            return False
+    return True
+
+
+def _part_colour(name: str) -> str:
+    if name.startswith("foot:"):
+        return "shoes"
+    if name.startswith("leg:"):
+        return "trousers"
+    return _PART_COLOUR.get(name, "shirt")
+
+
+class RendererClosed(RuntimeError):
+    """render() was called on a Renderer that is not open."""
+
+
+class Renderer:
+    """Draws :class:`ShownFrame` s of one scene.
+
+    width, height: pixels. msaa: 4x multisampling (off by default: ~30 % cheaper on
+    llvmpipe, see benchmarks/render_bench.py). shadows: directional shadow map (off
+    by default, nearly doubles the cost). overlay: the text overlay. show_avatar: a
+    public attribute, may be changed between frames. ``last_contacts`` holds the
+    contacts of the last rendered frame; ``camera`` the :class:`ChaseCamera`.
+    """
+
+    def __init__(self, scene: Scene, skeleton: Skeleton | None = None, *, width: int = 640, height: int = 480,
+                 msaa: bool = False, shadows: bool = False, overlay: bool = True, show_avatar: bool = True,
+                 camera: ChaseCamera | None = None, checker: CollisionChecker | None = None):
+        if width < 8 or height < 8:
+            raise ValueError(f"expected width and height >= 8 pixels, got {width}x{height}")
+        self.scene = scene
+        self.skeleton = skeleton or load_skeleton()
+        self.width, self.height = int(width), int(height)
+        self.msaa, self.shadows, self.overlay, self.show_avatar = bool(msaa), bool(shadows), overlay, show_avatar
+        self.camera = camera or ChaseCamera()
+        self.checker = checker or CollisionChecker(self.skeleton, scene)
+        self.kin = Kinematics(self.skeleton)
+        self.last_contacts: list = []
+        self._gl = None
+        self._build()
+
+    # -- scene graph, built once -----------------------------------------------------------
+    def _build(self) -> None:
+        s = pyrender.Scene(bg_color=COLOURS["sky"], ambient_light=(0.35, 0.35, 0.38))
+        self._pr = s
+        lane = lane_frame(self.scene)
+        light, dark = ground_tiles(self.scene)
+        s.add(pyrender.Mesh.from_trimesh(light, material=_material("floor_light"), smooth=False), pose=lane)
+        s.add(pyrender.Mesh.from_trimesh(dark, material=_material("floor_dark"), smooth=False), pose=lane)
+        s.add(pyrender.Mesh.from_trimesh(finish_line(self.scene), material=_material("finish"), smooth=False),
+              pose=lane)
+        # Each coloured thing is a pair of meshes (normal, red) and one of them is
+        # visible: swapping a material in place is not something pyrender supports.
+        self._obstacles: dict[str, tuple] = {}
+        for ob in self.scene.obstacles:
+            tm = obstacle_mesh(ob)
+            smooth = ob.kind == "cylinder"
+            # (normal, red, normal see-through, red see-through): an obstacle between
+            # the chase camera and the avatar (a beam it walks under) is drawn
+            # see-through so the avatar stays in view.
+            variants = tuple(pyrender.Mesh.from_trimesh(tm, material=_material(c, ghost), smooth=smooth)
+                             for ghost in (False, True) for c in (ob.kind, "collision"))
+            for m in variants:
+                m.is_visible = m is variants[0]
+                s.add(m, pose=ob.pose)
+            corners = ob.corners_local()
+            self._obstacles[ob.name] = (variants, np.linalg.inv(ob.pose), corners.min(0), corners.max(0))
+        self._sight_joints = [j for j in ("skullbase", "humanoid_root") if j in self.skeleton.joints]
+        self._parts = body_parts(self.skeleton)
+        self._part_nodes = []
+        for part in self._parts:
+            meshes = [pyrender.Mesh.from_trimesh(part.mesh, material=_material(_part_colour(part.name)),
+                                                 smooth=part.smooth)]
+            if part.shape is not None:  # only collision shapes can turn red
+                meshes.append(pyrender.Mesh.from_trimesh(part.mesh, material=_material("collision"),
+                                                         smooth=part.smooth))
+                meshes[1].is_visible = False
+            self._part_nodes.append((part, meshes, [s.add(m) for m in meshes]))
+        # Sun from above, behind-left of the start heading; directional lights shine
+        # along their node's -z.
+        yaw = float(self.scene.start[2])
+        sun = pyrender.DirectionalLight(color=np.ones(3), intensity=2.6)
+        d = np.array([0.35 * math.cos(yaw) - 0.5 * math.sin(yaw), -1.0, -0.35 * math.sin(yaw) - 0.5 * math.cos(yaw)])
+        s.add(sun, pose=look_at(np.zeros(3) - d, np.zeros(3), up=np.array([0.0, 0.0, 1.0])))
+        cam = pyrender.PerspectiveCamera(yfov=self.camera.yfov_rad, aspectRatio=self.width / self.height,
+                                         znear=0.05, zfar=80.0)
+        self._cam_node = s.add(cam, pose=np.eye(4))
+
+    # -- GL lifetime -------------------------------------------------------------------------
+    @property
+    def is_open(self) -> bool:
+        return self._gl is not None
+
+    def open(self) -> "Renderer":
+        """Create the offscreen GL context (EGL). Raises RenderUnavailable if it cannot."""
+        if self._gl is None:
+            self._gl = offscreen(self.width, self.height)
+        return self
+
+    def close(self) -> None:
+        """Free the GL context and everything uploaded to it; the renderer may be reopened."""
+        if self._gl is not None:
+            gl, self._gl = self._gl, None
+            gl.delete()
+
+    def __enter__(self) -> "Renderer":
+        return self.open()
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __del__(self):  # a forgotten close() should not leak a context
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    # -- per frame ---------------------------------------------------------------------------
+    def pose(self, frame: ShownFrame) -> None:
+        """Move the avatar, colour contacts red and move the camera for `frame` (no GL)."""
+        q = np.asarray(frame.q, float)
+        # The frame's own flag decides; contacts only say *what* to colour. (With the
+        # playback guard on, a colliding sample is not shown, so its shown q may
+        # have no contacts: then only the overlay's tag says so.)
+        self.last_contacts = self.checker.contacts(q) if frame.colliding else []
+        red_shapes = {c.shape for c in self.last_contacts} | {c.other[5:] for c in self.last_contacts
+                                                              if c.other.startswith("self:")}
+        red_obstacles = {c.other for c in self.last_contacts}
+        world = self.kin.world(q[None])
+        root = q[self.skeleton.group_slice("root")]
+        cam_pose = self.camera.update(frame.time_ns, root[0], root[1], root[2])
+        self._pr.set_pose(self._cam_node, cam_pose)
+        eye = cam_pose[:3, 3]
+        # Lines of sight to the head and the hips decide what occludes the avatar.
+        sights = [world[j][0][:3, 3] for j in self._sight_joints] if self.show_avatar else []
+        for name, (variants, inv_pose, lo, hi) in self._obstacles.items():
+            occludes = any(_segment_hits_box(inv_pose[:3, :3] @ eye + inv_pose[:3, 3],
+                                             inv_pose[:3, :3] @ p + inv_pose[:3, 3], lo, hi) for p in sights)
+            shown = 2 * occludes + (name in red_obstacles)
+            for i, m in enumerate(variants):
+                m.is_visible = i == shown
+        for part, meshes, nodes in self._part_nodes:
+            pose = world[part.joint][0] @ part.local
+            is_red = part.shape in red_shapes
+            for i, (m, n) in enumerate(zip(meshes, nodes)):
+                m.is_visible = self.show_avatar and (i == 1) == is_red
+                self._pr.set_pose(n, pose)
+
+    def render(self, frame: ShownFrame) -> np.ndarray:
+        """Draw `frame` -> (height, width, 3) uint8 RGB, overlay included if enabled."""
+        if self._gl is None:
+            raise RendererClosed("Renderer is not open: call open() or use it as a context manager")
+        self.pose(frame)
+        flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if self.shadows else pyrender.RenderFlags.NONE
+        with msaa_samples(4 if self.msaa else 0):
+            color, _depth = self._gl.render(self._pr, flags=flags)
+        if self.overlay:
+            color = draw_overlay(color, time_s=frame.time_ns / 1e9, queue_length=frame.queue_length,
+                                 flow=getattr(frame.flow, "value", str(frame.flow)), colliding=frame.colliding,
+                                 distance_m=frame.distance)
+        return np.ascontiguousarray(color)

@@ -1,0 +1,120 @@
+"""The key-frame queue and the control loop's rules (flows A, B, C)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctroad.avatar import load_skeleton
+from ctroad.collision import CollisionChecker
+from ctroad.params import Params
+from ctroad.planning.global_planner import Command, Lane
+from ctroad.planning.segment import SegmentPlan
+from ctroad.playback import Flow, KeyFrameQueue, Playback
+from ctroad.playback.queue import QueueError
+
+from .fields import box, scene_of
+
+SK = load_skeleton()
+D = len(SK.dof_index)
+T = 200_000_000  # ns
+
+
+def test_queue_samples_linearly_and_consumes_what_was_played():
+    q = KeyFrameQueue(SK, 3, T)
+    a = np.zeros(D)
+    b = np.ones(D)
+    q.reset(0, a, 0.0)
+    q.commit([T], b[None], np.array([0.2]))
+    mid, dist = q.sample(T // 4)
+    np.testing.assert_allclose(mid, 0.25)
+    assert dist == pytest.approx(0.05)
+    assert q.pending(T // 4) == 1 and q.free_slots(T // 4) == 2
+    assert q.consume(T) == 1 and q.frames[0].time_ns == T
+    np.testing.assert_allclose(q.sample(5 * T)[0], 1.0)  # holds the tail past its end
+    with pytest.raises(QueueError, match="does not follow the tail"):
+        q.commit([3 * T], b[None], np.array([0.4]))
+
+
+def test_fingerprint_depends_on_every_committed_frame():
+    def run(value):
+        q = KeyFrameQueue(SK, 3, T)
+        q.reset(0, np.zeros(D), 0.0)
+        q.commit([T, 2 * T], np.full((2, D), value), np.zeros(2))
+        return q.fingerprint()
+    assert run(1.0) == run(1.0) != run(1.0 + 1e-12)
+
+
+def make_playback(scene=None, guard=True):
+    scene = scene or scene_of([])
+    checker = CollisionChecker(SK, scene)
+    start = np.zeros(D)
+    return Playback(SK, checker, Params(), 3, start=start, lane=Lane(np.zeros(2), 0.0), guard=guard)
+
+
+def plan_for(req, success=True, group_values=None):
+    n = len(req.times_s) - 1
+    frames = {g: np.tile(req.start[SK.group_slice(g)], (n, 1)) for g in ("root", "waist", "hl", "hr")}
+    frames["root"][:, 1] = np.linspace(0.2, 0.2 * n, n)
+    if group_values:
+        frames.update(group_values)
+    return SegmentPlan(req.segment_id, success, frames, np.linspace(0, 0.2 * n, n + 1))
+
+
+def test_a_segment_is_committed_only_when_all_groups_succeeded():
+    pb = make_playback()
+    pb.command(0, Command(1.0))
+    req = pb.want_plan(0)
+    assert req is not None and pb.want_plan(0) is None  # one request outstanding at a time
+    assert not pb.on_plan(plan_for(req, success=False), 0)
+    assert pb.queue.pending(0) == 0 and pb.stats.failures == 1
+    req = pb.want_plan(T)  # retried one T_interval later
+    assert req is not None
+    assert pb.on_plan(plan_for(req), T)
+    assert pb.queue.pending(T) == 3 and pb.flow == Flow.PLAY
+
+
+def test_stale_answers_are_dropped_and_reversal_resets():
+    pb = make_playback()
+    pb.command(0, Command(1.0))
+    req = pb.want_plan(0)
+    pb.command(10, Command(-1.0))  # reversed: flow C, the outstanding request is stale
+    assert pb.flow == Flow.RESET
+    assert not pb.on_plan(plan_for(req), 10)
+    assert pb.stats.stale_answers == 1
+    assert pb.want_plan(10).command.speed == -1.0
+
+
+def test_replanning_starts_after_more_than_one_key_frame_was_consumed():
+    pb = make_playback()
+    pb.command(0, Command(1.0))
+    pb.on_plan(plan_for(pb.want_plan(0)), 0)
+    pb.show(T)
+    assert pb.want_plan(T) is None  # one consumed: keep playing
+    pb.show(2 * T)
+    req = pb.want_plan(2 * T)  # two consumed: plan from the tail
+    assert req is not None and req.times_s[0] == pytest.approx(0.6)
+
+
+def test_the_guard_refuses_a_colliding_frame_and_resets():
+    scene = scene_of([box("wall", [0.0, 1.0, 0.5], [2.0, 2.0, 0.1])])
+    for guard in (True, False):
+        pb = make_playback(scene, guard=guard)
+        pb.command(0, Command(1.0))
+        req = pb.want_plan(0)
+        pb.on_plan(plan_for(req), 0)  # walks straight into the wall
+        shown = [pb.show(t) for t in range(0, 3 * T, T // 8)]
+        assert pb.stats.collisions_shown > 0
+        checker = CollisionChecker(SK, scene)
+        displayed_colliding = [f for f in shown if checker.contacts(f.q)]
+        if guard:
+            assert not displayed_colliding and pb.stats.resets >= 2
+        else:
+            assert displayed_colliding  # canned animation, as games show it
+
+
+def test_the_queue_running_dry_is_flow_c():
+    pb = make_playback()
+    pb.command(0, Command(1.0))
+    pb.on_plan(plan_for(pb.want_plan(0)), 0)
+    frame = pb.show(4 * T)
+    assert pb.stats.starvations == 1 and frame.flow == Flow.RESET

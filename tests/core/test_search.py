@@ -1,0 +1,96 @@
+"""The C-T roadmap search: its rules, its determinism, and what playback shows."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+
+from ctroad.avatar import load_skeleton
+from ctroad.avatar.skeleton import LOCAL_GROUPS
+from ctroad.collision import CollisionChecker
+from ctroad.params import Params
+from ctroad.planning import registry
+from ctroad.planning.context import SegmentContext, lipschitz
+from ctroad.sim.runner import run_pass_test
+
+from .fields import box, obstacle_fields, scene_of
+
+SKELETON = load_skeleton()
+SLOW = settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@SLOW
+@given(obstacle_fields())
+def test_playback_never_shows_a_colliding_configuration(scene):
+    run = run_pass_test(scene, 4, 0, "ctroadmap", keep_frames=True, skeleton=SKELETON, max_time_s=8)
+    checker = CollisionChecker(SKELETON, scene)
+    assert run.summary["collisions_shown"] == 0
+    for frame in run.frames:
+        assert not checker.contacts(frame.q), f"shown at t={frame.time_ns / 1e9:.3f}s"
+
+
+@SLOW
+@given(obstacle_fields())
+def test_each_group_moves_at_most_one_edge_per_key_frame(scene):
+    """The CTN rule, for both variants: consecutive key frames are closer than r."""
+    params = Params()
+    for planner in ("ctroadmap", "ctroadmap-paper"):
+        run = run_pass_test(scene, 4, 1, planner, keep_frames=True, skeleton=SKELETON, max_time_s=5)
+        assert any(kind == "commit" for _, kind in run.history)
+        for (a, _), (b, kind) in zip(run.history, run.history[1:]):
+            if kind != "commit":
+                continue  # a reset restarts from the shown configuration
+            assert b.time_ns - a.time_ns == int(round(params.t_interval_s * 1e9))
+            for group in LOCAL_GROUPS:
+                sl = SKELETON.group_slice(group)
+                r = params.r_waist if group == "waist" else params.r_arm
+                assert np.linalg.norm(b.q[sl] - a.q[sl]) < r + 1e-9
+
+
+def test_with_no_obstacles_the_plan_is_the_goal_function():
+    run = run_pass_test(scene_of([]), 5, 0, "ctroadmap", keep_frames=True, skeleton=SKELETON, max_time_s=4)
+    from ctroad.motion import load_clips
+    from ctroad.planning.segment import goal_functions
+
+    goals = goal_functions(SKELETON, load_clips())
+    frames = [f for f, kind in run.history if kind == "commit"]
+    assert len(frames) > 10
+    for f in frames:
+        for group in LOCAL_GROUPS:
+            want = goals[group].sample(np.array([f.time_ns / 1e9]), np.array([f.distance]))[0]
+            np.testing.assert_allclose(f.q[SKELETON.group_slice(group)], want, atol=1e-12)
+
+
+@pytest.mark.parametrize("planner", ["ctroadmap", "ctroadmap-paper"])
+def test_same_seed_same_plan(planner):
+    a = run_pass_test("B", 4, 7, planner, skeleton=SKELETON).summary
+    b = run_pass_test("B", 4, 7, planner, skeleton=SKELETON).summary
+    assert a["keyframes_sha256"] == b["keyframes_sha256"]
+    assert a["collision_checks_total"] == b["collision_checks_total"]
+
+
+def test_motion_check_catches_what_key_frame_checks_miss():
+    """A thin obstacle the hand sweeps through between two free key frames."""
+    scene = scene_of([box("slat", [0.22, 0.85, 0.30], [0.2, 0.1, 0.02])])
+    checker = CollisionChecker(SKELETON, scene)
+    parents = np.zeros((2, len(SKELETON.dof_index)))
+    parents[:, SKELETON.dof_index["z"]] = [0.0, 0.6]
+    lip = lipschitz(SKELETON, "hl")
+    ctx = SegmentContext(checker, "hl", parents, lipschitz_env=lip, lipschitz_self=lip)
+    q = np.array([0.05, 0.1, 0.0, 0.3])
+    env, own = ctx.clearance(0, q[None])
+    env1, own1 = ctx.clearance(1, q[None])
+    assert env[0] > 0.01 and env1[0] > 0.01  # free at both key frames
+    assert not ctx.motion_free(1, q, q, (env[0], own[0]), (env1[0], own1[0]), 8)
+
+
+def test_a_call_that_exhausts_its_budget_is_a_counted_failure():
+    params = Params().with_overrides({"check_budget": "30"})
+    s = run_pass_test("D", 7, 0, "ctroadmap-paper", params=params, skeleton=SKELETON, max_time_s=3).summary
+    assert s["planner_failed_rate"] > 0
+    assert s["collision_checks_total"] <= 30 * 3 * s["planner_calls_total"] + 200  # budget per group per call
+
+
+def test_unknown_planner_lists_the_known_ones():
+    with pytest.raises(registry.UnknownPlannerError, match="known planners: canned, ctroadmap, ctroadmap-paper"):
+        registry.create("rrt")
