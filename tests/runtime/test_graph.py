@@ -302,3 +302,18 @@ def test_a_node_runs_in_a_thread_and_a_bad_parameter_is_a_clean_error(launch, tm
     assert codes == {"thread_sink": 0, "bad_sink": 2}
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0
+
+
+def test_a_node_failing_at_start_stops_the_launch_at_once(launch, tmp_path):
+    top = tmp_path / "badparam.yaml"
+    top.write_text("nodes:\n  - name: sink\n    module: ctroad.nodes.demo_sink\n"
+                   "    params: {expect: many}\n  - name: relay\n    module: ctroad.nodes.demo_relay\n")
+    t0 = time.monotonic()
+    lg = launch(top)
+    assert lg.wait(20) == 1, lg.output()
+    assert time.monotonic() - t0 < 15           # not the 30 s ready timeout
+    out = lg.output()
+    assert "[sink] error: node sink: parameter 'expect' must be int, got 'many'" in out
+    assert "Traceback" not in out
+    assert "shutdown: ended before the graph was ready: sink" in out
+    assert "failed: sink exited with code 2" in out
