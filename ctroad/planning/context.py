@@ -47,23 +47,30 @@ def lipschitz(skeleton: Skeleton, group: str) -> np.ndarray:
     return out
 
 
-class SelfCollisionCache:
-    """An arm's self-collision results, kept across calls.
+class ClearanceCache:
+    """Collision results kept across a group's planning calls.
 
-    Self-collision of an arm with the torso, shoulders, neck and head depends on
-    the arm's own DOFs only (not on time, the root or the waist), so the clearance
-    of a configuration and the verdict on a motion between two configurations are
-    computed once for the activity graph's life. Bounded: cleared past `limit`."""
+    A configuration's clearance is fully determined by the pose of the frame the
+    group hangs from (``base``) and the group's own values, so consecutive calls,
+    which re-plan the same look-ahead frames along the same root path, need not
+    test them again. Self-collision of an arm with the torso, shoulders, neck and
+    head depends on the arm's own DOFs only, so it is kept for the graph's life.
+    Bounded: everything is forgotten past `limit` entries.
+    """
 
-    def __init__(self, limit: int = 200_000):
+    def __init__(self, limit: int = 200_000, *, memoize_env: bool = True):
         self.limit = limit
-        self.nodes: dict[bytes, float] = {}
-        self.edges: dict[tuple[bytes, bytes], bool] = {}
+        self.memoize_env = memoize_env
+        self.self_nodes: dict[bytes, float] = {}
+        self.self_edges: dict[tuple[bytes, bytes], bool] = {}
+        self.env_nodes: dict[tuple[bytes, bytes], float] = {}
+        self.env_edges: dict[tuple[bytes, ...], bool] = {}
+        self.hits = 0
 
     def trim(self) -> None:
-        if len(self.nodes) + len(self.edges) > self.limit:
-            self.nodes.clear()
-            self.edges.clear()
+        if len(self.self_nodes) + len(self.self_edges) + len(self.env_nodes) + len(self.env_edges) > self.limit:
+            for table in (self.self_nodes, self.self_edges, self.env_nodes, self.env_edges):
+                table.clear()
 
 
 class SegmentContext:
@@ -75,7 +82,7 @@ class SegmentContext:
 
     def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
                  lipschitz_env: np.ndarray, lipschitz_self: np.ndarray,
-                 self_cache: SelfCollisionCache | None = None):
+                 cache: ClearanceCache | None = None):
         self.checker = checker
         self.kin: Kinematics = checker.kin
         self.group = group
@@ -83,7 +90,8 @@ class SegmentContext:
         self.sl = checker.skeleton.group_slice(group)
         self._base = self.kin.group_base(group, self.parents)  # (n+1, 4, 4)
         self._has_self = bool(checker._self_pairs.get(group))
-        self._self = self_cache if self_cache is not None else SelfCollisionCache()
+        self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
+        self._base_key = [b.tobytes() for b in self._base]
         self._l_env = lipschitz_env.copy()
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
@@ -99,22 +107,43 @@ class SegmentContext:
         """(m, dof) group configurations at key frame `depth` -> (env (m,), self (m,)).
         Counts m collision checks (self-collision is cached per configuration)."""
         configs = np.atleast_2d(configs)
+        cache = self._cache
+        env = np.empty(len(configs))
+        todo = list(range(len(configs)))
+        if cache.memoize_env:
+            bk = self._base_key[depth]
+            keys = [(bk, c.tobytes()) for c in configs]
+            todo = []
+            for i, k in enumerate(keys):
+                hit = cache.env_nodes.get(k)
+                if hit is None:
+                    todo.append(i)
+                else:
+                    env[i] = hit
+                    cache.hits += 1
         local = self.kin.group_shapes_local(self.group, configs)
-        env = self.checker.env_clearance(self.group, self._base[depth][None, None] @ local)
+        if todo:
+            values = self.checker.env_clearance(self.group, self._base[depth][None, None] @ local[todo])
+            env[todo] = values
+            if cache.memoize_env:
+                for i, v in zip(todo, values):
+                    cache.env_nodes[keys[i]] = float(v)
+                cache.trim()
         return env, self._self_clearance(configs, local)
 
     def _self_clearance(self, configs: np.ndarray, local: np.ndarray) -> np.ndarray:
         out = np.full(len(configs), self.checker.cap)
         if not self._has_self:
             return out
+        nodes = self._cache.self_nodes
         keys = [c.tobytes() for c in configs]
-        todo = [i for i, k in enumerate(keys) if k not in self._self.nodes]
+        todo = [i for i, k in enumerate(keys) if k not in nodes]
         if todo:
             values = self.checker.self_clearance(self.group, local[todo])
             for i, v in zip(todo, values):
-                self._self.nodes[keys[i]] = float(v)
+                nodes[keys[i]] = float(v)
         for i, k in enumerate(keys):
-            out[i] = self._self.nodes[k]
+            out[i] = nodes[k]
         return out
 
     # -- motions -------------------------------------------------------------------------
@@ -132,16 +161,27 @@ class SegmentContext:
         """Is the interpolated motion from qa (key frame depth-1, clearances ca) to qb
         (key frame depth, clearances cb) collision-free at every instant?"""
         b_env, b_self = self.motion_bounds(depth, qa, qb)
-        if not self._certify_env(depth, qa, qb, 0.0, 1.0, ca[0], cb[0], b_env, max_depth):
-            return False
+        cache = self._cache
+        qa_key, qb_key = qa.tobytes(), qb.tobytes()
+        if ca[0] + cb[0] <= b_env:  # needs more than the two ends' clearances
+            env_key = (self._base_key[depth - 1], self._base_key[depth], qa_key, qb_key)
+            ok = cache.env_edges.get(env_key) if cache.memoize_env else None
+            if ok is None:
+                ok = self._certify_env(depth, qa, qb, 0.0, 1.0, ca[0], cb[0], b_env, max_depth)
+                if cache.memoize_env:
+                    cache.env_edges[env_key] = ok
+            else:
+                cache.hits += 1
+            if not ok:
+                return False
         if not self._has_self or ca[1] + cb[1] > b_self:
             return True
-        key = (qa.tobytes(), qb.tobytes())
-        ok = self._self.edges.get(key)
+        key = (qa_key, qb_key)
+        ok = cache.self_edges.get(key)
         if ok is None:
             ok = self._certify_self(qa, qb, ca[1], cb[1], b_self, max_depth)
-            self._self.edges[key] = ok
-            self._self.trim()
+            cache.self_edges[key] = ok
+            cache.trim()
         return ok
 
     def _certify_env(self, depth, qa, qb, s0, s1, ca, cb, bound, levels) -> bool:

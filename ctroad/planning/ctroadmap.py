@@ -42,8 +42,9 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, lazy: bool = True,
                  motion_check: bool = True, expand_tries: int = 4, motion_max_depth: int = 6,
                  lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True,
-                 goal_node: bool = True):
+                 goal_node: bool = True, memoize: bool = True):
         self.name = name
+        self.memoize = memoize
         self.anticipate = anticipate
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
@@ -60,7 +61,7 @@ class CTRoadmapSearch:
         return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
                     expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
                     lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
-                    anticipate=self.anticipate, goal_node=self.goal_node)
+                    anticipate=self.anticipate, goal_node=self.goal_node, memoize=self.memoize)
 
     def solve(self, p: LocalProblem, budget: int) -> PlanResult:
         return _Search(self, p, budget).run()
@@ -72,7 +73,7 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, lazy=False, motion_check=False, expand_tries=1, lookahead_frames=0,
-                    adaptive_lookahead=0, anticipate=False, goal_node=False)
+                    adaptive_lookahead=0, anticipate=False, goal_node=False, memoize=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 

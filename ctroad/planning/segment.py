@@ -18,7 +18,7 @@ from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.params import Params
 from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
-from ctroad.planning.context import SegmentContext, SelfCollisionCache, lipschitz
+from ctroad.planning.context import ClearanceCache, SegmentContext, lipschitz
 from ctroad.planning.global_planner import Command, GlobalPlanner, Lane, RootPlan
 
 GROUP_SEED = {"root": 0, "waist": 1, "hl": 2, "hr": 3}
@@ -90,13 +90,14 @@ class GroupPlanner:
         self.goal = goal_functions(self.skeleton, clips)[group]
         self.lower, self.upper = self.skeleton.group_limits(group)
         self._lip = lipschitz(self.skeleton, group)
-        self.self_cache = SelfCollisionCache()
+        # The improved search keeps collision results across calls; the paper's does not.
+        self.cache = ClearanceCache(memoize_env=getattr(planner, "memoize", False))
 
     def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
              distances: np.ndarray) -> PlanResult:
         """parents: (n+1, D) full configurations with the groups above this one filled in."""
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
-                                 self_cache=self.self_cache)
+                                 cache=self.cache)
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,

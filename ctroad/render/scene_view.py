@@ -133,7 +133,7 @@ class Renderer:
                 s.add(m, pose=ob.pose)
             corners = ob.corners_local()
             self._obstacles[ob.name] = (variants, np.linalg.inv(ob.pose), corners.min(0), corners.max(0))
-        self._sight_joints = [j for j in ("skullbase", "humanoid_root") if j in self.skeleton.joints]
+        self._sight_joints = [j for j in ("skullbase", "humanoid_root", "l_ankle", "r_ankle") if j in self.skeleton.joints]
         self._parts = body_parts(self.skeleton)
         self._part_nodes = []
         for part in self._parts:
@@ -199,7 +199,7 @@ class Renderer:
         cam_pose = self.camera.update(frame.time_ns, root[0], root[1], root[2])
         self._pr.set_pose(self._cam_node, cam_pose)
         eye = cam_pose[:3, 3]
-        # Lines of sight to the head and the hips decide what occludes the avatar.
+        # Lines of sight to the head, the hips and the feet decide what occludes the avatar.
         sights = [world[j][0][:3, 3] for j in self._sight_joints] if self.show_avatar else []
         for name, (variants, inv_pose, lo, hi) in self._obstacles.items():
             occludes = any(_segment_hits_box(inv_pose[:3, :3] @ eye + inv_pose[:3, 3],

@@ -1,0 +1,115 @@
+"""MP4 video (H.264, yuv420p, fixed fps) and contact sheets (PNG figure strips).
+
+The encoder is the ffmpeg binary that the imageio-ffmpeg wheel ships, so no
+system ffmpeg and no network are needed.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+import imageio.v3 as iio
+import imageio_ffmpeg
+import numpy as np
+from PIL import Image, ImageDraw
+
+from ctroad.render.overlay import _font
+
+
+def _check_folder(path: Path) -> Path:
+    path = Path(path)
+    if not path.parent.is_dir():
+        raise FileNotFoundError(f"cannot write {path}: the folder {path.parent} does not exist")
+    return path
+
+
+class VideoWriter:
+    """Write (H, W, 3) uint8 RGB frames to an MP4 file at a fixed `fps`.
+
+        with VideoWriter("out/video.mp4", fps=30) as v:
+            v.append(image)
+
+    The size is taken from the first frame; every frame must have it. H and W must
+    be even (yuv420p halves the chroma resolution). ``frames`` counts frames written.
+    """
+
+    def __init__(self, path: str | Path, fps: float = 30.0, *, crf: int = 23, preset: str = "veryfast"):
+        self.path = _check_folder(Path(path))
+        if fps <= 0:
+            raise ValueError(f"expected fps > 0, got {fps}")
+        self.fps = float(fps)
+        self.crf, self.preset = int(crf), preset
+        self.frames = 0
+        self._gen = None
+        self._size: tuple[int, int] | None = None
+
+    def append(self, image: np.ndarray) -> None:
+        """Encode one (H, W, 3) uint8 frame."""
+        image = np.asarray(image)
+        if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
+            raise ValueError(f"expected an (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
+        h, w = image.shape[:2]
+        if self._gen is None:
+            if h % 2 or w % 2:
+                raise ValueError(f"expected even width and height for yuv420p, got {w}x{h}")
+            self._size = (w, h)
+            # macro_block_size=1: never rescale behind the caller's back.
+            self._gen = imageio_ffmpeg.write_frames(
+                str(self.path), (w, h), fps=self.fps, codec="libx264", pix_fmt_out="yuv420p",
+                macro_block_size=1, quality=None, ffmpeg_log_level="error",
+                output_params=["-preset", self.preset, "-crf", str(self.crf)])
+            self._gen.send(None)
+        elif (w, h) != self._size:
+            raise ValueError(f"expected every frame to be {self._size[0]}x{self._size[1]}, got {w}x{h}")
+        self._gen.send(np.ascontiguousarray(image))
+        self.frames += 1
+
+    def close(self) -> None:
+        """Finish the file (writes the MP4 index). Safe to call twice."""
+        if self._gen is not None:
+            gen, self._gen = self._gen, None
+            gen.close()
+
+    def __enter__(self) -> "VideoWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def contact_sheet(images: Sequence[np.ndarray], columns: int, labels: Sequence[str] | None = None, *,
+                  gap: int = 6, background: tuple[int, int, int] = (255, 255, 255)) -> np.ndarray:
+    """Lay equally sized (h, w, 3) uint8 images out in a grid, `columns` wide, each
+    with its label centred under it -> (rows * (h + label + gap) + gap,
+    columns * (w + gap) + gap, 3) uint8, where label is the label strip's height."""
+    if not images:
+        raise ValueError("expected at least one image")
+    h, w = images[0].shape[:2]
+    if any(im.shape[:2] != (h, w) for im in images):
+        raise ValueError("expected images of one size")
+    if labels is not None and len(labels) != len(images):
+        raise ValueError(f"expected {len(images)} labels, got {len(labels)}")
+    columns = max(1, min(int(columns), len(images)))
+    rows = -(-len(images) // columns)
+    label_h = max(12, h // 10) if labels is not None else 0
+    cell_h = h + label_h
+    sheet = Image.new("RGB", (columns * (w + gap) + gap, rows * (cell_h + gap) + gap), background)
+    draw = ImageDraw.Draw(sheet)
+    font = _font(max(9, int(label_h * 0.7)))
+    for i, im in enumerate(images):
+        r, c = divmod(i, columns)
+        x, y = gap + c * (w + gap), gap + r * (cell_h + gap)
+        sheet.paste(Image.fromarray(np.asarray(im, np.uint8)), (x, y))
+        if labels is not None:
+            box = draw.textbbox((0, 0), labels[i], font=font)
+            draw.text((x + (w - box[2]) // 2, y + h + (label_h - box[3]) // 2), labels[i], font=font, fill=(0, 0, 0))
+    return np.asarray(sheet)
+
+
+def write_contact_sheet(path: str | Path, frames_images: Sequence[np.ndarray], times: Sequence[float], *,
+                        columns: int = 4) -> Path:
+    """Save a contact sheet of `frames_images` labelled with their `times` (s) as PNG."""
+    path = _check_folder(Path(path))
+    labels = [f"t = {t:.2f} s" for t in times]
+    iio.imwrite(path, contact_sheet(frames_images, columns, labels))
+    return path
