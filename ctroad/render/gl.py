@@ -13,6 +13,13 @@ Why each step:
 * pyrender's offscreen path hard-codes a 4x multisampled framebuffer. On llvmpipe
   MSAA costs ~25-35 % per frame, so :func:`offscreen` can ask for 0 samples (a
   plain single-sampled renderbuffer, valid GL) instead.
+* pyrender always reads back (and linearises, in numpy) the depth buffer too;
+  :func:`colour_only` reads colour alone, and without MSAA straight from the
+  single-sampled buffer (no blit).
+* pyrender's EGL ``delete_context`` calls ``eglTerminate`` on the display, which
+  is shared by every context of the process: closing one renderer killed the
+  others (seen in this package's tests). :func:`release` terminates the display
+  only when the last context goes.
 * Never fork a process after it created a GL context (it hangs): spawn workers.
 """
 from __future__ import annotations
@@ -30,7 +37,7 @@ if not hasattr(np, "infty"):  # numpy >= 2
 import pyrender  # noqa: E402
 import pyrender.renderer as _pr_renderer  # noqa: E402
 
-__all__ = ["pyrender", "offscreen", "RenderUnavailable", "msaa_samples"]
+__all__ = ["pyrender", "offscreen", "release", "colour_only", "RenderUnavailable", "msaa_samples"]
 
 
 class RenderUnavailable(RuntimeError):
@@ -68,11 +75,17 @@ class msaa_samples:
             _samples.value = self._prev
 
 
+_live = 0  # open contexts created by offscreen(), all on the one default EGL display
+
+
 def offscreen(width: int, height: int) -> "pyrender.OffscreenRenderer":
     """Create an offscreen renderer (width, height in pixels), or raise
     :class:`RenderUnavailable` with the platform and the underlying error."""
+    global _live
     try:
-        return pyrender.OffscreenRenderer(int(width), int(height))
+        r = pyrender.OffscreenRenderer(int(width), int(height))
+        _live += 1
+        return r
     except Exception as exc:  # PyOpenGL/EGL raise many kinds; all mean "no GL here"
         platform = os.environ.get("PYOPENGL_PLATFORM")
         raise RenderUnavailable(
@@ -80,3 +93,43 @@ def offscreen(width: int, height: int) -> "pyrender.OffscreenRenderer":
             f"{type(exc).__name__}: {exc}. Needs EGL (Mesa libegl1 + libgl1-mesa-dri) "
             "and PYOPENGL_PLATFORM unset or 'egl'."
         ) from exc
+
+
+def release(r: "pyrender.OffscreenRenderer") -> None:
+    """Free an offscreen renderer from :func:`offscreen`: its GL objects and its
+    context; the EGL display too, but only if no other context of ours uses it."""
+    global _live
+    _live = max(0, _live - 1)
+    platform = getattr(r, "_platform", None)
+    if _live == 0 or platform is None or not hasattr(platform, "_egl_display"):
+        r.delete()
+        return
+    from OpenGL.EGL import EGL_NO_CONTEXT, EGL_NO_SURFACE, eglDestroyContext, eglMakeCurrent
+
+    platform.make_current()
+    r._renderer.delete()
+    eglMakeCurrent(platform._egl_display, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT)
+    eglDestroyContext(platform._egl_display, platform._egl_context)
+    platform._egl_context = platform._egl_display = None
+    r._renderer = r._platform = None
+
+
+def colour_only(r: "pyrender.OffscreenRenderer", samples: int) -> None:
+    """Make `r.render(...)` return (color (H, W, 3) uint8, None): no depth readback.
+    `samples` must be the sample count its framebuffer is (or will be) made with."""
+    import types
+
+    from OpenGL import GL
+
+    def read(self, scene, flags):
+        width, height = self._main_fb_dims
+        GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb_ms)
+        if samples > 0:  # resolve the multisampled buffer first
+            GL.glBindFramebuffer(GL.GL_DRAW_FRAMEBUFFER, self._main_fb)
+            GL.glBlitFramebuffer(0, 0, width, height, 0, 0, width, height, GL.GL_COLOR_BUFFER_BIT, GL.GL_LINEAR)
+            GL.glBindFramebuffer(GL.GL_READ_FRAMEBUFFER, self._main_fb)
+        GL.glPixelStorei(GL.GL_PACK_ALIGNMENT, 1)  # rows of any width, unpadded
+        buf = GL.glReadPixels(0, 0, width, height, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
+        return np.frombuffer(buf, dtype=np.uint8).reshape(height, width, 3)[::-1], None
+
+    r._renderer._read_main_framebuffer = types.MethodType(read, r._renderer)

@@ -21,7 +21,7 @@ from ctroad.collision.checker import CollisionChecker
 from ctroad.playback.loop import ShownFrame
 from ctroad.render.camera import ChaseCamera, look_at
 from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_frame, obstacle_mesh
-from ctroad.render.gl import msaa_samples, offscreen, pyrender
+from ctroad.render.gl import colour_only, msaa_samples, offscreen, pyrender, release
 from ctroad.render.overlay import draw_overlay
 from ctroad.scene.model import Scene
 
@@ -100,6 +100,7 @@ class Renderer:
         self.skeleton = skeleton or load_skeleton()
         self.width, self.height = int(width), int(height)
         self.msaa, self.shadows, self.overlay, self.show_avatar = bool(msaa), bool(shadows), overlay, show_avatar
+        self._samples = 4 if self.msaa else 0
         self.camera = camera or ChaseCamera()
         self.checker = checker or CollisionChecker(self.skeleton, scene)
         self.kin = Kinematics(self.skeleton)
@@ -163,13 +164,14 @@ class Renderer:
         """Create the offscreen GL context (EGL). Raises RenderUnavailable if it cannot."""
         if self._gl is None:
             self._gl = offscreen(self.width, self.height)
+            colour_only(self._gl, self._samples)
         return self
 
     def close(self) -> None:
         """Free the GL context and everything uploaded to it; the renderer may be reopened."""
         if self._gl is not None:
             gl, self._gl = self._gl, None
-            gl.delete()
+            release(gl)
 
     def __enter__(self) -> "Renderer":
         return self.open()
@@ -220,7 +222,7 @@ class Renderer:
             raise RendererClosed("Renderer is not open: call open() or use it as a context manager")
         self.pose(frame)
         flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if self.shadows else pyrender.RenderFlags.NONE
-        with msaa_samples(4 if self.msaa else 0):
+        with msaa_samples(self._samples):
             color, _depth = self._gl.render(self._pr, flags=flags)
         if self.overlay:
             color = draw_overlay(color, time_s=frame.time_ns / 1e9, queue_length=frame.queue_length,

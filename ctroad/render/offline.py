@@ -1,0 +1,114 @@
+"""Render a finished run to a video and a contact sheet, in this process.
+
+The video plays the run's *simulated* time at a steady `fps`: video tick k
+(time t0 + k / fps) shows the latest frame at or before it, so the video lasts
+as long as the run whatever rate playback ticked at. GL work happens in the
+calling process; never fork after it (see :mod:`ctroad.render.gl`).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence, TextIO
+
+import numpy as np
+
+from ctroad.playback.loop import ShownFrame
+from ctroad.render.scene_view import Renderer
+from ctroad.render.video import VideoWriter, write_contact_sheet
+from ctroad.scene.model import Scene
+
+NS = 1_000_000_000
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    video: Path
+    contact_sheet: Path
+    video_frames: int         # frames in the video
+    rendered_frames: int      # distinct frames drawn (a held frame is drawn once)
+    render_ms_median: float   # per drawn frame, GL + overlay, encode excluded
+    render_ms_p99: float
+
+
+class Progress:
+    """A plain text progress bar on a stream (stderr), redrawn at most ~10 times/s (every 2 s when not a terminal)."""
+
+    def __init__(self, total: int, label: str = "render", stream: TextIO | None = None, width: int = 30):
+        self.total, self.label, self.width = max(1, total), label, width
+        self.stream = stream or sys.stderr
+        self.t0 = time.perf_counter()
+        self._last = 0.0
+        # Redraw often on a terminal, rarely into a log file (each redraw stays there).
+        self._every_s = 0.1 if getattr(self.stream, "isatty", lambda: False)() else 2.0
+        self._shown = -1
+
+    def update(self, done: int, force: bool = False) -> None:
+        now = time.perf_counter()
+        if done == self._shown or (not force and now - self._last < self._every_s and done < self.total):
+            return
+        self._last, self._shown = now, done
+        frac = done / self.total
+        rate = done / max(now - self.t0, 1e-9)
+        eta = (self.total - done) / rate if rate > 0 else 0.0
+        bar = "#" * int(frac * self.width)
+        self.stream.write(f"\r{self.label} [{bar:<{self.width}}] {done}/{self.total} {rate:5.1f} fps  eta {eta:4.0f} s")
+        self.stream.flush()
+
+    def close(self) -> None:
+        self.update(self.total, force=True)
+        self.stream.write("\n")
+        self.stream.flush()
+
+
+def video_ticks(frames: Sequence[ShownFrame], fps: float) -> np.ndarray:
+    """Index into `frames` of the frame each video tick shows: (N,) int, with
+    N = floor((t_last - t0) * fps) + 1 (a 30 Hz run at fps=30 maps one to one)."""
+    times = np.array([f.time_ns for f in frames], dtype=np.int64)
+    if len(times) == 0:
+        raise ValueError("expected at least one frame")
+    if np.any(np.diff(times) < 0):
+        raise ValueError("expected frames in time order")
+    n = int(np.floor((times[-1] - times[0]) * fps / NS + 1e-3)) + 1  # tolerance: run clocks truncate ns
+    ticks = times[0] + np.round(np.arange(n) * (NS / fps)).astype(np.int64)
+    return np.searchsorted(times, ticks, side="right") - 1
+
+
+def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, fps: float = 30, width: int = 640,
+               height: int = 480, progress: bool = True, *, sheet_frames: int = 8, sheet_columns: int = 4,
+               **renderer_options) -> RenderResult:
+    """Write ``out_dir/video.mp4`` and ``out_dir/contact_sheet.png`` for a run's frames.
+
+    `renderer_options` go to :class:`Renderer` (msaa, shadows, overlay, skeleton...).
+    The contact sheet holds `sheet_frames` video ticks evenly spread over the run,
+    taken from the video pass (the same pictures, no second render)."""
+    out = Path(out_dir)
+    if not out.is_dir():
+        raise FileNotFoundError(f"output folder {out} does not exist")
+    picks = video_ticks(frames, fps)
+    sheet_at = set(np.unique(np.round(np.linspace(0, len(picks) - 1, min(sheet_frames, len(picks)))).astype(int)))
+    sheet_images, sheet_times = [], []
+    ms: list[float] = []
+    bar = Progress(len(picks)) if progress else None
+    with Renderer(scene, width=width, height=height, **renderer_options) as renderer, \
+            VideoWriter(out / "video.mp4", fps=fps) as video:
+        last_index, image = -1, None
+        for k, index in enumerate(picks):
+            if index != last_index:  # a frame held over several ticks is drawn once
+                t = time.perf_counter()
+                image = renderer.render(frames[index])
+                ms.append((time.perf_counter() - t) * 1e3)
+                last_index = index
+            video.append(image)
+            if k in sheet_at:
+                sheet_images.append(image)
+                sheet_times.append(frames[index].time_ns / NS)
+            if bar:
+                bar.update(k + 1)
+    if bar:
+        bar.close()
+    sheet = write_contact_sheet(out / "contact_sheet.png", sheet_images, sheet_times, columns=sheet_columns)
+    return RenderResult(out / "video.mp4", sheet, len(picks), len(ms), float(np.median(ms)),
+                        float(np.percentile(ms, 99)))

@@ -1,0 +1,85 @@
+"""Video, contact sheet and top view files (real rendering and encoding)."""
+from __future__ import annotations
+
+import imageio.v2 as iio2
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+from ctroad.render.offline import render_run, video_ticks
+from ctroad.render.top_view import draw_top_view
+from ctroad.render.video import VideoWriter, contact_sheet
+from ctroad.scene.model import load_scene
+
+from .conftest import H, W
+
+FPS = 15
+
+
+@pytest.fixture(scope="module")
+def rendered_run(tmp_path_factory, canned_frames, scene_a):
+    out = tmp_path_factory.mktemp("run")
+    return render_run(canned_frames, scene_a, out, fps=FPS, width=W, height=H, progress=True), canned_frames
+
+
+def test_video_frame_count_and_size(rendered_run):
+    result, frames = rendered_run
+    duration = (frames[-1].time_ns - frames[0].time_ns) / 1e9
+    reader = iio2.get_reader(result.video)
+    meta = reader.get_meta_data()
+    count = sum(1 for _ in reader)
+    reader.close()
+    assert meta["size"] == (W, H)
+    assert meta["fps"] == pytest.approx(FPS)
+    assert count == result.video_frames
+    assert abs(count - duration * FPS) <= 1.5
+    # At half the run's rate every other frame is drawn, none twice.
+    assert result.rendered_frames == count
+    assert result.render_ms_median > 0
+
+
+def test_contact_sheet_size(rendered_run):
+    result, _ = rendered_run
+    sheet = iio.imread(result.contact_sheet)
+    label_h, gap = max(12, H // 10), 6
+    assert sheet.shape == (2 * (H + label_h + gap) + gap, 4 * (W + gap) + gap, 3)
+
+
+def test_video_ticks_follow_simulated_time(canned_frames):
+    picks = video_ticks(canned_frames, 30)
+    assert len(picks) == len(canned_frames)  # a 30 Hz run at 30 fps: one to one
+    assert list(picks) == list(range(len(canned_frames)))
+    slow = video_ticks(canned_frames, 10)
+    assert np.all(np.diff(slow) == 3)
+    fast = video_ticks(canned_frames, 60)
+    assert len(fast) == 2 * len(canned_frames) - 1 and fast[-1] == len(canned_frames) - 1
+
+
+def test_top_view_png(tmp_path):
+    path = draw_top_view(load_scene("D"), tmp_path / "d.png")
+    image = iio.imread(path)
+    assert image.ndim == 3 and image.shape[0] > 300 and image.shape[1] > 300
+
+
+def test_writers_refuse_missing_folder(tmp_path):
+    missing = tmp_path / "nope" / "video.mp4"
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        VideoWriter(missing)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        draw_top_view(load_scene("A"), tmp_path / "nope" / "a.png")
+
+
+def test_video_writer_refuses_odd_or_changing_sizes(tmp_path):
+    with VideoWriter(tmp_path / "v.mp4", fps=10) as v:
+        with pytest.raises(ValueError, match="even"):
+            v.append(np.zeros((11, 16, 3), np.uint8))
+    with VideoWriter(tmp_path / "w.mp4", fps=10) as v:
+        v.append(np.zeros((16, 16, 3), np.uint8))
+        with pytest.raises(ValueError, match="16x16"):
+            v.append(np.zeros((32, 16, 3), np.uint8))
+
+
+def test_contact_sheet_layout():
+    images = [np.full((20, 30, 3), i * 20, np.uint8) for i in range(5)]
+    sheet = contact_sheet(images, 3, [f"{i}" for i in range(5)], gap=2)
+    assert sheet.shape == (2 * (20 + 12 + 2) + 2, 3 * (30 + 2) + 2, 3)

@@ -1,0 +1,108 @@
+"""The offscreen renderer draws the scene, the avatar and collisions (real EGL)."""
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+
+from ctroad.render.camera import ChaseCamera
+from ctroad.render.scene_view import Renderer, RendererClosed
+from ctroad.scene.model import Obstacle
+
+from .conftest import H, W
+from .support import centre, red_mask, still
+
+
+def _diff(a, b) -> float:
+    return float(np.abs(a.astype(int) - b.astype(int)).mean())
+
+
+def test_start_frame_shows_avatar_and_obstacles(renderer_a, open_renderer, scene_a, canned_frames):
+    frame = canned_frames[0]
+    image = still(renderer_a, frame)
+    assert image.shape == (H, W, 3) and image.dtype == np.uint8
+    renderer_a.show_avatar = False
+    try:
+        hidden = still(renderer_a, frame)
+    finally:
+        renderer_a.show_avatar = True
+    assert _diff(centre(image), centre(hidden)) > 5, "the avatar should fill part of the image centre"
+    empty = open_renderer(dataclasses.replace(scene_a, obstacles=()), overlay=False)
+    assert _diff(image, still(empty, frame)) > 1, "the obstacles should be visible from the start"
+
+
+def test_frames_at_different_times_differ(renderer_a, canned_frames):
+    a = still(renderer_a, canned_frames[0])
+    b = still(renderer_a, canned_frames[90])
+    assert _diff(a, b) > 3
+
+
+def test_colliding_frame_is_drawn_red(renderer_a, canned_frames):
+    colliding = next(f for f in canned_frames if f.colliding)
+    clear = canned_frames[0]
+    assert not clear.colliding
+    red = still(renderer_a, colliding)
+    assert renderer_a.last_contacts, "a colliding canned frame should have contacts to colour"
+    assert red_mask(red).sum() > 20, "the colliding body part and obstacle should be red"
+    assert red_mask(still(renderer_a, clear)).sum() == 0
+    assert renderer_a.last_contacts == []
+
+
+def test_overlay_tags_collisions(open_renderer, scene_a, canned_frames):
+    r = open_renderer(scene_a, overlay=True)
+    colliding = next(f for f in canned_frames if f.colliding)
+    corner = (slice(0, H // 6), slice(W // 2, W))
+    # Red appears in the top right corner (the sky there has none) only when colliding.
+    assert red_mask(still(r, colliding)[corner]).sum() > 10
+    assert red_mask(still(r, canned_frames[0])[corner]).sum() == 0
+
+
+def test_mesh_obstacle_is_drawn(open_renderer, scene_a, canned_frames):
+    ball = trimesh.creation.icosphere(subdivisions=2, radius=0.4)
+    pose = np.eye(4)
+    pose[:3, 3] = [-0.5, 0.4, 2.0]
+    mesh = Obstacle("ball", "mesh", pose, vertices=np.asarray(ball.vertices), faces=np.asarray(ball.faces))
+    with_mesh = open_renderer(dataclasses.replace(scene_a, obstacles=(mesh,)), overlay=False)
+    without = open_renderer(dataclasses.replace(scene_a, obstacles=()), overlay=False)
+    changed = np.any(still(with_mesh, canned_frames[0]) != still(without, canned_frames[0]), axis=-1)
+    assert changed.sum() > 50, "the mesh obstacle should cover some pixels"
+
+
+def test_render_needs_open(scene_a, canned_frames):
+    r = Renderer(scene_a, width=W, height=H)  # no GL work here
+    with pytest.raises(RendererClosed, match="open"):
+        r.render(canned_frames[0])
+    with r:
+        assert r.render(canned_frames[0]).shape == (H, W, 3)
+    assert not r.is_open
+    with pytest.raises(RendererClosed):
+        r.render(canned_frames[0])
+
+
+def test_msaa_option_renders_same_size(open_renderer, scene_a, canned_frames):
+    r = open_renderer(scene_a, overlay=False, msaa=True)
+    assert still(r, canned_frames[0]).shape == (H, W, 3)
+
+
+def test_chase_camera_smooths_heading_noise():
+    cam = ChaseCamera()
+    rng = np.random.default_rng(0)
+    yaws = []
+    for k in range(120):
+        pose = cam.update(k * 33_333_333, 0.0, k * 0.033, 0.05 * rng.standard_normal())
+        yaws.append(np.arctan2(-pose[0, 2], -pose[2, 2]))  # the camera's viewing direction
+    assert np.std(yaws[30:]) < 0.3 * 0.05
+    # A jump back in time (a new run) snaps instead of gliding.
+    pose = cam.update(0, 5.0, 5.0, np.pi / 2)
+    assert np.allclose(-pose[:3, 2][[0, 2]] / np.linalg.norm(pose[:3, 2][[0, 2]]), [1.0, 0.0], atol=0.05)
+
+
+def test_closing_one_renderer_leaves_the_others_working(renderer_a, scene_a, canned_frames):
+    # pyrender's EGL teardown terminates the process-wide display; ours must not
+    # while another renderer is open.
+    before = still(renderer_a, canned_frames[0])
+    with Renderer(scene_a, width=W, height=H, overlay=False) as other:
+        other.render(canned_frames[0])
+    assert np.array_equal(still(renderer_a, canned_frames[0]), before)
