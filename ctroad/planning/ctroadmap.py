@@ -42,8 +42,13 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, lazy: bool = True,
                  motion_check: bool = True, expand_tries: int = 4, motion_max_depth: int = 6,
                  lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True,
-                 goal_node: bool = True, memoize: bool = True):
+                 goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
+                 max_expansions: int = 2000):
         self.name = name
+        self.min_spacing = float(min_spacing)
+        # With memoized results a call can expand many nodes without a new check; the
+        # work budget counts both.
+        self.max_expansions = int(max_expansions)
         self.memoize = memoize
         self.anticipate = anticipate
         self.goal_node = goal_node
@@ -61,7 +66,8 @@ class CTRoadmapSearch:
         return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
                     expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
                     lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
-                    anticipate=self.anticipate, goal_node=self.goal_node, memoize=self.memoize)
+                    anticipate=self.anticipate, goal_node=self.goal_node, memoize=self.memoize,
+                    min_spacing=self.min_spacing, max_expansions=self.max_expansions)
 
     def solve(self, p: LocalProblem, budget: int) -> PlanResult:
         return _Search(self, p, budget).run()
@@ -73,7 +79,8 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, lazy=False, motion_check=False, expand_tries=1, lookahead_frames=0,
-                    adaptive_lookahead=0, anticipate=False, goal_node=False, memoize=False)
+                    adaptive_lookahead=0, anticipate=False, goal_node=False, memoize=False,
+                    min_spacing=0.0)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -159,7 +166,7 @@ class _Search:
         self.path[0] = (self.start, self.cfg(self.start), start_c, _PRECHECKED)
         self._expand(self.start, 0)
         while self.stack:
-            if self.used() >= self.budget:
+            if self.used() >= self.budget or self.stats.expanded >= self.o.max_expansions:
                 self.stats.budget_exhausted = True
                 return PlanResult(False, None, reason="budget exhausted")
             i, d, fam = self.stack.pop()
@@ -326,7 +333,13 @@ class _Search:
                 best, best_c, best_dist = q, c, dist
         if best is None:
             return
-        j = self.g.add(best)
-        self.stats.added += 1
+        if self.o.min_spacing > 0 and self.g.nearest(best)[1] < self.o.min_spacing * self.g.r:
+            # Next to an existing vertex it adds nothing to the graph's reach: use it in
+            # this call only, so the graph does not fill up with near-duplicates.
+            j = -(1000 + len(self._temp))
+            self._temp[j] = best
+        else:
+            j = self.g.add(best)
+            self.stats.added += 1
         self._cache[(j, d + 1)] = best_c
         self.stack.append((j, d + 1, _PRECHECKED))

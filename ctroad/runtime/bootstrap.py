@@ -39,8 +39,11 @@ def arm_parent_death(expected_ppid: int) -> None:
     def watch() -> None:
         while os.getppid() == expected_ppid:
             time.sleep(WATCH_PERIOD_S)
-        print("launcher is gone: stopping", file=sys.stderr, flush=True)
         os.kill(os.getpid(), signal.SIGTERM)
+        try:
+            print("launcher is gone: stopping", file=sys.stderr, flush=True)
+        except (OSError, ValueError):
+            pass  # our output pipe died with the launcher: nothing must stop the exit below
         time.sleep(GRACE_S)
         os._exit(1)
 
@@ -59,13 +62,19 @@ def main() -> None:
     if ppid:
         arm_parent_death(int(ppid))
     rest = a.args[1:] if a.args[:1] == ["--"] else a.args
-    if a.module:
-        sys.argv = [a.module, *rest]
-        runpy.run_module(a.module, run_name="__main__", alter_sys=True)
-        return
-    mod_name, _, func = a.entry.partition(":")
-    sys.argv = [a.entry, *rest]
-    sys.exit(getattr(importlib.import_module(mod_name), func)())
+    try:
+        if a.module:
+            sys.argv = [a.module, *rest]
+            runpy.run_module(a.module, run_name="__main__", alter_sys=True)
+            return
+        mod_name, _, func = a.entry.partition(":")
+        sys.argv = [a.entry, *rest]
+        sys.exit(getattr(importlib.import_module(mod_name), func)())
+    except KeyboardInterrupt:
+        # Ctrl-C before the program installed its own handler (e.g. while importing):
+        # end by SIGINT, quietly, so the launcher sees "stopped as asked", not a crash.
+        signal.signal(signal.SIGINT, signal.SIG_DFL)
+        os.kill(os.getpid(), signal.SIGINT)
 
 
 if __name__ == "__main__":

@@ -6,24 +6,25 @@ Run as ``python -m ctroad.runtime.proxy --pub ADDR --sub ADDR [--hwm N]``. It pr
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
+import threading
 
 import zmq
 
 from ctroad.runtime.bus import DEFAULT_HWM
 
 
-class _Stop(Exception):
-    pass
-
-
-def _raise_stop(signum: int, _frame: object) -> None:
-    raise _Stop(signum)
-
-
 def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
-    """Bind and forward until a signal arrives. Raises zmq.ZMQError if an address is taken."""
+    """Bind and forward until SIGINT or SIGTERM. Raises zmq.ZMQError if an address is taken."""
+    # zmq.proxy blocks in C and a signal may land on any thread, so a Python handler
+    # might never run: block the signals everywhere and wait for them synchronously.
+    # A thread started before us (the bootstrap's watchdog) keeps them unblocked: there
+    # the default action, ending the process, is just as good.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     ctx = zmq.Context()
     front = ctx.socket(zmq.XSUB)
     back = ctx.socket(zmq.XPUB)
@@ -39,17 +40,18 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
     # The XSUB filters what it receives by its own subscriptions: take everything and
     # let the XPUB side filter per subscriber. (Publishers open their own filter: bus.py.)
     front.send(b"\x01")
-    signal.signal(signal.SIGTERM, _raise_stop)
-    signal.signal(signal.SIGINT, _raise_stop)
+    threading.Thread(target=_forward, args=(front, back), name="proxy", daemon=True).start()
     print("proxy ready", flush=True)
+    signal.sigwait({signal.SIGINT, signal.SIGTERM})
+    # Nothing is held here (LINGER 0): leave at once, without joining the C loop.
+    os._exit(0)
+
+
+def _forward(front: zmq.Socket, back: zmq.Socket) -> None:
     try:
         zmq.proxy(front, back)
-    except (_Stop, zmq.ContextTerminated):
+    except zmq.ContextTerminated:
         pass
-    finally:
-        front.close()
-        back.close()
-        ctx.term()
 
 
 def main(argv: list[str] | None = None) -> int:

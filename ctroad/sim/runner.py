@@ -44,7 +44,10 @@ def initial_configuration(skeleton: Skeleton, scene: Scene, planner_core: Segmen
 
 def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
                   params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
-                  skeleton: Skeleton | None = None, max_time_s: float | None = None) -> RunRecord:
+                  skeleton: Skeleton | None = None, max_time_s: float | None = None, driver=None,
+                  stop_at_finish: bool = True, on_call=None) -> RunRecord:
+    """One run. `driver` defaults to the paper's pass-test user; a ScriptedDriver
+    plays a timeline instead. `on_call(t_s, plan, latency_s)` sees every call."""
     params = params or Params()
     scene = scene if isinstance(scene, Scene) else load_scene(scene)
     skeleton = skeleton or load_skeleton()
@@ -58,7 +61,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
     pb = Playback(skeleton, checker, params, queue_size, start=start, lane=lane, guard=guard,
                   lookahead_frames=getattr(local, "lookahead_frames", 0),
                   adaptive_lookahead=getattr(local, "adaptive_lookahead", 0), keep_history=keep_frames)
-    driver = PassTestDriver(params)
+    driver = driver if driver is not None else PassTestDriver(params)
     dt_ns = int(round(NS / params.frame_rate))
     limit_s = scene.time_limit_s if max_time_s is None else max_time_s
     record = RunRecord(summary={})
@@ -79,14 +82,17 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
             record.frames.append(frame)
         root = frame.q[skeleton.group_slice("root")]
         progress = scene.progress(root[0], root[1])
-        if scene.passed(root[0], root[1]):
+        if passed_at is None and scene.passed(root[0], root[1]):
             passed_at = t_s
-            break
+            if stop_at_finish:
+                break
         req = pb.want_plan(now_ns)
         if req is not None:
             t0 = time.perf_counter()
             plan = core.plan(req)
             record.call_latencies_s.append(time.perf_counter() - t0)
+            if on_call is not None:
+                on_call(t_s, plan, record.call_latencies_s[-1])
             checks = sum(s.checks for s in plan.stats.values())
             record.call_checks.append(checks)
             local_checks += checks
