@@ -294,12 +294,12 @@ def test_a_node_runs_in_a_thread_and_a_bad_parameter_is_a_clean_error(launch, tm
     for t in threads:
         t.start()
     try:
-        assert wait_until(lambda: len(good.seqs) > 50, 15)
+        assert wait_until(lambda: len(good.seqs) > 50, 20), (codes, good.rx, good.started, lg.output()[-1500:])
     finally:
         good.stop()
         for t in threads:
             t.join(10)
-    assert codes == {"thread_sink": 0, "bad_sink": 2}
+    assert codes == {"thread_sink": 0, "bad_sink": 2}, (codes, [t.is_alive() for t in threads])
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0
 
