@@ -13,7 +13,7 @@ import sys
 from ctroad import CtroadError, __version__
 
 # Modules that add verbs. Keep this the only list of them.
-VERB_MODULES = ("run", "scene", "launch", "topic", "node")
+VERB_MODULES = ("run", "bench", "launch", "topic", "node", "bag", "render")
 
 
 def build_parser() -> argparse.ArgumentParser:

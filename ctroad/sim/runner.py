@@ -42,6 +42,15 @@ def initial_configuration(skeleton: Skeleton, scene: Scene, planner_core: Segmen
     return q
 
 
+def _departure(skeleton: Skeleton, goals: dict, frame: ShownFrame) -> float:
+    """How far what is shown departs from the goal functions: the Euclidean distance
+    (rad) of the waist's and both arms' values from their goals, summed over groups."""
+    t = np.array([frame.time_ns / NS])
+    d = np.array([frame.distance])
+    return float(sum(np.linalg.norm(frame.q[skeleton.group_slice(g)] - goal.sample(t, d)[0])
+                     for g, goal in goals.items()))
+
+
 def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
                   params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
                   skeleton: Skeleton | None = None, max_time_s: float | None = None, driver=None,
@@ -69,6 +78,8 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
     root_checks = 0
     local_checks = 0
     progress = 0.0
+    goals = {g: gp.goal for g, gp in core.groups.items()}
+    departure = []  # per shown frame: distance of the local groups from their goals (rad)
     wall0 = time.perf_counter()
     tick = 0
     while True:
@@ -78,6 +89,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
             break
         pb.command(now_ns, driver.command(t_s, progress))
         frame = pb.show(now_ns)
+        departure.append(_departure(skeleton, goals, frame))
         if keep_frames:
             record.frames.append(frame)
         root = frame.q[skeleton.group_slice("root")]
@@ -120,6 +132,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
         "planner_failed_rate": round(stats.failures / calls, 4) if calls else None,
         "collision_checks_total": local_checks,
         "collisions_shown": stats.collisions_shown,
+        "naturalness_rad": round(float(np.mean(departure)), 5) if departure else None,
         "keyframes_sha256": pb.queue.fingerprint(),
         "keyframes_committed": stats.keyframes_committed,
         "root_checks_total": root_checks,
