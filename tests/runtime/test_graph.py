@@ -123,7 +123,8 @@ nodes:
     assert sorted(int(x.split()[0]) for x in out.read_text().splitlines()) == list(range(1, 301))
 
 
-def test_kill_9_of_the_launcher_leaves_no_node_behind(launch):
+@pytest.mark.parametrize("attempt", range(3))   # a race here once left the proxy behind 1 in 4
+def test_kill_9_of_the_launcher_leaves_no_node_behind(launch, attempt):
     lg = launch(GRAPH, "rate_hz:=100")
     assert lg.wait_for(READY, 30), lg.output()
     pids = lg.all_pids()
