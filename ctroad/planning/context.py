@@ -131,6 +131,20 @@ class SegmentContext:
                 cache.trim()
         return env, self._self_clearance(configs, local)
 
+    def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(m, dof) group configurations at fractional key-frame position `s` in [0, n]
+        -> (env (m,), self (m,)) clearances (m). The parents are interpolated linearly
+        between key frames ceil(s)-1 and ceil(s), as playback does. For planners in
+        continuous time; counts m collision checks; env results are not memoised."""
+        configs = np.atleast_2d(np.asarray(configs, dtype=float))
+        d = min(max(int(np.ceil(s)), 1), self.depth)
+        f = float(s) - (d - 1)
+        p = (1 - f) * self.parents[d - 1] + f * self.parents[d]
+        base = self.kin.group_base(self.group, p[None, :])[0]
+        local = self.kin.group_shapes_local(self.group, configs)
+        env = self.checker.env_clearance(self.group, base[None, None] @ local)
+        return env, self._self_clearance(configs, local)
+
     def _self_clearance(self, configs: np.ndarray, local: np.ndarray) -> np.ndarray:
         out = np.full(len(configs), self.checker.cap)
         if not self._has_self:
