@@ -25,6 +25,13 @@ def pid_alive(pid: int) -> bool:
     return state not in ("Z", "X")
 
 
+def _cmdline(pid: int) -> bytes:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes()
+    except OSError:
+        return b""
+
+
 def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
     end = time.monotonic() + timeout
     while time.monotonic() < end:
@@ -60,6 +67,9 @@ class Launch:
             out.setdefault(name, []).append(int(pid))
         return out
 
+    def child_pids_flat(self) -> list[int]:
+        return [p for ps in self.child_pids().values() for p in ps]
+
     def all_pids(self) -> list[int]:
         return [self.pid] + [p for ps in self.child_pids().values() for p in ps]
 
@@ -70,11 +80,13 @@ class Launch:
         return self.proc.wait(timeout)
 
     def kill_everything(self) -> None:
-        for pid in self.all_pids():
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        for pid in self.child_pids_flat():
+            # Only our own children: a pid that ended long ago may belong to someone else now.
+            if pid_alive(pid) and b"ctroad.runtime.bootstrap" in _cmdline(pid):
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
         try:
             os.killpg(self.pid, signal.SIGKILL)
         except ProcessLookupError:
