@@ -25,6 +25,7 @@ class SceneInfo(Message, type_name="ctroad/SceneInfo", version=1):
     seed: int
     planner: str
     params_json: str
+    out_dir: str               # where this run's outputs go
 
 
 @dataclass

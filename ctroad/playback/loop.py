@@ -60,6 +60,7 @@ class PlaybackStats:
     successes: int = 0
     failures: int = 0
     stale_answers: int = 0
+    timeouts: int = 0             # requests abandoned because their answer never came
     resets: int = 0
     starvations: int = 0          # the queue ran dry while the user wanted to move
     keyframes_committed: int = 0
@@ -104,6 +105,21 @@ class Playback:
         self._shown_distance = 0.0
         self.queue.reset(now_ns, q, 0.0)
         self._needs_plan = False
+
+    @property
+    def outstanding(self) -> SegmentRequest | None:
+        """The request waiting for its answer, if any."""
+        return self._outstanding
+
+    def abandon(self, now_ns: int) -> None:
+        """Give up on the outstanding request (its answer is overdue: a planner died):
+        counted as a failed call, retried one T_interval later."""
+        if self._outstanding is not None:
+            self._outstanding = None
+            self.stats.answers += 1
+            self.stats.failures += 1
+            self.stats.timeouts += 1
+            self._retry_at_ns = now_ns + self.interval_ns
 
     # -- inputs --------------------------------------------------------------------------
     def command(self, now_ns: int, cmd: Command) -> None:

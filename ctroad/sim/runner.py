@@ -17,11 +17,12 @@ from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.params import Params
 from ctroad.planning import registry
-from ctroad.planning.global_planner import Lane
+from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlanner
 from ctroad.playback.loop import NS, Playback, ShownFrame
 from ctroad.scene.model import Scene, load_scene
 from ctroad.sim.driver import PassTestDriver
+from ctroad.sim.summary import RunTally, summarize
 
 
 @dataclass
@@ -42,7 +43,7 @@ def initial_configuration(skeleton: Skeleton, scene: Scene, planner_core: Segmen
     return q
 
 
-def _departure(skeleton: Skeleton, goals: dict, frame: ShownFrame) -> float:
+def departure(skeleton: Skeleton, goals: dict, frame: ShownFrame) -> float:
     """How far what is shown departs from the goal functions: the Euclidean distance
     (rad) of the waist's and both arms' values from their goals, summed over groups."""
     t = np.array([frame.time_ns / NS])
@@ -75,21 +76,22 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
     limit_s = scene.time_limit_s if max_time_s is None else max_time_s
     record = RunRecord(summary={})
     passed_at = None
-    root_checks = 0
-    local_checks = 0
+    tally = RunTally()
     progress = 0.0
     goals = {g: gp.goal for g, gp in core.groups.items()}
-    departure = []  # per shown frame: distance of the local groups from their goals (rad)
     wall0 = time.perf_counter()
     tick = 0
+    # The command used at a frame answers the previous frame's state, exactly as the
+    # input node answers /avatar/state in the process graph.
+    cmd = Command()
     while True:
         now_ns = tick * dt_ns
         t_s = now_ns / NS
         if t_s > limit_s + 1e-9:
             break
-        pb.command(now_ns, driver.command(t_s, progress))
+        pb.command(now_ns, cmd)
         frame = pb.show(now_ns)
-        departure.append(_departure(skeleton, goals, frame))
+        tally.departure.append(departure(skeleton, goals, frame))
         if keep_frames:
             record.frames.append(frame)
         root = frame.q[skeleton.group_slice("root")]
@@ -105,48 +107,19 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
             record.call_latencies_s.append(time.perf_counter() - t0)
             if on_call is not None:
                 on_call(t_s, plan, record.call_latencies_s[-1])
-            checks = sum(s.checks for s in plan.stats.values())
-            record.call_checks.append(checks)
-            local_checks += checks
-            root_checks += plan.root_checks
+            record.call_checks.append(sum(s.checks for s in plan.stats.values()))
+            tally.root_checks += plan.root_checks
+            tally.slack_s.append((pb.queue.tail.time_ns - now_ns) / NS)
             pb.on_plan(plan, now_ns)
+        cmd = driver.command(t_s, progress)
         tick += 1
-    stats = pb.stats
     record.history = pb.queue.history or []
-    calls = stats.answers
-    lat = np.array(record.call_latencies_s) * 1e3 if record.call_latencies_s else np.zeros(1)
-    lower_bound = 3 * queue_size  # n checks per local group per call
-    per_call = np.array(record.call_checks) / lower_bound if record.call_checks else np.zeros(1)
-    record.summary = {
-        "scene": scene.name,
-        "queue_size": queue_size,
-        "seed": seed,
-        "planner": planner,
-        "guard": guard,
-        "passed": passed_at is not None,
-        "straight": passed_at is not None and driver.stuck_times == 0,
-        "stuck_times": driver.stuck_times,
-        "passed_time_s": round(passed_at, 4) if passed_at is not None else None,
-        "planner_calls_total": calls,
-        "planner_success_rate": round(stats.successes / calls, 4) if calls else None,
-        "planner_failed_rate": round(stats.failures / calls, 4) if calls else None,
-        "collision_checks_total": local_checks,
-        "collisions_shown": stats.collisions_shown,
-        "naturalness_rad": round(float(np.mean(departure)), 5) if departure else None,
-        "keyframes_sha256": pb.queue.fingerprint(),
-        "keyframes_committed": stats.keyframes_committed,
-        "root_checks_total": root_checks,
-        "guard_checks": stats.guard_checks,
-        "starvations": stats.starvations,
-        "resets": stats.resets,
-        "sim_time_s": round(tick * dt_ns / NS, 4),
-        "checks_per_call_over_lower_bound_median": round(float(np.median(per_call)), 3),
-        "plan_call_ms_p50": round(float(np.percentile(lat, 50)), 3),
-        "plan_call_ms_p99": round(float(np.percentile(lat, 99)), 3),
-        "graph_vertices": {g: gp.graph.size for g, gp in core.groups.items()},
-        "vertices_added": {g: gp.graph.total_added for g, gp in core.groups.items()},
-        "wall_time_s": round(time.perf_counter() - wall0, 3),
-        "first_contacts": [f"{c.shape}~{c.other}" for c in stats.contacts[:5]],
-        "params": params.to_dict(),
-    }
+    tally.call_latencies_s = record.call_latencies_s
+    tally.call_checks = record.call_checks
+    record.summary = summarize(
+        scene=scene.name, queue_size=queue_size, seed=seed, planner=planner, guard=guard, params=params, pb=pb,
+        tally=tally, passed_at=passed_at, stuck_times=driver.stuck_times, sim_time_s=tick * dt_ns / NS,
+        wall_time_s=time.perf_counter() - wall0,
+        extra={"graph_vertices": {g: gp.graph.size for g, gp in core.groups.items()},
+               "vertices_added": {g: gp.graph.total_added for g, gp in core.groups.items()}})
     return record

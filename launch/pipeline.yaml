@@ -1,0 +1,44 @@
+# The avatar pipeline as a process graph: input -> playback -> global planner ->
+# local planners (waist, then both arms) -> playback, and the renderer.
+# Included by scene_a.yaml ... scene_d.yaml, which choose the scene.
+args:
+  scene: {doc: "A, B, C, D or a scene file"}
+  queue_size: 5
+  seed: 0
+  planner: ctroadmap
+  params: ""
+  out: ""
+  input: pass_test
+  script: ""
+  await_cmd: true
+  live_fps: 15.0
+  video: true
+nodes:
+  - name: input
+    module: ctroad.nodes.input
+    params: {mode: $(arg input), script: $(arg script), params: $(arg params)}
+  - name: playback
+    module: ctroad.nodes.playback
+    required: true
+    params: {scene: $(arg scene), queue_size: $(arg queue_size), seed: $(arg seed), planner: $(arg planner),
+             params: $(arg params), out: $(arg out), await_cmd: $(arg await_cmd)}
+  - name: global_planner
+    module: ctroad.nodes.global_planner
+    respawn: {delay_s: 0.2, max: 5}
+    params: {scene: $(arg scene), params: $(arg params)}
+  - name: planner_waist
+    module: ctroad.nodes.local_planner
+    respawn: {delay_s: 0.2, max: 5}
+    params: {scene: $(arg scene), group: waist, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+  - name: planner_hl
+    module: ctroad.nodes.local_planner
+    respawn: {delay_s: 0.2, max: 5}
+    params: {scene: $(arg scene), group: hl, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+  - name: planner_hr
+    module: ctroad.nodes.local_planner
+    respawn: {delay_s: 0.2, max: 5}
+    params: {scene: $(arg scene), group: hr, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+  - name: renderer
+    module: ctroad.nodes.renderer
+    env: {LP_NUM_THREADS: "1"}
+    params: {live_fps: $(arg live_fps), video: $(arg video)}

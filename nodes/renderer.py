@@ -1,0 +1,100 @@
+"""renderer: the avatar, offscreen (pyrender on EGL), live and into a video.
+
+It keeps every /avatar/state it receives (small) and, at its own rate, renders the
+latest one (``live_fps``; 0 turns live rendering off): rendering never blocks
+playback or planning, it only drops to the newest state. When the graph stops it
+writes ``video.mp4`` — a steady ``video_fps`` of the run's own time, rendered from
+the kept states, so a lagging live view never makes a jerky video — and
+``contact_sheet.png`` into the run's folder (from /scene), with a progress bar.
+
+Parameters: width (640), height (480), live_fps (15.0), video_fps (30.0),
+nice (10: yield the CPU to the planners on a small machine), video (true).
+"""
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ctroad.messages.avatar import AVATAR_STATE, SCENE, AvatarState, SceneInfo
+from ctroad.playback.loop import Flow, ShownFrame
+from ctroad.runtime.node import Node, run_node
+from ctroad.scene.model import load_scene
+
+NS = 1e9
+
+
+class RendererNode(Node):
+    def setup(self) -> None:
+        self.width = self.param("width", 640)
+        self.height = self.param("height", 480)
+        self.live_fps = self.param("live_fps", 15.0)
+        self.video_fps = self.param("video_fps", 30.0)
+        self.write_video = self.param("video", True)
+        nice = self.param("nice", 10)
+        if nice:
+            os.nice(nice)
+        self.info: SceneInfo | None = None
+        self.scene = None
+        self.renderer = None
+        self.frames: list[ShownFrame] = []
+        self.latest: ShownFrame | None = None
+        self.live_drawn = 0
+        self.live_ms: list[float] = []
+        self.subscribe(SCENE, self.on_scene)
+        self.subscribe(AVATAR_STATE, self.on_state)
+        if self.live_fps > 0:
+            self.create_timer(int(NS / self.live_fps), self.draw_live)
+
+    def on_scene(self, msg: SceneInfo) -> None:
+        if self.info is None:
+            self.info = msg
+            self.scene = load_scene(msg.path)
+
+    def on_state(self, s: AvatarState) -> None:
+        frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
+        self.frames.append(frame)
+        self.latest = frame
+
+    def draw_live(self) -> None:
+        if self.scene is None or self.latest is None:
+            return
+        if self.renderer is None:
+            from ctroad.render.scene_view import Renderer
+
+            self.renderer = Renderer(self.scene, width=self.width, height=self.height).open()
+        t = time.perf_counter()
+        self.renderer.render(self.latest)
+        self.live_ms.append((time.perf_counter() - t) * 1e3)
+        self.live_drawn += 1
+
+    def on_stop(self) -> None:
+        if self.renderer is not None:
+            self.renderer.close()
+        if self.info is None or not self.frames:
+            return
+        out = Path(self.info.out_dir)
+        stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps,
+                 "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}
+        if self.live_ms and len(self.frames) > 1:
+            span = (self.frames[-1].time_ns - self.frames[0].time_ns) / NS
+            stats["live_fps_achieved"] = self.live_drawn / span if span > 0 else None
+        if self.write_video:
+            from ctroad.render.offline import render_run
+
+            result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
+                                height=self.height)
+            stats.update(video_frames=result.video_frames, video_render_ms_median=result.render_ms_median)
+            self.log(f"wrote {out / 'video.mp4'} and the contact sheet ({len(self.frames)} states)")
+        (out / "render.json").write_text(json.dumps(stats, indent=2) + "\n")
+
+
+def main() -> None:
+    run_node(RendererNode, "renderer")
+
+
+if __name__ == "__main__":
+    main()
