@@ -13,6 +13,8 @@ args:
   await_cmd: true
   live_fps: 15.0
   video: true
+  width: 640
+  height: 480
 nodes:
   - name: input
     module: ctroad.nodes.input
@@ -41,4 +43,4 @@ nodes:
   - name: renderer
     module: ctroad.nodes.renderer
     env: {LP_NUM_THREADS: "1"}
-    params: {live_fps: $(arg live_fps), video: $(arg video)}
+    params: {live_fps: $(arg live_fps), video: $(arg video), width: $(arg width), height: $(arg height)}

@@ -9,9 +9,12 @@ args:
   out: ""
   live_fps: 15.0
   video: true
+  width: 640
+  height: 480
 clock: {mode: $(arg clock), tick_ns: 33333333}
 shutdown: {sigint_timeout_s: 180, sigterm_timeout_s: 5}
 include:
   - file: pipeline.yaml
     args: {scene: A, queue_size: $(arg queue_size), seed: $(arg seed), planner: $(arg planner),
-           out: $(arg out), live_fps: $(arg live_fps), video: $(arg video)}
+           out: $(arg out), live_fps: $(arg live_fps), video: $(arg video), width: $(arg width),
+           height: $(arg height)}

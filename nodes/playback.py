@@ -188,20 +188,26 @@ class PlaybackNode(Node):
                 np.round(req.times_s * NS).astype(np.int64), req.command.speed, req.command.turn,
                 np.asarray(req.lane.origin, float), float(req.lane.yaw)))
 
-    def finish(self, t_s: float) -> None:
+    def on_stop(self) -> None:
+        if not self.done:  # stopped from outside (Ctrl-C): still leave a readable summary
+            self.finish(self.now / NS, interrupted=True)
+
+    def finish(self, t_s: float, interrupted: bool = False) -> None:
         self.done = True
         summary = summarize(
             scene=self.world.scene.name, queue_size=self.queue_size, seed=self.seed, planner=self.planner,
             guard=self.guard, params=self.world.params, pb=self.pb, tally=self.tally, passed_at=self.passed_at,
             stuck_times=self.stuck_times, sim_time_s=t_s, wall_time_s=time.perf_counter() - self.wall0,
-            extra={"clock": self.clock.mode, "timeouts": self.pb.stats.timeouts, "out": str(self.out_dir)})
+            extra={"clock": self.clock.mode, "timeouts": self.pb.stats.timeouts, "stale_answers":
+                   self.pb.stats.stale_answers, "interrupted": interrupted, "out": str(self.out_dir)})
         text = json.dumps(summary, indent=2)
         (self.out_dir / "summary.json").write_text(text + "\n")
         self.summary_pub.publish(RunSummary(self.now, text))
         from ctroad.cli.run_cmd import format_summary
 
         print(format_summary(summary), flush=True)
-        self.stop("run finished")
+        if not interrupted:
+            self.stop("run finished")
 
 
 def main() -> None:

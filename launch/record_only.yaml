@@ -1,0 +1,10 @@
+# A graph with only a recorder: tests and benchmarks publish onto its bus (ctroad bag play).
+#   ctroad launch launch/record_only.yaml bag:=/tmp/replayed.mcap
+args:
+  bag: {doc: "the .mcap file the recorder writes"}
+  compression: zstd
+  exclude: {default: ["/rt/clock_ack", "/rt/heartbeat", "/rt/log", "/rt/params", "/rt/ready", "/rt/start"], doc: "topics not recorded"}
+nodes:
+  - name: recorder
+    module: ctroad.nodes.recorder
+    params: {out: $(arg bag), compression: $(arg compression), exclude: $(arg exclude)}

@@ -1,0 +1,79 @@
+"""The avatar pipeline as real processes: lockstep equivalence, a wall-clock pass with a
+video, a planner killed mid-run, and Ctrl-C."""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import imageio.v3 as iio
+import numpy as np
+
+from ctroad.sim.runner import run_pass_test
+from runtime.support import pid_alive, wait_until
+
+
+def summary(folder):
+    return json.loads((folder / "summary.json").read_text())
+
+
+def test_lockstep_launch_commits_exactly_what_ctroad_run_commits(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_a.yaml", "clock:=lockstep", "video:=false", "live_fps:=0", "queue_size:=4", "seed:=3",
+                f"out:={out}")
+    assert lg.wait(240) == 0, lg.output()
+    graph = summary(out)
+    local = run_pass_test("A", 4, 3, "ctroadmap").summary
+    assert graph["keyframes_sha256"] == local["keyframes_sha256"]
+    for key in ("passed", "stuck_times", "passed_time_s", "planner_calls_total", "collision_checks_total"):
+        assert graph[key] == local[key], key
+
+
+def test_wall_clock_pass_with_nothing_shown_in_collision_and_a_video(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_a.yaml", "width:=320", "height:=240", f"out:={out}")
+    assert lg.wait(300) == 0, lg.output()
+    s = summary(out)
+    assert s["passed"] and s["collisions_shown"] == 0 and s["clock"] == "wall"
+    assert "real_time" in s and s["plan_call_ms_p99"] > 0
+    frames = np.stack(list(iio.imiter(out / "video.mp4")))
+    assert frames.shape[1:] == (240, 320, 3)
+    assert abs(len(frames) - s["sim_time_s"] * 30) <= 3  # a steady 30 fps of the run's time
+    first, last = frames[0].astype(int), frames[-1].astype(int)
+    assert np.abs(first - last).mean() > 5  # the picture changes over the run
+    # the avatar stands in the middle of a chase-camera frame: the centre differs
+    # from the sky-and-floor colours around it
+    centre = frames[len(frames) // 2, 80:200, 140:180].astype(int)
+    border = frames[len(frames) // 2, 80:200, :30].astype(int)
+    assert np.abs(centre.mean(axis=(0, 1)) - border.mean(axis=(0, 1))).max() > 10
+    assert (out / "contact_sheet.png").stat().st_size > 10_000
+
+
+def test_a_local_planner_killed_mid_run_respawns_and_the_run_goes_on(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_b.yaml", "video:=false", "live_fps:=0", f"out:={out}")
+    assert lg.wait_for(r"all 7 nodes ready", 60), lg.output()
+    time.sleep(1.5)
+    victim = lg.child_pids()["planner_hl"][0]
+    os.kill(victim, signal.SIGKILL)
+    assert lg.wait_for(r"respawned planner_hl", 30), lg.output()
+    assert lg.wait(240) in (0, 1), lg.output()  # a killed node may mark the launch as failed
+    s = summary(out)
+    assert s["passed"] and s["collisions_shown"] == 0
+    assert not pid_alive(victim)
+
+
+def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_d.yaml", "video:=true", "width:=160", "height:=120", f"out:={out}")
+    assert lg.wait_for(r"all 7 nodes ready", 60), lg.output()
+    time.sleep(2.0)
+    lg.signal(signal.SIGINT)
+    lg.wait(120)
+    pids = lg.all_pids()
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids), 10), lg.output()
+    s = summary(out)
+    assert s["interrupted"] and s["sim_time_s"] > 0.5
+    assert (out / "video.mp4").stat().st_size > 0
+    assert len(list(iio.imiter(out / "video.mp4"))) > 10
