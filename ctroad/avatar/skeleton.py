@@ -243,7 +243,7 @@ def _load_shapes(doc: Document, joints: dict[str, Joint]) -> dict[str, Shape]:
             length = float(np.linalg.norm(b - a))
             if length < 1e-6:
                 raise doc.error(p + ("to",), "expected a point different from 'from'")
-            local[:3, :3] = _frame_with_z(b - a)
+            local[:3, :3] = frame_with_z(b - a)
             local[:3, 3] = (a + b) / 2
             out[name] = Shape(name, joint, kind, local, radius=doc.number(p + ("radius",), positive=True), length=length)
     return out
@@ -261,7 +261,7 @@ def _load_exclude(doc: Document, shapes: dict[str, Shape]) -> frozenset[frozense
     return frozenset(out)
 
 
-def _frame_with_z(direction: np.ndarray) -> np.ndarray:
+def frame_with_z(direction: np.ndarray) -> np.ndarray:
     """A rotation whose z axis is `direction` (normalised)."""
     z = direction / np.linalg.norm(direction)
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ctroad.avatar.skeleton import Shape, Skeleton
+from ctroad.avatar.skeleton import Shape, Skeleton, frame_with_z
 from ctroad.collision.checker import NOT_A_BODY_PART
 from ctroad.scene.model import Obstacle, Scene
 
@@ -30,14 +30,6 @@ class Part:
     mesh: trimesh.Trimesh
     shape: str | None
     smooth: bool
-
-
-def _frame_with_z(direction: np.ndarray) -> np.ndarray:
-    z = direction / np.linalg.norm(direction)
-    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = np.cross(helper, z)
-    x /= np.linalg.norm(x)
-    return np.column_stack([x, np.cross(z, x), z])
 
 
 def shape_mesh(shape: Shape) -> trimesh.Trimesh:
@@ -61,7 +53,7 @@ def body_parts(skeleton: Skeleton) -> list[Part]:
         if child.parent in leg_joints:
             length = float(np.linalg.norm(child.offset))
             local = np.eye(4)
-            local[:3, :3] = _frame_with_z(child.offset)
+            local[:3, :3] = frame_with_z(child.offset)
             local[:3, 3] = child.offset / 2
             mesh = trimesh.creation.capsule(height=length, radius=LEG_RADIUS, count=[16, 16])
             parts.append(Part(f"leg:{child.parent}", child.parent, local, mesh, None, True))
