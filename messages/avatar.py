@@ -111,6 +111,19 @@ class RunSummary(Message, type_name="ctroad/RunSummary", version=1):
     json: str
 
 
+@dataclass
+class RenderedFrame(Message, type_name="ctroad/RenderedFrame", version=1):
+    """One live picture from the renderer, JPEG-encoded, with what it shows."""
+
+    stamp_ns: int              # the /avatar/state it shows
+    width: int
+    height: int
+    jpeg: bytes
+    flow: str
+    queue_length: int
+    colliding: bool
+
+
 SCENE = topic("/scene", SceneInfo, latched=True, doc="the run's scene and settings (latched)")
 CMD = topic("/cmd", Cmd, doc="the user's command")
 PLAN_REQUEST = topic("/plan/request", PlanRequest, doc="playback asks for a segment (flow A)")
@@ -119,6 +132,7 @@ PLAN_WAIST = topic("/plan/waist", GroupPlan, doc="the waist's key frames")
 PLAN_HL = topic("/plan/hl", GroupPlan, doc="the left arm's key frames")
 PLAN_HR = topic("/plan/hr", GroupPlan, doc="the right arm's key frames")
 AVATAR_STATE = topic("/avatar/state", AvatarState, doc="what playback shows, every frame")
+RENDER_FRAME = topic("/render/frame", RenderedFrame, doc="the renderer's live pictures (JPEG)")
 RUN_SUMMARY = topic("/run/summary", RunSummary, latched=True, doc="the run's summary when it ends")
 
 GROUP_TOPICS = {"waist": PLAN_WAIST, "hl": PLAN_HL, "hr": PLAN_HR}

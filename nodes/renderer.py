@@ -7,8 +7,12 @@ writes ``video.mp4`` — a steady ``video_fps`` of the run's own time, rendered 
 the kept states, so a lagging live view never makes a jerky video — and
 ``contact_sheet.png`` into the run's folder (from /scene), with a progress bar.
 
+Each live picture is also published, JPEG-encoded, on /render/frame (for the
+browser viewer); a slow subscriber drops pictures, it never slows the renderer.
+
 Parameters: width (640), height (480), live_fps (15.0), video_fps (30.0),
-nice (10: yield the CPU to the planners on a small machine), video (true).
+nice (10: yield the CPU to the planners on a small machine), video (true),
+publish_frames (true), jpeg_quality (80).
 """
 from __future__ import annotations
 
@@ -19,12 +23,22 @@ from pathlib import Path
 
 import numpy as np
 
-from ctroad.messages.avatar import AVATAR_STATE, SCENE, AvatarState, SceneInfo
+from ctroad.messages.avatar import AVATAR_STATE, RENDER_FRAME, SCENE, AvatarState, RenderedFrame, SceneInfo
 from ctroad.playback.loop import Flow, ShownFrame
 from ctroad.runtime.node import Node, run_node
 from ctroad.scene.model import load_scene
 
 NS = 1e9
+
+
+def encode_jpeg(image: np.ndarray, quality: int) -> bytes:
+    import io
+
+    from PIL import Image
+
+    buf = io.BytesIO()
+    Image.fromarray(image).save(buf, format="JPEG", quality=quality)
+    return buf.getvalue()
 
 
 class RendererNode(Node):
@@ -44,6 +58,8 @@ class RendererNode(Node):
         self.latest: ShownFrame | None = None
         self.live_drawn = 0
         self.live_ms: list[float] = []
+        self.frames_out = self.publisher(RENDER_FRAME) if self.param("publish_frames", True) else None
+        self.jpeg_quality = self.param("jpeg_quality", 80)
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
         if self.live_fps > 0:
@@ -67,9 +83,14 @@ class RendererNode(Node):
 
             self.renderer = Renderer(self.scene, width=self.width, height=self.height).open()
         t = time.perf_counter()
-        self.renderer.render(self.latest)
+        frame = self.latest
+        image = self.renderer.render(frame)
         self.live_ms.append((time.perf_counter() - t) * 1e3)
         self.live_drawn += 1
+        if self.frames_out is not None:
+            self.frames_out.publish(RenderedFrame(frame.time_ns, image.shape[1], image.shape[0],
+                                                  encode_jpeg(image, self.jpeg_quality), frame.flow.value,
+                                                  frame.queue_length, frame.colliding))
 
     def on_stop(self) -> None:
         if self.renderer is not None:
