@@ -3,8 +3,12 @@
 args:
   bag: {doc: "the .mcap file the recorder writes"}
   compression: zstd
-  exclude: {default: ["/rt/clock_ack", "/rt/heartbeat", "/rt/log", "/rt/params", "/rt/ready", "/rt/start"], doc: "topics not recorded"}
+
 nodes:
   - name: recorder
     module: ctroad.nodes.recorder
-    params: {out: $(arg bag), compression: $(arg compression), exclude: $(arg exclude)}
+    params:
+      out: $(arg bag)
+      compression: $(arg compression)
+      # what a replay adds, not what the graph itself says about its nodes
+      exclude: [/rt/clock_ack, /rt/heartbeat, /rt/log, /rt/params, /rt/ready, /rt/start]

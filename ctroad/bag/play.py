@@ -1,0 +1,235 @@
+"""`ctroad bag play`: publish a log's messages onto a running graph's bus, paced by log time.
+
+Replay is wall-clock paced: a message logged `d` ns after the replay window's start is
+sent `d / rate` ns after replay began, with the body exactly as recorded (only the
+topic name may be remapped). Alongside, the player publishes the log's time on
+``/bag/clock`` (a ``ClockTick`` whose ``now_ns`` is the log time being replayed, at
+`clock_hz`), so tools and wall-clock nodes can tell which moment of the log is on the
+bus. It does not drive lockstep nodes: their ticks come from their launcher's driver.
+
+The runtime's own topics (``/rt/...``) and ``/bag/clock`` are not replayed unless named
+in `topics`: heartbeats, readiness or Start from a recorded graph would confuse the
+running graph's launcher.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TextIO
+
+import numpy as np
+import zmq
+
+from ctroad.bag import BagError
+from ctroad.bag.reader import BagReader
+from ctroad.messages import encode
+from ctroad.messages.runtime import PROBE_NAME, ClockTick
+from ctroad.messages.topics import check_name, topic
+from ctroad.runtime.bus import BusAddress, BusClient, FramingError, split
+
+BAG_CLOCK = topic("/bag/clock", ClockTick, doc="ctroad bag play: the log time being replayed")
+#: Sleep this much short of a due time, then spin: time.sleep overshoots by ~0.1-1 ms.
+SPIN_NS = 300_000
+READY_TIMEOUT_S = 10.0
+
+
+def default_skipped(name: str) -> bool:
+    """Topics not replayed unless asked for by name."""
+    return name.startswith("/rt/") or name == BAG_CLOCK.name
+
+
+@dataclass
+class PlayOptions:
+    """rate: log seconds per wall second; loops: times through the window (0: until
+    stopped); start_s / duration_s: the window, in log seconds from the first message;
+    topics: recorded names to play (None: all but the runtime's); exclude: names not to
+    play; remap: recorded name → name to publish on; clock_hz: /bag/clock rate (0: none)."""
+
+    rate: float = 1.0
+    loops: int = 1
+    start_s: float = 0.0
+    duration_s: float | None = None
+    topics: list[str] | None = None
+    exclude: list[str] = field(default_factory=list)
+    remap: dict[str, str] = field(default_factory=dict)
+    clock_hz: float = 100.0
+
+    def check(self) -> None:
+        """Raises BagError on a bad value."""
+        if not self.rate > 0:
+            raise BagError(f"rate must be > 0, got {self.rate}")
+        if self.loops < 0 or self.start_s < 0 or (self.duration_s is not None and self.duration_s <= 0):
+            raise BagError("loops and start must be >= 0, duration > 0")
+        if self.clock_hz < 0:
+            raise BagError(f"clock rate must be >= 0 Hz, got {self.clock_hz}")
+        try:
+            for name in [*self.remap, *self.remap.values(), *(self.topics or [])]:
+                check_name(name)
+        except Exception as exc:
+            raise BagError(str(exc)) from None
+
+
+@dataclass
+class PlayReport:
+    sent: int = 0
+    dropped: int = 0                  # refused by a full send queue (bus high-water mark)
+    by_topic: dict[str, int] = field(default_factory=dict)
+    loops: int = 0
+    wall_s: float = 0.0               # from the first message sent to the last
+    log_span_s: float = 0.0           # log time covered by one pass of the window
+    late_us_p50: float = 0.0          # how late sends were against their due time
+    late_us_p99: float = 0.0
+    interrupted: bool = False
+
+    def format(self) -> str:
+        return (f"played {self.sent} messages on {len(self.by_topic)} topics in {self.wall_s:.3f} s "
+                f"(log span {self.log_span_s:.3f} s × {self.loops} pass(es)); dropped {self.dropped}; "
+                f"late p50 {self.late_us_p50:.0f} µs, p99 {self.late_us_p99:.0f} µs"
+                + ("; interrupted" if self.interrupted else ""))
+
+
+class Player:
+    """Replays `path` onto the bus at `bus`. The constructor does no I/O.
+
+    Raises (from `run`):
+        BagError: bad options, an unreadable file, or a bus that cannot be joined.
+    """
+
+    def __init__(self, path: str | Path, bus: BusAddress, options: PlayOptions | None = None,
+                 progress: TextIO | None = None) -> None:
+        self.path = Path(path)
+        self.bus = bus
+        self.opt = options or PlayOptions()
+        self.progress = progress
+        self.stop_event = threading.Event()
+        self._clock_seq = 0
+        self._next_tick = 0
+        self._next_show = 0.0
+
+    # ------------------------------------------------------------------ bus
+    def _join(self) -> BusClient:
+        c = BusClient(f"bag_play/{os.getpid()}", self.bus, linger_ms=2000)
+        c.open()
+        c.subscribe(PROBE_NAME, c.ident)
+        end = time.monotonic() + READY_TIMEOUT_S
+        while not c.ready:
+            if time.monotonic() > end:
+                c.close()
+                raise BagError(f"could not join the bus at {self.bus.pub} within {READY_TIMEOUT_S} s")
+            c.send_probe()
+            c.handle_subscriptions()
+            if c.sub.poll(20):
+                try:
+                    c.handle_probe(split(c.sub.recv_multipart(zmq.NOBLOCK)))
+                except (FramingError, zmq.Again):
+                    pass
+        return c
+
+    # ------------------------------------------------------------------ run
+    def _window(self, bag: BagReader) -> tuple[int, int | None]:
+        first = next(iter(bag.messages()), None)
+        if first is None:
+            raise BagError(f"{self.path} holds no messages")
+        start = first.log_time_ns + int(self.opt.start_s * 1e9)
+        end = None if self.opt.duration_s is None else start + int(self.opt.duration_s * 1e9)
+        return start, end
+
+    def _wanted(self, name: str) -> bool:
+        if self.opt.topics is not None:
+            return name in self.opt.topics
+        return name not in self.opt.exclude and not default_skipped(name)
+
+    def run(self) -> PlayReport:
+        """Play until the window was played `loops` times, or `stop_event` is set."""
+        self.opt.check()
+        rep = PlayReport()
+        late: list[int] = []
+        with BagReader(self.path) as bag:
+            w_start, w_end = self._window(bag)
+            c = self._join()
+            try:
+                first_sent = last_sent = 0
+                n = 0
+                while not self.stop_event.is_set() and (self.opt.loops == 0 or n < self.opt.loops):
+                    wall0 = self._next_tick = time.monotonic_ns()
+                    last_log = w_start
+                    for m in bag.messages(start_ns=w_start, end_ns=w_end):
+                        if not self._wanted(m.topic):
+                            continue
+                        due = wall0 + int((m.log_time_ns - w_start) / self.opt.rate)
+                        if not self._wait(c, due, wall0, w_start):
+                            break
+                        ok = c.send(self.opt.remap.get(m.topic, m.topic), m.data, latched=m.channel.latched)
+                        now = time.monotonic_ns()
+                        late.append(now - due)
+                        first_sent = first_sent or now
+                        last_sent = now
+                        rep.sent += ok
+                        rep.dropped += not ok
+                        rep.by_topic[m.topic] = rep.by_topic.get(m.topic, 0) + 1
+                        last_log = m.log_time_ns
+                        self._show(m.log_time_ns - w_start, w_end, w_start, rep, bag)
+                    n += 1
+                    rep.log_span_s = max(rep.log_span_s, (last_log - w_start) / 1e9)
+                rep.loops = n
+                rep.wall_s = (last_sent - first_sent) / 1e9
+            except KeyboardInterrupt:
+                rep.interrupted = True
+            finally:
+                c.close()
+        rep.interrupted = rep.interrupted or self.stop_event.is_set()
+        if late:
+            p50, p99 = np.percentile(np.array(late, dtype=np.float64) / 1e3, [50, 99])
+            rep.late_us_p50, rep.late_us_p99 = float(p50), float(p99)
+        if self.progress is not None and self._tty():
+            self.progress.write("\n")   # end the \r-updated progress line
+        return rep
+
+    def _wait(self, c: BusClient, due: int, wall0: int, w_start: int) -> bool:
+        """Sleep until `due` (monotonic ns), publishing /bag/clock on the way.
+        Returns False if stopped."""
+        period = int(1e9 / self.opt.clock_hz) if self.opt.clock_hz else 0
+        while True:
+            if self.stop_event.is_set():
+                return False
+            now = time.monotonic_ns()
+            if period and now >= self._next_tick:
+                self._clock_seq += 1
+                c.send(BAG_CLOCK.name, encode(ClockTick(
+                    self._clock_seq, w_start + int((now - wall0) * self.opt.rate))))
+                # Ticks stay on wall0 + k·period; periods missed under load are skipped.
+                self._next_tick = wall0 + ((now - wall0) // period + 1) * period
+            c.handle_subscriptions()        # late joiners get recorded latched messages
+            if now >= due:
+                return True
+            wake = due - SPIN_NS
+            if period:
+                wake = min(wake, self._next_tick)
+            if wake > now:
+                time.sleep((wake - now) / 1e9)
+
+    def _tty(self) -> bool:
+        return bool(getattr(self.progress, "isatty", lambda: False)())
+
+    def _show(self, done_ns: int, w_end: int | None, w_start: int, rep: PlayReport, bag: BagReader) -> None:
+        if self.progress is None:
+            return
+        now = time.monotonic()
+        if now < self._next_show:
+            return
+        self._next_show = now + (0.25 if self._tty() else 1.0)
+        total = f" / {(w_end - w_start) / 1e9:.1f}" if w_end is not None else ""
+        line = (f"[play] {done_ns / 1e9:.1f}{total} s of log time  {rep.sent} sent  "
+                f"{rep.dropped} dropped")
+        self.progress.write(("\r" + line) if self._tty() else (line + "\n"))
+        self.progress.flush()
+
+
+def play(path: str | Path, bus: BusAddress, options: PlayOptions | None = None,
+         progress: TextIO | None = sys.stderr) -> PlayReport:
+    """Replay `path` onto `bus` (see `Player`)."""
+    return Player(path, bus, options, progress).run()

@@ -1,0 +1,233 @@
+"""Recorder node: writes what travels on the bus into one MCAP file.
+
+Parameters:
+    out (str, required): the .mcap file to write (replaced if it exists).
+    topics (list of str, []): wire names to record; [] records every topic.
+    exclude (list of str, ["/rt/clock_ack"]): names not recorded when `topics` is [].
+    compression (str, "zstd"): "none", "lz4" or "zstd", per chunk.
+    chunk_kib (int, 1024): a chunk is closed once it holds this much, KiB.
+    flush_period_s (float, 0.25): the open chunk is closed and handed to the OS this
+        often (wall time, a thread): what was received more than this long ago survives
+        ``kill -9`` of the recorder.
+    duration_s (float, 0: never): stop after this many seconds of wall time.
+    launch_file (str, ""), launch_args (dict, {}), seeds (dict, {}): written as MCAP
+        metadata; the launch file defaults to the one of the graph we run in.
+
+Bodies are written exactly as received (no re-encoding): one channel per wire name,
+typed from the first message's envelope, which is fully decoded once; later messages
+must start with the same ``[type_name, version`` bytes or are refused and counted.
+Log time is the wall clock at receipt, publish time the sender's stamp, both ns.
+Losses are counted from the senders' sequence numbers (`gaps`) and reported.
+"""
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sys
+import threading
+import time
+
+import mcap
+import msgpack
+
+import ctroad
+from ctroad.bag.writer import BagWriter
+from ctroad.messages import DecodeError, decode, message_types
+from ctroad.messages.runtime import PARAMS, PROBE_NAME, NodeParams
+from ctroad.messages.topics import check_name
+from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker, split
+from ctroad.runtime.config import ENV_LAUNCHER_PID
+from ctroad.runtime.introspect import load_all_message_types
+from ctroad.runtime.node import Node, run_node
+
+DEFAULT_EXCLUDE = ["/rt/clock_ack"]
+REPORT_PERIOD_NS = 1_000_000_000
+
+
+def _graph_launch_file() -> str:
+    """The launch file of the graph whose launcher started us ('' if none)."""
+    pid = os.environ.get(ENV_LAUNCHER_PID)
+    if not pid:
+        return ""
+    from ctroad.runtime.graphs import running_graphs
+    for g in running_graphs():
+        if str(g.pid) == pid:
+            return g.launch_file
+    return ""
+
+
+def envelope_prefix(body: memoryview | bytes) -> tuple[str, int, bytes] | None:
+    """(type_name, version, the body's first bytes that encode them), or None if
+    `body` does not start like the codec's envelope ``[type_name, version, fields]``."""
+    try:
+        up = msgpack.Unpacker(raw=False)
+        up.feed(bytes(body[:512]))
+        if up.read_array_header() != 3:
+            return None
+        name, version = up.unpack(), up.unpack()
+    except Exception:
+        return None
+    if not isinstance(name, str) or type(version) is not int:
+        return None
+    return name, version, b"\x93" + msgpack.packb(name) + msgpack.packb(version)
+
+
+class Recorder(Node):
+    def setup(self) -> None:
+        load_all_message_types()
+        out = self.param("out")
+        self.only = [check_name(t) for t in self.param("topics", [])]
+        self.exclude = set(self.param("exclude", list(DEFAULT_EXCLUDE)))
+        self.flush_period_s = self.param("flush_period_s", 0.25)
+        self.duration_s = self.param("duration_s", 0.0)
+        self.writer = BagWriter(out, self.param("compression", "zstd"),
+                                self.param("chunk_kib", 1024) * 1024).open()
+        self._metadata(self.param("launch_file", "") or _graph_launch_file(),
+                       self.param("launch_args", {}), self.param("seeds", {}))
+        self.rec_seq = SeqTracker()     # our own: the Node's tracker sees only its subscriptions
+        self._wanted: dict[str, bool] = {}
+        self._chan: dict[str, tuple[int, bytes]] = {}
+        self.refused: dict[str, int] = {}
+        self.node_params: dict[str, dict] = {}
+        self._reported = (0, 0)
+        sub_all = getattr(self._transport, "subscribe_all", None)
+        if self.only:
+            for t in self.only:
+                self._transport.subscribe(t)
+        elif sub_all is not None:
+            sub_all()
+        self.create_timer(REPORT_PERIOD_NS, self._report)
+        self._halt = threading.Event()
+        self._t0 = time.monotonic()
+        self.flush_error: BaseException | None = None
+        self._flusher = threading.Thread(target=self._flush_loop, name="bag-flush", daemon=True)
+        self._flusher.start()
+
+    def _metadata(self, launch_file: str, launch_args: dict, seeds: dict) -> None:
+        w = self.writer
+        w.add_metadata("ctroad", {
+            "version": ctroad.__version__, "mcap": getattr(mcap, "__version__", ""),
+            "python": sys.version.split()[0], "host": socket.gethostname(),
+            "recorder": self.name, "start_time_ns": time.time_ns(), "clock_mode": self.clock.mode,
+            "params": json.dumps(self.config.params, sort_keys=True)})
+        w.add_metadata("launch", {"file": launch_file,
+                                  "args": json.dumps(launch_args, sort_keys=True)})
+        w.add_metadata("seeds", {str(k): json.dumps(v) for k, v in seeds.items()})
+        if launch_file:
+            try:
+                with open(launch_file, "rb") as f:
+                    w.add_attachment(os.path.basename(launch_file), "application/yaml", f.read())
+            except OSError as exc:
+                self.log(f"launch file {launch_file} not attached: {exc}", "warning")
+
+    # ------------------------------------------------------------------ hot path
+    def _dispatch(self, frames: list[bytes]) -> None:
+        try:
+            f = split(frames)
+        except FramingError:
+            super()._dispatch(frames)     # counts and logs it once per topic
+            return
+        wanted = self._wanted.get(f.name)
+        if wanted is None:
+            wanted = self._wanted[f.name] = f.name != PROBE_NAME and (
+                f.name in self.only if self.only else f.name not in self.exclude)
+        if wanted and self.rec_seq.accept(f):
+            self._record(f)
+        if f.name in self._subs or f.name == PROBE_NAME:
+            super()._dispatch(frames)     # Start, lockstep ticks, our own probe
+
+    def _record(self, f: Frame) -> None:
+        now = time.time_ns()
+        ch = self._chan.get(f.name)
+        if ch is None:
+            ch = self._new_channel(f)
+            if ch is None:
+                return
+        cid, prefix = ch
+        if f.body[:len(prefix)] != prefix:
+            self._refuse(f.name, "its type differs from the topic's first message")
+            return
+        self.writer.write(cid, now, f.stamp_ns, bytes(f.body), f.seq)
+        if f.name == PARAMS.name:   # low rate: keep every node's parameters for the summary
+            try:
+                p = decode(f.body, f.name, NodeParams)
+                self.node_params[p.node] = p.params
+            except DecodeError:
+                pass
+
+    def _new_channel(self, f: Frame) -> tuple[int, bytes] | None:
+        env = envelope_prefix(f.body)
+        if env is None:
+            self._refuse(f.name, "not a ctroad message envelope")
+            return None
+        type_name, version, prefix = env
+        cls = message_types().get(type_name)
+        if cls is not None and cls.VERSION != version:
+            cls = None                   # another build's version: kept, without schema
+        if cls is not None:
+            try:
+                decode(f.body, f.name, cls)
+            except DecodeError as exc:
+                self._refuse(f.name, exc.reason)
+                return None
+        cid = self.writer.channel(f.name, type_name, version, cls, bool(f.flags & FLAG_LATCHED))
+        self._chan[f.name] = (cid, prefix)
+        return self._chan[f.name]
+
+    def _refuse(self, topic: str, reason: str) -> None:
+        n = self.refused[topic] = self.refused.get(topic, 0) + 1
+        if n == 1:
+            self.log(f"not recording a message on {topic}: {reason} "
+                     "(further ones are counted, not logged)", "warning")
+
+    # ------------------------------------------------------------------ housekeeping
+    def _flush_loop(self) -> None:
+        # A thread, not a timer: lockstep timers follow simulated time, and a silent
+        # bus would leave the last messages in the open chunk forever.
+        while not self._halt.wait(self.flush_period_s):
+            try:
+                self.writer.flush()
+            except Exception as exc:   # disk full...: stop rather than record nothing
+                self.flush_error = exc
+                self.stop(f"writing {self.writer.path} failed: {exc}")
+                return
+            if self.duration_s and time.monotonic() - self._t0 >= self.duration_s:
+                self.stop(f"duration of {self.duration_s} s reached")
+
+    def _report(self) -> None:
+        now = (self.rec_seq.gaps, sum(self.refused.values()))
+        if now != self._reported:
+            self._reported = now
+            self.log(f"dropped so far: {now[0]} lost on the way (sequence gaps), "
+                     f"{now[1]} refused; {self.writer.messages} recorded", "warning")
+
+    def stats(self) -> dict[str, int]:
+        """Counters: recorded messages and bytes, sequence gaps, refused, duplicates."""
+        return {"messages": self.writer.messages, "bytes": self.writer.bytes,
+                "gaps": self.rec_seq.gaps, "refused": sum(self.refused.values()),
+                "duplicates": self.rec_seq.duplicates, "topics": len(self._chan)}
+
+    def on_stop(self) -> None:
+        self._halt.set()
+        self._flusher.join(5)
+        s = self.stats()
+        if self.writer.is_open:
+            for node, params in sorted(self.node_params.items()):
+                self.writer.add_metadata(f"params/{node}", {k: json.dumps(v) for k, v in params.items()})
+            self.writer.add_metadata("recorder_stats", s)
+            self.writer.close()
+        self.log(f"recorded {s['messages']} messages on {s['topics']} topics "
+                 f"({s['bytes'] / 1e6:.2f} MB) to {self.writer.path}; dropped: {s['gaps']} lost on "
+                 f"the way, {s['refused']} refused")
+        if self.flush_error is not None:
+            raise self.flush_error
+
+
+def main() -> None:
+    """Entry point (``module: ctroad.nodes.recorder`` in a launch file)."""
+    run_node(Recorder, "recorder")
+
+
+if __name__ == "__main__":
+    main()
