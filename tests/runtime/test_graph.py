@@ -295,7 +295,9 @@ def test_a_node_runs_in_a_thread_and_a_bad_parameter_is_a_clean_error(launch, tm
     for t in threads:
         t.start()
     try:
-        assert wait_until(lambda: len(good.seqs) > 50, 20), (codes, good.rx, good.started, lg.output()[-1500:])
+        # `seqs` appears when setup() has run in the node's thread
+        assert wait_until(lambda: len(getattr(good, "seqs", ())) > 50, 20), \
+            (codes, good.rx, good.started, lg.output()[-1500:])
     finally:
         good.stop()
         for t in threads:
