@@ -2,8 +2,9 @@
 
 Mapped into the ctroad package (see pyproject.toml): import as ``ctroad.messages``.
 Adding a type: a new module here with a ``@dataclass`` subclass of :class:`Message`
-(``type_name=``, ``version=``) and its :func:`topic`; import the module below so that
-``ctroad topic echo`` can decode it.
+(``type_name=``, ``version=``) and its :func:`topic`. ``ctroad topic echo`` imports
+every module of this package, so nothing needs listing; the runtime's own and the test
+graph's types are imported below because the runtime always needs them.
 """
 from __future__ import annotations
 
