@@ -92,6 +92,31 @@ class PlayReport:
                 + ("; interrupted" if self.interrupted else ""))
 
 
+def join_bus(bus: BusAddress, ident: str, timeout_s: float = READY_TIMEOUT_S) -> BusClient:
+    """An open BusClient whose messages reach the proxy: it probes its own path, as a
+    Node does, since a publisher sends nothing until the proxy's subscription arrives.
+
+    Raises:
+        BagError: no probe came back within `timeout_s` (no graph on that bus).
+    """
+    c = BusClient(ident, bus, linger_ms=2000)
+    c.open()
+    c.subscribe(PROBE_NAME, c.ident)
+    end = time.monotonic() + timeout_s
+    while not c.ready:
+        if time.monotonic() > end:
+            c.close()
+            raise BagError(f"could not join the bus at {bus.pub} within {timeout_s} s")
+        c.send_probe()
+        c.handle_subscriptions()
+        if c.sub.poll(20):
+            try:
+                c.handle_probe(split(c.sub.recv_multipart(zmq.NOBLOCK)))
+            except (FramingError, zmq.Again):
+                pass
+    return c
+
+
 class Player:
     """Replays `path` onto the bus at `bus`. The constructor does no I/O.
 
@@ -109,25 +134,6 @@ class Player:
         self._clock_seq = 0
         self._next_tick = 0
         self._next_show = 0.0
-
-    # ------------------------------------------------------------------ bus
-    def _join(self) -> BusClient:
-        c = BusClient(f"bag_play/{os.getpid()}", self.bus, linger_ms=2000)
-        c.open()
-        c.subscribe(PROBE_NAME, c.ident)
-        end = time.monotonic() + READY_TIMEOUT_S
-        while not c.ready:
-            if time.monotonic() > end:
-                c.close()
-                raise BagError(f"could not join the bus at {self.bus.pub} within {READY_TIMEOUT_S} s")
-            c.send_probe()
-            c.handle_subscriptions()
-            if c.sub.poll(20):
-                try:
-                    c.handle_probe(split(c.sub.recv_multipart(zmq.NOBLOCK)))
-                except (FramingError, zmq.Again):
-                    pass
-        return c
 
     # ------------------------------------------------------------------ run
     def _window(self, bag: BagReader) -> tuple[int, int | None]:
@@ -150,7 +156,7 @@ class Player:
         late: list[int] = []
         with BagReader(self.path) as bag:
             w_start, w_end = self._window(bag)
-            c = self._join()
+            c = join_bus(self.bus, f"bag_play/{os.getpid()}")
             try:
                 first_sent = last_sent = 0
                 n = 0
