@@ -6,14 +6,19 @@ import json
 import os
 import re
 import signal
+import subprocess
 import time
 
 import numpy as np
 from mcap.reader import make_reader
 
 from ctroad.bag.reader import BagReader
+from ctroad.bag.writer import BagWriter
+from ctroad.messages import encode
+from ctroad.messages.demo import DemoSample
+from ctroad.messages.runtime import Heartbeat
 
-from .support import LAUNCH_DIR, ctroad, wait_until
+from .support import CTROAD, LAUNCH_DIR, ctroad, wait_until
 
 
 def demo_data(path):
@@ -91,3 +96,42 @@ def test_kill9_recorder_then_info_record_recover_and_play_at_rate_2(launch, tmp_
         topics = {m.topic for m in bag.messages()}
     assert {"/demo/config", "/demo/relayed", "/bag/clock"} <= topics
     assert not any(t.startswith("/rt/heartbeat") for t in topics)
+
+
+def test_play_window_loop_remap_and_default_skips(launch, tmp_path, runtime_env):
+    src = tmp_path / "src.mcap"
+    with BagWriter(src) as w:
+        data = w.channel("/demo/data", DemoSample.TYPE_NAME, 1, DemoSample)
+        hb = w.channel("/rt/heartbeat", Heartbeat.TYPE_NAME, 1, Heartbeat)
+        for i in range(50):                               # 100 Hz for 0.5 s of log time
+            t = 5_000_000_000 + i * 10_000_000
+            w.write(data, t, t, encode(DemoSample(i, t, 0.0, np.zeros(4, np.uint8))), i + 1)
+            w.write(hb, t, t, encode(Heartbeat("ghost", 1, "running", t)), i + 1)
+    out = tmp_path / "out.mcap"
+    lg = launch(LAUNCH_DIR / "demo_graph.yaml", "rate_hz:=1")    # any graph; we record it with the CLI
+    assert lg.wait_for(r"all 3 nodes ready", 30), lg.output()
+    rec = subprocess.Popen([*CTROAD, "bag", "record", "-o", str(out), "/demo/raw", "/rt/heartbeat"],
+                           env=runtime_env, start_new_session=True, stdout=subprocess.PIPE,
+                           stderr=subprocess.STDOUT, text=True)
+    try:
+        time.sleep(1.5)                                   # the recorder joins the bus
+        r = ctroad("bag", "play", str(src), "--start", "0.1", "--duration", "0.2", "--loop", "2",
+                   "--remap", "/demo/data:=/demo/raw", env=runtime_env)
+        assert r.returncode == 0, r.stderr
+        assert "[play]" in r.stderr and "played 40 messages" in r.stdout, r.stdout + r.stderr
+        time.sleep(0.5)
+        rec.send_signal(signal.SIGINT)
+        rec.wait(20)
+    finally:
+        if rec.poll() is None:
+            rec.kill()
+            rec.wait()
+    with BagReader(out) as bag:
+        raw = [m.decode().seq for m in bag.messages(topics=["/demo/raw"])]
+        ghosts = [m for m in bag.messages(topics=["/rt/heartbeat"]) if m.decode().node == "ghost"]
+        ch = next(c for c in bag.channels.values() if c.topic == "/demo/raw")
+    assert raw == list(range(10, 30)) * 2                 # window [0.1, 0.3) s, twice, in order
+    assert not ghosts                                     # /rt/... is not replayed by default
+    assert ch.type_name == "ctroad/DemoSample"            # typed from the body, not the name
+    r = ctroad("bag", "play", str(src), "--rate", "0", env=runtime_env)
+    assert r.returncode == 2 and "rate must be > 0" in r.stderr
