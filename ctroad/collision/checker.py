@@ -55,6 +55,7 @@ class CollisionChecker:
         self.guard_checks = 0
         self._ob_geom = [obstacle_geometry(o) for o in scene.obstacles]
         self._ob_tf = [transform(o.pose) for o in scene.obstacles]
+        self._ob_mesh = [o.kind == "mesh" for o in scene.obstacles]
         boxes = [o.aabb() for o in scene.obstacles]
         self._ob_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._ob_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
@@ -122,7 +123,16 @@ class CollisionChecker:
             out[i] = best
         return out
 
-    def _env_clearance(self, names: tuple[str, ...], world: np.ndarray) -> np.ndarray:
+    def env_pairs(self, group: str, shapes_world: np.ndarray) -> tuple[np.ndarray, list[dict]]:
+        """Like :meth:`env_clearance`, with the near pairs of each configuration:
+        ``{(shape index, obstacle index): (distance, n)}`` where n (3,) is the unit
+        direction from the obstacle to the shape across their separating plane, or
+        None for a mesh obstacle (not convex: no such plane). Counts n checks."""
+        self.checks[group] += shapes_world.shape[0]
+        details: list[dict] = [dict() for _ in range(shapes_world.shape[0])]
+        return self._env_clearance(self._group_shapes[group], shapes_world, details), details
+
+    def _env_clearance(self, names: tuple[str, ...], world: np.ndarray, details: list[dict] | None = None) -> np.ndarray:
         n, s = world.shape[:2]
         out = np.full(n, self.cap)
         if not len(self._ob_geom):
@@ -142,6 +152,9 @@ class CollisionChecker:
             for k in np.nonzero(near[i, j])[0]:
                 res.clear()
                 d = coal.distance(geom, tf, self._ob_geom[k], self._ob_tf[k], req, res)
+                if details is not None:
+                    normal = None if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                    details[i][(int(j), int(k))] = (float(d), normal)
                 if d < best:
                     best = d
             out[i] = best

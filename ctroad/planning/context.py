@@ -91,6 +91,7 @@ class SegmentContext:
         self._base = self.kin.group_base(group, self.parents)  # (n+1, 4, 4)
         self._has_self = bool(checker._self_pairs.get(group))
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
+        self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._base_key = [b.tobytes() for b in self._base]
         self._l_env = lipschitz_env.copy()
         self._l_self = lipschitz_self
@@ -107,28 +108,18 @@ class SegmentContext:
         """(m, dof) group configurations at key frame `depth` -> (env (m,), self (m,)).
         Counts m collision checks (self-collision is cached per configuration)."""
         configs = np.atleast_2d(configs)
-        cache = self._cache
-        env = np.empty(len(configs))
-        todo = list(range(len(configs)))
-        if cache.memoize_env:
-            bk = self._base_key[depth]
-            keys = [(bk, c.tobytes()) for c in configs]
-            todo = []
-            for i, k in enumerate(keys):
-                hit = cache.env_nodes.get(k)
-                if hit is None:
-                    todo.append(i)
-                else:
-                    env[i] = hit
-                    cache.hits += 1
+        bk = self._base_key[depth]
+        keys = [(bk, c.tobytes()) for c in configs]
+        table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
+        todo = [i for i, k in enumerate(keys) if k not in table]
+        self._cache.hits += len(keys) - len(todo)
         local = self.kin.group_shapes_local(self.group, configs)
         if todo:
-            values = self.checker.env_clearance(self.group, self._base[depth][None, None] @ local[todo])
-            env[todo] = values
-            if cache.memoize_env:
-                for i, v in zip(todo, values):
-                    cache.env_nodes[keys[i]] = float(v)
-                cache.trim()
+            values, pairs = self.checker.env_pairs(self.group, self._base[depth][None, None] @ local[todo])
+            for i, v, pr in zip(todo, values, pairs):
+                table[keys[i]] = (float(v), pr)
+            self._cache.trim()
+        env = np.array([table[k][0] for k in keys])
         return env, self._self_clearance(configs, local)
 
     def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -164,55 +155,101 @@ class SegmentContext:
     def motion_bounds(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[float, float]:
         """(B_env, B_self): bounds on any point's displacement over the motion, in
         the world and relative to the avatar's own torso."""
+        translation, rotation = self._env_motion(depth, qa, qb)
+        return float(np.linalg.norm(translation) + rotation), self._self_bound(qa, qb)
+
+    def _env_motion(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, float]:
+        """The root's translation (3,) over the motion, and the bound on how far any point
+        of the group moves by all the rotations (root yaw, the waist, the group's own)."""
         dq = np.abs(self.parents[depth] - self.parents[depth - 1])
         dq[self.sl] = np.abs(qb - qa)
-        b_env = float(np.hypot(*dq[self._xz]) + dq @ self._l_env)
-        b_self = float(dq[self.sl] @ self._l_self[self.sl])
-        return b_env, b_self
+        dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
+        return np.array([dx, 0.0, dz]), float(dq @ self._l_env)
+
+    def _self_bound(self, qa: np.ndarray, qb: np.ndarray) -> float:
+        return float(np.abs(qb - qa) @ self._l_self[self.sl])
+
+    def _pairs_at_key(self, depth: int, q: np.ndarray) -> tuple[float, dict]:
+        table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
+        key = (self._base_key[depth], q.tobytes())
+        if key not in table:
+            self.clearance(depth, q[None, :])
+        return table[key]
 
     def motion_free(self, depth: int, qa: np.ndarray, qb: np.ndarray, ca: tuple[float, float],
                     cb: tuple[float, float], max_depth: int) -> bool:
         """Is the interpolated motion from qa (key frame depth-1, clearances ca) to qb
-        (key frame depth, clearances cb) collision-free at every instant?"""
-        b_env, b_self = self.motion_bounds(depth, qa, qb)
+        (key frame depth, clearances cb) collision-free at every instant?
+
+        Against the scene, pair by pair: a body shape and a convex obstacle at
+        distance d are split by a plane with normal n; over the motion the root's
+        translation t moves every point by exactly s·t and the rotations by at most
+        s·B_rot, so their separation stays above d + s (t·n - B_rot). Where the two
+        ends' bounds do not cover the whole motion, it is bisected."""
         cache = self._cache
         qa_key, qb_key = qa.tobytes(), qb.tobytes()
-        if ca[0] + cb[0] <= b_env:  # needs more than the two ends' clearances
-            env_key = (self._base_key[depth - 1], self._base_key[depth], qa_key, qb_key)
-            ok = cache.env_edges.get(env_key) if cache.memoize_env else None
-            if ok is None:
-                ok = self._certify_env(depth, qa, qb, 0.0, 1.0, ca[0], cb[0], b_env, max_depth)
-                if cache.memoize_env:
-                    cache.env_edges[env_key] = ok
-            else:
-                cache.hits += 1
-            if not ok:
-                return False
-        if not self._has_self or ca[1] + cb[1] > b_self:
+        env_key = (self._base_key[depth - 1], self._base_key[depth], qa_key, qb_key)
+        ok = cache.env_edges.get(env_key) if cache.memoize_env else None
+        if ok is None:
+            translation, rotation = self._env_motion(depth, qa, qb)
+            a = self._pairs_at_key(depth - 1, qa)
+            b = self._pairs_at_key(depth, qb)
+            ok = self._certify_env(depth, qa, qb, 0.0, 1.0, a, b, translation, rotation, max_depth)
+            if cache.memoize_env:
+                cache.env_edges[env_key] = ok
+        else:
+            cache.hits += 1
+        if not ok:
+            return False
+        if not self._has_self or ca[1] + cb[1] > self._self_bound(qa, qb):
             return True
         key = (qa_key, qb_key)
         ok = cache.self_edges.get(key)
         if ok is None:
-            ok = self._certify_self(qa, qb, ca[1], cb[1], b_self, max_depth)
+            ok = self._certify_self(qa, qb, ca[1], cb[1], self._self_bound(qa, qb), max_depth)
             cache.self_edges[key] = ok
             cache.trim()
         return ok
 
-    def _certify_env(self, depth, qa, qb, s0, s1, ca, cb, bound, levels) -> bool:
-        if ca + cb > bound:
+    def _pairs_safe(self, a: tuple[float, dict], b: tuple[float, dict], t: np.ndarray, rot: float) -> bool:
+        (ma, pa), (mb, pb) = a, b
+        if ma <= 0 or mb <= 0:
+            return False
+        iso = float(np.linalg.norm(t)) + rot
+        if ma + mb > iso:
             return True
-        if levels == 0 or ca <= 0 or cb <= 0:
+        cap = self.checker.cap
+        if 2 * cap <= iso:
+            return False  # pairs beyond the cap at both ends are not certain either
+        for key in pa.keys() | pb.keys():
+            da, na = pa.get(key, (cap, None))
+            db, nb = pb.get(key, (cap, None))
+            if da <= 0 or db <= 0:
+                return False
+            ka = rot - float(t @ na) if na is not None else iso
+            kb = rot + float(t @ nb) if nb is not None else iso
+            if ka <= 0 or kb <= 0:
+                continue  # seen from that end the separation never shrinks
+            if da / ka + db / kb <= 1.0:
+                return False
+        return True
+
+    def _certify_env(self, depth, qa, qb, s0, s1, a, b, t, rot, levels) -> bool:
+        if self._pairs_safe(a, b, t, rot):
+            return True
+        if levels == 0 or a[0] <= 0 or b[0] <= 0:
             return False
         sm = (s0 + s1) / 2
         qm = (qa + qb) / 2
         p = (1 - sm) * self.parents[depth - 1] + sm * self.parents[depth]
         base = self.kin.group_base(self.group, p[None, :])[0]
         local = self.kin.group_shapes_local(self.group, qm[None, :])
-        cm = float(self.checker.env_clearance(self.group, base[None, None] @ local)[0])
-        if cm <= 0:
+        values, pairs = self.checker.env_pairs(self.group, base[None, None] @ local)
+        m = (float(values[0]), pairs[0])
+        if m[0] <= 0:
             return False
-        return (self._certify_env(depth, qa, qm, s0, sm, ca, cm, bound / 2, levels - 1)
-                and self._certify_env(depth, qm, qb, sm, s1, cm, cb, bound / 2, levels - 1))
+        return (self._certify_env(depth, qa, qm, s0, sm, a, m, t / 2, rot / 2, levels - 1)
+                and self._certify_env(depth, qm, qb, sm, s1, m, b, t / 2, rot / 2, levels - 1))
 
     def _certify_self(self, qa, qb, ca, cb, bound, levels) -> bool:
         if ca + cb > bound:
