@@ -26,6 +26,7 @@ import numpy as np
 from ctroad.messages.avatar import (AVATAR_STATE, CMD, PLAN_HL, PLAN_HR, PLAN_REQUEST, PLAN_ROOT, PLAN_WAIST,
                                     RUN_SUMMARY, SCENE, AvatarState, Cmd, GroupPlan, PlanRequest, RootPlan,
                                     RunSummary, SceneInfo)
+from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.motion.clips import load_clips
 from ctroad.planning import registry
 from ctroad.planning.base import PlanStats
@@ -73,12 +74,14 @@ class PlaybackNode(Node):
         self.now = 0
         self.answers: dict[int, dict] = {}
         self.sent_at: dict[int, float] = {}
+        self.slack_at: dict[int, float] = {}  # per call, for /plan/latency (the live viewer's plot)
         self.passed_at: float | None = None
         self.wall0 = time.perf_counter()
         self.done = False
         self.state_pub = self.publisher(AVATAR_STATE)
         self.request_pub = self.publisher(PLAN_REQUEST)
         self.summary_pub = self.publisher(RUN_SUMMARY)
+        self.latency_pub = self.publisher(PLAN_LATENCY)
         scene_path = Path(w.scene.source) if w.scene.source else None
         self.publisher(SCENE).publish(SceneInfo(
             w.scene.name, str(scene_path or scene_arg), scene_path.read_text() if scene_path else "",
@@ -137,6 +140,8 @@ class PlaybackNode(Node):
                       for g in ("waist", "hl", "hr") if g in e}
         self.tally.call_latencies_s.append(time.perf_counter() - self.sent_at.pop(segment, time.perf_counter()))
         self.tally.call_checks.append(sum(s.checks for s in plan.stats.values()))
+        self.latency_pub.publish(PlanLatency(self.now, segment, plan.success, self.tally.call_latencies_s[-1] * 1e3,
+                                             self.slack_at.pop(segment, 0.0) * 1e3))
         self.pb.on_plan(plan, self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns()))
         self.release(("plan", segment))
 
@@ -180,6 +185,7 @@ class PlaybackNode(Node):
         req = pb.want_plan(now)
         if req is not None:
             self.tally.slack_s.append((pb.queue.tail.time_ns - now) / NS)
+            self.slack_at[req.segment_id] = self.tally.slack_s[-1]
             self.answers[req.segment_id] = {}
             self.sent_at[req.segment_id] = time.perf_counter()
             self.hold(("plan", req.segment_id))
