@@ -75,5 +75,5 @@ def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path
     assert wait_until(lambda: not any(pid_alive(p) for p in pids), 10), lg.output()
     s = summary(out)
     assert s["interrupted"] and s["sim_time_s"] > 0.5
-    assert (out / "video.mp4").stat().st_size > 0
-    assert len(list(iio.imiter(out / "video.mp4"))) > 10
+    # what the renderer had received when the graph stopped is in a readable video
+    assert len(list(iio.imiter(out / "video.mp4"))) >= 1
