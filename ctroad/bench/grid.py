@@ -1,0 +1,120 @@
+"""Running the grid of pass tests and aggregating it per (scene, |Q|, planner) cell.
+
+Aggregation follows the paper's Table 1: pass and straight rates over every run;
+stuck times, pass time, planner calls, their success rate and collision checks
+averaged over the *passing* runs only. What the paper does not report is averaged
+over every run (collisions shown: a defect wherever it happens; naturalness),
+and planning latency is the p50/p99 of every call of every run of the cell.
+"""
+from __future__ import annotations
+
+import statistics
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Job:
+    scene: str
+    queue_size: int
+    seed: int
+    planner: str
+
+
+def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
+             planners: Iterable[str]) -> list[Job]:
+    return [Job(sc, q, s, p) for p in planners for sc in scenes for q in queues for s in seeds]
+
+
+def run_one(job: Job) -> dict:
+    """One pass test -> its summary, plus the latency (ms) of each planning call."""
+    from ctroad.sim.runner import run_pass_test
+
+    record = run_pass_test(job.scene, job.queue_size, job.seed, job.planner)
+    row = {k: v for k, v in record.summary.items() if not isinstance(v, (dict, list))}
+    row["scene_name"], row["scene"] = row["scene"], job.scene  # the paper's rows are keyed by A..D
+    row["call_ms"] = [x * 1e3 for x in record.call_latencies_s]
+    return row
+
+
+class Progress:
+    """A one-line progress bar on a stream (stderr): done/total, elapsed, ETA."""
+
+    def __init__(self, total: int, stream=None, width: int = 28):
+        self.total, self.width = total, width
+        self.stream = stream if stream is not None else sys.stderr
+        self.done = 0
+        self.t0 = time.perf_counter()
+
+    def step(self, label: str) -> None:
+        self.done += 1
+        elapsed = time.perf_counter() - self.t0
+        eta = elapsed / self.done * (self.total - self.done)
+        filled = int(self.width * self.done / max(self.total, 1))
+        bar = "#" * filled + "." * (self.width - filled)
+        self.stream.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.0f}s eta {eta:4.0f}s  {label:<40.40}")
+        if self.done == self.total:
+            self.stream.write("\n")
+        self.stream.flush()
+
+
+def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[dict], None] | None = None) -> list[dict]:
+    """Every job's row, in the order of `jobs`. workers <= 1 runs in this process."""
+    rows: list[dict | None] = [None] * len(jobs)
+    if workers <= 1:
+        for i, job in enumerate(jobs):
+            rows[i] = run_one(job)
+            if on_done:
+                on_done(rows[i])
+        return rows  # type: ignore[return-value]
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_one, job): i for i, job in enumerate(jobs)}
+        from concurrent.futures import as_completed
+
+        for fut in as_completed(futures):
+            rows[futures[fut]] = fut.result()
+            if on_done:
+                on_done(rows[futures[fut]])
+    return rows  # type: ignore[return-value]
+
+
+def _mean(values) -> float | None:
+    values = [float(v) for v in values if v is not None]
+    return statistics.fmean(values) if values else None
+
+
+# cell column -> (summary key, over passing runs only?)
+AVERAGED = {
+    "stuck_times": ("stuck_times", True),
+    "passed_time_s": ("passed_time_s", True),
+    "planner_calls_total": ("planner_calls_total", True),
+    "planner_success_rate": ("planner_success_rate", True),
+    "collision_checks_total": ("collision_checks_total", True),
+    "collisions_shown": ("collisions_shown", False),
+    "naturalness_rad": ("naturalness_rad", False),
+}
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """One dict per (scene, queue_size, planner), in first-seen order."""
+    cells: dict[tuple, list[dict]] = {}
+    for r in rows:
+        cells.setdefault((r["scene"], r["queue_size"], r["planner"]), []).append(r)
+    out = []
+    for (scene, q, planner), runs in cells.items():
+        passing = [r for r in runs if r["passed"]]
+        cell = {"scene": scene, "queue_size": q, "planner": planner, "runs": len(runs),
+                "pass_rate": _mean(r["passed"] for r in runs),
+                "straight_rate": _mean(r["straight"] for r in runs)}
+        for col, (key, only_passing) in AVERAGED.items():
+            cell[col] = _mean(r[key] for r in (passing if only_passing else runs))
+        lat = np.concatenate([np.asarray(r["call_ms"], float) for r in runs]) if runs else np.zeros(0)
+        cell["plan_call_ms_p50"] = float(np.percentile(lat, 50)) if lat.size else None
+        cell["plan_call_ms_p99"] = float(np.percentile(lat, 99)) if lat.size else None
+        out.append(cell)
+    return out

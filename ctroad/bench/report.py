@@ -1,0 +1,152 @@
+"""Writing a benchmark: ``runs.csv`` (one row per run), ``cells.csv`` and ``table.md``
+(one row per scene × |Q| × planner, the paper's Table 1 figures beside ours where it
+has them) and one PNG per metric plus ``overview.png`` (matplotlib, Agg backend).
+"""
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import ctroad
+
+# cell column -> (title, paper_table1.csv column or None)
+METRICS = {
+    "pass_rate": ("pass rate (30 s)", "pass_within_30s_rate"),
+    "straight_rate": ("straight rate", "straight_rate"),
+    "stuck_times": ("stuck times (passing runs)", "stuck_times"),
+    "passed_time_s": ("time to pass (s)", "passed_time_s"),
+    "planner_calls_total": ("planner calls", "planner_calls_total"),
+    "planner_success_rate": ("planner success rate", "planner_success_rate"),
+    "collision_checks_total": ("collision checks", "collision_checks_total"),
+    "plan_call_ms_p50": ("planning call p50 (ms)", None),
+    "plan_call_ms_p99": ("planning call p99 (ms)", None),
+    "collisions_shown": ("collisions shown (frames)", None),
+    "naturalness_rad": ("naturalness: departure from the goal (rad)", None),
+}
+
+
+def paper_rows() -> dict[tuple[str, int], dict]:
+    """(scene, |Q|) -> the paper's Table 1 row (``ctroad/data/paper_table1.csv``)."""
+    path = Path(ctroad.__file__).parent / "data" / "paper_table1.csv"
+    with open(path, newline="") as fh:
+        return {(r["scene"], int(r["queue_size"])): r for r in csv.DictReader(fh)}
+
+
+def _paper_value(paper: dict, cell: dict, column: str | None) -> float | None:
+    row = paper.get((cell["scene"], cell["queue_size"]))
+    if row is None or column is None or row.get(column) in (None, ""):
+        return None
+    return float(row[column])
+
+
+def write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=columns, extrasaction="ignore")
+        w.writeheader()
+        for r in rows:
+            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
+
+
+def _fmt(v) -> str:
+    if v is None or v == "":
+        return "-"
+    if isinstance(v, float):
+        return f"{v:.0f}" if abs(v) >= 100 else f"{v:.3g}"
+    return str(v)
+
+
+def markdown(cells: list[dict], paper: dict) -> str:
+    """The cells as one Markdown table; a paper column follows each metric it reports."""
+    head = ["scene", "\\|Q\\|", "planner", "runs"]
+    for col, (title, pcol) in METRICS.items():
+        head.append(col)
+        if pcol:
+            head.append("paper")
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for c in cells:
+        vals = [c["scene"], str(c["queue_size"]), c["planner"], str(c["runs"])]
+        for col, (title, pcol) in METRICS.items():
+            vals.append(_fmt(c.get(col)))
+            if pcol:
+                vals.append(_fmt(_paper_value(paper, c, pcol)))
+        lines.append("| " + " | ".join(vals) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
+    """One bar chart per metric (cells on x, a bar per planner, the paper as black
+    marks), and all of them in ``overview.png``. Returns the files written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    keys = sorted({(c["scene"], c["queue_size"]) for c in cells})
+    planners = list(dict.fromkeys(c["planner"] for c in cells))
+    by = {(c["scene"], c["queue_size"], c["planner"]): c for c in cells}
+    x = np.arange(len(keys))
+    width = 0.8 / max(len(planners), 1)
+
+    def draw(ax, col, title, pcol):
+        for k, pl in enumerate(planners):
+            ys = [by.get((sc, q, pl), {}).get(col) for sc, q in keys]
+            ax.bar(x + (k - (len(planners) - 1) / 2) * width, [np.nan if y is None else y for y in ys], width,
+                   label=pl)
+        if pcol:
+            ys = [_paper_value(paper, {"scene": sc, "queue_size": q}, pcol) for sc, q in keys]
+            if any(y is not None for y in ys):
+                ax.plot(x, [np.nan if y is None else y for y in ys], "k_", markersize=18, mew=2, label="paper")
+        ax.set_title(title, fontsize=9)
+        ax.set_xticks(x, [f"{sc}|{q}" for sc, q in keys], fontsize=7)
+        ax.tick_params(axis="y", labelsize=7)
+
+    written = []
+    for col, (title, pcol) in METRICS.items():
+        fig, ax = plt.subplots(figsize=(max(4, 0.6 * len(keys) * max(1, len(planners)) / 2), 3))
+        draw(ax, col, title, pcol)
+        ax.legend(fontsize=7)
+        fig.tight_layout()
+        path = out / f"{col}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    cols = 4
+    rows = -(-len(METRICS) // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows))
+    for ax, (col, (title, pcol)) in zip(axes.flat, METRICS.items()):
+        draw(ax, col, title, pcol)
+    for ax in list(axes.flat)[len(METRICS):]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower right", fontsize=8)
+    fig.tight_layout()
+    path = out / "overview.png"
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    written.append(path)
+    return written
+
+
+RUN_COLUMNS = ["scene", "queue_size", "seed", "planner", "passed", "straight", "stuck_times", "passed_time_s",
+               "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
+               "collisions_shown", "naturalness_rad", "plan_call_ms_p50", "plan_call_ms_p99", "wall_time_s",
+               "keyframes_sha256"]
+
+
+def write_all(out: Path, rows: list[dict], cells: list[dict]) -> list[Path]:
+    """Everything into `out` (created). Returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    paper = paper_rows()
+    write_csv(out / "runs.csv", rows, RUN_COLUMNS)
+    cell_cols = ["scene", "queue_size", "planner", "runs", *METRICS]
+    with_paper = []
+    for c in cells:
+        c = dict(c)
+        for col, (_, pcol) in METRICS.items():
+            if pcol:
+                c[f"paper_{col}"] = _paper_value(paper, c, pcol)
+        with_paper.append(c)
+    write_csv(out / "cells.csv", with_paper, cell_cols + [f"paper_{c}" for c, (_, p) in METRICS.items() if p])
+    (out / "table.md").write_text(markdown(cells, paper))
+    return [out / "runs.csv", out / "cells.csv", out / "table.md", *plot(cells, paper, out)]

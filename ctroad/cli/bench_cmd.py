@@ -1,0 +1,66 @@
+"""`ctroad bench`: planners side by side over scenes × |Q| × seeds (see ctroad.bench)."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "bench", help="compare planners on the pass test: table, CSV and plots",
+        description="Run the paper's pass test for every scene x |Q| x seed x planner (a process pool), "
+                    "print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out.",
+    )
+    p.add_argument("--scenes", default="A,B,C,D", help="comma-separated scenes (default A,B,C,D)")
+    p.add_argument("--queues", default="5", help="comma-separated |Q| values (default 5)")
+    p.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
+    p.add_argument("--planners", default="all",
+                   help="comma-separated planner names, or 'all' for every installed one (default all)")
+    p.add_argument("--jobs", "-j", type=int, default=2, help="worker processes (default 2; 1 = in process)")
+    p.add_argument("--out", default="bench_out/planners", help="output folder (default bench_out/planners)")
+    p.set_defaults(func=main)
+
+
+def _ints(text: str, what: str) -> list[int]:
+    from ctroad import CtroadError
+
+    try:
+        values = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise CtroadError(f"--{what} expects comma-separated integers, got {text!r}") from None
+    if not values:
+        raise CtroadError(f"--{what} is empty")
+    return values
+
+
+def main(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ctroad import CtroadError
+    from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
+    from ctroad.bench.report import markdown, paper_rows, write_all
+    from ctroad.planning import registry
+
+    scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
+    queues = _ints(args.queues, "queues")
+    seeds = _ints(args.seeds, "seeds")
+    if min(queues) < 1:
+        raise CtroadError(f"--queues must be >= 1, got {args.queues}")
+    missing = registry.unavailable()
+    if args.planners == "all":
+        planners = registry.usable()
+        for name, hint in sorted(missing.items()):
+            print(f"ctroad bench: skipping {name} (not installed: {hint})", file=sys.stderr)
+    else:
+        planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+        for name in planners:
+            registry.create(name)  # unknown or unavailable: the error says which and why
+    jobs = jobs_for(scenes, queues, seeds, planners)
+    bar = Progress(len(jobs))
+    rows = run_grid(jobs, workers=args.jobs,
+                    on_done=lambda r: bar.step(f"{r['planner']} {r['scene']} |Q|={r['queue_size']} s{r['seed']}"))
+    cells = aggregate(rows)
+    files = write_all(Path(args.out), rows, cells)
+    print(markdown(cells, paper_rows()))
+    print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
+    return 0

@@ -1,0 +1,88 @@
+"""Every registered planner on the same problems: a collision-free, speed-limited
+answer or an honest failure; and each planner by name through a whole pass test."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctroad.planning import registry
+from ctroad.planning.base import PlanResult
+from ctroad.sim.runner import run_pass_test
+
+from .harness import PARAMS, PROBLEMS, build, violations
+
+PLANNERS = registry.usable()
+
+
+def unchecked(planner) -> bool:
+    return bool(getattr(planner, "plays_unchecked", False))
+
+
+def keyframes_only(planner) -> bool:
+    """The paper's figure 6 tests key frames only, not the motion between them."""
+    return getattr(planner, "motion_check", True) is False
+
+
+@pytest.mark.parametrize("problem", sorted(PROBLEMS))
+@pytest.mark.parametrize("name", PLANNERS)
+def test_answer_is_free_or_an_honest_failure(name, problem):
+    planner = registry.create(name)
+    p = build(problem)
+    result = planner.solve(p, PARAMS.check_budget)
+    assert isinstance(result, PlanResult)
+    # The budget bounds the work (one expansion may finish what it started).
+    assert result.stats.checks <= PARAMS.check_budget + 200
+    if not result.success:
+        assert result.keyframes is None and result.reason
+        return
+    if unchecked(planner):
+        # Canned animation is shown unchecked (playback's guard is off for it):
+        # only the speed limit and the shape are its promise.
+        frames = np.vstack([p.start, result.keyframes])
+        assert np.all(np.linalg.norm(np.diff(frames, axis=0), axis=1) < p.graph.r)
+        return
+    assert violations(p, result, motions=not keyframes_only(planner)) == []
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_unobstructed_swing_is_planned(name):
+    result = registry.create(name).solve(build("free"), PARAMS.check_budget)
+    assert result.success, result.reason
+
+
+@pytest.mark.parametrize("name", [n for n in PLANNERS if not unchecked(registry.create(n))])
+def test_a_start_in_collision_is_a_failure(name):
+    result = registry.create(name).solve(build("starts-in-collision"), PARAMS.check_budget)
+    assert not result.success
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_same_problem_same_answer(name):
+    a = registry.create(name).solve(build("post-right-hand"), PARAMS.check_budget)
+    b = registry.create(name).solve(build("post-right-hand"), PARAMS.check_budget)
+    assert a.success == b.success
+    if a.success:
+        np.testing.assert_array_equal(a.keyframes, b.keyframes)
+
+
+def test_the_checks_catch_a_colliding_answer():
+    # The natural swing into the table: what the harness must refuse.
+    p = build("table-left-hand")
+    problems = violations(p, PlanResult(True, p.goals[1:].copy()))
+    assert any("margin" in v or "contact" in v for v in problems)
+    too_fast = p.goals[1:].copy()
+    too_fast[0] = p.start + 1.2 * p.graph.r * np.eye(p.start.size)[0]
+    assert any("speed limit" in v for v in violations(p, PlanResult(True, too_fast)))
+
+
+@pytest.mark.parametrize("name", PLANNERS)
+def test_planner_by_name_in_a_pass_test(name):
+    rec = run_pass_test("A", 5, 0, name, max_time_s=3.0)
+    s = rec.summary
+    assert s["planner"] == name and s["planner_calls_total"] > 0
+    planner = registry.create(name)
+    if not unchecked(planner):
+        # The guard refuses what collides; only the key-frame-only search may meet it.
+        assert s["collisions_shown"] == 0 or keyframes_only(planner)
+    else:
+        assert s["collisions_shown"] > 0  # scene A's obstacles meet the canned swing
