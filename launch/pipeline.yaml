@@ -1,6 +1,9 @@
 # The avatar pipeline as a process graph: input -> playback -> global planner ->
 # local planners (waist, then both arms) -> playback, and the renderer.
 # Included by scene_a.yaml ... scene_d.yaml, which choose the scene.
+# The recorder writes the whole run to <out>/run.mcap (the run folder playback chose when
+# out is empty); record:=false turns it off (the launch format has no conditional nodes,
+# so the node stays but does nothing).
 args:
   scene: {doc: "A, B, C, D or a scene file"}
   queue_size: 5
@@ -15,6 +18,7 @@ args:
   video: true
   width: 640
   height: 480
+  record: true
 nodes:
   - name: input
     module: ctroad.nodes.input
@@ -44,3 +48,16 @@ nodes:
     module: ctroad.nodes.renderer
     env: {LP_NUM_THREADS: "1"}
     params: {live_fps: $(arg live_fps), video: $(arg video), width: $(arg width), height: $(arg height)}
+  - name: recorder
+    module: ctroad.nodes.recorder
+    # /render/frame (the live JPEGs) is left out: it is most of the bytes, and
+    # `ctroad render run.mcap` draws the pictures again from /avatar/state.
+    params: {enabled: $(arg record), out_dir: $(arg out), file_name: run.mcap,
+             exclude: [/rt/clock_ack, /render/frame],
+             launch_args: {scene: $(arg scene), queue_size: $(arg queue_size), seed: $(arg seed),
+                           planner: $(arg planner), params: $(arg params), out: $(arg out),
+                           input: $(arg input), script: $(arg script), await_cmd: $(arg await_cmd),
+                           live_fps: $(arg live_fps), video: $(arg video), width: $(arg width),
+                           height: $(arg height), record: $(arg record)},
+             seeds: {playback: $(arg seed), planner_waist: $(arg seed), planner_hl: $(arg seed),
+                     planner_hr: $(arg seed)}}

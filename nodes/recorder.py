@@ -1,7 +1,16 @@
 """Recorder node: writes what travels on the bus into one MCAP file.
 
 Parameters:
-    out (str, required): the .mcap file to write (replaced if it exists).
+    out (str, ""): the .mcap file to write (replaced if it exists). When empty, the file
+        is ``<out_dir>/<file_name>``; when `out_dir` is empty too, the run folder comes
+        from the first /scene message (``SceneInfo.out_dir``, chosen by playback):
+        what arrives before it is held in memory (at most `pending_max` messages) and
+        written first, with its own receipt times.
+    out_dir (str, ""), file_name (str, "run.mcap"): see `out`.
+    enabled (bool, true): false makes the node a no-op (no file, no subscriptions),
+        so a launch file can turn recording off with an argument.
+    pending_max (int, 100000): messages held while waiting for /scene; more are
+        refused (and counted).
     topics (list of str, []): wire names to record; [] records every topic.
     exclude (list of str, ["/rt/clock_ack"]): names not recorded when `topics` is [].
     compression (str, "zstd"): "none", "lz4" or "zstd", per chunk.
@@ -27,6 +36,7 @@ import socket
 import sys
 import threading
 import time
+from dataclasses import replace
 
 import mcap
 import msgpack
@@ -34,12 +44,13 @@ import msgpack
 import ctroad
 from ctroad.bag.writer import BagWriter
 from ctroad.messages import DecodeError, decode, message_types
+from ctroad.messages.avatar import SCENE, SceneInfo
 from ctroad.messages.runtime import PARAMS, PROBE_NAME, NodeParams
 from ctroad.messages.topics import check_name
 from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker, split
 from ctroad.runtime.config import ENV_LAUNCHER_PID
 from ctroad.runtime.introspect import load_all_message_types
-from ctroad.runtime.node import Node, run_node
+from ctroad.runtime.node import Node, NodeError, run_node
 
 DEFAULT_EXCLUDE = ["/rt/clock_ack"]
 REPORT_PERIOD_NS = 1_000_000_000
@@ -76,15 +87,30 @@ def envelope_prefix(body: memoryview | bytes) -> tuple[str, int, bytes] | None:
 class Recorder(Node):
     def setup(self) -> None:
         load_all_message_types()
-        out = self.param("out")
+        out, out_dir = self.param("out", ""), self.param("out_dir", "")
+        self.file_name = self.param("file_name", "run.mcap")
+        self.enabled = self.param("enabled", True)
+        self.pending_max = self.param("pending_max", 100_000)
         self.only = [check_name(t) for t in self.param("topics", [])]
         self.exclude = set(self.param("exclude", list(DEFAULT_EXCLUDE)))
         self.flush_period_s = self.param("flush_period_s", 0.25)
         self.duration_s = self.param("duration_s", 0.0)
-        self.writer = BagWriter(out, self.param("compression", "zstd"),
-                                self.param("chunk_kib", 1024) * 1024).open()
-        self._metadata(self.param("launch_file", "") or _graph_launch_file(),
-                       self.param("launch_args", {}), self.param("seeds", {}))
+        self._writer_args = (self.param("compression", "zstd"), self.param("chunk_kib", 1024) * 1024)
+        self._meta_args = (self.param("launch_file", "") or _graph_launch_file(),
+                           self.param("launch_args", {}), self.param("seeds", {}))
+        self.writer: BagWriter | None = None
+        # (frame, receipt time) held until /scene names the run folder
+        self._pending: list[tuple[Frame, int]] | None = None
+        if not self.enabled:
+            self.log("recording is off (enabled: false)")
+            return
+        if out or out_dir:
+            self._open(out or os.path.join(out_dir, self.file_name))
+        else:
+            if self.only and SCENE.name not in self.only:
+                raise NodeError(f"topics must include {SCENE.name} when neither out nor out_dir is given "
+                                "(the run folder comes from it)")
+            self._pending = []
         self.rec_seq = SeqTracker()     # our own: the Node's tracker sees only its subscriptions
         self._wanted: dict[str, bool] = {}
         self._chan: dict[str, tuple[int, bytes]] = {}
@@ -103,6 +129,23 @@ class Recorder(Node):
         self.flush_error: BaseException | None = None
         self._flusher = threading.Thread(target=self._flush_loop, name="bag-flush", daemon=True)
         self._flusher.start()
+
+    def _open(self, path: str) -> None:
+        self.writer = BagWriter(path, *self._writer_args).open()
+        self._metadata(*self._meta_args)
+
+    def _open_from_scene(self, f: Frame) -> None:
+        """Open <SceneInfo.out_dir>/<file_name> and write what was held until now."""
+        try:
+            info = decode(f.body, f.name, SceneInfo)
+        except DecodeError as exc:
+            self._refuse(f.name, f"cannot read the run folder from it: {exc.reason}")
+            return
+        self._open(os.path.join(info.out_dir or ".", self.file_name))
+        pending, self._pending = self._pending or [], None
+        for held, at in pending:
+            self._record(held, at)
+        self.log(f"recording to {self.writer.path} ({len(pending)} earlier messages written)")
 
     def _metadata(self, launch_file: str, launch_args: dict, seeds: dict) -> None:
         w = self.writer
@@ -123,6 +166,9 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ hot path
     def _dispatch(self, frames: list[bytes]) -> None:
+        if not self.enabled:
+            super()._dispatch(frames)
+            return
         try:
             f = split(frames)
         except FramingError:
@@ -133,12 +179,26 @@ class Recorder(Node):
             wanted = self._wanted[f.name] = f.name != PROBE_NAME and (
                 f.name in self.only if self.only else f.name not in self.exclude)
         if wanted and self.rec_seq.accept(f):
-            self._record(f)
+            if self.writer is not None:
+                self._record(f)
+            else:
+                self._hold(f)
         if f.name in self._subs or f.name == PROBE_NAME:
             super()._dispatch(frames)     # Start, lockstep ticks, our own probe
 
-    def _record(self, f: Frame) -> None:
+    def _hold(self, f: Frame) -> None:
+        """Before the run folder is known: keep the message (copied: the frame's buffer
+        is the socket's) until /scene arrives, then write it with its receipt time."""
         now = time.time_ns()
+        if len(self._pending) >= self.pending_max:
+            self._refuse(f.name, f"more than {self.pending_max} messages arrived before /scene")
+            return
+        self._pending.append((replace(f, body=memoryview(bytes(f.body))), now))
+        if f.name == SCENE.name:
+            self._open_from_scene(f)
+
+    def _record(self, f: Frame, now: int | None = None) -> None:
+        now = time.time_ns() if now is None else now
         ch = self._chan.get(f.name)
         if ch is None:
             ch = self._new_channel(f)
@@ -187,7 +247,8 @@ class Recorder(Node):
         # bus would leave the last messages in the open chunk forever.
         while not self._halt.wait(self.flush_period_s):
             try:
-                self.writer.flush()
+                if self.writer is not None:
+                    self.writer.flush()
             except Exception as exc:   # disk full...: stop rather than record nothing
                 self.flush_error = exc
                 self.stop(f"writing {self.writer.path} failed: {exc}")
@@ -204,14 +265,21 @@ class Recorder(Node):
 
     def stats(self) -> dict[str, int]:
         """Counters: recorded messages and bytes, sequence gaps, refused, duplicates."""
-        return {"messages": self.writer.messages, "bytes": self.writer.bytes,
+        w = self.writer
+        return {"messages": w.messages if w else 0, "bytes": w.bytes if w else 0,
                 "gaps": self.rec_seq.gaps, "refused": sum(self.refused.values()),
                 "duplicates": self.rec_seq.duplicates, "topics": len(self._chan)}
 
     def on_stop(self) -> None:
+        if not self.enabled:
+            return
         self._halt.set()
         self._flusher.join(5)
         s = self.stats()
+        if self.writer is None:
+            self.log(f"nothing written: no /scene message named the run folder "
+                     f"({len(self._pending or [])} messages discarded)", "warning")
+            return
         if self.writer.is_open:
             for node, params in sorted(self.node_params.items()):
                 self.writer.add_metadata(f"params/{node}", {k: json.dumps(v) for k, v in params.items()})
