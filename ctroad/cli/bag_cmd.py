@@ -1,4 +1,4 @@
-"""`ctroad bag record|info|play|recover|export`: MCAP message logs (see docs/bag.md)."""
+"""`ctroad bag record|info|play|recover|export|rerun`: MCAP message logs (see docs/bag.md)."""
 from __future__ import annotations
 
 import argparse
@@ -66,6 +66,19 @@ def register(subparsers) -> None:
     ep.add_argument("-o", "--out", required=True, help="the file to write")
     ep.set_defaults(func=export_handler)
 
+    xp = sub.add_parser("rerun", help="re-run a recorded run's planner inputs and compare the answers",
+                        description="Feed each local group's recorded inputs (/plan/root, and for the "
+                                    "arms the recorded /plan/waist) to a fresh planner, in the recorded "
+                                    "order, and compare its answers with the recorded ones, segment by "
+                                    "segment. Exit status 1 if any answer is not identical.")
+    xp.add_argument("file")
+    xp.add_argument("--planner", default=None, metavar="NAME",
+                    help="planner to re-run with (default: the recorded one)")
+    xp.add_argument("--out", default=None, metavar="REPORT.md",
+                    help="Markdown report (default: rerun_<planner>.md beside the file)")
+    xp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    xp.set_defaults(func=rerun_handler)
+
 
 def record_handler(args: argparse.Namespace) -> int:
     from ctroad.nodes.recorder import DEFAULT_EXCLUDE, Recorder
@@ -113,3 +126,14 @@ def export_handler(args: argparse.Namespace) -> int:
     from ctroad.bag.rewrite import export_json
     print(export_json(args.file, args.out).format())
     return 0
+
+
+def rerun_handler(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from ctroad.bag.rerun import rerun, write_report
+    rep = rerun(args.file, args.planner, None if args.quiet else sys.stderr)
+    out = Path(args.out) if args.out else Path(args.file).parent / f"rerun_{rep.planner.replace(', ', '+')}.md"
+    print(rep.format())
+    print(f"report: {write_report(rep, out)}")
+    return 0 if rep.all_identical else 1
