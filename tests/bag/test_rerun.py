@@ -1,0 +1,140 @@
+"""Re-running a recorded run's planner inputs (`ctroad bag rerun`), on a real recording:
+scene C in lockstep through the process graph, recorded by the launch file's own
+recorder. The same planner must give every recorded answer bit for bit; another one
+gives a report that names the segments where it differs.
+"""
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctroad.bag.reader import BagReader
+from ctroad.bag.rerun import GROUPS, compare, read_run, rerun
+from runtime.support import Launch
+
+from .support import CTROAD, LAUNCH_DIR, ctroad
+
+_RECORDED: dict[str, Path] = {}
+
+
+def recorded_scene_c(tmp_path_factory) -> Path:
+    """<tmp>/run/run.mcap of one lockstep scene C launch (made once per test session,
+    shared with test_render_log). Every process it started is killed afterwards, by pid,
+    whatever happened."""
+    if "path" not in _RECORDED:
+        folder = tmp_path_factory.mktemp("scene_c")
+        env = dict(os.environ, CTROAD_RUNTIME_DIR=str(folder / "rt"))
+        out = folder / "run"
+        lg = Launch([*CTROAD, "launch", str(LAUNCH_DIR / "scene_c.yaml"), "clock:=lockstep", "video:=false",
+                     "live_fps:=0", f"out:={out}"], folder / "launch.log", env)
+        try:
+            rc = lg.wait(120)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"scene C launch did not end in 120 s:\n{lg.output()[-3000:]}")
+        finally:
+            lg.kill_everything()
+        assert rc == 0, lg.output()[-3000:]
+        _RECORDED["path"] = out / "run.mcap"
+    return _RECORDED["path"]
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory) -> Path:
+    return recorded_scene_c(tmp_path_factory)
+
+
+def test_launch_records_the_run(recorded):
+    assert recorded.is_file()
+    with BagReader(recorded) as bag:
+        assert bag.finished
+        counts: dict[str, int] = {}
+        for m in bag.messages():
+            counts[m.topic] = counts.get(m.topic, 0) + 1
+        meta = bag.metadata()
+    assert counts["/scene"] == 1
+    assert counts["/avatar/state"] > 100
+    segments = counts["/plan/request"]
+    assert segments > 5
+    assert counts["/plan/root"] == segments
+    for g in GROUPS:
+        assert counts[f"/plan/{g}"] == segments
+    assert "/render/frame" not in counts and "/rt/clock_ack" not in counts
+    args = json.loads(meta["launch"]["args"])
+    assert args["scene"] == "C" and args["seed"] == 0 and args["planner"] == "ctroadmap"
+    assert meta["launch"]["file"].endswith("scene_c.yaml")
+    assert meta["seeds"] == {"playback": "0", "planner_waist": "0", "planner_hl": "0", "planner_hr": "0"}
+    assert meta["ctroad"]["clock_mode"] == "lockstep"
+    stats = meta["recorder_stats"]
+    assert stats["gaps"] == "0" and stats["refused"] == "0"
+    info = ctroad("bag", "info", str(recorded))
+    assert info.returncode == 0, info.stderr
+    assert "finished" in info.stdout
+
+
+def test_same_planner_gives_identical_answers(recorded):
+    run = read_run(recorded)
+    rep = rerun(recorded, progress=None)
+    assert rep.planner == "ctroadmap"
+    for g in GROUPS:
+        c = rep.counts(g)
+        # every recorded answer was re-made (the node's calls, all of them) and matched
+        assert c["calls"] == len(run.answers[g]) > 5, c
+        assert c["identical"] == c["calls"], [o.describe() for o in rep.outcomes if o.group == g]
+    assert rep.all_identical
+    assert not any(rep.not_replayed.values())
+
+
+def test_comparison_is_bit_for_bit(recorded):
+    """One ulp in one key frame, or a changed success, is a difference."""
+    run = read_run(recorded)
+    seg, rec = next(iter(run.answers["hl"].items()))
+    assert compare("hl", seg, rec, rec).status == "identical"
+    frames = np.array(rec.keyframes)
+    frames.flat[3] = np.nextafter(frames.flat[3], np.inf)
+    o = compare("hl", seg, rec, replace(rec, keyframes=frames))
+    assert o.status == "differing" and 0 < o.max_dq < 1e-12
+    o = compare("hl", seg, rec, replace(rec, success=False, keyframes=np.zeros((0, frames.shape[1]))))
+    assert o.status == "differing" and "success True -> False" in o.details
+
+
+def test_other_planner_gives_a_report(recorded, tmp_path):
+    report = tmp_path / "report.md"
+    p = ctroad("bag", "rerun", str(recorded), "--planner", "ctroadmap-paper", "--out", str(report), timeout=90)
+    assert p.returncode == 1, p.stdout + p.stderr    # not identical
+    assert "re-run planner:   ctroadmap-paper" in p.stdout
+    assert "rerun [" in p.stderr                     # progress
+    named = re.findall(r"segment +(\d+) (waist|hl|hr) +(differing|failed)", p.stdout)
+    assert named, p.stdout
+    text = report.read_text()
+    assert "# Re-run of `run.mcap`" in text and "ctroadmap-paper" in text
+    rows = {int(m[0]): m[1:] for m in re.findall(r"^\| (\d+) \| (.*?) \| (.*?) \| (.*?) \|$", text, re.M)}
+    assert len(rows) == len(read_run(recorded).answers["waist"])
+    for seg, group, status in named:
+        assert rows[int(seg)][GROUPS.index(group)].startswith(status)
+
+
+def test_rerun_of_a_log_without_a_run(tmp_path):
+    from ctroad.bag.writer import BagWriter
+    path = tmp_path / "empty.mcap"
+    with BagWriter(path):
+        pass
+    p = ctroad("bag", "rerun", str(path))
+    assert p.returncode == 2 and "no /scene message" in p.stderr
+
+
+def test_record_false_writes_no_log(launch, tmp_path):
+    """record:=false: the run happens, its folder holds no log (the recorder is a no-op)."""
+    out = tmp_path / "run"
+    lg = launch(LAUNCH_DIR / "scene_c.yaml", "clock:=lockstep", "video:=false", "live_fps:=0", "record:=false",
+                f"out:={out}")
+    assert lg.proc.wait(120) == 0, lg.output()[-3000:]
+    assert (out / "summary.json").is_file()
+    assert not list(out.glob("*.mcap"))
+    assert "recording is off" in lg.output()
