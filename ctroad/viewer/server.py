@@ -229,14 +229,14 @@ class Handler(BaseHTTPRequestHandler):
     def mjpeg(self) -> None:
         def loop() -> None:
             hub, key = self.server.hub, id(self)
-            seq = hub.frames.latest()[0] - 1  # start with the newest picture
+            seq = max(hub.frames.latest()[0] - 1, 0)  # start with the newest picture (or the first)
             hub.track(key, seq)
             try:
                 while not self.server.stopping:
                     got = hub.frames.wait_newer(seq, WAIT_S)
                     if got is None:
                         continue
-                    if seq >= 0:
+                    if seq > 0:
                         hub.counts.add("frames_dropped", got[0] - seq - 1)  # skipped while this client wrote
                     seq, (stamp, jpeg) = got[0], got[1]
                     self.wfile.write(b"--frame\r\nContent-Type: image/jpeg\r\nContent-Length: %d\r\n"

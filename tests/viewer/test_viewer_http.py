@@ -120,3 +120,19 @@ def test_a_stalled_viewer_drops_frames_and_slows_nobody(graph):
     finally:
         stalled.close()
         fast.close()
+
+
+def test_a_stream_opened_before_the_first_picture_gets_it():
+    """No graph: the server alone, a stream that starts before the renderer's first frame."""
+    from ctroad.viewer.server import Hub, ViewerServer
+
+    server = ViewerServer(Hub(), 0).start()
+    try:
+        s = open_stream(server.url)
+        time.sleep(0.3)
+        assert server.hub.streams == 1
+        server.hub.frames.put((123, b"\xff\xd8jpeg\xff\xd9"))
+        assert read_parts(s, 2.0) == [123]
+        s.close()
+    finally:
+        server.stop()
