@@ -28,10 +28,9 @@ nodes:
     params: {port: $(arg port)}
   - name: playback
     module: ctroad.nodes.playback
-    required: false
-    respawn: {delay_s: 0.5, max: 1000}
+    required: true
     params: {scene: $(arg scene), queue_size: $(arg queue_size), seed: $(arg seed), planner: $(arg planner),
-             params: $(arg params), out: $(arg out), await_cmd: false}
+             params: $(arg params), out: $(arg out), await_cmd: false, endless: true}
   - name: global_planner
     module: ctroad.nodes.global_planner
     respawn: {delay_s: 0.2, max: 5}

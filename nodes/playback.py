@@ -12,7 +12,8 @@ graph stops with it).
 Parameters: scene, queue_size (5), seed (0), planner ("ctroadmap"), params (JSON
 overrides, ""), out ("": runs/<timestamp>), await_cmd (false: in lockstep, hold each
 frame until the input node answered it), answer_timeout_s (2.0, wall clock only: a
-request unanswered this long — a planner died — is abandoned and retried).
+request unanswered this long — a planner died — is abandoned and retried), endless
+(false: true for interactive use, no finish line and no time limit).
 """
 from __future__ import annotations
 
@@ -53,6 +54,8 @@ class PlaybackNode(Node):
         self.planner = self.param("planner", "ctroadmap")
         self.await_cmd = self.param("await_cmd", False)
         self.answer_timeout_ns = int(self.param("answer_timeout_s", 2.0) * NS)
+        # Interactive use: no finish line and no time limit; the summary is written at stop.
+        self.endless = self.param("endless", False)
         self.out_dir = run_folder(self.param("out", ""))
         self.out_dir.mkdir(parents=True, exist_ok=True)
         local = registry.create(self.planner)
@@ -158,7 +161,7 @@ class PlaybackNode(Node):
         self.now = now = now_abs - self.t0
         w, pb = self.world, self.pb
         t_s = now / NS
-        if t_s > w.scene.time_limit_s + 1e-9:
+        if t_s > w.scene.time_limit_s + 1e-9 and not self.endless:
             return self.finish(t_s)
         out = pb.outstanding
         if out is not None and self.clock.mode != "lockstep" and now - out.times_s[0] * NS > self.answer_timeout_ns:
@@ -181,7 +184,8 @@ class PlaybackNode(Node):
                                            pb.stats.starvations))
         if self.passed_at is None and w.scene.passed(root[0], root[1]):
             self.passed_at = t_s
-            return self.finish(t_s)
+            if not self.endless:
+                return self.finish(t_s)
         req = pb.want_plan(now)
         if req is not None:
             self.tally.slack_s.append((pb.queue.tail.time_ns - now) / NS)

@@ -63,7 +63,9 @@ class RendererNode(Node):
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
         if self.live_fps > 0:
-            self.create_timer(int(NS / self.live_fps), self.draw_live)
+            # A frame that takes longer than the period must not be followed by a burst
+            # of catch-up frames of the same state: skip to the next due time.
+            self.create_timer(int(NS / self.live_fps), self.draw_live).max_catch_up = 0
 
     def on_scene(self, msg: SceneInfo) -> None:
         if self.info is None:
@@ -72,7 +74,8 @@ class RendererNode(Node):
 
     def on_state(self, s: AvatarState) -> None:
         frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
-        self.frames.append(frame)
+        if self.write_video:  # keep the run's states only when a video is to be made of them
+            self.frames.append(frame)
         self.latest = frame
 
     def draw_live(self) -> None:
