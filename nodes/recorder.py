@@ -190,7 +190,7 @@ class Recorder(Node):
         """Before the run folder is known: keep the message (copied: the frame's buffer
         is the socket's) until /scene arrives, then write it with its receipt time."""
         now = time.time_ns()
-        if len(self._pending) >= self.pending_max:
+        if len(self._pending) >= self.pending_max and f.name != SCENE.name:  # /scene itself always gets in
             self._refuse(f.name, f"more than {self.pending_max} messages arrived before /scene")
             return
         self._pending.append((replace(f, body=memoryview(bytes(f.body))), now))

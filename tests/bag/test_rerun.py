@@ -17,6 +17,9 @@ import pytest
 
 from ctroad.bag.reader import BagReader
 from ctroad.bag.rerun import GROUPS, compare, read_run, rerun
+from ctroad.messages.avatar import CMD, SCENE, Cmd, SceneInfo
+from ctroad.nodes.recorder import Recorder
+from ctroad.runtime.testing import NodeHarness
 from runtime.support import Launch
 
 from .support import CTROAD, LAUNCH_DIR, ctroad
@@ -138,3 +141,18 @@ def test_record_false_writes_no_log(launch, tmp_path):
     assert (out / "summary.json").is_file()
     assert not list(out.glob("*.mcap"))
     assert "recording is off" in lg.output()
+
+
+def test_recorder_takes_its_folder_from_scene(tmp_path):
+    """With out and out_dir empty (playback picks runs/<timestamp>), the file goes into
+    /scene's out_dir, and what came before /scene is written first."""
+    h = NodeHarness(Recorder, "recorder", params={"out": "", "out_dir": ""})
+    h.feed(CMD, Cmd(1, 0.5, 0.0, "test"))
+    assert not list(tmp_path.rglob("*.mcap"))      # held: no folder known yet
+    h.feed(SCENE, SceneInfo("C", "scene_c.yaml", "name: C", 5, 0, "ctroadmap", "{}", str(tmp_path / "run")))
+    h.feed(CMD, Cmd(2, 0.5, 0.0, "test"))
+    h.stop()
+    with BagReader(tmp_path / "run" / "run.mcap") as bag:
+        assert bag.finished
+        got = [(topic, getattr(msg, "stamp_ns", None)) for topic, _, msg in bag.decoded()]
+    assert got == [("/cmd", 1), ("/scene", None), ("/cmd", 2)]
