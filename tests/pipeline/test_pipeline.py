@@ -53,7 +53,7 @@ def test_wall_clock_pass_with_nothing_shown_in_collision_and_a_video(launch, tmp
 def test_a_local_planner_killed_mid_run_respawns_and_the_run_goes_on(launch, tmp_path):
     out = tmp_path / "run"
     lg = launch("scene_b.yaml", "video:=false", "live_fps:=0", f"out:={out}")
-    assert lg.wait_for(r"all 7 nodes ready", 60), lg.output()
+    assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
     time.sleep(1.5)
     victim = lg.child_pids()["planner_hl"][0]
     os.kill(victim, signal.SIGKILL)
@@ -67,7 +67,7 @@ def test_a_local_planner_killed_mid_run_respawns_and_the_run_goes_on(launch, tmp
 def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path):
     out = tmp_path / "run"
     lg = launch("scene_d.yaml", "video:=true", "width:=160", "height:=120", f"out:={out}")
-    assert lg.wait_for(r"all 7 nodes ready", 60), lg.output()
+    assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
     time.sleep(2.0)
     lg.signal(signal.SIGINT)
     lg.wait(120)
@@ -77,3 +77,20 @@ def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path
     assert s["interrupted"] and s["sim_time_s"] > 0.5
     # what the renderer had received when the graph stopped is in a readable video
     assert len(list(iio.imiter(out / "video.mp4"))) >= 1
+
+
+def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_b.yaml", "clock:=lockstep", "planner:=canned", "video:=false", "live_fps:=0",
+                f"out:={out}")
+    assert lg.wait(240) == 0, lg.output()
+    s = summary(out)
+    assert s["planner"] == "canned" and s["guard"] is False
+    assert s["passed"] and s["collisions_shown"] > 0  # canned animation goes through the obstacles
+    assert s["keyframes_sha256"] == run_pass_test("B", 5, 0, "canned").summary["keyframes_sha256"]
+
+
+def test_an_unknown_planner_stops_the_launch_with_the_known_names(launch, tmp_path):
+    lg = launch("scene_a.yaml", "planner:=rrt-star", "video:=false", "live_fps:=0", f"out:={tmp_path / 'run'}")
+    assert lg.wait(120) != 0
+    assert "known planners" in lg.output()
