@@ -68,7 +68,7 @@ def main() -> int:
                 f"| {statistics.median(s['plan_slack_ms_p50'] for s, _ in cell):.0f} / "
                 f"{min(s['plan_slack_ms_min'] for s, _ in cell):.0f} "
                 f"| {sum(s['collisions_shown'] for s, _ in cell)} "
-                f"| {statistics.median(fps):.1f} |" if fps else "| - |")
+                f"| {statistics.median(fps):.1f} |" if fps else " - |")
     table = "\n".join(lines)
     print(table)
     if fps_all:

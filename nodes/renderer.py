@@ -56,6 +56,8 @@ class RendererNode(Node):
         self.renderer = None
         self.frames: list[ShownFrame] = []
         self.latest: ShownFrame | None = None
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
         self.live_drawn = 0
         self.live_ms: list[float] = []
         self.frames_out = self.publisher(RENDER_FRAME) if self.param("publish_frames", True) else None
@@ -76,6 +78,8 @@ class RendererNode(Node):
         frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
         if self.write_video:  # keep the run's states only when a video is to be made of them
             self.frames.append(frame)
+        self.first_ns = frame.time_ns if self.first_ns is None else self.first_ns
+        self.last_ns = frame.time_ns
         self.latest = frame
 
     def draw_live(self) -> None:
@@ -98,15 +102,15 @@ class RendererNode(Node):
     def on_stop(self) -> None:
         if self.renderer is not None:
             self.renderer.close()
-        if self.info is None or not self.frames:
+        if self.info is None or self.first_ns is None:
             return
         out = Path(self.info.out_dir)
         stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps,
                  "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}
-        if self.live_ms and len(self.frames) > 1:
-            span = (self.frames[-1].time_ns - self.frames[0].time_ns) / NS
-            stats["live_fps_achieved"] = self.live_drawn / span if span > 0 else None
-        if self.write_video:
+        span = (self.last_ns - self.first_ns) / NS
+        if self.live_ms and span > 0:
+            stats["live_fps_achieved"] = self.live_drawn / span
+        if self.write_video and self.frames:
             from ctroad.render.offline import render_run
 
             result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
