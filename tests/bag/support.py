@@ -1,9 +1,6 @@
 """Helpers for bag tests: launch processes, run the CLI, build sample messages."""
 from __future__ import annotations
 
-import os
-import re
-import signal
 import subprocess
 import sys
 import time
@@ -15,63 +12,15 @@ import numpy as np
 
 from ctroad.messages.codec import Message
 
-REPO = Path(__file__).resolve().parents[2]
-LAUNCH_DIR = REPO / "launch"
-CTROAD = [sys.executable, "-c", "import sys; from ctroad.cli import main; sys.exit(main())"]
-_STARTED_RE = re.compile(r"\[launch\] (?:started|respawned) (\w+) \(pid (\d+)\)")
+# Launching graphs is the runtime tests' job: one Launch class, one careful teardown.
+from runtime import support as _runtime  # noqa: E402
+from runtime.support import CTROAD, LAUNCH_DIR, REPO, wait_until  # noqa: E402,F401
 
 
-def wait_until(pred, timeout: float, step: float = 0.05) -> bool:
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        if pred():
-            return True
-        time.sleep(step)
-    return bool(pred())
-
-
-class Launch:
-    """A `ctroad launch` process with its output captured to a file."""
-
-    def __init__(self, argv: list[str], log_path: Path, env: dict) -> None:
-        self.log_path = log_path
-        self._log = open(log_path, "w")
-        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
-                                     env=env, start_new_session=True)
-
-    @property
-    def pid(self) -> int:
-        return self.proc.pid
-
-    def output(self) -> str:
-        return self.log_path.read_text()
-
-    def wait_for(self, pattern: str, timeout: float = 30.0) -> bool:
-        rx = re.compile(pattern)
-        return wait_until(lambda: rx.search(self.output()) is not None, timeout)
-
-    def signal(self, sig: int) -> None:
-        os.kill(self.pid, sig)
-
+class Launch(_runtime.Launch):
     def node_pid(self, name: str) -> int:
-        return [int(p) for n, p in _STARTED_RE.findall(self.output()) if n == name][-1]
-
-    def kill_everything(self) -> None:
-        pids = [self.pid] + [int(p) for _, p in _STARTED_RE.findall(self.output())]
-        for pid in pids:
-            try:
-                os.kill(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
-        try:
-            os.killpg(self.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        try:
-            self.proc.wait(5)
-        except subprocess.TimeoutExpired:
-            pass
-        self._log.close()
+        """The pid of node `name` (its latest start)."""
+        return self.child_pids()[name][-1]
 
 
 def ctroad(*args: str, env: dict | None = None, timeout: float = 60.0) -> subprocess.CompletedProcess:
