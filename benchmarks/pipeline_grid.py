@@ -23,9 +23,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 
 
-def launch(scene: str, q: int, seed: int, out: Path) -> tuple[dict, dict]:
+def launch(scene: str, q: int, seed: int, out: Path, live_fps: float = 15.0) -> tuple[dict, dict]:
     cmd = [sys.executable, "-m", "ctroad", "launch", str(REPO / "launch" / f"scene_{scene.lower()}.yaml"),
-           f"queue_size:={q}", f"seed:={seed}", "video:=false", "live_fps:=15", f"out:={out}"]
+           f"queue_size:={q}", f"seed:={seed}", "video:=false", f"live_fps:={live_fps}", f"out:={out}"]
     env = dict(os.environ, CTROAD_RUNTIME_DIR=str(out / "rt"))
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env=env)
     if proc.returncode not in (0, 1) or not (out / "summary.json").exists():
@@ -40,6 +40,7 @@ def main() -> int:
     ap.add_argument("--queues", default="3,5,7")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--out", default="bench_out")
+    ap.add_argument("--live-fps", type=float, default=15.0, help="the renderer's live rate (0: off)")
     args = ap.parse_args()
     queues = [int(q) for q in args.queues.split(",")]
     seeds = [int(s) for s in args.seeds.split(",")]
@@ -47,7 +48,7 @@ def main() -> int:
     rows, t0 = [], time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         for i, (sc, q, seed) in enumerate(jobs, 1):
-            s, r = launch(sc, q, seed, Path(tmp) / f"{sc}{q}{seed}")
+            s, r = launch(sc, q, seed, Path(tmp) / f"{sc}{q}{seed}", args.live_fps)
             rows.append((sc, q, seed, s, r))
             print(f"\r[{i}/{len(jobs)}] scene {sc} |Q|={q} seed={seed}", end="", file=sys.stderr, flush=True)
     print(f"\n{len(jobs)} launches in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
@@ -76,7 +77,7 @@ def main() -> int:
               f"(min {min(fps_all):.1f})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "pipeline_grid.md").write_text(table + "\n")
+    (out / f"pipeline_grid_live{args.live_fps:g}.md").write_text(table + "\n")
     return 0
 
 
