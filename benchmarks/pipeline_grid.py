@@ -60,6 +60,7 @@ def main() -> int:
             cell = [(s, r) for (a, b, _, s, r) in rows if a == sc and b == q]
             fps = [r.get("live_fps_achieved") for _, r in cell if r.get("live_fps_achieved")]
             fps_all += fps
+            fps_text = f"{statistics.median(fps):.1f}" if fps else "off"
             lines.append(
                 f"| {sc},{q} | {sum(s['passed'] for s, _ in cell)}/{len(cell)} "
                 f"| {'Y' if all(s['real_time'] for s, _ in cell) else 'N'} "
@@ -68,8 +69,7 @@ def main() -> int:
                 f"{max(s['plan_call_ms_p99'] for s, _ in cell):.1f} "
                 f"| {statistics.median(s['plan_slack_ms_p50'] for s, _ in cell):.0f} / "
                 f"{min(s['plan_slack_ms_min'] for s, _ in cell):.0f} "
-                f"| {sum(s['collisions_shown'] for s, _ in cell)} "
-                f"| {statistics.median(fps):.1f} |" if fps else " - |")
+                f"| {sum(s['collisions_shown'] for s, _ in cell)} | {fps_text} |")
     table = "\n".join(lines)
     print(table)
     if fps_all:
