@@ -15,6 +15,7 @@ Parameters: mode ("pass_test"), script (""), rate_hz (30.0), params (JSON, "").
 from __future__ import annotations
 
 import os
+import re
 import select
 import sys
 
@@ -76,7 +77,7 @@ class InputNode(Node):
         key = ""
         while select.select([sys.stdin], [], [], 0)[0]:
             key += os.read(sys.stdin.fileno(), 8).decode(errors="ignore")
-        for k in [key[i:i + 3] for i in range(0, len(key), 3)] if key.startswith("\x1b") else list(key):
+        for k in re.findall(r"\x1b\[[A-D]|.", key, flags=re.S):  # arrow escape sequences or single keys
             if k == "q":
                 self.stop("quit key")
                 return
