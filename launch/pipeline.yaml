@@ -11,7 +11,7 @@ args:
   planner: ctroadmap
   params: ""
   out: ""
-  input: pass_test
+  input: {default: pass_test, doc: "pass_test | script (with script:=FILE) | none (ctroad teleop or a viewer drives)"}
   script: ""
   await_cmd: true
   live_fps: 15.0

@@ -7,17 +7,14 @@ Modes (parameter ``mode``):
   frame, so a lockstep run is deterministic;
 * ``script`` — a timeline file (``script``: YAML list of ``{t, speed, turn}``), sent
   at ``rate_hz``;
-* ``keyboard`` — teleop in a terminal: arrows or WASD to walk and turn, space to
-  stop, q to quit; sent at ``rate_hz``.
+* ``none`` — sends nothing: another program drives (the browser viewer, or the
+  keyboard teleop ``ctroad teleop`` run in its own terminal, since nodes have no
+  terminal of their own).
 
 Parameters: mode ("pass_test"), script (""), rate_hz (30.0), params (JSON, "").
 """
 from __future__ import annotations
 
-import os
-import re
-import select
-import sys
 
 from ctroad.messages.avatar import AVATAR_STATE, CMD, AvatarState, Cmd
 from ctroad.params import Params
@@ -26,8 +23,6 @@ from ctroad.sim.driver import PassTestDriver
 from ctroad.sim.script import ScriptedDriver
 
 NS = 1e9
-KEYS = {"\x1b[A": (1.0, 0.0), "w": (1.0, 0.0), "\x1b[B": (-1.0, 0.0), "s": (-1.0, 0.0),
-        "\x1b[D": (None, 0.8), "a": (None, 0.8), "\x1b[C": (None, -0.8), "d": (None, -0.8), " ": (0.0, 0.0)}
 
 
 class InputNode(Node):
@@ -47,13 +42,10 @@ class InputNode(Node):
                 raise NodeError("mode script needs the parameter script (a timeline file)")
             self.driver = ScriptedDriver.load(script)
             self.create_timer(int(NS / self.param("rate_hz", 30.0)), self.scripted)
-        elif self.mode == "keyboard":
-            if not sys.stdin.isatty():
-                raise NodeError("keyboard mode needs a terminal on standard input")
-            self.create_timer(int(NS / self.param("rate_hz", 30.0)), self.keyboard)
-            self._tty = None
+        elif self.mode == "none":
+            pass  # someone else drives: the browser viewer, or `ctroad teleop` in a terminal
         else:
-            raise NodeError(f"parameter mode must be pass_test, script or keyboard, got {self.mode!r}")
+            raise NodeError(f"parameter mode must be pass_test, script or none, got {self.mode!r}")
 
     def on_state(self, s: AvatarState) -> None:
         cmd = self.driver.command(s.stamp_ns / NS, s.progress)
@@ -65,35 +57,6 @@ class InputNode(Node):
         self.t0 = getattr(self, "t0", now)
         cmd = self.driver.command((now - self.t0) / NS, 0.0)
         self.out.publish(Cmd(now, cmd.speed, cmd.turn, "script"))
-
-    def keyboard(self) -> None:
-        import termios
-        import tty
-
-        if self._tty is None:
-            self._tty = termios.tcgetattr(sys.stdin)
-            tty.setcbreak(sys.stdin.fileno())
-            print("arrows/WASD: walk and turn, space: stop, q: quit", file=sys.stderr, flush=True)
-        key = ""
-        while select.select([sys.stdin], [], [], 0)[0]:
-            key += os.read(sys.stdin.fileno(), 8).decode(errors="ignore")
-        for k in re.findall(r"\x1b\[[A-D]|.", key, flags=re.S):  # arrow escape sequences or single keys
-            if k == "q":
-                self.stop("quit key")
-                return
-            if k in KEYS:
-                speed, turn = KEYS[k]
-                self.speed = self.speed if speed is None else speed
-                self.turn = turn if speed is None else 0.0
-        self.out.publish(Cmd(self.clock.now_ns(), self.speed, self.turn, "keyboard"))
-        self.turn = 0.0  # a turn lasts while the key repeats
-
-    def on_stop(self) -> None:
-        if getattr(self, "_tty", None) is not None:
-            import termios
-
-            termios.tcsetattr(sys.stdin, termios.TCSADRAIN, self._tty)
-
 
 def main() -> None:
     run_node(InputNode, "input")
