@@ -10,7 +10,8 @@ column, the field, and what was expected. Format::
       - file: other.yaml       # relative to this file
         args: {rate_hz: $(arg rate_hz)}
     bus: {transport: ipc}      # ipc (default) | tcp with host (127.0.0.1), pub_port, sub_port; hwm
-    clock: {mode: wall}        # wall | lockstep with tick_ns and ticks (then stop)
+    clock: {mode: wall}        # wall | lockstep with tick_ns and ticks (then stop); follow: /bag/clock
+                               # (lockstep time never runs ahead of `ctroad bag play`'s log time)
     shutdown: {sigint_timeout_s: 5, sigterm_timeout_s: 3}
     ready_timeout_s: 30
     nodes:
@@ -88,6 +89,7 @@ class LaunchSpec:
     clock_mode: str = "wall"
     tick_ns: int = 1_000_000
     ticks: int = 0
+    follow: str = ""  # lockstep: never run ahead of the log time published on this topic
     sigint_timeout_s: float = 5.0
     sigterm_timeout_s: float = 3.0
     ready_timeout_s: float = 30.0
@@ -366,7 +368,7 @@ def _globals(f: _File, m: dict, spec: LaunchSpec) -> None:
         if "hwm" in bm:
             spec.hwm = f.positive(bm["hwm"], "bus.hwm", int, "a message count >= 0")
     if "clock" in m:
-        cm = f.mapping(m["clock"], "clock", ("mode", "tick_ns", "ticks"))
+        cm = f.mapping(m["clock"], "clock", ("mode", "tick_ns", "ticks", "follow"))
         if "mode" in cm:
             spec.clock_mode = f.typed(cm["mode"], "clock.mode", str, "wall or lockstep")
             if spec.clock_mode not in ("wall", "lockstep"):
@@ -375,6 +377,13 @@ def _globals(f: _File, m: dict, spec: LaunchSpec) -> None:
             spec.tick_ns = f.positive(cm["tick_ns"], "clock.tick_ns", int, "an integer > 0 (ns)", False)
         if "ticks" in cm:
             spec.ticks = f.positive(cm["ticks"], "clock.ticks", int, "an integer >= 0")
+        if "follow" in cm:
+            spec.follow = f.typed(cm["follow"], "clock.follow", str, "a topic name (e.g. /bag/clock)")
+            if spec.follow:
+                try:
+                    check_name(spec.follow)
+                except TopicError as exc:
+                    raise f.err(cm["follow"], "clock.follow", str(exc)) from None
     if "shutdown" in m:
         sm = f.mapping(m["shutdown"], "shutdown", ("sigint_timeout_s", "sigterm_timeout_s"))
         for key in ("sigint_timeout_s", "sigterm_timeout_s"):

@@ -24,7 +24,7 @@ import zmq
 
 from ctroad.messages import DecodeError, decode, encode
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, PROBE_NAME, READY, START,
-                                     ClockAck, Heartbeat, Ready, Start)
+                                     ClockAck, ClockTick, Heartbeat, Ready, Start)
 from ctroad.runtime.bus import BusClient, FramingError, make_address, split
 from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
 from ctroad.runtime.graphs import announce
@@ -59,6 +59,7 @@ class Launcher:
         self._step = -1
         self._step_deadline = 0.0
         self.driver: LockstepDriver | None = None
+        self.follow_ns = 0  # the outside clock's latest time (clock.follow), ns
         # Nodes whose readiness (and lockstep acks) the graph waits for.
         self.members = [n.name for n in spec.nodes if n.joins_bus]
 
@@ -111,6 +112,8 @@ class Launcher:
             bus.open()
             for t in (READY, HEARTBEAT, CLOCK_ACK):
                 bus.subscribe(t.name)
+            if spec.clock_mode == "lockstep" and spec.follow:
+                bus.subscribe(spec.follow)
             bus.subscribe(PROBE_NAME, bus.ident)
             if not self._wait_bus(bus, proxy):
                 return 1
@@ -235,7 +238,9 @@ class Launcher:
             self.driver = None
             self._begin_shutdown(f"lockstep run of {self.spec.ticks} ticks complete")
             return
-        tick = self.driver.next_tick()
+        # Following an outside clock (`ctroad bag play`), lockstep time waits for it.
+        limit = self.follow_ns if self.spec.follow else None
+        tick = self.driver.next_tick(limit)
         if tick is not None:
             bus.send(CLOCK.name, encode(tick))
 
@@ -256,6 +261,8 @@ class Launcher:
                         self._mark_ready(bus, hb.node, hb.pid)
                 elif f.name == CLOCK_ACK.name and self.driver is not None:
                     self.driver.on_ack(decode(f.body, f.name, ClockAck))
+                elif self.spec.follow and f.name == self.spec.follow:
+                    self.follow_ns = max(self.follow_ns, decode(f.body, f.name, ClockTick).now_ns)
             except (FramingError, DecodeError) as exc:
                 self.log(f"ignored a bad runtime message: {exc}")
 

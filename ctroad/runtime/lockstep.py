@@ -38,11 +38,14 @@ class LockstepDriver:
     def current(self) -> ClockTick:
         return ClockTick(self.seq, self.seq * self.tick_ns)
 
-    def next_tick(self) -> ClockTick | None:
-        """The next tick if the current one is finished (the first one at once), else None."""
+    def next_tick(self, limit_ns: int | None = None) -> ClockTick | None:
+        """The next tick if the current one is finished (the first one at once), else None.
+        With `limit_ns`, no tick later than that time (time follows an outside clock)."""
         if self.seq and self.waiting_for():
             return None
         if self.ticks and self.seq >= self.ticks:
+            return None
+        if limit_ns is not None and (self.seq + 1) * self.tick_ns > limit_ns:
             return None
         self.seq += 1
         return self.current()
