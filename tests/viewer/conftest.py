@@ -46,6 +46,8 @@ def graph(tmp_path_factory):
     lg = Launch(argv, tmp / "launch.log", env)
     try:
         assert lg.wait_for(r"all \d+ nodes ready", timeout=120), lg.output()[-3000:]
+        # the viewer prints its address when the graph starts, just after readiness
+        assert lg.wait_for(URL_RE.pattern, timeout=30), lg.output()[-3000:]
         m = URL_RE.search(lg.output())
         assert m, lg.output()[-3000:]
         g = Graph(lg, m.group(1))
