@@ -5,9 +5,7 @@ import argparse
 import sys
 
 
-def _graph_option(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--graph", type=int, metavar="PID",
-                   help="launcher pid of the graph (needed only if several are running)")
+from ctroad.cli.graph_option import add_graph_option as _graph_option
 
 
 def register(subparsers) -> None:

@@ -13,6 +13,8 @@ import select
 import sys
 import time
 
+from ctroad.cli.graph_option import add_graph_option
+
 # key -> (speed or None to keep it, turn rad/s)
 KEYS = {"\x1b[A": (1.0, 0.0), "w": (1.0, 0.0), "\x1b[B": (-1.0, 0.0), "s": (-1.0, 0.0),
         "\x1b[D": (None, 0.8), "a": (None, 0.8), "\x1b[C": (None, -0.8), "d": (None, -0.8), " ": (0.0, 0.0)}
@@ -22,7 +24,7 @@ TOKEN = re.compile(r"\x1b\[[A-D]|.", re.S)
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("teleop", help="drive the avatar of a running graph from the keyboard",
                        description=__doc__.splitlines()[0])
-    p.add_argument("--graph", type=int, help="launcher pid of the graph (when several run)")
+    add_graph_option(p)
     p.add_argument("--rate", type=float, default=30.0, help="commands per second (default 30)")
     p.add_argument("--turn-hold", type=float, default=0.3, help="a turn lasts this long after its key (s)")
     p.set_defaults(func=main)
