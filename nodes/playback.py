@@ -59,7 +59,7 @@ class PlaybackNode(Node):
         self.out_dir = run_folder(self.param("out", ""))
         self.out_dir.mkdir(parents=True, exist_ok=True)
         local = registry.create(self.planner)
-        self.guard = not getattr(local, "plays_unchecked", False)
+        self.guard = not local.specs.plays_unchecked
         sk = w.skeleton
         self.goals = goal_functions(sk, load_clips())
         start = np.zeros(len(sk.dof_index))
@@ -68,8 +68,8 @@ class PlaybackNode(Node):
             start[sk.group_slice(g)] = goal.sample(np.zeros(1), np.zeros(1))[0]
         self.pb = Playback(sk, w.checker, w.params, self.queue_size, start=start,
                            lane=Lane(w.scene.start[:2].copy(), float(w.scene.start[2])), guard=self.guard,
-                           lookahead_frames=getattr(local, "lookahead_frames", 0),
-                           adaptive_lookahead=getattr(local, "adaptive_lookahead", 0))
+                           lookahead_frames=local.specs.lookahead_frames,
+                           adaptive_lookahead=local.specs.adaptive_lookahead)
         self.tally = RunTally()
         self.cmd = Command()
         self.stuck_times = 0

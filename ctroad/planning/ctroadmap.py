@@ -30,12 +30,12 @@ what the pseudocode lacks, each independently:
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
+from typing import NamedTuple, Union
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
-
-_PRECHECKED = -1
+from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
 class CTRoadmapSearch:
@@ -49,13 +49,14 @@ class CTRoadmapSearch:
         # With memoized results a call can expand many nodes without a new check; the
         # work budget counts both.
         self.max_expansions = int(max_expansions)
-        self.memoize = memoize
         self.anticipate = anticipate
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
-        # and how many more after a failed call, until the avatar is past the failure.
-        self.lookahead_frames = int(lookahead_frames)
-        self.adaptive_lookahead = int(adaptive_lookahead)
+        # and how many more after a failed call, until the avatar is past the failure;
+        # collision results kept across calls or not.
+        self.specs = PlannerSpecs(lookahead_frames=int(lookahead_frames),
+                                  adaptive_lookahead=int(adaptive_lookahead), memoize=bool(memoize),
+                                  exact_motions=bool(motion_check))
         self.visited = visited
         self.lazy = lazy
         self.motion_check = motion_check
@@ -65,9 +66,10 @@ class CTRoadmapSearch:
     def options(self) -> dict:
         return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
                     expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
-                    lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
-                    anticipate=self.anticipate, goal_node=self.goal_node, memoize=self.memoize,
-                    min_spacing=self.min_spacing, max_expansions=self.max_expansions)
+                    lookahead_frames=self.specs.lookahead_frames,
+                    adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
+                    goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
+                    max_expansions=self.max_expansions)
 
     def solve(self, p: LocalProblem, budget: int) -> PlanResult:
         return _Search(self, p, budget).run()
@@ -85,32 +87,87 @@ def paper_faithful(**options) -> CTRoadmapSearch:
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
 
+# -- the search's state, named -------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Extra:
+    """A configuration the search uses that is not a vertex of the activity graph.
+
+    kind: "start" (the group's configuration at key frame 0, when it is no vertex),
+    "goal" (the goal function's value at key frame `index`: one node per key frame,
+    shared by every parent that reaches it) or "sample" (a random new neighbour too
+    close to a vertex to be worth adding to the graph: used in this call only;
+    `index` numbers them).
+    """
+
+    kind: str
+    index: int
+
+
+#: A node's configuration: an activity-graph vertex id, or an Extra.
+Vertex = Union[int, Extra]
+
+
+@dataclass(slots=True)
+class Family:
+    """The successors of one expanded node, pushed together (lazy search).
+
+    When every one of them has been resolved and none was free (and none was skipped
+    for a subtree already known to fail), the paper's random expansion runs at the
+    parent."""
+
+    parent: Vertex
+    depth: int            # the parent's key frame
+    remaining: int        # successors not resolved yet
+    valid: int = 0        # found free
+    dead: int = 0         # skipped: their subtree already failed in this call
+
+
+class Candidate(NamedTuple):
+    """A stack entry: `vertex` at key frame `depth`, one of `family`'s successors;
+    family None: already checked when it was pushed."""
+
+    vertex: Vertex
+    depth: int
+    family: Family | None
+
+
+class Step(NamedTuple):
+    """A node of the current path: its vertex, configuration and clearances (env,
+    self), and the family it was popped from (None: checked when pushed)."""
+
+    vertex: Vertex
+    q: np.ndarray
+    clearance: tuple[float, float]
+    family: Family | None
+
+
 class _Search:
     """One call's state."""
 
     def __init__(self, planner: CTRoadmapSearch, p: LocalProblem, budget: int):
-        self.o = planner
+        self.opts = planner
         self.p = p
         self.budget = budget
-        self.g = p.graph
-        self.g.settle()
+        self.graph = p.graph
+        self.graph.settle()
         self.stats = PlanStats()
         self.checker = p.context.checker
         self._checks0 = self.checker.checks[p.group]
-        self._cache: dict[tuple[int, int], tuple[float, float]] = {}
-        self._temp: dict[int, np.ndarray] = {}  # negative ids: configurations not in the graph
-        near, dist = self.g.nearest(p.start)
+        self._cache: dict[tuple[Vertex, int], tuple[float, float]] = {}
+        self._extra: dict[Extra, np.ndarray] = {}
+        self._samples = 0
+        near, dist = self.graph.nearest(p.start)
         if dist < 1e-9:
-            self.start = near
+            self.start: Vertex = near
         else:
-            self.start = -2
-            self._temp[-2] = np.asarray(p.start, dtype=float)
-        self.path: list = [None] * (p.n + 1)
-        self.stack: list[tuple[int, int, int]] = []
-        self.families: list[list[int]] = []  # [parent vertex, parent depth, remaining, valid, dead]
-        self.expanded: set[tuple[int, int]] = set()
+            self.start = Extra("start", 0)
+            self._extra[self.start] = np.asarray(p.start, dtype=float)
+        self.path: list[Step | None] = [None] * (p.n + 1)
+        self.stack: list[Candidate] = []
+        self.expanded: set[tuple[Vertex, int]] = set()
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
-        self._edges: dict[tuple[int, int, int], bool] = {}
+        self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Lazy search defers motion checks to whole candidate paths (LazyPRM-style):
         # most edges are never on a candidate path, so most are never checked.
         self.defer_edges = planner.lazy and planner.motion_check
@@ -119,36 +176,37 @@ class _Search:
     def used(self) -> int:
         return self.checker.checks[self.p.group] - self._checks0
 
-    def cfg(self, i: int) -> np.ndarray:
-        return self._temp[i] if i < 0 else self.g.vertex(i)
+    def cfg(self, v: Vertex) -> np.ndarray:
+        return self._extra[v] if type(v) is Extra else self.graph.vertex(v)
 
-    def successors(self, i: int, d: int) -> list[int]:
-        """CTN of (i, d): i itself and its graph neighbours (and, with ``goal_node``,
+    def successors(self, v: Vertex, d: int) -> list[Vertex]:
+        """CTN of (v, d): v itself and its graph neighbours (and, with ``goal_node``,
         the goal configuration of key frame d+1 when it is within r)."""
-        out = [i] + (self.g.within(self.cfg(i)).tolist() if i < 0 else self.g.neighbors(i))
-        if self.o.goal_node:
-            gid = -(10 + d + 1)
+        near = self.graph.within(self.cfg(v)).tolist() if type(v) is Extra else self.graph.neighbors(v)
+        out: list[Vertex] = [v] + near
+        if self.opts.goal_node:
+            goal_id = Extra("goal", d + 1)
             goal = self.p.goals[d + 1]
-            if gid != i and np.linalg.norm(goal - self.cfg(i)) < self.g.r:
-                self._temp[gid] = goal
-                out.append(gid)
+            if goal_id != v and np.linalg.norm(goal - self.cfg(v)) < self.graph.r:
+                self._extra[goal_id] = goal
+                out.append(goal_id)
         return out
 
-    def clearance(self, i: int, d: int) -> tuple[float, float]:
-        key = (i, d)
-        if key not in self._cache or not self.o.lazy:
-            env, own = self.p.context.clearance(d, self.cfg(i)[None, :])
+    def clearance(self, v: Vertex, d: int) -> tuple[float, float]:
+        key = (v, d)
+        if key not in self._cache or not self.opts.lazy:
+            env, own = self.p.context.clearance(d, self.cfg(v)[None, :])
             self._cache[key] = (float(env[0]), float(own[0]))
         return self._cache[key]
 
     def node_free(self, c: tuple[float, float]) -> bool:
         return min(c) > self.p.margin
 
-    def edge_free(self, d: int, parent: tuple, qb: np.ndarray, cb: tuple[float, float]) -> bool:
+    def edge_free(self, d: int, parent: Step, qb: np.ndarray, cb: tuple[float, float]) -> bool:
         """Motion check now (eager use); with deferred edges this is done on whole paths."""
-        if not self.o.motion_check or self.defer_edges:
+        if not self.opts.motion_check or self.defer_edges:
             return True
-        return self.p.context.motion_free(d, parent[1], qb, parent[2], cb, self.o.motion_max_depth)
+        return self.p.context.motion_free(d, parent.q, qb, parent.clearance, cb, self.opts.motion_max_depth)
 
     # -- the search ----------------------------------------------------------------------
     def run(self) -> PlanResult:
@@ -160,42 +218,42 @@ class _Search:
         return result
 
     def _run(self) -> PlanResult:
-        p = self.p
-        self.desire = self._anticipated_desire() if self.o.anticipate else p.goals
-        start_c = self.clearance(self.start, 0) if self.o.motion_check else (np.inf, np.inf)
-        self.path[0] = (self.start, self.cfg(self.start), start_c, _PRECHECKED)
+        p, opts = self.p, self.opts
+        self.desire = self._anticipated_desire() if opts.anticipate else p.goals
+        start_c = self.clearance(self.start, 0) if opts.motion_check else (np.inf, np.inf)
+        self.path[0] = Step(self.start, self.cfg(self.start), start_c, None)
         self._expand(self.start, 0)
         while self.stack:
-            if self.used() >= self.budget or self.stats.expanded >= self.o.max_expansions:
+            if self.used() >= self.budget or self.stats.expanded >= opts.max_expansions:
                 self.stats.budget_exhausted = True
                 return PlanResult(False, None, reason="budget exhausted")
-            i, d, fam = self.stack.pop()
-            if self.o.visited and (i, d) in self.expanded and d < p.n:
-                self._sibling_done(fam, ok=False, dead=True)
+            v, d, family = self.stack.pop()
+            if opts.visited and (v, d) in self.expanded and d < p.n:
+                self._sibling_done(family, ok=False, dead=True)
                 continue
-            q = self.cfg(i)
-            if fam == _PRECHECKED or not self.o.lazy:
-                c = self._cache[(i, d)]
+            q = self.cfg(v)
+            if family is None:
+                c = self._cache[(v, d)]
             else:
-                c = self.clearance(i, d)
+                c = self.clearance(v, d)
                 ok = self.node_free(c) and self.edge_free(d, self.path[d - 1], q, c)
-                self._sibling_done(fam, ok)
+                self._sibling_done(family, ok)
                 if not ok:
                     continue
-            self.path[d] = (i, q, c, fam)
+            self.path[d] = Step(v, q, c, family)
             if d == p.n:
                 bad = self._first_bad_edge() if self.defer_edges else None
                 if bad is None:
-                    return PlanResult(True, np.array([step[1] for step in self.path[1:]]))
+                    return PlanResult(True, np.array([step.q for step in self.path[1:]]))
                 self._drop_below(bad)
                 continue
-            self._expand(i, d)
+            self._expand(v, d)
         return PlanResult(False, None, reason="no path of full depth")
 
     def _anticipated_desire(self) -> np.ndarray:
         """Goals with collisions foreseen: see the ``anticipate`` option."""
         p = self.p
-        idx, verts = self.g.vertices()
+        idx, verts = self.graph.vertices()
         desire = p.goals.copy()
         targets: dict[int, np.ndarray] = {}
         for d in range(1, p.n + 1):
@@ -224,7 +282,7 @@ class _Search:
         # the frames they need overlap.
         for d in sorted(targets, reverse=True):
             target = targets[d]
-            frames = int(np.ceil(np.linalg.norm(target - p.goals[d]) / self.g.r)) + 1
+            frames = int(np.ceil(np.linalg.norm(target - p.goals[d]) / self.graph.r)) + 1
             for k in range(max(1, d - frames), d + 1):
                 desire[k] = target
         return desire
@@ -234,10 +292,10 @@ class _Search:
         """Check the motions of a full-depth path; the depth of the first colliding one."""
         for k in range(1, self.p.n + 1):
             a, b = self.path[k - 1], self.path[k]
-            key = (a[0], b[0], k)
+            key = (a.vertex, b.vertex, k)
             ok = self._edges.get(key)
             if ok is None:
-                ok = self.p.context.motion_free(k, a[1], b[1], a[2], b[2], self.o.motion_max_depth)
+                ok = self.p.context.motion_free(k, a.q, b.q, a.clearance, b.clearance, self.opts.motion_max_depth)
                 self._edges[key] = ok
             if not ok:
                 return k
@@ -250,21 +308,22 @@ class _Search:
         if k < self.p.n:
             del self.stack[self.mark[k]:]
         for j in range(k, self.p.n):
-            self.expanded.discard((self.path[j][0], j))
-        fam = self.path[k][3]
-        if fam >= 0 and self.o.lazy:
-            self.families[fam][3] -= 1
-            self._sibling_done(fam, ok=False, counted=True)
+            self.expanded.discard((self.path[j].vertex, j))
+        family = self.path[k].family
+        if family is not None:
+            family.valid -= 1
+            self._sibling_done(family, ok=False, counted=True)
 
-    def _expand(self, i: int, d: int) -> None:
-        """Push the successors of (i, d), farthest from the goal first."""
+    def _expand(self, v: Vertex, d: int) -> None:
+        """Push the successors of (v, d), farthest from the goal first."""
+        opts = self.opts
         self.mark[d] = len(self.stack)
-        if self.o.visited:
-            self.expanded.add((i, d))
+        if opts.visited:
+            self.expanded.add((v, d))
         self.stats.expanded += 1
-        succ = self.successors(i, d)
+        succ = self.successors(v, d)
         dead = 0
-        if self.o.visited:
+        if opts.visited:
             # Skip what this call already knows: expanded (its subtree failed) or colliding.
             cache = self._cache
             kept = [j for j in succ if (j, d + 1) not in cache or self.node_free(cache[(j, d + 1)])]
@@ -275,14 +334,13 @@ class _Search:
             dist = np.linalg.norm(qs - self.desire[d + 1], axis=1)
             order = np.argsort(-dist, kind="stable")
             succ = [succ[k] for k in order]
-        if self.o.lazy:
+        if opts.lazy:
             if not succ:
                 if not dead:  # every successor collides (a dead subtree is no reason to expand)
-                    self._random_expand(i, d)
+                    self._random_expand(v, d)
                 return
-            self.families.append([i, d, len(succ), 0, dead])
-            fam = len(self.families) - 1
-            self.stack.extend((j, d + 1, fam) for j in succ)
+            family = Family(v, d, remaining=len(succ), dead=dead)
+            self.stack.extend(Candidate(j, d + 1, family) for j in succ)
             return
         # Eager (the paper's): test every successor now, push the free ones.
         count = 0
@@ -292,37 +350,36 @@ class _Search:
                 c = (float(e), float(o))
                 if self.node_free(c) and self.edge_free(d + 1, self.path[d], self.cfg(j), c):
                     self._cache[(j, d + 1)] = c
-                    self.stack.append((j, d + 1, 0))
+                    self.stack.append(Candidate(j, d + 1, None))
                     count += 1
         if count == 0:
-            self._random_expand(i, d)
+            self._random_expand(v, d)
 
-    def _sibling_done(self, fam: int, ok: bool, counted: bool = False, dead: bool = False) -> None:
+    def _sibling_done(self, family: Family | None, ok: bool, counted: bool = False, dead: bool = False) -> None:
         """One successor of a family resolved. When all did and every one collided,
         the paper's random expansion runs at the family's parent."""
-        if fam < 0 or not self.o.lazy:
+        if family is None:
             return
-        record = self.families[fam]
         if not counted:
-            record[2] -= 1
-            record[3] += int(ok)
-            record[4] += int(dead)
-        if record[2] == 0 and record[3] == 0 and record[4] == 0:
-            self._random_expand(record[0], record[1])
+            family.remaining -= 1
+            family.valid += int(ok)
+            family.dead += int(dead)
+        if family.remaining == 0 and family.valid == 0 and family.dead == 0:
+            self._random_expand(family.parent, family.depth)
 
-    def _random_expand(self, i: int, d: int) -> None:
-        """Search_New_Neighbor + Enhance at (i, d): a random free configuration
-        within r of vertex i, at key frame d+1, added to the graph."""
+    def _random_expand(self, v: Vertex, d: int) -> None:
+        """Search_New_Neighbor + Enhance at (v, d): a random free configuration
+        within r of v, at key frame d+1, added to the graph."""
         p = self.p
-        q0 = self.cfg(i)
+        q0 = self.cfg(v)
         parent = self.path[d]
         best, best_c, best_dist = None, None, np.inf
-        for _ in range(self.o.expand_tries):
+        for _ in range(self.opts.expand_tries):
             direction = p.rng.normal(size=q0.shape)
             direction /= np.linalg.norm(direction) or 1.0
-            radius = self.g.r * p.rng.uniform() ** (1.0 / q0.size)
+            radius = self.graph.r * p.rng.uniform() ** (1.0 / q0.size)
             q = np.clip(q0 + radius * direction, p.lower, p.upper)
-            if np.linalg.norm(q - q0) >= self.g.r:
+            if np.linalg.norm(q - q0) >= self.graph.r:
                 continue
             env, own = p.context.clearance(d + 1, q[None, :])
             c = (float(env[0]), float(own[0]))
@@ -333,13 +390,14 @@ class _Search:
                 best, best_c, best_dist = q, c, dist
         if best is None:
             return
-        if self.o.min_spacing > 0 and self.g.nearest(best)[1] < self.o.min_spacing * self.g.r:
+        if self.opts.min_spacing > 0 and self.graph.nearest(best)[1] < self.opts.min_spacing * self.graph.r:
             # Next to an existing vertex it adds nothing to the graph's reach: use it in
             # this call only, so the graph does not fill up with near-duplicates.
-            j = -(1000 + len(self._temp))
-            self._temp[j] = best
+            self._samples += 1
+            j: Vertex = Extra("sample", self._samples)
+            self._extra[j] = best
         else:
-            j = self.g.add(best)
+            j = self.graph.add(best)
             self.stats.added += 1
         self._cache[(j, d + 1)] = best_c
-        self.stack.append((j, d + 1, _PRECHECKED))
+        self.stack.append(Candidate(j, d + 1, None))

@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
+from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
 from ctroad.planning.registry import PlannerUnavailableError, _REQUIRES
 
 INSTALL_HINT = _REQUIRES["ompl-rrtconnect"][1]
@@ -55,10 +55,8 @@ class OMPLRRTConnect:
     wall-clock safety net per call (the check budget is what normally ends a call)."""
 
     name = "ompl-rrtconnect"
-    memoize = False
     # Same horizon as the improved C-T roadmap search, so both see obstacles as early.
-    lookahead_frames = 3
-    adaptive_lookahead = 0
+    specs = PlannerSpecs(lookahead_frames=3, exact_motions=True)
 
     def __init__(self, *, speed_fraction: float = 0.95,
                  time_weight: float = 0.05, range_rad: float = 0.6, goal_samples: int = 6, attempts: int = 3,

@@ -25,16 +25,14 @@ import time
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
+from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
 class PotentialFieldPlanner:
     name = "potential-field"
-    memoize = False
     # The key frames beyond the queue are its sight: what the push sees coming (only
     # what fits in the queue is committed).
-    lookahead_frames = 2
-    adaptive_lookahead = 0
+    specs = PlannerSpecs(lookahead_frames=2, exact_motions=True)
 
     def __init__(self, *, k_att: float = 1.0, k_rep: float = 0.002, influence_m: float = 0.25,
                  influence_self_m: float = 0.03, sight_frames: int = 2, fd_step_rad: float = 0.02,

@@ -27,6 +27,10 @@ class PlannerUnavailableError(CtroadError):
     """A known planner whose optional dependency is not installed."""
 
 
+class PlannerSpecsError(CtroadError):
+    """A planner does not declare what it can do (no PlannerSpecs)."""
+
+
 _BUILTIN: dict[str, str] = {
     "ctroadmap": "ctroad.planning.ctroadmap:improved",
     "ctroadmap-paper": "ctroad.planning.ctroadmap:paper_faithful",
@@ -67,8 +71,12 @@ def usable() -> list[str]:
 
 
 def create(name: str, **options):
-    """A new planner instance. Raises UnknownPlannerError listing the known names, or
-    PlannerUnavailableError with the install command."""
+    """A new planner instance (constructors do no work: a planner is set up by its
+    options alone). Raises UnknownPlannerError listing the known names,
+    PlannerUnavailableError with the install command, or PlannerSpecsError when the
+    planner declares no :class:`~ctroad.planning.base.PlannerSpecs`."""
+    from ctroad.planning.base import PlannerSpecs
+
     known = available()
     if name not in known:
         raise UnknownPlannerError(f"unknown planner {name!r}; known planners: {', '.join(sorted(known))}")
@@ -76,4 +84,14 @@ def create(name: str, **options):
     if name in missing:
         raise PlannerUnavailableError(f"planner {name!r} is not available: its dependency "
                                       f"{_REQUIRES[name][0]!r} is not installed; install it with: {missing[name]}")
-    return _load(known[name])(**options)
+    planner = _load(known[name])(**options)
+    if not isinstance(getattr(planner, "specs", None), PlannerSpecs):
+        raise PlannerSpecsError(f"planner {name!r} ({known[name]}) declares no specs: give it an attribute "
+                                "`specs` holding a ctroad.planning.base.PlannerSpecs")
+    return planner
+
+
+def specs(name: str, **options):
+    """What planner `name` declares it can do (its PlannerSpecs), for callers that
+    need only that (playback: the guard and the look-ahead). Raises as create does."""
+    return create(name, **options).specs

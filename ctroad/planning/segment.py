@@ -91,7 +91,7 @@ class GroupPlanner:
         self.lower, self.upper = self.skeleton.group_limits(group)
         self._lip = lipschitz(self.skeleton, group)
         # The improved search keeps collision results across calls; the paper's does not.
-        self.cache = ClearanceCache(memoize_env=getattr(planner, "memoize", False))
+        self.cache = ClearanceCache(memoize_env=planner.specs.memoize)
 
     def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
              distances: np.ndarray) -> PlanResult:

@@ -65,12 +65,12 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
     checker = CollisionChecker(skeleton, scene)
     core = SegmentPlanner(skeleton, checker, params, lambda: registry.create(planner), seed=seed)
     local = next(iter(core.groups.values())).planner
-    guard = (not getattr(local, "plays_unchecked", False)) if guard is None else guard
+    guard = (not local.specs.plays_unchecked) if guard is None else guard
     start = initial_configuration(skeleton, scene, core)
     lane = Lane(scene.start[:2].copy(), float(scene.start[2]))
     pb = Playback(skeleton, checker, params, queue_size, start=start, lane=lane, guard=guard,
-                  lookahead_frames=getattr(local, "lookahead_frames", 0),
-                  adaptive_lookahead=getattr(local, "adaptive_lookahead", 0), keep_history=keep_frames)
+                  lookahead_frames=local.specs.lookahead_frames,
+                  adaptive_lookahead=local.specs.adaptive_lookahead, keep_history=keep_frames)
     driver = driver if driver is not None else PassTestDriver(params)
     dt_ns = int(round(NS / params.frame_rate))
     limit_s = scene.time_limit_s if max_time_s is None else max_time_s

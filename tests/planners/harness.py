@@ -11,7 +11,7 @@ import numpy as np
 from ctroad.avatar.skeleton import load_skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.params import Params
-from ctroad.planning.base import LocalProblem, PlanResult
+from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult
 from ctroad.planning.segment import GroupPlanner
 from ctroad.scene.model import Scene, load_scene
 from tests.core.fields import scene_of
@@ -32,6 +32,8 @@ PROBLEMS = {
 
 class _Capture:
     """Stands in for a planner to take the problem GroupPlanner builds."""
+
+    specs = PlannerSpecs()
 
     def solve(self, problem, budget):
         self.problem = problem

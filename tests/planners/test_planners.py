@@ -15,12 +15,12 @@ PLANNERS = registry.usable()
 
 
 def unchecked(planner) -> bool:
-    return bool(getattr(planner, "plays_unchecked", False))
+    return planner.specs.plays_unchecked
 
 
 def keyframes_only(planner) -> bool:
     """The paper's figure 6 tests key frames only, not the motion between them."""
-    return getattr(planner, "motion_check", True) is False
+    return not planner.specs.exact_motions
 
 
 @pytest.mark.parametrize("problem", sorted(PROBLEMS))

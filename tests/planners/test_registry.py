@@ -35,3 +35,12 @@ def test_entry_point_adds_a_planner(monkeypatch):
     monkeypatch.setattr(registry.metadata, "entry_points", lambda group: [ep] if group == ep.group else [])
     assert registry.available()["mine"] == ep.value
     assert registry.create("mine").name == "canned"
+
+
+def test_a_planner_must_declare_its_specs(monkeypatch):
+    ep = metadata.EntryPoint("bare", "types:SimpleNamespace", registry.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(registry.metadata, "entry_points", lambda group: [ep] if group == ep.group else [])
+    with pytest.raises(registry.PlannerSpecsError, match="declares no specs"):
+        registry.create("bare")
+    assert registry.specs("canned").plays_unchecked and not registry.specs("ctroadmap").plays_unchecked
+    assert registry.specs("ctroadmap").exact_motions and not registry.specs("ctroadmap-paper").exact_motions
