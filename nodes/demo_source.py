@@ -10,6 +10,7 @@ import numpy as np
 
 from ctroad.messages.demo import DEMO_ACK, DEMO_CONFIG, DEMO_DATA, DemoAck, DemoConfig, DemoSample
 from ctroad.runtime.node import Node, run_node
+from ctroad.units import NS
 
 
 class DemoSource(Node):
@@ -24,7 +25,7 @@ class DemoSource(Node):
         if self.hold_for_ack:
             self.subscribe(DEMO_ACK, self.on_ack)
         self.seq = 0
-        self.timer = self.create_timer(int(round(1e9 / rate)), self.tick)
+        self.timer = self.create_timer(int(round(NS / rate)), self.tick)
 
     def tick(self) -> None:
         if self.count and self.seq >= self.count:

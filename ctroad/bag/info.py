@@ -12,6 +12,7 @@ from pathlib import Path
 from mcap import records as mr
 
 from ctroad.bag.reader import BagReader, Tail
+from ctroad.units import NS
 
 
 @dataclass
@@ -28,7 +29,7 @@ class TopicStats:
     def rate_hz(self) -> float:
         """Mean rate over the topic's own span (0 with fewer than two messages)."""
         span = self.last_ns - self.first_ns
-        return (self.count - 1) / (span / 1e9) if self.count > 1 and span > 0 else 0.0
+        return (self.count - 1) / (span / NS) if self.count > 1 and span > 0 else 0.0
 
 
 @dataclass
@@ -61,7 +62,7 @@ class BagInfo:
         return json.dumps(d, indent=1)
 
     def format(self) -> str:
-        dur = self.duration_ns / 1e9
+        dur = self.duration_ns / NS
         lines = [f"path:        {self.path}",
                  f"size:        {self.size_bytes / 1e6:.3f} MB",
                  f"state:       {self.tail.describe()}",

@@ -30,6 +30,7 @@ from ctroad.messages import encode
 from ctroad.messages.runtime import PROBE_NAME, ClockTick
 from ctroad.messages.topics import check_name, topic
 from ctroad.runtime.bus import BusAddress, BusClient, FramingError, split
+from ctroad.units import NS
 
 BAG_CLOCK = topic("/bag/clock", ClockTick, doc="ctroad bag play: the log time being replayed")
 #: Sleep this much short of a due time, then spin: time.sleep overshoots by ~0.1-1 ms.
@@ -140,8 +141,8 @@ class Player:
         first = next(iter(bag.messages()), None)
         if first is None:
             raise BagError(f"{self.path} holds no messages")
-        start = first.log_time_ns + int(self.opt.start_s * 1e9)
-        end = None if self.opt.duration_s is None else start + int(self.opt.duration_s * 1e9)
+        start = first.log_time_ns + int(self.opt.start_s * NS)
+        end = None if self.opt.duration_s is None else start + int(self.opt.duration_s * NS)
         return start, end
 
     def _wanted(self, name: str) -> bool:
@@ -180,9 +181,9 @@ class Player:
                         last_log = m.log_time_ns
                         self._show(m.log_time_ns - w_start, w_end, w_start, rep, bag)
                     n += 1
-                    rep.log_span_s = max(rep.log_span_s, (last_log - w_start) / 1e9)
+                    rep.log_span_s = max(rep.log_span_s, (last_log - w_start) / NS)
                 rep.loops = n
-                rep.wall_s = (last_sent - first_sent) / 1e9
+                rep.wall_s = (last_sent - first_sent) / NS
             except KeyboardInterrupt:
                 rep.interrupted = True
             finally:
@@ -198,7 +199,7 @@ class Player:
     def _wait(self, c: BusClient, due: int, wall0: int, w_start: int) -> bool:
         """Sleep until `due` (monotonic ns), publishing /bag/clock on the way.
         Returns False if stopped."""
-        period = int(1e9 / self.opt.clock_hz) if self.opt.clock_hz else 0
+        period = int(NS / self.opt.clock_hz) if self.opt.clock_hz else 0
         while True:
             if self.stop_event.is_set():
                 return False
@@ -216,7 +217,7 @@ class Player:
             if period:
                 wake = min(wake, self._next_tick)
             if wake > now:
-                time.sleep((wake - now) / 1e9)
+                time.sleep((wake - now) / NS)
 
     def _tty(self) -> bool:
         return bool(getattr(self.progress, "isatty", lambda: False)())
@@ -228,8 +229,8 @@ class Player:
         if now < self._next_show:
             return
         self._next_show = now + (0.25 if self._tty() else 1.0)
-        total = f" / {(w_end - w_start) / 1e9:.1f}" if w_end is not None else ""
-        line = (f"[play] {done_ns / 1e9:.1f}{total} s of log time  {rep.sent} sent  "
+        total = f" / {(w_end - w_start) / NS:.1f}" if w_end is not None else ""
+        line = (f"[play] {done_ns / NS:.1f}{total} s of log time  {rep.sent} sent  "
                 f"{rep.dropped} dropped")
         self.progress.write(("\r" + line) if self._tty() else (line + "\n"))
         self.progress.flush()

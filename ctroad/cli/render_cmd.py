@@ -10,6 +10,8 @@ import argparse
 import sys
 from pathlib import Path
 
+from ctroad.units import NS
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("render", help="re-render a recorded run (.mcap) into a video and contact sheet",
@@ -46,7 +48,7 @@ def render_handler(args: argparse.Namespace) -> int:
     # Imported late: it loads the GL stack, which `ctroad --help` must not pay for.
     from ctroad.render.offline import render_run
 
-    span_s = (frames[-1].time_ns - frames[0].time_ns) / 1e9
+    span_s = (frames[-1].time_ns - frames[0].time_ns) / NS
     print(f"rendering {len(frames)} states ({span_s:.2f} s of scene {info.name}) at {args.width}x{args.height}, "
           f"{args.fps:g} fps", file=sys.stderr)
     result = render_run(frames, scene, out, fps=args.fps, width=args.width, height=args.height,

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ctroad.units import NS
+
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray = np.array([0.0, 1.0, 0.0])) -> np.ndarray:
     """Camera pose (4, 4) at `eye` (3,) looking at `target` (3,), in the OpenGL
@@ -63,7 +65,7 @@ class ChaseCamera:
     def update(self, time_ns: int, x: float, z: float, yaw: float) -> np.ndarray:
         """Advance to `time_ns` (int ns) with the root at (x, z) m facing `yaw` rad;
         returns the camera pose (4, 4)."""
-        dt = None if self._t_ns is None else (time_ns - self._t_ns) / 1e9
+        dt = None if self._t_ns is None else (time_ns - self._t_ns) / NS
         if dt is None or dt < 0 or dt > self.max_gap_s:
             self._xz = np.array([x, z], float)
             self._yaw = float(yaw)

@@ -19,8 +19,7 @@ from ctroad.playback.loop import ShownFrame
 from ctroad.render.scene_view import Renderer
 from ctroad.render.video import VideoWriter, write_contact_sheet
 from ctroad.scene.model import Scene
-
-NS = 1_000_000_000
+from ctroad.units import NS
 
 
 @dataclass(frozen=True)

@@ -24,6 +24,7 @@ from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_f
 from ctroad.render.gl import colour_only, msaa_samples, offscreen, pyrender, release
 from ctroad.render.overlay import draw_overlay
 from ctroad.scene.model import Scene
+from ctroad.units import NS
 
 # Linear RGBA colours. Nothing but a collision is saturated red, so "red pixels"
 # means "something collides" (the tests rely on it).
@@ -225,7 +226,7 @@ class Renderer:
         with msaa_samples(self._samples):
             color, _depth = self._gl.render(self._pr, flags=flags)
         if self.overlay:
-            color = draw_overlay(color, time_s=frame.time_ns / 1e9, queue_length=frame.queue_length,
+            color = draw_overlay(color, time_s=frame.time_ns / NS, queue_length=frame.queue_length,
                                  flow=getattr(frame.flow, "value", str(frame.flow)), colliding=frame.colliding,
                                  distance_m=frame.distance)
         return np.ascontiguousarray(color)
