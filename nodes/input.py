@@ -11,41 +11,51 @@ Modes (parameter ``mode``):
   keyboard teleop ``ctroad teleop`` run in its own terminal, since nodes have no
   terminal of their own).
 
-Parameters: mode ("pass_test"), script (""), rate_hz (30.0), params (JSON, "").
+Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
-
 from ctroad.messages.avatar import AVATAR_STATE, CMD, AvatarState, Cmd
 from ctroad.params import Params
-from ctroad.runtime.node import Node, NodeError, run_node
+from ctroad.runtime.node import Node, run_node
+from ctroad.runtime.parameters import Param, ParameterError, Parameters
+from ctroad.session import parameters as run_params
 from ctroad.sim.driver import PassTestDriver
 from ctroad.sim.script import ScriptedDriver
+from ctroad.units import NS
 
-NS = 1e9
+
+def _script_given(values: dict) -> None:
+    if values["mode"] == "script" and not values["script"]:
+        raise ParameterError("script", "", "mode script needs a timeline file (script:=FILE)")
+
+
+def _timeline(path: str) -> None:
+    if path:
+        ScriptedDriver.load(path)   # DataFileError names the entry and field
 
 
 class InputNode(Node):
+    PARAMETERS = Parameters(
+        Param("mode", "pass_test", choices=("pass_test", "script", "none")),
+        Param("script", "", doc="a timeline file (YAML list of {t, speed, turn})", check=_timeline),
+        Param("rate_hz", 30.0, gt=0, le=10_000, doc="how often a script's command is sent"),
+        run_params.PARAMS,
+        rules=(_script_given,),
+    )
+
     def setup(self) -> None:
-        self.mode = self.param("mode", "pass_test")
-        params = self.param("params", "")
-        overrides = __import__("json").loads(params) if params else {}
-        self.params = Params().with_overrides({k: str(v) for k, v in overrides.items()})
+        self.mode = self.param("mode")
+        self.params = Params().with_overrides(self.param("params"))
         self.out = self.publisher(CMD)
-        self.speed, self.turn = 0.0, 0.0
-        script = self.param("script", "")
+        self.t0: int | None = None
         if self.mode == "pass_test":
             self.driver = PassTestDriver(self.params)
             self.subscribe(AVATAR_STATE, self.on_state)
         elif self.mode == "script":
-            if not script:
-                raise NodeError("mode script needs the parameter script (a timeline file)")
-            self.driver = ScriptedDriver.load(script)
-            self.create_timer(int(NS / self.param("rate_hz", 30.0)), self.scripted)
-        elif self.mode == "none":
-            pass  # someone else drives: the browser viewer, or `ctroad teleop` in a terminal
-        else:
-            raise NodeError(f"parameter mode must be pass_test, script or none, got {self.mode!r}")
+            self.driver = ScriptedDriver.load(self.param("script"))
+            self.create_timer(int(NS / self.param("rate_hz")), self.scripted)
+        # mode none: someone else drives (the browser viewer, or `ctroad teleop` in a terminal)
 
     def on_state(self, s: AvatarState) -> None:
         cmd = self.driver.command(s.stamp_ns / NS, s.progress)
@@ -54,9 +64,10 @@ class InputNode(Node):
 
     def scripted(self) -> None:
         now = self.clock.now_ns()
-        self.t0 = getattr(self, "t0", now)
+        self.t0 = now if self.t0 is None else self.t0
         cmd = self.driver.command((now - self.t0) / NS, 0.0)
         self.out.publish(Cmd(now, cmd.speed, cmd.turn, "script"))
+
 
 def main() -> None:
     run_node(InputNode, "input")

@@ -10,9 +10,7 @@ the kept states, so a lagging live view never makes a jerky video — and
 Each live picture is also published, JPEG-encoded, on /render/frame (for the
 browser viewer); a slow subscriber drops pictures, it never slows the renderer.
 
-Parameters: width (640), height (480), live_fps (15.0), video_fps (30.0),
-nice (10: yield the CPU to the planners on a small machine), video (true),
-publish_frames (true), jpeg_quality (80).
+Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
@@ -26,9 +24,9 @@ import numpy as np
 from ctroad.messages.avatar import AVATAR_STATE, RENDER_FRAME, SCENE, AvatarState, RenderedFrame, SceneInfo
 from ctroad.playback.loop import Flow, ShownFrame
 from ctroad.runtime.node import Node, run_node
+from ctroad.runtime.parameters import Param, Parameters
 from ctroad.scene.model import load_scene
-
-NS = 1e9
+from ctroad.units import NS
 
 
 def encode_jpeg(image: np.ndarray, quality: int) -> bytes:
@@ -42,13 +40,24 @@ def encode_jpeg(image: np.ndarray, quality: int) -> bytes:
 
 
 class RendererNode(Node):
+    PARAMETERS = Parameters(
+        Param("width", 640, ge=16, le=7680, doc="picture width (px)"),
+        Param("height", 480, ge=16, le=4320, doc="picture height (px)"),
+        Param("live_fps", 15.0, ge=0, le=240, doc="live pictures per second (0: none)"),
+        Param("video_fps", 30.0, gt=0, le=240, doc="the video's frame rate (of the run's own time)"),
+        Param("nice", 10, ge=0, le=19, doc="yield the CPU to the planners on a small machine"),
+        Param("video", True, doc="write video.mp4 and contact_sheet.png when the graph stops"),
+        Param("publish_frames", True, doc="publish each live picture on /render/frame (JPEG)"),
+        Param("jpeg_quality", 80, ge=1, le=100),
+    )
+
     def setup(self) -> None:
-        self.width = self.param("width", 640)
-        self.height = self.param("height", 480)
-        self.live_fps = self.param("live_fps", 15.0)
-        self.video_fps = self.param("video_fps", 30.0)
-        self.write_video = self.param("video", True)
-        nice = self.param("nice", 10)
+        self.width = self.param("width")
+        self.height = self.param("height")
+        self.live_fps = self.param("live_fps")
+        self.video_fps = self.param("video_fps")
+        self.write_video = self.param("video")
+        nice = self.param("nice")
         if nice:
             os.nice(nice)
         self.info: SceneInfo | None = None
@@ -60,8 +69,8 @@ class RendererNode(Node):
         self.last_ns: int | None = None
         self.live_drawn = 0
         self.live_ms: list[float] = []
-        self.frames_out = self.publisher(RENDER_FRAME) if self.param("publish_frames", True) else None
-        self.jpeg_quality = self.param("jpeg_quality", 80)
+        self.frames_out = self.publisher(RENDER_FRAME) if self.param("publish_frames") else None
+        self.jpeg_quality = self.param("jpeg_quality")
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
         if self.live_fps > 0:

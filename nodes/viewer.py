@@ -11,8 +11,7 @@ bus. Incoming messages are put into latest-value slots (never a queue, never a w
 on a browser), and a timer reads the browser's latest command and publishes it. So a
 slow or vanished browser costs the graph nothing, and closing the page stops nothing.
 
-Parameters: port (8765; 0 picks a free one), rate_hz (30.0), hold_s (0.6: a held key
-not re-sent for this long counts as released).
+Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
@@ -20,10 +19,10 @@ from ctroad.messages.avatar import (AVATAR_STATE, CMD, RENDER_FRAME, SCENE, Avat
                                     SceneInfo)
 from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.runtime.node import Node, NodeError, run_node
+from ctroad.runtime.parameters import Param, Parameters
+from ctroad.units import NS
 from ctroad.viewer.server import Hub, ViewerServer
 from ctroad.viewer.slots import CommandSlot
-
-NS = 1e9
 
 
 def state_dict(s: AvatarState) -> dict:
@@ -34,12 +33,16 @@ def state_dict(s: AvatarState) -> dict:
 
 
 class ViewerNode(Node):
+    PARAMETERS = Parameters(
+        Param("port", 8765, ge=0, le=65535, doc="HTTP port on 127.0.0.1 (0 picks a free one)"),
+        Param("rate_hz", 30.0, gt=0, le=1000, doc="how often the browser's command is published"),
+        Param("hold_s", 0.6, gt=0, le=60, doc="a held key not re-sent for this long counts as released"),
+    )
+
     def setup(self) -> None:
-        port = self.param("port", 8765)
-        rate_hz = self.param("rate_hz", 30.0)
-        if not 0 <= port <= 65535 or rate_hz <= 0:
-            raise NodeError(f"port must be 0..65535 and rate_hz > 0, got {port}, {rate_hz}")
-        self.hub = Hub(command=CommandSlot(self.param("hold_s", 0.6)))
+        port = self.param("port")
+        rate_hz = self.param("rate_hz")
+        self.hub = Hub(command=CommandSlot(self.param("hold_s")))
         try:
             self.server = ViewerServer(self.hub, port).start()
         except OSError as exc:

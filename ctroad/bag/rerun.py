@@ -7,11 +7,13 @@ the recorded ones segment by segment.
 
 Inputs per call, as ``nodes/local_planner.py`` receives them: the segment's /plan/root
 answer and, for an arm, the recorded /plan/waist answer (so each group is tested on
-the very inputs it had, whatever the re-run waist answers). Calls are the node's:
-a root that failed is not planned, an arm plans only once the waist succeeded on that
-segment, and a segment's arrival drops the older ones still waiting. Every such call
-is made, failed ones included, because a planner's activity graph grows with each
-call (Enhance): skipping one would change every later answer.
+the very inputs it had, whatever the re-run waist answers). Calls are the node's,
+made by the same segment protocol (:class:`ctroad.session.protocol.GroupInbox`, then
+:func:`~ctroad.session.protocol.plan_group`): a root that failed is not planned, an
+arm plans only once the waist succeeded on that segment, and a segment's call drops
+the older ones still waiting. Every such call is made, failed ones included, because
+a planner's activity graph grows with each call (Enhance): skipping one would change
+every later answer.
 
 Each group gets its own :class:`World` and :class:`GroupPlanner`, as each node has its
 own process. Identical means bit for bit: success, key frames (float64 bytes),
@@ -33,25 +35,16 @@ import numpy as np
 from ctroad.bag import BagError
 from ctroad.bag.reader import BagReader
 from ctroad.bag.runlog import scene_file
-from ctroad.messages.avatar import GROUP_TOPICS, PLAN_ROOT, PLAN_WAIST, SCENE, GroupPlan, RootPlan, SceneInfo
+from ctroad.messages.avatar import GROUP_TOPICS, PLAN_ROOT, PLAN_WAIST, SCENE, GroupPlan, SceneInfo
 from ctroad.messages.runtime import PARAMS, NodeParams
 from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
-from ctroad.sim.world import World
+from ctroad.session import World
+from ctroad.session.protocol import LOCAL_ORDER as GROUPS
+from ctroad.session.protocol import GroupCall, GroupInbox, plan_group
+from ctroad.session.wire import group_from_message, group_message, root_from_message
 
-GROUPS = ("waist", "hl", "hr")
-NS = 1e9
 STATUSES = ("identical", "differing", "failed", "unrecorded")
-
-
-@dataclass
-class Call:
-    """One call the recorded run's planner node made: its inputs."""
-
-    group: str
-    segment: int
-    root: RootPlan
-    waist: GroupPlan | None      # the recorded waist answer (arms only)
 
 
 @dataclass
@@ -59,7 +52,7 @@ class RecordedRun:
     path: Path
     info: SceneInfo
     node_params: dict[str, dict]                 # group -> its planner node's parameters
-    calls: list[Call]                            # every group's calls, in recorded order
+    calls: list[GroupCall]                       # every group's calls, in recorded order
     answers: dict[str, dict[int, GroupPlan]]     # group -> segment -> recorded answer
     duplicates: int = 0                          # answers for a segment already answered
 
@@ -69,21 +62,14 @@ def read_run(path: str | Path) -> RecordedRun:
     has no /scene (not a pipeline run)."""
     info: SceneInfo | None = None
     node_params: dict[str, dict] = {}
-    calls: list[Call] = []
+    calls: list[GroupCall] = []
     answers: dict[str, dict[int, GroupPlan]] = {g: {} for g in GROUPS}
     duplicates = 0
-    # The node's waiting tables, one per group (see LocalPlannerNode._try).
-    roots: dict[str, dict[int, RootPlan]] = {g: {} for g in GROUPS}
-    waists: dict[str, dict[int, GroupPlan]] = {g: {} for g in GROUPS}
+    inboxes = {g: GroupInbox(g) for g in GROUPS}   # what each planner node held
 
-    def attempt(group: str, segment: int) -> None:
-        root, waist = roots[group].get(segment), waists[group].get(segment)
-        if root is None or (group != "waist" and waist is None):
-            return
-        for table in (roots[group], waists[group]):
-            for s in [s for s in table if s <= segment]:
-                del table[s]
-        calls.append(Call(group, segment, root, waist))
+    def made(call: GroupCall | None) -> None:
+        if call is not None:
+            calls.append(call)
 
     topics = [SCENE.name, PARAMS.name, PLAN_ROOT.name, *(GROUP_TOPICS[g].name for g in GROUPS)]
     answer_topic = {GROUP_TOPICS[g].name: g for g in GROUPS}
@@ -96,20 +82,19 @@ def read_run(path: str | Path) -> RecordedRun:
                 if msg.params.get("group") in GROUPS and "planner" in msg.params:
                     node_params[msg.params["group"]] = msg.params
             elif topic == PLAN_ROOT.name:
-                if msg.success:
-                    for g in GROUPS:
-                        roots[g][msg.segment] = msg
-                        attempt(g, msg.segment)
+                root = root_from_message(msg)
+                for g in GROUPS:
+                    made(inboxes[g].add_root(root))
             else:
                 group = answer_topic[topic]
                 if msg.segment in answers[group]:
                     duplicates += 1
                 else:
                     answers[group][msg.segment] = msg
-                if topic == PLAN_WAIST.name and msg.success:
+                if topic == PLAN_WAIST.name:
+                    waist = group_from_message(msg)
                     for g in ("hl", "hr"):
-                        waists[g][msg.segment] = msg
-                        attempt(g, msg.segment)
+                        made(inboxes[g].add_waist(msg.segment, waist))
     if info is None:
         raise BagError(f"{path}: no {SCENE.name} message (not a pipeline run, or recorded without it)")
     return RecordedRun(Path(path), info, node_params, calls, answers, duplicates)
@@ -334,30 +319,19 @@ def rerun_group(path: str | Path, group: str, planner: str, seed: int) -> list[O
     overrides = run.node_params[group].get("params", "") if group in run.node_params else info.params_json
     with tempfile.TemporaryDirectory(prefix="ctroad-rerun-") as tmp:
         world = World.build(str(scene_file(info, tmp)), overrides)
-    core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed)
+    core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed,
+                        clips=world.clips)
     return [_replay(core, c, planner, run.answers[group].get(c.segment)) for c in run.calls if c.group == group]
 
 
-def _replay(core: GroupPlanner, call: Call, planner_name: str, rec: GroupPlan | None) -> Outcome:
-    """One call, built exactly as LocalPlannerNode._try builds it."""
-    sk = core.skeleton
-    root = call.root
-    start = np.asarray(root.start, dtype=float)
-    times_s = np.asarray(root.times_ns, dtype=np.int64) / NS
-    parents = np.repeat(start[None, :], len(times_s), axis=0)
-    parents[:, sk.group_slice("root")] = root.poses
-    if call.waist is not None:
-        parents[1:, sk.group_slice("waist")] = call.waist.keyframes
+def _replay(core: GroupPlanner, call: GroupCall, planner_name: str, rec: GroupPlan | None) -> Outcome:
+    """One call, planned exactly as LocalPlannerNode plans it."""
     try:
-        result = core.plan(call.segment, parents, start[sk.group_slice(call.group)], times_s,
-                           np.asarray(root.distances, float))
+        result = plan_group(core, call)
     except Exception as exc:  # a planner that raises is what a regression run must report, not die on
         return Outcome(call.group, call.segment, "failed", [f"{type(exc).__name__}: {exc}"],
                        recorded_success=None if rec is None else rec.success)
-    s = result.stats
-    frames = result.keyframes if result.success else np.zeros((0, len(sk.groups[call.group])))
-    new = GroupPlan(call.segment, call.group, planner_name, result.success, np.asarray(frames, np.float64),
-                    s.expanded, s.checks, s.added, s.elapsed_s, s.budget_exhausted, result.reason)
+    new = group_message(call.segment, call.group, planner_name, result, len(core.skeleton.groups[call.group]))
     return compare(call.group, call.segment, rec, new)
 
 
@@ -368,7 +342,7 @@ def write_report(report: RerunReport, out: str | Path) -> Path:
     return out
 
 
-__all__ = ["Call", "RecordedRun", "Outcome", "RerunReport", "read_run", "compare", "rerun", "rerun_group",
+__all__ = ["RecordedRun", "Outcome", "RerunReport", "read_run", "compare", "rerun", "rerun_group",
            "write_report"]
 
 

@@ -5,20 +5,6 @@ import argparse
 import json
 import sys
 
-SUMMARY_ROWS = (
-    ("passed", "passed within the time limit"),
-    ("straight", "passed in one go (never stuck)"),
-    ("stuck_times", "times stuck"),
-    ("passed_time_s", "time to the finish line (s)"),
-    ("planner_calls_total", "planning calls"),
-    ("planner_success_rate", "planning success rate"),
-    ("collision_checks_total", "collision checks (local planners)"),
-    ("collisions_shown", "frames that collided"),
-    ("plan_call_ms_p50", "planning call p50 (ms)"),
-    ("plan_call_ms_p99", "planning call p99 (ms)"),
-    ("keyframes_sha256", "committed key frames (sha256)"),
-)
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -38,28 +24,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def parse_overrides(items: list[str]) -> dict[str, str]:
-    from ctroad import CtroadError
-
-    out = {}
-    for item in items:
-        name, sep, value = item.partition("=")
-        if not sep or not name:
-            raise CtroadError(f"--param expects NAME=VALUE, got {item!r}")
-        out[name.strip()] = value.strip()
-    return out
-
-
 def main(args: argparse.Namespace) -> int:
     from ctroad import CtroadError
     from ctroad.params import Params
+    from ctroad.session.parameters import QUEUE_SIZE, SEED
+    from ctroad.session.summary import format_summary
     from ctroad.sim.runner import run_pass_test
 
-    if args.queue_size < 1:
-        raise CtroadError(f"--queue-size must be >= 1, got {args.queue_size}")
+    for option, decl, value in (("--queue-size", QUEUE_SIZE, args.queue_size), ("--seed", SEED, args.seed)):
+        try:
+            decl.validate(value)
+        except CtroadError as exc:
+            raise CtroadError(f"{option} {value}: {exc.detail}") from None
     if args.video and not args.out:
         raise CtroadError("--video needs --out FOLDER")
-    params = Params().with_overrides(parse_overrides(args.param))
+    params = Params().with_overrides(args.param)
     record = run_pass_test(args.scene, args.queue_size, args.seed, args.planner, params=params,
                            keep_frames=bool(args.video))
     summary = record.summary
@@ -71,15 +50,6 @@ def main(args: argparse.Namespace) -> int:
     else:
         print(format_summary(summary))
     return 0
-
-
-def format_summary(summary: dict) -> str:
-    head = f"scene {summary['scene']}  |Q|={summary['queue_size']}  seed={summary['seed']}  planner={summary['planner']}"
-    width = max(len(label) for _, label in SUMMARY_ROWS)
-    lines = [head, "-" * len(head)]
-    for key, label in SUMMARY_ROWS:
-        lines.append(f"{label:<{width}}  {summary.get(key)}")
-    return "\n".join(lines)
 
 
 def write_outputs(out: str, record, scene: str, video: bool) -> None:

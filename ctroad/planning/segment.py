@@ -1,9 +1,10 @@
-"""Planning one segment of key frames for all four groups, in the paper's order.
+"""One segment of key frames: what is asked, what is answered, and one group's planner.
 
-root (the global planner) -> waist -> the two arms (each on top of the waist's
-answer for the same segment). :class:`GroupPlanner` is one local group's planner
-with its activity graph and goal function: the local-planner node wraps exactly
-one of these; :class:`SegmentPlanner` chains them in one process.
+A :class:`SegmentRequest` asks for key frames 1..n of all four groups; a
+:class:`SegmentPlan` answers it. :class:`GroupPlanner` is one local group's planner
+with its activity graph and goal function: the local-planner node wraps exactly one
+of these. The order in which the groups are planned and how their answers make a
+segment (the segment protocol) is :mod:`ctroad.session.protocol`.
 """
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.params import Params
 from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
 from ctroad.planning.context import ClearanceCache, SegmentContext, lipschitz
-from ctroad.planning.global_planner import Command, GlobalPlanner, Lane, RootPlan
+from ctroad.planning.global_planner import Command, Lane
 
 GROUP_SEED = {"root": 0, "waist": 1, "hl": 2, "hr": 3}
 
@@ -106,57 +107,3 @@ class GroupPlanner:
             margin=self.params.margin_m,
         )
         return self.planner.solve(problem, self.params.check_budget)
-
-
-class SegmentPlanner:
-    """All four groups in one process, in the paper's decoupled order."""
-
-    def __init__(self, skeleton: Skeleton, checker: CollisionChecker, params: Params, planner_factory, *,
-                 seed: int):
-        self.skeleton = skeleton
-        self.params = params
-        self.global_planner = GlobalPlanner(checker, params)
-        clips = load_clips()
-        self.groups = {g: GroupPlanner(g, checker, params, planner_factory(), seed=seed, clips=clips)
-                       for g in LOCAL_GROUPS}
-
-    def plan_root(self, req: SegmentRequest) -> RootPlan:
-        return self.global_planner.plan(req.start[self.skeleton.group_slice("root")], req.start_distance,
-                                        req.lane, req.command, req.times_s)
-
-    def plan(self, req: SegmentRequest) -> SegmentPlan:
-        sk = self.skeleton
-        out = SegmentPlan(req.segment_id, False)
-        root = self.plan_root(req)
-        out.root_checks = root.checks
-        if not root.success:
-            out.failed_group, out.reason = "root", root.reason
-            return out
-        out.distances = root.distances
-        n1 = len(req.times_s)
-        parents = np.repeat(np.asarray(req.start, float)[None, :], n1, axis=0)
-        parents[:, sk.group_slice("root")] = root.poses
-        out.frames["root"] = root.poses[1:]
-        waist = self._plan_group("waist", req, parents, root, out)
-        if waist is None:
-            return out
-        parents[1:, sk.group_slice("waist")] = waist
-        # The arms are planned independently on top of the waist (in the process graph
-        # they run in parallel), so both are always planned: each one's activity graph
-        # then evolves the same way in one process as in the graph.
-        arms = [self._plan_group(g, req, parents, root, out) for g in ("hl", "hr")]
-        if any(a is None for a in arms):
-            return out
-        out.success = True
-        return out
-
-    def _plan_group(self, group: str, req: SegmentRequest, parents, root: RootPlan, out: SegmentPlan):
-        sl = self.skeleton.group_slice(group)
-        result = self.groups[group].plan(req.segment_id, parents, req.start[sl], req.times_s, root.distances)
-        out.stats[group] = result.stats
-        if not result.success:
-            if out.failed_group is None:
-                out.failed_group, out.reason = group, result.reason
-            return None
-        out.frames[group] = result.keyframes
-        return result.keyframes

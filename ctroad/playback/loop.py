@@ -40,8 +40,7 @@ from ctroad.params import Params
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan, SegmentRequest
 from ctroad.playback.queue import KeyFrameQueue
-
-NS = 1_000_000_000
+from ctroad.units import NS
 
 
 class Flow(str, enum.Enum):

@@ -14,6 +14,10 @@ Writing a node::
     if __name__ == "__main__":
         run_node(Relay, "relay")
 
+A node declares the parameters it reads (``PARAMETERS``, see
+:mod:`ctroad.runtime.parameters`): they are checked at setup, and by the launcher
+before any process starts; ``self.param(name)`` then returns the checked value.
+
 Timers start when the graph starts (the launcher's Start, sent once every node's
 subscriptions are at the proxy). In lockstep mode they fire on clock ticks, and a node
 that waits for answers calls ``hold(key)`` / ``release(key)``: the driver advances time
@@ -29,7 +33,7 @@ import sys
 import threading
 import time
 import traceback
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 import zmq
 
@@ -42,6 +46,7 @@ from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, P
 from ctroad.runtime.bus import BusClient, FramingError, SeqTracker, default_ident, split
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
+from ctroad.runtime.parameters import ParameterError, Parameters
 
 HEARTBEAT_PERIOD_NS = 500_000_000
 PROBE_PERIOD_NS = 20_000_000
@@ -82,6 +87,9 @@ class Node:
     The constructor does no I/O; :meth:`run` opens the bus, runs the loop and closes.
     """
 
+    #: The parameters this node reads (None: undeclared, read with defaults in code).
+    PARAMETERS: ClassVar[Parameters | None] = None
+
     def __init__(self, config: NodeConfig, transport: Any = None) -> None:
         self.config = config
         self.name = config.name
@@ -94,6 +102,7 @@ class Node:
         self._timers: list[Timer] = []
         self._holds: set = set()
         self._params_read: set[str] = set()
+        self._values: dict[str, Any] = {}
         self._seq = SeqTracker()
         self._started = False
         self._setup_done = False
@@ -113,12 +122,18 @@ class Node:
         """Called once on the way out: flush files, publish final messages."""
 
     def param(self, name: str, default: Any = _REQUIRED) -> Any:
-        """The value of parameter `name`, or `default`.
+        """The value of parameter `name`: for a declared parameter, its checked value
+        (`default` is not used); otherwise the given value, or `default`.
 
         Raises:
-            NodeError: required and missing, or of another type than `default`.
+            NodeError: not declared (when the node declares its parameters), or
+                required and missing, or of another type than `default`.
         """
         self._params_read.add(name)
+        if self.PARAMETERS is not None:
+            if name not in self.PARAMETERS:
+                raise NodeError(f"node {self.name}: parameter {name!r} is not declared in PARAMETERS")
+            return self._values[name]
         if name not in self.config.params:
             if default is _REQUIRED:
                 raise NodeError(f"node {self.name}: parameter {name!r} is required")
@@ -198,13 +213,18 @@ class Node:
 
     # ------------------------------------------------------------------ machinery
     def _setup_all(self) -> None:
+        if self.PARAMETERS is not None:
+            try:
+                self._values = self.PARAMETERS.resolve(self.config.params)
+            except ParameterError as exc:
+                raise NodeError(f"node {self.name}: {exc}") from None
         self.subscribe(START, self._on_start_msg)
         if self.clock.mode == LOCKSTEP:
             self.subscribe(CLOCK, self._on_tick)
         self.setup()
         self._setup_done = True
         unused = sorted(set(self.config.params) - self._params_read)
-        if unused:
+        if unused and self.PARAMETERS is None:
             self.log(f"parameters given but never read: {', '.join(unused)}", "warning")
         self._transport.send(PARAMS.name, encode(NodeParams(self.name, dict(self.config.params))),
                              latched=True)

@@ -7,6 +7,15 @@
 
 Messages go through the real codec and the node's real dispatch path (framing,
 duplicate/gap tracking, decode validation), only the sockets are replaced.
+
+Several harnesses make a graph without processes (:class:`HarnessGraph`): what one
+node publishes reaches every node subscribed to it, as through the bus, and
+``graph.tick(ns)`` is one lockstep tick (time advances, then messages flow until none
+is left)::
+
+    g = HarnessGraph(playback, global_planner, planner_waist, planner_hl, planner_hr, user)
+    while not playback.stopped:
+        g.tick(33_333_333)
 """
 from __future__ import annotations
 
@@ -87,7 +96,79 @@ class NodeHarness:
         wire = self.node.wire_name(topic)
         return [decode(b, wire, topic.msg_type) for n, b, _ in self.transport.sent if n == wire]
 
+    def subscribes(self, wire_name: str) -> bool:
+        """Whether the node listens on `wire_name` (as the bus would route it)."""
+        return wire_name in self.transport.subscriptions
+
+    @property
+    def now_ns(self) -> int:
+        """The node's (simulated) time."""
+        return self.node.clock.now_ns()
+
+    @property
+    def holding(self) -> frozenset:
+        """What the node waits for before lockstep time may advance (``Node.hold``)."""
+        return frozenset(self.node._holds)
+
+    @property
+    def stopped(self) -> bool:
+        """The node asked to leave its loop (``Node.stop``); see `stop_reason`."""
+        return self.node._stopping
+
+    @property
+    def stop_reason(self) -> str:
+        return self.node.stop_reason
+
+    @property
+    def bad_messages(self) -> dict[str, int]:
+        """Refused frames counted per topic."""
+        return dict(self.node.decode_errors)
+
     def stop(self) -> None:
         """Run the node's stop path (on_stop)."""
         self.node.stop("test finished")
         self.node.on_stop()
+
+
+class HarnessGraph:
+    """Harnesses wired together as the bus wires nodes: every message a node publishes
+    is delivered, in order, to each harness subscribed to its wire name (its sender
+    included), with its own sender identity and sequence numbers."""
+
+    def __init__(self, *harnesses: NodeHarness) -> None:
+        self.harnesses = list(harnesses)
+        self._cursor = [0] * len(self.harnesses)
+        self._seq: dict[tuple[str, str], int] = {}
+        self.delivered = 0
+
+    def pump(self, limit: int = 1_000_000) -> int:
+        """Deliver what was published until nothing new is; returns how many deliveries."""
+        done = 0
+        moved = True
+        while moved:
+            moved = False
+            for i, src in enumerate(self.harnesses):
+                sent = src.transport.sent
+                while self._cursor[i] < len(sent):
+                    name, body, _latched = sent[self._cursor[i]]
+                    self._cursor[i] += 1
+                    moved = True
+                    key = (name, src.node.name)
+                    self._seq[key] = self._seq.get(key, 0) + 1
+                    frame = make_frame(name, self._seq[key], src.now_ns, 0, f"{src.node.name}/0".encode(), body)
+                    for dst in self.harnesses:
+                        if dst.subscribes(name) and not dst.stopped:
+                            dst.feed_frames([frame])
+                            done += 1
+                            if done >= limit:
+                                raise RuntimeError(f"more than {limit} deliveries: a message loop?")
+        self.delivered += done
+        return done
+
+    def tick(self, ns: int) -> None:
+        """One lockstep tick: advance every harness by `ns`, then deliver until quiet."""
+        self.pump()
+        for h in self.harnesses:
+            if not h.stopped:
+                h.advance(ns)
+        self.pump()

@@ -1,5 +1,6 @@
-"""A run's summary: the paper's Table 1 columns plus ctroad's own, built one way for
-the in-process runner and for the playback node, so both report the same keys."""
+"""A run's summary: the paper's Table 1 columns plus ctroad's own, built one way (by
+the session) for the in-process runner and the playback node, so both report the
+same keys; and its text form for a terminal."""
 from __future__ import annotations
 
 from dataclasses import dataclass, field
@@ -9,7 +10,19 @@ import numpy as np
 from ctroad.params import Params
 from ctroad.playback.loop import Playback
 
-NS = 1_000_000_000
+SUMMARY_ROWS = (
+    ("passed", "passed within the time limit"),
+    ("straight", "passed in one go (never stuck)"),
+    ("stuck_times", "times stuck"),
+    ("passed_time_s", "time to the finish line (s)"),
+    ("planner_calls_total", "planning calls"),
+    ("planner_success_rate", "planning success rate"),
+    ("collision_checks_total", "collision checks (local planners)"),
+    ("collisions_shown", "frames that collided"),
+    ("plan_call_ms_p50", "planning call p50 (ms)"),
+    ("plan_call_ms_p99", "planning call p99 (ms)"),
+    ("keyframes_sha256", "committed key frames (sha256)"),
+)
 
 
 @dataclass
@@ -68,3 +81,13 @@ def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bo
     out.update(extra or {})
     out["params"] = params.to_dict()
     return out
+
+
+def format_summary(summary: dict) -> str:
+    """The summary's main rows as aligned text, under a header naming the run."""
+    head = f"scene {summary['scene']}  |Q|={summary['queue_size']}  seed={summary['seed']}  planner={summary['planner']}"
+    width = max(len(label) for _, label in SUMMARY_ROWS)
+    lines = [head, "-" * len(head)]
+    for key, label in SUMMARY_ROWS:
+        lines.append(f"{label:<{width}}  {summary.get(key)}")
+    return "\n".join(lines)

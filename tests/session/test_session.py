@@ -1,0 +1,138 @@
+"""The session core, sans IO: the tick, the answer path and the segment protocol."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctroad.planning import registry
+from ctroad.planning.base import PlanResult, PlanStats
+from ctroad.planning.global_planner import Command, RootPlan
+from ctroad.playback.loop import Flow
+from ctroad.session import Session, World
+from ctroad.session.protocol import (GroupCall, GroupInbox, RootAnswer, SegmentAnswers, SegmentPlanner, assemble,
+                                     parents_for)
+from ctroad.sim.runner import run_pass_test
+from ctroad.units import NS
+from tests.core.fields import scene_of
+
+WORLD = World.build(scene_of([]))
+SK = WORLD.skeleton
+FRAME_NS = int(round(NS / WORLD.params.frame_rate))
+
+
+def session(planner="ctroadmap", **kw) -> Session:
+    return Session(WORLD, 3, 0, planner, registry.specs(planner), **kw)
+
+
+def ok(frames, checks=5) -> PlanResult:
+    return PlanResult(True, np.asarray(frames, float), PlanStats(checks=checks))
+
+
+def failed(reason="no path", checks=7) -> PlanResult:
+    return PlanResult(False, None, PlanStats(checks=checks), reason)
+
+
+def root_plan(n=3) -> RootPlan:
+    poses = np.zeros((n + 1, 3))
+    poses[:, 1] = np.linspace(0, 0.2 * n, n + 1)
+    return RootPlan(True, poses, poses[:, 1].copy(), checks=4)
+
+
+def test_the_session_starts_standing_at_the_start_and_asks_once_the_user_moves():
+    s = session()
+    frame, req = s.tick(0, Command())
+    assert req is None and frame.flow == Flow.RESET
+    np.testing.assert_allclose(frame.q[SK.group_slice("root")], WORLD.scene.start)
+    frame, req = s.tick(FRAME_NS, Command(1.0))
+    assert req is not None and req.segment_id == 1
+    # |Q| = 3 plus the improved search's declared look-ahead of 3
+    assert len(req.times_s) == 3 + registry.specs("ctroadmap").lookahead_frames + 1
+    assert s.tally.slack_s == [pytest.approx(0.0)]
+
+
+def test_an_answer_commits_a_segment_and_the_tally_counts_every_call():
+    s = session()
+    s.tick(0, Command(1.0))
+    req = s.playback.outstanding
+    plan = SegmentPlanner(WORLD, lambda: registry.create("ctroadmap"), seed=0).plan(req)
+    assert plan.success
+    assert s.answer(plan, 0, 0.004)
+    assert s.tally.call_latencies_s == [0.004] and s.tally.call_checks == [sum(x.checks for x in plan.stats.values())]
+    frame, _ = s.tick(FRAME_NS, Command(1.0))
+    assert frame.flow == Flow.PLAY and frame.queue_length == 3
+
+
+def test_a_planner_that_plays_unchecked_turns_the_guard_off():
+    assert session("canned").guard is False and session("ctroadmap").guard is True
+
+
+def test_finish_line_and_time_limit():
+    s = session(time_limit_s=1.0)
+    assert not s.over(int(1.0 * NS)) and s.over(int(1.0 * NS) + FRAME_NS)
+    rec = run_pass_test(scene_of([], finish=1.0), 3, 0)
+    assert rec.summary["passed"] and rec.summary["passed_time_s"] < 3
+    endless = session(stop_at_finish=False, time_limit_s=float("inf"))
+    assert not endless.over(10 ** 15)
+
+
+def test_a_request_is_abandoned_when_its_answer_is_overdue():
+    s = session()
+    s.tick(0, Command(1.0))
+    assert s.expire(NS, 2 * NS) is None
+    assert s.expire(3 * NS, 2 * NS) == 1
+    assert s.playback.outstanding is None and s.playback.stats.timeouts == 1
+
+
+# -- the segment protocol --------------------------------------------------------------------
+
+def test_parents_hold_the_root_everywhere_and_the_waist_from_key_frame_1():
+    start = np.arange(len(SK.dof_index), dtype=float)
+    root = root_plan()
+    waist = np.full((3, 2), 9.0)
+    p = parents_for(SK, start, root.poses, waist)
+    np.testing.assert_array_equal(p[:, SK.group_slice("root")], root.poses)
+    np.testing.assert_array_equal(p[0, SK.group_slice("waist")], start[SK.group_slice("waist")])
+    np.testing.assert_array_equal(p[1:, SK.group_slice("waist")], waist)
+    np.testing.assert_array_equal(p[:, SK.group_slice("hl")], np.tile(start[SK.group_slice("hl")], (4, 1)))
+
+
+def test_assemble_waits_for_all_groups_and_fails_on_the_first_failure():
+    root = root_plan()
+    assert assemble(1, root, {}) is None
+    assert assemble(1, root, {"waist": ok(np.zeros((3, 2)))}) is None
+    plan = assemble(1, root, {"waist": failed("blocked")})
+    assert not plan.success and plan.failed_group == "waist" and plan.reason == "blocked"
+    arms = {"waist": ok(np.zeros((3, 2))), "hl": ok(np.zeros((3, 4))), "hr": failed()}
+    plan = assemble(1, root, arms)
+    assert not plan.success and plan.failed_group == "hr" and plan.stats["hr"].checks == 7
+    arms["hr"] = ok(np.ones((3, 4)))
+    plan = assemble(1, root, arms)
+    assert plan.success and plan.root_checks == 4
+    np.testing.assert_array_equal(plan.frames["root"], root.poses[1:])
+    bad_root = RootPlan(False, reason="no way past", checks=2)
+    assert assemble(1, bad_root, {}).failed_group == "root"
+
+
+def test_an_arm_plans_only_on_its_segments_root_and_waist_and_drops_older_segments():
+    inbox = GroupInbox("hl")
+    root = lambda seg: RootAnswer(seg, np.zeros(len(SK.dof_index)), np.arange(4) * 0.2, root_plan())
+    assert inbox.add_root(root(1)) is None            # waits for the waist
+    assert inbox.add_root(root(2)) is None
+    assert inbox.add_waist(2, failed()) is None       # a failed waist makes no call
+    call = inbox.add_waist(2, ok(np.zeros((3, 2))))
+    assert isinstance(call, GroupCall) and call.segment == 2 and call.waist.shape == (3, 2)
+    assert inbox.waiting == 0                         # segment 1 was superseded
+    waist = GroupInbox("waist")
+    assert waist.add_waist(1, ok(np.zeros((3, 2)))) is None   # the waist needs only the root
+    assert waist.add_root(root(3)).segment == 3
+
+
+def test_playback_side_gathers_answers_per_segment_and_ignores_unknown_ones():
+    answers = SegmentAnswers()
+    answers.expect(5)
+    assert answers.add_group(6, "waist", ok(np.zeros((3, 2)))) is None and 6 not in answers
+    assert answers.add_group(5, "hl", ok(np.zeros((3, 4)))) is None     # before the root: held
+    assert answers.add_root(5, root_plan()) is None
+    assert answers.add_group(5, "waist", ok(np.zeros((3, 2)))) is None
+    plan = answers.add_group(5, "hr", ok(np.zeros((3, 4))))
+    assert plan.success and 5 not in answers and len(answers) == 0
