@@ -1,4 +1,5 @@
-# The runtime's test graph (source → relay → sink) with a recorder writing every topic.
+# The runtime's test graph (source → relay → sink) with a recorder writing every topic
+# (and, as metadata, this file, its arguments' values and the source's seed).
 #   ctroad launch launch/record_demo.yaml bag:=/tmp/demo.mcap rate_hz:=1000
 args:
   bag: {doc: "the .mcap file the recorder writes"}
@@ -15,8 +16,6 @@ nodes:
       out: $(arg bag)
       compression: $(arg compression)
       flush_period_s: $(arg flush_period_s)
-      launch_args: {rate_hz: $(arg rate_hz), count: $(arg count), payload_bytes: $(arg payload_bytes)}
-      seeds: {source: $(arg seed)}
 include:
   - file: demo_graph.yaml
     args: {rate_hz: $(arg rate_hz), count: $(arg count), payload_bytes: $(arg payload_bytes), seed: $(arg seed)}

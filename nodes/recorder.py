@@ -1,26 +1,13 @@
 """Recorder node: writes what travels on the bus into one MCAP file.
 
-Parameters:
-    out (str, ""): the .mcap file to write (replaced if it exists). When empty, the file
-        is ``<out_dir>/<file_name>``; when `out_dir` is empty too, the run folder comes
-        from the first /scene message (``SceneInfo.out_dir``, chosen by playback):
-        what arrives before it is held in memory (at most `pending_max` messages) and
-        written first, with its own receipt times.
-    out_dir (str, ""), file_name (str, "run.mcap"): see `out`.
-    enabled (bool, true): false makes the node a no-op (no file, no subscriptions),
-        so a launch file can turn recording off with an argument.
-    pending_max (int, 100000): messages held while waiting for /scene; more are
-        refused (and counted).
-    topics (list of str, []): wire names to record; [] records every topic.
-    exclude (list of str, ["/rt/clock_ack"]): names not recorded when `topics` is [].
-    compression (str, "zstd"): "none", "lz4" or "zstd", per chunk.
-    chunk_kib (int, 1024): a chunk is closed once it holds this much, KiB.
-    flush_period_s (float, 0.25): the open chunk is closed and handed to the OS this
-        often (wall time, a thread): what was received more than this long ago survives
-        ``kill -9`` of the recorder.
-    duration_s (float, 0: never): stop after this many seconds of wall time.
-    launch_file (str, ""), launch_args (dict, {}), seeds (dict, {}): written as MCAP
-        metadata; the launch file defaults to the one of the graph we run in.
+Parameters: see ``PARAMETERS``. The file is ``out``, or ``<out_dir>/<file_name>``;
+when both are empty the run folder comes from the first /scene message
+(``SceneInfo.out_dir``, chosen by playback): what arrives before it is held in memory
+(at most `pending_max` messages) and written first, with its own receipt times. The
+open chunk is closed and handed to the OS every `flush_period_s` (a thread), so what
+was received more than that long ago survives ``kill -9`` of the recorder. The launch
+file, its arguments' values and each node's seed are written as MCAP metadata: the
+launcher's (``NodeConfig.launch``), unless given as parameters.
 
 Bodies are written exactly as received (no re-encoding): one channel per wire name,
 typed from the first message's envelope, which is fully decoded once; later messages
@@ -51,6 +38,7 @@ from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker, sp
 from ctroad.runtime.config import ENV_LAUNCHER_PID
 from ctroad.runtime.introspect import load_all_message_types
 from ctroad.runtime.node import Node, NodeError, run_node
+from ctroad.runtime.parameters import Param, Parameters
 
 DEFAULT_EXCLUDE = ["/rt/clock_ack"]
 REPORT_PERIOD_NS = 1_000_000_000
@@ -84,26 +72,45 @@ def envelope_prefix(body: memoryview | bytes) -> tuple[str, int, bytes] | None:
     return name, version, b"\x93" + msgpack.packb(name) + msgpack.packb(version)
 
 
+def _topic_names(names: list) -> None:
+    for t in names:
+        check_name(t)   # TopicError says what a topic name looks like
+
+
 class Recorder(Node):
+    PARAMETERS = Parameters(
+        Param("out", "", doc="the .mcap file to write (replaced if it exists)"),
+        Param("out_dir", "", doc="folder of the file when out is empty"),
+        Param("file_name", "run.mcap", doc="file name inside out_dir (or the /scene folder)"),
+        Param("pending_max", 100_000, ge=0, doc="messages held while waiting for /scene; more are refused"),
+        Param("topics", [], check=_topic_names, doc="wire names to record ([]: every topic)"),
+        Param("exclude", list(DEFAULT_EXCLUDE), check=_topic_names, doc="names not recorded when topics is []"),
+        Param("compression", "zstd", choices=("none", "lz4", "zstd"), doc="per chunk"),
+        Param("chunk_kib", 1024, ge=1, le=1 << 20, doc="a chunk is closed once it holds this much (KiB)"),
+        Param("flush_period_s", 0.25, gt=0, le=3600, doc="the open chunk is handed to the OS this often"),
+        Param("duration_s", 0.0, ge=0, doc="stop after this many seconds of wall time (0: never)"),
+        Param("launch_file", "", doc="metadata (default: the launcher's launch file)"),
+        Param("launch_args", {}, doc="metadata (default: the launcher's argument values)"),
+        Param("seeds", {}, doc="metadata (default: each launched node's seed parameter)"),
+    )
+
     def setup(self) -> None:
         load_all_message_types()
-        out, out_dir = self.param("out", ""), self.param("out_dir", "")
-        self.file_name = self.param("file_name", "run.mcap")
-        self.enabled = self.param("enabled", True)
-        self.pending_max = self.param("pending_max", 100_000)
-        self.only = [check_name(t) for t in self.param("topics", [])]
-        self.exclude = set(self.param("exclude", list(DEFAULT_EXCLUDE)))
-        self.flush_period_s = self.param("flush_period_s", 0.25)
-        self.duration_s = self.param("duration_s", 0.0)
-        self._writer_args = (self.param("compression", "zstd"), self.param("chunk_kib", 1024) * 1024)
-        self._meta_args = (self.param("launch_file", "") or _graph_launch_file(),
-                           self.param("launch_args", {}), self.param("seeds", {}))
+        out, out_dir = self.param("out"), self.param("out_dir")
+        self.file_name = self.param("file_name")
+        self.pending_max = self.param("pending_max")
+        self.only = list(self.param("topics"))
+        self.exclude = set(self.param("exclude"))
+        self.flush_period_s = self.param("flush_period_s")
+        self.duration_s = self.param("duration_s")
+        self._writer_args = (self.param("compression"), self.param("chunk_kib") * 1024)
+        launch = self.config.launch
+        self._meta_args = (self.param("launch_file") or launch.get("file", "") or _graph_launch_file(),
+                           self.param("launch_args") or launch.get("args", {}),
+                           self.param("seeds") or launch.get("seeds", {}))
         self.writer: BagWriter | None = None
         # (frame, receipt time) held until /scene names the run folder
         self._pending: list[tuple[Frame, int]] | None = None
-        if not self.enabled:
-            self.log("recording is off (enabled: false)")
-            return
         if out or out_dir:
             self._open(out or os.path.join(out_dir, self.file_name))
         else:
@@ -166,9 +173,6 @@ class Recorder(Node):
 
     # ------------------------------------------------------------------ hot path
     def _dispatch(self, frames: list[bytes]) -> None:
-        if not self.enabled:
-            super()._dispatch(frames)
-            return
         try:
             f = split(frames)
         except FramingError:
@@ -271,8 +275,6 @@ class Recorder(Node):
                 "duplicates": self.rec_seq.duplicates, "topics": len(self._chan)}
 
     def on_stop(self) -> None:
-        if not self.enabled:
-            return
         self._halt.set()
         self._flusher.join(5)
         s = self.stats()

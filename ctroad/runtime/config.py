@@ -22,6 +22,7 @@ ENV_CLOCK = "CTROAD_CLOCK"
 ENV_WAIT_START = "CTROAD_WAIT_START"
 ENV_HWM = "CTROAD_HWM"
 ENV_LAUNCHER_PID = "CTROAD_LAUNCHER_PID"
+ENV_LAUNCH = "CTROAD_LAUNCH"
 
 
 class ConfigError(CtroadError):
@@ -40,6 +41,10 @@ class NodeConfig:
         clock_mode: "wall" or "lockstep".
         wait_for_start: hold timers until the launcher's Start (True under a launcher).
         hwm: socket high-water marks, messages.
+        launch: what the graph was launched with (empty outside a launcher):
+            ``{"file": path, "args": {name: value}, "seeds": {node: seed}}``, the
+            arguments' values after defaults and forwarding, and each node's ``seed``
+            parameter (for the recorder's metadata).
     """
 
     name: str
@@ -49,6 +54,7 @@ class NodeConfig:
     clock_mode: str = WALL
     wait_for_start: bool = False
     hwm: int = DEFAULT_HWM
+    launch: dict = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.clock_mode not in MODES:
@@ -61,6 +67,8 @@ class NodeConfig:
                ENV_WAIT_START: "1" if self.wait_for_start else "0", ENV_HWM: str(self.hwm)}
         if self.bus is not None:
             env[ENV_BUS] = self.bus.to_env()
+        if self.launch:
+            env[ENV_LAUNCH] = json.dumps(self.launch)
         return env
 
     @classmethod
@@ -76,10 +84,11 @@ class NodeConfig:
             params = json.loads(env.get(ENV_PARAMS, "{}"))
             remap = json.loads(env.get(ENV_REMAP, "{}"))
             hwm = int(env.get(ENV_HWM, DEFAULT_HWM))
+            launch = json.loads(env.get(ENV_LAUNCH, "{}"))
         except ValueError as exc:
             raise ConfigError(f"node {name}: malformed launcher variable: {exc}") from None
-        if not isinstance(params, dict) or not isinstance(remap, dict):
-            raise ConfigError(f"node {name}: {ENV_PARAMS} and {ENV_REMAP} must be JSON objects")
+        if not isinstance(params, dict) or not isinstance(remap, dict) or not isinstance(launch, dict):
+            raise ConfigError(f"node {name}: {ENV_PARAMS}, {ENV_REMAP} and {ENV_LAUNCH} must be JSON objects")
         if ENV_BUS in env:
             bus = BusAddress.from_env(env[ENV_BUS])
         else:
@@ -87,4 +96,4 @@ class NodeConfig:
             bus = find_graph().bus
         return cls(name=name, params=params, remap=remap, bus=bus,
                    clock_mode=env.get(ENV_CLOCK, WALL),
-                   wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm)
+                   wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm, launch=launch)

@@ -62,6 +62,9 @@ class Launcher:
         self.follow_ns = 0  # the outside clock's latest time (clock.follow), ns
         # Nodes whose readiness (and lockstep acks) the graph waits for.
         self.members = [n.name for n in spec.nodes if n.joins_bus]
+        # What every node is told the graph was launched with (the recorder writes it).
+        self.launch_info = {"file": spec.file, "args": spec.args,
+                            "seeds": {n.name: n.params["seed"] for n in spec.nodes if "seed" in n.params}}
 
     def log(self, text: str) -> None:
         with self.lock:
@@ -77,7 +80,8 @@ class Launcher:
         env = dict(os.environ)
         env.update(n.env)
         cfg = NodeConfig(name=n.name, params=n.params, remap=n.remap, bus=bus,
-                         clock_mode=self.spec.clock_mode, wait_for_start=True, hwm=self.spec.hwm)
+                         clock_mode=self.spec.clock_mode, wait_for_start=True, hwm=self.spec.hwm,
+                         launch=self.launch_info)
         env.update(cfg.to_env())
         env[ENV_LAUNCHER_PID] = str(os.getpid())
         env["PYTHONUNBUFFERED"] = "1"   # line-buffered output, so prefixes interleave cleanly
@@ -107,6 +111,8 @@ class Launcher:
         try:
             self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {address.pub} | {address.sub}, "
                      f"clock {spec.clock_mode}")
+            for why in spec.skipped:
+                self.log(f"not started: {why}")
             proxy.start()
             self.log(f"started bus (pid {proxy.pid})")
             bus.open()

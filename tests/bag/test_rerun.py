@@ -133,14 +133,14 @@ def test_rerun_of_a_log_without_a_run(tmp_path):
 
 
 def test_record_false_writes_no_log(launch, tmp_path):
-    """record:=false: the run happens, its folder holds no log (the recorder is a no-op)."""
+    """record:=false: the run happens, its folder holds no log (the recorder is not started)."""
     out = tmp_path / "run"
     lg = launch(LAUNCH_DIR / "scene_c.yaml", "clock:=lockstep", "video:=false", "live_fps:=0", "record:=false",
                 f"out:={out}")
     assert lg.proc.wait(120) == 0, lg.output()[-3000:]
     assert (out / "summary.json").is_file()
     assert not list(out.glob("*.mcap"))
-    assert "recording is off" in lg.output()
+    assert "not started: recorder (if: record is false)" in lg.output()
 
 
 def test_recorder_takes_its_folder_from_scene(tmp_path):

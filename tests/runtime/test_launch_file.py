@@ -1,6 +1,7 @@
 """Launch files: each kind of bad file gives its own clear error, and starts nothing."""
 from __future__ import annotations
 
+import re
 import textwrap
 
 import pytest
@@ -144,3 +145,78 @@ def test_help_everywhere(argv, runtime_env):
 def test_introspection_without_a_graph_is_a_clear_error(runtime_env):
     r = ctroad("node", "list", env=runtime_env)
     assert r.returncode == 2 and "no running graph found" in r.stderr
+
+
+# -- arguments that reach node parameters: checked before anything starts ----------------------
+
+@pytest.mark.parametrize("arg,expected", [
+    ("queue_size:=0", r"argument queue_size:=0: expected an integer >= 1"),
+    ("queue_size:=x", r"argument queue_size:='x': expected an integer >= 1"),
+    ("seed:=-1", r"argument seed:=-1: expected an integer >= 0"),
+    ("planner:=nope", r"argument planner:='nope': unknown planner 'nope'; known planners: .*ctroadmap"),
+    ("clock:=sometimes", r"clock\.mode: argument clock:='sometimes': expected wall or lockstep"),
+    ("params:=walk_speed=nan", r"argument params:='walk_speed=nan': parameter walk_speed: expected a finite number"),
+    ("scene:=Z", r"argument 'scene' cannot be given here: include\[0\] sets scene: 'C'"),
+])
+@pytest.mark.parametrize("check", [False, True])
+def test_a_bad_argument_exits_2_naming_it_and_starts_nothing(arg, expected, check, runtime_env):
+    r = ctroad("launch", *(["--check"] if check else []), str(LAUNCH_DIR / "scene_c.yaml"), arg, env=runtime_env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert re.search(expected, r.stderr), r.stderr
+    assert "[launch] started" not in r.stdout
+
+
+def test_the_scene_files_are_the_scene_launch_with_the_scene_chosen():
+    c = load_launch(LAUNCH_DIR / "scene_c.yaml", {"queue_size": 4, "record": False})
+    direct = load_launch(LAUNCH_DIR / "scene.yaml", {"scene": "C", "queue_size": 4, "record": False})
+    assert [(n.name, n.params) for n in c.nodes] == [(n.name, n.params) for n in direct.nodes]
+    assert c.args["scene"] == "C" and c.args["queue_size"] == 4
+    assert "recorder" not in [n.name for n in c.nodes] and c.clock_mode == "wall" and c.sigint_timeout_s == 180
+    interactive = load_launch(LAUNCH_DIR / "interactive.yaml", {"port": 0, "queue_size": 3})
+    names = [n.name for n in interactive.nodes]
+    assert "viewer" in names and "input" not in names and "recorder" not in names
+    pb = next(n for n in interactive.nodes if n.name == "playback")
+    assert pb.params["endless"] is True and pb.params["queue_size"] == 3
+    assert interactive.sigint_timeout_s == 15          # the including file's own setting wins
+
+
+def test_conditions_and_forwarding_includes(tmp_path):
+    write(tmp_path, "child.yaml", """\
+        args: {rate_hz: 100, with_relay: true}
+        clock: {mode: lockstep, tick_ns: 5}
+        nodes:
+          - name: sink
+            module: ctroad.nodes.demo_sink
+          - name: relay
+            if: $(arg with_relay)
+            module: ctroad.nodes.demo_relay
+          - name: source
+            module: ctroad.nodes.demo_source
+            params: {rate_hz: $(arg rate_hz)}
+    """)
+    top = write(tmp_path, "top.yaml", "include: [{file: child.yaml, forward: true}]\n")
+    spec = load_launch(top, {"rate_hz": 7, "with_relay": False})
+    assert [n.name for n in spec.nodes] == ["sink", "source"] and spec.skipped == ["relay (if: with_relay is false)"]
+    assert spec.nodes[1].params["rate_hz"] == 7 and spec.clock_mode == "lockstep"
+    assert spec.args == {"rate_hz": 7, "with_relay": False}
+    with pytest.raises(LaunchError, match=r"unknown argument 'rate' \(declared: none; taken by its includes: rate_hz"):
+        load_launch(top, {"rate": 7})
+    bad = write(tmp_path, "bad.yaml", "nodes:\n" + SINK + "    unless: maybe\n")
+    with pytest.raises(LaunchError, match=r"nodes\[0\]\.unless: expected true or false, got 'maybe'"):
+        load_launch(bad)
+
+
+def test_a_node_parameter_is_checked_against_its_declaration(tmp_path):
+    value = write(tmp_path, "value.yaml", """\
+        nodes:
+          - name: playback
+            module: ctroad.nodes.playback
+            params: {scene: A, queue_size: 0}
+    """)
+    with pytest.raises(LaunchError, match=r"value\.yaml:4:36: node playback: parameter queue_size: expected an "
+                                          r"integer >= 1 and <= 1000, got 0"):
+        load_launch(value)
+    typo = write(tmp_path, "typo.yaml", "nodes:\n  - name: renderer\n    module: ctroad.nodes.renderer\n"
+                                        "    params: {widht: 3}\n")
+    with pytest.raises(LaunchError, match=r"node renderer: unknown parameter 'widht' \(declared: width, height"):
+        load_launch(typo)
