@@ -2,14 +2,15 @@
 
 The unit of work the paper counts is a *collision check*: one configuration of one
 group tested against the whole scene (and, for an arm, against the avatar's own
-torso, head and pelvis). :class:`CollisionChecker` counts exactly that, per group.
+torso, shoulders, neck and head). :class:`CollisionChecker` counts exactly that, per
+group, however many configurations one call holds.
 
 Every query returns a *clearance*: a lower bound of the distance (m) between the
-group's shapes and the obstacles, capped at ``cap`` (distances beyond it are
-never needed). A clearance <= 0 is a collision. Far pairs are bounded cheaply
-(distance from a bounding sphere to the obstacle's bounding box) and only near
-pairs get an exact coal distance query; a lower bound is all a caller can rely
-on, and all the planner's motion check needs.
+group's shapes and the obstacles. Configurations are checked in batches by the
+compiled kernels of :mod:`ctroad.collision.batched` (sphere covers and box bounds);
+every (shape, obstacle) pair whose bound is below ``exact_below`` gets coal's exact
+distance instead, so a clearance is exact wherever it is near the planner's margin
+and a conservative bound elsewhere. A clearance <= 0 is a collision.
 """
 from __future__ import annotations
 
@@ -21,6 +22,7 @@ import numpy as np
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.collision.batched import Body, Bounds, Obstacles, bounds
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Scene
 
@@ -30,6 +32,9 @@ from ctroad.scene.model import Scene
 # for the global planner, not a body part.
 SELF_TARGET_GROUPS = ("waist",)
 NOT_A_BODY_PART = frozenset({"stride"})
+#: Pairs nearer than this by their bound get coal's exact distance (m); at least the
+#: planner's margin, so a free / colliding verdict is the exact one.
+EXACT_BELOW = 0.03
 
 
 @dataclass(frozen=True)
@@ -39,36 +44,68 @@ class Contact:
     distance: float
 
 
+@dataclass(frozen=True)
+class ObstacleSubset:
+    """Some of the scene's obstacles: their indices in the scene, and their arrays."""
+
+    index: np.ndarray
+    obstacles: Obstacles
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+
+@dataclass
+class Units:
+    """N configurations' distance bounds for the exact motion check, unit by unit (a
+    cover sphere or a body box against an obstacle): d (N, U) the bounds, n (N, U, 3)
+    the directions from the obstacle to the body part (zero: none), pair (U,) the
+    (shape, obstacle) pair of each unit, numbered shape * O + obstacle, and the
+    configurations' clearances (N,). Where coal gave a pair's exact distance, its units
+    carry that distance and coal's direction (the tighter bound)."""
+
+    d: np.ndarray
+    n: np.ndarray
+    pair: np.ndarray
+    clearance: np.ndarray
+    n_pairs: int
+
+
 class CollisionChecker:
     """Clearance queries for one skeleton in one scene.
 
-    Attributes ``checks`` (Counter by group) and ``guard_checks`` count work.
-    """
+    Attributes ``checks`` and ``self_checks`` (Counters by group) and
+    ``guard_checks`` count work."""
 
-    def __init__(self, skeleton: Skeleton, scene: Scene, *, cap: float = 0.5):
+    def __init__(self, skeleton: Skeleton, scene: Scene, *, cap: float = 0.5, exact_below: float = EXACT_BELOW):
         self.skeleton = skeleton
         self.scene = scene
         self.kin = Kinematics(skeleton)
         self.cap = float(cap)
+        self.exact_below = float(exact_below)
         self.checks: Counter[str] = Counter()
         self.self_checks: Counter[str] = Counter()
         self.guard_checks = 0
+        self.obstacles = Obstacles.of_scene(scene.obstacles)
         self._ob_geom = [obstacle_geometry(o) for o in scene.obstacles]
         self._ob_tf = [transform(o.pose) for o in scene.obstacles]
-        self._ob_mesh = [o.kind == "mesh" for o in scene.obstacles]
-        boxes = [o.aabb() for o in scene.obstacles]
-        self._ob_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
-        self._ob_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+        self._ob_mesh = np.array([o.kind == "mesh" for o in scene.obstacles], bool)
         self._geom = {name: shape_geometry(s) for name, s in skeleton.shapes.items()}
-        self._bound = {name: s.bound_radius for name, s in skeleton.shapes.items()}
         self._group_shapes = {g: self.kin.group_shape_names(g) for g in skeleton.groups}
+        self.bodies = {g: Body.of_group(skeleton, g, self._group_shapes[g]) for g in skeleton.groups}
+        self._self_targets = self._waist_frame_shapes()
         self._self_pairs = {g: self._pairs_for(g) for g in skeleton.groups}
-        self._body_in_waist = self._waist_frame_shapes()
+        self._self_obstacles = {g: self._self_obstacles_for(g) for g in skeleton.groups}
+        body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
+        self._whole = Body.whole(skeleton, body_shapes)
+        root_names = tuple(self._group_shapes["root"]) + ("torso",)
+        self._footprint = Body.whole(skeleton, root_names)
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()
         self._tf_b = coal.Transform3s()
 
+    # -- set-up -------------------------------------------------------------------------------
     def _pairs_for(self, group: str) -> list[tuple[int, str]]:
         """(index of own shape, other shape) pairs a group is self-checked against."""
         if group not in ("hl", "hr"):
@@ -87,111 +124,164 @@ class CollisionChecker:
         frame = np.linalg.inv(world[self.kin.group_parent_joint("hl")][0])
         return {s: frame @ world[self.skeleton.shapes[s].joint][0] @ self.skeleton.shapes[s].local for s in names}
 
-    # -- the planner's queries ------------------------------------------------------------
-    def env_clearance(self, group: str, shapes_world: np.ndarray) -> np.ndarray:
-        """Clearances (m) of n configurations of one group from the scene: (n, S, 4, 4)
+    def _self_obstacles_for(self, group: str) -> tuple[Obstacles, np.ndarray]:
+        """The self targets of `group` as obstacles in its base frame, and a mask
+        (S, T) of the (own shape, target) pairs that are checked."""
+        targets = sorted({t for _, t in self._self_pairs[group]})
+        obs = Obstacles.of_shapes([self.skeleton.shapes[t] for t in targets], [self._self_targets[t] for t in targets])
+        mask = np.zeros((len(self._group_shapes[group]), len(targets)), bool)
+        for i, t in self._self_pairs[group]:
+            mask[i, targets.index(t)] = True
+        return obs, mask
+
+    def warm_up(self) -> None:
+        """Run every compiled kernel once on a tiny input, so that loading them (a few
+        seconds on a small machine, the first time in a process) happens now and not in
+        the first planning call. Counts nothing."""
+        q = np.zeros((1, len(self.skeleton.dof_index)))
+        checks, self_checks, guard = Counter(self.checks), Counter(self.self_checks), self.guard_checks
+        for group in ("waist", "hl"):
+            world = self.group_world(group, np.zeros((1, len(self.skeleton.groups[group]))))
+            self.env_units(group, world)
+            self.self_clearance(group, np.zeros((1, len(self.skeleton.groups[group]))))
+        self.contacts(q[0])
+        from ctroad.collision import kernels
+        one = np.zeros((1, 1))
+        kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
+                               np.zeros(1), np.zeros(1), np.zeros(1, np.int64), 1, np.zeros(1, bool))
+        self.checks, self.self_checks, self.guard_checks = checks, self_checks, guard
+
+    # -- kinematics -----------------------------------------------------------------------------
+    def group_world(self, group: str, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """World transforms (N, S, 4, 4) of a group's shapes for (N, dof) values on
+        (N, 4, 4) base frames (:meth:`Kinematics.group_base`; default the world)."""
+        return self.bodies[group].world(values, base)
+
+    def near_obstacles(self, lo: np.ndarray, hi: np.ndarray) -> "ObstacleSubset":
+        """The obstacles within `cap` of the box lo..hi (3,): the only ones a body inside
+        that box can come within `cap` of."""
+        index = self.obstacles.near(np.asarray(lo) - self.cap, np.asarray(hi) + self.cap)
+        return ObstacleSubset(index, self.obstacles.take(index))
+
+    # -- the planner's queries ------------------------------------------------------------------
+    def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None
+                      ) -> np.ndarray:
+        """Clearances (m) of N configurations of one group from the scene: (N, S, 4, 4)
         world transforms of the group's shapes (:meth:`Kinematics.group_shape_names`
-        order) -> (n,). Counts n collision checks for the group."""
+        order) -> (N,); `obstacles`: those that can matter (default all). Counts N
+        collision checks for the group."""
         self.checks[group] += shapes_world.shape[0]
-        return self._env_clearance(self._group_shapes[group], shapes_world)
+        obs = self.obstacles if obstacles is None else obstacles.obstacles
+        b = bounds(self.bodies[group], shapes_world, obs)
+        return self._refined(group, shapes_world, obstacles, b)[0]
 
-    def self_clearance(self, group: str, shapes_local: np.ndarray) -> np.ndarray:
-        """Clearances (m) of n arm configurations from the avatar's own torso, shoulders,
-        neck and head: (n, S, 4, 4) shapes relative to the group's base (the waist
-        joint's frame) -> (n,). Depends on the arm's DOFs only, so callers cache it.
-        Counts n self checks."""
-        n = shapes_local.shape[0]
-        out = np.full(n, self.cap)
-        pairs = self._self_pairs[group]
-        if not pairs:
-            return out
+    def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
+        """Like :meth:`env_clearance`, with the configurations' units for the exact
+        motion check. Counts N checks."""
+        self.checks[group] += shapes_world.shape[0]
+        body = self.bodies[group]
+        obs = self.obstacles if obstacles is None else obstacles.obstacles
+        b = bounds(body, shapes_world, obs, units=True)
+        clearance, exact = self._refined(group, shapes_world, obstacles, b)
+        o, n = len(obs), shapes_world.shape[0]
+        pair = np.concatenate([(body.sphere_shape[:, None] * o + np.arange(o)[None, :]).ravel(),
+                               (body.box_shape[:, None] * o + np.arange(o)[None, :]).ravel()])
+        d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
+        nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
+        for i, pairs in exact.items():
+            for (s, k), (de, ne) in pairs.items():
+                mask = pair == s * o + k
+                d[i, mask] = de
+                nrm[i, mask] = ne
+        return Units(d, nrm, pair, clearance, body.n_shapes * o)
+
+    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds
+                 ) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
+        """The clearances with coal's exact distance for every pair nearer than
+        `exact_below`, and those exact pairs per configuration: {i: {(s, o): (d, n)}}
+        (o: position in `obstacles`; n zero for a mesh, which has no separating plane)."""
+        pair = b.pair
+        exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
+        near = np.argwhere(pair < self.exact_below)
+        if len(near):
+            names = self._group_shapes[group]
+            ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
+            pair = pair.copy()
+            res, req, tf = self._res, self._req, self._tf_a
+            for i, s, o in near:
+                k = int(ob_index[o])
+                transform(shapes_world[i, s], tf)
+                res.clear()
+                d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
+                normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                pair[i, s, o] = max(d, pair[i, s, o])
+                exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
+        if pair.shape[1] == 0 or pair.shape[2] == 0:
+            return np.full(pair.shape[0], self.cap), exact
+        return np.minimum(pair.min(axis=(1, 2)), self.cap), exact
+
+    def self_clearance(self, group: str, values: np.ndarray) -> np.ndarray:
+        """Clearances (m) of N arm configurations ((N, dof) values) from the avatar's own
+        torso, shoulders, neck and head. Depends on the arm's DOFs only, so callers
+        cache it. Counts N self checks."""
+        values = np.atleast_2d(values)
+        n = values.shape[0]
+        obs, mask = self._self_obstacles[group]
+        if not len(obs):
+            return np.full(n, self.cap)
         self.self_checks[group] += n
-        names = self._group_shapes[group]
-        res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-        for i in range(n):
-            best = self.cap
-            for j, other in pairs:
-                pw = self._body_in_waist[other]
-                if np.linalg.norm(shapes_local[i, j, :3, 3] - pw[:3, 3]) - self._bound[names[j]] - self._bound[other] >= best:
-                    continue
-                transform(shapes_local[i, j], ta)
-                transform(pw, tb)
+        local = self.bodies[group].world(values)
+        pair = bounds(self.bodies[group], local, obs).pair
+        pair = np.where(mask[None], pair, np.inf)
+        near = np.argwhere(pair < self.exact_below)
+        if len(near):
+            names = self._group_shapes[group]
+            res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
+            for i, s, t in near:
+                transform(local[i, s], ta)
+                transform(self._self_targets[obs.names[t]], tb)
                 res.clear()
-                d = coal.distance(self._geom[names[j]], ta, self._geom[other], tb, req, res)
-                if d < best:
-                    best = d
-            out[i] = best
-        return out
+                d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
+                pair[i, s, t] = max(d, pair[i, s, t])
+        return np.minimum(pair.min(axis=(1, 2)), self.cap)
 
-    def env_pairs(self, group: str, shapes_world: np.ndarray) -> tuple[np.ndarray, list[dict]]:
-        """Like :meth:`env_clearance`, with the near pairs of each configuration:
-        ``{(shape index, obstacle index): (distance, n)}`` where n (3,) is the unit
-        direction from the obstacle to the shape across their separating plane, or
-        None for a mesh obstacle (not convex: no such plane). Counts n checks."""
-        self.checks[group] += shapes_world.shape[0]
-        details: list[dict] = [dict() for _ in range(shapes_world.shape[0])]
-        return self._env_clearance(self._group_shapes[group], shapes_world, details), details
-
-    def _env_clearance(self, names: tuple[str, ...], world: np.ndarray, details: list[dict] | None = None) -> np.ndarray:
-        n, s = world.shape[:2]
-        out = np.full(n, self.cap)
-        if not len(self._ob_geom):
-            return out
-        centres = world[:, :, :3, 3]  # (n, S, 3)
-        radii = np.array([self._bound[name] for name in names])
-        gap = np.maximum(self._ob_lo - centres[:, :, None, :], 0) + np.maximum(centres[:, :, None, :] - self._ob_hi, 0)
-        lower = np.linalg.norm(gap, axis=-1) - radii[None, :, None]  # (n, S, O)
-        near = lower < self.cap
-        if not near.any():
-            return out
-        res, req, tf = self._res, self._req, self._tf_a
-        for i, j in zip(*np.nonzero(near.any(axis=2))):
-            transform(world[i, j], tf)
-            geom = self._geom[names[j]]
-            best = out[i]
-            for k in np.nonzero(near[i, j])[0]:
-                res.clear()
-                d = coal.distance(geom, tf, self._ob_geom[k], self._ob_tf[k], req, res)
-                if details is not None:
-                    normal = None if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
-                    details[i][(int(j), int(k))] = (float(d), normal)
-                if d < best:
-                    best = d
-            out[i] = best
-        return out
-
-    # -- the playback guard's query ------------------------------------------------------
+    # -- the playback guard's query ------------------------------------------------------------
     def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
-        configuration (D,). Exact for all near pairs; counts one guard check."""
+        configuration (D,). Exact for every pair that is near by its bound; counts one
+        guard check."""
         self.guard_checks += 1
         q = np.atleast_2d(np.asarray(q_full, dtype=float))
-        world = self.kin.shapes_world(q)
+        world = self._whole.world(q)                                   # (1, S, 4, 4)
+        names = self._whole.names
         found: list[Contact] = []
         res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-        for name, m in world.items():
-            if name in NOT_A_BODY_PART:
-                continue
-            transform(m[0], ta)
-            for k, ob in enumerate(self.scene.obstacles):
-                lo, hi = self._ob_lo[k], self._ob_hi[k]
-                c = m[0, :3, 3]
-                if np.linalg.norm(np.maximum(lo - c, 0) + np.maximum(c - hi, 0)) - self._bound[name] > margin:
-                    continue
+        if len(self.obstacles):
+            pair = bounds(self._whole, world, self.obstacles).pair[0]
+            for s, k in np.argwhere(pair <= margin):
+                transform(world[0, s], ta)
                 res.clear()
-                d = coal.distance(self._geom[name], ta, self._ob_geom[k], self._ob_tf[k], req, res)
+                d = coal.distance(self._geom[names[s]], ta, self._ob_geom[k], self._ob_tf[k], req, res)
                 if d <= margin:
-                    found.append(Contact(name, ob.name, float(d)))
+                    found.append(Contact(names[s], self.scene.obstacles[k].name, float(d)))
+        index = {n: i for i, n in enumerate(names)}
         for group in LOCAL_GROUPS:
-            names = self._group_shapes[group]
+            own = self._group_shapes[group]
             for j, other in self._self_pairs[group]:
-                transform(world[names[j]][0], ta)
-                transform(world[other][0], tb)
+                a, b = world[0, index[own[j]]], world[0, index[other]]
+                gap = np.linalg.norm(a[:3, 3] - b[:3, 3]) - self._bound(own[j]) - self._bound(other)
+                if gap > margin:
+                    continue
+                transform(a, ta)
+                transform(b, tb)
                 res.clear()
-                d = coal.distance(self._geom[names[j]], ta, self._geom[other], tb, req, res)
+                d = coal.distance(self._geom[own[j]], ta, self._geom[other], tb, req, res)
                 if d <= margin:
-                    found.append(Contact(names[j], f"self:{other}", float(d)))
+                    found.append(Contact(own[j], f"self:{other}", float(d)))
         return found
+
+    def _bound(self, shape: str) -> float:
+        return self.skeleton.shapes[shape].bound_radius
 
     def root_clear(self, poses: np.ndarray, *, margin: float) -> np.ndarray:
         """Footprint test for the global planner: (n, 3) root (x, z, yaw) with the waist
@@ -200,8 +290,22 @@ class CollisionChecker:
         poses = np.atleast_2d(poses)
         q = np.zeros((poses.shape[0], len(self.skeleton.dof_index)))
         q[:, self.skeleton.group_slice("root")] = poses
-        names = tuple(s for s in self._group_shapes["root"]) + ("torso",)
-        world_d = self.kin.shapes_world(q, names)
-        world = np.stack([world_d[s] for s in names], axis=1)
         self.checks["root"] += poses.shape[0]
-        return self._env_clearance(names, world) > margin
+        if not len(self.obstacles):
+            return np.ones(poses.shape[0], bool)
+        world = self._footprint.world(q)
+        pair = bounds(self._footprint, world, self.obstacles).pair
+        clear = pair.min(axis=(1, 2)) > margin
+        res, req, tf = self._res, self._req, self._tf_a
+        names = self._footprint.names
+        for i in np.nonzero(~clear)[0]:
+            # only pairs whose bound says "maybe": coal decides
+            ok = True
+            for s, k in np.argwhere(pair[i] <= margin):
+                transform(world[i, s], tf)
+                res.clear()
+                if coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res) <= margin:
+                    ok = False
+                    break
+            clear[i] = ok
+        return clear

@@ -2,15 +2,18 @@
 
 A local planner plans group ``x`` over key frames ``t_0 … t_n`` on top of what
 the groups above it already decided (the root path; for an arm, also the waist's
-key frames). :class:`SegmentContext` turns "is configuration q free at depth d"
-and "is the motion from q_a at d-1 to q_b at d free" into clearance queries.
+key frames). :class:`SegmentContext` turns "are these configurations free at these
+depths" and "are these motions between key frames free" into batched clearance
+queries (:class:`ctroad.collision.checker.CollisionChecker`), against only the
+obstacles the group can reach during the segment.
 
 The motion check is exact, not sampled: between two key frames playback
 interpolates every DOF linearly, so no point of the group moves further than
 ``B = sum_j L_j |dq_j|`` (``L_j``: the farthest any of the group's points can be
 from DOF j's joint). If the clearances at the two ends add up to more than B,
-every intermediate configuration is collision-free; otherwise the motion is
-bisected (one more check per midpoint) up to a depth limit.
+every intermediate configuration is collision-free; otherwise each (shape, obstacle)
+pair is certified across its separating planes, and what is left uncertified is
+bisected, all the midpoints of one level in one batch (a "rake"), up to a depth limit.
 """
 from __future__ import annotations
 
@@ -18,33 +21,59 @@ import numpy as np
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton
+from ctroad.collision import kernels
+from ctroad.collision.batched import Body
 from ctroad.collision.checker import CollisionChecker
+
+#: Slack (m) added to the region a group can reach over a segment, for the arcs the
+#: base frame follows between key frames when the root turns.
+_REACH_SLACK = 0.05
 
 
 def lipschitz(skeleton: Skeleton, group: str) -> np.ndarray:
-    """(D,) bound on how far (m) a point of `group`'s shapes moves per unit of each DOF."""
+    """(D,) bound on how far (m) a point of `group`'s shapes, or of the primitives that
+    bound them (their sphere covers and enclosing spheres), moves per unit of each DOF."""
     joints = skeleton.joints
-    shapes = [skeleton.shapes[s] for s in skeleton.group_shapes(group)]
+    names = skeleton.group_shapes(group)
+    reach_of = dict(zip(names, Body.of_group(skeleton, group, names).reach()))
     out = np.zeros(len(skeleton.dof_index))
 
     def chain(joint: str) -> list[str]:
-        names = []
+        found = []
         while joint is not None:
-            names.append(joint)
+            found.append(joint)
             joint = joints[joint].parent
-        return names
+        return found
 
-    for shape in shapes:
-        path = chain(shape.joint)  # shape's joint up to the root
-        reach = float(np.linalg.norm(shape.local[:3, 3])) + shape.bound_radius
+    for name in names:
+        shape = skeleton.shapes[name]
+        reach = float(np.linalg.norm(shape.local[:3, 3])) + max(shape.bound_radius, reach_of[name])
         # walk up: reach from each ancestor's origin = offsets below it + the shape
-        for name in path:
-            for dof in joints[name].dofs:
+        for joint in chain(shape.joint):
+            for dof in joints[joint].dofs:
                 i = skeleton.dof_index[dof]
                 lj = 1.0 if skeleton.dofs[dof].kind == "translation" else reach
                 out[i] = max(out[i], lj)
-            reach += float(np.linalg.norm(joints[name].offset))
+            reach += float(np.linalg.norm(joints[joint].offset))
     return out
+
+
+def group_reach(skeleton: Skeleton, group: str) -> float:
+    """How far (m) any point of the group's bounding primitives can be from the origin
+    of the frame the group hangs from, whatever its configuration."""
+    joints = skeleton.joints
+    names = skeleton.group_shapes(group)
+    reach_of = dict(zip(names, Body.of_group(skeleton, group, names).reach()))
+    best = 0.0
+    for name in names:
+        shape = skeleton.shapes[name]
+        r = float(np.linalg.norm(shape.local[:3, 3])) + max(shape.bound_radius, reach_of[name])
+        joint = shape.joint
+        while joint is not None and skeleton.joint_group.get(joint) == group:
+            r += float(np.linalg.norm(joints[joint].offset))
+            joint = joints[joint].parent
+        best = max(best, r)
+    return best
 
 
 class ClearanceCache:
@@ -67,8 +96,11 @@ class ClearanceCache:
         self.env_edges: dict[tuple[bytes, ...], bool] = {}
         self.hits = 0
 
+    def size(self) -> int:
+        return len(self.self_nodes) + len(self.self_edges) + len(self.env_nodes) + len(self.env_edges)
+
     def trim(self) -> None:
-        if len(self.self_nodes) + len(self.self_edges) + len(self.env_nodes) + len(self.env_edges) > self.limit:
+        if self.size() > self.limit:
             for table in (self.self_nodes, self.self_edges, self.env_nodes, self.env_edges):
                 table.clear()
 
@@ -81,62 +113,84 @@ class SegmentContext:
     """
 
     def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
-                 lipschitz_env: np.ndarray, lipschitz_self: np.ndarray,
+                 lipschitz_env: np.ndarray, lipschitz_self: np.ndarray, reach: float | None = None,
                  cache: ClearanceCache | None = None):
         self.checker = checker
         self.kin: Kinematics = checker.kin
         self.group = group
         self.parents = np.asarray(parents, dtype=float)
         self.sl = checker.skeleton.group_slice(group)
-        self._base = self.kin.group_base(group, self.parents)  # (n+1, 4, 4)
+        self._base = np.ascontiguousarray(self.kin.group_base(group, self.parents))  # (n+1, 4, 4)
         self._has_self = bool(checker._self_pairs.get(group))
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
+        self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
+        self._unit_pair = np.zeros(0, np.int64)
         self._base_key = [b.tobytes() for b in self._base]
         self._l_env = lipschitz_env.copy()
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
         self._l_env[self._xz] = 0.0
+        # Only what the group can reach during the segment can matter.
+        centres = self._base[:, :3, 3]
+        pad = (group_reach(checker.skeleton, group) if reach is None else reach) + _REACH_SLACK
+        self.obstacles = checker.near_obstacles(centres.min(axis=0) - pad, centres.max(axis=0) + pad)
+        self._n_pairs = len(checker.bodies[group].names) * len(self.obstacles)
 
     @property
     def depth(self) -> int:
         return len(self.parents) - 1
 
+    @property
+    def checks_self(self) -> bool:
+        """Whether the group is checked against the avatar's own body (an arm)."""
+        return self._has_self
+
     # -- configurations ------------------------------------------------------------------
     def clearance(self, depth: int, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(m, dof) group configurations at key frame `depth` -> (env (m,), self (m,)).
-        Counts m collision checks (self-collision is cached per configuration)."""
-        configs = np.atleast_2d(configs)
-        bk = self._base_key[depth]
-        keys = [(bk, c.tobytes()) for c in configs]
+        Counts one collision check per configuration not known yet."""
+        configs = np.atleast_2d(np.asarray(configs, dtype=float))
+        return self.clearance_many(np.full(len(configs), depth, dtype=np.int64), configs)
+
+    def clearance_many(self, depths: np.ndarray, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Configurations (m, dof) each at its own key frame depths (m,) -> (env, self),
+        in one batch. Counts one collision check per configuration not known yet."""
+        configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
         table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
+        keys = [(self._base_key[d], c.tobytes()) for d, c in zip(depths, configs)]
         todo = [i for i, k in enumerate(keys) if k not in table]
         self._cache.hits += len(keys) - len(todo)
-        local = self.kin.group_shapes_local(self.group, configs)
         if todo:
-            values, pairs = self.checker.env_pairs(self.group, self._base[depth][None, None] @ local[todo])
-            for i, v, pr in zip(todo, values, pairs):
-                table[keys[i]] = (float(v), pr)
+            idx = np.array(todo)
+            world = self.checker.group_world(self.group, configs[idx], self._base[np.asarray(depths)[idx]])
+            values = self.checker.env_clearance(self.group, world, self.obstacles)
+            for i, v in zip(todo, values):
+                table[keys[i]] = float(v)
             self._cache.trim()
-        env = np.array([table[k][0] for k in keys])
-        return env, self._self_clearance(configs, local)
+        env = np.array([table[k] for k in keys])
+        return env, self._self_clearance(configs)
 
     def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(m, dof) group configurations at fractional key-frame position `s` in [0, n]
         -> (env (m,), self (m,)) clearances (m). The parents are interpolated linearly
         between key frames ceil(s)-1 and ceil(s), as playback does. For planners in
         continuous time; counts m collision checks; env results are not memoised."""
-        configs = np.atleast_2d(np.asarray(configs, dtype=float))
-        d = min(max(int(np.ceil(s)), 1), self.depth)
-        f = float(s) - (d - 1)
-        p = (1 - f) * self.parents[d - 1] + f * self.parents[d]
-        base = self.kin.group_base(self.group, p[None, :])[0]
-        local = self.kin.group_shapes_local(self.group, configs)
-        env = self.checker.env_clearance(self.group, base[None, None] @ local)
-        return env, self._self_clearance(configs, local)
+        configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
+        base = self._base_at(np.array([float(s)]))
+        world = self.checker.group_world(self.group, configs, np.repeat(base, len(configs), axis=0))
+        env = self.checker.env_clearance(self.group, world, self.obstacles)
+        return env, self._self_clearance(configs)
 
-    def _self_clearance(self, configs: np.ndarray, local: np.ndarray) -> np.ndarray:
+    def _base_at(self, s: np.ndarray) -> np.ndarray:
+        """Base frames (m, 4, 4) at fractional key-frame positions s (m,)."""
+        d = np.clip(np.ceil(s).astype(int), 1, self.depth)
+        f = (s - (d - 1))[:, None]
+        p = (1 - f) * self.parents[d - 1] + f * self.parents[d]
+        return np.ascontiguousarray(self.kin.group_base(self.group, p))
+
+    def _self_clearance(self, configs: np.ndarray) -> np.ndarray:
         out = np.full(len(configs), self.checker.cap)
         if not self._has_self:
             return out
@@ -144,7 +198,7 @@ class SegmentContext:
         keys = [c.tobytes() for c in configs]
         todo = [i for i, k in enumerate(keys) if k not in nodes]
         if todo:
-            values = self.checker.self_clearance(self.group, local[todo])
+            values = self.checker.self_clearance(self.group, configs[todo])
             for i, v in zip(todo, values):
                 nodes[keys[i]] = float(v)
         for i, k in enumerate(keys):
@@ -169,96 +223,157 @@ class SegmentContext:
     def _self_bound(self, qa: np.ndarray, qb: np.ndarray) -> float:
         return float(np.abs(qb - qa) @ self._l_self[self.sl])
 
-    def _pairs_at_key(self, depth: int, q: np.ndarray) -> tuple[float, dict]:
-        table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
-        key = (self._base_key[depth], q.tobytes())
-        if key not in table:
-            self.clearance(depth, q[None, :])
-        return table[key]
+    def bound_matrix(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds of :meth:`motion_bounds` for every motion from a configuration of
+        qa (k1, dof) at key frame depth-1 to one of qb (k2, dof) at depth: (k1, k2) each."""
+        step = np.abs(qb[None, :, :] - qa[:, None, :])                   # (k1, k2, dof)
+        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq[self.sl] = 0.0
+        dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
+        fixed = float(np.hypot(dx, dz) + dq @ self._l_env)
+        return fixed + step @ self._l_env[self.sl], step @ self._l_self[self.sl]
 
     def motion_free(self, depth: int, qa: np.ndarray, qb: np.ndarray, ca: tuple[float, float],
                     cb: tuple[float, float], max_depth: int) -> bool:
         """Is the interpolated motion from qa (key frame depth-1, clearances ca) to qb
-        (key frame depth, clearances cb) collision-free at every instant?
+        (key frame depth, clearances cb) collision-free at every instant?"""
+        return self.motions_free([(depth, qa, qb, ca, cb)], max_depth)[0]
 
-        Against the scene, pair by pair: a body shape and a convex obstacle at
-        distance d are split by a plane with normal n; over the motion the root's
-        translation t moves every point by exactly s·t and the rotations by at most
-        s·B_rot, so their separation stays above d + s (t·n - B_rot). Where the two
-        ends' bounds do not cover the whole motion, it is bisected."""
+    def motions_free(self, motions: list[tuple[int, np.ndarray, np.ndarray, tuple[float, float], tuple[float, float]]],
+                     max_depth: int) -> list[bool]:
+        """Several motions (depth, qa, qb, ca, cb) at once: against the scene and against
+        the avatar's own body, every level of bisection of all of them is one batch."""
         cache = self._cache
-        qa_key, qb_key = qa.tobytes(), qb.tobytes()
-        env_key = (self._base_key[depth - 1], self._base_key[depth], qa_key, qb_key)
-        ok = cache.env_edges.get(env_key) if cache.memoize_env else None
-        if ok is None:
-            translation, rotation = self._env_motion(depth, qa, qb)
-            a = self._pairs_at_key(depth - 1, qa)
-            b = self._pairs_at_key(depth, qb)
-            ok = self._certify_env(depth, qa, qb, 0.0, 1.0, a, b, translation, rotation, max_depth)
-            if cache.memoize_env:
-                cache.env_edges[env_key] = ok
-        else:
-            cache.hits += 1
-        if not ok:
-            return False
-        if not self._has_self or ca[1] + cb[1] > self._self_bound(qa, qb):
-            return True
-        key = (qa_key, qb_key)
-        ok = cache.self_edges.get(key)
-        if ok is None:
-            ok = self._certify_self(qa, qb, ca[1], cb[1], self._self_bound(qa, qb), max_depth)
-            cache.self_edges[key] = ok
-            cache.trim()
-        return ok
+        out: list[bool | None] = [None] * len(motions)
+        todo = []
+        for i, (depth, qa, qb, ca, cb) in enumerate(motions):
+            key = (self._base_key[depth - 1], self._base_key[depth], qa.tobytes(), qb.tobytes())
+            ok = cache.env_edges.get(key) if cache.memoize_env else None
+            if ok is None:
+                translation, rotation = self._env_motion(depth, qa, qb)
+                if ca[0] <= 0 or cb[0] <= 0:
+                    ok = False
+                elif ca[0] + cb[0] > float(np.linalg.norm(translation)) + rotation:
+                    ok = True   # the two ends' clearances cover the whole motion
+                else:
+                    todo.append((i, key, depth, qa, qb, translation, rotation))
+                    continue
+            else:
+                cache.hits += 1
+            out[i] = ok
+        if todo:
+            for (i, key, *_), ok in zip(todo, self._certify_env(todo, max_depth)):
+                out[i] = ok
+                if cache.memoize_env:
+                    cache.env_edges[key] = ok
+        if self._has_self:
+            own = []
+            for i, (depth, qa, qb, ca, cb) in enumerate(motions):
+                if not out[i] or ca[1] + cb[1] > self._self_bound(qa, qb):
+                    continue
+                key = (qa.tobytes(), qb.tobytes())
+                ok = cache.self_edges.get(key)
+                if ok is None:
+                    own.append((i, key, qa, qb, ca[1], cb[1]))
+                else:
+                    out[i] = ok
+            if own:
+                for (i, key, *_), ok in zip(own, self._certify_self(own, max_depth)):
+                    out[i] = ok
+                    cache.self_edges[key] = ok
+                cache.trim()
+        return [bool(v) for v in out]
 
-    def _pairs_safe(self, a: tuple[float, dict], b: tuple[float, dict], t: np.ndarray, rot: float) -> bool:
-        (ma, pa), (mb, pb) = a, b
-        if ma <= 0 or mb <= 0:
-            return False
-        iso = float(np.linalg.norm(t)) + rot
-        if ma + mb > iso:
-            return True
-        cap = self.checker.cap
-        if 2 * cap <= iso:
-            return False  # pairs beyond the cap at both ends are not certain either
-        for key in pa.keys() | pb.keys():
-            da, na = pa.get(key, (cap, None))
-            db, nb = pb.get(key, (cap, None))
-            if da <= 0 or db <= 0:
-                return False
-            ka = rot - float(t @ na) if na is not None else iso
-            kb = rot + float(t @ nb) if nb is not None else iso
-            if ka <= 0 or kb <= 0:
-                continue  # seen from that end the separation never shrinks
-            if da / ka + db / kb <= 1.0:
-                return False
-        return True
+    def units(self, depths: np.ndarray, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The unit bounds of configurations qs (m, dof) at key frames `depths` (m,):
+        (d (m, U), n (m, U, 3), clearance (m,)); kept for the call, counted as checks
+        the first time."""
+        keys = [(self._base_key[d], q.tobytes()) for d, q in zip(depths, qs)]
+        todo = [i for i, k in enumerate(keys) if k not in self._units]
+        if todo:
+            idx = np.array(todo)
+            world = self.checker.group_world(self.group, qs[idx], self._base[np.asarray(depths)[idx]])
+            u = self.checker.env_units(self.group, world, self.obstacles)
+            for j, i in enumerate(todo):
+                self._units[keys[i]] = (u.d[j], u.n[j], float(u.clearance[j]))
+            self._unit_pair = u.pair
+        rows = [self._units[k] for k in keys]
+        return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
 
-    def _certify_env(self, depth, qa, qb, s0, s1, a, b, t, rot, levels) -> bool:
-        if self._pairs_safe(a, b, t, rot):
-            return True
-        if levels == 0 or a[0] <= 0 or b[0] <= 0:
-            return False
-        sm = (s0 + s1) / 2
-        qm = (qa + qb) / 2
-        p = (1 - sm) * self.parents[depth - 1] + sm * self.parents[depth]
-        base = self.kin.group_base(self.group, p[None, :])[0]
-        local = self.kin.group_shapes_local(self.group, qm[None, :])
-        values, pairs = self.checker.env_pairs(self.group, base[None, None] @ local)
-        m = (float(values[0]), pairs[0])
-        if m[0] <= 0:
-            return False
-        return (self._certify_env(depth, qa, qm, s0, sm, a, m, t / 2, rot / 2, levels - 1)
-                and self._certify_env(depth, qm, qb, sm, s1, m, b, t / 2, rot / 2, levels - 1))
+    def _certify_env(self, motions: list, max_depth: int) -> list[bool]:
+        """Bisect, level by level, the motions whose ends do not certify them; each level's
+        midpoints (of every motion still open) are one batched query, and each level's
+        intervals are certified in one kernel call."""
+        n = len(motions)
+        depth = np.array([m[2] for m in motions])
+        qa = np.array([m[3] for m in motions])
+        qb = np.array([m[4] for m in motions])
+        t = np.array([m[5] for m in motions])
+        rot = np.array([m[6] for m in motions], float)
+        da, na, _ = self.units(depth - 1, qa)
+        db, nb, _ = self.units(depth, qb)
+        # the open intervals: which motion, where (s0, s1 in [0, 1]), their ends and units
+        which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
+        verdict = np.ones(n, bool)
+        for level in range(max_depth + 1):
+            safe = np.empty(len(which), bool)
+            kernels.intervals_safe(da, na, db, nb, t[:, 0].copy(), t[:, 1].copy(), t[:, 2].copy(), rot,
+                                   self._unit_pair, self._n_pairs, safe)
+            open_ = ~safe
+            if not open_.any():
+                break
+            if level == max_depth:
+                verdict[which[open_]] = False
+                break
+            which, s0, s1 = which[open_], s0[open_], s1[open_]
+            qa, qb, t, rot = qa[open_], qb[open_], t[open_] / 2, rot[open_] / 2
+            da, na, db, nb = da[open_], na[open_], db[open_], nb[open_]
+            # the midpoints of every open interval, in one batch
+            sm = (s0 + s1) / 2
+            qm = (qa + qb) / 2
+            world = self.checker.group_world(self.group, qm, self._base_at(depth[which] - 1 + sm))
+            u = self.checker.env_units(self.group, world, self.obstacles)
+            hit = u.clearance <= 0
+            verdict[which[hit]] = False
+            alive = ~hit & verdict[which]
+            # each open interval becomes its two halves
+            which = np.concatenate([which[alive], which[alive]])
+            s0, s1 = np.concatenate([s0[alive], sm[alive]]), np.concatenate([sm[alive], s1[alive]])
+            qa, qb = np.concatenate([qa[alive], qm[alive]]), np.concatenate([qm[alive], qb[alive]])
+            da, db = np.concatenate([da[alive], u.d[alive]]), np.concatenate([u.d[alive], db[alive]])
+            na, nb = np.concatenate([na[alive], u.n[alive]]), np.concatenate([u.n[alive], nb[alive]])
+            t, rot = np.concatenate([t[alive], t[alive]]), np.concatenate([rot[alive], rot[alive]])
+            if not len(which):
+                break
+        return verdict.tolist()
 
-    def _certify_self(self, qa, qb, ca, cb, bound, levels) -> bool:
-        if ca + cb > bound:
-            return True
-        if levels == 0 or ca <= 0 or cb <= 0:
-            return False
-        qm = (qa + qb) / 2
-        cm = float(self._self_clearance(qm[None, :], self.kin.group_shapes_local(self.group, qm[None, :]))[0])
-        if cm <= 0:
-            return False
-        return (self._certify_self(qa, qm, ca, cm, bound / 2, levels - 1)
-                and self._certify_self(qm, qb, cm, cb, bound / 2, levels - 1))
+    def _certify_self(self, motions: list, max_depth: int) -> list[bool]:
+        """The same, against the avatar's own body, with the Lipschitz bound of the arm's
+        own DOFs (the torso does not move relative to the arm's base)."""
+        n = len(motions)
+        qa = np.array([m[2] for m in motions])
+        qb = np.array([m[3] for m in motions])
+        ca = np.array([m[4] for m in motions])
+        cb = np.array([m[5] for m in motions])
+        bound = np.abs(qb - qa) @ self._l_self[self.sl]
+        which = np.arange(n)
+        verdict = np.ones(n, bool)
+        for level in range(max_depth + 1):
+            open_ = ~((ca + cb > bound) & (ca > 0) & (cb > 0))
+            if not open_.any():
+                break
+            if level == max_depth:
+                verdict[which[open_]] = False
+                break
+            which, qa, qb, ca, cb, bound = which[open_], qa[open_], qb[open_], ca[open_], cb[open_], bound[open_] / 2
+            qm = (qa + qb) / 2
+            cm = self._self_clearance(qm)
+            verdict[which[cm <= 0]] = False
+            alive = (cm > 0) & verdict[which]
+            which = np.concatenate([which[alive], which[alive]])
+            qa, qb = np.concatenate([qa[alive], qm[alive]]), np.concatenate([qm[alive], qb[alive]])
+            ca, cb = np.concatenate([ca[alive], cm[alive]]), np.concatenate([cm[alive], cb[alive]])
+            bound = np.concatenate([bound[alive], bound[alive]])
+            if not len(which):
+                break
+        return verdict.tolist()

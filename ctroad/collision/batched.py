@@ -1,0 +1,281 @@
+"""Batched clearance bounds: many configurations of a body group against many
+obstacles in one compiled call (the VAMP idea: see :mod:`ctroad.collision.kernels`).
+
+A group's body shapes become primitives (:class:`Body`): a capsule or a sphere is
+covered by spheres on its axis (a conservative cover: every point of the shape is in
+some sphere, and no sphere reaches more than ``tolerance`` beyond the shape), a box
+stays a box (spheres cover boxes badly: a 1 cm cover of the torso would take ~1,400
+of them; the separating-axis bound is a lower bound too). Obstacles are boxes,
+cylinders, capsules, spheres, or meshes bounded by their boxes (:class:`Obstacles`).
+
+:func:`bounds` gives, for N configurations, a lower bound of each (shape, obstacle)
+distance and, with ``units``, the bound and separating direction of every primitive
+pair, which the exact motion check uses. Every value is a lower bound of the true
+distance, so a clearance taken from them never claims more room than there is; the
+collision checker asks coal for the exact distance of the pairs that are near, so
+verdicts near the margin are exact.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ctroad.avatar.skeleton import Shape, Skeleton
+from ctroad.collision import kernels
+
+#: Default reach of a sphere cover beyond the capsule it covers (m).
+COVER_TOLERANCE = 0.003
+_KIND = {"box": kernels.BOX, "cylinder": kernels.CYLINDER, "capsule": kernels.CAPSULE, "sphere": kernels.SPHERE,
+         "mesh": kernels.MESH}
+
+
+def capsule_spheres(radius: float, length: float, tolerance: float = COVER_TOLERANCE
+                    ) -> tuple[np.ndarray, float]:
+    """Sphere centres (k, 3) on the z axis from -length/2 to length/2 and their common
+    radius R, so that the spheres contain the capsule and R - radius <= tolerance."""
+    half_gap = np.sqrt((radius + tolerance) ** 2 - radius ** 2)   # a sphere of R covers the slab |z| <= half_gap
+    k = max(2, int(np.ceil(length / (2 * half_gap))) + 1)
+    z = np.linspace(-length / 2, length / 2, k)
+    step = length / (k - 1)
+    return np.column_stack([np.zeros(k), np.zeros(k), z]), float(np.sqrt(radius ** 2 + (step / 2) ** 2))
+
+
+class Body:
+    """Some of a skeleton's joints and shapes, compiled for the kernels: their forward
+    kinematics (from a base frame and the values of their DOFs) and their cover.
+
+    Args:
+        joints: joint names in topological order; a joint whose parent is not among
+            them hangs from the base.
+        shapes: shape names (each on one of the joints), in the order of the results.
+        columns: DOF name -> column of the values given to :meth:`world`.
+    """
+
+    def __init__(self, skeleton: Skeleton, joints: list[str], shapes: tuple[str, ...], columns: dict[str, int],
+                 tolerance: float = COVER_TOLERANCE):
+        index = {j: i for i, j in enumerate(joints)}
+        self.names = tuple(shapes)
+        self.joint_parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
+        self.joint_offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
+        starts, counts, axis, kind, col = [], [], [], [], []
+        for j in joints:
+            starts.append(len(axis))
+            counts.append(len(skeleton.joints[j].dofs))
+            for d in skeleton.joints[j].dofs:
+                dof = skeleton.dofs[d]
+                axis.append(dof.axis)
+                kind.append(kernels.ROTATION if dof.kind == "rotation" else kernels.TRANSLATION)
+                col.append(columns[d])
+        self.dof_start, self.dof_count = np.array(starts, np.int64), np.array(counts, np.int64)
+        self.dof_axis = np.array(axis, float).reshape(-1, 3)
+        self.dof_kind, self.dof_col = np.array(kind, np.int64), np.array(col, np.int64)
+        objs = [skeleton.shapes[s] for s in shapes]
+        self.shape_joint = np.array([index[s.joint] for s in objs], np.int64)
+        self.shape_local = np.array([s.local for s in objs], float).reshape(-1, 4, 4)
+        sph_shape, sph_local, sph_r, box_shape, box_half = [], [], [], [], []
+        for i, s in enumerate(objs):
+            if s.kind == "box":
+                box_shape.append(i)
+                box_half.append(np.asarray(s.size, float) / 2)
+                continue
+            centres, r = capsule_spheres(s.radius, s.length, tolerance) if s.kind == "capsule" else (np.zeros((1, 3)),
+                                                                                                      s.radius)
+            sph_shape += [i] * len(centres)
+            sph_local += list(centres)
+            sph_r += [r] * len(centres)
+        self.sphere_shape = np.array(sph_shape, np.int64)
+        self.sphere_local = np.array(sph_local, float).reshape(-1, 3)
+        self.sphere_radius = np.array(sph_r, float)
+        self.box_shape = np.array(box_shape, np.int64)
+        self.box_half = np.array(box_half, float).reshape(-1, 3)
+        # per shape: its spheres (contiguous), its box (or -1), its enclosing radius
+        self.sphere_start = np.array([np.searchsorted(self.sphere_shape, i) for i in range(len(objs))], np.int64)
+        self.sphere_count = np.array([int(np.sum(self.sphere_shape == i)) for i in range(len(objs))], np.int64)
+        self.shape_box = np.full(len(objs), -1, np.int64)
+        self.shape_box[self.box_shape] = np.arange(len(self.box_shape))
+        self.shape_reach = self.reach()
+
+    @classmethod
+    def of_group(cls, skeleton: Skeleton, group: str, shapes: tuple[str, ...] | None = None,
+                 **kw) -> "Body":
+        """A planned group relative to the frame it hangs from; values are the group's."""
+        joints = [j for j, g in skeleton.joint_group.items() if g == group]
+        names = shapes if shapes is not None else skeleton.group_shapes(group)
+        return cls(skeleton, joints, names, {d: i for i, d in enumerate(skeleton.groups[group])}, **kw)
+
+    @classmethod
+    def whole(cls, skeleton: Skeleton, shapes: tuple[str, ...], **kw) -> "Body":
+        """The whole skeleton from the world frame; values are full configurations."""
+        return cls(skeleton, list(skeleton.joints), shapes, dict(skeleton.dof_index), **kw)
+
+    @property
+    def n_shapes(self) -> int:
+        return len(self.names)
+
+    def world(self, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """(N, dof) values and (N, 4, 4) base frames (default: the world) -> the shapes'
+        transforms (N, S, 4, 4)."""
+        values = np.ascontiguousarray(np.atleast_2d(values), dtype=float)
+        n = values.shape[0]
+        if base is None:
+            base = np.broadcast_to(np.eye(4), (n, 4, 4))
+        base = np.ascontiguousarray(np.broadcast_to(base, (n, 4, 4)), dtype=float)
+        out = np.empty((n, self.n_shapes, 4, 4))
+        kernels.fk_shapes(values, base, self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
+                          self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
+        return out
+
+    def reach(self) -> np.ndarray:
+        """(S,) how far any point of each shape's cover is from the shape's origin (m)."""
+        out = np.zeros(self.n_shapes)
+        if len(self.sphere_shape):
+            np.maximum.at(out, self.sphere_shape, np.linalg.norm(self.sphere_local, axis=1) + self.sphere_radius)
+        if len(self.box_shape):
+            out[self.box_shape] = np.linalg.norm(self.box_half, axis=1)
+        return out
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """Obstacles as primitive arrays. Every obstacle has a box form (centre, axes,
+    half: its oriented bounding box, exact for a box); radius (O,) for cylinders,
+    capsules and spheres; hh (O,) the half height of a cylinder or the half length of
+    a capsule's segment (along the frame's z); capsules and spheres also as chains of
+    spheres (chain_start, chain_len into chain_centre, chain_r)."""
+
+    names: tuple[str, ...]
+    kind: np.ndarray
+    centre: np.ndarray
+    axes: np.ndarray
+    half: np.ndarray
+    radius: np.ndarray
+    hh: np.ndarray
+    chain_start: np.ndarray
+    chain_len: np.ndarray
+    chain_centre: np.ndarray
+    chain_r: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    @classmethod
+    def of_scene(cls, obstacles) -> "Obstacles":
+        """From scene obstacles (:class:`ctroad.scene.model.Obstacle`)."""
+        rows = []
+        for ob in obstacles:
+            rot, pos = ob.pose[:3, :3], ob.pose[:3, 3]
+            if ob.kind == "box":
+                rows.append((ob.name, "box", pos, rot, ob.size / 2, 0.0, 0.0))
+            elif ob.kind == "cylinder":
+                rows.append((ob.name, "cylinder", pos, rot, np.array([ob.radius, ob.radius, ob.height / 2]),
+                             ob.radius, ob.height / 2))
+            else:
+                lo, hi = ob.vertices.min(axis=0), ob.vertices.max(axis=0)
+                rows.append((ob.name, "mesh", pos + rot @ ((lo + hi) / 2), rot, (hi - lo) / 2, 0.0, 0.0))
+        return cls._of_rows(rows)
+
+    @classmethod
+    def of_shapes(cls, shapes: list[Shape], transforms: list[np.ndarray]) -> "Obstacles":
+        """Body shapes as obstacles (self-collision), each at the given (4, 4) transform
+        of its own frame."""
+        rows = []
+        for s, m in zip(shapes, transforms):
+            rot, pos = m[:3, :3], m[:3, 3]
+            if s.kind == "box":
+                rows.append((s.name, "box", pos, rot, np.asarray(s.size, float) / 2, 0.0, 0.0))
+            elif s.kind == "capsule":
+                rows.append((s.name, "capsule", pos, rot, np.array([s.radius, s.radius, s.length / 2 + s.radius]),
+                             s.radius, s.length / 2))
+            else:
+                rows.append((s.name, "sphere", pos, rot, np.full(3, s.radius), s.radius, 0.0))
+        return cls._of_rows(rows)
+
+    @classmethod
+    def _of_rows(cls, rows) -> "Obstacles":
+        if not rows:
+            e3 = np.zeros((0, 3))
+            return cls((), np.zeros(0, np.int64), e3, np.zeros((0, 3, 3)), e3, np.zeros(0), np.zeros(0),
+                       np.zeros(0, np.int64), np.zeros(0, np.int64), e3, np.zeros(0))
+        names, kinds, centre, axes, half, radius, hh = zip(*rows)
+        starts, lens, cc, cr = [], [], [], []
+        for kind, c, ax, r, h in zip(kinds, centre, axes, radius, hh):
+            starts.append(len(cc))
+            if kind in ("capsule", "sphere"):
+                local, big = capsule_spheres(r, 2 * h) if kind == "capsule" else (np.zeros((1, 3)), r)
+                cc += list(c + local @ np.asarray(ax).T)
+                cr += [big] * len(local)
+            lens.append(len(cc) - starts[-1])
+        return cls(tuple(names), np.array([_KIND[k] for k in kinds], np.int64), np.array(centre, float),
+                   np.array(axes, float), np.array(half, float), np.array(radius, float), np.array(hh, float),
+                   np.array(starts, np.int64), np.array(lens, np.int64), np.array(cc, float).reshape(-1, 3),
+                   np.array(cr, float))
+
+    def take(self, index) -> "Obstacles":
+        """The obstacles at `index` (indices, in that order), chains included."""
+        index = np.asarray(index, np.int64)
+        starts, lens, cc, cr = [], [], [], []
+        for i in index:
+            starts.append(len(cc))
+            a, n = self.chain_start[i], self.chain_len[i]
+            cc += list(self.chain_centre[a:a + n])
+            cr += list(self.chain_r[a:a + n])
+            lens.append(n)
+        return Obstacles(tuple(self.names[i] for i in index), self.kind[index], self.centre[index],
+                         self.axes[index], self.half[index], self.radius[index], self.hh[index],
+                         np.array(starts, np.int64), np.array(lens, np.int64), np.array(cc, float).reshape(-1, 3),
+                         np.array(cr, float))
+
+    def lo_hi(self) -> tuple[np.ndarray, np.ndarray]:
+        """World axis-aligned bounds of each obstacle's box form: ((O, 3), (O, 3))."""
+        extent = np.einsum("ode,oe->od", np.abs(self.axes), self.half)
+        return self.centre - extent, self.centre + extent
+
+    def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+        """Indices of the obstacles whose bounds meet the box lo..hi (3,)."""
+        olo, ohi = self.lo_hi()
+        return np.nonzero(np.all(olo <= hi, axis=1) & np.all(ohi >= lo, axis=1))[0]
+
+
+@dataclass
+class Bounds:
+    """Lower bounds for N configurations of a body against O obstacles.
+
+    pair (N, S, O): per shape and obstacle. With units: sphere_d (N, K, O),
+    sphere_n (N, K, O, 3) per cover sphere; box_d (N, B, O), box_n (N, B, O, 3) per
+    body box. Directions point from the obstacle to the body part; zero: none known."""
+
+    pair: np.ndarray
+    sphere_d: np.ndarray | None = None
+    sphere_n: np.ndarray | None = None
+    box_d: np.ndarray | None = None
+    box_n: np.ndarray | None = None
+
+    def clearance(self) -> np.ndarray:
+        """(N,) the smallest bound of each configuration (inf without obstacles)."""
+        if self.pair.shape[1] == 0 or self.pair.shape[2] == 0:
+            return np.full(self.pair.shape[0], np.inf)
+        return self.pair.min(axis=(1, 2))
+
+
+#: Pairs whose enclosing-sphere bound is at least this far are not bounded more finely (m).
+FINE_BELOW = 0.1
+
+
+def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False,
+           fine_below: float = FINE_BELOW) -> Bounds:
+    """Lower bounds of the distances of N configurations' shapes (world: (N, S, 4, 4),
+    :attr:`Body.names` order) from each obstacle. A pair whose shape's enclosing sphere
+    is `fine_below` or more from the obstacle keeps that (looser) bound."""
+    n, o = world.shape[0], len(obs)
+    k, b = len(body.sphere_shape), len(body.box_shape)
+    pair = np.empty((n, body.n_shapes, o))
+    shape_u = (n, k, o) if units else (0, 0, 0)
+    shape_b = (n, b, o) if units else (0, 0, 0)
+    sd, sn = np.empty(shape_u), np.empty(shape_u + (3,))
+    bd, bn = np.empty(shape_b), np.empty(shape_b + (3,))
+    kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
+                         body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind, obs.centre,
+                         obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start, obs.chain_len, obs.chain_centre,
+                         obs.chain_r, float(fine_below), units, pair, sd, sn, bd, bn)
+    return Bounds(pair, sd, sn, bd, bn) if units else Bounds(pair)

@@ -1,0 +1,318 @@
+"""The batched collision kernels, compiled: forward kinematics of a body group and
+distance lower bounds of its primitives against obstacles, for N configurations.
+
+Why compiled: on the 2-core machine ctroad is measured on, a numpy ufunc call costs
+~5 µs and ~10 ns per element, so the same branch-free formulas written with numpy
+arrays took 2.6 ms for 15 waist configurations against 2 obstacles (slower than the
+exact coal path they were to replace); as loops compiled by numba they take a few
+µs. The formulas are the branch-free ones of VAMP (per axis
+``max(|dot(axis, p - c)| - half, 0)``, squared and summed), with the separating
+direction kept for the exact motion check.
+
+Conventions: a box's axes are the columns of its (3, 3) rotation; a cylinder's and
+a capsule's axis is their frame's z; every direction points from the obstacle to the
+body part and is zero where none is known (a bound <= 0, or a pair without a plane).
+Obstacle kinds: :data:`BOX`, :data:`CYLINDER`, :data:`CAPSULE`, :data:`SPHERE`,
+:data:`MESH` (bounded by its box form; the exact distance is coal's).
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+BOX, CYLINDER, CAPSULE, SPHERE, MESH = 0, 1, 2, 3, 4
+ROTATION, TRANSLATION = 0, 1
+
+_OPTS = dict(cache=True, nogil=True, error_model="numpy")
+_INLINE = dict(_OPTS, inline="always")
+
+
+# -- forward kinematics ---------------------------------------------------------------------
+
+@njit(**_INLINE)
+def _mul(a, b, out):
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j] + a[i, 3] * b[3, j]
+
+
+@njit(**_OPTS)
+def fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col,
+              shape_joint, shape_local, out):
+    """World transforms of a group's shapes for N configurations.
+
+    q (N, D) the group's values; base (N, 4, 4) the frame the group hangs from; joints
+    in topological order: joint_parent (J,) (-1: the base), joint_offset (J, 3),
+    dof_start / dof_count (J,) into the DOF arrays dof_axis (M, 3), dof_kind (M,),
+    dof_col (M,) (column of q); shape_joint (S,), shape_local (S, 4, 4).
+    out: (N, S, 4, 4)."""
+    n, nj, ns = q.shape[0], joint_parent.shape[0], shape_joint.shape[0]
+    frames = np.empty((nj, 4, 4))
+    m = np.empty((4, 4))
+    tmp = np.empty((4, 4))
+    for c in range(n):
+        for j in range(nj):
+            # parent (or base) * translate(offset) * each DOF in turn
+            p = joint_parent[j]
+            for a in range(4):
+                for b in range(4):
+                    m[a, b] = 1.0 if a == b else 0.0
+            m[0, 3], m[1, 3], m[2, 3] = joint_offset[j, 0], joint_offset[j, 1], joint_offset[j, 2]
+            for k in range(dof_start[j], dof_start[j] + dof_count[j]):
+                v = q[c, dof_col[k]]
+                x, y, z = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
+                for a in range(4):
+                    for b in range(4):
+                        tmp[a, b] = 1.0 if a == b else 0.0
+                if dof_kind[k] == ROTATION:
+                    s, co = np.sin(v), np.cos(v)
+                    t = 1.0 - co
+                    tmp[0, 0], tmp[0, 1], tmp[0, 2] = co + t * x * x, t * x * y - s * z, t * x * z + s * y
+                    tmp[1, 0], tmp[1, 1], tmp[1, 2] = t * x * y + s * z, co + t * y * y, t * y * z - s * x
+                    tmp[2, 0], tmp[2, 1], tmp[2, 2] = t * x * z - s * y, t * y * z + s * x, co + t * z * z
+                else:
+                    tmp[0, 3], tmp[1, 3], tmp[2, 3] = v * x, v * y, v * z
+                _mul(m, tmp, frames[j])
+                m[:, :] = frames[j]
+            if p < 0:
+                _mul(base[c], m, frames[j])
+            else:
+                _mul(frames[p], m, frames[j])
+        for s_ in range(ns):
+            _mul(frames[shape_joint[s_]], shape_local[s_], out[c, s_])
+
+
+# -- point queries ----------------------------------------------------------------------------
+
+@njit(**_INLINE)
+def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
+    """Distance from a point to obstacle o (signed: minus the depth inside), and the
+    unit direction from the obstacle to the point in n_out (zero inside)."""
+    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
+    lx = dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]
+    ly = dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]
+    lz = dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]
+    k = kind[o]
+    ox = oy = oz = 0.0
+    if k == BOX or k == MESH:
+        qx, qy, qz = abs(lx) - half[o, 0], abs(ly) - half[o, 1], abs(lz) - half[o, 2]
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        if lx < 0:
+            ox = -ox
+        if ly < 0:
+            oy = -oy
+        if lz < 0:
+            oz = -oz
+        length = np.sqrt(ox * ox + oy * oy + oz * oz)
+        dist = length + min(max(qx, max(qy, qz)), 0.0)
+    elif k == CYLINDER:
+        radial = np.sqrt(lx * lx + ly * ly)
+        qr, qz = radial - radius[o], abs(lz) - hh[o]
+        orr, oz = max(qr, 0.0), max(qz, 0.0)
+        if lz < 0:
+            oz = -oz
+        length = np.sqrt(orr * orr + oz * oz)
+        dist = length + min(max(qr, qz), 0.0)
+        if radial > 1e-12:
+            ox, oy = lx / radial * orr, ly / radial * orr
+    else:  # CAPSULE (a segment on the local z axis) or SPHERE (hh = 0)
+        t = min(max(lz, -hh[o]), hh[o])
+        ox, oy, oz = lx, ly, lz - t
+        length = np.sqrt(ox * ox + oy * oy + oz * oz)
+        dist = length - radius[o]
+    if length > 1e-12 and dist > 0.0:
+        ox, oy, oz = ox / length, oy / length, oz / length
+        n_out[0] = axes[o, 0, 0] * ox + axes[o, 0, 1] * oy + axes[o, 0, 2] * oz
+        n_out[1] = axes[o, 1, 0] * ox + axes[o, 1, 1] * oy + axes[o, 1, 2] * oz
+        n_out[2] = axes[o, 2, 0] * ox + axes[o, 2, 1] * oy + axes[o, 2, 2] * oz
+    else:
+        n_out[0] = n_out[1] = n_out[2] = 0.0
+    return dist
+
+
+@njit(**_INLINE)
+def _point_box_frame(px, py, pz, m, hx, hy, hz):
+    """Distance from a point to the box of half extents h in frame m (4, 4)."""
+    dx, dy, dz = px - m[0, 3], py - m[1, 3], pz - m[2, 3]
+    qx = abs(dx * m[0, 0] + dy * m[1, 0] + dz * m[2, 0]) - hx
+    qy = abs(dx * m[0, 1] + dy * m[1, 1] + dz * m[2, 1]) - hy
+    qz = abs(dx * m[0, 2] + dy * m[1, 2] + dz * m[2, 2]) - hz
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@njit(**_INLINE)
+def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
+    """Separation of a body box (transform m (4, 4), half extents ha) and obstacle o's
+    box form along their best of 15 separating axes (a lower bound of their distance),
+    with that axis pointing from the obstacle to the body box in n_out. cm (3, 3) and
+    t (3,) are scratch."""
+    # the obstacle's axes (columns of cm) and the centre offset, in the body box's frame
+    for i in range(3):
+        for j in range(3):
+            cm[i, j] = m[0, i] * axes[o, 0, j] + m[1, i] * axes[o, 1, j] + m[2, i] * axes[o, 2, j]
+    tx, ty, tz = m[0, 3] - centre[o, 0], m[1, 3] - centre[o, 1], m[2, 3] - centre[o, 2]
+    for i in range(3):
+        t[i] = m[0, i] * tx + m[1, i] * ty + m[2, i] * tz
+    hb0, hb1, hb2 = half[o, 0], half[o, 1], half[o, 2]
+    best, bx, by, bz = -np.inf, 0.0, 0.0, 0.0
+    for k in range(15):
+        if k < 3:
+            a0, a1, a2 = (1.0 if k == 0 else 0.0), (1.0 if k == 1 else 0.0), (1.0 if k == 2 else 0.0)
+        elif k < 6:
+            a0, a1, a2 = cm[0, k - 3], cm[1, k - 3], cm[2, k - 3]
+        else:
+            i, j = (k - 6) // 3, (k - 6) % 3
+            b0, b1, b2 = cm[0, j], cm[1, j], cm[2, j]   # e_i x B_j
+            if i == 0:
+                a0, a1, a2 = 0.0, -b2, b1
+            elif i == 1:
+                a0, a1, a2 = b2, 0.0, -b0
+            else:
+                a0, a1, a2 = -b1, b0, 0.0
+            norm = np.sqrt(a0 * a0 + a1 * a1 + a2 * a2)
+            if norm < 1e-6:
+                continue  # parallel edges: the face axes cover them
+            a0, a1, a2 = a0 / norm, a1 / norm, a2 / norm
+        along = a0 * t[0] + a1 * t[1] + a2 * t[2]
+        reach = (abs(a0) * hax + abs(a1) * hay + abs(a2) * haz
+                 + abs(a0 * cm[0, 0] + a1 * cm[1, 0] + a2 * cm[2, 0]) * hb0
+                 + abs(a0 * cm[0, 1] + a1 * cm[1, 1] + a2 * cm[2, 1]) * hb1
+                 + abs(a0 * cm[0, 2] + a1 * cm[1, 2] + a2 * cm[2, 2]) * hb2)
+        sep = abs(along) - reach
+        if sep > best:
+            if along >= 0:
+                best, bx, by, bz = sep, a0, a1, a2
+            else:
+                best, bx, by, bz = sep, -a0, -a1, -a2
+    if best > 0.0:
+        for i in range(3):
+            n_out[i] = m[i, 0] * bx + m[i, 1] * by + m[i, 2] * bz
+    else:
+        n_out[0] = n_out[1] = n_out[2] = 0.0
+    return best
+
+
+# -- a group against obstacles ----------------------------------------------------------------
+
+@njit(**_OPTS)
+def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                 kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n):
+    """Lower bounds of the distances of N configurations' shapes from O obstacles.
+
+    world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
+    shape's origin that contains it; its cover spheres sph_start / sph_count (S,) into
+    sph_local (K, 3), sph_r (K,); shape_box (S,) the index into box_half (B, 3) of a
+    box shape, else -1. Obstacles: kind (O,), box forms centre (O, 3), axes (O, 3, 3),
+    half (O, 3), radius (O,), hh (O,), and for capsules and spheres their own sphere
+    chains (chain_start, chain_len (O,) into chain_centre (M, 3), chain_r (M,)).
+
+    Each pair is first bounded with the shape's enclosing sphere; only a pair nearer
+    than `fine_below` is bounded with the cover (or the separating-axis test of a box).
+    Writes pair (N, S, O) and, with want_units, per cover sphere and body box their
+    bounds and directions (N, K, O), (N, K, O, 3), (N, B, O), (N, B, O, 3) (a pair left
+    at its coarse bound gives that bound to each of its units: the enclosing sphere's
+    plane separates every part of the shape)."""
+    n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
+    nrm = np.empty(3)
+    cm = np.empty((3, 3))
+    t = np.empty(3)
+    for c in range(n):
+        for s in range(ns):
+            m = world[c, s]
+            b = shape_box[s]
+            for o in range(no):
+                coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
+                                         nrm) - shape_reach[s]
+                if coarse >= fine_below:
+                    pair[c, s, o] = coarse
+                    if want_units:
+                        for k in range(sph_start[s], sph_start[s] + sph_count[s]):
+                            sphere_d[c, k, o] = coarse
+                            sphere_n[c, k, o, 0], sphere_n[c, k, o, 1], sphere_n[c, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                        if b >= 0:
+                            box_d[c, b, o] = coarse
+                            box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
+                    continue
+                best = np.inf
+                for k in range(sph_start[s], sph_start[s] + sph_count[s]):
+                    lx, ly, lz = sph_local[k, 0], sph_local[k, 1], sph_local[k, 2]
+                    px = m[0, 0] * lx + m[0, 1] * ly + m[0, 2] * lz + m[0, 3]
+                    py = m[1, 0] * lx + m[1, 1] * ly + m[1, 2] * lz + m[1, 3]
+                    pz = m[2, 0] * lx + m[2, 1] * ly + m[2, 2] * lz + m[2, 3]
+                    d = _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, nrm) - sph_r[k]
+                    best = min(best, d)
+                    if want_units:
+                        sphere_d[c, k, o] = d
+                        if d > 0.0:
+                            sphere_n[c, k, o, 0], sphere_n[c, k, o, 1], sphere_n[c, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                        else:
+                            sphere_n[c, k, o, 0] = sphere_n[c, k, o, 1] = sphere_n[c, k, o, 2] = 0.0
+                if b >= 0:
+                    hax, hay, haz = box_half[b, 0], box_half[b, 1], box_half[b, 2]
+                    if kind[o] == CAPSULE or kind[o] == SPHERE:
+                        # the obstacle's chain of spheres against the box, roles reversed;
+                        # one sphere's plane does not separate the others: no direction
+                        d = np.inf
+                        for e in range(chain_start[o], chain_start[o] + chain_len[o]):
+                            d = min(d, _point_box_frame(chain_centre[e, 0], chain_centre[e, 1], chain_centre[e, 2],
+                                                        m, hax, hay, haz) - chain_r[e])
+                        nrm[0] = nrm[1] = nrm[2] = 0.0
+                    else:
+                        d = _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, nrm)
+                    best = min(best, d)
+                    if want_units:
+                        box_d[c, b, o] = d
+                        box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
+                pair[c, s, o] = best
+
+
+@njit(**_OPTS)
+def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
+    """For M motions between two ends a and b (every point of the body moving by t plus
+    at most `rot` of rotation): can no (shape, obstacle) pair meet?
+
+    da, db (M, U): each end's unit bounds; na, nb (M, U, 3): their directions (from
+    the obstacle to the body part; zero: none); unit_pair (U,) in 0..n_pairs. Seen from
+    end a a pair is certainly apart for the fraction min over its units of d / k of the
+    motion, k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n;
+    the two fractions must add up to more than 1. out (M,) bool."""
+    m, u = da.shape[0], da.shape[1]
+    fa = np.empty(n_pairs)
+    fb = np.empty(n_pairs)
+    for i in range(m):
+        iso = rot[i] + np.sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i])
+        for p in range(n_pairs):
+            fa[p] = np.inf
+            fb[p] = np.inf
+        ok = True
+        for k in range(u):
+            p = unit_pair[k]
+            for side in range(2):
+                if side == 0:
+                    d, x, y, z, sgn = da[i, k], na[i, k, 0], na[i, k, 1], na[i, k, 2], 1.0
+                else:
+                    d, x, y, z, sgn = db[i, k], nb[i, k, 0], nb[i, k, 1], nb[i, k, 2], -1.0
+                if d <= 0.0:
+                    ok = False
+                    break
+                if x == 0.0 and y == 0.0 and z == 0.0:
+                    kk = iso
+                else:
+                    kk = rot[i] - sgn * (tx[i] * x + ty[i] * y + tz[i] * z)
+                if kk > 0.0:
+                    f = d / kk
+                    if side == 0:
+                        if f < fa[p]:
+                            fa[p] = f
+                    elif f < fb[p]:
+                        fb[p] = f
+            if not ok:
+                break
+        if ok:
+            for p in range(n_pairs):
+                if fa[p] + fb[p] <= 1.0:
+                    ok = False
+                    break
+        out[i] = ok
