@@ -42,8 +42,10 @@ class Cmd(Message, type_name="ctroad/Cmd", version=1):
 
 
 @dataclass
-class PlanRequest(Message, type_name="ctroad/PlanRequest", version=1):
-    """Flow A: plan key frames 1..n after `start` (key frame 0 at times_ns[0])."""
+class PlanRequest(Message, type_name="ctroad/PlanRequest", version=2):
+    """Flow A: plan key frames 1..n after `start` (key frame 0 at times_ns[0]).
+    deadline_ns: the wall clock (``time.time_ns()``) by which playback needs the answer
+    (0: none, a lockstep run: planners then stop by their work budget only)."""
 
     segment: int
     stamp_ns: int
@@ -54,12 +56,14 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=1):
     turn: float
     lane_origin: np.ndarray    # (2,) x, z
     lane_yaw: float
+    deadline_ns: int = 0
 
 
 @dataclass
-class RootPlan(Message, type_name="ctroad/RootPlan", version=1):
+class RootPlan(Message, type_name="ctroad/RootPlan", version=2):
     """The global planner's answer: the root path at the request's key-frame times,
-    with the request repeated so each local planner needs this message only."""
+    with the request repeated (its deadline included) so each local planner needs this
+    message only."""
 
     segment: int
     success: bool
@@ -69,23 +73,30 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=1):
     distances: np.ndarray      # (n+1,)
     checks: int
     reason: str
+    deadline_ns: int = 0
 
 
 @dataclass
-class GroupPlan(Message, type_name="ctroad/GroupPlan", version=1):
-    """One local group's answer for a segment."""
+class GroupPlan(Message, type_name="ctroad/GroupPlan", version=2):
+    """One local group's answer for a segment. attempt: which of the waist's answers
+    to this segment it belongs to (the waist is planned again when an arm finds no path
+    under it); reached: the deepest key frame the planner's paths reached; partial: an
+    anytime prefix (fewer key frames than asked for)."""
 
     segment: int
     group: str
     planner: str
     success: bool
-    keyframes: np.ndarray      # (n, dof) key frames 1..n (empty on failure)
+    keyframes: np.ndarray      # (m, dof) key frames 1..m (empty on failure)
     expanded: int
     checks: int
     added: int
     elapsed_s: float
     budget_exhausted: bool
     reason: str
+    attempt: int = 0
+    reached: int = 0
+    partial: bool = False
 
 
 @dataclass

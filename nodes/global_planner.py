@@ -20,6 +20,7 @@ class GlobalPlannerNode(Node):
     def setup(self) -> None:
         self.world = World.build(self.param("scene"), self.param("params"))
         self.planner = GlobalPlanner(self.world.checker, self.world.params)
+        self.world.checker.warm_up()   # compiled kernels load now, not in the first call
         self.out = self.publisher(PLAN_ROOT)
         self.subscribe(PLAN_REQUEST, self.on_request)
 

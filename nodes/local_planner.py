@@ -3,21 +3,24 @@
 One program, one process per group. The segment protocol
 (:mod:`ctroad.session.protocol`) decides when a call is ready: the waist plans on
 /plan/root; an arm waits for the waist's answer for the same segment (the paper's
-decoupled order), then plans on top of it. Answers go to /plan/<group>, success or
-failure, with statistics.
+decoupled order), then plans on top of it; when an arm finds no path under it, the
+waist (which hears the arms' answers) plans the segment again, avoiding what the arm
+could not get past, and the arms plan on that new answer. Answers go to
+/plan/<group>, success or failure, with statistics. In a wall-clock run each call
+answers by its share of the request's deadline (an anytime prefix if need be).
 
 Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
-from ctroad.messages.avatar import GROUP_TOPICS, PLAN_ROOT, PLAN_WAIST, GroupPlan, RootPlan
+from ctroad.messages.avatar import GROUP_TOPICS, PLAN_HL, PLAN_HR, PLAN_ROOT, PLAN_WAIST, GroupPlan, RootPlan
 from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
 from ctroad.runtime.node import Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.session import World
 from ctroad.session import parameters as run_params
-from ctroad.session.protocol import GroupCall, GroupInbox, plan_group
+from ctroad.session.protocol import GroupCall, GroupInbox, WaistRetry, plan_group
 from ctroad.session.wire import group_from_message, group_message, root_from_message
 
 
@@ -34,22 +37,36 @@ class LocalPlannerNode(Node):
         self.core = GroupPlanner(self.group, world.checker, world.params, registry.create(self.planner_name),
                                  seed=self.param("seed"), clips=world.clips)
         self.dof = len(world.skeleton.groups[self.group])
+        world.checker.warm_up()   # compiled kernels load now, before the graph starts, not in the first call
         self.inbox = GroupInbox(self.group)
+        self.retry = WaistRetry() if self.group == "waist" else None
         self.out = self.publisher(GROUP_TOPICS[self.group])
         self.subscribe(PLAN_ROOT, self.on_root)
-        if self.group != "waist":
+        if self.group == "waist":
+            self.subscribe(PLAN_HL, self.on_arm)
+            self.subscribe(PLAN_HR, self.on_arm)
+        else:
             self.subscribe(PLAN_WAIST, self.on_waist)
 
     def on_root(self, msg: RootPlan) -> None:
-        self._plan(self.inbox.add_root(root_from_message(msg)))
+        for call in self.inbox.add_root(root_from_message(msg)):
+            self._plan(call)
 
     def on_waist(self, msg: GroupPlan) -> None:
-        self._plan(self.inbox.add_waist(msg.segment, group_from_message(msg)))
+        for call in self.inbox.add_waist(msg.segment, msg.attempt, group_from_message(msg)):
+            self._plan(call)
 
-    def _plan(self, call: GroupCall | None) -> None:
+    def on_arm(self, msg: GroupPlan) -> None:
+        call = self.retry.add_arm(msg.segment, msg.group, msg.attempt, group_from_message(msg))
         if call is not None:
-            result = plan_group(self.core, call)
-            self.out.publish(group_message(call.segment, self.group, self.planner_name, result, self.dof))
+            self._plan(call)
+
+    def _plan(self, call: GroupCall) -> None:
+        result = plan_group(self.core, call)
+        if self.retry is not None:
+            self.retry.add_own(call, result)
+        self.out.publish(group_message(call.segment, self.group, self.planner_name, result, self.dof,
+                                       call.attempt))
 
 
 def main() -> None:

@@ -46,15 +46,23 @@ class PlaybackNode(Node):
         Param("answer_timeout_s", 2.0, gt=0, doc="wall clock: a request unanswered this long (a planner died) "
                                                  "is abandoned and retried"),
         Param("endless", False, doc="interactive use: no finish line and no time limit"),
+        Param("delivery_s", 0.03, ge=0, le=10, doc="wall clock: a request's deadline is its slack less this "
+                                                   "(the time to deliver and commit the answer)"),
+        Param("min_budget_s", 0.15, gt=0, le=60, doc="wall clock: the least time a request is given (when the "
+                                                     "queue is empty, e.g. after a reset)"),
     )
 
     def setup(self) -> None:
         self.world = w = World.build(self.param("scene"), self.param("params"))
+        w.checker.warm_up()   # the guard's kernels load now, before the graph starts
         self.queue_size = self.param("queue_size")
         self.seed = self.param("seed")
         self.planner = self.param("planner")
         self.await_cmd = self.param("await_cmd")
         self.answer_timeout_ns = int(self.param("answer_timeout_s") * NS)
+        self.delivery_s = self.param("delivery_s")
+        self.min_budget_s = self.param("min_budget_s")
+        self.failures_in_row = 0
         endless = self.param("endless")
         self.session = Session(w, self.queue_size, self.seed, self.planner, registry.specs(self.planner),
                                stop_at_finish=not endless, time_limit_s=math.inf if endless else None)
@@ -93,7 +101,8 @@ class PlaybackNode(Node):
         self._decided(msg.segment, self.answers.add_root(msg.segment, root_from_message(msg).plan))
 
     def on_group(self, msg: GroupPlan) -> None:
-        self._decided(msg.segment, self.answers.add_group(msg.segment, msg.group, group_from_message(msg)))
+        self._decided(msg.segment, self.answers.add_group(msg.segment, msg.group, msg.attempt,
+                                                          group_from_message(msg)))
 
     def _decided(self, segment: int, plan) -> None:
         """Hand a decided segment to the session (at the current time)."""
@@ -103,7 +112,8 @@ class PlaybackNode(Node):
         self.latency_pub.publish(PlanLatency(self.now, segment, plan.success, latency_s * 1e3,
                                              self.slack_at.pop(segment, 0.0) * 1e3))
         now = self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns())
-        self.session.answer(plan, now, latency_s)
+        committed = self.session.answer(plan, now, latency_s)
+        self.failures_in_row = 0 if committed else self.failures_in_row + 1
         self.release(("plan", segment))
 
     # -- the loop ----------------------------------------------------------------------
@@ -136,11 +146,25 @@ class PlaybackNode(Node):
             return self.finish(now / NS)
         if request is not None:
             segment = request.segment_id
-            self.slack_at[segment] = session.tally.slack_s[-1]
+            slack = session.tally.slack_s[-1]
+            self.slack_at[segment] = slack
             self.sent_at[segment] = time.perf_counter()
             self.answers.expect(segment)
             self.hold(("plan", segment))
-            self.request_pub.publish(request_message(request, now))
+            self.request_pub.publish(request_message(request, now, self._deadline_ns(slack)))
+
+    def _deadline_ns(self, slack_s: float) -> int:
+        """Wall clock: the answer is needed before the queue runs dry, less the time to
+        deliver and commit it (`delivery_s`), and never in less than `min_budget_s`,
+        doubled for each call in a row that failed (a hard spot the avatar stands in is
+        given the time to solve it; the work budget still bounds a call), up to half the
+        answer timeout. Lockstep: none (0), so the work budget alone ends a call and
+        runs repeat."""
+        if self.clock.mode == "lockstep":
+            return 0
+        floor = min(self.min_budget_s * 2 ** min(self.failures_in_row, 10), self.answer_timeout_ns / NS / 2)
+        budget = max(slack_s - self.delivery_s, floor)
+        return time.time_ns() + int(budget * NS)
 
     def on_stop(self) -> None:
         if not self.done:  # stopped from outside (Ctrl-C): still leave a readable summary

@@ -2,7 +2,9 @@
 
 It keeps every /avatar/state it receives (small) and, at its own rate, renders the
 latest one (``live_fps``; 0 turns live rendering off): rendering never blocks
-playback or planning, it only drops to the newest state. When the graph stops it
+playback or planning, it only drops to the newest state. It runs under SCHED_IDLE
+(and niced), so it draws only with the CPU the planners leave; a picture that would
+start late is skipped, not drawn in a burst. When the graph stops it
 writes ``video.mp4`` — a steady ``video_fps`` of the run's own time, rendered from
 the kept states, so a lagging live view never makes a jerky video — and
 ``contact_sheet.png`` into the run's folder (from /scene), with a progress bar.
@@ -46,6 +48,8 @@ class RendererNode(Node):
         Param("live_fps", 15.0, ge=0, le=240, doc="live pictures per second (0: none)"),
         Param("video_fps", 30.0, gt=0, le=240, doc="the video's frame rate (of the run's own time)"),
         Param("nice", 10, ge=0, le=19, doc="yield the CPU to the planners on a small machine"),
+        Param("idle", True, doc="run under SCHED_IDLE (Linux): draw only with the CPU nobody else wants, so "
+                                "the renderer never takes the planners' time"),
         Param("video", True, doc="write video.mp4 and contact_sheet.png when the graph stops"),
         Param("publish_frames", True, doc="publish each live picture on /render/frame (JPEG)"),
         Param("jpeg_quality", 80, ge=1, le=100),
@@ -60,6 +64,13 @@ class RendererNode(Node):
         nice = self.param("nice")
         if nice:
             os.nice(nice)
+        self.idle = False
+        if self.param("idle") and hasattr(os, "SCHED_IDLE"):
+            try:   # set before GL starts its threads, which inherit the policy
+                os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+                self.idle = True
+            except OSError as exc:
+                self.log(f"SCHED_IDLE refused ({exc.strerror}); running niced only", "warning")
         self.info: SceneInfo | None = None
         self.scene = None
         self.renderer = None
@@ -73,10 +84,12 @@ class RendererNode(Node):
         self.jpeg_quality = self.param("jpeg_quality")
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
+        self._live_timer = None
         if self.live_fps > 0:
             # A frame that takes longer than the period must not be followed by a burst
             # of catch-up frames of the same state: skip to the next due time.
-            self.create_timer(int(NS / self.live_fps), self.draw_live).max_catch_up = 0
+            self._live_timer = self.create_timer(int(NS / self.live_fps), self.draw_live)
+            self._live_timer.max_catch_up = 0
 
     def on_scene(self, msg: SceneInfo) -> None:
         if self.info is None:
@@ -114,7 +127,8 @@ class RendererNode(Node):
         if self.info is None or self.first_ns is None:
             return
         out = Path(self.info.out_dir)
-        stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps,
+        stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps, "sched_idle": self.idle,
+                 "live_skipped": self._live_timer.skipped if self._live_timer is not None else 0,
                  "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}
         span = (self.last_ns - self.first_ns) / NS
         if self.live_ms and span > 0:

@@ -8,12 +8,14 @@ the recorded ones segment by segment.
 Inputs per call, as ``nodes/local_planner.py`` receives them: the segment's /plan/root
 answer and, for an arm, the recorded /plan/waist answer (so each group is tested on
 the very inputs it had, whatever the re-run waist answers). Calls are the node's,
-made by the same segment protocol (:class:`ctroad.session.protocol.GroupInbox`, then
+made by the same segment protocol (:class:`ctroad.session.protocol.GroupInbox` and
+:class:`~ctroad.session.protocol.WaistRetry`, then
 :func:`~ctroad.session.protocol.plan_group`): a root that failed is not planned, an
-arm plans only once the waist succeeded on that segment, and a segment's call drops
-the older ones still waiting. Every such call is made, failed ones included, because
-a planner's activity graph grows with each call (Enhance): skipping one would change
-every later answer.
+arm plans once the waist succeeded on that segment (on each of the waist's answers:
+the waist is planned again, avoiding what the arms could not get past, when an arm
+fails under it), and a segment's call drops the older ones still waiting. Every such
+call is made, failed ones included, because a planner's activity graph grows with
+each call (Enhance): skipping one would change every later answer.
 
 Each group gets its own :class:`World` and :class:`GroupPlanner`, as each node has its
 own process. Identical means bit for bit: success, key frames (float64 bytes),
@@ -26,7 +28,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TextIO
 
@@ -41,7 +43,7 @@ from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
 from ctroad.session import World
 from ctroad.session.protocol import LOCAL_ORDER as GROUPS
-from ctroad.session.protocol import GroupCall, GroupInbox, plan_group
+from ctroad.session.protocol import GroupCall, GroupInbox, WaistRetry, plan_group
 from ctroad.session.wire import group_from_message, group_message, root_from_message
 
 STATUSES = ("identical", "differing", "failed", "unrecorded")
@@ -53,8 +55,8 @@ class RecordedRun:
     info: SceneInfo
     node_params: dict[str, dict]                 # group -> its planner node's parameters
     calls: list[GroupCall]                       # every group's calls, in recorded order
-    answers: dict[str, dict[int, GroupPlan]]     # group -> segment -> recorded answer
-    duplicates: int = 0                          # answers for a segment already answered
+    answers: dict[str, dict[tuple[int, int], GroupPlan]]   # group -> (segment, attempt) -> recorded answer
+    duplicates: int = 0                          # answers for a call already answered
 
 
 def read_run(path: str | Path) -> RecordedRun:
@@ -63,13 +65,17 @@ def read_run(path: str | Path) -> RecordedRun:
     info: SceneInfo | None = None
     node_params: dict[str, dict] = {}
     calls: list[GroupCall] = []
-    answers: dict[str, dict[int, GroupPlan]] = {g: {} for g in GROUPS}
+    answers: dict[str, dict[tuple[int, int], GroupPlan]] = {g: {} for g in GROUPS}
     duplicates = 0
     inboxes = {g: GroupInbox(g) for g in GROUPS}   # what each planner node held
+    retry = WaistRetry()                           # the waist node's backtracking
+    waist_calls: dict[tuple[int, int], GroupCall] = {}
 
-    def made(call: GroupCall | None) -> None:
-        if call is not None:
+    def made(new: list[GroupCall]) -> None:
+        for call in new:
             calls.append(call)
+            if call.group == "waist":
+                waist_calls[(call.segment, call.attempt)] = call
 
     topics = [SCENE.name, PARAMS.name, PLAN_ROOT.name, *(GROUP_TOPICS[g].name for g in GROUPS)]
     answer_topic = {GROUP_TOPICS[g].name: g for g in GROUPS}
@@ -82,19 +88,26 @@ def read_run(path: str | Path) -> RecordedRun:
                 if msg.params.get("group") in GROUPS and "planner" in msg.params:
                     node_params[msg.params["group"]] = msg.params
             elif topic == PLAN_ROOT.name:
-                root = root_from_message(msg)
+                # replayed by the work budget alone: a recorded deadline is past
+                root = replace(root_from_message(msg), deadline_ns=0)
                 for g in GROUPS:
                     made(inboxes[g].add_root(root))
             else:
                 group = answer_topic[topic]
-                if msg.segment in answers[group]:
+                key = (msg.segment, msg.attempt)
+                if key in answers[group]:
                     duplicates += 1
-                else:
-                    answers[group][msg.segment] = msg
+                    continue
+                answers[group][key] = msg
+                result = group_from_message(msg)
                 if topic == PLAN_WAIST.name:
-                    waist = group_from_message(msg)
+                    if key in waist_calls:
+                        retry.add_own(waist_calls[key], result)
                     for g in ("hl", "hr"):
-                        made(inboxes[g].add_waist(msg.segment, waist))
+                        made(inboxes[g].add_waist(msg.segment, msg.attempt, result))
+                else:
+                    again = retry.add_arm(msg.segment, group, msg.attempt, result)
+                    made([again] if again is not None else [])
     if info is None:
         raise BagError(f"{path}: no {SCENE.name} message (not a pipeline run, or recorded without it)")
     return RecordedRun(Path(path), info, node_params, calls, answers, duplicates)
@@ -111,14 +124,15 @@ class Outcome:
     recorded_success: bool | None = None
     rerun_success: bool | None = None
     max_dq: float | None = None       # max |Δ joint| over the key frames (rad), both succeeded
+    attempt: int = 0                  # the waist's answer to the segment it was planned on
 
     def describe(self) -> str:
         return self.status + (f": {'; '.join(self.details)}" if self.details else "")
 
 
-def compare(group: str, segment: int, rec: GroupPlan | None, new: GroupPlan) -> Outcome:
+def compare(group: str, segment: int, rec: GroupPlan | None, new: GroupPlan, attempt: int = 0) -> Outcome:
     """Bit-for-bit comparison of a re-run answer with the recorded one."""
-    out = Outcome(group, segment, "identical", rerun_success=new.success)
+    out = Outcome(group, segment, "identical", rerun_success=new.success, attempt=attempt)
     if rec is None:
         out.status = "unrecorded"
         out.details.append("the log holds no recorded answer for this call")
@@ -133,7 +147,7 @@ def compare(group: str, segment: int, rec: GroupPlan | None, new: GroupPlan) -> 
     elif a.tobytes() != b.tobytes():
         out.max_dq = float(np.max(np.abs(a - b))) if a.size else 0.0
         out.details.append(f"max joint difference {out.max_dq:.3g} rad")
-    for name in ("checks", "expanded", "added", "budget_exhausted", "reason"):
+    for name in ("checks", "expanded", "added", "budget_exhausted", "reason", "reached", "partial"):
         x, y = getattr(rec, name), getattr(new, name)
         if x != y:
             out.details.append(f"{name} {x!r} -> {y!r}" if name == "reason" else f"{name} {x} -> {y}")
@@ -225,11 +239,12 @@ class RerunReport:
                "recorded order, failed calls included.", "", "## Summary", ""]
         md += _md_table(self._COLUMNS, self._rows())
         md += ["", "## Segments", ""]
-        by_seg: dict[int, dict[str, Outcome]] = {}
+        by_seg: dict[tuple[int, int], dict[str, Outcome]] = {}
         for o in self.outcomes:
-            by_seg.setdefault(o.segment, {})[o.group] = o
-        rows = [[str(s)] + [by_seg[s][g].describe() if g in by_seg[s] else "not called" for g in GROUPS]
-                for s in sorted(by_seg)]
+            by_seg.setdefault((o.segment, o.attempt), {})[o.group] = o
+        rows = [[str(s) if not k else f"{s} (waist answer {k + 1})"]
+                + [by_seg[(s, k)][g].describe() if g in by_seg[(s, k)] else "not called" for g in GROUPS]
+                for s, k in sorted(by_seg)]
         md += _md_table(["segment", *GROUPS], rows)
         notes = self._notes()
         if notes:
@@ -289,7 +304,7 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
     workers = {g: subprocess.Popen([sys.executable, "-m", "ctroad.bag.rerun", str(path), g, planner or recorded[g],
                                     str(seeds[g])], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for g in GROUPS}
-    per_call = {(c.group, c.segment): i for i, c in enumerate(run.calls)}
+    per_call = {(c.group, c.segment, c.attempt): i for i, c in enumerate(run.calls)}
     bar = _Progress(len(run.calls), progress)
     outcomes: list[Outcome] = []
     try:
@@ -304,9 +319,9 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
-    outcomes.sort(key=lambda o: per_call[(o.group, o.segment)])
-    called = {(c.group, c.segment) for c in run.calls}
-    not_replayed = {g: sorted(s for s in run.answers[g] if (g, s) not in called) for g in GROUPS}
+    outcomes.sort(key=lambda o: per_call[(o.group, o.segment, o.attempt)])
+    called = {(c.group, c.segment, c.attempt) for c in run.calls}
+    not_replayed = {g: sorted({s for s, k in run.answers[g] if (g, s, k) not in called}) for g in GROUPS}
     return RerunReport(Path(path), info, recorded, planner or ", ".join(sorted(set(recorded.values()))),
                        seeds, outcomes, not_replayed, run.duplicates, time.perf_counter() - t0)
 
@@ -321,7 +336,8 @@ def rerun_group(path: str | Path, group: str, planner: str, seed: int) -> list[O
         world = World.build(str(scene_file(info, tmp)), overrides)
     core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed,
                         clips=world.clips)
-    return [_replay(core, c, planner, run.answers[group].get(c.segment)) for c in run.calls if c.group == group]
+    return [_replay(core, c, planner, run.answers[group].get((c.segment, c.attempt))) for c in run.calls
+            if c.group == group]
 
 
 def _replay(core: GroupPlanner, call: GroupCall, planner_name: str, rec: GroupPlan | None) -> Outcome:
@@ -330,9 +346,10 @@ def _replay(core: GroupPlanner, call: GroupCall, planner_name: str, rec: GroupPl
         result = plan_group(core, call)
     except Exception as exc:  # a planner that raises is what a regression run must report, not die on
         return Outcome(call.group, call.segment, "failed", [f"{type(exc).__name__}: {exc}"],
-                       recorded_success=None if rec is None else rec.success)
-    new = group_message(call.segment, call.group, planner_name, result, len(core.skeleton.groups[call.group]))
-    return compare(call.group, call.segment, rec, new)
+                       recorded_success=None if rec is None else rec.success, attempt=call.attempt)
+    new = group_message(call.segment, call.group, planner_name, result, len(core.skeleton.groups[call.group]),
+                        call.attempt)
+    return compare(call.group, call.segment, rec, new, call.attempt)
 
 
 def write_report(report: RerunReport, out: str | Path) -> Path:

@@ -33,6 +33,7 @@ class ActivityGraph:
         d = np.linalg.norm(configs[:, None, :] - configs[None, :, :], axis=-1)
         close = (d < self.r) & ~np.eye(len(configs), dtype=bool)
         self._adj: list[set[int]] = [set(np.nonzero(row)[0].tolist()) for row in close]
+        self._sorted: dict[int, list[int]] = {}   # neighbours in order, kept until they change
         self._added: deque[int] = deque()
         self._free: list[int] = []
         # Slots forgotten during a search call are reused only after it (settle()),
@@ -59,13 +60,21 @@ class ActivityGraph:
     def vertex(self, i: int) -> np.ndarray:
         return self._v[i]
 
+    def vertex_rows(self, ids: list[int]) -> np.ndarray:
+        """The configurations of vertices `ids`: (len(ids), dof), a copy."""
+        return self._v[ids]
+
     def vertices(self) -> tuple[np.ndarray, np.ndarray]:
         """(indices (m,), configs (m, dof)) of the live vertices."""
         idx = np.nonzero(self._alive)[0]
         return idx, self._v[idx]
 
     def neighbors(self, i: int) -> list[int]:
-        return sorted(self._adj[i])
+        """Vertex i's neighbours, in increasing order (do not modify the list)."""
+        got = self._sorted.get(i)
+        if got is None:
+            got = self._sorted[i] = sorted(self._adj[i])
+        return got
 
     def within(self, q: np.ndarray, radius: float | None = None) -> np.ndarray:
         """Indices of live vertices closer than `radius` (default r) to q, nearest first."""
@@ -103,8 +112,10 @@ class ActivityGraph:
             self._alive = np.append(self._alive, True)
             self._adj.append(set())
         self._adj[i] = set(links.tolist())
-        for j in links:
+        self._sorted.pop(i, None)
+        for j in links.tolist():
             self._adj[j].add(i)
+            self._sorted.pop(j, None)
         self._added.append(i)
         self.total_added += 1
         return i
@@ -112,7 +123,9 @@ class ActivityGraph:
     def _forget(self, i: int) -> None:
         for j in self._adj[i]:
             self._adj[j].discard(i)
+            self._sorted.pop(j, None)
         self._adj[i] = set()
+        self._sorted.pop(i, None)
         self._alive[i] = False
         self._pending_free.append(i)
         self.total_forgotten += 1

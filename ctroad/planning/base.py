@@ -11,6 +11,7 @@ What a planner can do is declared once, as :class:`PlannerSpecs` (OMPL's
 from __future__ import annotations
 
 import dataclasses
+import time
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -32,6 +33,8 @@ class PlannerSpecs:
     adaptive_lookahead: key frames added to the request after a failed call, until
         the avatar is a metre past the failure (at most twice this).
     memoize: collision results may be kept across calls (the group planner's cache).
+    anytime: when its budget runs out it answers the longest collision-free prefix it
+        has (``PlanResult.partial``) instead of failing.
     exact_motions: the motion between consecutive key frames of an answer is checked
         collision-free at every instant, not only the key frames.
     """
@@ -40,10 +43,33 @@ class PlannerSpecs:
     lookahead_frames: int = 0
     adaptive_lookahead: int = 0
     memoize: bool = False
+    anytime: bool = False
     exact_motions: bool = False
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class Budget:
+    """What one call may spend: `checks` collision checks (the work budget, which
+    keeps in-process and lockstep runs deterministic) and, in wall-clock runs, a
+    `deadline` (a ``time.perf_counter()`` value) by which the answer must be ready.
+    An anytime planner answers what it has when either runs out."""
+
+    checks: int
+    deadline: float | None = None
+
+    @classmethod
+    def of(cls, budget: "Budget | int") -> "Budget":
+        """A Budget, or a number of checks as one (no deadline)."""
+        return budget if isinstance(budget, Budget) else cls(int(budget))
+
+    def out_of_time(self) -> bool:
+        return self.deadline is not None and time.perf_counter() >= self.deadline
+
+    def spent(self, checks_used: int) -> bool:
+        return checks_used >= self.checks or self.out_of_time()
 
 
 @dataclass
@@ -53,7 +79,9 @@ class LocalProblem:
     times_s: (n+1,) key-frame times; goals: (n+1, dof) the goal function sampled
     there; context: collision queries along the segment (root and parent groups
     fixed); graph: the group's activity graph (a planner may Enhance it);
-    lower/upper: (dof,) joint limits; rng: the call's own seeded generator.
+    lower/upper: (dof,) joint limits; rng: the call's own seeded generator;
+    conflict: {key frame: (k, dof) configurations} the group must not take there
+    (what another group could not plan around; planners that cannot use it ignore it).
     """
 
     group: str
@@ -66,6 +94,7 @@ class LocalProblem:
     upper: np.ndarray
     rng: np.random.Generator
     margin: float = 0.01
+    conflict: dict[int, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -79,23 +108,30 @@ class PlanStats:
     added: int = 0             # vertices added by random expansion (Enhance)
     elapsed_s: float = 0.0
     budget_exhausted: bool = False
+    reached: int = 0           # the deepest key frame a path reached (n on success)
 
     def to_dict(self) -> dict:
         return dict(expanded=self.expanded, checks=self.checks, added=self.added,
-                    elapsed_s=self.elapsed_s, budget_exhausted=self.budget_exhausted)
+                    elapsed_s=self.elapsed_s, budget_exhausted=self.budget_exhausted, reached=self.reached)
 
 
 @dataclass
 class PlanResult:
+    """success: key frames were found; keyframes (m, dof) for key frames 1..m, m = n
+    unless `partial`: an anytime answer, the longest collision-free prefix the planner
+    had when its budget ran out (at least one key frame)."""
+
     success: bool
-    keyframes: np.ndarray | None  # (n, dof) for key frames 1..n when success
+    keyframes: np.ndarray | None
     stats: PlanStats = field(default_factory=PlanStats)
     reason: str = ""
+    partial: bool = False
 
 
 class LocalPlanner(Protocol):
     name: str
     specs: PlannerSpecs
 
-    def solve(self, problem: LocalProblem, budget: int) -> PlanResult:
-        """Plan within `budget` collision checks. Never raises for a hard problem."""
+    def solve(self, problem: LocalProblem, budget: Budget | int) -> PlanResult:
+        """Plan within `budget` (a Budget, or a number of checks: ``Budget.of``). Never
+        raises for a hard problem."""

@@ -8,24 +8,30 @@ time. When every successor of a node collides, one random configuration within
 ``r`` of it is tried and, if free, pushed and added to the graph (Enhance). A
 path to depth n is a success.
 
+All the successors of an expansion are checked in one batched query, as the
+pseudocode checks them (every one, before pushing the free ones); the batch costs
+about what one configuration did before batching.
+
 ``paper_faithful()`` is that pseudocode as written, plus the work budget (so it
 always ends; a call that exhausts it is a failure). ``improved()`` switches on
 what the pseudocode lacks, each independently:
 
 * ``visited``: a (vertex, depth) is expanded at most once per call (without it
   DFS re-expands the same node through every path that reaches it);
-* ``lazy``: successors are checked when popped, not when pushed (DFS usually
-  follows the first one, so checking its siblings is wasted work), with each
-  (vertex, depth) checked at most once;
 * ``motion_check``: the motion between two key frames must be free at every
-  instant (see :mod:`ctroad.planning.context`), not only at the key frames;
-* ``expand_tries``: several random neighbours per dead end, keeping the free one
-  nearest the goal;
+  instant (see :mod:`ctroad.planning.context`), not only at the key frames; checked
+  on whole candidate paths, all their motions in one batched query (LazyPRM-style:
+  most edges are never on a candidate path);
+* ``expand_tries``: several random neighbours per dead end (checked in one batch),
+  keeping the free one nearest the goal;
 * ``lookahead_frames``: the search goes this many key frames deeper than the
   queue's size, and only what fits in the queue is committed. The paper's depth
   is n = |Q|, so a segment committed when an obstacle was just beyond the
   horizon can leave the limb no time to get out of its way (a dead end the next
-  call cannot repair); looking further ahead removes most of those.
+  call cannot repair); looking further ahead removes most of those;
+* ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
+  out, the answer is the longest prefix of the deepest path found whose motions are
+  free (one more batched motion check), instead of a failure.
 """
 from __future__ import annotations
 
@@ -35,15 +41,14 @@ from typing import NamedTuple, Union
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
+from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
 class CTRoadmapSearch:
-    def __init__(self, *, name: str = "ctroadmap", visited: bool = True, lazy: bool = True,
-                 motion_check: bool = True, expand_tries: int = 4, motion_max_depth: int = 6,
-                 lookahead_frames: int = 3, adaptive_lookahead: int = 6, anticipate: bool = True,
-                 goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
-                 max_expansions: int = 2000):
+    def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
+                 expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 3,
+                 adaptive_lookahead: int = 6, anticipate: bool = True, goal_node: bool = True, memoize: bool = True,
+                 min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
         # With memoized results a call can expand many nodes without a new check; the
@@ -53,26 +58,24 @@ class CTRoadmapSearch:
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure;
-        # collision results kept across calls or not.
+        # collision results kept across calls or not; a prefix when the budget runs out.
         self.specs = PlannerSpecs(lookahead_frames=int(lookahead_frames),
                                   adaptive_lookahead=int(adaptive_lookahead), memoize=bool(memoize),
-                                  exact_motions=bool(motion_check))
+                                  anytime=bool(anytime), exact_motions=bool(motion_check))
         self.visited = visited
-        self.lazy = lazy
         self.motion_check = motion_check
         self.expand_tries = max(1, int(expand_tries))
         self.motion_max_depth = int(motion_max_depth)
 
     def options(self) -> dict:
-        return dict(visited=self.visited, lazy=self.lazy, motion_check=self.motion_check,
-                    expand_tries=self.expand_tries, motion_max_depth=self.motion_max_depth,
-                    lookahead_frames=self.specs.lookahead_frames,
+        return dict(visited=self.visited, motion_check=self.motion_check, expand_tries=self.expand_tries,
+                    motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
-                    max_expansions=self.max_expansions)
+                    max_expansions=self.max_expansions, anytime=self.specs.anytime)
 
-    def solve(self, p: LocalProblem, budget: int) -> PlanResult:
-        return _Search(self, p, budget).run()
+    def solve(self, p: LocalProblem, budget: Budget | int) -> PlanResult:
+        return _Search(self, p, Budget.of(budget)).run()
 
 
 def improved(**options) -> CTRoadmapSearch:
@@ -80,17 +83,15 @@ def improved(**options) -> CTRoadmapSearch:
 
 
 def paper_faithful(**options) -> CTRoadmapSearch:
-    defaults = dict(visited=False, lazy=False, motion_check=False, expand_tries=1, lookahead_frames=0,
-                    adaptive_lookahead=0, anticipate=False, goal_node=False, memoize=False,
-                    min_spacing=0.0)
+    defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
+                    anticipate=False, goal_node=False, memoize=False, min_spacing=0.0, anytime=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
 
 # -- the search's state, named -------------------------------------------------------------
 
-@dataclass(frozen=True)
-class Extra:
+class Extra(NamedTuple):
     """A configuration the search uses that is not a vertex of the activity graph.
 
     kind: "start" (the group's configuration at key frame 0, when it is no vertex),
@@ -110,31 +111,32 @@ Vertex = Union[int, Extra]
 
 @dataclass(slots=True)
 class Family:
-    """The successors of one expanded node, pushed together (lazy search).
+    """The free successors of one expanded node, pushed together.
 
-    When every one of them has been resolved and none was free (and none was skipped
-    for a subtree already known to fail), the paper's random expansion runs at the
-    parent."""
+    A successor is free at its key frame, but the motion into it is checked only on
+    whole candidate paths: when those checks have refused every successor of the
+    family (and none was skipped for a subtree already known to fail), the paper's
+    random expansion runs at the parent."""
 
     parent: Vertex
     depth: int            # the parent's key frame
-    remaining: int        # successors not resolved yet
-    valid: int = 0        # found free
+    alive: int            # successors whose motion from the parent is not known to collide
     dead: int = 0         # skipped: their subtree already failed in this call
 
 
 class Candidate(NamedTuple):
-    """A stack entry: `vertex` at key frame `depth`, one of `family`'s successors;
-    family None: already checked when it was pushed."""
+    """A stack entry: `vertex` at key frame `depth`, found free there with `clearance`
+    (env, self); one of `family`'s successors (None: a random new neighbour)."""
 
     vertex: Vertex
     depth: int
+    clearance: tuple[float, float]
     family: Family | None
 
 
 class Step(NamedTuple):
-    """A node of the current path: its vertex, configuration and clearances (env,
-    self), and the family it was popped from (None: checked when pushed)."""
+    """A node of the current path: its vertex, configuration and clearances (env, self),
+    and the family it came from."""
 
     vertex: Vertex
     q: np.ndarray
@@ -145,7 +147,7 @@ class Step(NamedTuple):
 class _Search:
     """One call's state."""
 
-    def __init__(self, planner: CTRoadmapSearch, p: LocalProblem, budget: int):
+    def __init__(self, planner: CTRoadmapSearch, p: LocalProblem, budget: Budget):
         self.opts = planner
         self.p = p
         self.budget = budget
@@ -154,9 +156,18 @@ class _Search:
         self.stats = PlanStats()
         self.checker = p.context.checker
         self._checks0 = self.checker.checks[p.group]
-        self._cache: dict[tuple[Vertex, int], tuple[float, float]] = {}
+        # Results of this call, kept when nodes are visited once (the improved search);
+        # the paper's pseudocode tests every successor anew at every expansion.
+        self._memo = planner.visited
+        # per key frame: vertices found free there (with their clearances), found colliding
+        self._free: list[dict[Vertex, tuple[float, float]]] = [{} for _ in range(p.n + 1)]
+        self._colliding: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
         self._extra: dict[Extra, np.ndarray] = {}
         self._samples = 0
+        self._r2 = self.graph.r ** 2
+        # configurations the conflict forbids, per key frame (another group's needs)
+        self._forbidden = {d: np.atleast_2d(np.asarray(q, float)) for d, q in (p.conflict or {}).items()
+                           if 0 < d <= p.n}
         near, dist = self.graph.nearest(p.start)
         if dist < 1e-9:
             self.start: Vertex = near
@@ -164,13 +175,11 @@ class _Search:
             self.start = Extra("start", 0)
             self._extra[self.start] = np.asarray(p.start, dtype=float)
         self.path: list[Step | None] = [None] * (p.n + 1)
+        self.best: list[Step] = []   # the deepest path reached, for an anytime answer
         self.stack: list[Candidate] = []
-        self.expanded: set[tuple[Vertex, int]] = set()
+        self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
-        # Lazy search defers motion checks to whole candidate paths (LazyPRM-style):
-        # most edges are never on a candidate path, so most are never checked.
-        self.defer_edges = planner.lazy and planner.motion_check
 
     # -- helpers -------------------------------------------------------------------------
     def used(self) -> int:
@@ -179,104 +188,187 @@ class _Search:
     def cfg(self, v: Vertex) -> np.ndarray:
         return self._extra[v] if type(v) is Extra else self.graph.vertex(v)
 
+    def cfgs(self, vs: list[Vertex]) -> np.ndarray:
+        if all(type(v) is int for v in vs):
+            return self.graph.vertex_rows(vs)
+        return np.array([self._extra[v] if type(v) is Extra else self.graph.vertex(v) for v in vs])
+
     def successors(self, v: Vertex, d: int) -> list[Vertex]:
         """CTN of (v, d): v itself and its graph neighbours (and, with ``goal_node``,
         the goal configuration of key frame d+1 when it is within r)."""
-        near = self.graph.within(self.cfg(v)).tolist() if type(v) is Extra else self.graph.neighbors(v)
-        out: list[Vertex] = [v] + near
+        q = self.cfg(v)
+        out: list[Vertex] = [v]
+        out += self.graph.within(q).tolist() if type(v) is Extra else self.graph.neighbors(v)
         if self.opts.goal_node:
             goal_id = Extra("goal", d + 1)
             goal = self.p.goals[d + 1]
-            if goal_id != v and np.linalg.norm(goal - self.cfg(v)) < self.graph.r:
+            diff = goal - q
+            if goal_id != v and float(diff @ diff) < self._r2:
                 self._extra[goal_id] = goal
                 out.append(goal_id)
         return out
 
-    def clearance(self, v: Vertex, d: int) -> tuple[float, float]:
-        key = (v, d)
-        if key not in self._cache or not self.opts.lazy:
-            env, own = self.p.context.clearance(d, self.cfg(v)[None, :])
-            self._cache[key] = (float(env[0]), float(own[0]))
-        return self._cache[key]
-
     def node_free(self, c: tuple[float, float]) -> bool:
         return min(c) > self.p.margin
 
-    def edge_free(self, d: int, parent: Step, qb: np.ndarray, cb: tuple[float, float]) -> bool:
-        """Motion check now (eager use); with deferred edges this is done on whole paths."""
-        if not self.opts.motion_check or self.defer_edges:
-            return True
-        return self.p.context.motion_free(d, parent.q, qb, parent.clearance, cb, self.opts.motion_max_depth)
+    def check(self, vs: list[Vertex], d: int) -> list[tuple[float, float] | None]:
+        """Clearances of vertices at key frame d, known or checked in one batch; None
+        where one collides (within the margin)."""
+        free, colliding = self._free[d], self._colliding[d]
+        if not self._memo:
+            free.clear()
+            colliding.clear()
+        todo = [v for v in vs if v not in free and v not in colliding]
+        if todo:
+            qs = self.cfgs(todo)
+            env, own = self.p.context.clearance(d, qs)
+            ok = np.minimum(env, own) > self.p.margin
+            if d in self._forbidden:
+                diff = qs[:, None, :] - self._forbidden[d][None, :, :]
+                ok &= ~np.any((diff * diff).sum(axis=2) < 1e-12, axis=1)
+            for v, e, o, good in zip(todo, env.tolist(), own.tolist(), ok.tolist()):
+                if good:
+                    free[v] = (e, o)
+                else:
+                    colliding.add(v)
+        return [free.get(v) for v in vs]
 
     # -- the search ----------------------------------------------------------------------
     def run(self) -> PlanResult:
         t0 = time.perf_counter()
         result = self._run()
+        self.stats.reached = self.p.n if result.success and not result.partial else max(len(self.best) - 1, 0)
         self.stats.checks = self.used()
         self.stats.elapsed_s = time.perf_counter() - t0
         result.stats = self.stats
         return result
 
+    def _out_of_budget(self) -> bool:
+        """The work budget is spent, or the deadline has passed and there is a prefix to
+        answer with (an anytime search keeps going until it has one key frame, unless
+        its work budget runs out first)."""
+        if self.used() >= self.budget.checks or self.stats.expanded >= self.opts.max_expansions:
+            return True
+        return self.budget.out_of_time() and (len(self.best) >= 2 or not self.opts.specs.anytime)
+
+    def _goal_path(self) -> PlanResult | None:
+        """The goal function itself, when it is a path the search would take first: every
+        goal configuration within r of the one before (the start first), free, and the
+        motions between them free. Checked as two batches (the configurations, then the
+        motions) instead of expanding node by node; None when it is not such a path."""
+        p = self.p
+        goals = p.goals
+        prev = np.vstack([self.cfg(self.start)[None, :], goals[1:-1]])
+        step = goals[1:] - prev
+        if np.any((step * step).sum(axis=1) >= self._r2):
+            return None
+        ids = [Extra("goal", d) for d in range(1, p.n + 1)]
+        for v, g in zip(ids, goals[1:]):
+            self._extra[v] = g
+        start_c = self.check([self.start], 0)[0]
+        env, own = p.context.clearance_many(np.arange(1, p.n + 1), goals[1:])
+        if start_c is None or self._forbidden or not np.all(np.minimum(env, own) > p.margin):
+            for d, e, o in zip(range(1, p.n + 1), env.tolist(), own.tolist()):
+                if min(e, o) > p.margin:
+                    self._free[d][ids[d - 1]] = (e, o)
+                else:
+                    self._colliding[d].add(ids[d - 1])
+            return None
+        path = [Step(self.start, self.cfg(self.start), start_c, None)]
+        path += [Step(v, g, (e, o), None) for v, g, e, o in zip(ids, goals[1:], env.tolist(), own.tolist())]
+        for d, step in enumerate(path[1:], 1):
+            self._free[d][step.vertex] = step.clearance
+        if self._first_bad_edge(path) is not None:
+            return None
+        return PlanResult(True, goals[1:].copy())
+
     def _run(self) -> PlanResult:
         p, opts = self.p, self.opts
+        if opts.goal_node and opts.motion_check and opts.visited:
+            found = self._goal_path()
+            if found is not None:
+                return found
         self.desire = self._anticipated_desire() if opts.anticipate else p.goals
-        start_c = self.clearance(self.start, 0) if opts.motion_check else (np.inf, np.inf)
+        if opts.motion_check:
+            start_c = self.check([self.start], 0)[0]
+            if start_c is None:   # the start itself collides: nothing to plan from
+                env, own = p.context.clearance(0, self.cfg(self.start)[None, :])
+                start_c = (float(env[0]), float(own[0]))
+        else:
+            start_c = (np.inf, np.inf)
         self.path[0] = Step(self.start, self.cfg(self.start), start_c, None)
         self._expand(self.start, 0)
         while self.stack:
-            if self.used() >= self.budget or self.stats.expanded >= opts.max_expansions:
+            if self._out_of_budget():
                 self.stats.budget_exhausted = True
-                return PlanResult(False, None, reason="budget exhausted")
-            v, d, family = self.stack.pop()
-            if opts.visited and (v, d) in self.expanded and d < p.n:
-                self._sibling_done(family, ok=False, dead=True)
+                return self._anytime("budget exhausted")
+            v, d, c, family = self.stack.pop()
+            if opts.visited and d < p.n and v in self.expanded[d]:
+                if family is not None:
+                    family.dead += 1
                 continue
-            q = self.cfg(v)
-            if family is None:
-                c = self._cache[(v, d)]
-            else:
-                c = self.clearance(v, d)
-                ok = self.node_free(c) and self.edge_free(d, self.path[d - 1], q, c)
-                self._sibling_done(family, ok)
-                if not ok:
-                    continue
-            self.path[d] = Step(v, q, c, family)
+            self.path[d] = Step(v, self.cfg(v), c, family)
+            if d >= len(self.best):
+                self.best = self.path[:d + 1]
             if d == p.n:
-                bad = self._first_bad_edge() if self.defer_edges else None
+                bad = self._first_bad_edge(self.path) if opts.motion_check else None
                 if bad is None:
                     return PlanResult(True, np.array([step.q for step in self.path[1:]]))
                 self._drop_below(bad)
                 continue
             self._expand(v, d)
+        # Every path of full depth was tried: that is an answer (a prefix would walk
+        # into the dead end), not a budget running out.
         return PlanResult(False, None, reason="no path of full depth")
 
+    def _anytime(self, reason: str) -> PlanResult:
+        """The longest free prefix of the deepest path found (anytime), else a failure."""
+        if not self.opts.specs.anytime or len(self.best) < 2:
+            return PlanResult(False, None, reason=reason)
+        path = self.best
+        bad = self._first_bad_edge(path) if self.opts.motion_check else None
+        m = len(path) - 1 if bad is None else bad - 1
+        if m < 1:
+            return PlanResult(False, None, reason=reason)
+        return PlanResult(True, np.array([step.q for step in path[1:m + 1]]), reason=f"{reason}: a prefix of {m}",
+                          partial=True)
+
     def _anticipated_desire(self) -> np.ndarray:
-        """Goals with collisions foreseen: see the ``anticipate`` option."""
+        """Goals with collisions foreseen: where the goal collides at a key frame, the
+        free vertex nearest it there becomes the target of the frames before it (so the
+        limb starts moving out of the way in time)."""
         p = self.p
         idx, verts = self.graph.vertices()
         desire = p.goals.copy()
         targets: dict[int, np.ndarray] = {}
+        orders = {}
+        firsts = []
         for d in range(1, p.n + 1):
-            order = np.argsort(np.linalg.norm(verts - p.goals[d], axis=1), kind="stable")
-            first = int(idx[order[0]])
-            if self.node_free(self.clearance(first, d)):
+            diff = verts - p.goals[d]
+            orders[d] = np.argsort((diff * diff).sum(axis=1), kind="stable")
+            firsts.append(int(idx[orders[d][0]]))
+        # the vertex nearest the goal, at every key frame, in one batch
+        depths = np.arange(1, p.n + 1)
+        todo = [(v, int(d)) for v, d in zip(firsts, depths) if v not in self._free[d] and v not in self._colliding[d]]
+        if todo:
+            env, own = p.context.clearance_many(np.array([d for _, d in todo]), self.cfgs([v for v, _ in todo]))
+            for (v, d), e, o in zip(todo, env.tolist(), own.tolist()):
+                if self.node_free((e, o)):
+                    self._free[d][v] = (e, o)
+                else:
+                    self._colliding[d].add(v)
+        for d, first in zip(depths.tolist(), firsts):
+            if first in self._free[d]:
                 continue
             # the free vertex nearest the goal at this key frame, looked for in small batches
+            order = orders[d]
             for start in range(1, len(order), 8):
                 batch = [int(idx[k]) for k in order[start:start + 8]]
-                batch = [j for j in batch if (j, d) not in self._cache]
-                if not batch:
-                    continue
-                env, own = p.context.clearance(d, np.array([self.cfg(j) for j in batch]))
-                found = None
-                for j, e, o in zip(batch, env, own):
-                    self._cache[(j, d)] = (float(e), float(o))
-                    if found is None and self.node_free(self._cache[(j, d)]):
-                        found = j
+                found = next((j for j, c in zip(batch, self.check(batch, d)) if c is not None), None)
                 if found is not None:
                     targets[d] = self.cfg(found)
                     break
-            if self.used() >= self.budget // 2:
+            if self.used() >= self.budget.checks // 2 or self.budget.out_of_time():
                 break
         # From the last obstacle back to the first, so that earlier ones win where
         # the frames they need overlap.
@@ -287,107 +379,85 @@ class _Search:
                 desire[k] = target
         return desire
 
-    # -- deferred motion checks (lazy edges) ----------------------------------------------
-    def _first_bad_edge(self) -> int | None:
-        """Check the motions of a full-depth path; the depth of the first colliding one."""
-        for k in range(1, self.p.n + 1):
-            a, b = self.path[k - 1], self.path[k]
-            key = (a.vertex, b.vertex, k)
-            ok = self._edges.get(key)
-            if ok is None:
-                ok = self.p.context.motion_free(k, a.q, b.q, a.clearance, b.clearance, self.opts.motion_max_depth)
-                self._edges[key] = ok
-            if not ok:
+    # -- deferred motion checks ------------------------------------------------------------
+    def _first_bad_edge(self, path: list[Step]) -> int | None:
+        """Check the motions along `path` (the unchecked ones in one batch); the depth
+        of the first colliding one."""
+        todo = [k for k in range(1, len(path)) if (path[k - 1].vertex, path[k].vertex, k) not in self._edges]
+        if todo:
+            motions = [(k, path[k - 1].q, path[k].q, path[k - 1].clearance, path[k].clearance) for k in todo]
+            for k, ok in zip(todo, self.p.context.motions_free(motions, self.opts.motion_max_depth)):
+                self._edges[(path[k - 1].vertex, path[k].vertex, k)] = ok
+        for k in range(1, len(path)):
+            if not self._edges[(path[k - 1].vertex, path[k].vertex, k)]:
                 return k
         return None
 
     def _drop_below(self, k: int) -> None:
         """The motion into path[k] collides: forget what was pushed under it, let the
         nodes of this path be expanded again through other parents, and count path[k]
-        as a failed sibling."""
+        out of its family (the last one out triggers the random expansion)."""
         if k < self.p.n:
             del self.stack[self.mark[k]:]
         for j in range(k, self.p.n):
-            self.expanded.discard((self.path[j].vertex, j))
+            self.expanded[j].discard(self.path[j].vertex)
         family = self.path[k].family
         if family is not None:
-            family.valid -= 1
-            self._sibling_done(family, ok=False, counted=True)
+            family.alive -= 1
+            if family.alive == 0 and family.dead == 0:
+                self._random_expand(family.parent, family.depth)
 
     def _expand(self, v: Vertex, d: int) -> None:
-        """Push the successors of (v, d), farthest from the goal first."""
+        """Check every successor of (v, d) in one batch; push the free ones, farthest
+        from the goal first (the nearest is popped first)."""
         opts = self.opts
         self.mark[d] = len(self.stack)
         if opts.visited:
-            self.expanded.add((v, d))
+            self.expanded[d].add(v)
         self.stats.expanded += 1
         succ = self.successors(v, d)
         dead = 0
-        if opts.visited:
-            # Skip what this call already knows: expanded (its subtree failed) or colliding.
-            cache = self._cache
-            kept = [j for j in succ if (j, d + 1) not in cache or self.node_free(cache[(j, d + 1)])]
-            succ = [j for j in kept if (j, d + 1) not in self.expanded]
-            dead = len(kept) - len(succ)
-        if succ:
-            qs = np.array([self.cfg(j) for j in succ])
-            dist = np.linalg.norm(qs - self.desire[d + 1], axis=1)
-            order = np.argsort(-dist, kind="stable")
-            succ = [succ[k] for k in order]
-        if opts.lazy:
-            if not succ:
-                if not dead:  # every successor collides (a dead subtree is no reason to expand)
-                    self._random_expand(v, d)
-                return
-            family = Family(v, d, remaining=len(succ), dead=dead)
-            self.stack.extend(Candidate(j, d + 1, family) for j in succ)
+        if opts.visited and self.expanded[d + 1]:
+            # Skip what this call already expanded at d+1 (its subtree failed).
+            done = self.expanded[d + 1]
+            kept = [j for j in succ if j not in done]
+            dead = len(succ) - len(kept)
+            succ = kept
+        free = [(j, c) for j, c in zip(succ, self.check(succ, d + 1)) if c is not None]
+        if not free:
+            if not dead:  # every successor collides (a dead subtree is no reason to expand)
+                self._random_expand(v, d)
             return
-        # Eager (the paper's): test every successor now, push the free ones.
-        count = 0
-        if succ:
-            env, own = self.p.context.clearance(d + 1, np.array([self.cfg(j) for j in succ]))
-            for j, e, o in zip(succ, env, own):
-                c = (float(e), float(o))
-                if self.node_free(c) and self.edge_free(d + 1, self.path[d], self.cfg(j), c):
-                    self._cache[(j, d + 1)] = c
-                    self.stack.append(Candidate(j, d + 1, None))
-                    count += 1
-        if count == 0:
-            self._random_expand(v, d)
-
-    def _sibling_done(self, family: Family | None, ok: bool, counted: bool = False, dead: bool = False) -> None:
-        """One successor of a family resolved. When all did and every one collided,
-        the paper's random expansion runs at the family's parent."""
-        if family is None:
-            return
-        if not counted:
-            family.remaining -= 1
-            family.valid += int(ok)
-            family.dead += int(dead)
-        if family.remaining == 0 and family.valid == 0 and family.dead == 0:
-            self._random_expand(family.parent, family.depth)
+        if len(free) > 1:
+            diff = self.cfgs([j for j, _ in free]) - self.desire[d + 1]
+            order = np.argsort(-(diff * diff).sum(axis=1), kind="stable")
+            free = [free[k] for k in order]
+        family = Family(v, d, alive=len(free), dead=dead) if opts.motion_check else None
+        self.stack.extend(Candidate(j, d + 1, c, family) for j, c in free)
 
     def _random_expand(self, v: Vertex, d: int) -> None:
-        """Search_New_Neighbor + Enhance at (v, d): a random free configuration
-        within r of v, at key frame d+1, added to the graph."""
+        """Search_New_Neighbor + Enhance at (v, d): random configurations within r of v
+        (``expand_tries`` of them, checked at key frame d+1 in one batch), the free one
+        nearest the goal pushed and added to the graph."""
         p = self.p
         q0 = self.cfg(v)
-        parent = self.path[d]
-        best, best_c, best_dist = None, None, np.inf
+        tries = []
         for _ in range(self.opts.expand_tries):
             direction = p.rng.normal(size=q0.shape)
             direction /= np.linalg.norm(direction) or 1.0
             radius = self.graph.r * p.rng.uniform() ** (1.0 / q0.size)
             q = np.clip(q0 + radius * direction, p.lower, p.upper)
-            if np.linalg.norm(q - q0) >= self.graph.r:
-                continue
-            env, own = p.context.clearance(d + 1, q[None, :])
-            c = (float(env[0]), float(own[0]))
-            if not (self.node_free(c) and self.edge_free(d + 1, parent, q, c)):
-                continue
-            dist = float(np.linalg.norm(q - self.desire[d + 1]))
-            if dist < best_dist:
-                best, best_c, best_dist = q, c, dist
+            if np.linalg.norm(q - q0) < self.graph.r:
+                tries.append(q)
+        if not tries:
+            return
+        env, own = p.context.clearance(d + 1, np.array(tries))
+        best, best_c, best_dist = None, None, np.inf
+        for q, e, o in zip(tries, env.tolist(), own.tolist()):
+            if self.node_free((e, o)):
+                dist = float(np.linalg.norm(q - self.desire[d + 1]))
+                if dist < best_dist:
+                    best, best_c, best_dist = q, (e, o), dist
         if best is None:
             return
         if self.opts.min_spacing > 0 and self.graph.nearest(best)[1] < self.opts.min_spacing * self.graph.r:
@@ -399,5 +469,5 @@ class _Search:
         else:
             j = self.graph.add(best)
             self.stats.added += 1
-        self._cache[(j, d + 1)] = best_c
-        self.stack.append(Candidate(j, d + 1, None))
+        self._free[d + 1][j] = best_c
+        self.stack.append(Candidate(j, d + 1, best_c, None))

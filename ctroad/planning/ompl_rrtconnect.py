@@ -36,7 +36,7 @@ import time
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
+from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 from ctroad.planning.registry import PlannerUnavailableError, _REQUIRES
 
 INSTALL_HINT = _REQUIRES["ompl-rrtconnect"][1]
@@ -72,7 +72,8 @@ class OMPLRRTConnect:
         self.motion_max_depth = int(motion_max_depth)
         self.follow_goal = bool(follow_goal)
 
-    def solve(self, problem: LocalProblem, budget: int) -> PlanResult:
+    def solve(self, problem: LocalProblem, budget: Budget | int) -> PlanResult:
+        budget = Budget.of(budget)
         t0 = time.perf_counter()
         checker = problem.context.checker
         checks0 = checker.checks[problem.group]
@@ -87,7 +88,7 @@ class OMPLRRTConnect:
 class _Call:
     """One call: the space, the validity and motion checks, the goal states."""
 
-    def __init__(self, o: OMPLRRTConnect, p: LocalProblem, budget: int, t0: float):
+    def __init__(self, o: OMPLRRTConnect, p: LocalProblem, budget: Budget, t0: float):
         self.o, self.p, self.budget, self.t0 = o, p, budget, t0
         self.dof = p.start.size
         self.r = p.graph.r
@@ -104,7 +105,7 @@ class _Call:
         return self.ctx.checker.checks[self.p.group] - self._checks0
 
     def out_of_budget(self) -> bool:
-        return self.used() >= self.budget or time.perf_counter() - self.t0 > self.o.time_limit_s
+        return self.budget.spent(self.used()) or time.perf_counter() - self.t0 > self.o.time_limit_s
 
     # -- checks ----------------------------------------------------------------------------
     def clearances(self, s: float, q: np.ndarray) -> tuple[float, float]:

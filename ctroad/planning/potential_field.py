@@ -25,7 +25,7 @@ import time
 
 import numpy as np
 
-from ctroad.planning.base import LocalProblem, PlannerSpecs, PlanResult, PlanStats
+from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
 class PotentialFieldPlanner:
@@ -46,7 +46,8 @@ class PotentialFieldPlanner:
         self.speed_fraction = float(speed_fraction)
         self.motion_max_depth = int(motion_max_depth)
 
-    def solve(self, problem: LocalProblem, budget: int) -> PlanResult:
+    def solve(self, problem: LocalProblem, budget: Budget | int) -> PlanResult:
+        budget = Budget.of(budget)
         t0 = time.perf_counter()
         ctx = problem.context
         checks0 = ctx.checker.checks[problem.group]
@@ -82,7 +83,7 @@ class PotentialFieldPlanner:
         return self.k_rep * force
 
     # -- the walk ----------------------------------------------------------------------------
-    def _run(self, p: LocalProblem, budget: int, stats: PlanStats, used) -> PlanResult:
+    def _run(self, p: LocalProblem, budget: Budget, stats: PlanStats, used) -> PlanResult:
         ctx, vmax = p.context, self.speed_fraction * p.graph.r
         q = np.asarray(p.start, float)
         env, own = ctx.clearance(0, q[None, :])
@@ -91,7 +92,7 @@ class PotentialFieldPlanner:
             return PlanResult(False, None, reason="start collides")
         frames = []
         for d in range(1, p.n + 1):
-            if used() >= budget:
+            if budget.spent(used()):
                 stats.budget_exhausted = True
                 return PlanResult(False, None, reason="budget exhausted")
             stats.expanded += 1

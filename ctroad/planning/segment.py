@@ -18,8 +18,8 @@ from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.params import Params
-from ctroad.planning.base import LocalProblem, PlanResult, PlanStats
-from ctroad.planning.context import ClearanceCache, SegmentContext, lipschitz
+from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats
+from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz
 from ctroad.planning.global_planner import Command, Lane
 
 GROUP_SEED = {"root": 0, "waist": 1, "hl": 2, "hr": 3}
@@ -50,6 +50,7 @@ class SegmentPlan:
     root_checks: int = 0
     failed_group: str | None = None
     reason: str = ""
+    partial: bool = False   # fewer key frames than asked for (an anytime prefix)
 
 
 def goal_functions(skeleton: Skeleton, clips: dict[str, Clip]) -> dict[str, GoalFunction]:
@@ -91,19 +92,24 @@ class GroupPlanner:
         self.goal = goal_functions(self.skeleton, clips)[group]
         self.lower, self.upper = self.skeleton.group_limits(group)
         self._lip = lipschitz(self.skeleton, group)
+        self._reach = group_reach(self.skeleton, group)
         # The improved search keeps collision results across calls; the paper's does not.
         self.cache = ClearanceCache(memoize_env=planner.specs.memoize)
 
     def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
-             distances: np.ndarray) -> PlanResult:
-        """parents: (n+1, D) full configurations with the groups above this one filled in."""
+             distances: np.ndarray, deadline: float | None = None,
+             conflict: dict[int, np.ndarray] | None = None) -> PlanResult:
+        """parents: (n+1, D) full configurations with the groups above this one filled in;
+        deadline: a ``time.perf_counter()`` value to answer by (wall-clock runs only;
+        otherwise the work budget alone ends the call, so runs are deterministic);
+        conflict: configurations not to take, per key frame (see LocalProblem)."""
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
-                                 cache=self.cache)
+                                 reach=self._reach, cache=self.cache)
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,
             lower=self.lower, upper=self.upper,
             rng=np.random.default_rng([self.seed, int(segment_id), GROUP_SEED[self.group]]),
-            margin=self.params.margin_m,
+            margin=self.params.margin_m, conflict=conflict,
         )
-        return self.planner.solve(problem, self.params.check_budget)
+        return self.planner.solve(problem, Budget(self.params.check_budget, deadline))

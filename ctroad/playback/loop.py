@@ -20,6 +20,10 @@ Rules (PAPER.md section 5, made exact):
   frames (up to twice that) until the avatar is a metre past the failure.
 * Only one request is outstanding; an answer for another segment id is stale and
   is dropped.
+* An anytime answer (a prefix of the key frames asked for) is committed up to the
+  look-ahead's worth of frames before its end (so what is committed still has a free
+  way on); when that leaves room in the queue the next request is due at once, and
+  when it leaves nothing the call counts as failed.
 * Flow C resets the queue to the shown configuration: when the queue runs dry
   while the user wants to move, when the user stops, when the command's
   direction reverses, and when the guard refuses a frame.
@@ -63,6 +67,7 @@ class PlaybackStats:
     resets: int = 0
     starvations: int = 0          # the queue ran dry while the user wanted to move
     keyframes_committed: int = 0
+    prefixes: int = 0             # answers shorter than the queue's room (anytime prefixes)
     contacts: list[Contact] = field(default_factory=list)  # first few, for diagnosis
 
 
@@ -149,18 +154,31 @@ class Playback:
             return False
         self.stats.successes += 1
         self._retry_at_ns = None
-        m = self.queue.free_slots(now_ns)
+        free = self.queue.free_slots(now_ns)
         tail = self.queue.tail
         if tail.time_ns != int(round(req.times_s[0] * NS)):
             self.stats.stale_answers += 1  # the queue was reset while planning
             return False
-        qs = np.repeat(req.start[None, :], len(req.times_s) - 1, axis=0)
+        k = len(plan.distances) - 1           # key frames answered (fewer for a prefix)
+        # Of a prefix, the frames with the look-ahead's worth of free frames after them:
+        # committing its last frames could walk into a dead end the look-ahead exists for.
+        m = min(free, k - self.lookahead_frames if plan.partial else k)
+        if m < 1:
+            self.stats.successes -= 1
+            self.stats.failures += 1
+            self._retry_at_ns = now_ns + self.interval_ns
+            return False
+        qs = np.repeat(req.start[None, :], k, axis=0)
         for group, frames in plan.frames.items():
             qs[:, self.skeleton.group_slice(group)] = frames
         qs[:, self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, plan.distances[1:])
         times = [tail.time_ns + (i + 1) * self.interval_ns for i in range(m)]
         self.queue.commit(times, qs[:m], plan.distances[1:m + 1])
         self.stats.keyframes_committed += m
+        if k < free:
+            # an anytime prefix that leaves room in the queue: ask again at once
+            self.stats.prefixes += 1
+            self._needs_plan = True
         self._dry = False
         self.flow = Flow.PLAY
         return True

@@ -4,62 +4,87 @@ The paper plans the groups one after another (decoupled planning): the root (the
 global planner's path for the torso) first, then the waist on top of the root, then
 both arms on top of the waist's answer for the same segment (the two arms
 independently: in the process graph they run in parallel). A segment is committed
-only when all four succeeded. This module is that protocol, written once, as pure
-functions and two small bookkeeping classes:
+only when all four succeeded. When an arm finds no path under the waist's answer,
+the waist is planned again with that conflict known (cross-group backtracking: its
+key frames where the arm got stuck are forbidden), and both arms again on the new
+answer, up to :data:`WAIST_ATTEMPTS` waist answers per segment.
+
+This module is that protocol, written once, as pure functions and small
+bookkeeping classes:
 
 * :func:`plan_root`, :func:`plan_group`: one group's call, built from what the groups
   above it answered (:func:`parents_for`);
-* :func:`assemble`: the answers so far -> the segment's plan, or None while waiting;
+* :func:`decide`: the answers so far -> the segment's plan, or None while waiting;
 * :class:`GroupInbox`: a local planner's side (which call its inputs make ready);
+* :class:`WaistRetry`: the waist's side of backtracking (when to plan again, avoiding what);
 * :class:`SegmentAnswers`: playback's side (gathering answers per segment);
-* :class:`SegmentPlanner`: all four groups in one process (``ctroad run``).
+* :class:`SegmentPlanner`: all four groups in one process (``ctroad run``), through
+  the very same bookkeeping.
 
-``ctroad run`` plans with :class:`SegmentPlanner`; the planner nodes call
-:func:`plan_root` / :func:`plan_group` on what :class:`GroupInbox` hands them and the
-playback node gathers with :class:`SegmentAnswers`; ``ctroad bag rerun`` replays a
-log through :class:`GroupInbox` and :func:`plan_group`. Messages are converted at
-the edges (:mod:`ctroad.session.wire`).
+The planner nodes call :func:`plan_root` / :func:`plan_group` on what
+:class:`GroupInbox` and :class:`WaistRetry` hand them, and the playback node gathers
+with :class:`SegmentAnswers`; ``ctroad bag rerun`` replays a log through the inbox
+and the retry rule. Messages are converted at the edges (:mod:`ctroad.session.wire`).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import time
+from dataclasses import dataclass, field
 from typing import Callable, Mapping
 
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.planning.base import PlanResult
+from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import GlobalPlanner, RootPlan
 from ctroad.planning.segment import GroupPlanner, SegmentPlan, SegmentRequest
+from ctroad.units import NS
 
 #: The local groups in planning order; the arms hang from the waist.
 LOCAL_ORDER = ("waist", "hl", "hr")
 ARMS = ("hl", "hr")
+#: How many times the waist is planned for one segment: its first answer, and a
+#: re-plan each time an arm finds no path under the one before.
+WAIST_ATTEMPTS = 3
+#: Segments a planner's bookkeeping keeps: requests are answered in order, so older
+#: ones are superseded (and their state is dropped, bounding memory).
+KEEP_SEGMENTS = 4
 
 
 @dataclass(frozen=True)
 class RootAnswer:
-    """The root's answer for a segment, with the request's start (D,) and key-frame
-    times (n+1,) s: all a local group needs besides the waist's answer."""
+    """The root's answer for a segment, with the request's start (D,), key-frame times
+    (n+1,) s and deadline (wall clock ns, 0: none): all a local group needs besides the
+    waist's answer."""
 
     segment: int
     start: np.ndarray
     times_s: np.ndarray
     plan: RootPlan
+    deadline_ns: int = 0
 
 
 @dataclass(frozen=True)
 class GroupCall:
     """One local group's call: the root's (successful) answer and, for an arm, the
-    waist's key frames 1..n (n, 2)."""
+    waist's key frames 1..m (m, 2) (m < n when the waist answered a prefix: the arm
+    then plans those m key frames). `attempt` numbers the waist's answers to the
+    segment; `conflict` is what the waist must avoid when it is planned again."""
 
     group: str
     root: RootAnswer
     waist: np.ndarray | None = None
+    attempt: int = 0
+    conflict: dict[int, np.ndarray] | None = None
 
     @property
     def segment(self) -> int:
         return self.root.segment
+
+    @property
+    def n(self) -> int:
+        """Key frames to plan."""
+        return len(self.root.times_s) - 1 if self.waist is None else len(self.waist)
 
 
 def plan_root(planner: GlobalPlanner, skeleton: Skeleton, req: SegmentRequest) -> RootPlan:
@@ -80,92 +105,193 @@ def parents_for(skeleton: Skeleton, start: np.ndarray, root_poses: np.ndarray,
     return parents
 
 
+#: Of the time left when a group's call starts, the share it may use: the waist leaves
+#: time for the arms after it (and for a re-plan); the last arms leave time to deliver.
+_SHARE = {"waist": 0.4, "hl": 0.5, "hr": 0.5, "last": 0.9}
+
+
+def call_deadline(call: GroupCall) -> float | None:
+    """The ``time.perf_counter()`` deadline of a call in a wall-clock run (None without
+    one): its share of the time left until the request's deadline."""
+    if not call.root.deadline_ns:
+        return None
+    left = (call.root.deadline_ns - time.time_ns()) / NS
+    share = _SHARE["last"] if call.group != "waist" and call.attempt == WAIST_ATTEMPTS - 1 else _SHARE[call.group]
+    return time.perf_counter() + max(left, 0.0) * share
+
+
 def plan_group(planner: GroupPlanner, call: GroupCall) -> PlanResult:
-    """One local group's plan for its call."""
+    """One local group's plan for its call (key frames 1..call.n), by its deadline."""
     sk, root = planner.skeleton, call.root
-    parents = parents_for(sk, root.start, root.plan.poses, call.waist)
-    return planner.plan(root.segment, parents, root.start[sk.group_slice(call.group)], root.times_s,
-                        root.plan.distances)
+    m = call.n + 1
+    parents = parents_for(sk, root.start, root.plan.poses[:m], call.waist)
+    return planner.plan(root.segment, parents, root.start[sk.group_slice(call.group)], root.times_s[:m],
+                        root.plan.distances[:m], call_deadline(call), call.conflict)
 
 
-def assemble(segment: int, root: RootPlan, answers: Mapping[str, PlanResult]) -> SegmentPlan | None:
+def waist_conflict(waist: np.ndarray, arms: Mapping[str, PlanResult],
+                   before: Mapping[int, np.ndarray] | None = None) -> dict[int, np.ndarray] | None:
+    """What the waist must avoid when it is planned again because an arm found no path
+    under its answer `waist` (m, 2): its own key frames around where each failed arm
+    got stuck (the arm reached key frame r and nothing further: the waist's frames r to
+    r+2 are forbidden), added to the conflict `before`. None when no arm failed."""
+    failed = [a for a in arms.values() if not a.success]
+    if not failed:
+        return None
+    out = {d: np.atleast_2d(q) for d, q in (before or {}).items()}
+    for arm in failed:
+        r = arm.stats.reached
+        for d in range(max(1, r), min(len(waist), r + 2) + 1):
+            q = waist[d - 1][None, :]
+            out[d] = np.vstack([out[d], q]) if d in out else q
+    return out
+
+
+def _summed(results: list[PlanResult]) -> PlanStats:
+    """One group's statistics over all its calls for a segment."""
+    out = PlanStats()
+    for r in results:
+        s = r.stats
+        out.expanded += s.expanded
+        out.checks += s.checks
+        out.added += s.added
+        out.elapsed_s += s.elapsed_s
+        out.budget_exhausted |= s.budget_exhausted
+        out.reached = s.reached
+    return out
+
+
+def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]]) -> SegmentPlan | None:
     """The segment's plan once the answers so far decide it, else None (waiting).
 
-    Failed as soon as the root or the waist failed (the arms are then never planned);
-    otherwise it waits for the waist and both arms, and succeeds when all did."""
+    attempts[k]: the groups' answers on the waist's k-th answer. Failed as soon as the
+    root or a waist answer failed; succeeds with the first attempt whose waist and both
+    arms succeeded; an arm's failure waits for the waist's next answer, unless it was
+    the last allowed. A prefix answer (anytime) shortens the segment to the shortest
+    group's key frames. The statistics count every attempt."""
     plan = SegmentPlan(segment, False, root_checks=root.checks)
-    plan.stats = {g: answers[g].stats for g in LOCAL_ORDER if g in answers}
+    plan.stats = {g: _summed([a[g] for a in attempts if g in a]) for g in LOCAL_ORDER
+                  if any(g in a for a in attempts)}
     if not root.success:
         plan.failed_group, plan.reason = "root", root.reason
         return plan
-    waist = answers.get("waist")
-    if waist is not None and not waist.success:
-        plan.failed_group, plan.reason = "waist", waist.reason
-        return plan
-    if any(g not in answers for g in LOCAL_ORDER):
-        return None
-    for g in ARMS:
-        if not answers[g].success:
-            plan.failed_group, plan.reason = g, answers[g].reason
+    for k, answers in enumerate(attempts):
+        waist = answers.get("waist")
+        if waist is None:
+            return None
+        if not waist.success:
+            plan.failed_group, plan.reason = "waist", waist.reason
             return plan
-    plan.success = True
-    plan.distances = np.asarray(root.distances, float)
-    plan.frames = {"root": np.asarray(root.poses, float)[1:],
-                   **{g: np.asarray(answers[g].keyframes, float) for g in LOCAL_ORDER}}
-    return plan
+        if any(g not in answers for g in ARMS):
+            return None
+        failed = [g for g in ARMS if not answers[g].success]
+        if not failed:
+            m = min(len(answers[g].keyframes) for g in LOCAL_ORDER)
+            plan.success = True
+            plan.partial = m < len(root.poses) - 1
+            plan.distances = np.asarray(root.distances, float)[:m + 1]
+            plan.frames = {"root": np.asarray(root.poses, float)[1:m + 1],
+                           **{g: np.asarray(answers[g].keyframes, float)[:m] for g in LOCAL_ORDER}}
+            return plan
+        if k == WAIST_ATTEMPTS - 1:
+            plan.failed_group, plan.reason = failed[0], answers[failed[0]].reason
+            return plan
+    return None
 
 
 class GroupInbox:
     """A local group's inputs, per segment, until they make a call.
 
-    The waist needs the root's answer; an arm needs the root's and the waist's. A
-    failed root or waist answer makes no call (the segment has failed already). When
-    a segment's call is made, that segment and every older one still waiting are
-    dropped: their requests were superseded."""
+    The waist needs the root's answer; an arm needs the root's and one of the waist's
+    answers (each waist answer to a segment makes a call: the waist's re-plans are new
+    attempts). A failed root or waist answer makes no call (the segment has failed
+    already). Older segments are dropped once a newer one makes a call."""
 
     def __init__(self, group: str) -> None:
         if group not in LOCAL_ORDER:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
         self._roots: dict[int, RootAnswer] = {}
-        self._waists: dict[int, np.ndarray] = {}
+        self._waists: dict[tuple[int, int], np.ndarray] = {}
 
-    def add_root(self, root: RootAnswer) -> GroupCall | None:
-        if root.plan.success:
-            self._roots[root.segment] = root
-            return self._ready(root.segment)
-        return None
+    def add_root(self, root: RootAnswer) -> list[GroupCall]:
+        if not root.plan.success:
+            return []
+        self._roots[root.segment] = root
+        if self.group == "waist":
+            return self._ready(root.segment, 0)
+        return [call for (s, k) in sorted(self._waists) if s == root.segment for call in self._ready(s, k)]
 
-    def add_waist(self, segment: int, waist: PlanResult) -> GroupCall | None:
-        if self.group != "waist" and waist.success:
-            self._waists[segment] = waist.keyframes
-            return self._ready(segment)
-        return None
+    def add_waist(self, segment: int, attempt: int, waist: PlanResult) -> list[GroupCall]:
+        if self.group == "waist" or not waist.success:
+            return []
+        self._waists[(segment, attempt)] = waist.keyframes
+        return self._ready(segment, attempt)
 
     @property
     def waiting(self) -> int:
-        """Segments with some input held."""
-        return len(self._roots.keys() | self._waists.keys())
+        """Inputs held (roots and waist answers)."""
+        return len(self._roots) + len(self._waists)
 
-    def _ready(self, segment: int) -> GroupCall | None:
-        root, waist = self._roots.get(segment), self._waists.get(segment)
+    def _ready(self, segment: int, attempt: int) -> list[GroupCall]:
+        root = self._roots.get(segment)
+        waist = self._waists.pop((segment, attempt), None) if self.group != "waist" else None
         if root is None or (self.group != "waist" and waist is None):
+            if waist is not None:
+                self._waists[(segment, attempt)] = waist
+            return []
+        for s in [s for s in self._roots if s < segment]:
+            del self._roots[s]
+        for key in [key for key in self._waists if key[0] < segment]:
+            del self._waists[key]
+        return [GroupCall(self.group, root, waist, attempt=attempt)]
+
+
+@dataclass
+class _WaistSegment:
+    root: RootAnswer
+    answers: dict[int, tuple[PlanResult, dict | None]] = field(default_factory=dict)  # attempt -> (answer, conflict)
+    arms: dict[int, dict[str, PlanResult]] = field(default_factory=dict)              # attempt -> arm answers
+
+
+class WaistRetry:
+    """The waist's side of cross-group backtracking: it hears its own answers and the
+    arms' answers to them, and says when to plan a segment again and what to avoid
+    (:func:`waist_conflict`): when both arms answered attempt k, one failed, the
+    waist's answer k had succeeded and k + 1 < WAIST_ATTEMPTS."""
+
+    def __init__(self) -> None:
+        self._segments: dict[int, _WaistSegment] = {}
+
+    def add_own(self, call: GroupCall, answer: PlanResult) -> None:
+        seg = self._segments.setdefault(call.segment, _WaistSegment(call.root))
+        seg.answers[call.attempt] = (answer, call.conflict)
+        for s in sorted(self._segments)[:-KEEP_SEGMENTS]:
+            del self._segments[s]
+
+    def add_arm(self, segment: int, group: str, attempt: int, answer: PlanResult) -> GroupCall | None:
+        seg = self._segments.get(segment)
+        if seg is None or attempt not in seg.answers:
             return None
-        for table in (self._roots, self._waists):
-            for s in [s for s in table if s <= segment]:
-                del table[s]
-        return GroupCall(self.group, root, waist)
+        arms = seg.arms.setdefault(attempt, {})
+        arms[group] = answer
+        own, conflict = seg.answers[attempt]
+        if (len(arms) < len(ARMS) or attempt + 1 >= WAIST_ATTEMPTS or attempt + 1 in seg.answers
+                or not own.success or all(a.success for a in arms.values())):
+            return None
+        return GroupCall("waist", seg.root, attempt=attempt + 1,
+                         conflict=waist_conflict(own.keyframes, arms, conflict))
 
 
 class SegmentAnswers:
     """Playback's side: the answers to the segments it asked for, until each is decided."""
 
     def __init__(self) -> None:
-        self._open: dict[int, tuple[RootPlan | None, dict[str, PlanResult]]] = {}
+        self._open: dict[int, tuple[RootPlan | None, list[dict[str, PlanResult]]]] = {}
 
     def expect(self, segment: int) -> None:
         """A request for `segment` went out."""
-        self._open[segment] = (None, {})
+        self._open[segment] = (None, [])
 
     def drop(self, segment: int) -> None:
         """Forget `segment` (abandoned): its answers, if any come, are ignored."""
@@ -184,26 +310,32 @@ class SegmentAnswers:
         self._open[segment] = (root, self._open[segment][1])
         return self._decide(segment)
 
-    def add_group(self, segment: int, group: str, result: PlanResult) -> SegmentPlan | None:
-        """A local group's answer; the segment's plan when that decides it."""
-        if segment not in self._open:
+    def add_group(self, segment: int, group: str, attempt: int, result: PlanResult) -> SegmentPlan | None:
+        """A local group's answer (on the waist's answer `attempt`); the segment's plan
+        when that decides it."""
+        if segment not in self._open or not 0 <= attempt < WAIST_ATTEMPTS:
             return None
-        self._open[segment][1][group] = result
+        attempts = self._open[segment][1]
+        while len(attempts) <= attempt:
+            attempts.append({})
+        attempts[attempt][group] = result
         return self._decide(segment)
 
     def _decide(self, segment: int) -> SegmentPlan | None:
-        root, answers = self._open[segment]
+        root, attempts = self._open[segment]
         if root is None:
             return None
-        plan = assemble(segment, root, answers)
+        plan = decide(segment, root, attempts)
         if plan is not None:
             del self._open[segment]
+            for s in sorted(self._open)[:-KEEP_SEGMENTS]:   # answers that never completed
+                del self._open[s]
         return plan
 
 
 class SegmentPlanner:
-    """All four groups in one process, in the paper's order: the protocol above with
-    the answers passed straight on (``ctroad run``)."""
+    """All four groups in one process, in the paper's order: the protocol above, its
+    bookkeeping included, with the answers passed straight on (``ctroad run``)."""
 
     def __init__(self, world, planner_factory: Callable[[], object], *, seed: int):
         self.skeleton = world.skeleton
@@ -214,13 +346,20 @@ class SegmentPlanner:
                        for g in LOCAL_ORDER}
 
     def plan(self, req: SegmentRequest) -> SegmentPlan:
+        seg = req.segment_id
         root = plan_root(self.global_planner, self.skeleton, req)
-        answer = RootAnswer(req.segment_id, req.start, req.times_s, root)
-        results: dict[str, PlanResult] = {}
-        for group in LOCAL_ORDER:
-            decided = assemble(req.segment_id, root, results)
-            if decided is not None:
-                return decided  # the root or the waist failed: nothing more is planned
-            waist = None if group == "waist" else results["waist"].keyframes
-            results[group] = plan_group(self.groups[group], GroupCall(group, answer, waist))
-        return assemble(req.segment_id, root, results)
+        answer = RootAnswer(seg, req.start, req.times_s, root)
+        answers, retry = SegmentAnswers(), WaistRetry()
+        answers.expect(seg)
+        plan = answers.add_root(seg, root)
+        call: GroupCall | None = GroupCall("waist", answer)
+        while plan is None and call is not None:
+            waist = plan_group(self.groups["waist"], call)
+            retry.add_own(call, waist)
+            plan = answers.add_group(seg, "waist", call.attempt, waist)
+            attempt, call = call.attempt, None
+            for arm in ARMS if plan is None else ():
+                result = plan_group(self.groups[arm], GroupCall(arm, answer, waist.keyframes, attempt=attempt))
+                plan = answers.add_group(seg, arm, attempt, result) or plan
+                call = retry.add_arm(seg, arm, attempt, result) or call
+        return plan

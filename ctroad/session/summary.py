@@ -69,6 +69,7 @@ def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bo
         "latency_starvations": tally.latency_starvations,
         "real_time": tally.latency_starvations == 0,
         "resets": stats.resets,
+        "prefix_answers": stats.prefixes,
         "sim_time_s": round(sim_time_s, 4),
         "checks_per_call_over_lower_bound_median": round(float(np.median(per_call)), 3),
         "plan_call_ms_p50": round(float(np.percentile(lat, 50)), 3),

@@ -105,8 +105,10 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
         playback(tmp_path, qeue_size=3)
 
 
-@pytest.mark.parametrize("scene,queue,seed", [("A", 4, 3), ("C", 5, 1)])
-def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed):
+@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("B", 6, 2, True)])
+def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):
+    """B,6,2 is the run where an arm finds no path under the waist's first answer: the
+    waist node hears it and plans again (cross-group backtracking), in both drivers."""
     common = {"scene": scene}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
                                                        "out": str(tmp_path), "await_cmd": True})
@@ -127,3 +129,5 @@ def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_p
                 "collisions_shown"):
         assert graph_summary[key] == local[key], key
     assert all(not h.bad_messages for h in nodes)
+    waist_answers = nodes[3].sent(PLAN_WAIST)
+    assert any(m.attempt > 0 for m in waist_answers) == replans

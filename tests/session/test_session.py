@@ -9,8 +9,8 @@ from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import Command, RootPlan
 from ctroad.playback.loop import Flow
 from ctroad.session import Session, World
-from ctroad.session.protocol import (GroupCall, GroupInbox, RootAnswer, SegmentAnswers, SegmentPlanner, assemble,
-                                     parents_for)
+from ctroad.session.protocol import (WAIST_ATTEMPTS, GroupCall, GroupInbox, RootAnswer, SegmentAnswers,
+                                     SegmentPlanner, WaistRetry, decide, parents_for, waist_conflict)
 from ctroad.sim.runner import run_pass_test
 from ctroad.units import NS
 from tests.core.fields import scene_of
@@ -28,8 +28,8 @@ def ok(frames, checks=5) -> PlanResult:
     return PlanResult(True, np.asarray(frames, float), PlanStats(checks=checks))
 
 
-def failed(reason="no path", checks=7) -> PlanResult:
-    return PlanResult(False, None, PlanStats(checks=checks), reason)
+def failed(reason="no path", checks=7, reached=0) -> PlanResult:
+    return PlanResult(False, None, PlanStats(checks=checks, reached=reached), reason)
 
 
 def root_plan(n=3) -> RootPlan:
@@ -96,43 +96,82 @@ def test_parents_hold_the_root_everywhere_and_the_waist_from_key_frame_1():
     np.testing.assert_array_equal(p[:, SK.group_slice("hl")], np.tile(start[SK.group_slice("hl")], (4, 1)))
 
 
-def test_assemble_waits_for_all_groups_and_fails_on_the_first_failure():
+def test_decide_waits_for_all_groups_and_fails_on_the_first_failure():
     root = root_plan()
-    assert assemble(1, root, {}) is None
-    assert assemble(1, root, {"waist": ok(np.zeros((3, 2)))}) is None
-    plan = assemble(1, root, {"waist": failed("blocked")})
+    assert decide(1, root, []) is None
+    assert decide(1, root, [{"waist": ok(np.zeros((3, 2)))}]) is None
+    plan = decide(1, root, [{"waist": failed("blocked")}])
     assert not plan.success and plan.failed_group == "waist" and plan.reason == "blocked"
     arms = {"waist": ok(np.zeros((3, 2))), "hl": ok(np.zeros((3, 4))), "hr": failed()}
-    plan = assemble(1, root, arms)
-    assert not plan.success and plan.failed_group == "hr" and plan.stats["hr"].checks == 7
-    arms["hr"] = ok(np.ones((3, 4)))
-    plan = assemble(1, root, arms)
-    assert plan.success and plan.root_checks == 4
+    assert decide(1, root, [arms]) is None                 # an arm failed: the waist plans again
+    last = [arms] * WAIST_ATTEMPTS
+    plan = decide(1, root, last)
+    assert not plan.success and plan.failed_group == "hr" and plan.stats["hr"].checks == 7 * WAIST_ATTEMPTS
+    again = {"waist": ok(np.ones((3, 2))), "hl": ok(np.zeros((3, 4))), "hr": ok(np.ones((3, 4)))}
+    plan = decide(1, root, [arms, again])
+    assert plan.success and plan.root_checks == 4 and plan.stats["waist"].checks == 10
     np.testing.assert_array_equal(plan.frames["root"], root.poses[1:])
+    np.testing.assert_array_equal(plan.frames["waist"], np.ones((3, 2)))
     bad_root = RootPlan(False, reason="no way past", checks=2)
-    assert assemble(1, bad_root, {}).failed_group == "root"
+    assert decide(1, bad_root, []).failed_group == "root"
 
 
-def test_an_arm_plans_only_on_its_segments_root_and_waist_and_drops_older_segments():
+def test_a_prefix_answer_shortens_the_segment():
+    root = root_plan(4)
+    answers = {"waist": ok(np.zeros((4, 2))), "hl": ok(np.zeros((2, 4))), "hr": ok(np.zeros((4, 4)))}
+    plan = decide(1, root, [answers])
+    assert plan.success and plan.partial and len(plan.distances) == 3
+    assert all(len(f) == 2 for f in plan.frames.values())
+
+
+def _root(seg, n=3):
+    return RootAnswer(seg, np.zeros(len(SK.dof_index)), np.arange(n + 1) * 0.2, root_plan(n))
+
+
+def test_an_arm_plans_on_each_waist_answer_of_its_segment_and_drops_older_segments():
     inbox = GroupInbox("hl")
-    root = lambda seg: RootAnswer(seg, np.zeros(len(SK.dof_index)), np.arange(4) * 0.2, root_plan())
-    assert inbox.add_root(root(1)) is None            # waits for the waist
-    assert inbox.add_root(root(2)) is None
-    assert inbox.add_waist(2, failed()) is None       # a failed waist makes no call
-    call = inbox.add_waist(2, ok(np.zeros((3, 2))))
-    assert isinstance(call, GroupCall) and call.segment == 2 and call.waist.shape == (3, 2)
-    assert inbox.waiting == 0                         # segment 1 was superseded
+    assert inbox.add_root(_root(1)) == []             # waits for the waist
+    assert inbox.add_root(_root(2)) == []
+    assert inbox.add_waist(2, 0, failed()) == []      # a failed waist makes no call
+    (call,) = inbox.add_waist(2, 0, ok(np.zeros((3, 2))))
+    assert call.segment == 2 and call.attempt == 0 and call.waist.shape == (3, 2)
+    (again,) = inbox.add_waist(2, 1, ok(np.ones((3, 2))))   # the waist planned again
+    assert again.attempt == 1 and again.waist[0, 0] == 1.0
+    assert inbox.waiting == 1                         # segment 1 was superseded; 2's root stays
+    early = GroupInbox("hr")
+    assert early.add_waist(3, 0, ok(np.zeros((3, 2)))) == []   # the waist's answer before the root
+    assert [c.segment for c in early.add_root(_root(3))] == [3]
     waist = GroupInbox("waist")
-    assert waist.add_waist(1, ok(np.zeros((3, 2)))) is None   # the waist needs only the root
-    assert waist.add_root(root(3)).segment == 3
+    assert waist.add_waist(1, 0, ok(np.zeros((3, 2)))) == []   # the waist needs only the root
+    assert [c.segment for c in waist.add_root(_root(3))] == [3]
 
 
-def test_playback_side_gathers_answers_per_segment_and_ignores_unknown_ones():
+def test_the_waist_plans_again_avoiding_where_an_arm_got_stuck():
+    retry = WaistRetry()
+    call = GroupCall("waist", _root(4))
+    own = ok(np.arange(6, dtype=float).reshape(3, 2))
+    retry.add_own(call, own)
+    assert retry.add_arm(4, "hl", 0, failed(reached=1)) is None     # the other arm has not answered
+    nxt = retry.add_arm(4, "hr", 0, ok(np.zeros((3, 4))))
+    assert nxt.group == "waist" and nxt.attempt == 1 and nxt.segment == 4
+    np.testing.assert_array_equal(nxt.conflict[1], own.keyframes[0:1])   # key frames 1..3 around the stall
+    np.testing.assert_array_equal(nxt.conflict[3], own.keyframes[2:3])
+    assert waist_conflict(own.keyframes, {"hl": ok(np.zeros((3, 4)))}) is None
+    fine = WaistRetry()
+    fine.add_own(call, own)
+    fine.add_arm(4, "hl", 0, ok(np.zeros((3, 4))))
+    assert fine.add_arm(4, "hr", 0, ok(np.zeros((3, 4)))) is None  # both arms fine: nothing to do
+
+
+def test_playback_side_gathers_answers_per_segment_and_attempt_and_ignores_unknown_ones():
     answers = SegmentAnswers()
     answers.expect(5)
-    assert answers.add_group(6, "waist", ok(np.zeros((3, 2)))) is None and 6 not in answers
-    assert answers.add_group(5, "hl", ok(np.zeros((3, 4)))) is None     # before the root: held
+    assert answers.add_group(6, "waist", 0, ok(np.zeros((3, 2)))) is None and 6 not in answers
+    assert answers.add_group(5, "hl", 0, ok(np.zeros((3, 4)))) is None     # before the root: held
     assert answers.add_root(5, root_plan()) is None
-    assert answers.add_group(5, "waist", ok(np.zeros((3, 2)))) is None
-    plan = answers.add_group(5, "hr", ok(np.zeros((3, 4))))
+    assert answers.add_group(5, "waist", 0, ok(np.zeros((3, 2)))) is None
+    assert answers.add_group(5, "hr", 0, failed(reached=2)) is None        # waits for the waist's re-plan
+    assert answers.add_group(5, "waist", 1, ok(np.zeros((3, 2)))) is None
+    assert answers.add_group(5, "hl", 1, ok(np.zeros((3, 4)))) is None
+    plan = answers.add_group(5, "hr", 1, ok(np.zeros((3, 4))))
     assert plan.success and 5 not in answers and len(answers) == 0
