@@ -3,29 +3,63 @@
 Configurations are full vectors over the skeleton's DOFs (``Skeleton.dof_names``:
 root x, z, yaw; waist; left arm; right arm; legs), float64; times are integer
 nanoseconds; distances metres.
+
+Every field states the values it may take (:mod:`ctroad.messages.constraints`), so a
+well-typed but impossible value (a NaN yaw, a speed of 1e308, a request of 100 000 key
+frames, a 2-D time axis) is refused by the codec before any node sees it. The limits
+are far beyond any legitimate run and bound the work one message can cause.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Annotated
 
 import numpy as np
 
 from ctroad.messages.codec import Message
+from ctroad.messages.constraints import INT64_MAX, Array, MaxLen, OneOf, Range
 from ctroad.messages.topics import topic
+
+#: Key frames one request may ask for (times_ns holds one more). queue_size goes up to
+#: 1000 and the search's look-ahead adds a few; keep this above their sum.
+MAX_KEY_FRAMES = 1100
+#: Entries of a configuration vector (the avatar has 13 planned DOFs plus its legs).
+MAX_DOF = 256
+#: Columns of one group's key frames.
+MAX_GROUP_DOF = 64
+#: Positions (m), distances walked (m) and angles (rad) beyond this are not a walk.
+MAX_COORD = 1e6
+#: The user's turn rate (rad/s): a full turn per second is far beyond walking.
+MAX_TURN = 2 * math.pi
+#: Texts that carry a file (the scene file, the summary's JSON), characters.
+MAX_TEXT = 4 * 1024 * 1024
+MAX_NAME = 4096
+
+Stamp = Annotated[int, Range(0, INT64_MAX)]
+Count = Annotated[int, Range(0, INT64_MAX)]
+Coord = Annotated[float, Range(-MAX_COORD, MAX_COORD)]
+Speed = Annotated[float, Range(-1.0, 1.0)]
+Turn = Annotated[float, Range(-MAX_TURN, MAX_TURN)]
+Name = Annotated[str, MaxLen(MAX_NAME)]
+FlowName = Annotated[str, OneOf("plan", "play", "reset")]
+GroupName = Annotated[str, OneOf("waist", "hl", "hr")]
+Config = Annotated[np.ndarray, Array("float64", [(1, MAX_DOF)], bound=MAX_COORD)]
+Times = Annotated[np.ndarray, Array("int64", [(2, MAX_KEY_FRAMES + 1)], increasing=True)]
 
 
 @dataclass
 class SceneInfo(Message, type_name="ctroad/SceneInfo", version=1):
     """The scene a run uses, as its file's text, so a log alone can be re-rendered."""
 
-    name: str
-    path: str
-    text: str
-    queue_size: int
-    seed: int
-    planner: str
-    params_json: str
-    out_dir: str               # where this run's outputs go
+    name: Name
+    path: Name
+    text: Annotated[str, MaxLen(MAX_TEXT)]
+    queue_size: Annotated[int, Range(1, MAX_KEY_FRAMES)]
+    seed: Count
+    planner: Name
+    params_json: Annotated[str, MaxLen(MAX_TEXT)]
+    out_dir: Name              # where this run's outputs go
 
 
 @dataclass
@@ -33,11 +67,11 @@ class Cmd(Message, type_name="ctroad/Cmd", version=1):
     """The user's command. speed: fraction of walking speed (-1..1); turn: rad/s.
     stuck_times / backing_off: the pass-test driver's own state (0 / False otherwise)."""
 
-    stamp_ns: int
-    speed: float
-    turn: float
-    source: str
-    stuck_times: int = 0
+    stamp_ns: Stamp
+    speed: Speed
+    turn: Turn
+    source: Name
+    stuck_times: Count = 0
     backing_off: bool = False
 
 
@@ -45,15 +79,15 @@ class Cmd(Message, type_name="ctroad/Cmd", version=1):
 class PlanRequest(Message, type_name="ctroad/PlanRequest", version=1):
     """Flow A: plan key frames 1..n after `start` (key frame 0 at times_ns[0])."""
 
-    segment: int
-    stamp_ns: int
-    start: np.ndarray          # (D,)
-    start_distance: float
-    times_ns: np.ndarray       # (n+1,) int64
-    speed: float
-    turn: float
-    lane_origin: np.ndarray    # (2,) x, z
-    lane_yaw: float
+    segment: Count
+    stamp_ns: Stamp
+    start: Config              # (D,)
+    start_distance: Coord
+    times_ns: Times            # (n+1,) int64, increasing
+    speed: Speed
+    turn: Turn
+    lane_origin: Annotated[np.ndarray, Array("float64", [2], bound=MAX_COORD)]   # (2,) x, z
+    lane_yaw: Coord
 
 
 @dataclass
@@ -61,66 +95,80 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=1):
     """The global planner's answer: the root path at the request's key-frame times,
     with the request repeated so each local planner needs this message only."""
 
-    segment: int
+    segment: Count
     success: bool
-    start: np.ndarray          # (D,)
-    times_ns: np.ndarray       # (n+1,)
-    poses: np.ndarray          # (n+1, 3) x, z, yaw (empty on failure)
-    distances: np.ndarray      # (n+1,)
-    checks: int
-    reason: str
+    start: Config              # (D,)
+    times_ns: Times            # (n+1,)
+    poses: Annotated[np.ndarray, Array("float64", [(0, MAX_KEY_FRAMES + 1), 3], bound=MAX_COORD)]
+    # (n+1, 3) x, z, yaw (empty on failure)
+    distances: Annotated[np.ndarray, Array("float64", [(0, MAX_KEY_FRAMES + 1)], bound=MAX_COORD)]  # (n+1,)
+    checks: Count
+    reason: Name
+
+    def inconsistency(self) -> str | None:
+        rows = {len(self.poses), len(self.distances)}
+        if self.success and rows != {len(self.times_ns)}:
+            return (f"a successful plan has one pose and distance per key-frame time: {len(self.times_ns)} "
+                    f"times, {len(self.poses)} poses, {len(self.distances)} distances")
+        return None
 
 
 @dataclass
 class GroupPlan(Message, type_name="ctroad/GroupPlan", version=1):
     """One local group's answer for a segment."""
 
-    segment: int
-    group: str
-    planner: str
+    segment: Count
+    group: GroupName
+    planner: Name
     success: bool
-    keyframes: np.ndarray      # (n, dof) key frames 1..n (empty on failure)
-    expanded: int
-    checks: int
-    added: int
-    elapsed_s: float
+    keyframes: Annotated[np.ndarray, Array("float64", [(0, MAX_KEY_FRAMES), (1, MAX_GROUP_DOF)],
+                                           bound=MAX_COORD)]   # (n, dof) key frames 1..n (empty on failure)
+    expanded: Count
+    checks: Count
+    added: Count
+    elapsed_s: Annotated[float, Range(0.0, MAX_COORD)]
     budget_exhausted: bool
-    reason: str
+    reason: Name
+
+    def inconsistency(self) -> str | None:
+        if self.success and len(self.keyframes) == 0:
+            return "a successful plan has at least one key frame"
+        return None
 
 
 @dataclass
 class AvatarState(Message, type_name="ctroad/AvatarState", version=1):
     """What playback shows, every frame."""
 
-    stamp_ns: int
-    q: np.ndarray              # (D,) shown configuration, legs included
-    distance: float
-    progress: float            # along the scene's heading (m)
-    flow: str                  # "plan" | "play" | "reset"
-    queue_length: int
+    stamp_ns: Stamp
+    q: Config                  # (D,) shown configuration, legs included
+    distance: Coord
+    progress: Coord            # along the scene's heading (m)
+    flow: FlowName             # "plan" | "play" | "reset"
+    queue_length: Annotated[int, Range(0, MAX_KEY_FRAMES)]
     colliding: bool            # the sampled configuration collided
-    collisions_shown: int
-    starvations: int
+    collisions_shown: Count
+    starvations: Count
 
 
 @dataclass
 class RunSummary(Message, type_name="ctroad/RunSummary", version=1):
     """The run's summary (the keys of `ctroad run`), as JSON text, when it ends."""
 
-    stamp_ns: int
-    json: str
+    stamp_ns: Stamp
+    json: Annotated[str, MaxLen(MAX_TEXT)]
 
 
 @dataclass
 class RenderedFrame(Message, type_name="ctroad/RenderedFrame", version=1):
     """One live picture from the renderer, JPEG-encoded, with what it shows."""
 
-    stamp_ns: int              # the /avatar/state it shows
-    width: int
-    height: int
-    jpeg: bytes
-    flow: str
-    queue_length: int
+    stamp_ns: Stamp            # the /avatar/state it shows
+    width: Annotated[int, Range(1, 16384)]
+    height: Annotated[int, Range(1, 16384)]
+    jpeg: Annotated[bytes, MaxLen(32 * 1024 * 1024)]
+    flow: FlowName
+    queue_length: Annotated[int, Range(0, MAX_KEY_FRAMES)]
     colliding: bool
 
 

@@ -2,78 +2,92 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Annotated
 
 from ctroad.messages.codec import Message
+from ctroad.messages.constraints import INT64_MAX, MaxLen, OneOf, Range
 from ctroad.messages.topics import topic
+
+Count = Annotated[int, Range(0, INT64_MAX)]
+Stamp = Annotated[int, Range(0, INT64_MAX)]
+Pid = Annotated[int, Range(0, 2**31 - 1)]
+Name = Annotated[str, MaxLen(4096)]
+#: Topics and kinds of refusal a heartbeat lists (a node caps what it keeps: Refusals).
+MAX_LISTED = 1024
 
 
 @dataclass
-class Heartbeat(Message, type_name="ctroad/Heartbeat", version=1):
+class Heartbeat(Message, type_name="ctroad/Heartbeat", version=2):
     """A node is alive; sent every ~0.5 s of wall time. Counters count since start."""
 
-    node: str
-    pid: int
-    state: str                      # "starting" | "ready" | "running" | "stopping"
-    stamp_ns: int                   # wall clock
-    publishes: dict[str, str] = field(default_factory=dict)   # wire name → type name
-    subscribes: dict[str, str] = field(default_factory=dict)
-    rx: int = 0                     # messages delivered to callbacks
-    tx: int = 0                     # messages handed to the bus
-    tx_dropped: int = 0             # refused by a full send queue (SNDHWM)
-    rx_gaps: int = 0                # lost on the way, seen as sequence gaps
-    decode_errors: int = 0          # bad frames counted and dropped
+    node: Name
+    pid: Pid
+    state: Annotated[str, OneOf("starting", "ready", "running", "stopping")]
+    stamp_ns: Stamp                 # wall clock
+    publishes: Annotated[dict[Name, Name], MaxLen(MAX_LISTED)] = field(default_factory=dict)  # wire name → type
+    subscribes: Annotated[dict[Name, Name], MaxLen(MAX_LISTED)] = field(default_factory=dict)
+    rx: Count = 0                   # messages delivered to callbacks
+    tx: Count = 0                   # messages handed to the bus
+    tx_dropped: Count = 0           # refused by a full send queue (SNDHWM)
+    rx_gaps: Count = 0              # lost on the way, seen as sequence gaps
+    decode_errors: Count = 0        # refused messages (bad frames, bad values, refused by a callback)
+    #: refused messages by topic and kind (``{"/cmd": {"field speed: out of range": 3}}``)
+    refused: Annotated[dict[Name, Annotated[dict[Name, Count], MaxLen(MAX_LISTED)]],
+                       MaxLen(MAX_LISTED)] = field(default_factory=dict)
+    seq_jumps: Count = 0            # a sender's numbering jumped beyond the window: taken as a restart
+    duplicates: Count = 0           # dropped as already seen (latched re-sends)
 
 
 @dataclass
 class Ready(Message, type_name="ctroad/Ready", version=1):
     """A node's subscriptions are in place at the proxy (its own probe came back)."""
 
-    node: str
-    pid: int
+    node: Name
+    pid: Pid
 
 
 @dataclass
 class Start(Message, type_name="ctroad/Start", version=1):
     """The launcher saw every node ready: sources may start. Latched."""
 
-    launch_id: str
-    clock_mode: str                 # "wall" | "lockstep"
-    stamp_ns: int
+    launch_id: Name
+    clock_mode: Annotated[str, OneOf("wall", "lockstep")]
+    stamp_ns: Stamp
 
 
 @dataclass
 class ClockTick(Message, type_name="ctroad/ClockTick", version=1):
     """Lockstep: simulated time is now `now_ns`; tick number `seq` (from 1)."""
 
-    seq: int
-    now_ns: int
+    seq: Count
+    now_ns: Stamp
 
 
 @dataclass
 class ClockAck(Message, type_name="ctroad/ClockAck", version=1):
     """Lockstep: `node` handled tick `seq`; `holds` answers it still waits for (0: done)."""
 
-    node: str
-    seq: int
-    holds: int
+    node: Name
+    seq: Count
+    holds: Count
 
 
 @dataclass
 class NodeParams(Message, type_name="ctroad/NodeParams", version=1):
     """The parameters a node runs with (latched, for introspection)."""
 
-    node: str
-    params: dict
+    node: Name
+    params: Annotated[dict, MaxLen(MAX_LISTED)]
 
 
 @dataclass
 class LogLine(Message, type_name="ctroad/LogLine", version=1):
     """One log line of a node."""
 
-    node: str
-    level: str
-    stamp_ns: int
-    text: str
+    node: Name
+    level: Annotated[str, OneOf("debug", "info", "warning", "error")]
+    stamp_ns: Stamp
+    text: Annotated[str, MaxLen(1024 * 1024)]
 
 
 HEARTBEAT = topic("/rt/heartbeat", Heartbeat, doc="node liveness and counters")

@@ -7,8 +7,11 @@ means latency < slack: the answer came before the queue ran dry).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Annotated
 
+from ctroad.messages.avatar import Count, Stamp
 from ctroad.messages.codec import Message
+from ctroad.messages.constraints import Range
 from ctroad.messages.topics import topic
 
 
@@ -16,11 +19,11 @@ from ctroad.messages.topics import topic
 class PlanLatency(Message, type_name="ctroad/PlanLatency", version=1):
     """One planning call, when its answers were all in (committed or failed)."""
 
-    stamp_ns: int              # playback's run time when the call completed
-    segment: int
+    stamp_ns: Stamp            # playback's run time when the call completed
+    segment: Count
     success: bool
-    latency_ms: float          # wall clock, request sent -> all answers in
-    slack_ms: float            # how long the queue could still play when the request was sent
+    latency_ms: Annotated[float, Range(0.0, 1e9)]   # wall clock, request sent -> all answers in
+    slack_ms: Annotated[float, Range(-1e9, 1e9)]    # how long the queue could still play when the request was sent
 
 
 PLAN_LATENCY = topic("/plan/latency", PlanLatency, doc="per planning call: latency and slack (ms)")

@@ -58,12 +58,17 @@ def _body(type_name, version, fields):
     return msgpack.packb([type_name, version, fields], use_bin_type=True)
 
 
-def _arr(dtype: bytes, shape: tuple, raw: bytes) -> msgpack.ExtType:
+def _ext(dtype: bytes, shape: tuple, raw: bytes) -> msgpack.ExtType:
+    """An array in older builds' wire form (msgpack extension 1), which logs still hold."""
     return msgpack.ExtType(1, struct.pack(f"<B{len(dtype)}sB{len(shape)}q", len(dtype), dtype,
                                           len(shape), *shape) + raw)
 
 
-GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5, "payload": _arr(b"|u1", (2,), b"ab")}
+def _arr(dtype: str, shape: list, raw: bytes) -> dict:
+    return {"dtype": dtype, "shape": shape, "data": raw}
+
+
+GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5, "payload": _arr("|u1", [2], b"ab")}
 
 
 @pytest.mark.parametrize("body, reason", [
@@ -71,15 +76,22 @@ GOOD = {"seq": 1, "stamp_ns": 2, "value": 0.5, "payload": _arr(b"|u1", (2,), b"a
     (msgpack.packb({"a": 1}), "not a message envelope"),
     (_body("no/Such", 1, {}), "unknown message type"),
     (_body("ctroad/DemoSample", 9, GOOD), "version 9"),
-    (_body("ctroad/DemoSample", 1, {k: v for k, v in GOOD.items() if k != "value"}), "missing field(s) value"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "extra": 1}), "unexpected field(s) extra"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": "one"}), "field seq: expected int, got str"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": True}), "field seq: expected int, got bool"),
+    (_body("ctroad/DemoSample", 1, {k: v for k, v in GOOD.items() if k != "value"}), "missing field: ctroad/DemoSample: value"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "extra": 1}), "unexpected field: ctroad/DemoSample: extra"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": "one"}), "field seq: wrong type: expected int, got str"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "seq": True}), "field seq: wrong type: expected int, got bool"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "payload": [1, 2]}), "expected numpy array"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"<f8", (3,), b"ab")}), "do not match"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"<f8", (-1, -2), b"ab")}), "do not match"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"|O", (1,), b"abcdefgh")}), "dtype object"),
-    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(b"zz9", (1,), b"a")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("<f8", [3], b"ab")}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("<f8", [-1, -2], b"ab")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("|O", [1], b"abcdefgh")}), "dtype object"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("zz9", [1], b"a")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": {"dtype": "<f8", "shape": [1]}}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("<f8", [1], "text")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr("<f8", [2**64 - 1], b"")}), "malformed array"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _ext(b"<f8", (3,), b"ab")}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _ext(b"<f8", (-1, -2), b"ab")}), "do not match"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _ext(b"|O", (1,), b"abcdefgh")}), "dtype object"),
+    (_body("ctroad/DemoSample", 1, {**GOOD, "payload": _ext(b"zz9", (1,), b"a")}), "malformed array"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(1, b"\x05ab")}), "malformed array"),
     (_body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(7, b"")}), "unknown msgpack extension"),
     (_body("ctroad/DemoConfig", 1, {"gain": 1.0, "label": "x"}), "expected message type 'ctroad/DemoSample'"),
@@ -90,6 +102,28 @@ def test_bad_frames_raise_one_named_error(body, reason):
     assert e.value.topic == "/demo/data"
     assert reason in e.value.reason
     assert "/demo/data" in str(e.value)
+    assert e.value.kind and e.value.kind in e.value.reason
+
+
+def test_the_wire_form_is_plain_msgpack():
+    """No extension types: a generic msgpack decoder sees maps, lists and bytes."""
+    m = Rich(1, 2.5, None, np.arange(6, dtype="<i4").reshape(2, 3), inner=DemoConfig(2.0, "g"))
+    plain = msgpack.unpackb(encode(m))
+    assert plain[:2] == ["test/Rich", 3]
+    assert plain[2]["arr"] == {"dtype": "<i4", "shape": [2, 3], "data": m.arr.tobytes()}
+    assert plain[2]["inner"] == ["ctroad/DemoConfig", 1, {"gain": 2.0, "label": "g"}]
+
+
+def test_older_builds_extension_types_still_decode():
+    """Logs recorded before the plain wire form (arrays as extension 1, nested messages
+    as extension 2) read as they did."""
+    raw = np.arange(3, dtype="<f8")
+    inner = msgpack.ExtType(2, _body("ctroad/DemoConfig", 1, {"gain": 2.0, "label": "g"}))
+    body = _body("test/Rich", 3, {"a": 1, "b": 2.5, "c": None, "arr": _ext(b"<f8", (3,), raw.tobytes()),
+                                  "items": [], "table": {}, "pair": [0, ""], "inner": inner})
+    out = decode(body, "/t", Rich)
+    np.testing.assert_array_equal(out.arr, raw)
+    assert out.inner == DemoConfig(2.0, "g")
 
 
 def test_oversized_frame_is_refused_unread():
@@ -142,6 +176,9 @@ _plain = st.recursive(
         ["ctroad/DemoSample", "ctroad/Heartbeat", "test/Rich", "x"]), st.integers(0, 3), _plain),
     st.builds(lambda code, data: _body("ctroad/DemoSample", 1, {**GOOD, "payload": msgpack.ExtType(code, data)}),
               st.integers(0, 3), st.binary(max_size=40)),
+    st.builds(lambda d, shape, data: _body("ctroad/DemoSample", 1, {**GOOD, "payload": _arr(d, shape, data)}),
+              st.sampled_from(["<f8", "|u1", "<i8", ">f4", "|O", "x", "V3"]),
+              st.lists(st.integers(-2, 2**64 - 1), max_size=4), st.binary(max_size=40)),
 ))
 def test_any_bytes_give_a_message_or_decode_error(data):
     """Whatever arrives, decode never raises anything but DecodeError."""
