@@ -286,24 +286,54 @@ class BusClient:
         self.ctx = self.pub = self.sub = None
 
 
-class SeqTracker:
-    """Counts gaps and drops duplicates per (topic, sender) by sequence number."""
+#: How far a sender's sequence number may move from the last one seen and still be
+#: that sender's numbering: beyond it, in either direction, it is taken as a restart.
+#: Far above what a full queue can lose between two messages (the HWM is 10 000).
+SEQ_WINDOW = 1 << 16
+#: (topic, sender) pairs remembered; the least recently seen is forgotten first, so
+#: forged sender names cannot grow the table.
+SEQ_MAX_SENDERS = 4096
 
-    def __init__(self) -> None:
+
+class SeqTracker:
+    """Counts gaps and drops duplicates per (topic, sender) by sequence number.
+
+    Call `accept` only with frames whose body was validated: a garbage frame must not
+    move the numbering. A number within `window` above the last one is the next
+    message (what is skipped counts as gaps); within `window` at or below it, a
+    duplicate (a latched re-send); anything further away, either way, is accepted as
+    a restart of that sender's numbering and counted in `jumps`, never a stall: one
+    forged frame with sequence 2**63 cannot make the real sender's next message look
+    old, and fuzzed numbers do not inflate the gaps.
+    """
+
+    def __init__(self, window: int = SEQ_WINDOW, max_senders: int = SEQ_MAX_SENDERS) -> None:
+        self.window = window
+        self.max_senders = max_senders
         self._last: dict[tuple[str, str], int] = {}
         self.gaps = 0
         self.duplicates = 0
+        self.jumps = 0
+        self.last_jump: tuple[str, str, int, int] | None = None   # topic, sender, from, to
 
     def accept(self, frame: Frame) -> bool:
         """False if `frame` is a duplicate (a latched re-send already seen)."""
         key = (frame.name, frame.sender)
-        last = self._last.get(key)
+        last = self._last.pop(key, None)   # re-inserted below: the dict stays in LRU order
+        seq = frame.seq
         if last is not None:
-            if frame.seq <= last:
+            if last < seq <= last + self.window:
+                self.gaps += seq - last - 1
+            elif last - self.window < seq <= last:
+                self._last[key] = last
                 self.duplicates += 1
                 return False
-            self.gaps += frame.seq - last - 1
-        self._last[key] = frame.seq
+            else:
+                self.jumps += 1
+                self.last_jump = (frame.name, frame.sender, last, seq)
+        elif len(self._last) >= self.max_senders:
+            del self._last[next(iter(self._last))]
+        self._last[key] = seq
         return True
 
 

@@ -120,8 +120,12 @@ def print_nodes(beats: dict[str, Heartbeat], out: TextIO, verbose: bool = False)
     for name in sorted(beats):
         hb = beats[name]
         out.write(f"{name}  pid {hb.pid}  {hb.state}  rx {hb.rx}  tx {hb.tx}  "
-                  f"tx_dropped {hb.tx_dropped}  rx_gaps {hb.rx_gaps}  decode_errors {hb.decode_errors}\n")
+                  f"tx_dropped {hb.tx_dropped}  rx_gaps {hb.rx_gaps}  refused {hb.decode_errors}  "
+                  f"seq_jumps {hb.seq_jumps}\n")
         if verbose:
+            for t, kinds in sorted(hb.refused.items()):
+                for kind, n in sorted(kinds.items()):
+                    out.write(f"    refused {n} on {t}: {kind}\n")
             for t, ty in sorted(hb.publishes.items()):
                 out.write(f"    pub {t} [{ty}]\n")
             for t, ty in sorted(hb.subscribes.items()):

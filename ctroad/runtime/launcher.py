@@ -30,6 +30,7 @@ from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
 from ctroad.runtime.graphs import announce
 from ctroad.runtime.launch_file import LaunchSpec, NodeSpec
 from ctroad.runtime.lockstep import LockstepDriver
+from ctroad.runtime.refusals import Refusals
 from ctroad.runtime.supervisor import ManagedProcess, describe_exit, wait_all
 
 PROXY_STOP_S = 2.0
@@ -60,6 +61,8 @@ class Launcher:
         self._step_deadline = 0.0
         self.driver: LockstepDriver | None = None
         self.follow_ns = 0  # the outside clock's latest time (clock.follow), ns
+        # Bad runtime messages are counted, and logged once per topic and kind.
+        self.refusals = Refusals(self.log)
         # Nodes whose readiness (and lockstep acks) the graph waits for.
         self.members = [n.name for n in spec.nodes if n.joins_bus]
         # What every node is told the graph was launched with (the recorder writes it).
@@ -269,8 +272,10 @@ class Launcher:
                     self.driver.on_ack(decode(f.body, f.name, ClockAck))
                 elif self.spec.follow and f.name == self.spec.follow:
                     self.follow_ns = max(self.follow_ns, decode(f.body, f.name, ClockTick).now_ns)
-            except (FramingError, DecodeError) as exc:
-                self.log(f"ignored a bad runtime message: {exc}")
+            except FramingError as exc:
+                self.refusals.add(exc.name or "?", f"bad frame: {exc.reason}")
+            except DecodeError as exc:
+                self.refusals.add(exc.topic, exc.kind, exc.reason)
 
     def _mark_ready(self, bus: BusClient, name: str, pid: int) -> None:
         mp = self.nodes.get(name)

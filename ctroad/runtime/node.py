@@ -43,10 +43,13 @@ from ctroad.messages.topics import check_name
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, PROBE_NAME, READY,
                                      START, ClockAck, ClockTick, Heartbeat, LogLine, NodeParams,
                                      Ready, Start)
-from ctroad.runtime.bus import BusClient, FramingError, SeqTracker, default_ident, split
+from ctroad.runtime.bus import BusClient, Frame, FramingError, SeqTracker, default_ident, split
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.parameters import ParameterError, Parameters
+from ctroad.runtime.refusals import MessageRefused, Refusals, printable_topic
+
+__all__ = ["MessageRefused", "Node", "NodeError", "Publisher", "run_node"]
 
 HEARTBEAT_PERIOD_NS = 500_000_000
 PROBE_PERIOD_NS = 20_000_000
@@ -109,7 +112,8 @@ class Node:
         self._stopping = False
         self.stop_reason = ""
         self.rx = 0
-        self.decode_errors: dict[str, int] = {}
+        self.refusals = Refusals(lambda text: self.log(text, "warning"))
+        self._jumps_logged: set[str] = set()
 
     # ------------------------------------------------------------------ for subclasses
     def setup(self) -> None:
@@ -264,33 +268,56 @@ class Node:
             t.fired += 1
             t.callback()
 
-    def _bad_frame(self, topic: str, reason: str) -> None:
-        n = self.decode_errors.get(topic, 0) + 1
-        self.decode_errors[topic] = n
-        if n == 1:  # log once per topic: a flood of garbage must not flood the log
-            self.log(f"dropped bad message on {topic}: {reason} "
-                     "(further bad messages on this topic are counted, not logged)", "warning")
+    @property
+    def decode_errors(self) -> dict[str, int]:
+        """Refused messages per topic (every kind: see `refusals`)."""
+        return self.refusals.by_topic()
+
+    def _refuse(self, topic: str, kind: str, detail: str = "") -> None:
+        self.refusals.add(topic, kind, detail)
+
+    def _sequenced(self, f: Frame) -> bool:
+        """The sequence check, on a validated frame: False for a duplicate. A jump
+        is accepted as the sender's restart and reported once per topic."""
+        jumps = self._seq.jumps
+        if not self._seq.accept(f):
+            return False
+        if self._seq.jumps != jumps:
+            topic = printable_topic(f.name)
+            if topic not in self._jumps_logged and len(self._jumps_logged) < 256:
+                self._jumps_logged.add(topic)
+                _, _, old, new = self._seq.last_jump
+                self.log(f"sequence numbers on {topic} from one sender jumped from {old} to {new}: taken as "
+                         "a restart of its numbering (further jumps on this topic are counted, not logged)",
+                         "warning")
+        return True
 
     def _dispatch(self, frames: list[bytes]) -> None:
         try:
             f = split(frames)
         except FramingError as exc:
-            self._bad_frame(exc.name or "?", exc.reason)
+            self._refuse(exc.name or "?", f"bad frame: {exc.reason}")
             return
         if f.name == PROBE_NAME:
             self._transport.handle_probe(f)
             return
         sub = self._subs.get(f.name)
-        if sub is None or not self._seq.accept(f):
+        if sub is None:
             return
+        # Validate first: only a message that decodes may move the sequence numbering.
         try:
             msg = decode(f.body, f.name, sub.topic.msg_type)
         except DecodeError as exc:
-            self._bad_frame(f.name, exc.reason)
+            self._refuse(f.name, exc.kind, exc.reason)
+            return
+        if not self._sequenced(f):
             return
         self.rx += 1
         for cb in sub.callbacks:
-            cb(msg)
+            try:
+                cb(msg)
+            except MessageRefused as exc:
+                self._refuse(f.name, exc.kind, exc.detail)
 
     def _heartbeat(self) -> None:
         state = "stopping" if self._stopping else "running" if self._started else (
@@ -301,7 +328,8 @@ class Node:
             publishes={w: p.topic.msg_type.TYPE_NAME for w, p in self._pubs.items()},
             subscribes={w: s.topic.msg_type.TYPE_NAME for w, s in self._subs.items()},
             rx=self.rx, tx=t.tx, tx_dropped=t.tx_dropped, rx_gaps=self._seq.gaps,
-            decode_errors=sum(self.decode_errors.values()))))
+            decode_errors=self.refusals.total, refused=self.refusals.nested(),
+            seq_jumps=self._seq.jumps, duplicates=self._seq.duplicates)))
 
     def run(self) -> int:
         """Open the bus, run the event loop until stopped, flush, close. Returns an exit code."""

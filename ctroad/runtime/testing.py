@@ -6,7 +6,7 @@
     h.advance(10_000_000)          # fire timers due within 10 ms of simulated time
 
 Messages go through the real codec and the node's real dispatch path (framing,
-duplicate/gap tracking, decode validation), only the sockets are replaced.
+decode validation, duplicate/gap tracking, refusals), only the sockets are replaced.
 
 Several harnesses make a graph without processes (:class:`HarnessGraph`): what one
 node publishes reaches every node subscribed to it, as through the bus, and
@@ -76,10 +76,12 @@ class NodeHarness:
         """Deliver raw frames as if they came off the bus."""
         self.node._dispatch(frames)
 
-    def feed_body(self, wire_name: str, body: bytes, sender: str = "test/0") -> None:
-        """Deliver one body on `wire_name`, correctly framed."""
-        self._seq += 1
-        self.feed_frames([make_frame(wire_name, self._seq, self.node.clock.now_ns(), 0,
+    def feed_body(self, wire_name: str, body: bytes, sender: str = "test/0", seq: int | None = None) -> None:
+        """Deliver one body on `wire_name`, correctly framed (with the next sequence
+        number, or `seq`: e.g. a forged one)."""
+        if seq is None:
+            self._seq += 1
+        self.feed_frames([make_frame(wire_name, self._seq if seq is None else seq, self.node.clock.now_ns(), 0,
                                      sender.encode(), body)])
 
     def feed(self, topic: Topic, msg: Message) -> None:
@@ -121,8 +123,18 @@ class NodeHarness:
 
     @property
     def bad_messages(self) -> dict[str, int]:
-        """Refused frames counted per topic."""
-        return dict(self.node.decode_errors)
+        """Refused messages counted per topic (bad frames, bad values, callback refusals)."""
+        return self.node.refusals.by_topic()
+
+    @property
+    def refusals(self) -> dict[tuple[str, str], int]:
+        """Refused messages counted per (topic, kind), e.g. ``("/cmd", "field speed: out of range")``."""
+        return dict(self.node.refusals.counts)
+
+    @property
+    def seq_jumps(self) -> int:
+        """Sequence numbers that jumped beyond the window (taken as a sender's restart)."""
+        return self.node._seq.jumps
 
     def stop(self) -> None:
         """Run the node's stop path (on_stop)."""

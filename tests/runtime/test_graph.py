@@ -155,11 +155,17 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
         pub.close()
         ctx.term()
 
+    beat = {}
+
     def relay_errors():
         hb = collect_heartbeats(bus, 0.7).get("relay")
+        beat["hb"] = hb
         return hb.decode_errors if hb else 0
     assert wait_until(lambda: relay_errors() >= 40, 10), relay_errors()
-    assert lg.output().count("[relay] warning: dropped bad message on /demo/data") == 1
+    kinds = beat["hb"].refused["/demo/data"]
+    assert sum(kinds.values()) == 40 and len(kinds) <= 8, kinds     # a few kinds, not 40 of them
+    # One line per (topic, kind), whatever the bytes were.
+    assert lg.output().count("[relay] warning: refused a message on /demo/data") == len(kinds)
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5   # still serving
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-2000:]

@@ -26,17 +26,20 @@ def test_relay_applies_latched_gain_and_remapping():
     assert "/demo/relayed" not in {n for n, _, _ in h.transport.sent}
 
 
-def test_bad_frames_are_counted_logged_once_and_dropped(capsys):
+def test_bad_frames_are_counted_per_kind_logged_once_per_kind_and_dropped(capsys):
     h = NodeHarness(DemoRelay)
-    h.feed_body("/demo/data", b"\x00garbage")
-    h.feed_body("/demo/data", encode(Heartbeat("x", 1, "running", 0)))
-    h.feed_frames([b"/demo/data\x00\x00", b"x"])           # wrong number of frames
-    h.feed_frames([b"/demo/data\x00\x00abc"])               # too short for a header
+    for _ in range(3):
+        h.feed_body("/demo/data", b"\x00garbage")
+        h.feed_body("/demo/data", encode(Heartbeat("x", 1, "running", 0)))
+        h.feed_frames([b"/demo/data\x00\x00", b"x"])           # wrong number of frames
+        h.feed_frames([b"/demo/data\x00\x00abc"])               # too short for a header
     h.feed(DEMO_DATA, DemoSample(1, 0, 1.0, PAYLOAD))      # still served
-    assert h.node.decode_errors == {"/demo/data": 4}
+    assert h.node.decode_errors == {"/demo/data": 12}
+    assert h.bad_messages == {"/demo/data": 12}
+    assert sorted(h.refusals.values()) == [3, 3, 3, 3]
     assert len(h.sent(DEMO_RELAYED)) == 1
     err = capsys.readouterr().err
-    assert err.count("dropped bad message on /demo/data") == 1
+    assert err.count("refused a message on /demo/data") == 4       # one line per kind, not per message
 
 
 def test_duplicates_are_dropped_by_sequence_number():
