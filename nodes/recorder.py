@@ -9,11 +9,18 @@ was received more than that long ago survives ``kill -9`` of the recorder. The l
 file, its arguments' values and each node's seed are written as MCAP metadata: the
 launcher's (``NodeConfig.launch``), unless given as parameters.
 
-Bodies are written exactly as received (no re-encoding): one channel per wire name,
-typed from the first message's envelope, which is fully decoded once; later messages
-must start with the same ``[type_name, version`` bytes or are refused and counted.
-Log time is the wall clock at receipt, publish time the sender's stamp, both ns.
-Losses are counted from the senders' sequence numbers (`gaps`) and reported.
+Bodies are written exactly as received (no re-encoding), one channel per wire name,
+but only after the codec accepted them in full (type, every field's type and value):
+the log holds nothing a node would refuse, so every message validates against its
+channel's JSON Schema. A topic's type is its registered type, or for a name this build
+does not register, the type of its first valid message. Refused bodies are counted per
+(topic, kind), logged once each, and not written; a type this build does not know
+cannot be checked, so it is refused too. Log time is the wall clock at receipt,
+publish time the sender's stamp, both ns. Losses are counted from the senders'
+sequence numbers (`gaps`), taken only from messages that were accepted.
+
+A recorder that the launcher respawned (``respawn:`` in the launch file) writes
+``run.1.mcap``, ``run.2.mcap``, ... beside the first file rather than replacing it.
 """
 from __future__ import annotations
 
@@ -26,16 +33,15 @@ import time
 from dataclasses import replace
 
 import mcap
-import msgpack
 
 import ctroad
 from ctroad.bag.writer import BagWriter
-from ctroad.messages import DecodeError, decode, message_types
+from ctroad.messages import DecodeError, decode
 from ctroad.messages.avatar import SCENE, SceneInfo
 from ctroad.messages.runtime import PARAMS, PROBE_NAME, NodeParams
-from ctroad.messages.topics import check_name
+from ctroad.messages.topics import TopicError, check_name, lookup
 from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker, split
-from ctroad.runtime.config import ENV_LAUNCHER_PID
+from ctroad.runtime.config import ENV_LAUNCHER_PID, ENV_START
 from ctroad.runtime.introspect import load_all_message_types
 from ctroad.runtime.node import Node, NodeError, run_node
 from ctroad.runtime.parameters import Param, Parameters
@@ -54,22 +60,6 @@ def _graph_launch_file() -> str:
         if str(g.pid) == pid:
             return g.launch_file
     return ""
-
-
-def envelope_prefix(body: memoryview | bytes) -> tuple[str, int, bytes] | None:
-    """(type_name, version, the body's first bytes that encode them), or None if
-    `body` does not start like the codec's envelope ``[type_name, version, fields]``."""
-    try:
-        up = msgpack.Unpacker(raw=False)
-        up.feed(bytes(body[:512]))
-        if up.read_array_header() != 3:
-            return None
-        name, version = up.unpack(), up.unpack()
-    except Exception:
-        return None
-    if not isinstance(name, str) or type(version) is not int:
-        return None
-    return name, version, b"\x93" + msgpack.packb(name) + msgpack.packb(version)
 
 
 def _topic_names(names: list) -> None:
@@ -120,10 +110,9 @@ class Recorder(Node):
             self._pending = []
         self.rec_seq = SeqTracker()     # our own: the Node's tracker sees only its subscriptions
         self._wanted: dict[str, bool] = {}
-        self._chan: dict[str, tuple[int, bytes]] = {}
-        self.refused: dict[str, int] = {}
+        self._chan: dict[str, tuple[int, type]] = {}
         self.node_params: dict[str, dict] = {}
-        self._reported = (0, 0)
+        self._reported = 0
         sub_all = getattr(self._transport, "subscribe_all", None)
         if self.only:
             for t in self.only:
@@ -138,6 +127,10 @@ class Recorder(Node):
         self._flusher.start()
 
     def _open(self, path: str) -> None:
+        start = int(os.environ.get(ENV_START, "1") or 1)
+        if start > 1:   # respawned: never replace what the earlier incarnation wrote
+            stem, ext = os.path.splitext(path)
+            path = f"{stem}.{start - 1}{ext}"
         self.writer = BagWriter(path, *self._writer_args).open()
         self._metadata(*self._meta_args)
 
@@ -146,12 +139,15 @@ class Recorder(Node):
         try:
             info = decode(f.body, f.name, SceneInfo)
         except DecodeError as exc:
-            self._refuse(f.name, f"cannot read the run folder from it: {exc.reason}")
+            self._refuse(f.name, "cannot read the run folder from it", exc.reason)
             return
         self._open(os.path.join(info.out_dir or ".", self.file_name))
         pending, self._pending = self._pending or [], None
-        for held, at in pending:
-            self._record(held, at)
+        for held, at, cls in pending:
+            if cls is self._chan.get(held.name, (0, cls))[1]:   # a topic's first type wins
+                self._record(held, cls, at)
+            else:
+                self._refuse(held.name, f"expected message type {self._chan[held.name][1].TYPE_NAME!r}")
         self.log(f"recording to {self.writer.path} ({len(pending)} earlier messages written)")
 
     def _metadata(self, launch_file: str, launch_args: dict, seeds: dict) -> None:
@@ -180,70 +176,64 @@ class Recorder(Node):
             return
         wanted = self._wanted.get(f.name)
         if wanted is None:
-            wanted = self._wanted[f.name] = f.name != PROBE_NAME and (
-                f.name in self.only if self.only else f.name not in self.exclude)
-        if wanted and self.rec_seq.accept(f):
-            if self.writer is not None:
-                self._record(f)
-            else:
-                self._hold(f)
-        if f.name in self._subs or f.name == PROBE_NAME:
-            super()._dispatch(frames)     # Start, lockstep ticks, our own probe
+            wanted = f.name != PROBE_NAME and (f.name in self.only if self.only else f.name not in self.exclude)
+            if len(self._wanted) < 4096:   # garbage topic names must not grow it
+                self._wanted[f.name] = wanted
+        valid = True
+        if wanted:
+            cls = self._checked_type(f)
+            valid = cls is not None
+            if valid and self.rec_seq.accept(f):
+                if self.writer is not None:
+                    self._record(f, cls)
+                else:
+                    self._hold(f, cls)
+        if valid and (f.name in self._subs or f.name == PROBE_NAME):
+            super()._dispatch(frames)     # Start, lockstep ticks, our own probe (refused once, above)
 
-    def _hold(self, f: Frame) -> None:
+    def _checked_type(self, f: Frame) -> type | None:
+        """The message type of `f` once its body passed the codec in full, or None
+        (refused: counted and logged once per topic and kind)."""
+        ch = self._chan.get(f.name)
+        expected = ch[1] if ch is not None else self._topic_type(f.name)
+        try:
+            msg = decode(f.body, f.name, expected)
+        except DecodeError as exc:
+            self._refuse(f.name, exc.kind, exc.reason)
+            return None
+        if f.name == PARAMS.name and isinstance(msg, NodeParams):   # low rate: for the summary
+            self.node_params[msg.node] = msg.params
+        return type(msg)
+
+    @staticmethod
+    def _topic_type(name: str) -> type | None:
+        try:
+            return lookup(name).msg_type
+        except TopicError:
+            return None    # a remapped or unregistered name: typed by its first valid message
+
+    def _hold(self, f: Frame, cls: type) -> None:
         """Before the run folder is known: keep the message (copied: the frame's buffer
         is the socket's) until /scene arrives, then write it with its receipt time."""
         now = time.time_ns()
         if len(self._pending) >= self.pending_max and f.name != SCENE.name:  # /scene itself always gets in
-            self._refuse(f.name, f"more than {self.pending_max} messages arrived before /scene")
+            self._refuse(f.name, "arrived before /scene, beyond pending_max",
+                         f"more than {self.pending_max} messages arrived before /scene")
             return
-        self._pending.append((replace(f, body=memoryview(bytes(f.body))), now))
+        self._pending.append((replace(f, body=memoryview(bytes(f.body))), now, cls))
         if f.name == SCENE.name:
             self._open_from_scene(f)
 
-    def _record(self, f: Frame, now: int | None = None) -> None:
+    def _record(self, f: Frame, cls: type, now: int | None = None) -> None:
         now = time.time_ns() if now is None else now
         ch = self._chan.get(f.name)
         if ch is None:
-            ch = self._new_channel(f)
-            if ch is None:
-                return
-        cid, prefix = ch
-        if f.body[:len(prefix)] != prefix:
-            self._refuse(f.name, "its type differs from the topic's first message")
-            return
-        self.writer.write(cid, now, f.stamp_ns, bytes(f.body), f.seq)
-        if f.name == PARAMS.name:   # low rate: keep every node's parameters for the summary
-            try:
-                p = decode(f.body, f.name, NodeParams)
-                self.node_params[p.node] = p.params
-            except DecodeError:
-                pass
+            cid = self.writer.channel(f.name, cls.TYPE_NAME, cls.VERSION, cls, bool(f.flags & FLAG_LATCHED))
+            ch = self._chan[f.name] = (cid, cls)
+        self.writer.write(ch[0], now, f.stamp_ns, bytes(f.body), f.seq)
 
-    def _new_channel(self, f: Frame) -> tuple[int, bytes] | None:
-        env = envelope_prefix(f.body)
-        if env is None:
-            self._refuse(f.name, "not a ctroad message envelope")
-            return None
-        type_name, version, prefix = env
-        cls = message_types().get(type_name)
-        if cls is not None and cls.VERSION != version:
-            cls = None                   # another build's version: kept, without schema
-        if cls is not None:
-            try:
-                decode(f.body, f.name, cls)
-            except DecodeError as exc:
-                self._refuse(f.name, exc.reason)
-                return None
-        cid = self.writer.channel(f.name, type_name, version, cls, bool(f.flags & FLAG_LATCHED))
-        self._chan[f.name] = (cid, prefix)
-        return self._chan[f.name]
-
-    def _refuse(self, topic: str, reason: str) -> None:
-        n = self.refused[topic] = self.refused.get(topic, 0) + 1
-        if n == 1:
-            self.log(f"not recording a message on {topic}: {reason} "
-                     "(further ones are counted, not logged)", "warning")
+    def _refuse(self, topic: str, kind: str, detail: str = "") -> None:
+        self.refusals.add(topic, kind, detail)
 
     # ------------------------------------------------------------------ housekeeping
     def _flush_loop(self) -> None:
@@ -261,18 +251,21 @@ class Recorder(Node):
                 self.stop(f"duration of {self.duration_s} s reached")
 
     def _report(self) -> None:
-        now = (self.rec_seq.gaps, sum(self.refused.values()))
-        if now != self._reported:
-            self._reported = now
-            self.log(f"dropped so far: {now[0]} lost on the way (sequence gaps), "
-                     f"{now[1]} refused; {self.writer.messages} recorded", "warning")
+        # Losses only: refusals are logged once per kind already, and a flood of
+        # garbage must not become a line a second.
+        gaps = self.rec_seq.gaps
+        if gaps != self._reported:
+            self._reported = gaps
+            self.log(f"lost so far: {gaps} messages on the way (sequence gaps); "
+                     f"{self.writer.messages if self.writer else 0} recorded", "warning")
 
     def stats(self) -> dict[str, int]:
         """Counters: recorded messages and bytes, sequence gaps, refused, duplicates."""
         w = self.writer
         return {"messages": w.messages if w else 0, "bytes": w.bytes if w else 0,
-                "gaps": self.rec_seq.gaps, "refused": sum(self.refused.values()),
-                "duplicates": self.rec_seq.duplicates, "topics": len(self._chan)}
+                "gaps": self.rec_seq.gaps, "refused": self.refusals.total,
+                "duplicates": self.rec_seq.duplicates, "seq_jumps": self.rec_seq.jumps,
+                "topics": len(self._chan)}
 
     def on_stop(self) -> None:
         self._halt.set()

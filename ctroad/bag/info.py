@@ -1,7 +1,9 @@
 """`ctroad bag info`: topics, types, counts, rates, duration and size of a log.
 
 Reads the whole file with :class:`BagReader` (no index needed), so it works the same on a
-finished file and on one whose writer was killed; the tail says which it is.
+finished file and on one whose writer was killed; the tail says which it is. A damaged
+record or chunk (bad CRC, bad compression) is skipped and listed in `damage`: what the
+undamaged ones hold is still reported (``ctroad bag info`` then exits with code 3).
 """
 from __future__ import annotations
 
@@ -48,6 +50,7 @@ class BagInfo:
     topics: dict[str, TopicStats] = field(default_factory=dict)
     metadata: dict[str, dict[str, str]] = field(default_factory=dict)
     attachments: list[str] = field(default_factory=list)
+    damage: list[str] = field(default_factory=list)   # damaged records and chunks, skipped
 
     @property
     def duration_ns(self) -> int:
@@ -83,6 +86,9 @@ class BagInfo:
                 lines.append(f"  {name}: {kv[:300]}{'...' if len(kv) > 300 else ''}")
         if self.attachments:
             lines.append(f"attachments: {', '.join(self.attachments)}")
+        if self.damage:
+            lines.append(f"DAMAGED: {len(self.damage)} record(s) skipped; the figures above count the rest")
+            lines += [f"  {d}" for d in self.damage]
         return "\n".join(lines)
 
 
@@ -90,13 +96,13 @@ def bag_info(path: str | Path) -> BagInfo:
     """Scan `path` and summarise it.
 
     Raises:
-        BagError: not an MCAP file, or a damaged record (truncation is not an error).
+        BagError: not an MCAP file (truncation and damage are reported, not raised).
     """
     with BagReader(path) as bag:
         assert bag.header is not None
         info = BagInfo(str(path), Path(path).stat().st_size, bag.header.profile,
                        bag.header.library, bag.tail)
-        for r in bag.records():
+        for r in bag.records(info.damage):
             if isinstance(r, mr.Message):
                 ch = bag.channels[r.channel_id]
                 t = info.topics.get(ch.topic)

@@ -43,13 +43,16 @@ _PARSERS = {Opcode.HEADER: mr.Header, Opcode.FOOTER: mr.Footer, Opcode.SCHEMA: m
 
 @dataclass
 class Tail:
-    """How a scan ended. `finished`: footer and closing magic present. Otherwise
+    """How a scan ended. `finished`: the writer's footer (with its summary) and the
+    closing magic. `flushed`: the summary-less tail a flush leaves (the writer was
+    killed, or is still writing: every flushed message is there). Otherwise
     `good_bytes` were readable and the rest (`file_bytes - good_bytes`) was cut off;
     `cut_opcode` / `cut_length` describe the incomplete record there, if any."""
 
     file_bytes: int = 0
     good_bytes: int = 0
     finished: bool = False
+    flushed: bool = False
     cut_opcode: int | None = None
     cut_length: int | None = None
     cut_time_ns: tuple[int, int] | None = None   # log-time range of a cut-off chunk, if readable
@@ -61,6 +64,9 @@ class Tail:
     def describe(self) -> str:
         if self.finished:
             return "finished (summary and index present)"
+        if self.flushed and not self.lost_bytes:
+            return ("unfinished: complete up to the writer's last flush (no summary: its writer was "
+                    "killed or is still writing)")
         what = ""
         if self.cut_opcode is not None:
             name = Opcode(self.cut_opcode).name if self.cut_opcode in Opcode._value2member_map_ else \
@@ -180,10 +186,17 @@ def scan_records(f: BinaryIO, tail: Tail, damage: list[str] | None = None) -> It
         pos += _HEAD.size + length
         tail.good_bytes = pos
         if opcode == Opcode.FOOTER:
-            tail.finished = f.read(len(MAGIC)) == MAGIC
-            if tail.finished:
-                tail.good_bytes = pos + len(MAGIC)
-            return
+            if f.read(len(MAGIC)) != MAGIC:
+                return
+            tail.good_bytes = pos = pos + len(MAGIC)
+            summary_start = struct.unpack_from("<Q", payload)[0] if len(payload) >= 8 else 0
+            if summary_start or pos >= size:
+                tail.finished = bool(summary_start)
+                tail.flushed = not summary_start
+                return
+            # A summary-less tail with more after it: the writer was killed between
+            # writing its next flush and retiring this tail (ctroad.bag.tailguard).
+            tail.flushed = False
 
 
 class BagReader:
@@ -222,12 +235,15 @@ class BagReader:
         if self.header is None:
             self.close()
             raise BagError(f"{self.path}: MCAP file without a header record (cut short at the start?)")
-        # Finished files end with a footer record (opcode, length 20, 20 bytes) and the magic.
+        # Finished files end with a footer record (opcode, length 20, 20 bytes) that
+        # points at a summary, and the magic; a flushed but unfinished one's footer
+        # points nowhere (summary_start 0: ctroad.bag.tailguard).
         self._f.seek(0, 2)
         size = self._f.tell()
         self._f.seek(max(0, size - 37))
         end = self._f.read(37)
-        self.finished = len(end) == 37 and end[0] == Opcode.FOOTER and end[-8:] == MAGIC
+        self.finished = (len(end) == 37 and end[0] == Opcode.FOOTER and end[-8:] == MAGIC
+                         and struct.unpack_from("<Q", end, 9)[0] != 0)
         return self
 
     def __enter__(self) -> "BagReader":

@@ -124,7 +124,7 @@ def _json_body(m: BagMessage) -> bytes | None:
 def _json_schema(s: mr.Schema) -> tuple[str, bytes]:
     cls: type[Message] | None = message_types().get(s.name)
     if cls is not None:
-        return "jsonschema", schema_bytes(cls)
+        return "jsonschema", schema_bytes(cls, "json")
     return s.encoding, s.data
 
 

@@ -4,7 +4,9 @@ Thread-safe (one lock): the recorder adds messages from its event loop while a
 flusher thread closes the open chunk on a wall-clock period, so that what was received
 more than one period ago is in the file even if the process is killed with SIGKILL.
 (Flushed means handed to the OS: it survives the process, not a power cut; see
-docs/bag.md.)
+docs/bag.md.) After every flush the file is a valid, summary-less MCAP file that the
+``mcap`` package's own ``make_reader`` opens without a repair step
+(:mod:`ctroad.bag.tailguard`).
 """
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ from mcap.writer import CompressionType, Writer
 import ctroad
 from ctroad.bag import MSGPACK, PROFILE, BagError
 from ctroad.bag.schema import schema_bytes
+from ctroad.bag.tailguard import TailGuardFile
 from ctroad.messages.codec import Message
 
 _COMPRESSION = {"none": CompressionType.NONE, "lz4": CompressionType.LZ4,
@@ -64,12 +67,13 @@ class BagWriter:
             raise BagError(f"{self.path}: bag writer is already open")
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self._file = open(self.path, "wb")
+            self._file = TailGuardFile(self.path)
         except OSError as exc:
             raise BagError(f"cannot create {self.path}: {exc}") from None
         self._mcap = Writer(self._file, chunk_size=self.chunk_size,
                             compression=_COMPRESSION[self.compression])
         self._mcap.start(profile=PROFILE, library=f"ctroad/{ctroad.__version__}")
+        self._file.flush()   # from here on the file is a readable MCAP file
         self.last_flush_ns = time.monotonic_ns()
         return self
 
@@ -147,11 +151,11 @@ class BagWriter:
             self._need().add_attachment(now, now, name, media_type, data)
 
     def flush(self) -> bool:
-        """Close the open chunk and hand everything to the OS. Returns False if there
-        was nothing new to flush."""
+        """Close the open chunk and hand everything to the OS (metadata and
+        attachments too). Returns False if there was nothing new to flush."""
         with self.lock:
             self.last_flush_ns = time.monotonic_ns()
-            if self._mcap is None or not self._dirty:
+            if self._mcap is None or not (self._dirty or self._file.pending):
                 return False
             self._mcap.flush()
             self._dirty = False

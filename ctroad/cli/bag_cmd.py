@@ -7,6 +7,9 @@ import sys
 
 from ctroad.cli.graph_option import add_graph_option as _graph_option
 
+#: `bag info`'s exit status for a file with damaged records (what is intact is reported).
+DAMAGED = 3
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("bag", help="record, inspect, replay, repair and export MCAP logs",
@@ -25,7 +28,9 @@ def register(subparsers) -> None:
     rp.set_defaults(func=record_handler)
 
     ip = sub.add_parser("info", help="topics, types, counts, rates, duration and size",
-                        description="Summarise a log; works on a file that was never finished.")
+                        description="Summarise a log; works on a file that was never finished. "
+                                    "Exit status: 0 readable, 3 damaged (the undamaged parts are "
+                                    "reported), 2 not a log or not readable at all.")
     ip.add_argument("file")
     ip.add_argument("--json", action="store_true", help="print the summary as JSON")
     ip.set_defaults(func=info_handler)
@@ -93,7 +98,7 @@ def info_handler(args: argparse.Namespace) -> int:
     from ctroad.bag.info import bag_info
     info = bag_info(args.file)
     print(info.to_json() if args.json else info.format())
-    return 0
+    return DAMAGED if info.damage else 0
 
 
 def play_handler(args: argparse.Namespace) -> int:

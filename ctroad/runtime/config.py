@@ -23,6 +23,8 @@ ENV_WAIT_START = "CTROAD_WAIT_START"
 ENV_HWM = "CTROAD_HWM"
 ENV_LAUNCHER_PID = "CTROAD_LAUNCHER_PID"
 ENV_LAUNCH = "CTROAD_LAUNCH"
+#: Which start of the node this is (1, then 2, 3... after respawns): set by the launcher.
+ENV_START = "CTROAD_START"
 
 
 class ConfigError(CtroadError):

@@ -15,6 +15,7 @@ import threading
 import time
 from typing import Callable, TextIO
 
+from ctroad.runtime.config import ENV_START
 from ctroad.runtime.launch_file import RespawnSpec
 
 
@@ -44,7 +45,8 @@ class ManagedProcess:
 
     def start(self) -> None:
         """Spawn the program (fresh interpreter; never a fork of this one's state)."""
-        self.proc = subprocess.Popen(self.argv, env=self.env, stdout=subprocess.PIPE,
+        env = {**self.env, ENV_START: str(self.starts + 1)}   # a respawned node can tell (the recorder)
+        self.proc = subprocess.Popen(self.argv, env=env, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
                                      start_new_session=True)
         self.starts += 1

@@ -68,7 +68,7 @@ def test_every_cut_of_a_file_reads_a_prefix_of_its_messages(tmp_path):
     assert counts == sorted(counts) and counts[-1] >= 250   # nothing but the cut-off chunk lost
 
 
-def test_a_damaged_chunk_is_an_error_naming_where(tmp_path):
+def test_a_damaged_chunk_is_reported_naming_where_and_the_rest_counted(tmp_path):
     p = tmp_path / "bad.mcap"
     write_samples(p, compression="none")
     data = bytearray(p.read_bytes())
@@ -76,7 +76,13 @@ def test_a_damaged_chunk_is_an_error_naming_where(tmp_path):
     data[at:at + 6] = b"XXXXXX"
     p.write_bytes(bytes(data))
     with pytest.raises(BagError, match=r"damaged chunk at byte \d+ \(log time \d+ .. \d+ ns\)"):
-        bag_info(p)
+        list(BagReader(p).open().messages())         # a reader asked for everything says where
+    info = bag_info(p)                               # info reports what the other chunks hold
+    assert len(info.damage) == 1 and "damaged chunk at byte" in info.damage[0]
+    assert 250 < info.topics["/demo/data"].count < 300 and info.tail.finished
+    r = ctroad("bag", "info", str(p))
+    assert r.returncode == 3, r.stderr                # "damaged", distinct from 0 and from 2
+    assert "DAMAGED: 1 record(s) skipped" in r.stdout and "Traceback" not in r.stderr
     out = tmp_path / "rec.mcap"
     rep = recover(p, out)                           # skips that chunk, keeps the others
     assert len(rep.damage) == 1 and 250 < rep.messages < 300
@@ -86,11 +92,14 @@ def test_a_damaged_chunk_is_an_error_naming_where(tmp_path):
     assert "skipped: " in rep.format()
 
 
-def test_recover_turns_an_unfinished_file_into_a_complete_one(tmp_path):
+def test_an_unfinished_file_opens_with_the_mcap_reader_and_recover_completes_it(tmp_path):
     p = tmp_path / "open.mcap"
     w = write_samples(p, n=200, finish=False)       # flushed, never finished: like kill -9
-    with open(p, "rb") as f, pytest.raises(Exception):
-        make_reader(f).get_summary()                # the mcap package cannot index it
+    with open(p, "rb") as f:                        # the mcap package's own reader, no repair
+        reader = make_reader(f)
+        assert reader.get_summary() is None         # summary-less: it reads front to back
+        assert [m.sequence for _, _, m in reader.iter_messages()] == list(range(200))
+        assert reader.get_header().profile == "ctroad"
     info = bag_info(p)
     assert not info.tail.finished and info.topics["/demo/data"].count == 200
     out = tmp_path / "fixed.mcap"

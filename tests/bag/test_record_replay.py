@@ -50,6 +50,11 @@ def test_kill9_recorder_then_info_record_recover_and_play_at_rate_2(launch, tmp_
     print(f"newest surviving /demo/data was published {age_ms:.0f} ms before kill -9")
     assert age_ms < 1000, age_ms                              # all older than 1 s survived
     assert info["topics"]["/demo/data"]["count"] == len(seqs)
+    # ... and so does the mcap package's own reader, without a repair step
+    with open(a, "rb") as f:
+        reader = make_reader(f)
+        assert reader.get_summary() is None
+        assert sum(1 for _ in reader.iter_messages()) == info["messages"]
 
     # bag record against the same (still running) graph
     c = tmp_path / "cli.mcap"

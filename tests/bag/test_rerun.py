@@ -81,6 +81,27 @@ def test_launch_records_the_run(recorded):
     assert "finished" in info.stdout
 
 
+def test_every_message_of_a_run_validates_against_its_channel_schema(recorded):
+    """What a tool that knows nothing of ctroad does: the mcap package's reader, plain
+    msgpack decoding, a generic JSON Schema validator with the channel's schema."""
+    import jsonschema
+    import msgpack
+    from mcap.reader import make_reader
+
+    validators: dict[int, jsonschema.Draft202012Validator] = {}
+    checked = 0
+    with open(recorded, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            assert schema is not None and schema.encoding == "jsonschema", channel.topic
+            v = validators.get(schema.id)
+            if v is None:
+                v = validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+            errors = list(v.iter_errors(msgpack.unpackb(message.data)))
+            assert not errors, (channel.topic, errors[0].message)
+            checked += 1
+    assert checked > 300 and len(validators) >= 8
+
+
 def test_same_planner_gives_identical_answers(recorded):
     run = read_run(recorded)
     rep = rerun(recorded, progress=None)
@@ -156,3 +177,33 @@ def test_recorder_takes_its_folder_from_scene(tmp_path):
         assert bag.finished
         got = [(topic, getattr(msg, "stamp_ns", None)) for topic, _, msg in bag.decoded()]
     assert got == [("/cmd", 1), ("/scene", None), ("/cmd", 2)]
+
+
+def test_the_recorder_writes_only_what_the_codec_accepts(tmp_path, capsys):
+    """Refused bodies are counted per topic and kind, logged once each, and not written:
+    a well-typed bad value, another type on a topic, garbage, an unknown type."""
+    import msgpack
+
+    from ctroad.messages import encode
+    out = tmp_path / "r.mcap"
+    h = NodeHarness(Recorder, "recorder", params={"out": str(out)})
+    good = Cmd(1, 0.5, 0.0, "test")
+    for i in range(3):
+        h.feed(CMD, good)
+        h.feed(CMD, replace(good, speed=-50.0))                 # well typed, out of range
+        h.feed(CMD, replace(good, turn=float("inf")))
+        h.feed_body("/cmd", encode(SceneInfo("x", "", "", 1, 0, "p", "{}", "")))   # another type
+        h.feed_body("/cmd", b"\x93garbage")
+        h.feed_body("/some/topic", msgpack.packb(["no/Such", 1, {}]))          # unknown type
+        h.feed_body("/some/topic", os.urandom(40))
+    h.stop()
+    with BagReader(out) as bag:
+        got = [(m.topic, m.decode()) for m in bag.messages()]
+        stats = bag.metadata()["recorder_stats"]
+    assert got == [("/cmd", good)] * 3
+    assert stats["refused"] == str(sum(h.refusals.values())) and int(stats["refused"]) >= 15
+    assert h.refusals[("/cmd", "field speed: out of range")] == 3
+    assert h.refusals[("/cmd", "field turn: not finite")] == 3
+    err = capsys.readouterr().err
+    assert err.count("refused a message on /cmd: field speed: out of range") == 1
+    assert len([ln for ln in err.splitlines() if "refused a message" in ln]) == len(h.refusals)

@@ -4,15 +4,20 @@ from __future__ import annotations
 
 import json
 
+import random
+
+import jsonschema
+import msgpack
 import pytest
 from mcap.decoder import DecoderFactory
 from mcap.reader import make_reader
 
 from ctroad.bag.reader import BagReader
 from ctroad.bag.rewrite import export_json
-from ctroad.bag.schema import json_schema, to_jsonable
+from ctroad.bag.schema import json_schema, schema_bytes, to_jsonable
 from ctroad.bag.writer import BagWriter
 from ctroad.messages import all_topics, decode, encode, message_types
+from ctroad.messages.samples import bad_values, valid_message
 from ctroad.runtime.introspect import load_all_message_types
 
 from .support import sample_message
@@ -118,6 +123,23 @@ def test_json_export_is_plain_json_with_json_schemas(written, tmp_path):
 def test_schema_describes_fields_with_types():
     from ctroad.messages.avatar import GroupPlan
     s = json_schema(GroupPlan)
-    assert s["properties"]["segment"] == {"type": "integer"}
+    assert s["properties"]["segment"] == {"type": "integer", "minimum": 0, "maximum": 2**63 - 1}
     assert s["properties"]["keyframes"]["type"] == "array"
+    assert s["properties"]["group"]["enum"] == ["waist", "hl", "hr"]
     assert "segment" in s["required"] and s["additionalProperties"] is False
+
+
+@pytest.mark.parametrize("topic, cls", every_type_on_a_topic(), ids=lambda x: getattr(x, "TYPE_NAME", x))
+def test_every_body_validates_against_its_wire_schema_after_plain_msgpack(topic, cls):
+    """What a generic tool does with a recorded channel: msgpack.unpackb, then the
+    channel's JSON Schema, with no knowledge of ctroad."""
+    rng = random.Random(cls.TYPE_NAME)
+    validator = jsonschema.Draft202012Validator(json.loads(schema_bytes(cls)))
+    for extreme in (False, True):
+        for _ in range(10):
+            body = msgpack.unpackb(encode(valid_message(cls, rng, extreme)))
+            validator.validate(body)
+    for bad in bad_values(cls):          # what JSON Schema can say about values, it says
+        body = msgpack.unpackb(encode(bad.apply(valid_message(cls, rng), rng)), strict_map_key=False)
+        if bad.what in ("out of range", "not one of the choices", "wrong dtype") and "bytes" not in bad.what:
+            assert not validator.is_valid(body), (bad.field, bad.what)
