@@ -24,6 +24,7 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 INT64_MAX = 2**63 - 1
+_SMALL = 64   # arrays up to this many elements are checked in Python (see Array.check)
 _INDEX = re.compile(r"\[[^\]]*\]")
 
 
@@ -135,6 +136,7 @@ class Array(Constraint):
         self.finite, self.bound, self.increasing = finite, bound, increasing
 
     def check(self, value: Any, path: str) -> None:
+        # Few numpy calls: on the small arrays of the hot path each costs 1-3 µs.
         arr: np.ndarray = value
         if self.dtype is not None and arr.dtype != self.dtype:
             raise invalid(path, "wrong dtype", f"{arr.dtype.str}, expected {self.dtype.str}")
@@ -148,13 +150,32 @@ class Array(Constraint):
                                   + (f"{lo}" if lo == hi else f"{lo} .. {hi}"))
         if arr.size == 0:
             return
-        if (self.finite or self.bound is not None) and arr.dtype.kind in "fc" and not np.isfinite(arr).all():
+        kind = arr.dtype.kind
+        if arr.size <= _SMALL and kind in "iuf":
+            # Python on the list is 3-5x cheaper than numpy reductions on a few values.
+            # NaN fails every comparison, so it is refused wherever a bound is checked.
+            vals = arr.ravel().tolist()
+            b = self.bound
+            if b is not None and not all(-b <= x <= b for x in vals):
+                what = "not finite" if kind == "f" and not all(x - x == 0 for x in vals) else "out of range"
+                raise invalid(path, what, "NaN or infinity in the array" if what == "not finite"
+                              else f"values beyond ±{b:g}")
+            if b is None and self.finite and kind == "f" and not all(x - x == 0 for x in vals):
+                raise invalid(path, "not finite", "NaN or infinity in the array")
+            if self.increasing and (arr.ndim != 1 or not all(x < y for x, y in zip(vals, vals[1:]))):
+                raise invalid(path, "not increasing", "expected strictly increasing values")
+            return
+        if self.bound is not None and kind in "iuf":
+            lo, hi = arr.min(), arr.max()        # a NaN propagates into both
+            if not (lo >= -self.bound and hi <= self.bound):
+                if kind == "f" and not np.isfinite(arr).all():
+                    raise invalid(path, "not finite", "NaN or infinity in the array")
+                raise invalid(path, "out of range", f"values beyond ±{self.bound:g}")
+        elif self.finite and kind in "fc" and not np.isfinite(arr).all():
             raise invalid(path, "not finite", "NaN or infinity in the array")
-        if self.bound is not None and arr.dtype.kind in "iuf" and (
-                arr.min() < -self.bound or arr.max() > self.bound):
-            raise invalid(path, "out of range", f"values beyond ±{self.bound:g}")
-        if self.increasing and (arr.ndim != 1 or (arr.size > 1 and not (np.diff(arr) > 0).all())):
-            raise invalid(path, "not increasing", "expected strictly increasing values")
+        if self.increasing:
+            if arr.ndim != 1 or (arr.size > 1 and not (arr[1:] > arr[:-1]).all()):
+                raise invalid(path, "not increasing", "expected strictly increasing values")
 
     def schema(self, form: str) -> dict:
         if form != "wire":

@@ -88,7 +88,8 @@ def _type_schema(tp: Any, defs: dict[str, dict], form: str) -> dict:
         if tp.TYPE_NAME not in defs:
             defs[tp.TYPE_NAME] = {}            # placeholder first: recursive types terminate
             defs[tp.TYPE_NAME] = _object_schema(tp, defs, form) if form == JSON else _envelope(tp, defs)
-        return {"$ref": f"#/$defs/{tp.TYPE_NAME}"}
+        # A JSON Pointer spells "/" inside a name as "~1" (RFC 6901).
+        return {"$ref": "#/$defs/" + tp.TYPE_NAME.replace("~", "~0").replace("/", "~1")}
     if tp in (list, tuple):
         return {"type": "array"}
     if tp is dict:
