@@ -248,7 +248,16 @@ class Node:
 
     def _on_tick(self, tick: ClockTick) -> None:
         assert isinstance(self.clock, LockstepClock)
-        if tick.seq > self.clock.tick_seq:
+        current = self.clock.tick_seq
+        # The driver sends one tick at a time (seq + 1) and re-sends the current one to a
+        # node that joins late, which may start anywhere. Anything else is not the
+        # driver's: a forged far-ahead tick would stall this node for good.
+        if current and tick.seq not in (current, current + 1):
+            raise MessageRefused("clock tick out of order", f"tick {tick.seq} after tick {current}")
+        if tick.seq > current:
+            if tick.now_ns < self.clock.now_ns():
+                raise MessageRefused("clock tick goes back in time",
+                                     f"tick {tick.seq} at {tick.now_ns} ns, now {self.clock.now_ns()} ns")
             self.clock.advance_to(tick.now_ns, tick.seq)
             self._fire_timers()
         # A repeated tick (the driver re-sends it when a node joins late) is only re-acked.

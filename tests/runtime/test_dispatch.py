@@ -94,3 +94,17 @@ def test_a_callback_refusal_is_counted_and_logged_like_a_codec_refusal(capsys):
     assert h.refusals == {("/demo/data", "payload of the wrong size"): 3}
     err = capsys.readouterr().err
     assert err.count("refused a message on /demo/data: payload of the wrong size: 3 bytes") == 1
+
+
+def test_forged_clock_ticks_are_refused_not_a_crash_or_a_stall():
+    from ctroad.messages.runtime import CLOCK, ClockTick
+    from ctroad.nodes.demo_source import DemoSource
+    h = NodeHarness(DemoSource, params={"rate_hz": 1000.0, "count": 0})
+    h.feed(CLOCK, ClockTick(1, 1_000_000))
+    h.feed(CLOCK, ClockTick(2**62, 2_000_000))          # far ahead: would stall every later tick
+    h.feed(CLOCK, ClockTick(2, 500_000))                # back in time: would crash advance_to
+    h.feed(CLOCK, ClockTick(2, 2_000_000))              # the driver's next tick still works
+    h.feed(CLOCK, ClockTick(2, 2_000_000))              # a re-send: re-acked
+    assert h.node.clock.tick_seq == 2 and h.now_ns == 2_000_000
+    assert h.refusals == {("/rt/clock", "clock tick out of order"): 1,
+                          ("/rt/clock", "clock tick goes back in time"): 1}
