@@ -65,6 +65,8 @@ nodes:
   - name: recorder
     if: $(arg record)
     module: ctroad.nodes.recorder
+    # A respawned recorder writes run.1.mcap, ... beside run.mcap (never over it).
+    respawn: {delay_s: 0.2, max: 3}
     # The run folder comes from /scene (playback's choice) when out is empty. /render/frame
     # (the live JPEGs) is left out: it is most of the bytes, and `ctroad render run.mcap`
     # draws the pictures again from /avatar/state. The launch arguments and the seeds are

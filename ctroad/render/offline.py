@@ -18,6 +18,7 @@ import numpy as np
 from ctroad.playback.loop import ShownFrame
 from ctroad.render.scene_view import Renderer
 from ctroad.render.video import VideoWriter, write_contact_sheet
+from ctroad.runtime import abort
 from ctroad.scene.model import Scene
 from ctroad.units import NS
 
@@ -82,7 +83,12 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
 
     `renderer_options` go to :class:`Renderer` (msaa, shadows, overlay, skeleton...).
     The contact sheet holds `sheet_frames` video ticks evenly spread over the run,
-    taken from the video pass (the same pictures, no second render)."""
+    taken from the video pass (the same pictures, no second render). Both files appear
+    only complete (see :mod:`ctroad.render.video`).
+
+    Raises:
+        Aborted: an abort was requested (:mod:`ctroad.runtime.abort`); no video is left.
+    """
     out = Path(out_dir)
     if not out.is_dir():
         raise FileNotFoundError(f"output folder {out} does not exist")
@@ -95,6 +101,9 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
             VideoWriter(out / "video.mp4", fps=fps) as video:
         last_index, image = -1, None
         for k, index in enumerate(picks):
+            # A second Ctrl-C (or a launcher that died) while the video is made: give
+            # up between frames; VideoWriter then removes its unfinished file.
+            abort.check(f"video {out / 'video.mp4'} ({k} of {len(picks)} frames)")
             if index != last_index:  # a frame held over several ticks is drawn once
                 t = time.perf_counter()
                 image = renderer.render(frames[index])

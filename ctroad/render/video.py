@@ -2,9 +2,16 @@
 
 The encoder is the ffmpeg binary that the imageio-ffmpeg wheel ships, so no
 system ffmpeg and no network are needed.
+
+Both files appear only complete: they are written under a hidden temporary name in
+the same folder and renamed into place when done (a rename is atomic), so a kill or an
+interrupted stop never leaves a truncated ``video.mp4``. The temporary file is removed
+on an error or an abort (:mod:`ctroad.runtime.abort`), and at any exit of the process
+short of SIGKILL.
 """
 from __future__ import annotations
 
+import os
 from pathlib import Path
 from typing import Sequence
 
@@ -14,6 +21,7 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from ctroad.render.overlay import _font
+from ctroad.runtime import abort
 
 
 def _check_folder(path: Path) -> Path:
@@ -21,6 +29,12 @@ def _check_folder(path: Path) -> Path:
     if not path.parent.is_dir():
         raise FileNotFoundError(f"cannot write {path}: the folder {path.parent} does not exist")
     return path
+
+
+def temporary_name(path: Path) -> Path:
+    """Where `path` is written until it is complete: hidden, same folder (so the final
+    rename stays on one file system), same extension (ffmpeg picks the format by it)."""
+    return path.with_name(f".{path.stem}.part-{os.getpid()}{path.suffix}")
 
 
 class VideoWriter:
@@ -35,6 +49,7 @@ class VideoWriter:
 
     def __init__(self, path: str | Path, fps: float = 30.0, *, crf: int = 23, preset: str = "veryfast"):
         self.path = _check_folder(Path(path))
+        self.part = temporary_name(self.path)
         if fps <= 0:
             raise ValueError(f"expected fps > 0, got {fps}")
         self.fps = float(fps)
@@ -54,8 +69,9 @@ class VideoWriter:
                 raise ValueError(f"expected even width and height for yuv420p, got {w}x{h}")
             self._size = (w, h)
             # macro_block_size=1: never rescale behind the caller's back.
+            abort.temporary(self.part)
             self._gen = imageio_ffmpeg.write_frames(
-                str(self.path), (w, h), fps=self.fps, codec="libx264", pix_fmt_out="yuv420p",
+                str(self.part), (w, h), fps=self.fps, codec="libx264", pix_fmt_out="yuv420p",
                 macro_block_size=1, quality=None, ffmpeg_log_level="error",
                 output_params=["-preset", self.preset, "-crf", str(self.crf)])
             self._gen.send(None)
@@ -65,16 +81,39 @@ class VideoWriter:
         self.frames += 1
 
     def close(self) -> None:
-        """Finish the file (writes the MP4 index). Safe to call twice."""
+        """Finish the file (writes the MP4 index) and move it into place. Safe to call twice."""
         if self._gen is not None:
             gen, self._gen = self._gen, None
-            gen.close()
+            try:
+                gen.close()
+                os.replace(self.part, self.path)
+            finally:
+                self._forget()
+
+    def discard(self) -> None:
+        """Stop encoding and remove what was written: no file appears."""
+        if self._gen is not None:
+            gen, self._gen = self._gen, None
+            try:
+                gen.close()
+            finally:
+                self._forget()
+
+    def _forget(self) -> None:
+        try:
+            os.unlink(self.part)
+        except FileNotFoundError:
+            pass
+        abort.finished(self.part)
 
     def __enter__(self) -> "VideoWriter":
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.close()
+    def __exit__(self, exc_type, *exc) -> None:
+        if exc_type is None:
+            self.close()
+        else:           # an error or an abort mid-video: no half a file under the real name
+            self.discard()
 
 
 def contact_sheet(images: Sequence[np.ndarray], columns: int, labels: Sequence[str] | None = None, *,
@@ -111,5 +150,13 @@ def write_contact_sheet(path: str | Path, frames_images: Sequence[np.ndarray], t
     """Save a contact sheet of `frames_images` labelled with their `times` (s) as PNG."""
     path = _check_folder(Path(path))
     labels = [f"t = {t:.2f} s" for t in times]
-    iio.imwrite(path, contact_sheet(frames_images, columns, labels))
+    part = temporary_name(path)
+    abort.temporary(part)
+    try:
+        iio.imwrite(part, contact_sheet(frames_images, columns, labels))
+        os.replace(part, path)
+    finally:
+        if part.exists():
+            part.unlink()
+        abort.finished(part)
     return path

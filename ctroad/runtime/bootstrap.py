@@ -7,7 +7,10 @@ arms two guards, then runs the module as ``__main__`` (or calls the function):
    thread that started us dies, even by SIGKILL (Linux only; done via ctypes).
 2. A watchdog thread: if our parent pid changes (re-parented: the launcher is gone),
    SIGTERM ourselves, and if still alive after a grace period, exit hard. This covers
-   the race where the launcher died before step 1, and non-Linux systems.
+   the race where the launcher died before step 1, and non-Linux systems. Nobody
+   waits for this node any more, so an abort is requested at once (a video being
+   written on the way out is given up) and files written under a temporary name are
+   removed before the hard exit (:mod:`ctroad.runtime.abort`).
 """
 from __future__ import annotations
 
@@ -21,6 +24,7 @@ import sys
 import threading
 import time
 
+from ctroad.runtime import abort
 from ctroad.runtime.config import ENV_LAUNCHER_PID
 
 PR_SET_PDEATHSIG = 1
@@ -39,12 +43,14 @@ def arm_parent_death(expected_ppid: int) -> None:
     def watch() -> None:
         while os.getppid() == expected_ppid:
             time.sleep(WATCH_PERIOD_S)
+        abort.request("the launcher is gone")
         os.kill(os.getpid(), signal.SIGTERM)
         try:
             print("launcher is gone: stopping", file=sys.stderr, flush=True)
         except (OSError, ValueError):
             pass  # our output pipe died with the launcher: nothing must stop the exit below
         time.sleep(GRACE_S)
+        abort.remove_temporary()   # os._exit skips atexit
         os._exit(1)
 
     threading.Thread(target=watch, name="parent-watchdog", daemon=True).start()

@@ -41,11 +41,15 @@ def _alive(pid: int) -> bool:
     return True
 
 
+def graph_file(pid: int) -> Path:
+    """Where launcher `pid` announces its graph."""
+    return runtime_dir() / "graphs" / f"{pid}.json"
+
+
 def announce(launch_file: str, bus: BusAddress) -> Path:
     """Write this launcher's graph file; returns its path."""
-    d = runtime_dir() / "graphs"
-    d.mkdir(parents=True, exist_ok=True)
-    path = d / f"{os.getpid()}.json"
+    path = graph_file(os.getpid())
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps({"pid": os.getpid(), "launch_file": launch_file,
                                "pub": bus.pub, "sub": bus.sub}))

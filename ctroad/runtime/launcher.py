@@ -5,8 +5,16 @@ everything down in a way users can trust.
 Shutdown: SIGINT to every node, then SIGTERM, then SIGKILL, each after its timeout and
 each step logged; a second SIGINT/SIGTERM to the launcher escalates at once; nothing is
 respawned once shutdown has begun; the proxy goes last, so nodes can flush through it.
-Exit code: 0 if every node ended cleanly, 1 if any failed (crashed, had to be killed,
-was never ready).
+Exit code: 0 when the run reached its end with every node that was still running
+stopping as asked, even if nodes died on the way and were respawned (the respawns are
+reported); 1 if a node failed (crashed or was killed and not respawned, had to be
+killed at shutdown, was never ready). Usage errors are the CLI's 2.
+
+Cleanup: the runtime folder (ipc sockets, ``ctroad-*`` in the temp directory) and the
+graph file are removed on the way out, and by the proxy when the launcher itself was
+killed with SIGKILL (the proxy is told to remove them when it stops, and it stops when
+its launcher dies); a folder left by a proxy that was itself SIGKILLed is removed by
+the next launch (its ``launcher.pid`` names a dead process).
 """
 from __future__ import annotations
 
@@ -23,11 +31,11 @@ from typing import TextIO
 import zmq
 
 from ctroad.messages import DecodeError, decode, encode
-from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, PROBE_NAME, READY, START,
-                                     ClockAck, ClockTick, Heartbeat, Ready, Start)
+from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PROBE_NAME, READY, START,
+                                     ClockAck, ClockTick, Heartbeat, LogLine, Ready, Start)
 from ctroad.runtime.bus import BusClient, FramingError, make_address, split
 from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
-from ctroad.runtime.graphs import announce
+from ctroad.runtime.graphs import announce, graph_file as graph_file_of
 from ctroad.runtime.launch_file import LaunchSpec, NodeSpec
 from ctroad.runtime.lockstep import LockstepDriver
 from ctroad.runtime.refusals import Refusals
@@ -35,6 +43,34 @@ from ctroad.runtime.supervisor import ManagedProcess, describe_exit, wait_all
 
 PROXY_STOP_S = 2.0
 KILL_WAIT_S = 2.0
+RECORD_GRACE_S = 0.2
+#: In each runtime folder: the launcher's pid, so a later launch can remove the folder
+#: of a launcher (and proxy) that were both killed.
+PID_FILE = "launcher.pid"
+
+
+def _remove_stale_run_dirs() -> None:
+    root = tempfile.gettempdir()
+    try:
+        names = [n for n in os.listdir(root) if n.startswith("ctroad-")]
+    except OSError:
+        return
+    for n in names:
+        d = os.path.join(root, n)
+        try:
+            with open(os.path.join(d, PID_FILE)) as f:
+                pid = int(f.read().strip())
+            if os.stat(d).st_uid != os.getuid():
+                continue
+        except (OSError, ValueError):
+            continue          # not a runtime folder (or not ours): leave it alone
+        try:
+            os.kill(pid, 0)
+            continue          # its launcher runs
+        except ProcessLookupError:
+            shutil.rmtree(d, ignore_errors=True)
+        except PermissionError:
+            continue
 
 
 def _free_port(host: str) -> int:
@@ -52,6 +88,8 @@ class Launcher:
         self.lock = threading.Lock()
         self.nodes: dict[str, ManagedProcess] = {}
         self.failed: dict[str, str] = {}
+        self.respawned: dict[str, list[str]] = {}  # node → why each earlier process ended
+        self._bus: BusClient | None = None
         self.ready: dict[str, int] = {}          # node → pid that reported ready
         self.started = False
         self.shutting_down = False
@@ -69,10 +107,14 @@ class Launcher:
         self.launch_info = {"file": spec.file, "args": spec.args,
                             "seeds": {n.name: n.params["seed"] for n in spec.nodes if "seed" in n.params}}
 
-    def log(self, text: str) -> None:
+    def log(self, text: str, publish: bool = False, level: str = "info") -> None:
+        """Print a line; `publish`: on /rt/log too, so the recorder keeps it in the log."""
         with self.lock:
             self.out.write(f"[launch] {text}\n")
             self.out.flush()
+        bus = self._bus
+        if publish and bus is not None and bus.is_open:
+            bus.send(LOG.name, encode(LogLine("launch", level, time.time_ns(), text[:100_000])))
 
     # ------------------------------------------------------------------ setup
     def _node_argv(self, n: NodeSpec) -> list[str]:
@@ -97,7 +139,10 @@ class Launcher:
     def run(self) -> int:
         """Run the graph until it ends or is stopped. Returns the exit code."""
         spec = self.spec
+        _remove_stale_run_dirs()
         run_dir = tempfile.mkdtemp(prefix="ctroad-")   # short path: ipc names are ≤ 107 bytes
+        with open(os.path.join(run_dir, PID_FILE), "w") as f:
+            f.write(str(os.getpid()))
         if spec.transport == "tcp":
             pub_port = spec.pub_port or _free_port(spec.host)
             sub_port = spec.sub_port or _free_port(spec.host)
@@ -107,9 +152,10 @@ class Launcher:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         proxy = ManagedProcess("bus", [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap",
                                        "--module", "ctroad.runtime.proxy", "--", "--pub", address.pub,
-                                       "--sub", address.sub, "--hwm", str(spec.hwm)],
+                                       "--sub", address.sub, "--hwm", str(spec.hwm),
+                                       "--remove", run_dir, "--remove", str(graph_file_of(os.getpid()))],
                                {**os.environ, ENV_LAUNCHER_PID: str(os.getpid())}, self.out, self.lock)
-        bus = BusClient(f"launcher/{os.getpid()}", address, hwm=spec.hwm)
+        bus = self._bus = BusClient(f"launcher/{os.getpid()}", address, hwm=spec.hwm)
         graph_file = None
         try:
             self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {address.pub} | {address.sub}, "
@@ -152,8 +198,13 @@ class Launcher:
         if self.failed:
             self.log("failed: " + "; ".join(f"{k} {v}" for k, v in sorted(self.failed.items())))
             return 1
-        self.log("all nodes ended cleanly")
+        self.log("run complete" + (" (with respawns, above)" if self.respawned else ": all nodes ended cleanly"))
         return 0
+
+    def _report_respawns(self) -> None:
+        """One line per node that was respawned, printed and on /rt/log (so in the log)."""
+        for name, why in sorted(self.respawned.items()):
+            self.log(f"respawned {name} {len(why)} time(s) during the run: {'; '.join(why)}", True, "warning")
 
     def _wait_bus(self, bus: BusClient, proxy: ManagedProcess) -> bool:
         """Probe until our own message comes back through the proxy."""
@@ -295,16 +346,23 @@ class Launcher:
                 self.log(f"{name} (pid {mp.pid}) {describe_exit(code)}")
                 if self.shutting_down and -code == signal.SIGKILL:
                     self.failed[name] = "had to be killed"
-                elif not asked and code != 0:
+                elif self.shutting_down and not asked:
                     self.failed[name] = describe_exit(code)
                 if self.shutting_down:
                     continue
                 r = mp.respawn
                 if r.enabled and mp.starts - 1 < r.max:
+                    # Not a failure: a respawned node that goes on and stops as asked
+                    # leaves the run intact. It is reported at the end.
                     mp.respawn_at = now + r.delay_s
-                    self.log(f"respawning {name} in {r.delay_s:g} s ({mp.starts}/{r.max} respawns)")
-                elif r.enabled:
-                    self.log(f"not respawning {name}: cap of {r.max} respawns reached")
+                    self.respawned.setdefault(name, []).append(describe_exit(code))
+                    self.log(f"{name} {describe_exit(code)}: respawning it in {r.delay_s:g} s "
+                             f"({mp.starts}/{r.max} respawns)", True, "warning")
+                else:
+                    if code != 0:
+                        self.failed[name] = describe_exit(code)
+                    if r.enabled:
+                        self.log(f"not respawning {name}: cap of {r.max} respawns reached")
                 if mp.respawn_at is None and mp.required:
                     self._begin_shutdown(f"required node {name} ended")
             elif mp.respawn_at is not None and now >= mp.respawn_at and not self.shutting_down:
@@ -322,6 +380,11 @@ class Launcher:
         for mp in self.nodes.values():
             mp.respawn_at = None          # no respawn once shutdown has begun
         self.log(f"shutdown: {reason}")
+        if self.respawned:
+            # While the recorder still runs, so the log holds the report too; a moment
+            # for it to arrive before the recorder is told to stop.
+            self._report_respawns()
+            time.sleep(RECORD_GRACE_S)
         self._next_step()
 
     def _next_step(self) -> None:

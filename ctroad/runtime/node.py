@@ -43,6 +43,7 @@ from ctroad.messages.topics import check_name
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, PROBE_NAME, READY,
                                      START, ClockAck, ClockTick, Heartbeat, LogLine, NodeParams,
                                      Ready, Start)
+from ctroad.runtime import abort
 from ctroad.runtime.bus import BusClient, Frame, FramingError, SeqTracker, default_ident, split
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
@@ -205,6 +206,16 @@ class Node:
         if self._transport is not None and self._transport.is_open:
             self._transport.send(LOG.name, encode(LogLine(self.name, level, self.clock.now_ns(), text)))
 
+    def _on_signal(self, signum: int) -> None:
+        name = signal.Signals(signum).name
+        if self._stopping:
+            # Already on the way out (on_stop may be writing a video): a second signal
+            # means "now". Long loops give up at their next check and leave no
+            # half-written file (ctroad.runtime.abort).
+            abort.request(f"second signal ({name}) while stopping")
+        else:
+            self.stop(f"signal {name}")
+
     def stop(self, reason: str = "stop requested") -> None:
         """Leave the event loop after the current callback."""
         if not self._stopping:
@@ -354,7 +365,7 @@ class Node:
         if in_main:
             signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
             for s in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(s, lambda signum, _f: self.stop(f"signal {signal.Signals(signum).name}"))
+                signal.signal(s, lambda signum, _f: self._on_signal(signum))
         code = 0
         bus.open()
         try:
@@ -365,6 +376,9 @@ class Node:
             # subscription before it on the same pipe is at the proxy too.
             bus.subscribe(PROBE_NAME, bus.ident)
             code = self._loop(bus, wake_r)
+        except abort.Aborted as exc:
+            self.log(str(exc), "warning")
+            code = 1
         except CtroadError as exc:  # a usage error (bad parameter...): no traceback
             self.log(str(exc), "error")
             code = 2
@@ -375,6 +389,9 @@ class Node:
             try:
                 if self._setup_done:  # on_stop may rely on what setup made
                     self.on_stop()
+            except abort.Aborted as exc:   # a second signal while flushing: given up cleanly
+                self.log(f"stop cut short: {exc}", "warning")
+                code = 1
             except Exception:
                 self.log(f"on_stop failed:\n{traceback.format_exc()}", "error")
                 code = 1

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -16,15 +17,17 @@ import zmq
 from ctroad.runtime.bus import DEFAULT_HWM
 
 
-def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
-    """Bind and forward until SIGINT or SIGTERM. Raises zmq.ZMQError if an address is taken."""
-    # zmq.proxy blocks in C and a signal may land on any thread, so a Python handler
-    # might never run: block the signals everywhere and wait for them synchronously.
-    # A thread started before us (the bootstrap's watchdog) keeps them unblocked: there
-    # the default action, ending the process, is just as good.
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str] | None = None) -> None:
+    """Bind and forward until SIGINT or SIGTERM, then remove the paths in `remove` (the
+    launcher's runtime folder and graph file: when the launcher was killed with
+    SIGKILL, the proxy, which it takes down with it, is the one left to clean up).
+
+    Raises:
+        zmq.ZMQError: an address is taken.
+    """
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     ctx = zmq.Context()
     front = ctx.socket(zmq.XSUB)
     back = ctx.socket(zmq.XPUB)
@@ -40,11 +43,25 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM) -> None:
     # The XSUB filters what it receives by its own subscriptions: take everything and
     # let the XPUB side filter per subscriber. (Publishers open their own filter: bus.py.)
     front.send(b"\x01")
+    # The forwarding thread never sees a signal (an EINTR would end zmq.proxy); the
+    # handlers above run in this thread, which only waits.
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
     threading.Thread(target=_forward, args=(front, back), name="proxy", daemon=True).start()
+    signal.pthread_sigmask(signal.SIG_SETMASK, old)
     print("proxy ready", flush=True)
-    signal.sigwait({signal.SIGINT, signal.SIGTERM})
+    while not stop.wait(0.2):   # a signal taken by another thread is seen within 0.2 s
+        pass
+    for path in remove or ():
+        shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else _unlink(path)
     # Nothing is held here (LINGER 0): leave at once, without joining the C loop.
     os._exit(0)
+
+
+def _unlink(path: str) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
 
 
 def _forward(front: zmq.Socket, back: zmq.Socket) -> None:
@@ -59,8 +76,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--pub", required=True, help="address publishers connect to (XSUB side)")
     ap.add_argument("--sub", required=True, help="address subscribers connect to (XPUB side)")
     ap.add_argument("--hwm", type=int, default=DEFAULT_HWM, help="high-water mark, messages")
+    ap.add_argument("--remove", action="append", default=[], metavar="PATH",
+                    help="a file or folder to remove on the way out (repeatable)")
     a = ap.parse_args(argv)
-    serve(a.pub, a.sub, a.hwm)
+    serve(a.pub, a.sub, a.hwm, a.remove)
     return 0
 
 

@@ -50,18 +50,33 @@ def test_wall_clock_pass_with_nothing_shown_in_collision_and_a_video(launch, tmp
     assert (out / "contact_sheet.png").stat().st_size > 10_000
 
 
-def test_a_local_planner_killed_mid_run_respawns_and_the_run_goes_on(launch, tmp_path):
+def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_0(launch, tmp_path):
     out = tmp_path / "run"
     lg = launch("scene_b.yaml", "video:=false", "live_fps:=0", f"out:={out}")
     assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
     time.sleep(1.5)
-    victim = lg.child_pids()["planner_hl"][0]
-    os.kill(victim, signal.SIGKILL)
-    assert lg.wait_for(r"respawned planner_hl", 30), lg.output()
-    assert lg.wait(240) in (0, 1), lg.output()  # a killed node may mark the launch as failed
+    victims = [lg.child_pids()["planner_hl"][0], lg.child_pids()["recorder"][0]]
+    for pid in victims:
+        os.kill(pid, signal.SIGKILL)
+    assert lg.wait_for(r"respawned planner_hl", 30) and lg.wait_for(r"respawned recorder", 30), lg.output()
+    # The run reached its end: 0, and the respawns are reported (printed and on /rt/log).
+    assert lg.wait(240) == 0, lg.output()[-3000:]
+    assert "respawned planner_hl 1 time(s) during the run: killed by SIGKILL" in lg.output()
+    assert "respawned recorder 1 time(s) during the run: killed by SIGKILL" in lg.output()
     s = summary(out)
     assert s["passed"] and s["collisions_shown"] == 0
-    assert not pid_alive(victim)
+    assert not any(pid_alive(p) for p in victims)
+    # The killed recorder's file opens with the mcap package's reader as it is; the
+    # respawned one wrote run.1.mcap beside it, finished, with the launcher's report.
+    from mcap.reader import make_reader
+
+    from ctroad.bag.reader import BagReader
+    with open(out / "run.mcap", "rb") as f:
+        assert sum(1 for _ in make_reader(f).iter_messages()) > 10
+    with BagReader(out / "run.1.mcap") as bag:
+        assert bag.finished
+        logs = [m.text for _, _, m in bag.decoded(["/rt/log"]) if m.node == "launch"]
+    assert any("respawned planner_hl" in t for t in logs), logs
 
 
 def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path):
@@ -77,6 +92,22 @@ def test_ctrl_c_mid_run_leaves_no_process_and_a_readable_folder(launch, tmp_path
     assert s["interrupted"] and s["sim_time_s"] > 0.5
     # what the renderer had received when the graph stopped is in a readable video
     assert len(list(iio.imiter(out / "video.mp4"))) >= 1
+    assert not list(out.glob(".video.part-*"))
+
+
+def test_a_second_ctrl_c_while_the_video_is_written_leaves_no_partial_video(launch, tmp_path):
+    out = tmp_path / "run"
+    lg = launch("scene_d.yaml", "video:=true", "live_fps:=0", f"out:={out}")
+    assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
+    time.sleep(6.0)                             # ~180 states: a video of several seconds to render
+    lg.signal(signal.SIGINT)
+    assert wait_until(lambda: list(out.glob(".video.part-*")), 60), lg.output()[-2000:]   # being written
+    lg.signal(signal.SIGINT)                    # escalate: SIGTERM to every node
+    lg.wait(60)
+    assert wait_until(lambda: not any(pid_alive(p) for p in lg.all_pids()), 10), lg.output()
+    assert not list(out.glob(".video.part-*")), lg.output()[-2000:]
+    assert not (out / "video.mp4").exists(), "a video that appears must be complete; this one was cut"
+    assert "video" in lg.output() and "given up" in lg.output()
 
 
 def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end(launch, tmp_path):
@@ -94,3 +125,18 @@ def test_an_unknown_planner_stops_the_launch_with_the_known_names(launch, tmp_pa
     lg = launch("scene_a.yaml", "planner:=rrt-star", "video:=false", "live_fps:=0", f"out:={tmp_path / 'run'}")
     assert lg.wait(120) != 0
     assert "known planners" in lg.output()
+
+
+def test_kill_9_of_the_launcher_leaves_no_runtime_folder_and_no_partial_video(launch, tmp_path):
+    import re
+    from pathlib import Path
+    out = tmp_path / "run"
+    lg = launch("scene_c.yaml", "video:=true", "live_fps:=0", f"out:={out}")
+    assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
+    run_dir = Path(re.search(r"bus ipc://(\S+)/bus-pub", lg.output()).group(1))
+    time.sleep(4.0)
+    pids = lg.all_pids()
+    os.kill(lg.pid, signal.SIGKILL)
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids), 20), [p for p in pids if pid_alive(p)]
+    assert not run_dir.exists()
+    assert not (out / "video.mp4").exists() and not list(out.glob(".video.part-*"))

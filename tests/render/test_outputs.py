@@ -83,3 +83,22 @@ def test_contact_sheet_layout():
     images = [np.full((20, 30, 3), i * 20, np.uint8) for i in range(5)]
     sheet = contact_sheet(images, 3, [f"{i}" for i in range(5)], gap=2)
     assert sheet.shape == (2 * (20 + 12 + 2) + 2, 3 * (30 + 2) + 2, 3)
+
+
+def test_a_video_appears_only_complete(tmp_path):
+    """Written under a hidden temporary name and renamed when done: an error (or an
+    abort) mid-video leaves nothing, neither the video nor its temporary file."""
+    import pytest as _pytest
+
+    from ctroad.render.video import VideoWriter
+    frame = np.zeros((16, 16, 3), np.uint8)
+    with _pytest.raises(RuntimeError):
+        with VideoWriter(tmp_path / "cut.mp4", fps=10) as v:
+            v.append(frame)
+            assert not (tmp_path / "cut.mp4").exists()
+            raise RuntimeError("killed mid-video")
+    assert list(tmp_path.iterdir()) == []
+    with VideoWriter(tmp_path / "ok.mp4", fps=10) as v:
+        for _ in range(5):
+            v.append(frame)
+    assert [p.name for p in tmp_path.iterdir()] == ["ok.mp4"]

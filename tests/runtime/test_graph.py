@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import re
 import signal
 import subprocess
@@ -89,8 +90,10 @@ def test_kill_9_of_a_respawning_node_brings_it_back(launch, runtime_env):
     assert wait_until(lambda: sink_count() > resumed_from + 200, 10), lg.output()[-2000:]
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5
     lg.signal(signal.SIGTERM)
-    assert lg.wait(30) == 1                   # a node failed (it was killed), and says so
-    assert "failed: relay killed by SIGKILL" in lg.output()
+    # The run went on and ended as asked: 0, with the respawn reported (and on /rt/log).
+    assert lg.wait(30) == 0, lg.output()[-2000:]
+    assert "respawned relay 1 time(s) during the run: killed by SIGKILL" in lg.output()
+    assert "failed" not in lg.output()
     assert_all_gone(lg)
 
 
@@ -128,10 +131,14 @@ def test_kill_9_of_the_launcher_leaves_no_node_behind(launch, attempt):
     lg = launch(GRAPH, "rate_hz:=100")
     assert lg.wait_for(READY, 30), lg.output()
     pids = lg.all_pids()
+    run_dir = Path(re.search(r"bus ipc://(\S+)/bus-pub", lg.output()).group(1))
+    assert run_dir.is_dir() and run_dir.name.startswith("ctroad-")
     os.kill(lg.pid, signal.SIGKILL)
     lg.wait(5)
     assert wait_until(lambda: not any(pid_alive(p) for p in pids), 10), \
         [p for p in pids if pid_alive(p)]
+    assert wait_until(lambda: not run_dir.exists(), 5), list(run_dir.iterdir())   # the proxy removed it
+    assert running_graphs() == []
 
 
 def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
@@ -257,7 +264,7 @@ nodes:
     lg = launch(top)
     assert lg.wait(30) == 1, lg.output()
     out = lg.output()
-    assert "respawning relay in 0.1 s (1/1 respawns)" in out
+    assert "relay exited with code 1: respawning it in 0.1 s (1/1 respawns)" in out
     assert "not respawning relay: cap of 1 respawns reached" in out
     assert "shutdown: required node relay ended" in out
     assert "[relay] error: crashed:" in out and "crash_after reached" in out
