@@ -8,8 +8,11 @@ against its slack (/plan/latency), and the arrow keys / WASD, which it publishes
 
 Threads: the HTTP server runs in its own threads; only this node's thread touches the
 bus. Incoming messages are put into latest-value slots (never a queue, never a wait
-on a browser), and a timer reads the browser's latest command and publishes it. So a
-slow or vanished browser costs the graph nothing, and closing the page stops nothing.
+on a browser), and a timer reads the browser's latest command and publishes it while
+a key is held, and a stop for ``release_s`` after, then nothing
+(:mod:`ctroad.viewer.arbitration`: the newest active source wins, an idle one is
+silent, so an open viewer never overrides ``ctroad teleop``). So a slow or vanished
+browser costs the graph nothing, and closing the page stops nothing.
 
 Parameters: see ``PARAMETERS``.
 """
@@ -21,6 +24,7 @@ from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.runtime.node import Node, NodeError, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.units import NS
+from ctroad.viewer.arbitration import ActiveSource
 from ctroad.viewer.server import Hub, ViewerServer
 from ctroad.viewer.slots import CommandSlot
 
@@ -37,12 +41,14 @@ class ViewerNode(Node):
         Param("port", 8765, ge=0, le=65535, doc="HTTP port on 127.0.0.1 (0 picks a free one)"),
         Param("rate_hz", 30.0, gt=0, le=1000, doc="how often the browser's command is published"),
         Param("hold_s", 0.6, gt=0, le=60, doc="a held key not re-sent for this long counts as released"),
+        Param("release_s", 0.5, ge=0, le=60, doc="a stop is sent this long after the last key, then nothing"),
     )
 
     def setup(self) -> None:
         port = self.param("port")
         rate_hz = self.param("rate_hz")
         self.hub = Hub(command=CommandSlot(self.param("hold_s")))
+        self.source = ActiveSource(self.param("release_s"))
         try:
             self.server = ViewerServer(self.hub, port).start()
         except OSError as exc:
@@ -73,7 +79,9 @@ class ViewerNode(Node):
 
     def publish_cmd(self) -> None:
         speed, turn = self.hub.command.get()
-        self.cmd_out.publish(Cmd(self.clock.now_ns(), speed, turn, "viewer"))
+        now = self.clock.now_ns()
+        if self.source.should_send(speed, turn, now / NS):   # idle: silent (arbitration)
+            self.cmd_out.publish(Cmd(now, speed, turn, "viewer"))
 
     def on_stop(self) -> None:
         self.server.stop()

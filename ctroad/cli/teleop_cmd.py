@@ -2,7 +2,10 @@
 teleop_twist_keyboard). Arrows or WASD walk and turn, space stops, q quits.
 
 Run it in its own terminal beside a graph whose input node does not drive, e.g.
-``ctroad launch launch/pipeline.yaml scene:=C input:=none await_cmd:=false``.
+``ctroad launch launch/scene.yaml scene:=C input:=none await_cmd:=false endless:=true``.
+It sends while a key asks for motion and a stop for half a second after, then nothing
+(:mod:`ctroad.viewer.arbitration`: the newest active source wins), so it and a browser
+viewer can share a graph.
 """
 from __future__ import annotations
 
@@ -68,8 +71,11 @@ def main(args: argparse.Namespace) -> int:
 
     if not sys.stdin.isatty():
         raise CtroadError("teleop reads the keyboard: run it in a terminal")
+    from ctroad.viewer.arbitration import ActiveSource
+
     bus = join_bus(find_graph(args.graph).bus, f"teleop-{os.getpid()}")
     state = KeyState(args.turn_hold)
+    source = ActiveSource()
     old = termios.tcgetattr(sys.stdin)
     print("arrows/WASD: walk and turn, space: stop, q: quit", file=sys.stderr, flush=True)
     period = 1.0 / args.rate
@@ -81,11 +87,13 @@ def main(args: argparse.Namespace) -> int:
             now = time.monotonic()
             if not state.feed(text, now):
                 break
-            bus.send(CMD.name, encode(Cmd(time.time_ns(), state.speed, state.turn, "teleop")))
+            if source.should_send(state.speed, state.turn, now):   # idle: silent
+                bus.send(CMD.name, encode(Cmd(time.time_ns(), state.speed, state.turn, "teleop")))
             print(f"\rspeed {state.speed:+.1f}  turn {state.turn:+.1f}   ", end="", file=sys.stderr, flush=True)
     finally:
         termios.tcsetattr(sys.stdin, termios.TCSADRAIN, old)
-        bus.send(CMD.name, encode(Cmd(time.time_ns(), 0.0, 0.0, "teleop")))
+        if source.was_active:   # we drove: leave the avatar standing
+            bus.send(CMD.name, encode(Cmd(time.time_ns(), 0.0, 0.0, "teleop")))
         bus.close()
         print(file=sys.stderr)
     return 0
