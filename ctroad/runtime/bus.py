@@ -50,10 +50,13 @@ class BusError(CtroadError):
 
 @dataclass(frozen=True)
 class BusAddress:
-    """Where to connect: `pub` is the proxy's XSUB (publishers), `sub` its XPUB."""
+    """Where to connect: `pub` is the proxy's XSUB (publishers), `sub` its XPUB.
+    `secret_file`: the shared secret of a CURVE-secured bus ('' for none; see
+    :mod:`ctroad.runtime.bus_auth`); the path travels, never the secret."""
 
     pub: str
     sub: str
+    secret_file: str = ""
 
     def to_env(self) -> str:
         return json.dumps(asdict(self))
@@ -63,24 +66,27 @@ class BusAddress:
         """Parse `to_env` output. Raises BusError on malformed text."""
         try:
             d = json.loads(text)
-            return cls(pub=str(d["pub"]), sub=str(d["sub"]))
-        except (ValueError, KeyError, TypeError) as exc:
+            return cls(pub=str(d["pub"]), sub=str(d["sub"]), secret_file=str(d.get("secret_file", "")))
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise BusError(f"malformed bus address {text!r}: {exc}") from None
 
 
 def make_address(transport: str, run_dir: str, host: str = "127.0.0.1",
-                 pub_port: int = 0, sub_port: int = 0) -> BusAddress:
+                 pub_port: int = 0, sub_port: int = 0, secret_file: str = "") -> BusAddress:
     """Addresses the proxy binds: ipc files under `run_dir`, or tcp on `host`.
 
     Raises:
         BusError: unknown transport, or tcp without both ports.
     """
     if transport == "ipc":
-        return BusAddress(pub=f"ipc://{run_dir}/bus-pub", sub=f"ipc://{run_dir}/bus-sub")
+        return BusAddress(pub=f"ipc://{run_dir}/bus-pub", sub=f"ipc://{run_dir}/bus-sub",
+                          secret_file=secret_file)
     if transport == "tcp":
         if not (pub_port and sub_port):
             raise BusError("tcp bus needs pub_port and sub_port")
-        return BusAddress(pub=f"tcp://{host}:{pub_port}", sub=f"tcp://{host}:{sub_port}")
+        # Clients connect to a wildcard bind through loopback.
+        at = "127.0.0.1" if host in ("0.0.0.0", "*") else "::1" if host == "::" else host
+        return BusAddress(pub=f"tcp://{at}:{pub_port}", sub=f"tcp://{at}:{sub_port}", secret_file=secret_file)
     raise BusError(f"unknown bus transport {transport!r}: expected ipc or tcp")
 
 
@@ -175,6 +181,15 @@ class BusClient:
         if self.ctx is not None:
             raise BusError("bus client is already open")
         self.ctx = zmq.Context()
+        keys = None
+        if self.address.secret_file:
+            from ctroad.runtime.bus_auth import SecretError, curve_keys
+            try:
+                keys = curve_keys(self.address.secret_file)
+            except SecretError as exc:
+                self.ctx.term()
+                self.ctx = None
+                raise BusError(str(exc)) from None
         pub = self.ctx.socket(zmq.XPUB)
         pub.setsockopt(zmq.LINGER, self.linger_ms)
         pub.setsockopt(zmq.SNDHWM, self.hwm)
@@ -182,10 +197,14 @@ class BusClient:
         pub.setsockopt(zmq.XPUB_VERBOSE, 1)   # every late joiner's subscribe reaches us
         pub.setsockopt(zmq.XPUB_MANUAL, 1)    # we decide the filter: pass all (see top)
         pub.setsockopt(zmq.XPUB_NODROP, 1)    # full queue → EAGAIN, so drops are counted
-        pub.connect(self.address.pub)
         sub = self.ctx.socket(zmq.SUB)
         sub.setsockopt(zmq.LINGER, 0)
         sub.setsockopt(zmq.RCVHWM, self.hwm)
+        if keys is not None:
+            from ctroad.runtime.bus_auth import secure_client
+            secure_client(pub, keys)
+            secure_client(sub, keys)
+        pub.connect(self.address.pub)
         sub.connect(self.address.sub)
         self.pub, self.sub = pub, sub
 
@@ -280,8 +299,9 @@ class BusClient:
         """Close the sockets; blocks at most `linger_ms` to flush what is queued."""
         if self.ctx is None:
             return
-        self.pub.close()
-        self.sub.close()
+        for sock in (self.pub, self.sub):
+            if sock is not None:      # None: open() failed half-way
+                sock.close()
         self.ctx.term()
         self.ctx = self.pub = self.sub = None
 

@@ -52,7 +52,7 @@ def announce(launch_file: str, bus: BusAddress) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
     tmp.write_text(json.dumps({"pid": os.getpid(), "launch_file": launch_file,
-                               "pub": bus.pub, "sub": bus.sub}))
+                               "pub": bus.pub, "sub": bus.sub, "secret_file": bus.secret_file}))
     tmp.replace(path)  # atomic: readers never see half a file
     return path
 
@@ -64,7 +64,7 @@ def running_graphs() -> list[GraphInfo]:
     for p in sorted(d.glob("*.json")) if d.is_dir() else []:
         try:
             j = json.loads(p.read_text())
-            info = GraphInfo(int(j["pid"]), str(j["launch_file"]), BusAddress(j["pub"], j["sub"]), p)
+            info = GraphInfo(int(j["pid"]), str(j["launch_file"]), BusAddress(j["pub"], j["sub"], str(j.get("secret_file", ""))), p)
         except (OSError, ValueError, KeyError):
             continue
         if _alive(info.pid):

@@ -12,7 +12,8 @@ column, the field, and what was expected. Format::
         forward: true          # also pass it every argument of this file (and those given to
                                # this file that it does not declare itself)
         if: $(arg with_other)  # or unless: ... (true or false)
-    bus: {transport: ipc}      # ipc (default) | tcp with host (127.0.0.1), pub_port, sub_port; hwm
+    bus: {transport: ipc}      # ipc (default) | tcp with host (127.0.0.1), pub_port, sub_port; hwm;
+                               # a non-loopback host needs allow_remote: true and secret_file
     clock: {mode: wall}        # wall | lockstep with tick_ns and ticks (then stop); follow: /bag/clock
                                # (lockstep time never runs ahead of `ctroad bag play`'s log time)
     shutdown: {sigint_timeout_s: 5, sigterm_timeout_s: 3}
@@ -40,6 +41,7 @@ queue_size:=0: ...``).
 """
 from __future__ import annotations
 
+import ipaddress
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -184,7 +186,8 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
 
 def _globals(f: SourceFile, m: dict, spec: LaunchSpec) -> None:
     if "bus" in m:
-        bm = f.mapping(m["bus"], "bus", ("transport", "host", "pub_port", "sub_port", "hwm"))
+        bm = f.mapping(m["bus"], "bus", ("transport", "host", "pub_port", "sub_port", "hwm", "allow_remote",
+                                         "secret_file"))
         if "transport" in bm:
             spec.transport = f.typed(bm["transport"], "bus.transport", str, "ipc or tcp")
             if spec.transport not in ("ipc", "tcp"):
@@ -196,6 +199,18 @@ def _globals(f: SourceFile, m: dict, spec: LaunchSpec) -> None:
                 setattr(spec, key, f.positive(bm[key], f"bus.{key}", int, "a port number"))
         if "hwm" in bm:
             spec.hwm = f.positive(bm["hwm"], "bus.hwm", int, "a message count >= 0")
+        if "allow_remote" in bm:
+            spec.allow_remote = f.typed(bm["allow_remote"], "bus.allow_remote", bool, "true or false")
+        if "secret_file" in bm:
+            rel = f.typed(bm["secret_file"], "bus.secret_file", str, "a file path")
+            spec.secret_file = str((f.path.parent / Path(rel).expanduser()).resolve()) if rel else ""
+            if spec.secret_file:
+                from ctroad.runtime.bus_auth import SecretError, read_token
+                try:
+                    read_token(spec.secret_file)
+                except SecretError as exc:
+                    raise f.err(bm["secret_file"], "bus.secret_file", str(exc)) from None
+        _check_remote(f, bm, spec)
     if "clock" in m:
         cm = f.mapping(m["clock"], "clock", ("mode", "tick_ns", "ticks", "follow"))
         if "mode" in cm:
@@ -221,6 +236,29 @@ def _globals(f: SourceFile, m: dict, spec: LaunchSpec) -> None:
     if "ready_timeout_s" in m:
         spec.ready_timeout_s = f.positive(m["ready_timeout_s"], "ready_timeout_s", (int, float),
                                           "seconds > 0", False)
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` is reachable from this machine only (127.0.0.0/8, ::1, localhost)."""
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False     # a name: it may resolve to anything, so it counts as remote
+
+
+def _check_remote(f: SourceFile, bm: dict, spec: LaunchSpec) -> None:
+    """A tcp bus that other machines can reach must say so and carry a shared secret."""
+    if spec.transport != "tcp" or is_loopback(spec.host):
+        return
+    at = bm.get("host", bm.get("transport"))
+    if not spec.allow_remote:
+        raise f.err(at, "bus.host", f"{spec.host!r} is not a loopback address: a bus other machines can reach "
+                    "needs allow_remote: true and a secret_file (CURVE; see docs/runtime.md)")
+    if not spec.secret_file:
+        raise f.err(at, "bus.secret_file", f"a bus on {spec.host!r} (allow_remote) needs a secret_file: "
+                    "without one anyone who reaches the port can read and publish")
 
 
 def load_launch(path: str | Path, overrides: dict[str, Any] | None = None, *,

@@ -62,6 +62,8 @@ class LaunchSpec:
     pub_port: int = 0
     sub_port: int = 0
     hwm: int = DEFAULT_HWM
+    allow_remote: bool = False   # a tcp bus on a non-loopback host (needs secret_file)
+    secret_file: str = ""        # CURVE: the graph's shared secret (ctroad.runtime.bus_auth)
     clock_mode: str = "wall"
     tick_ns: int = 1_000_000
     ticks: int = 0

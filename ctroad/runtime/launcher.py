@@ -146,20 +146,25 @@ class Launcher:
         if spec.transport == "tcp":
             pub_port = spec.pub_port or _free_port(spec.host)
             sub_port = spec.sub_port or _free_port(spec.host)
-            address = make_address("tcp", run_dir, spec.host, pub_port, sub_port)
+            address = make_address("tcp", run_dir, spec.host, pub_port, sub_port, spec.secret_file)
+            # The proxy binds the host as given (0.0.0.0: every interface); clients
+            # here connect through loopback (make_address).
+            binds = (f"tcp://{spec.host}:{pub_port}", f"tcp://{spec.host}:{sub_port}")
         else:
-            address = make_address("ipc", run_dir)
+            address = make_address("ipc", run_dir, secret_file=spec.secret_file)
+            binds = (address.pub, address.sub)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
         proxy = ManagedProcess("bus", [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap",
-                                       "--module", "ctroad.runtime.proxy", "--", "--pub", address.pub,
-                                       "--sub", address.sub, "--hwm", str(spec.hwm),
+                                       "--module", "ctroad.runtime.proxy", "--", "--pub", binds[0],
+                                       "--sub", binds[1], "--hwm", str(spec.hwm),
+                                       *(["--secret-file", spec.secret_file] if spec.secret_file else []),
                                        "--remove", run_dir, "--remove", str(graph_file_of(os.getpid()))],
                                {**os.environ, ENV_LAUNCHER_PID: str(os.getpid())}, self.out, self.lock)
         bus = self._bus = BusClient(f"launcher/{os.getpid()}", address, hwm=spec.hwm)
         graph_file = None
         try:
-            self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {address.pub} | {address.sub}, "
-                     f"clock {spec.clock_mode}")
+            self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {binds[0]} | {binds[1]}, "
+                     f"clock {spec.clock_mode}" + (", CURVE-secured" if spec.secret_file else ""))
             for why in spec.skipped:
                 self.log(f"not started: {why}")
             proxy.start()

@@ -17,13 +17,18 @@ import zmq
 from ctroad.runtime.bus import DEFAULT_HWM
 
 
-def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str] | None = None) -> None:
+def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str] | None = None,
+          secret_file: str = "") -> None:
     """Bind and forward until SIGINT or SIGTERM, then remove the paths in `remove` (the
     launcher's runtime folder and graph file: when the launcher was killed with
     SIGKILL, the proxy, which it takes down with it, is the one left to clean up).
 
+    With `secret_file`, both sockets are CURVE servers and only clients holding the
+    same secret get in (:mod:`ctroad.runtime.bus_auth`).
+
     Raises:
         zmq.ZMQError: an address is taken.
+        SecretError: the secret file is unusable.
     """
     stop = threading.Event()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -38,6 +43,12 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
     # Forward every subscription, duplicates included, so each publisher's XPUB sees
     # every late joiner and can re-send its latched messages.
     back.setsockopt(zmq.XPUB_VERBOSE, 1)
+    if secret_file:
+        from ctroad.runtime.bus_auth import curve_keys, secure_server, start_authenticator
+        keys = curve_keys(secret_file)
+        start_authenticator(ctx, keys)
+        secure_server(front, keys)
+        secure_server(back, keys)
     front.bind(pub_addr)
     back.bind(sub_addr)
     # The XSUB filters what it receives by its own subscriptions: take everything and
@@ -78,8 +89,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hwm", type=int, default=DEFAULT_HWM, help="high-water mark, messages")
     ap.add_argument("--remove", action="append", default=[], metavar="PATH",
                     help="a file or folder to remove on the way out (repeatable)")
+    ap.add_argument("--secret-file", default="", help="CURVE: the graph's shared secret (bus_auth)")
     a = ap.parse_args(argv)
-    serve(a.pub, a.sub, a.hwm, a.remove)
+    serve(a.pub, a.sub, a.hwm, a.remove, a.secret_file)
     return 0
 
 
