@@ -24,9 +24,20 @@ class DataFileError(CtroadError):
     def __init__(self, file: str | Path, field: str, message: str, line: int | None = None):
         self.file = str(file)
         self.field = field
+        self.message = message
         self.line = line
         where = f"{self.file}:{line}" if line else self.file
         super().__init__(f"{where}: {field}: {message}" if field else f"{where}: {message}")
+
+    def __reduce__(self):
+        # Its own arguments, not the formatted text: so it survives pickling (a
+        # process pool's worker sends its error back this way).
+        return (type(self), (self.file, self.field, self.message, self.line))
+
+
+class _Duplicate(Exception):
+    def __init__(self, path: FieldPath, key: Any, line: int, first: int) -> None:
+        self.path, self.key, self.line, self.first = path, key, line, first
 
 
 def _format_path(path: FieldPath) -> str:
@@ -59,7 +70,11 @@ class Document:
             line = mark.line + 1 if mark else None
             raise DataFileError(path, "", f"not valid YAML ({getattr(exc, 'problem', exc)})", line) from None
         lines: dict[FieldPath, int] = {}
-        data = _construct(node, (), lines) if node is not None else None
+        try:
+            data = _construct(node, (), lines) if node is not None else None
+        except _Duplicate as d:
+            raise DataFileError(path, _format_path(d.path), f"key {d.key!r} given twice (first on line "
+                                f"{d.first}): YAML would keep only the last one", d.line) from None
         return cls(path, data, lines)
 
     def line(self, path: FieldPath) -> int | None:
@@ -149,8 +164,17 @@ def _construct(node: yaml.Node, path: FieldPath, lines: dict[FieldPath, int]) ->
     lines[path] = node.start_mark.line + 1
     if isinstance(node, yaml.MappingNode):
         out = {}
+        first: dict[Any, int] = {}
         for key_node, value_node in node.value:
             key = _scalar(key_node)
+            line = key_node.start_mark.line + 1
+            try:
+                seen = key in first
+            except TypeError:   # an unhashable key (a list): YAML cannot map it either
+                seen = False
+            if seen:
+                raise _Duplicate(path + (key,), key, line, first[key])
+            first[key] = line
             out[key] = _construct(value_node, path + (key,), lines)
         return out
     if isinstance(node, yaml.SequenceNode):

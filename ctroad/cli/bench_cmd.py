@@ -41,7 +41,13 @@ def main(args: argparse.Namespace) -> int:
     from ctroad.bench.report import markdown, paper_rows, write_all
     from ctroad.planning import registry
 
+    from ctroad.scene.model import load_scene
+
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
+    if not scenes:
+        raise CtroadError("--scenes is empty")
+    for scene in scenes:   # here, not in a worker: a usage error is one line and exit 2
+        load_scene(scene)
     queues = _ints(args.queues, "queues")
     seeds = _ints(args.seeds, "seeds")
     if min(queues) < 1:

@@ -100,6 +100,8 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
             name = k.value
             if not NAME_RE.match(str(name)):
                 raise f.err(k, "args", f"bad argument name {name!r}")
+            if name in declared:
+                raise f.err(k, "args", f"argument {name!r} declared twice")
             if isinstance(v, yaml.MappingNode):
                 vm = f.mapping(v, f"args.{name}", ("default", "doc"))
                 declared[name] = f.loader.construct_object(vm["default"]) if "default" in vm else REQUIRED
@@ -141,6 +143,8 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
                     if not isinstance(im["args"], yaml.MappingNode):
                         raise f.err(im["args"], f"{fld}.args", "expected a mapping")
                     for k, v in im["args"].value:
+                        if str(k.value) in sub_args:
+                            raise f.err(k, f"{fld}.args", f"argument {k.value!r} given twice")
                         sub_args[str(k.value)] = (f.value(v, f"{fld}.args.{k.value}"), f.origin(v))
                 if "forward" in im:
                     forward = f.typed(im["forward"], f"{fld}.forward", bool, "true or false")

@@ -148,6 +148,8 @@ class SourceFile:
             key = self.value(k, fld)
             if not isinstance(key, str):
                 raise self.err(k, fld, f"keys must be strings, got {key!r}")
+            if key in out:
+                raise self.err(k, fld, f"key {key!r} given twice (YAML would keep only the last one)")
             out[key] = self.value(v, f"{fld}.{key}")
         return out
 

@@ -23,3 +23,23 @@ def test_bench_writes_table_csv_and_plots(tmp_path, capsys):
 def test_bench_refuses_an_unknown_planner(capsys):
     assert main(["bench", "--planners", "nope", "--jobs", "1"]) == 2
     assert "known planners" in capsys.readouterr().err
+
+
+def test_bench_refuses_an_unknown_scene_with_one_line_and_exit_2():
+    """Through the real command and a process pool (the default two jobs): the error was
+    a traceback once, because the worker's error could not be pickled back."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-c", "import sys; from ctroad.cli import main; sys.exit(main())",
+                        "bench", "--scenes", "Z", "--seeds", "0", "--planners", "canned"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and "ctroad bench: error:" in r.stderr and "Z" in r.stderr
+
+
+def test_a_data_file_error_survives_a_process_pool():
+    import pickle
+
+    from ctroad.datafile import DataFileError
+    e = pickle.loads(pickle.dumps(DataFileError("s.yaml", "obstacles[0].size", "expected 3 numbers", 7)))
+    assert str(e) == "s.yaml:7: obstacles[0].size: expected 3 numbers" and e.line == 7
