@@ -43,7 +43,7 @@ from ctroad.messages.topics import check_name
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, PROBE_NAME, READY,
                                      START, ClockAck, ClockTick, Heartbeat, LogLine, NodeParams,
                                      Ready, Start)
-from ctroad.runtime import abort
+from ctroad.runtime import abort, memory
 from ctroad.runtime.bus import BusClient, Frame, FramingError, SeqTracker, default_ident, split
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
@@ -115,6 +115,7 @@ class Node:
         self.rx = 0
         self.refusals = Refusals(lambda text: self.log(text, "warning"))
         self._jumps_logged: set[str] = set()
+        self._trimmed_at = 0
 
     # ------------------------------------------------------------------ for subclasses
     def setup(self) -> None:
@@ -340,6 +341,10 @@ class Node:
                 self._refuse(f.name, exc.kind, exc.detail)
 
     def _heartbeat(self) -> None:
+        if self.refusals.total != self._trimmed_at:
+            # Refused frames may have been large: give their buffers back to the OS.
+            self._trimmed_at = self.refusals.total
+            memory.trim()
         state = "stopping" if self._stopping else "running" if self._started else (
             "ready" if self._transport.ready else "starting")
         t = self._transport

@@ -14,6 +14,7 @@ import threading
 
 import zmq
 
+from ctroad.runtime import memory
 from ctroad.runtime.bus import DEFAULT_HWM
 
 
@@ -60,8 +61,11 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
     threading.Thread(target=_forward, args=(front, back), name="proxy", daemon=True).start()
     signal.pthread_sigmask(signal.SIG_SETMASK, old)
     print("proxy ready", flush=True)
+    turns = 0
     while not stop.wait(0.2):   # a signal taken by another thread is seen within 0.2 s
-        pass
+        turns += 1
+        if turns % 5 == 0:      # the queues of a burst of large frames, back to the OS
+            memory.trim()
     for path in remove or ():
         shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else _unlink(path)
     # Nothing is held here (LINGER 0): leave at once, without joining the C loop.

@@ -1,0 +1,392 @@
+"""Fuzz a running scene launch from a plain-pyzmq client of its own: random frames,
+well-typed messages with refused values, and frames forged in real senders' names,
+on every topic some node subscribes to. Then drive the avatar to the finish line.
+
+    python benchmarks/fuzz_bus.py                      # the full run: 100 000 / 100 000 / 10 000 per topic
+    python benchmarks/fuzz_bus.py --random 10000 --extreme 10000 --forged 1000   # a short one
+
+It launches ``launch/scene_<S>.yaml input:=none await_cmd:=false endless:=true``
+(wall clock, the recorder on, live rendering off unless ``--live-fps``), and plays
+the user itself, publishing /cmd at 30 Hz: standing still while it fuzzes. The
+phases, paced at ``--rate`` frames per second:
+
+1. **random** frames: a subscribed topic's prefix and random header and body bytes
+   (one in ten: random bytes from the first byte, which only the recorder sees);
+2. **extreme**: a valid message of the topic's type with one field given a value its
+   constraints refuse (NaN/inf, out of range, wrong dtype or shape, 100 000 rows...),
+   drawn from the types (``ctroad.messages.samples``);
+3. **forged**: per topic, frames naming a real sender seen on it, with sequence
+   numbers 2**63 and other random 64-bit ones; the body is a copy of a real one on
+   the cheap topics (/cmd, /avatar/state, /scene, /plan/latency: delivering it again
+   costs nothing) and a refused one elsewhere (a valid copy of /plan/request would
+   make every planner plan again: that is load, not a stall test).
+
+Afterwards it checks and prints: every node still runs (no crash, no respawn), each
+node's RSS against its start, that each node logged one line per (topic, kind) of
+refusal (its heartbeat lists the kinds), that the avatar then walks to the finish
+line within the scene's time limit with nothing shown in collision, the launch's
+exit code, and that every message of the log validates against its channel's JSON
+Schema (with the ``jsonschema`` package, after plain msgpack decoding).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import re
+import signal
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import zmq
+
+REPO = Path(__file__).resolve().parents[1]
+HEADER = struct.Struct("<QqBB")
+CHEAP = {"/cmd", "/avatar/state", "/scene", "/plan/latency"}
+STARTED = re.compile(r"\[launch\] (?:started|respawned) (\w+) \(pid (\d+)\)")
+
+
+def frame(name: str, seq: int, sender: bytes, body: bytes, flags: int = 0) -> bytes:
+    return name.encode() + b"\0\0" + HEADER.pack(seq, time.time_ns(), flags, len(sender)) + sender + body
+
+
+def parse(data: bytes) -> tuple[str, bytes, int, bytes] | None:
+    """(topic, sender, seq, body) of a frame, or None."""
+    a = data.find(b"\0")
+    b = data.find(b"\0", a + 1)
+    if a < 0 or b < 0 or len(data) < b + 1 + HEADER.size:
+        return None
+    seq, _, _, n = HEADER.unpack_from(data, b + 1)
+    start = b + 1 + HEADER.size
+    return data[:a].decode(errors="replace"), data[start:start + n], seq, data[start + n:]
+
+
+def rss_kib(pid: int) -> int | None:
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    except OSError:
+        return None
+    return None
+
+
+class Graph:
+    """The launch, its nodes' pids and its bus, seen from outside."""
+
+    def __init__(self, argv: list[str], out: Path) -> None:
+        self.rt = Path(tempfile.mkdtemp(prefix="fuzzrt"))
+        self.log_path = out / "launch.log"
+        self._log = open(self.log_path, "w")
+        env = dict(os.environ, CTROAD_RUNTIME_DIR=str(self.rt))
+        self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT, env=env,
+                                     start_new_session=True)
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace")
+
+    def wait_for(self, pattern: str, timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            if re.search(pattern, self.output()):
+                return True
+            if self.proc.poll() is not None:
+                return False
+            time.sleep(0.1)
+        return False
+
+    def pids(self) -> dict[str, int]:
+        return {n: int(p) for n, p in STARTED.findall(self.output())}
+
+    def bus(self) -> dict:
+        files = list((self.rt / "graphs").glob("*.json"))
+        return json.loads(files[0].read_text())
+
+    def stop(self, timeout: float = 120) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGINT)
+        try:
+            return self.proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            return self.proc.wait(10)
+
+    def kill(self) -> None:
+        for pid in self.pids().values():
+            try:
+                if b"ctroad.runtime.bootstrap" in Path(f"/proc/{pid}/cmdline").read_bytes():
+                    os.kill(pid, signal.SIGKILL)
+            except OSError:
+                pass
+        try:
+            os.killpg(self.proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+class Client:
+    """The fuzzer's own plain-pyzmq sockets: an XPUB into the proxy, a SUB on everything."""
+
+    def __init__(self, bus: dict) -> None:
+        self.ctx = zmq.Context()
+        self.pub = self.ctx.socket(zmq.XPUB)
+        self.pub.setsockopt(zmq.SNDHWM, 100_000)
+        self.pub.connect(bus["pub"])
+        if not self.pub.poll(10_000):
+            raise RuntimeError("the proxy never subscribed")
+        self.pub.recv()
+        self.sub = self.ctx.socket(zmq.SUB)
+        self.sub.setsockopt(zmq.RCVHWM, 100_000)
+        self.sub.setsockopt(zmq.SUBSCRIBE, b"")
+        self.sub.connect(bus["sub"])
+        self.me = f"fuzz-driver/{os.getpid()}".encode()
+        self.seq = 0
+        self.speed = 0.0
+        self.next_cmd = 0.0
+        self.sent = 0
+        self.full = 0
+        self.last: dict[str, tuple[bytes, bytes]] = {}     # topic -> (sender, body) of a real frame
+        self.senders: dict[str, set[bytes]] = {}
+        self.beats: dict[str, object] = {}
+        self.state = None
+
+    def send(self, data: bytes) -> None:
+        try:
+            self.pub.send(data, zmq.NOBLOCK)
+            self.sent += 1
+        except zmq.Again:
+            self.full += 1
+
+    def pump(self, budget: int = 2000) -> None:
+        """Drive (the /cmd at 30 Hz) and read what the graph publishes."""
+        from ctroad.messages import DecodeError, decode
+        from ctroad.messages.avatar import AvatarState, Cmd
+        from ctroad.messages.codec import encode
+        from ctroad.messages.runtime import Heartbeat
+        now = time.monotonic()
+        if now >= self.next_cmd:
+            self.seq += 1
+            self.pub.send(frame("/cmd", self.seq, self.me, encode(Cmd(time.time_ns(), self.speed, 0.0, "fuzz"))))
+            self.next_cmd = now + 1 / 30
+        for _ in range(budget):
+            try:
+                data = self.sub.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            f = parse(data)
+            if f is None:
+                continue
+            topic, sender, _, body = f
+            if sender.startswith(b"fuzz-extreme"):
+                continue
+            self.last[topic] = (sender, body)
+            self.senders.setdefault(topic, set()).add(sender)
+            try:
+                if topic == "/rt/heartbeat":
+                    hb = decode(body, topic, Heartbeat)
+                    self.beats[hb.node] = hb
+                elif topic == "/avatar/state":
+                    self.state = decode(body, topic, AvatarState)
+            except DecodeError:
+                pass
+
+    def wait(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.pump()
+            time.sleep(0.005)
+
+    def close(self) -> None:
+        self.pub.close(0)
+        self.sub.close(0)
+        self.ctx.term()
+
+
+def paced(client: Client, n: int, rate: float, make) -> float:
+    """Send `n` frames from make(i) at `rate` per second; returns the wall time."""
+    t0 = time.monotonic()
+    for i in range(n):
+        client.send(make(i))
+        if i % 200 == 0:
+            client.pump()
+            ahead = t0 + (i + 1) / rate - time.monotonic()
+            if ahead > 0:
+                time.sleep(ahead)
+    return time.monotonic() - t0
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scene", default="C")
+    ap.add_argument("--random", type=int, default=100_000, help="random frames")
+    ap.add_argument("--extreme", type=int, default=100_000, help="well-typed messages with refused values")
+    ap.add_argument("--forged", type=int, default=10_000, help="forged-sender frames per subscribed topic")
+    ap.add_argument("--rate", type=float, default=5000.0, help="frames per second")
+    ap.add_argument("--live-fps", type=float, default=0.0, help="the renderer's live rate (0: off)")
+    ap.add_argument("--settle-s", type=float, default=5.0, help="wait this long after the fuzz before measuring")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="bench_out/fuzz")
+    a = ap.parse_args()
+    from ctroad.messages import encode, message_types
+    from ctroad.messages.samples import bad_values, valid_message
+    from ctroad.runtime.introspect import load_all_message_types
+    from ctroad.scene.model import load_scene
+    load_all_message_types()
+    import ctroad.messages.avatar  # noqa: F401
+    import ctroad.messages.viewer  # noqa: F401
+
+    rng = random.Random(a.seed)
+    out = Path(a.out).resolve()
+    out.mkdir(parents=True, exist_ok=True)
+    run = out / "run"
+    scene = load_scene(a.scene)
+    argv = [sys.executable, "-m", "ctroad", "launch", str(REPO / "launch" / f"scene_{a.scene.lower()}.yaml"),
+            "input:=none", "await_cmd:=false", "endless:=true", "video:=false", f"live_fps:={a.live_fps}",
+            f"out:={run}"]
+    g = Graph(argv, out)
+    report: dict = {"args": vars(a)}
+    try:
+        if not g.wait_for(r"all \d+ nodes ready", 120):
+            print(g.output()[-3000:], file=sys.stderr)
+            return 1
+        c = Client(g.bus())
+        c.wait(3.0)                                  # heartbeats, real senders, a settled graph
+        pids = g.pids()
+        rss0 = {n: rss_kib(p) for n, p in pids.items()}
+        subscribed = sorted({t for hb in c.beats.values() for t in hb.subscribes if t != "/rt/probe"})
+        types = {t: message_types()[hb.subscribes[t]] for hb in c.beats.values() for t in hb.subscribes
+                 if t in subscribed}
+        print(f"{len(pids)} processes, {len(subscribed)} subscribed topics: {', '.join(subscribed)}")
+
+        def random_frame(i: int) -> bytes:
+            if rng.random() < 0.1:
+                return rng.randbytes(rng.randint(1, 300))
+            return (rng.choice(subscribed).encode() + b"\0\0" + rng.randbytes(HEADER.size) + rng.randbytes(8)
+                    + rng.randbytes(rng.randint(0, 300)))
+
+        pool: list[tuple[str, bytes]] = []
+        for t in subscribed:
+            bads = bad_values(types[t])
+            for _ in range(max(1, 4000 // len(subscribed))):
+                if bads:
+                    bad = rng.choice(bads)
+                    pool.append((t, encode(bad.apply(valid_message(types[t], rng), rng))))
+
+        def extreme_frame(i: int) -> bytes:
+            t, body = pool[i % len(pool)]
+            return frame(t, i + 1, b"fuzz-extreme/1", body)
+
+        # The real senders of each topic: the nodes whose heartbeat says they publish
+        # it (identity name/pid), and this client for /cmd (it is the user).
+        real = {t: sorted({f"{hb.node}/{hb.pid}".encode() for hb in c.beats.values() if t in hb.publishes})
+                for t in subscribed}
+        real["/cmd"] = [c.me]
+        c.last.setdefault("/cmd", (c.me, encode(ctroad.messages.avatar.Cmd(time.time_ns(), 0.0, 0.0, "fuzz"))))
+        forge_topics = [t for t in subscribed if real.get(t)]
+        refused_body = {t: next((b for tt, b in pool if tt == t), b"\x93bad") for t in subscribed}
+
+        def forged_frame(i: int) -> bytes:
+            t = forge_topics[i % len(forge_topics)]
+            sender = rng.choice(real[t])
+            seq = 2**63 if rng.random() < 0.3 else rng.getrandbits(64)
+            copy = c.last.get(t, (None, None))[1]
+            return frame(t, seq, sender, copy if t in CHEAP and copy is not None else refused_body[t])
+
+        phases = [("random", a.random, random_frame), ("extreme", a.extreme, extreme_frame),
+                  ("forged", a.forged * len(forge_topics), forged_frame)]
+        for name, n, make in phases:
+            sent0 = c.sent
+            wall = paced(c, n, a.rate, make)
+            report[name] = {"frames": n, "sent": c.sent - sent0, "wall_s": round(wall, 2)}
+            print(f"{name:>8}: {n} frames in {wall:.1f} s ({n / max(wall, 1e-9):.0f}/s)"
+                  + (f" on {len(forge_topics)} topics, in the names of real senders" if name == "forged" else ""))
+        print(f"send queue full (frames not sent): {c.full}")
+        c.wait(a.settle_s)
+        rss1 = {n: rss_kib(p) for n, p in pids.items()}
+        beats = dict(c.beats)
+
+        # The avatar must still pass: walk to the finish line within the time limit.
+        c.speed = 1.0
+        t0 = time.monotonic()
+        passed = False
+        while time.monotonic() - t0 < scene.time_limit_s:
+            c.wait(0.2)
+            if c.state is not None and c.state.progress >= scene.finish_distance:
+                passed = True
+                break
+        t_pass = time.monotonic() - t0
+        shown = c.state.collisions_shown if c.state is not None else None
+        c.speed = 0.0
+        c.wait(0.5)
+        c.close()
+        log_before_stop = g.output()
+        code = g.stop()
+        log = g.output()
+
+        print(f"\navatar after the fuzz: {'passed' if passed else 'DID NOT PASS'} in {t_pass:.1f} s "
+              f"(limit {scene.time_limit_s:g} s), collisions shown {shown}")
+        crashes = len(re.findall(r"crashed|Traceback", log_before_stop))
+        respawns = len(re.findall(r"respawning", log_before_stop))
+        print(f"crashes {crashes}, respawns {respawns}, launch exit code {code}")
+        print(f"\n{'node':<16} {'refused':>8} {'kinds':>6} {'log lines':>9} {'seq jumps':>9} "
+              f"{'RSS MiB start':>13} {'after':>6} {'change':>7}")
+        ok_lines = True
+        rows = {}
+        for name in sorted(pids):
+            hb = beats.get(name)
+            kinds = sum(len(k) for k in hb.refused.values()) if hb else 0
+            lines = len(re.findall(rf"^\[{name}\] warning: refused a message on ", log, re.M))
+            ok_lines &= lines == kinds
+            r0, r1 = rss0.get(name), rss1.get(name)
+            change = (r1 - r0) / r0 * 100 if r0 and r1 else float("nan")
+            rows[name] = {"refused": hb.decode_errors if hb else None, "kinds": kinds, "log_lines": lines,
+                          "seq_jumps": hb.seq_jumps if hb else None, "rss_start_kib": r0, "rss_after_kib": r1,
+                          "rss_change_pct": round(change, 1)}
+            print(f"{name:<16} {hb.decode_errors if hb else '-':>8} {kinds:>6} {lines:>9} "
+                  f"{hb.seq_jumps if hb else '-':>9} {(r0 or 0) / 1024:>13.1f} {(r1 or 0) / 1024:>6.1f} "
+                  f"{change:>+6.1f}%")
+        launch_lines = len(re.findall(r"^\[launch\] refused a message", log, re.M))
+        print(f"[launch] refused-message lines: {launch_lines}; total output lines {log.count(chr(10))}")
+        print(f"one log line per (topic, kind) in every node: {'yes' if ok_lines else 'NO'}")
+        worst = max((abs(r["rss_change_pct"]) for r in rows.values() if r["rss_change_pct"] == r["rss_change_pct"]),
+                    default=0.0)
+        print(f"largest RSS change: {worst:.1f} % (aim: within 10 %)")
+        report.update(nodes=rows, passed=passed, t_pass_s=round(t_pass, 2), collisions_shown=shown,
+                      crashes=crashes, respawns=respawns, exit_code=code, one_line_per_kind=ok_lines)
+        report["log_validates"] = validate_log(run / "run.mcap")
+        (out / "fuzz_bus.json").write_text(json.dumps(report, indent=1, default=str))
+        good = passed and crashes == 0 and respawns == 0 and ok_lines and code == 0 and report["log_validates"]
+        return 0 if good else 1
+    finally:
+        g.kill()
+
+
+def validate_log(path: Path) -> bool:
+    """Every message of the log against its channel's schema, as a generic tool would."""
+    try:
+        import jsonschema
+    except ImportError:
+        print("log: jsonschema not installed, not validated")
+        return True
+    import msgpack
+    from mcap.reader import make_reader
+    bad = n = 0
+    validators: dict = {}
+    with open(path, "rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            v = validators.get(schema.id)
+            if v is None:
+                v = validators[schema.id] = jsonschema.Draft202012Validator(json.loads(schema.data))
+            n += 1
+            bad += not v.is_valid(msgpack.unpackb(message.data))
+    print(f"log: {n} messages, {bad} fail their channel's JSON Schema")
+    return bad == 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
