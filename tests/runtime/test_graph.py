@@ -333,3 +333,33 @@ def test_a_node_failing_at_start_stops_the_launch_at_once(launch, tmp_path):
     assert "Traceback" not in out
     assert "shutdown: ended before the graph was ready: sink" in out
     assert "failed: sink exited with code 2" in out
+
+
+def test_a_forged_frame_with_a_real_sender_and_sequence_2_63_stalls_nothing(launch):
+    """Over real sockets: a frame in the source's name with sequence 2**63 (garbage
+    body, then a valid one) and the relay still relays every later real sample."""
+    import numpy as np
+
+    from ctroad.messages.demo import DemoSample
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    source = collect_heartbeats(bus, 1.2)["source"]
+    ctx = zmq.Context()
+    pub = ctx.socket(zmq.XPUB)
+    try:
+        pub.connect(bus.pub)
+        assert pub.poll(5000)
+        pub.recv()
+        me = f"source/{source.pid}".encode()
+        pub.send(make_frame("/demo/data", 2**63, 0, 0, me, b"\x93garbage"))
+        pub.send(make_frame("/demo/data", 2**63 + 5, 0, 0, me, encode(DemoSample(1, 0, 1.0, np.zeros(4, np.uint8)))))
+        time.sleep(0.3)
+    finally:
+        pub.close(0)
+        ctx.term()
+    assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 50)) == 50   # still flowing
+    relay = collect_heartbeats(bus, 1.2)["relay"]
+    assert relay.decode_errors == 1 and relay.seq_jumps == 2 and relay.rx_gaps == 0
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0, lg.output()[-2000:]
