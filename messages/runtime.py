@@ -90,7 +90,18 @@ class LogLine(Message, type_name="ctroad/LogLine", version=1):
     text: Annotated[str, MaxLen(1024 * 1024)]
 
 
+@dataclass
+class Respawns(Message, type_name="ctroad/Respawns", version=1):
+    """The launcher's account of the nodes that ended during the run and were respawned:
+    node → why each earlier process ended (``"killed by SIGKILL"``). Latched, so a node
+    that writes a summary (playback's summary.json) can include it."""
+
+    stamp_ns: Stamp
+    nodes: Annotated[dict[Name, Annotated[list[Name], MaxLen(MAX_LISTED)]], MaxLen(MAX_LISTED)]
+
+
 HEARTBEAT = topic("/rt/heartbeat", Heartbeat, doc="node liveness and counters")
+RESPAWNS = topic("/rt/respawns", Respawns, latched=True, doc="nodes respawned during the run (latched)")
 READY = topic("/rt/ready", Ready, doc="a node's subscriptions reached the proxy")
 START = topic("/rt/start", Start, latched=True, doc="graph is ready: sources start")
 CLOCK = topic("/rt/clock", ClockTick, doc="lockstep clock ticks")

@@ -31,8 +31,8 @@ from typing import TextIO
 import zmq
 
 from ctroad.messages import DecodeError, decode, encode
-from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PROBE_NAME, READY, START,
-                                     ClockAck, ClockTick, Heartbeat, LogLine, Ready, Start)
+from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PROBE_NAME, READY, RESPAWNS, START,
+                                     ClockAck, ClockTick, Heartbeat, LogLine, Ready, Respawns, Start)
 from ctroad.runtime.bus import BusClient, FramingError, make_address, split
 from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
 from ctroad.runtime.graphs import announce, graph_file as graph_file_of
@@ -361,6 +361,9 @@ class Launcher:
                     # leaves the run intact. It is reported at the end.
                     mp.respawn_at = now + r.delay_s
                     self.respawned.setdefault(name, []).append(describe_exit(code))
+                    if self._bus is not None and self._bus.is_open:   # latched: summaries can say so
+                        self._bus.send(RESPAWNS.name, encode(Respawns(time.time_ns(), {
+                            n: w[-100:] for n, w in self.respawned.items()})), latched=True)
                     self.log(f"{name} {describe_exit(code)}: respawning it in {r.delay_s:g} s "
                              f"({mp.starts}/{r.max} respawns)", True, "warning")
                 else:

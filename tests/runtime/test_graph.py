@@ -89,6 +89,8 @@ def test_kill_9_of_a_respawning_node_brings_it_back(launch, runtime_env):
     # would reach the new relay and hide a publisher that filters on stale knowledge).
     assert wait_until(lambda: sink_count() > resumed_from + 200, 10), lg.output()[-2000:]
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5
+    (account,) = take(messages(bus, "/rt/respawns", timeout_s=5), 1)        # latched, for summaries
+    assert account.nodes == {"relay": ["killed by SIGKILL"]}
     lg.signal(signal.SIGTERM)
     # The run went on and ended as asked: 0, with the respawn reported (and on /rt/log).
     assert lg.wait(30) == 0, lg.output()[-2000:]
