@@ -35,6 +35,7 @@ import json
 import os
 import random
 import re
+import shutil
 import signal
 import struct
 import subprocess
@@ -364,6 +365,7 @@ def main() -> int:
         return 0 if good else 1
     finally:
         g.kill()
+        shutil.rmtree(g.rt, ignore_errors=True)
 
 
 def validate_log(path: Path) -> bool:

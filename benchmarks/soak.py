@@ -22,6 +22,7 @@ import argparse
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -100,6 +101,7 @@ def main() -> int:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait(10)
         log.close()
+        shutil.rmtree(rt, ignore_errors=True)
 
     # -- memory
     print(f"\n{'node':<16} {'RSS MiB at warm-up':>18} {'at end':>7} {'growth MiB':>10}")
