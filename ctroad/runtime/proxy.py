@@ -11,6 +11,7 @@ import shutil
 import signal
 import sys
 import threading
+import time
 
 import zmq
 
@@ -31,9 +32,14 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
         zmq.ZMQError: an address is taken.
         SecretError: the secret file is unusable.
     """
-    stop = threading.Event()
+    # A plain flag, not an Event: Event.set() in a handler can deadlock on the Event's
+    # own lock when the signal lands while this thread holds it inside wait().
+    stop = [False]
+
+    def on_signal(*_: object) -> None:
+        stop[0] = True
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, on_signal)
     ctx = zmq.Context()
     front = ctx.socket(zmq.XSUB)
     back = ctx.socket(zmq.XPUB)
@@ -62,7 +68,8 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
     signal.pthread_sigmask(signal.SIG_SETMASK, old)
     print("proxy ready", flush=True)
     turns = 0
-    while not stop.wait(0.2):   # a signal taken by another thread is seen within 0.2 s
+    while not stop[0]:          # a signal taken by another thread is seen within 0.2 s
+        time.sleep(0.2)
         turns += 1
         if turns % 5 == 0:      # the queues of a burst of large frames, back to the OS
             memory.trim()
