@@ -25,7 +25,7 @@ class GlobalPlannerNode(Node):
         self.subscribe(PLAN_REQUEST, self.on_request)
 
     def on_request(self, msg: PlanRequest) -> None:
-        plan = plan_root(self.planner, self.world.skeleton, request_from_message(msg))
+        plan = plan_root(self.planner, self.world.skeleton, request_from_message(msg, self.world.skeleton))
         self.out.publish(root_message(msg, plan))
 
 

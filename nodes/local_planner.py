@@ -16,7 +16,7 @@ from __future__ import annotations
 from ctroad.messages.avatar import GROUP_TOPICS, PLAN_HL, PLAN_HR, PLAN_ROOT, PLAN_WAIST, GroupPlan, RootPlan
 from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
-from ctroad.runtime.node import Node, run_node
+from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.session import World
 from ctroad.session import parameters as run_params
@@ -36,6 +36,7 @@ class LocalPlannerNode(Node):
         self.planner_name = self.param("planner")
         self.core = GroupPlanner(self.group, world.checker, world.params, registry.create(self.planner_name),
                                  seed=self.param("seed"), clips=world.clips)
+        self.skeleton = world.skeleton
         self.dof = len(world.skeleton.groups[self.group])
         world.checker.warm_up()   # compiled kernels load now, before the graph starts, not in the first call
         self.inbox = GroupInbox(self.group)
@@ -49,19 +50,22 @@ class LocalPlannerNode(Node):
             self.subscribe(PLAN_WAIST, self.on_waist)
 
     def on_root(self, msg: RootPlan) -> None:
-        for call in self.inbox.add_root(root_from_message(msg)):
+        for call in self.inbox.add_root(root_from_message(msg, self.skeleton)):
             self._plan(call)
 
     def on_waist(self, msg: GroupPlan) -> None:
-        for call in self.inbox.add_waist(msg.segment, msg.attempt, group_from_message(msg)):
+        for call in self.inbox.add_waist(msg.segment, msg.attempt, group_from_message(msg, self.skeleton)):
             self._plan(call)
 
     def on_arm(self, msg: GroupPlan) -> None:
-        call = self.retry.add_arm(msg.segment, msg.group, msg.attempt, group_from_message(msg))
+        call = self.retry.add_arm(msg.segment, msg.group, msg.attempt, group_from_message(msg, self.skeleton))
         if call is not None:
             self._plan(call)
 
     def _plan(self, call: GroupCall) -> None:
+        if call.n > len(call.root.times_s) - 1:
+            raise MessageRefused("waist key frames beyond the root's",
+                                 f"{call.n} key frames on a root of {len(call.root.times_s) - 1}")
         result = plan_group(self.core, call)
         if self.retry is not None:
             self.retry.add_own(call, result)

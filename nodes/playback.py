@@ -21,6 +21,7 @@ from pathlib import Path
 
 from ctroad.messages.avatar import (AVATAR_STATE, CMD, GROUP_TOPICS, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE,
                                     AvatarState, Cmd, GroupPlan, RootPlan, RunSummary, SceneInfo)
+from ctroad.messages.runtime import RESPAWNS, Respawns
 from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.planning import registry
 from ctroad.planning.global_planner import Command
@@ -85,6 +86,8 @@ class PlaybackNode(Node):
         self.publisher(SCENE).publish(SceneInfo(
             w.scene.name, str(scene_path or self.param("scene")), scene_path.read_text() if scene_path else "",
             self.queue_size, self.seed, self.planner, json.dumps(w.params.to_dict()), str(self.out_dir)))
+        self.respawns: dict[str, list[str]] = {}
+        self.subscribe(RESPAWNS, self.on_respawns)
         self.subscribe(CMD, self.on_cmd)
         self.subscribe(PLAN_ROOT, self.on_root)
         for t in GROUP_TOPICS.values():
@@ -98,11 +101,14 @@ class PlaybackNode(Node):
         self.release(("cmd", msg.stamp_ns))
 
     def on_root(self, msg: RootPlan) -> None:
-        self._decided(msg.segment, self.answers.add_root(msg.segment, root_from_message(msg).plan))
+        self._decided(msg.segment, self.answers.add_root(msg.segment, root_from_message(msg, self.world.skeleton).plan))
 
     def on_group(self, msg: GroupPlan) -> None:
         self._decided(msg.segment, self.answers.add_group(msg.segment, msg.group, msg.attempt,
-                                                          group_from_message(msg)))
+                                                          group_from_message(msg, self.world.skeleton)))
+
+    def on_respawns(self, msg: Respawns) -> None:
+        self.respawns = {node: list(why) for node, why in msg.nodes.items()}
 
     def _decided(self, segment: int, plan) -> None:
         """Hand a decided segment to the session (at the current time)."""
@@ -176,7 +182,7 @@ class PlaybackNode(Node):
         summary = self.session.summary(
             stuck_times=self.stuck_times, sim_time_s=t_s, wall_time_s=time.perf_counter() - self.wall0,
             extra={"clock": self.clock.mode, "timeouts": pb.stats.timeouts, "stale_answers": pb.stats.stale_answers,
-                   "interrupted": interrupted, "out": str(self.out_dir)})
+                   "respawns": self.respawns, "interrupted": interrupted, "out": str(self.out_dir)})
         text = json.dumps(summary, indent=2)
         (self.out_dir / "summary.json").write_text(text + "\n")
         self.summary_pub.publish(RunSummary(self.now, text))

@@ -25,7 +25,8 @@ import numpy as np
 
 from ctroad.messages.avatar import AVATAR_STATE, RENDER_FRAME, SCENE, AvatarState, RenderedFrame, SceneInfo
 from ctroad.playback.loop import Flow, ShownFrame
-from ctroad.runtime.node import Node, run_node
+from ctroad.datafile import DataFileError
+from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.scene.model import load_scene
 from ctroad.units import NS
@@ -93,8 +94,11 @@ class RendererNode(Node):
 
     def on_scene(self, msg: SceneInfo) -> None:
         if self.info is None:
-            self.info = msg
-            self.scene = load_scene(msg.path)
+            try:
+                scene = load_scene(msg.path)
+            except DataFileError as exc:   # keep waiting for a /scene we can draw
+                raise MessageRefused("scene file not readable", str(exc)) from None
+            self.info, self.scene = msg, scene
 
     def on_state(self, s: AvatarState) -> None:
         frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
@@ -127,6 +131,11 @@ class RendererNode(Node):
         if self.info is None or self.first_ns is None:
             return
         out = Path(self.info.out_dir)
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            self.log(f"cannot write into the run folder {out}: {exc.strerror}; no video", "error")
+            return
         stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps, "sched_idle": self.idle,
                  "live_skipped": self._live_timer.skipped if self._live_timer is not None else 0,
                  "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}

@@ -50,10 +50,13 @@ class BusError(CtroadError):
 
 @dataclass(frozen=True)
 class BusAddress:
-    """Where to connect: `pub` is the proxy's XSUB (publishers), `sub` its XPUB."""
+    """Where to connect: `pub` is the proxy's XSUB (publishers), `sub` its XPUB.
+    `secret_file`: the shared secret of a CURVE-secured bus ('' for none; see
+    :mod:`ctroad.runtime.bus_auth`); the path travels, never the secret."""
 
     pub: str
     sub: str
+    secret_file: str = ""
 
     def to_env(self) -> str:
         return json.dumps(asdict(self))
@@ -63,24 +66,27 @@ class BusAddress:
         """Parse `to_env` output. Raises BusError on malformed text."""
         try:
             d = json.loads(text)
-            return cls(pub=str(d["pub"]), sub=str(d["sub"]))
-        except (ValueError, KeyError, TypeError) as exc:
+            return cls(pub=str(d["pub"]), sub=str(d["sub"]), secret_file=str(d.get("secret_file", "")))
+        except (ValueError, KeyError, TypeError, AttributeError) as exc:
             raise BusError(f"malformed bus address {text!r}: {exc}") from None
 
 
 def make_address(transport: str, run_dir: str, host: str = "127.0.0.1",
-                 pub_port: int = 0, sub_port: int = 0) -> BusAddress:
+                 pub_port: int = 0, sub_port: int = 0, secret_file: str = "") -> BusAddress:
     """Addresses the proxy binds: ipc files under `run_dir`, or tcp on `host`.
 
     Raises:
         BusError: unknown transport, or tcp without both ports.
     """
     if transport == "ipc":
-        return BusAddress(pub=f"ipc://{run_dir}/bus-pub", sub=f"ipc://{run_dir}/bus-sub")
+        return BusAddress(pub=f"ipc://{run_dir}/bus-pub", sub=f"ipc://{run_dir}/bus-sub",
+                          secret_file=secret_file)
     if transport == "tcp":
         if not (pub_port and sub_port):
             raise BusError("tcp bus needs pub_port and sub_port")
-        return BusAddress(pub=f"tcp://{host}:{pub_port}", sub=f"tcp://{host}:{sub_port}")
+        # Clients connect to a wildcard bind through loopback.
+        at = "127.0.0.1" if host in ("0.0.0.0", "*") else "::1" if host == "::" else host
+        return BusAddress(pub=f"tcp://{at}:{pub_port}", sub=f"tcp://{at}:{sub_port}", secret_file=secret_file)
     raise BusError(f"unknown bus transport {transport!r}: expected ipc or tcp")
 
 
@@ -175,6 +181,15 @@ class BusClient:
         if self.ctx is not None:
             raise BusError("bus client is already open")
         self.ctx = zmq.Context()
+        keys = None
+        if self.address.secret_file:
+            from ctroad.runtime.bus_auth import SecretError, curve_keys
+            try:
+                keys = curve_keys(self.address.secret_file)
+            except SecretError as exc:
+                self.ctx.term()
+                self.ctx = None
+                raise BusError(str(exc)) from None
         pub = self.ctx.socket(zmq.XPUB)
         pub.setsockopt(zmq.LINGER, self.linger_ms)
         pub.setsockopt(zmq.SNDHWM, self.hwm)
@@ -182,10 +197,14 @@ class BusClient:
         pub.setsockopt(zmq.XPUB_VERBOSE, 1)   # every late joiner's subscribe reaches us
         pub.setsockopt(zmq.XPUB_MANUAL, 1)    # we decide the filter: pass all (see top)
         pub.setsockopt(zmq.XPUB_NODROP, 1)    # full queue → EAGAIN, so drops are counted
-        pub.connect(self.address.pub)
         sub = self.ctx.socket(zmq.SUB)
         sub.setsockopt(zmq.LINGER, 0)
         sub.setsockopt(zmq.RCVHWM, self.hwm)
+        if keys is not None:
+            from ctroad.runtime.bus_auth import secure_client
+            secure_client(pub, keys)
+            secure_client(sub, keys)
+        pub.connect(self.address.pub)
         sub.connect(self.address.sub)
         self.pub, self.sub = pub, sub
 
@@ -280,30 +299,61 @@ class BusClient:
         """Close the sockets; blocks at most `linger_ms` to flush what is queued."""
         if self.ctx is None:
             return
-        self.pub.close()
-        self.sub.close()
+        for sock in (self.pub, self.sub):
+            if sock is not None:      # None: open() failed half-way
+                sock.close()
         self.ctx.term()
         self.ctx = self.pub = self.sub = None
 
 
-class SeqTracker:
-    """Counts gaps and drops duplicates per (topic, sender) by sequence number."""
+#: How far a sender's sequence number may move from the last one seen and still be
+#: that sender's numbering: beyond it, in either direction, it is taken as a restart.
+#: Far above what a full queue can lose between two messages (the HWM is 10 000).
+SEQ_WINDOW = 1 << 16
+#: (topic, sender) pairs remembered; the least recently seen is forgotten first, so
+#: forged sender names cannot grow the table.
+SEQ_MAX_SENDERS = 4096
 
-    def __init__(self) -> None:
+
+class SeqTracker:
+    """Counts gaps and drops duplicates per (topic, sender) by sequence number.
+
+    Call `accept` only with frames whose body was validated: a garbage frame must not
+    move the numbering. A number within `window` above the last one is the next
+    message (what is skipped counts as gaps); within `window` at or below it, a
+    duplicate (a latched re-send); anything further away, either way, is accepted as
+    a restart of that sender's numbering and counted in `jumps`, never a stall: one
+    forged frame with sequence 2**63 cannot make the real sender's next message look
+    old, and fuzzed numbers do not inflate the gaps.
+    """
+
+    def __init__(self, window: int = SEQ_WINDOW, max_senders: int = SEQ_MAX_SENDERS) -> None:
+        self.window = window
+        self.max_senders = max_senders
         self._last: dict[tuple[str, str], int] = {}
         self.gaps = 0
         self.duplicates = 0
+        self.jumps = 0
+        self.last_jump: tuple[str, str, int, int] | None = None   # topic, sender, from, to
 
     def accept(self, frame: Frame) -> bool:
         """False if `frame` is a duplicate (a latched re-send already seen)."""
         key = (frame.name, frame.sender)
-        last = self._last.get(key)
+        last = self._last.pop(key, None)   # re-inserted below: the dict stays in LRU order
+        seq = frame.seq
         if last is not None:
-            if frame.seq <= last:
+            if last < seq <= last + self.window:
+                self.gaps += seq - last - 1
+            elif last - self.window < seq <= last:
+                self._last[key] = last
                 self.duplicates += 1
                 return False
-            self.gaps += frame.seq - last - 1
-        self._last[key] = frame.seq
+            else:
+                self.jumps += 1
+                self.last_jump = (frame.name, frame.sender, last, seq)
+        elif len(self._last) >= self.max_senders:
+            del self._last[next(iter(self._last))]
+        self._last[key] = seq
         return True
 
 

@@ -43,10 +43,14 @@ from ctroad.messages.topics import check_name
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, PROBE_NAME, READY,
                                      START, ClockAck, ClockTick, Heartbeat, LogLine, NodeParams,
                                      Ready, Start)
-from ctroad.runtime.bus import BusClient, FramingError, SeqTracker, default_ident, split
+from ctroad.runtime import abort, memory
+from ctroad.runtime.bus import BusClient, Frame, FramingError, SeqTracker, default_ident, split
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.parameters import ParameterError, Parameters
+from ctroad.runtime.refusals import MessageRefused, Refusals, printable_topic
+
+__all__ = ["MessageRefused", "Node", "NodeError", "Publisher", "run_node"]
 
 HEARTBEAT_PERIOD_NS = 500_000_000
 PROBE_PERIOD_NS = 20_000_000
@@ -109,7 +113,9 @@ class Node:
         self._stopping = False
         self.stop_reason = ""
         self.rx = 0
-        self.decode_errors: dict[str, int] = {}
+        self.refusals = Refusals(lambda text: self.log(text, "warning"))
+        self._jumps_logged: set[str] = set()
+        self._trimmed_at = 0
 
     # ------------------------------------------------------------------ for subclasses
     def setup(self) -> None:
@@ -201,6 +207,16 @@ class Node:
         if self._transport is not None and self._transport.is_open:
             self._transport.send(LOG.name, encode(LogLine(self.name, level, self.clock.now_ns(), text)))
 
+    def _on_signal(self, signum: int) -> None:
+        name = signal.Signals(signum).name
+        if self._stopping:
+            # Already on the way out (on_stop may be writing a video): a second signal
+            # means "now". Long loops give up at their next check and leave no
+            # half-written file (ctroad.runtime.abort).
+            abort.request(f"second signal ({name}) while stopping")
+        else:
+            self.stop(f"signal {name}")
+
     def stop(self, reason: str = "stop requested") -> None:
         """Leave the event loop after the current callback."""
         if not self._stopping:
@@ -244,7 +260,16 @@ class Node:
 
     def _on_tick(self, tick: ClockTick) -> None:
         assert isinstance(self.clock, LockstepClock)
-        if tick.seq > self.clock.tick_seq:
+        current = self.clock.tick_seq
+        # The driver sends one tick at a time (seq + 1) and re-sends the current one to a
+        # node that joins late, which may start anywhere. Anything else is not the
+        # driver's: a forged far-ahead tick would stall this node for good.
+        if current and tick.seq not in (current, current + 1):
+            raise MessageRefused("clock tick out of order", f"tick {tick.seq} after tick {current}")
+        if tick.seq > current:
+            if tick.now_ns < self.clock.now_ns():
+                raise MessageRefused("clock tick goes back in time",
+                                     f"tick {tick.seq} at {tick.now_ns} ns, now {self.clock.now_ns()} ns")
             self.clock.advance_to(tick.now_ns, tick.seq)
             self._fire_timers()
         # A repeated tick (the driver re-sends it when a node joins late) is only re-acked.
@@ -264,35 +289,62 @@ class Node:
             t.fired += 1
             t.callback()
 
-    def _bad_frame(self, topic: str, reason: str) -> None:
-        n = self.decode_errors.get(topic, 0) + 1
-        self.decode_errors[topic] = n
-        if n == 1:  # log once per topic: a flood of garbage must not flood the log
-            self.log(f"dropped bad message on {topic}: {reason} "
-                     "(further bad messages on this topic are counted, not logged)", "warning")
+    @property
+    def decode_errors(self) -> dict[str, int]:
+        """Refused messages per topic (every kind: see `refusals`)."""
+        return self.refusals.by_topic()
+
+    def _refuse(self, topic: str, kind: str, detail: str = "") -> None:
+        self.refusals.add(topic, kind, detail)
+
+    def _sequenced(self, f: Frame) -> bool:
+        """The sequence check, on a validated frame: False for a duplicate. A jump
+        is accepted as the sender's restart and reported once per topic."""
+        jumps = self._seq.jumps
+        if not self._seq.accept(f):
+            return False
+        if self._seq.jumps != jumps:
+            topic = printable_topic(f.name)
+            if topic not in self._jumps_logged and len(self._jumps_logged) < 256:
+                self._jumps_logged.add(topic)
+                _, _, old, new = self._seq.last_jump
+                self.log(f"sequence numbers on {topic} from one sender jumped from {old} to {new}: taken as "
+                         "a restart of its numbering (further jumps on this topic are counted, not logged)",
+                         "warning")
+        return True
 
     def _dispatch(self, frames: list[bytes]) -> None:
         try:
             f = split(frames)
         except FramingError as exc:
-            self._bad_frame(exc.name or "?", exc.reason)
+            self._refuse(exc.name or "?", f"bad frame: {exc.reason}")
             return
         if f.name == PROBE_NAME:
             self._transport.handle_probe(f)
             return
         sub = self._subs.get(f.name)
-        if sub is None or not self._seq.accept(f):
+        if sub is None:
             return
+        # Validate first: only a message that decodes may move the sequence numbering.
         try:
             msg = decode(f.body, f.name, sub.topic.msg_type)
         except DecodeError as exc:
-            self._bad_frame(f.name, exc.reason)
+            self._refuse(f.name, exc.kind, exc.reason)
+            return
+        if not self._sequenced(f):
             return
         self.rx += 1
         for cb in sub.callbacks:
-            cb(msg)
+            try:
+                cb(msg)
+            except MessageRefused as exc:
+                self._refuse(f.name, exc.kind, exc.detail)
 
     def _heartbeat(self) -> None:
+        if self.refusals.total != self._trimmed_at:
+            # Refused frames may have been large: give their buffers back to the OS.
+            self._trimmed_at = self.refusals.total
+            memory.trim()
         state = "stopping" if self._stopping else "running" if self._started else (
             "ready" if self._transport.ready else "starting")
         t = self._transport
@@ -301,7 +353,8 @@ class Node:
             publishes={w: p.topic.msg_type.TYPE_NAME for w, p in self._pubs.items()},
             subscribes={w: s.topic.msg_type.TYPE_NAME for w, s in self._subs.items()},
             rx=self.rx, tx=t.tx, tx_dropped=t.tx_dropped, rx_gaps=self._seq.gaps,
-            decode_errors=sum(self.decode_errors.values()))))
+            decode_errors=self.refusals.total, refused=self.refusals.nested(),
+            seq_jumps=self._seq.jumps, duplicates=self._seq.duplicates)))
 
     def run(self) -> int:
         """Open the bus, run the event loop until stopped, flush, close. Returns an exit code."""
@@ -317,7 +370,7 @@ class Node:
         if in_main:
             signal.set_wakeup_fd(wake_w.fileno(), warn_on_full_buffer=False)
             for s in (signal.SIGINT, signal.SIGTERM):
-                signal.signal(s, lambda signum, _f: self.stop(f"signal {signal.Signals(signum).name}"))
+                signal.signal(s, lambda signum, _f: self._on_signal(signum))
         code = 0
         bus.open()
         try:
@@ -328,6 +381,9 @@ class Node:
             # subscription before it on the same pipe is at the proxy too.
             bus.subscribe(PROBE_NAME, bus.ident)
             code = self._loop(bus, wake_r)
+        except abort.Aborted as exc:
+            self.log(str(exc), "warning")
+            code = 1
         except CtroadError as exc:  # a usage error (bad parameter...): no traceback
             self.log(str(exc), "error")
             code = 2
@@ -338,6 +394,9 @@ class Node:
             try:
                 if self._setup_done:  # on_stop may rely on what setup made
                     self.on_stop()
+            except abort.Aborted as exc:   # a second signal while flushing: given up cleanly
+                self.log(f"stop cut short: {exc}", "warning")
+                code = 1
             except Exception:
                 self.log(f"on_stop failed:\n{traceback.format_exc()}", "error")
                 code = 1

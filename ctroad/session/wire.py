@@ -7,12 +7,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from ctroad.avatar.skeleton import Skeleton
 from ctroad.messages import avatar as msg
 from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import Command, Lane, RootPlan
 from ctroad.planning.segment import SegmentRequest
+from ctroad.runtime.refusals import MessageRefused
 from ctroad.session.protocol import RootAnswer
 from ctroad.units import NS
+
+
+def _configuration(start: np.ndarray, skeleton: Skeleton | None, what: str) -> np.ndarray:
+    """A received configuration vector, refused when it is not the skeleton's length
+    (the codec has checked its type, finiteness and bounds already)."""
+    if skeleton is not None and len(start) != len(skeleton.dof_index):
+        raise MessageRefused(f"{what} of the wrong length",
+                             f"{len(start)} values, the skeleton has {len(skeleton.dof_index)} DOFs")
+    return np.asarray(start, float)
 
 
 def request_message(req: SegmentRequest, stamp_ns: int, deadline_ns: int = 0) -> msg.PlanRequest:
@@ -21,8 +32,9 @@ def request_message(req: SegmentRequest, stamp_ns: int, deadline_ns: int = 0) ->
                            np.asarray(req.lane.origin, float), float(req.lane.yaw), int(deadline_ns))
 
 
-def request_from_message(m: msg.PlanRequest) -> SegmentRequest:
-    return SegmentRequest(m.segment, np.asarray(m.start, float), m.start_distance,
+def request_from_message(m: msg.PlanRequest, skeleton: Skeleton | None = None) -> SegmentRequest:
+    """Raises MessageRefused (with a skeleton): a start of the wrong length."""
+    return SegmentRequest(m.segment, _configuration(m.start, skeleton, "start"), m.start_distance,
                           np.asarray(m.times_ns, dtype=np.int64) / NS, Command(m.speed, m.turn),
                           Lane(np.asarray(m.lane_origin, float), m.lane_yaw))
 
@@ -35,10 +47,11 @@ def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:
                         plan.distances if plan.success else np.zeros(0), plan.checks, plan.reason, req.deadline_ns)
 
 
-def root_from_message(m: msg.RootPlan) -> RootAnswer:
+def root_from_message(m: msg.RootPlan, skeleton: Skeleton | None = None) -> RootAnswer:
+    """Raises MessageRefused (with a skeleton): a start of the wrong length."""
     plan = RootPlan(m.success, np.asarray(m.poses, float), np.asarray(m.distances, float), m.reason, m.checks)
-    return RootAnswer(m.segment, np.asarray(m.start, float), np.asarray(m.times_ns, dtype=np.int64) / NS, plan,
-                      m.deadline_ns)
+    return RootAnswer(m.segment, _configuration(m.start, skeleton, "start"),
+                      np.asarray(m.times_ns, dtype=np.int64) / NS, plan, m.deadline_ns)
 
 
 def group_message(segment: int, group: str, planner: str, result: PlanResult, dof: int,
@@ -50,6 +63,11 @@ def group_message(segment: int, group: str, planner: str, result: PlanResult, do
                          result.partial)
 
 
-def group_from_message(m: msg.GroupPlan) -> PlanResult:
+def group_from_message(m: msg.GroupPlan, skeleton: Skeleton | None = None) -> PlanResult:
+    """Raises MessageRefused (with a skeleton): key frames of another width than the
+    group's DOFs."""
+    if skeleton is not None and m.success and m.keyframes.shape[1] != len(skeleton.groups[m.group]):
+        raise MessageRefused(f"{m.group} key frames of the wrong width",
+                             f"{m.keyframes.shape[1]} columns, the group has {len(skeleton.groups[m.group])} DOFs")
     stats = PlanStats(m.expanded, m.checks, m.added, m.elapsed_s, m.budget_exhausted, m.reached)
     return PlanResult(m.success, np.asarray(m.keyframes, float) if m.success else None, stats, m.reason, m.partial)

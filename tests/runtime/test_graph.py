@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 import re
 import signal
 import subprocess
@@ -88,9 +89,13 @@ def test_kill_9_of_a_respawning_node_brings_it_back(launch, runtime_env):
     # would reach the new relay and hide a publisher that filters on stale knowledge).
     assert wait_until(lambda: sink_count() > resumed_from + 200, 10), lg.output()[-2000:]
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5
+    (account,) = take(messages(bus, "/rt/respawns", timeout_s=5), 1)        # latched, for summaries
+    assert account.nodes == {"relay": ["killed by SIGKILL"]}
     lg.signal(signal.SIGTERM)
-    assert lg.wait(30) == 1                   # a node failed (it was killed), and says so
-    assert "failed: relay killed by SIGKILL" in lg.output()
+    # The run went on and ended as asked: 0, with the respawn reported (and on /rt/log).
+    assert lg.wait(30) == 0, lg.output()[-2000:]
+    assert "respawned relay 1 time(s) during the run: killed by SIGKILL" in lg.output()
+    assert "failed" not in lg.output()
     assert_all_gone(lg)
 
 
@@ -128,10 +133,14 @@ def test_kill_9_of_the_launcher_leaves_no_node_behind(launch, attempt):
     lg = launch(GRAPH, "rate_hz:=100")
     assert lg.wait_for(READY, 30), lg.output()
     pids = lg.all_pids()
+    run_dir = Path(re.search(r"bus ipc://(\S+)/bus-pub", lg.output()).group(1))
+    assert run_dir.is_dir() and run_dir.name.startswith("ctroad-")
     os.kill(lg.pid, signal.SIGKILL)
     lg.wait(5)
     assert wait_until(lambda: not any(pid_alive(p) for p in pids), 10), \
         [p for p in pids if pid_alive(p)]
+    assert wait_until(lambda: not run_dir.exists(), 5), list(run_dir.iterdir())   # the proxy removed it
+    assert running_graphs() == []
 
 
 def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
@@ -155,11 +164,17 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
         pub.close()
         ctx.term()
 
+    beat = {}
+
     def relay_errors():
         hb = collect_heartbeats(bus, 0.7).get("relay")
+        beat["hb"] = hb
         return hb.decode_errors if hb else 0
     assert wait_until(lambda: relay_errors() >= 40, 10), relay_errors()
-    assert lg.output().count("[relay] warning: dropped bad message on /demo/data") == 1
+    kinds = beat["hb"].refused["/demo/data"]
+    assert sum(kinds.values()) == 40 and len(kinds) <= 8, kinds     # a few kinds, not 40 of them
+    # One line per (topic, kind), whatever the bytes were.
+    assert lg.output().count("[relay] warning: refused a message on /demo/data") == len(kinds)
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5   # still serving
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-2000:]
@@ -251,7 +266,7 @@ nodes:
     lg = launch(top)
     assert lg.wait(30) == 1, lg.output()
     out = lg.output()
-    assert "respawning relay in 0.1 s (1/1 respawns)" in out
+    assert "relay exited with code 1: respawning it in 0.1 s (1/1 respawns)" in out
     assert "not respawning relay: cap of 1 respawns reached" in out
     assert "shutdown: required node relay ended" in out
     assert "[relay] error: crashed:" in out and "crash_after reached" in out
@@ -320,3 +335,33 @@ def test_a_node_failing_at_start_stops_the_launch_at_once(launch, tmp_path):
     assert "Traceback" not in out
     assert "shutdown: ended before the graph was ready: sink" in out
     assert "failed: sink exited with code 2" in out
+
+
+def test_a_forged_frame_with_a_real_sender_and_sequence_2_63_stalls_nothing(launch):
+    """Over real sockets: a frame in the source's name with sequence 2**63 (garbage
+    body, then a valid one) and the relay still relays every later real sample."""
+    import numpy as np
+
+    from ctroad.messages.demo import DemoSample
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    source = collect_heartbeats(bus, 1.2)["source"]
+    ctx = zmq.Context()
+    pub = ctx.socket(zmq.XPUB)
+    try:
+        pub.connect(bus.pub)
+        assert pub.poll(5000)
+        pub.recv()
+        me = f"source/{source.pid}".encode()
+        pub.send(make_frame("/demo/data", 2**63, 0, 0, me, b"\x93garbage"))
+        pub.send(make_frame("/demo/data", 2**63 + 5, 0, 0, me, encode(DemoSample(1, 0, 1.0, np.zeros(4, np.uint8)))))
+        time.sleep(0.3)
+    finally:
+        pub.close(0)
+        ctx.term()
+    assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 50)) == 50   # still flowing
+    relay = collect_heartbeats(bus, 1.2)["relay"]
+    assert relay.decode_errors == 1 and relay.seq_jumps == 2 and relay.rx_gaps == 0
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0, lg.output()[-2000:]
