@@ -11,9 +11,16 @@ from ctroad.runtime.parameters import Param
 
 
 def _scene(value: str) -> None:
-    from ctroad.scene.model import load_scene
+    from ctroad.session.world import World
 
-    load_scene(value)   # DataFileError names the file, line and field
+    # DataFileError names the file, line and field; the start pose is free.
+    world = World.build(value)
+    # The launcher checks parameters in its own process before it starts any node: the
+    # compiled collision kernels go into numba's on-disk cache here, once, and the
+    # planners started next load them. Left to the nodes, five processes would each
+    # compile them at once on a fresh machine (~15 s alone on 2 cores, past the ready
+    # timeout together); with a warm cache this costs milliseconds.
+    world.checker.warm_up()
 
 
 def _overrides(value: str) -> None:
