@@ -3,7 +3,8 @@
 Launches ``launch/scene_X.yaml`` for each scene x |Q| x seed (wall clock, the
 renderer drawing live at 640x480, no video file) and reports per cell: real_time
 (no starvation caused by planning latency), planning-call latency p50/p99 beside
-the slack the queue had when the call was made, collisions shown, and the
+the slack the queue had when the call was made, answers that came after the
+deadline they were given, anytime prefixes committed, collisions shown, and the
 renderer's live frame rate while the pipeline ran.
 
     python benchmarks/pipeline_grid.py [--scenes ABCD] [--queues 3,5,7] [--seeds 0,1,2] [--out bench_out]
@@ -53,7 +54,7 @@ def main() -> int:
             print(f"\r[{i}/{len(jobs)}] scene {sc} |Q|={q} seed={seed}", end="", file=sys.stderr, flush=True)
     print(f"\n{len(jobs)} launches in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     lines = ["| cell | passed | real time | starvations from latency | call ms p50 / p99 | slack ms p50 / min "
-             "| collisions shown | live render fps |", "|" + "---|" * 8]
+             "| late answers / calls | prefixes | collisions shown | live render fps |", "|" + "---|" * 10]
     fps_all = []
     for sc in args.scenes:
         for q in queues:
@@ -69,6 +70,8 @@ def main() -> int:
                 f"{max(s['plan_call_ms_p99'] for s, _ in cell):.1f} "
                 f"| {statistics.median(s['plan_slack_ms_p50'] for s, _ in cell):.0f} / "
                 f"{min(s['plan_slack_ms_min'] for s, _ in cell):.0f} "
+                f"| {sum(s['late_answers'] or 0 for s, _ in cell)} / {sum(s['planner_calls_total'] for s, _ in cell)} "
+                f"| {sum(s['prefix_answers'] for s, _ in cell)} "
                 f"| {sum(s['collisions_shown'] for s, _ in cell)} | {fps_text} |")
     table = "\n".join(lines)
     print(table)
@@ -77,7 +80,7 @@ def main() -> int:
               f"(min {min(fps_all):.1f})")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / f"pipeline_grid_live{args.live_fps:g}.md").write_text(table + "\n")
+    (out / f"pipeline_grid_q{'-'.join(map(str, queues))}_live{args.live_fps:g}.md").write_text(table + "\n")
     return 0
 
 

@@ -76,6 +76,8 @@ class PlaybackNode(Node):
         self.now = 0
         self.sent_at: dict[int, float] = {}   # per call: wall clock when asked, for its latency
         self.slack_at: dict[int, float] = {}  # per call: for /plan/latency (the live viewer's plot)
+        self.budget_at: dict[int, float] = {}  # per call: the time (s) its deadline gave it
+        self.late_answers = 0                  # answers that came after their deadline
         self.wall0 = time.perf_counter()
         self.done = False
         self.state_pub = self.publisher(AVATAR_STATE)
@@ -115,6 +117,8 @@ class PlaybackNode(Node):
         if plan is None:
             return
         latency_s = time.perf_counter() - self.sent_at.pop(segment, time.perf_counter())
+        budget_s = self.budget_at.pop(segment, None)
+        self.late_answers += budget_s is not None and latency_s > budget_s
         self.latency_pub.publish(PlanLatency(self.now, segment, plan.success, latency_s * 1e3,
                                              self.slack_at.pop(segment, 0.0) * 1e3))
         now = self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns())
@@ -141,6 +145,8 @@ class PlaybackNode(Node):
             if dropped is not None:
                 self.log(f"no complete answer for segment {dropped} in time; retrying", "warning")
                 self.answers.drop(dropped)
+                for per_call in (self.sent_at, self.slack_at, self.budget_at):
+                    per_call.pop(dropped, None)
         frame, request = session.tick(now, self.cmd)
         if self.await_cmd and self.clock.mode == "lockstep":
             self.hold(("cmd", now))
@@ -157,20 +163,23 @@ class PlaybackNode(Node):
             self.sent_at[segment] = time.perf_counter()
             self.answers.expect(segment)
             self.hold(("plan", segment))
-            self.request_pub.publish(request_message(request, now, self._deadline_ns(slack)))
+            budget_s = self._budget_s(slack)
+            if budget_s is not None:
+                self.budget_at[segment] = budget_s
+            deadline_ns = 0 if budget_s is None else time.time_ns() + int(budget_s * NS)
+            self.request_pub.publish(request_message(request, now, deadline_ns))
 
-    def _deadline_ns(self, slack_s: float) -> int:
+    def _budget_s(self, slack_s: float) -> float | None:
         """Wall clock: the answer is needed before the queue runs dry, less the time to
         deliver and commit it (`delivery_s`), and never in less than `min_budget_s`,
         doubled for each call in a row that failed (a hard spot the avatar stands in is
         given the time to solve it; the work budget still bounds a call), up to half the
-        answer timeout. Lockstep: none (0), so the work budget alone ends a call and
-        runs repeat."""
+        answer timeout. Lockstep: none, so the work budget alone ends a call and runs
+        repeat."""
         if self.clock.mode == "lockstep":
-            return 0
+            return None
         floor = min(self.min_budget_s * 2 ** min(self.failures_in_row, 10), self.answer_timeout_ns / NS / 2)
-        budget = max(slack_s - self.delivery_s, floor)
-        return time.time_ns() + int(budget * NS)
+        return max(slack_s - self.delivery_s, floor)
 
     def on_stop(self) -> None:
         if not self.done:  # stopped from outside (Ctrl-C): still leave a readable summary
@@ -182,6 +191,7 @@ class PlaybackNode(Node):
         summary = self.session.summary(
             stuck_times=self.stuck_times, sim_time_s=t_s, wall_time_s=time.perf_counter() - self.wall0,
             extra={"clock": self.clock.mode, "timeouts": pb.stats.timeouts, "stale_answers": pb.stats.stale_answers,
+                   "late_answers": self.late_answers if self.clock.mode != "lockstep" else None,
                    "respawns": self.respawns, "interrupted": interrupted, "out": str(self.out_dir)})
         text = json.dumps(summary, indent=2)
         (self.out_dir / "summary.json").write_text(text + "\n")

@@ -54,7 +54,9 @@ dofs:
 # Collision shapes, in the frame of the joint they hang from. A shape belongs to the
 # group of the nearest joint (itself or an ancestor) that has DOFs.
 shapes:
-  pelvis:       {joint: humanoid_root, type: box, center: [0, 0, 0], size: [0.32, 0.20, 0.20]}
+  # As wide as the legs' outer edges (hips at +-0.09, legs 0.06 thick): an arm hanging
+  # straight down (its forearm's inner edge at 0.16) clears it by a centimetre.
+  pelvis:       {joint: humanoid_root, type: box, center: [0, 0, 0], size: [0.30, 0.20, 0.20]}
   # The volume the walking legs sweep (render-only legs are not collision-checked
   # one by one; the global planner keeps this box clear).
   stride:       {joint: humanoid_root, type: box, center: [0, -0.52, 0], size: [0.30, 0.86, 0.60]}

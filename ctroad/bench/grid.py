@@ -96,6 +96,7 @@ AVERAGED = {
     "planner_success_rate": ("planner_success_rate", True),
     "collision_checks_total": ("collision_checks_total", True),
     "collisions_shown": ("collisions_shown", False),
+    "self_collisions_shown": ("self_collisions_shown", False),
     "naturalness_rad": ("naturalness_rad", False),
 }
 

@@ -21,6 +21,7 @@ METRICS = {
     "plan_call_ms_p50": ("planning call p50 (ms)", None),
     "plan_call_ms_p99": ("planning call p99 (ms)", None),
     "collisions_shown": ("collisions shown (frames)", None),
+    "self_collisions_shown": ("of which with its own body (frames)", None),
     "naturalness_rad": ("naturalness: departure from the goal (rad)", None),
 }
 
@@ -130,7 +131,7 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
 
 RUN_COLUMNS = ["scene", "queue_size", "seed", "planner", "passed", "straight", "stuck_times", "passed_time_s",
                "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
-               "collisions_shown", "naturalness_rad", "plan_call_ms_p50", "plan_call_ms_p99", "wall_time_s",
+               "collisions_shown", "self_collisions_shown", "naturalness_rad", "plan_call_ms_p50", "plan_call_ms_p99", "wall_time_s",
                "keyframes_sha256"]
 
 

@@ -27,10 +27,12 @@ from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transfo
 from ctroad.scene.model import Scene
 
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
-# their relative pose depends on the arm's own DOFs only. The pelvis and the legs
-# are not (the legs are animated, not planned); the stride box is a swept volume
-# for the global planner, not a body part.
+# their relative pose depends on the arm's own DOFs only; and against the pelvis, in
+# the root's frame, where they move by the waist's DOFs and their own. The legs are
+# animated, not planned, and have no collision shapes; the stride box is a swept
+# volume for the global planner, not a body part.
 SELF_TARGET_GROUPS = ("waist",)
+ROOT_TARGETS = ("pelvis",)
 NOT_A_BODY_PART = frozenset({"stride"})
 #: Pairs nearer than this by their bound get coal's exact distance (m); at least the
 #: planner's margin, so a free / colliding verdict is the exact one.
@@ -96,6 +98,17 @@ class CollisionChecker:
         self._self_targets = self._waist_frame_shapes()
         self._self_pairs = {g: self._pairs_for(g) for g in skeleton.groups}
         self._self_obstacles = {g: self._self_obstacles_for(g) for g in skeleton.groups}
+        self._root_pairs = {g: self._root_pairs_for(g) for g in skeleton.groups}
+        self._root_targets = {t: skeleton.shapes[t].local for t in ROOT_TARGETS if t in skeleton.shapes}
+        names = sorted(self._root_targets)
+        self.root_obstacles = Obstacles.of_shapes([skeleton.shapes[t] for t in names],
+                                                  [self._root_targets[t] for t in names])
+        self._root_mask = {}
+        for g in skeleton.groups:
+            mask = np.zeros((len(self._group_shapes[g]), len(names)), bool)
+            for j, t in self._root_pairs[g]:
+                mask[j, names.index(t)] = True
+            self._root_mask[g] = mask
         body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
         self._whole = Body.whole(skeleton, body_shapes)
         root_names = tuple(self._group_shapes["root"]) + ("torso",)
@@ -115,6 +128,17 @@ class CollisionChecker:
             (i, t) for i, s in enumerate(self._group_shapes[group]) for t in targets
             if frozenset((s, t)) not in self.skeleton.self_exclude
         ]
+
+    def _root_pairs_for(self, group: str) -> list[tuple[int, str]]:
+        """(index of own shape, root-group shape) pairs an arm is checked against in the
+        root's frame."""
+        if group not in ("hl", "hr"):
+            return []
+        return [(i, t) for i, s in enumerate(self._group_shapes[group]) for t in ROOT_TARGETS
+                if t in self.skeleton.shapes and frozenset((s, t)) not in self.skeleton.self_exclude]
+
+    def has_root_pairs(self, group: str) -> bool:
+        return bool(self._root_pairs.get(group))
 
     def _waist_frame_shapes(self) -> dict[str, np.ndarray]:
         """The waist group's shapes in the frame the arms hang from (constant)."""
@@ -245,6 +269,49 @@ class CollisionChecker:
                 pair[i, s, t] = max(d, pair[i, s, t])
         return np.minimum(pair.min(axis=(1, 2)), self.cap)
 
+    def root_frame_clearance(self, group: str, shapes_root: np.ndarray, *, units: bool = False
+                             ) -> np.ndarray | Units:
+        """Clearances (m) of N arm configurations from the pelvis, from the arm's shapes
+        in the root joint's frame (N, S, 4, 4) (they move there by the waist's DOFs and
+        the arm's own); with `units`, the Units for the motion check. Counts N self
+        checks."""
+        n = shapes_root.shape[0]
+        obs = self.root_obstacles
+        self.self_checks[group] += n
+        body = self.bodies[group]
+        b = bounds(body, np.ascontiguousarray(shapes_root), obs, units=units)
+        mask = self._root_mask[group]
+        pair = np.where(mask[None], b.pair, np.inf)
+        exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
+        near = np.argwhere(pair < self.exact_below)
+        if len(near):
+            names = self._group_shapes[group]
+            res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
+            for i, k, t in near:
+                transform(shapes_root[i, k], ta)
+                transform(self._root_targets[obs.names[t]], tb)
+                res.clear()
+                d = coal.distance(self._geom[names[k]], ta, self._geom[obs.names[t]], tb, req, res)
+                pair[i, k, t] = max(d, pair[i, k, t])
+                normal = np.zeros(3) if d <= 0 else -np.array(res.normal, dtype=float)
+                exact.setdefault(int(i), {})[(int(k), int(t))] = (float(pair[i, k, t]), normal)
+        clearance = np.minimum(pair.min(axis=(1, 2)), self.cap) if pair.size else np.full(n, self.cap)
+        if not units:
+            return clearance
+        o = len(obs)
+        pair_id = np.concatenate([(body.sphere_shape[:, None] * o + np.arange(o)[None, :]).ravel(),
+                                  (body.box_shape[:, None] * o + np.arange(o)[None, :]).ravel()])
+        d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
+        nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
+        unchecked = ~mask.ravel()[pair_id]                # pairs never checked: never in the way
+        d[:, unchecked] = np.inf
+        for i, pairs in exact.items():
+            for (k, t), (de, ne) in pairs.items():
+                sel = pair_id == k * o + t
+                d[i, sel] = de
+                nrm[i, sel] = ne
+        return Units(d, nrm, pair_id, clearance, body.n_shapes * o)
+
     # -- the playback guard's query ------------------------------------------------------------
     def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
@@ -267,7 +334,7 @@ class CollisionChecker:
         index = {n: i for i, n in enumerate(names)}
         for group in LOCAL_GROUPS:
             own = self._group_shapes[group]
-            for j, other in self._self_pairs[group]:
+            for j, other in self._self_pairs[group] + self._root_pairs[group]:
                 a, b = world[0, index[own[j]]], world[0, index[other]]
                 gap = np.linalg.norm(a[:3, 3] - b[:3, 3]) - self._bound(own[j]) - self._bound(other)
                 if gap > margin:

@@ -17,7 +17,8 @@ from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transfo
 
 class ExactClearance:
     """Exact clearances (m, capped at `cap`) of a skeleton's shapes from a scene's
-    obstacles, and of the arms from the waist group's shapes (the checker's self pairs)."""
+    obstacles, and of the arms from the waist group's shapes and from the pelvis (the
+    checker's self and root pairs)."""
 
     def __init__(self, checker, cap: float | None = None):
         self.checker = checker
@@ -63,6 +64,21 @@ class ExactClearance:
             for j, other in self.checker._self_pairs[group]:
                 transform(local[i, j], ta)
                 transform(targets[other], tb)
+                res.clear()
+                out[i] = min(out[i], coal.distance(self._geom[names[j]], ta, self._geom[other], tb, req, res))
+        return out
+
+    def root(self, group: str, shapes_root: np.ndarray) -> np.ndarray:
+        """(N, S, 4, 4) the arm's shapes in the root joint's frame -> (N,) clearances
+        from the pelvis."""
+        names = self.checker.kin.group_shape_names(group)
+        shapes = self.checker.skeleton.shapes
+        out = np.full(shapes_root.shape[0], self.cap)
+        res, req, ta, tb = self._res, self._req, self._ta, self._tb
+        for i in range(shapes_root.shape[0]):
+            for j, other in self.checker._root_pairs[group]:
+                transform(shapes_root[i, j], ta)
+                transform(shapes[other].local, tb)
                 res.clear()
                 out[i] = min(out[i], coal.distance(self._geom[names[j]], ta, self._geom[other], tb, req, res))
         return out

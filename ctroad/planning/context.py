@@ -17,6 +17,8 @@ bisected, all the midpoints of one level in one batch (a "rake"), up to a depth 
 """
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from ctroad.avatar.kinematics import Kinematics
@@ -83,26 +85,33 @@ class ClearanceCache:
     group hangs from (``base``) and the group's own values, so consecutive calls,
     which re-plan the same look-ahead frames along the same root path, need not
     test them again. Self-collision of an arm with the torso, shoulders, neck and
-    head depends on the arm's own DOFs only, so it is kept for the graph's life.
-    Bounded: everything is forgotten past `limit` entries.
+    head depends on the arm's own DOFs only, and with the pelvis on the arm's and the
+    waist's, so both are kept for the graph's life.
+    Bounded: past `limit` entries the older half of every table is forgotten (dicts
+    keep insertion order), so what the current look-ahead uses stays.
     """
 
-    def __init__(self, limit: int = 200_000, *, memoize_env: bool = True):
+    def __init__(self, limit: int = 50_000, *, memoize_env: bool = True):
         self.limit = limit
         self.memoize_env = memoize_env
         self.self_nodes: dict[bytes, float] = {}
-        self.self_edges: dict[tuple[bytes, bytes], bool] = {}
+        self.pelvis_nodes: dict[tuple[bytes, bytes], float] = {}
+        self.self_edges: dict[tuple[bytes, ...], bool] = {}
         self.env_nodes: dict[tuple[bytes, bytes], float] = {}
         self.env_edges: dict[tuple[bytes, ...], bool] = {}
         self.hits = 0
 
+    def _tables(self) -> tuple[dict, ...]:
+        return self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges
+
     def size(self) -> int:
-        return len(self.self_nodes) + len(self.self_edges) + len(self.env_nodes) + len(self.env_edges)
+        return sum(len(t) for t in self._tables())
 
     def trim(self) -> None:
         if self.size() > self.limit:
-            for table in (self.self_nodes, self.self_edges, self.env_nodes, self.env_edges):
-                table.clear()
+            for table in self._tables():
+                for key in list(itertools.islice(table, len(table) - len(table) // 2)):
+                    del table[key]
 
 
 class SegmentContext:
@@ -122,6 +131,11 @@ class SegmentContext:
         self.sl = checker.skeleton.group_slice(group)
         self._base = np.ascontiguousarray(self.kin.group_base(group, self.parents))  # (n+1, 4, 4)
         self._has_self = bool(checker._self_pairs.get(group))
+        # An arm against the pelvis: in the root joint's frame, where the arm moves by the
+        # waist's DOFs and its own; the waist's values at each key frame key the cache.
+        self._has_root = checker.has_root_pairs(group)
+        self._wsl = checker.skeleton.group_slice("waist")
+        self._waist = np.ascontiguousarray(self.parents[:, self._wsl])
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
@@ -132,6 +146,10 @@ class SegmentContext:
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
         self._l_env[self._xz] = 0.0
+        # How far the waist's motion between key frames d-1 and d moves an arm's point
+        # relative to the pelvis: part of the self bound when the pelvis is checked.
+        waist_steps = np.abs(np.diff(self._waist, axis=0)) @ self._l_env[self._wsl] if self._has_root else None
+        self._waist_step = np.concatenate([[0.0], waist_steps]) if waist_steps is not None else np.zeros(len(self.parents))
         # Only what the group can reach during the segment can matter.
         centres = self._base[:, :3, 3]
         pad = (group_reach(checker.skeleton, group) if reach is None else reach) + _REACH_SLACK
@@ -170,7 +188,7 @@ class SegmentContext:
                 table[keys[i]] = float(v)
             self._cache.trim()
         env = np.array([table[k] for k in keys])
-        return env, self._self_clearance(configs)
+        return env, self._self_clearance(configs, self._waist[np.asarray(depths)])
 
     def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(m, dof) group configurations at fractional key-frame position `s` in [0, n]
@@ -178,19 +196,26 @@ class SegmentContext:
         between key frames ceil(s)-1 and ceil(s), as playback does. For planners in
         continuous time; counts m collision checks; env results are not memoised."""
         configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
-        base = self._base_at(np.array([float(s)]))
+        p = self._parents_at(np.array([float(s)]))
+        base = np.ascontiguousarray(self.kin.group_base(self.group, p))
         world = self.checker.group_world(self.group, configs, np.repeat(base, len(configs), axis=0))
         env = self.checker.env_clearance(self.group, world, self.obstacles)
-        return env, self._self_clearance(configs)
+        return env, self._self_clearance(configs, np.repeat(p[:, self._wsl], len(configs), axis=0))
+
+    def _parents_at(self, s: np.ndarray) -> np.ndarray:
+        """The parents (m, D) at fractional key-frame positions s (m,), as playback
+        interpolates them."""
+        d = np.clip(np.ceil(s).astype(int), 1, self.depth)
+        f = (s - (d - 1))[:, None]
+        return (1 - f) * self.parents[d - 1] + f * self.parents[d]
 
     def _base_at(self, s: np.ndarray) -> np.ndarray:
         """Base frames (m, 4, 4) at fractional key-frame positions s (m,)."""
-        d = np.clip(np.ceil(s).astype(int), 1, self.depth)
-        f = (s - (d - 1))[:, None]
-        p = (1 - f) * self.parents[d - 1] + f * self.parents[d]
-        return np.ascontiguousarray(self.kin.group_base(self.group, p))
+        return np.ascontiguousarray(self.kin.group_base(self.group, self._parents_at(s)))
 
-    def _self_clearance(self, configs: np.ndarray) -> np.ndarray:
+    def _self_clearance(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
+        """Clearances (m,) of configurations (m, dof) from the avatar's own body: the
+        torso, shoulders, neck and head, and (with the waist's values (m, 2)) the pelvis."""
         out = np.full(len(configs), self.checker.cap)
         if not self._has_self:
             return out
@@ -203,14 +228,35 @@ class SegmentContext:
                 nodes[keys[i]] = float(v)
         for i, k in enumerate(keys):
             out[i] = nodes[k]
+        if self._has_root:
+            out = np.minimum(out, self._pelvis_clearance(configs, waist))
         return out
+
+    def _pelvis_clearance(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
+        nodes = self._cache.pelvis_nodes
+        keys = [(w.tobytes(), c.tobytes()) for w, c in zip(waist, configs)]
+        todo = [i for i, k in enumerate(keys) if k not in nodes]
+        if todo:
+            idx = np.array(todo)
+            values = self.checker.root_frame_clearance(self.group, self._root_frame(configs[idx], waist[idx]))
+            for i, v in zip(todo, values):
+                nodes[keys[i]] = float(v)
+        return np.array([nodes[k] for k in keys])
+
+    def _root_frame(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
+        """The group's shapes (m, S, 4, 4) in the root joint's frame, for the waist's
+        values (m, 2): the root's own DOFs do not move the arm relative to the pelvis."""
+        q = np.zeros((len(configs), self.parents.shape[1]))
+        q[:, self._wsl] = waist
+        frame = np.linalg.inv(self.kin.group_base("waist", q)) @ self.kin.group_base(self.group, q)
+        return self.checker.group_world(self.group, configs, np.ascontiguousarray(frame))
 
     # -- motions -------------------------------------------------------------------------
     def motion_bounds(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[float, float]:
         """(B_env, B_self): bounds on any point's displacement over the motion, in
         the world and relative to the avatar's own torso."""
         translation, rotation = self._env_motion(depth, qa, qb)
-        return float(np.linalg.norm(translation) + rotation), self._self_bound(qa, qb)
+        return float(np.linalg.norm(translation) + rotation), self._self_bound(depth, qa, qb)
 
     def _env_motion(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, float]:
         """The root's translation (3,) over the motion, and the bound on how far any point
@@ -220,8 +266,10 @@ class SegmentContext:
         dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
         return np.array([dx, 0.0, dz]), float(dq @ self._l_env)
 
-    def _self_bound(self, qa: np.ndarray, qb: np.ndarray) -> float:
-        return float(np.abs(qb - qa) @ self._l_self[self.sl])
+    def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
+        """How far any of the group's points moves relative to the avatar's own body: by
+        its own DOFs, and (against the pelvis) by the waist's between the key frames."""
+        return float(np.abs(qb - qa) @ self._l_self[self.sl]) + float(self._waist_step[depth])
 
     def bound_matrix(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The bounds of :meth:`motion_bounds` for every motion from a configuration of
@@ -231,7 +279,7 @@ class SegmentContext:
         dq[self.sl] = 0.0
         dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
         fixed = float(np.hypot(dx, dz) + dq @ self._l_env)
-        return fixed + step @ self._l_env[self.sl], step @ self._l_self[self.sl]
+        return fixed + step @ self._l_env[self.sl], step @ self._l_self[self.sl] + self._waist_step[depth]
 
     def motion_free(self, depth: int, qa: np.ndarray, qb: np.ndarray, ca: tuple[float, float],
                     cb: tuple[float, float], max_depth: int) -> bool:
@@ -269,12 +317,12 @@ class SegmentContext:
         if self._has_self:
             own = []
             for i, (depth, qa, qb, ca, cb) in enumerate(motions):
-                if not out[i] or ca[1] + cb[1] > self._self_bound(qa, qb):
+                if not out[i] or ca[1] + cb[1] > self._self_bound(depth, qa, qb):
                     continue
-                key = (qa.tobytes(), qb.tobytes())
+                key = (self._waist[depth - 1].tobytes(), self._waist[depth].tobytes(), qa.tobytes(), qb.tobytes())
                 ok = cache.self_edges.get(key)
                 if ok is None:
-                    own.append((i, key, qa, qb, ca[1], cb[1]))
+                    own.append((i, key, depth, qa, qb, ca[1], cb[1]))
                 else:
                     out[i] = ok
             if own:
@@ -349,14 +397,16 @@ class SegmentContext:
 
     def _certify_self(self, motions: list, max_depth: int) -> list[bool]:
         """The same, against the avatar's own body, with the Lipschitz bound of the arm's
-        own DOFs (the torso does not move relative to the arm's base)."""
+        own DOFs (the torso does not move relative to the arm's base) and of the waist's
+        (the pelvis does)."""
         n = len(motions)
-        qa = np.array([m[2] for m in motions])
-        qb = np.array([m[3] for m in motions])
-        ca = np.array([m[4] for m in motions])
-        cb = np.array([m[5] for m in motions])
-        bound = np.abs(qb - qa) @ self._l_self[self.sl]
-        which = np.arange(n)
+        depth = np.array([m[2] for m in motions])
+        qa = np.array([m[3] for m in motions])
+        qb = np.array([m[4] for m in motions])
+        ca = np.array([m[5] for m in motions])
+        cb = np.array([m[6] for m in motions])
+        bound = np.abs(qb - qa) @ self._l_self[self.sl] + self._waist_step[depth]
+        which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
         verdict = np.ones(n, bool)
         for level in range(max_depth + 1):
             open_ = ~((ca + cb > bound) & (ca > 0) & (cb > 0))
@@ -366,11 +416,14 @@ class SegmentContext:
                 verdict[which[open_]] = False
                 break
             which, qa, qb, ca, cb, bound = which[open_], qa[open_], qb[open_], ca[open_], cb[open_], bound[open_] / 2
+            s0, s1 = s0[open_], s1[open_]
+            sm = (s0 + s1) / 2
             qm = (qa + qb) / 2
-            cm = self._self_clearance(qm)
+            cm = self._self_clearance(qm, self._parents_at(depth[which] - 1 + sm)[:, self._wsl])
             verdict[which[cm <= 0]] = False
             alive = (cm > 0) & verdict[which]
             which = np.concatenate([which[alive], which[alive]])
+            s0, s1 = np.concatenate([s0[alive], sm[alive]]), np.concatenate([sm[alive], s1[alive]])
             qa, qb = np.concatenate([qa[alive], qm[alive]]), np.concatenate([qm[alive], qb[alive]])
             ca, cb = np.concatenate([ca[alive], cm[alive]]), np.concatenate([cm[alive], cb[alive]])
             bound = np.concatenate([bound[alive], bound[alive]])

@@ -57,6 +57,7 @@ class Flow(str, enum.Enum):
 class PlaybackStats:
     frames_shown: int = 0
     collisions_shown: int = 0     # frames whose configuration collided (see module doc)
+    self_collisions_shown: int = 0  # of which with the avatar's own body (torso, pelvis, head)
     guard_checks: int = 0
     requests: int = 0
     answers: int = 0
@@ -175,7 +176,7 @@ class Playback:
         times = [tail.time_ns + (i + 1) * self.interval_ns for i in range(m)]
         self.queue.commit(times, qs[:m], plan.distances[1:m + 1])
         self.stats.keyframes_committed += m
-        if k < free:
+        if m < free:
             # an anytime prefix that leaves room in the queue: ask again at once
             self.stats.prefixes += 1
             self._needs_plan = True
@@ -196,6 +197,7 @@ class Playback:
             colliding = bool(contacts)
             if colliding:
                 self.stats.collisions_shown += 1
+                self.stats.self_collisions_shown += any(c.other.startswith("self:") for c in contacts)
                 if len(self.stats.contacts) < 20:
                     self.stats.contacts.extend(contacts[: 20 - len(self.stats.contacts)])
         if colliding and self.guard:

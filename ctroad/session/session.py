@@ -27,17 +27,8 @@ from ctroad.planning.segment import SegmentPlan, SegmentRequest, goal_functions
 from ctroad.playback.loop import Playback, ShownFrame
 from ctroad.scene.model import Scene
 from ctroad.session.summary import RunTally, summarize
-from ctroad.session.world import World
+from ctroad.session.world import World, initial_configuration
 from ctroad.units import NS
-
-
-def initial_configuration(skeleton: Skeleton, scene: Scene, goals: dict[str, GoalFunction]) -> np.ndarray:
-    """(D,) standing at the start pose, arms at the swing's phase 0, waist upright."""
-    q = np.zeros(len(skeleton.dof_index))
-    q[skeleton.group_slice("root")] = scene.start
-    for group, goal in goals.items():
-        q[skeleton.group_slice(group)] = goal.sample(np.zeros(1), np.zeros(1))[0]
-    return q
 
 
 def departure(skeleton: Skeleton, goals: dict[str, GoalFunction], frame: ShownFrame) -> float:

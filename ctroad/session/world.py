@@ -11,11 +11,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numpy as np
+
 from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
+from ctroad.datafile import DataFileError
 from ctroad.motion.clips import Clip, load_clips
+from ctroad.motion.goal import GoalFunction
 from ctroad.params import Params
+from ctroad.planning.segment import goal_functions
 from ctroad.scene.model import Scene, load_scene
+
+
+def initial_configuration(skeleton: Skeleton, scene: Scene, goals: dict[str, GoalFunction]) -> np.ndarray:
+    """(D,) standing at the start pose, arms at the swing's phase 0, waist upright."""
+    q = np.zeros(len(skeleton.dof_index))
+    q[skeleton.group_slice("root")] = scene.start
+    for group, goal in goals.items():
+        q[skeleton.group_slice(group)] = goal.sample(np.zeros(1), np.zeros(1))[0]
+    return q
 
 
 @dataclass
@@ -33,11 +47,28 @@ class World:
         any form :meth:`Params.parse` reads.
 
         Raises:
-            DataFileError: a bad scene or skeleton file.
+            DataFileError: a bad scene or skeleton file, or a scene whose start pose
+                puts the avatar in an obstacle.
             ParamsError: a bad parameter override.
         """
         if not isinstance(params, Params):
             params = Params().with_overrides(params)
         skeleton = skeleton or load_skeleton()
         sc = scene if isinstance(scene, Scene) else load_scene(scene)
-        return cls(skeleton, sc, params, CollisionChecker(skeleton, sc), load_clips())
+        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), load_clips())
+        world.check_start()
+        return world
+
+    def check_start(self) -> None:
+        """The avatar standing at the scene's start pose touches nothing: otherwise the
+        first frame would show it inside an obstacle and no plan could leave it."""
+        q = initial_configuration(self.skeleton, self.scene, goal_functions(self.skeleton, self.clips))
+        checks = self.checker.guard_checks
+        contacts = self.checker.contacts(q)
+        self.checker.guard_checks = checks     # not a frame shown
+        if contacts:
+            c = contacts[0]
+            raise DataFileError(self.scene.source or self.scene.name, "start",
+                                f"expected a pose where the avatar touches nothing; at x={self.scene.start[0]:g}, "
+                                f"z={self.scene.start[1]:g} its {c.shape} is {-c.distance * 1e3:.0f} mm inside "
+                                f"{c.other}")

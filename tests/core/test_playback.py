@@ -118,3 +118,46 @@ def test_the_queue_running_dry_is_flow_c():
     pb.on_plan(plan_for(pb.want_plan(0)), 0)
     frame = pb.show(4 * T)
     assert pb.stats.starvations == 1 and frame.flow == Flow.RESET
+
+
+def prefix_for(req, k):
+    """A successful anytime answer with only the first k key frames, the arms moving."""
+    plan = plan_for(req)
+    frames = {g: f[:k].copy() for g, f in plan.frames.items()}
+    frames["hl"][:, 0] = np.linspace(0.05, 0.05 * k, k)
+    return SegmentPlan(req.segment_id, True, frames, plan.distances[:k + 1], partial=True)
+
+
+def test_an_anytime_prefix_is_committed_and_the_rest_asked_for_at_once():
+    """A prefix fills part of the queue; the next request starts at its last frame, at
+    once, and what is shown never jumps between the two answers."""
+    pb = make_playback()
+    pb.command(0, Command(1.0))
+    req = pb.want_plan(0)
+    assert pb.on_plan(prefix_for(req, 1), 0)
+    assert pb.queue.pending(0) == 1 and pb.stats.prefixes == 1
+    nxt = pb.want_plan(0)                       # due now, not after two frames are consumed
+    assert nxt is not None and nxt.times_s[0] == pytest.approx(T / 1e9)
+    np.testing.assert_allclose(nxt.start, pb.queue.tail.q)
+    assert pb.on_plan(plan_for(nxt), 0)
+    assert pb.queue.pending(0) == 3
+    shown = np.array([pb.show(t).q for t in range(0, 3 * T, T // 20)])
+    steps = np.abs(np.diff(shown[:, SK.group_slice("hl")], axis=0)).max()
+    assert steps <= 0.05 / 20 + 1e-9            # the prefix's slope, nothing more: no jump
+    assert pb.stats.starvations == 0 and pb.flow == Flow.PLAY
+
+
+def test_a_prefix_no_longer_than_the_lookahead_is_a_failure():
+    """Committing frames without the look-ahead's free way after them could walk into the
+    dead end the look-ahead is there to see."""
+    scene = scene_of([])
+    pb = Playback(SK, CollisionChecker(SK, scene), Params(), 3, start=np.zeros(D), lane=Lane(np.zeros(2), 0.0),
+                  lookahead_frames=2)
+    pb.command(0, Command(1.0))
+    req = pb.want_plan(0)
+    assert len(req.times_s) - 1 == 3 + 2
+    assert not pb.on_plan(prefix_for(req, 2), 0)
+    assert pb.queue.pending(0) == 0 and pb.stats.failures == 1
+    req = pb.want_plan(T)
+    assert pb.on_plan(prefix_for(req, 4), T)     # 4 answered, 2 of them committed
+    assert pb.queue.pending(T) == 2

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -48,3 +49,15 @@ def test_bad_inputs_exit_2_with_a_clear_message(tmp_path):
     assert p.returncode == 2 and "known planners" in p.stderr
     p = ctroad("run", "A", "--param", "walk_speed=fast", check=False)
     assert p.returncode == 2 and "walk_speed" in p.stderr
+
+
+def test_a_start_pose_inside_an_obstacle_is_refused_before_anything_runs(tmp_path):
+    """The first frame would show the avatar inside the box, and nothing could leave it."""
+    bad = tmp_path / "s.yaml"
+    bad.write_text("name: X\nstart: {x: 0, z: 0}\nfinish_distance: 3\nobstacles:\n"
+                   "  - {name: post, type: box, center: [0.2, 1.0, 0.0], size: [0.1, 2.0, 0.1]}\n")
+    p = ctroad("run", str(bad), check=False)
+    assert p.returncode == 2 and str(bad) in p.stderr and "start" in p.stderr and "post" in p.stderr
+    launch = Path(__file__).resolve().parents[2] / "launch" / "scene.yaml"
+    p = ctroad("launch", str(launch), f"scene:={bad}", "--check", check=False)
+    assert p.returncode == 2 and str(bad) in p.stderr and "start" in p.stderr

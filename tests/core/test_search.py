@@ -94,3 +94,11 @@ def test_a_call_that_exhausts_its_budget_is_a_counted_failure():
 def test_unknown_planner_lists_the_known_ones():
     with pytest.raises(registry.UnknownPlannerError, match="known planners: canned, ctroadmap, ctroadmap-paper"):
         registry.create("rrt")
+
+
+@pytest.mark.parametrize("scene,queue,seed", [("A", 3, 2), ("B", 3, 0)])
+def test_no_arm_is_shown_inside_the_pelvis(scene, queue, seed):
+    """Cells where a planner blind to the pelvis showed a forearm inside it (30 and 15
+    frames, refused by the guard): the pelvis is planned around, so nothing is shown."""
+    s = run_pass_test(scene, queue, seed, "ctroadmap", skeleton=SKELETON).summary
+    assert s["passed"] and s["self_collisions_shown"] == 0 and s["collisions_shown"] == 0

@@ -11,7 +11,7 @@ import imageio.v3 as iio
 import numpy as np
 
 from ctroad.sim.runner import run_pass_test
-from runtime.support import pid_alive, wait_until
+from runtime.support import cmdline, pid_alive, wait_until
 
 
 def summary(folder):
@@ -137,6 +137,6 @@ def test_kill_9_of_the_launcher_leaves_no_runtime_folder_and_no_partial_video(la
     time.sleep(4.0)
     pids = lg.all_pids()
     os.kill(lg.pid, signal.SIGKILL)
-    assert wait_until(lambda: not any(pid_alive(p) for p in pids), 20), [p for p in pids if pid_alive(p)]
+    assert wait_until(lambda: not any(pid_alive(p) for p in pids), 20), [cmdline(p) for p in pids if pid_alive(p)]
     assert not run_dir.exists()
     assert not (out / "video.mp4").exists() and not list(out.glob(".video.part-*"))

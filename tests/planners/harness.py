@@ -43,7 +43,11 @@ class _Capture:
 def build(name: str) -> LocalProblem:
     """A fresh problem (own checker, graph and seeded generator) for `name`."""
     scene_name, group, z0, n = PROBLEMS[name]
-    scene: Scene = scene_of([]) if scene_name is None else load_scene(scene_name)
+    return build_in(scene_of([]) if scene_name is None else load_scene(scene_name), group, z0, n)
+
+
+def build_in(scene: Scene, group: str, z0: float, n: int) -> LocalProblem:
+    """The problem of `group` over n key frames from z0 (m) in any scene."""
     checker = CollisionChecker(SKELETON, scene)
     cap = _Capture()
     gp = GroupPlanner(group, checker, PARAMS, cap, seed=0)
@@ -60,12 +64,14 @@ def build(name: str) -> LocalProblem:
 def violations(p: LocalProblem, result: PlanResult, samples: int = 8, *, motions: bool = True) -> list[str]:
     """What is wrong with a successful answer (empty when nothing): shape, joint limits,
     the speed limit (consecutive key frames closer than r), a key frame within the
-    margin, and with `motions`: a motion that SegmentContext.motion_free refuses, or a
+    margin (for an anytime prefix, over its key frames), and with `motions`: a motion that SegmentContext.motion_free refuses, or a
     contact found by CollisionChecker.contacts at `samples` instants of each motion."""
     out = []
     frames = np.asarray(result.keyframes, float)
-    if frames.shape != (p.n, p.start.size):
-        return [f"key frames of shape {frames.shape}, expected {(p.n, p.start.size)}"]
+    # an anytime answer is a prefix: key frames 1..m, m >= 1, each checked like a whole one's
+    m = len(frames) if result.partial and frames.ndim == 2 and 1 <= len(frames) < p.n else p.n
+    if frames.shape != (m, p.start.size):
+        return [f"key frames of shape {frames.shape}, expected {(m, p.start.size)}"]
     path = np.vstack([p.start, frames])
     if np.any(frames < p.lower - 1e-9) or np.any(frames > p.upper + 1e-9):
         out.append("outside the joint limits")
@@ -73,8 +79,8 @@ def violations(p: LocalProblem, result: PlanResult, samples: int = 8, *, motions
     if np.any(steps >= p.graph.r):
         out.append(f"speed limit: step {steps.max():.3f} >= r {p.graph.r}")
     ctx = p.context
-    clear = [tuple(float(v[0]) for v in ctx.clearance(d, path[d][None, :])) for d in range(p.n + 1)]
-    for d in range(1, p.n + 1):
+    clear = [tuple(float(v[0]) for v in ctx.clearance(d, path[d][None, :])) for d in range(m + 1)]
+    for d in range(1, m + 1):
         if min(clear[d]) <= p.margin:
             out.append(f"key frame {d} within the margin: {clear[d]}")
         if motions and not ctx.motion_free(d, path[d - 1], path[d], clear[d - 1], clear[d], 8):
@@ -84,7 +90,7 @@ def violations(p: LocalProblem, result: PlanResult, samples: int = 8, *, motions
     checker = ctx.checker
     own_shapes = set(checker.kin.group_shape_names(p.group))
     sl = checker.skeleton.group_slice(p.group)
-    for d in range(1, p.n + 1):
+    for d in range(1, m + 1):
         for f in np.linspace(0.0, 1.0, samples + 1)[1:]:
             q = (1 - f) * ctx.parents[d - 1] + f * ctx.parents[d]
             q[sl] = (1 - f) * path[d - 1] + f * path[d]

@@ -4,12 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from ctroad.planning import registry
-from ctroad.planning.base import PlanResult
+from ctroad.planning.base import Budget, PlanResult
 from ctroad.sim.runner import run_pass_test
 
-from .harness import PARAMS, PROBLEMS, build, violations
+from tests.core.fields import obstacle_fields
+
+from .harness import PARAMS, PROBLEMS, build, build_in, violations
 
 PLANNERS = registry.usable()
 
@@ -86,3 +90,45 @@ def test_planner_by_name_in_a_pass_test(name):
         assert s["collisions_shown"] == 0 or keyframes_only(planner)
     else:
         assert s["collisions_shown"] > 0  # scene A's obstacles meet the canned swing
+
+
+ANYTIME = [n for n in PLANNERS if registry.create(n).specs.anytime]
+OBSTRUCTED = ["table-left-hand", "post-right-hand", "beam-waist"]
+
+
+@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(name=st.sampled_from(ANYTIME), problem=st.sampled_from(OBSTRUCTED), checks=st.integers(1, 400))
+def test_an_anytime_answer_at_any_budget_is_a_free_prefix_or_the_whole(name, problem, checks):
+    """Whatever the budget, an answer cut short is a collision-free, speed-limited prefix
+    (key frames 1..m, m < n), checked like a whole answer: playback may commit it."""
+    p = build(problem)
+    result = registry.create(name).solve(p, Budget(checks))
+    if not result.success:
+        assert result.keyframes is None and not result.partial
+        return
+    frames = np.asarray(result.keyframes)
+    assert (1 <= len(frames) < p.n) if result.partial else len(frames) == p.n
+    assert violations(p, result) == []
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scene=obstacle_fields(), group=st.sampled_from(["waist", "hl", "hr"]), z0=st.floats(0.0, 3.0),
+       checks=st.integers(1, 300))
+def test_an_anytime_answer_in_a_random_scene_is_a_free_prefix_or_the_whole(scene, group, z0, checks):
+    p = build_in(scene, group, z0, 6)
+    result = registry.create("ctroadmap").solve(p, Budget(checks))
+    if result.success:
+        assert (1 <= len(result.keyframes) < p.n) if result.partial else len(result.keyframes) == p.n
+        assert violations(p, result) == []
+    else:
+        assert result.keyframes is None
+
+
+@pytest.mark.parametrize("name", ANYTIME)
+def test_a_small_budget_gets_a_prefix_and_a_larger_one_the_whole(name):
+    p = build("post-right-hand")
+    cut = registry.create(name).solve(p, Budget(80))
+    assert cut.success and cut.partial and 1 <= len(cut.keyframes) < p.n
+    whole = registry.create(name).solve(build("post-right-hand"), Budget(PARAMS.check_budget))
+    assert whole.success and not whole.partial
+    assert violations(p, cut) == []

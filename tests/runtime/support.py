@@ -16,6 +16,15 @@ CTROAD = [sys.executable, "-c", "import sys; from ctroad.cli import main; sys.ex
 _STARTED_RE = re.compile(r"\[launch\] (?:started|respawned) (\w+) \(pid (\d+)\)")
 
 
+def cmdline(pid: int) -> str:
+    """A process's command line with its state, for a failure message ("" once it ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        return f"{pid} [{state}] " + Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode()[:200]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return ""
+
+
 def pid_alive(pid: int) -> bool:
     """True if `pid` runs (a zombie, dead but not reaped, counts as ended)."""
     try:

@@ -1,0 +1,101 @@
+"""The batched clearance path against the exact one it replaced, on random
+configurations: it never claims more room than there is, it is exact near contact,
+and its verdicts (free beyond the margin, in collision) are the exact ones."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ctroad.collision.exact import ExactClearance
+from ctroad.params import Params
+from ctroad.planning.context import SegmentContext, lipschitz
+from ctroad.session import World
+
+from .fields import box, scene_of
+
+MARGIN = Params().margin_m
+N = 400
+FIELD = scene_of([box("post", [0.3, 0.9, 1.0], [0.08, 1.8, 0.08]), box("slab", [-0.4, 0.7, 2.0], [0.4, 0.3, 0.6], 0.4),
+                  box("beam", [0.0, 1.85, 3.0], [2.0, 0.3, 0.1])])
+
+
+def random_configs(world: World, group: str, rng: np.random.Generator):
+    """(values (N, dof), full configurations (N, D)) along the path; an arm's waist random."""
+    sk = world.skeleton
+    lo, hi = sk.group_limits(group)
+    q = np.zeros((N, len(sk.dof_index)))
+    q[:, sk.group_slice(group)] = rng.uniform(lo, hi, (N, len(lo)))
+    q[:, sk.dof_index["z"]] = rng.uniform(0.0, world.scene.finish_distance, N)
+    q[:, sk.dof_index["x"]] = rng.uniform(-0.1, 0.1, N)
+    q[:, sk.dof_index["yaw"]] = rng.uniform(-0.3, 0.3, N)
+    if group != "waist":
+        wl, wh = sk.group_limits("waist")
+        q[:, sk.group_slice("waist")] = rng.uniform(wl, wh, (N, len(wl)))
+    return q[:, sk.group_slice(group)], q
+
+
+def agree(fast: np.ndarray, ref: np.ndarray, exact_below: float) -> None:
+    """(Where both say "collides", how deep is not compared: the two estimate depth
+    differently.)"""
+    free = ref > 0
+    assert np.all(fast[free] <= ref[free] + 1e-7), \
+        f"claims {np.max(fast[free] - ref[free]) * 1e3:.2f} mm more room than there is"
+    near = free & (ref < exact_below)
+    np.testing.assert_allclose(fast[near], ref[near], atol=1e-7)
+    np.testing.assert_array_equal(fast > MARGIN, ref > MARGIN)
+    np.testing.assert_array_equal(fast <= 0, ref <= 0)
+
+
+@pytest.mark.parametrize("scene", ["A", "B", "C", "D", FIELD], ids=["A", "B", "C", "D", "field"])
+@pytest.mark.parametrize("group", ["waist", "hl", "hr"])
+def test_batched_clearance_against_the_scene_agrees_with_the_exact_one(scene, group):
+    world = World.build(scene)
+    checker = world.checker
+    values, q = random_configs(world, group, np.random.default_rng(7))
+    shapes = checker.group_world(group, values, checker.kin.group_base(group, q))
+    ref = ExactClearance(checker).env(group, shapes)
+    assert (ref <= 0).any() and (ref > MARGIN).any()        # the sample has both kinds
+    agree(checker.env_clearance(group, shapes), ref, checker.exact_below)
+
+
+@pytest.mark.parametrize("group", ["hl", "hr"])
+def test_an_arms_clearance_from_its_own_body_agrees_with_the_exact_one(group):
+    world = World.build("A")
+    checker = world.checker
+    values, q = random_configs(world, group, np.random.default_rng(3))
+    exact = ExactClearance(checker)
+    agree(checker.self_clearance(group, values), exact.self_(group, checker.group_world(group, values)),
+          checker.exact_below)
+    # the pelvis, in the root joint's frame, where the waist moves the arm too
+    waist = world.skeleton.group_slice("waist")
+    frame = np.zeros_like(q)
+    frame[:, waist] = q[:, waist]
+    kin = checker.kin
+    shapes_root = checker.group_world(group, values, np.linalg.inv(kin.group_base("waist", frame))
+                                      @ kin.group_base(group, frame))
+    ref = exact.root(group, shapes_root)
+    assert (ref <= 0).any()
+    agree(checker.root_frame_clearance(group, shapes_root), ref, checker.exact_below)
+
+
+def test_the_planner_sees_an_arm_the_waist_turns_into_the_pelvis_and_so_does_the_guard():
+    """The left arm hanging straight down while the waist twists from 0.2 to 1.0 rad:
+    clear of the pelvis at both key frames, inside it half way. The planner's motion
+    check refuses that motion (the pelvis does not twist with the waist) and the guard
+    reports the pair; the arm raised a little sideways makes the same motion free."""
+    world = World.build(scene_of([]))
+    sk, checker = world.skeleton, world.checker
+    parents = np.zeros((2, len(sk.dof_index)))
+    parents[:, sk.dof_index["twist"]] = [0.2, 1.0]
+    lip = lipschitz(sk, "hl")
+    ctx = SegmentContext(checker, "hl", parents, lipschitz_env=lip, lipschitz_self=lip)
+    for abduct, free in ((0.0, False), (0.2, True)):
+        arm = np.array([0.0, abduct, 0.0, 0.0])
+        ends = [ctx.clearance(d, arm[None]) for d in (0, 1)]
+        assert all(own[0] > 0 for _, own in ends)
+        ca, cb = ((float(env[0]), float(own[0])) for env, own in ends)
+        assert ctx.motion_free(1, arm, arm, ca, cb, 8) is free
+        assert bool(ctx.clearance_at(0.5, arm[None])[1][0] > 0) is free
+    q = parents[0] * 0
+    q[sk.dof_index["twist"]] = 0.6
+    assert any(c.shape == "l_forearm" and c.other == "self:pelvis" for c in checker.contacts(q))
