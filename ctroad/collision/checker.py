@@ -22,15 +22,18 @@ import numpy as np
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision.batched import Body, Bounds, Obstacles, bounds
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Scene
 
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
-# their relative pose depends on the arm's own DOFs only; and against the pelvis, in
-# the root's frame, where they move by the waist's DOFs and their own. The legs are
-# animated, not planned, and have no collision shapes; the stride box is a swept
-# volume for the global planner, not a body part.
+# their relative pose depends on the arm's own DOFs only; and, in the root's frame
+# (where they move by the waist's DOFs and their own), against the pelvis and the
+# boxes that hold the legs at every phase of the walk (:func:`leg_sweep`). The legs
+# are animated, not planned, and are no collision shapes of their own; the playback
+# guard checks them as drawn (:func:`leg_segments`). The stride box is the global
+# planner's swept volume for the obstacles, not a body part.
 SELF_TARGET_GROUPS = ("waist",)
 ROOT_TARGETS = ("pelvis",)
 NOT_A_BODY_PART = frozenset({"stride"})
@@ -98,10 +101,14 @@ class CollisionChecker:
         self._self_targets = self._waist_frame_shapes()
         self._self_pairs = {g: self._pairs_for(g) for g in skeleton.groups}
         self._self_obstacles = {g: self._self_obstacles_for(g) for g in skeleton.groups}
+        # The arms' targets in the root's frame: the pelvis, and the boxes that hold the legs.
+        self.root_shapes = {t: skeleton.shapes[t] for t in ROOT_TARGETS if t in skeleton.shapes}
+        self.root_shapes.update((box.name, box) for box in leg_sweep(skeleton))
+        self._geom.update((name, shape_geometry(box)) for name, box in self.root_shapes.items())
+        self._root_targets = {t: shape.local for t, shape in self.root_shapes.items()}
         self._root_pairs = {g: self._root_pairs_for(g) for g in skeleton.groups}
-        self._root_targets = {t: skeleton.shapes[t].local for t in ROOT_TARGETS if t in skeleton.shapes}
         names = sorted(self._root_targets)
-        self.root_obstacles = Obstacles.of_shapes([skeleton.shapes[t] for t in names],
+        self.root_obstacles = Obstacles.of_shapes([self.root_shapes[t] for t in names],
                                                   [self._root_targets[t] for t in names])
         self._root_mask = {}
         for g in skeleton.groups:
@@ -109,6 +116,9 @@ class CollisionChecker:
             for j, t in self._root_pairs[g]:
                 mask[j, names.index(t)] = True
             self._root_mask[g] = mask
+        self._legs = leg_segments(skeleton)
+        self._legs_geom = {leg.name: shape_geometry(leg) for leg in self._legs}
+        self._leg_joints = frozenset(leg.joint for leg in self._legs)
         body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
         self._whole = Body.whole(skeleton, body_shapes)
         root_names = tuple(self._group_shapes["root"]) + ("torso",)
@@ -134,8 +144,8 @@ class CollisionChecker:
         root's frame."""
         if group not in ("hl", "hr"):
             return []
-        return [(i, t) for i, s in enumerate(self._group_shapes[group]) for t in ROOT_TARGETS
-                if t in self.skeleton.shapes and frozenset((s, t)) not in self.skeleton.self_exclude]
+        return [(i, t) for i, s in enumerate(self._group_shapes[group]) for t in self.root_shapes
+                if frozenset((s, t)) not in self.skeleton.self_exclude]
 
     def has_root_pairs(self, group: str) -> bool:
         return bool(self._root_pairs.get(group))
@@ -271,7 +281,8 @@ class CollisionChecker:
 
     def root_frame_clearance(self, group: str, shapes_root: np.ndarray, *, units: bool = False
                              ) -> np.ndarray | Units:
-        """Clearances (m) of N arm configurations from the pelvis, from the arm's shapes
+        """Clearances (m) of N arm configurations from the pelvis and the boxes that hold
+        the legs (:attr:`root_shapes`), from the arm's shapes
         in the root joint's frame (N, S, 4, 4) (they move there by the waist's DOFs and
         the arm's own); with `units`, the Units for the motion check. Counts N self
         checks."""
@@ -332,17 +343,28 @@ class CollisionChecker:
                 if d <= margin:
                     found.append(Contact(names[s], self.scene.obstacles[k].name, float(d)))
         index = {n: i for i, n in enumerate(names)}
+        # The arms against the legs as drawn at this frame's phase of the walk.
+        legs = []
+        if self._legs:
+            joints = self.kin.world(q, self._leg_joints)
+            legs = [(leg.name, joints[leg.joint][0] @ leg.local, self._legs_geom[leg.name], leg.bound_radius)
+                    for leg in self._legs]
         for group in LOCAL_GROUPS:
             own = self._group_shapes[group]
-            for j, other in self._self_pairs[group] + self._root_pairs[group]:
-                a, b = world[0, index[own[j]]], world[0, index[other]]
-                gap = np.linalg.norm(a[:3, 3] - b[:3, 3]) - self._bound(own[j]) - self._bound(other)
+            others = [(j, other, world[0, index[other]], self._geom[other], self._bound(other))
+                      for j, other in self._self_pairs[group] + self._root_pairs[group]
+                      if other in index]
+            if self._root_pairs[group]:
+                others += [(j, *leg) for j in range(len(own)) for leg in legs]
+            for j, other, b, geom, radius in others:
+                a = world[0, index[own[j]]]
+                gap = np.linalg.norm(a[:3, 3] - b[:3, 3]) - self._bound(own[j]) - radius
                 if gap > margin:
                     continue
                 transform(a, ta)
                 transform(b, tb)
                 res.clear()
-                d = coal.distance(self._geom[own[j]], ta, self._geom[other], tb, req, res)
+                d = coal.distance(self._geom[own[j]], ta, geom, tb, req, res)
                 if d <= margin:
                     found.append(Contact(own[j], f"self:{other}", float(d)))
         return found

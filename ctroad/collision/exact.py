@@ -30,6 +30,7 @@ class ExactClearance:
         self._ob_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._ob_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
         self._geom = {name: shape_geometry(s) for name, s in skeleton.shapes.items()}
+        self._geom.update((name, shape_geometry(s)) for name, s in checker.root_shapes.items())
         self._bound = {name: s.bound_radius for name, s in skeleton.shapes.items()}
         self._req, self._res, self._ta, self._tb = (coal.DistanceRequest(), coal.DistanceResult(), coal.Transform3s(),
                                                     coal.Transform3s())
@@ -70,9 +71,9 @@ class ExactClearance:
 
     def root(self, group: str, shapes_root: np.ndarray) -> np.ndarray:
         """(N, S, 4, 4) the arm's shapes in the root joint's frame -> (N,) clearances
-        from the pelvis."""
+        from the pelvis and the boxes that hold the legs (the checker's root pairs)."""
         names = self.checker.kin.group_shape_names(group)
-        shapes = self.checker.skeleton.shapes
+        shapes = self.checker.root_shapes
         out = np.full(shapes_root.shape[0], self.cap)
         res, req, ta, tb = self._res, self._req, self._ta, self._tb
         for i in range(shapes_root.shape[0]):

@@ -11,11 +11,11 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ctroad.avatar.skeleton import Shape, Skeleton, frame_with_z
+from ctroad.avatar.skeleton import Shape, Skeleton
+from ctroad.avatar.walk_cycle import leg_segments
 from ctroad.collision.checker import NOT_A_BODY_PART
 from ctroad.scene.model import Obstacle, Scene
 
-LEG_RADIUS = 0.06  # m; the legs have no collision shapes, they are drawn only
 FOOT_SIZE = np.array([0.10, 0.06, 0.24])  # m (x, y, z) box under each ankle
 
 
@@ -46,23 +46,19 @@ def body_parts(skeleton: Skeleton) -> list[Part]:
     capsule for every leg segment and a box for each foot."""
     parts = [Part(s.name, s.joint, s.local, shape_mesh(s), s.name, s.kind != "box")
              for s in skeleton.shapes.values() if s.name not in NOT_A_BODY_PART]
-    leg_joints = {j for g in skeleton.groups.get("legs", ()) for j, joint in skeleton.joints.items()
-                  if g in joint.dofs}
-    # A leg segment runs from a joint whose DOFs are leg DOFs to each of its children.
-    for child in skeleton.joints.values():
-        if child.parent in leg_joints:
-            length = float(np.linalg.norm(child.offset))
-            local = np.eye(4)
-            local[:3, :3] = frame_with_z(child.offset)
-            local[:3, 3] = child.offset / 2
-            mesh = trimesh.creation.capsule(height=length, radius=LEG_RADIUS, count=[16, 16])
-            parts.append(Part(f"leg:{child.parent}", child.parent, local, mesh, None, True))
-            if child.name not in {j.parent for j in skeleton.joints.values()}:  # an ankle: add a foot
-                foot = np.eye(4)
-                # Sole on the floor when standing (the ankle is 4 cm up), toes forward.
-                foot[:3, 3] = [0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05]
-                parts.append(Part(f"foot:{child.name}", child.name, foot,
-                                  trimesh.creation.box(extents=FOOT_SIZE), None, False))
+    for leg in leg_segments(skeleton):
+        mesh = trimesh.creation.capsule(height=leg.length, radius=leg.radius, count=[16, 16])
+        parts.append(Part(leg.name, leg.joint, leg.local, mesh, None, True))
+    # A foot under each ankle (a leg joint's child that has no children).
+    parents = {j.parent for j in skeleton.joints.values()}
+    legs = {leg.joint for leg in leg_segments(skeleton)}
+    for ankle in skeleton.joints.values():
+        if ankle.parent in legs and ankle.name not in parents:
+            foot = np.eye(4)
+            # Sole on the floor when standing (the ankle is 4 cm up), toes forward.
+            foot[:3, 3] = [0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05]
+            parts.append(Part(f"foot:{ankle.name}", ankle.name, foot,
+                              trimesh.creation.box(extents=FOOT_SIZE), None, False))
     return parts
 
 

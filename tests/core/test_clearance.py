@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from ctroad.avatar.walk_cycle import leg_angles, leg_segments, leg_sweep
 from ctroad.collision.exact import ExactClearance
 from ctroad.params import Params
 from ctroad.planning.context import SegmentContext, lipschitz
@@ -79,23 +80,79 @@ def test_an_arms_clearance_from_its_own_body_agrees_with_the_exact_one(group):
 
 
 def test_the_planner_sees_an_arm_the_waist_turns_into_the_pelvis_and_so_does_the_guard():
-    """The left arm hanging straight down while the waist twists from 0.2 to 1.0 rad:
-    clear of the pelvis at both key frames, inside it half way. The planner's motion
+    """The left arm, its elbow bent a little, while the waist twists from -0.9 to 0 rad:
+    clear of the pelvis at both key frames, inside it on the way. The planner's motion
     check refuses that motion (the pelvis does not twist with the waist) and the guard
     reports the pair; the arm raised a little sideways makes the same motion free."""
     world = World.build(scene_of([]))
     sk, checker = world.skeleton, world.checker
     parents = np.zeros((2, len(sk.dof_index)))
-    parents[:, sk.dof_index["twist"]] = [0.2, 1.0]
+    parents[:, sk.dof_index["twist"]] = [-0.9, 0.0]
     lip = lipschitz(sk, "hl")
     ctx = SegmentContext(checker, "hl", parents, lipschitz_env=lip, lipschitz_self=lip)
     for abduct, free in ((0.0, False), (0.2, True)):
-        arm = np.array([0.0, abduct, 0.0, 0.0])
+        arm = np.array([0.0, abduct, 0.0, 0.5])
         ends = [ctx.clearance(d, arm[None]) for d in (0, 1)]
-        assert all(own[0] > 0 for _, own in ends)
+        assert all(own[0] >= MARGIN for _, own in ends)
         ca, cb = ((float(env[0]), float(own[0])) for env, own in ends)
         assert ctx.motion_free(1, arm, arm, ca, cb, 8) is free
-        assert bool(ctx.clearance_at(0.5, arm[None])[1][0] > 0) is free
+        assert bool(ctx.clearance_at(2 / 3, arm[None])[1][0] > 0) is free
     q = parents[0] * 0
-    q[sk.dof_index["twist"]] = 0.6
+    q[sk.dof_index["twist"]] = -0.3
+    q[sk.dof_index["l_elbow_flex"]] = 0.5
     assert any(c.shape == "l_forearm" and c.other == "self:pelvis" for c in checker.contacts(q))
+
+
+def test_an_arm_the_guard_finds_in_a_drawn_leg_is_one_the_planner_refuses():
+    """The legs are animated, so the planners keep the arms off the volume they sweep
+    (the pelvis and the stride box), and the guard checks the legs as drawn. That is
+    safe only if every arm pose the guard finds inside a leg, at any phase of the walk,
+    is one the planner's root-frame clearance calls a collision."""
+    world = World.build(scene_of([]))
+    sk, checker, kin = world.skeleton, world.checker, world.checker.kin
+    rng = np.random.default_rng(0)
+    n = 3000
+    q = np.zeros((n, len(sk.dof_index)))
+    for group in ("waist", "hl", "hr"):
+        lo, hi = sk.group_limits(group)
+        q[:, sk.group_slice(group)] = rng.uniform(lo, hi, (n, len(lo)))
+    q[:, sk.group_slice("legs")] = leg_angles(sk, rng.uniform(0.0, sk.walk_cycle["stride_length"], n))
+    in_a_leg = 0
+    for i in range(n):
+        for c in checker.contacts(q[i]):
+            if not c.other.startswith("self:leg:"):
+                continue
+            in_a_leg += 1
+            group = "hl" if c.shape.startswith("l_") else "hr"
+            frame = np.zeros((1, q.shape[1]))
+            frame[:, sk.group_slice("waist")] = q[i, sk.group_slice("waist")]
+            base = np.linalg.inv(kin.group_base("waist", frame)) @ kin.group_base(group, frame)
+            shapes_root = checker.group_world(group, q[i:i + 1, sk.group_slice(group)], base)
+            assert checker.root_frame_clearance(group, shapes_root)[0] <= 0, (c, q[i])
+    assert in_a_leg >= 5        # the sample reaches the legs
+
+
+def test_the_boxes_the_arms_are_planned_against_hold_the_legs_at_every_phase():
+    """Points on the drawn legs' surfaces at random phases (not the ones the boxes were
+    fitted to), in the root joint's frame, each inside one of the boxes."""
+    world = World.build(scene_of([]))
+    sk, kin = world.skeleton, world.checker.kin
+    boxes = leg_sweep(sk)
+    centre = np.array([b.local[:3, 3] for b in boxes])
+    half = np.array([b.size / 2 for b in boxes])
+    rng = np.random.default_rng(1)
+    n = 400
+    q = np.zeros((n, len(sk.dof_index)))
+    q[:, sk.group_slice("legs")] = leg_angles(sk, rng.uniform(0.0, sk.walk_cycle["stride_length"], n))
+    world = kin.world(q)
+    to_root = np.linalg.inv(world["humanoid_root"])
+    for leg in leg_segments(sk):
+        frames = to_root @ world[leg.joint] @ leg.local
+        u = rng.normal(size=(n, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        t = rng.uniform(-0.5, 0.5, n)[:, None]
+        points = frames[:, :3, 3] + t * leg.length * frames[:, :3, 2] + leg.radius * u
+        inside = (np.abs(points[:, None, :] - centre[None]) <= half[None] + 1e-9).all(axis=2).any(axis=1)
+        assert inside.all(), points[~inside][:3]
+    # sideways as tight as the legs: an arm hanging straight keeps its centimetre
+    assert np.isclose(half[:, 0].max(), 0.09 + 0.06)
