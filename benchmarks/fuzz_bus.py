@@ -46,6 +46,8 @@ from pathlib import Path
 
 import zmq
 
+from procs import rss_kib   # benchmarks/ is on the path when run as a script
+
 REPO = Path(__file__).resolve().parents[1]
 HEADER = struct.Struct("<QqBB")
 CHEAP = {"/cmd", "/avatar/state", "/scene", "/plan/latency"}
@@ -65,16 +67,6 @@ def parse(data: bytes) -> tuple[str, bytes, int, bytes] | None:
     seq, _, _, n = HEADER.unpack_from(data, b + 1)
     start = b + 1 + HEADER.size
     return data[:a].decode(errors="replace"), data[start:start + n], seq, data[start + n:]
-
-
-def rss_kib(pid: int) -> int | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
 
 
 class Graph:

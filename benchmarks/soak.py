@@ -33,18 +33,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from procs import rss_kib   # benchmarks/ is on the path when run as a script
+
 REPO = Path(__file__).resolve().parents[1]
 STARTED = re.compile(r"\[launch\] (?:started|respawned) (\w+) \(pid (\d+)\)")
-
-
-def rss_kib(pid: int) -> int | None:
-    try:
-        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1])
-    except OSError:
-        return None
-    return None
 
 
 def main() -> int:
