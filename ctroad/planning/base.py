@@ -108,7 +108,9 @@ class PlanStats:
     added: int = 0             # vertices added by random expansion (Enhance)
     elapsed_s: float = 0.0
     budget_exhausted: bool = False
-    reached: int = 0           # the deepest key frame a path reached (n on success)
+    # where a failed search got stuck: the deepest key frame a path reached, or for paths
+    # of full depth whose motions collide, the deepest it was free up to (n on success)
+    reached: int = 0
 
     def to_dict(self) -> dict:
         return dict(expanded=self.expanded, checks=self.checks, added=self.added,

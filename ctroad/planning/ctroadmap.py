@@ -176,6 +176,9 @@ class _Search:
             self._extra[self.start] = np.asarray(p.start, dtype=float)
         self.path: list[Step | None] = [None] * (p.n + 1)
         self.best: list[Step] = []   # the deepest path reached, for an anytime answer
+        # The deepest key frame a path of full depth was free up to, its motions checked:
+        # where the group got stuck when every such path had a colliding motion.
+        self.certified = 0
         self.stack: list[Candidate] = []
         self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
@@ -237,7 +240,11 @@ class _Search:
     def run(self) -> PlanResult:
         t0 = time.perf_counter()
         result = self._run()
-        self.stats.reached = self.p.n if result.success and not result.partial else max(len(self.best) - 1, 0)
+        if result.success and not result.partial:
+            self.stats.reached = self.p.n
+        else:
+            deepest = max(len(self.best) - 1, 0)
+            self.stats.reached = self.certified if deepest == self.p.n else deepest
         self.stats.checks = self.used()
         self.stats.elapsed_s = time.perf_counter() - t0
         result.stats = self.stats
@@ -314,6 +321,7 @@ class _Search:
                 bad = self._first_bad_edge(self.path) if opts.motion_check else None
                 if bad is None:
                     return PlanResult(True, np.array([step.q for step in self.path[1:]]))
+                self.certified = max(self.certified, bad - 1)
                 self._drop_below(bad)
                 continue
             self._expand(v, d)

@@ -102,3 +102,13 @@ def test_no_arm_is_shown_inside_the_pelvis(scene, queue, seed):
     frames, refused by the guard): the pelvis is planned around, so nothing is shown."""
     s = run_pass_test(scene, queue, seed, "ctroadmap", skeleton=SKELETON).summary
     assert s["passed"] and s["self_collisions_shown"] == 0 and s["collisions_shown"] == 0
+
+
+def test_an_arm_whose_every_path_has_a_colliding_motion_tells_the_waist_where():
+    """D,6 seed 1: the left arm's paths reach the last key frame, but each has a motion
+    into the tilted table; reporting the last key frame as where it got stuck made the
+    waist's re-plans forbid frames that did not matter, and the avatar got stuck once.
+    Reporting the deepest frame a path was free up to, motions checked, lets the waist
+    move out of the way: it passes straight."""
+    s = run_pass_test("D", 6, 1, "ctroadmap", skeleton=SKELETON).summary
+    assert s["passed"] and s["straight"] and s["collisions_shown"] == 0
