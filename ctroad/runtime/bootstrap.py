@@ -7,7 +7,8 @@ arms two guards, then runs the module as ``__main__`` (or calls the function):
    thread that started us dies, even by SIGKILL (Linux only; done via ctypes).
 2. A watchdog thread: if our parent pid changes (re-parented: the launcher is gone),
    SIGTERM ourselves, and if still alive after a grace period, exit hard. This covers
-   the race where the launcher died before step 1, and non-Linux systems. Nobody
+   the race where the launcher died before step 1, and non-Linux systems (and, should
+   even that thread be blocked, an alarm ends the process a little later). Nobody
    waits for this node any more, so an abort is requested at once (a video being
    written on the way out is given up) and files written under a temporary name are
    removed before the hard exit (:mod:`ctroad.runtime.abort`).
@@ -43,6 +44,10 @@ def arm_parent_death(expected_ppid: int) -> None:
     def watch() -> None:
         while os.getppid() == expected_ppid:
             time.sleep(WATCH_PERIOD_S)
+        # The backstop that needs neither the GIL nor any lock: SIGALRM's default action
+        # ends the process. A node seen alive 20 s after its launcher's kill -9 (rarely,
+        # under load) was blocked where this thread could not reach its own hard exit.
+        signal.alarm(int(GRACE_S) + 3)
         abort.request("the launcher is gone")
         os.kill(os.getpid(), signal.SIGTERM)
         try:
