@@ -46,14 +46,15 @@ def body_parts(skeleton: Skeleton) -> list[Part]:
     capsule for every leg segment and a box for each foot."""
     parts = [Part(s.name, s.joint, s.local, shape_mesh(s), s.name, s.kind != "box")
              for s in skeleton.shapes.values() if s.name not in NOT_A_BODY_PART]
-    for leg in leg_segments(skeleton):
+    legs = leg_segments(skeleton)
+    for leg in legs:
         mesh = trimesh.creation.capsule(height=leg.length, radius=leg.radius, count=[16, 16])
         parts.append(Part(leg.name, leg.joint, leg.local, mesh, None, True))
     # A foot under each ankle (a leg joint's child that has no children).
     parents = {j.parent for j in skeleton.joints.values()}
-    legs = {leg.joint for leg in leg_segments(skeleton)}
+    leg_joints = {leg.joint for leg in legs}
     for ankle in skeleton.joints.values():
-        if ankle.parent in legs and ankle.name not in parents:
+        if ankle.parent in leg_joints and ankle.name not in parents:
             foot = np.eye(4)
             # Sole on the floor when standing (the ankle is 4 cm up), toes forward.
             foot[:3, 3] = [0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05]
