@@ -221,7 +221,9 @@ def main() -> int:
     ap.add_argument("--forged", type=int, default=10_000, help="forged-sender frames per subscribed topic")
     ap.add_argument("--rate", type=float, default=5000.0, help="frames per second")
     ap.add_argument("--live-fps", type=float, default=0.0, help="the renderer's live rate (0: off)")
-    ap.add_argument("--settle-s", type=float, default=5.0, help="wait this long after the fuzz before measuring")
+    ap.add_argument("--settle-s", type=float, default=60.0,
+                    help="after the fuzz, sample RSS each second for at most this long, until every node is "
+                         "back within 10 %% of its start")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="bench_out/fuzz")
     a = ap.parse_args()
@@ -299,8 +301,14 @@ def main() -> int:
             print(f"{name:>8}: {n} frames in {wall:.1f} s ({n / max(wall, 1e-9):.0f}/s)"
                   + (f" on {len(forge_topics)} topics, in the names of real senders" if name == "forged" else ""))
         print(f"send queue full (frames not sent): {c.full}")
-        c.wait(a.settle_s)
-        rss1 = {n: rss_kib(p) for n, p in pids.items()}
+        rss1, back_s, trace = settle(c, pids, rss0, a.settle_s)
+        report["rss_trace_mib"] = trace
+        print("RSS after the fuzz, MiB (each second): "
+              + "; ".join(f"{n} {' '.join(f'{v:.0f}' for v in vs)}" for n, vs in trace.items()
+                          if max(vs) > 1.1 * (rss0[n] or 1) / 1024))
+        print(f"every node back within 10 % of its start RSS: "
+              + (f"{back_s:.0f} s after the fuzz" if back_s is not None else f"NOT within {a.settle_s:g} s"))
+        report["rss_back_s"] = back_s
         beats = dict(c.beats)
 
         # The avatar must still pass: walk to the finish line within the time limit.
@@ -358,6 +366,26 @@ def main() -> int:
     finally:
         g.kill()
         shutil.rmtree(g.rt, ignore_errors=True)
+
+
+def settle(c: Client, pids: dict, rss0: dict, limit_s: float) -> tuple[dict, float | None, dict]:
+    """Keep driving and sample every node's RSS each second until all are within 10 %
+    of their start (the queues a flood filled drain at the readers' pace, and the
+    freed buffers go back to the OS then), or `limit_s` has passed.
+
+    Returns the last sample, the seconds it took (None: not within the limit), and
+    each node's samples in MiB."""
+    t0 = time.monotonic()
+    trace: dict[str, list[float]] = {n: [] for n in pids}
+    while True:
+        c.wait(1.0)
+        now = {n: rss_kib(p) for n, p in pids.items()}
+        for n, v in now.items():
+            trace[n].append(round((v or 0) / 1024, 1))
+        back = all(v is not None and r0 and v <= 1.1 * r0 for (n, v), r0 in zip(now.items(), map(rss0.get, now)))
+        waited = time.monotonic() - t0
+        if back or waited >= limit_s:
+            return now, (waited if back else None), trace
 
 
 def validate_log(path: Path) -> bool:

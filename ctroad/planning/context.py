@@ -88,10 +88,13 @@ class ClearanceCache:
     head depends on the arm's own DOFs only, and with the pelvis on the arm's and the
     waist's, so both are kept for the graph's life.
     Bounded: past `limit` entries the older half of every table is forgotten (dicts
-    keep insertion order), so what the current look-ahead uses stays.
+    keep insertion order), so what the current look-ahead uses stays. A call adds a
+    few hundred entries (C,5: 200 for an arm) and re-uses those of the call before, so
+    20 000 keep some fifty calls; an entry costs about 200 bytes, so the bound is some
+    4 MiB a group (50 000 let a 30-minute soak's waist planner grow 10 MiB).
     """
 
-    def __init__(self, limit: int = 50_000, *, memoize_env: bool = True):
+    def __init__(self, limit: int = 20_000, *, memoize_env: bool = True):
         self.limit = limit
         self.memoize_env = memoize_env
         self.self_nodes: dict[bytes, float] = {}

@@ -81,7 +81,7 @@ def test_the_checks_catch_a_colliding_answer():
 
 @pytest.mark.parametrize("name", PLANNERS)
 def test_planner_by_name_in_a_pass_test(name):
-    rec = run_pass_test("A", 5, 0, name, max_time_s=3.0)
+    rec = run_pass_test("A", 5, 0, name, max_time_s=1.5)
     s = rec.summary
     assert s["planner"] == name and s["planner_calls_total"] > 0
     planner = registry.create(name)
