@@ -20,15 +20,19 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Job:
-    scene: str
+    scene: str                 # A..D or a scene file
     queue_size: int
     seed: int
     planner: str
+    label: str = ""            # the row's cell key: the scene (A..D) or a generated scene's family
 
 
 def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
-             planners: Iterable[str]) -> list[Job]:
-    return [Job(sc, q, s, p) for p in planners for sc in scenes for q in queues for s in seeds]
+             planners: Iterable[str], labels: dict[str, str] | None = None) -> list[Job]:
+    """Every planner x scene x |Q| x seed; `labels` names the cell a scene's rows go to
+    (a family for generated scenes; the scene itself otherwise)."""
+    labels = labels or {}
+    return [Job(sc, q, s, p, labels.get(sc, sc)) for p in planners for sc in scenes for q in queues for s in seeds]
 
 
 def run_one(job: Job) -> dict:
@@ -37,7 +41,8 @@ def run_one(job: Job) -> dict:
 
     record = run_pass_test(job.scene, job.queue_size, job.seed, job.planner)
     row = {k: v for k, v in record.summary.items() if not isinstance(v, (dict, list))}
-    row["scene_name"], row["scene"] = row["scene"], job.scene  # the paper's rows are keyed by A..D
+    # the paper's rows are keyed by A..D; a generated scene's by its family
+    row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
     row["call_ms"] = [x * 1e3 for x in record.call_latencies_s]
     return row
 

@@ -129,7 +129,8 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
     return written
 
 
-RUN_COLUMNS = ["scene", "queue_size", "seed", "planner", "passed", "straight", "stuck_times", "passed_time_s",
+# scene: the cell (A..D, or a generated scene's family); scene_name: the scene file's own name
+RUN_COLUMNS = ["scene", "scene_name", "queue_size", "seed", "planner", "passed", "straight", "stuck_times", "passed_time_s",
                "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
                "collisions_shown", "self_collisions_shown", "naturalness_rad", "plan_call_ms_p50", "plan_call_ms_p99", "wall_time_s",
                "keyframes_sha256"]

@@ -12,6 +12,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out.",
     )
     p.add_argument("--scenes", default="A,B,C,D", help="comma-separated scenes (default A,B,C,D)")
+    p.add_argument("--families", default="", metavar="FAMILY:COUNT,...",
+                   help="also generated scenes: COUNT of each FAMILY (seeds 0..COUNT-1, written to OUT/scenes), "
+                        "reported per family (ctroad scene generate --list names them)")
     p.add_argument("--queues", default="5", help="comma-separated |Q| values (default 5)")
     p.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     p.add_argument("--planners", default="all",
@@ -33,6 +36,25 @@ def _ints(text: str, what: str) -> list[int]:
     return values
 
 
+def _families(text: str) -> list[tuple[str, int]]:
+    from ctroad import CtroadError
+    from ctroad.scene.generate import FAMILIES
+
+    out = []
+    for item in (t.strip() for t in text.split(",") if t.strip()):
+        family, _, count = item.partition(":")
+        if family not in FAMILIES:
+            raise CtroadError(f"--families: unknown family {family!r} (expected one of {', '.join(FAMILIES)})")
+        try:
+            n = int(count) if count else 10
+        except ValueError:
+            n = 0
+        if n < 1:
+            raise CtroadError(f"--families: expected FAMILY:COUNT with COUNT an integer >= 1, got {item!r}")
+        out.append((family, n))
+    return out
+
+
 def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
@@ -44,10 +66,22 @@ def main(args: argparse.Namespace) -> int:
     from ctroad.scene.model import load_scene
 
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
-    if not scenes:
+    families = _families(args.families)
+    if not scenes and not families:
         raise CtroadError("--scenes is empty")
     for scene in scenes:   # here, not in a worker: a usage error is one line and exit 2
         load_scene(scene)
+    labels = {}
+    if families:
+        from ctroad.scene.generate import generate
+
+        folder = Path(args.out) / "scenes"
+        for family, count in families:
+            for seed in range(count):
+                path, _ = generate(family, seed, folder / f"{family}_{seed}.yaml")
+                scenes.append(str(path))
+                labels[str(path)] = family
+        print(f"ctroad bench: {sum(c for _, c in families)} generated scenes in {folder}", file=sys.stderr)
     queues = _ints(args.queues, "queues")
     seeds = _ints(args.seeds, "seeds")
     if min(queues) < 1:
@@ -61,7 +95,7 @@ def main(args: argparse.Namespace) -> int:
         planners = [p.strip() for p in args.planners.split(",") if p.strip()]
         for name in planners:
             registry.create(name)  # unknown or unavailable: the error says which and why
-    jobs = jobs_for(scenes, queues, seeds, planners)
+    jobs = jobs_for(scenes, queues, seeds, planners, labels)
     bar = Progress(len(jobs))
     rows = run_grid(jobs, workers=args.jobs,
                     on_done=lambda r: bar.step(f"{r['planner']} {r['scene']} |Q|={r['queue_size']} s{r['seed']}"))

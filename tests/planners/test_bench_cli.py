@@ -43,3 +43,24 @@ def test_a_data_file_error_survives_a_process_pool():
     from ctroad.datafile import DataFileError
     e = pickle.loads(pickle.dumps(DataFileError("s.yaml", "obstacles[0].size", "expected 3 numbers", 7)))
     assert str(e) == "s.yaml:7: obstacles[0].size: expected 3 numbers" and e.line == 7
+
+
+def test_bench_over_generated_families_reports_one_cell_per_family(tmp_path):
+    out = tmp_path / "b"
+    rc = main(["bench", "--scenes", "", "--families", "hall:2,room:1", "--seeds", "0", "--planners", "ctroadmap",
+               "--jobs", "1", "--out", str(out)])
+    assert rc == 0
+    assert sorted(p.name for p in (out / "scenes").iterdir()) == ["hall_0.yaml", "hall_1.yaml", "room_0.yaml"]
+    cells = {r["scene"]: r for r in csv.DictReader(open(out / "cells.csv"))}
+    assert set(cells) == {"hall", "room"} and cells["hall"]["runs"] == "2" and cells["room"]["runs"] == "1"
+    assert all(float(c["collisions_shown"]) == 0 for c in cells.values())
+    runs = list(csv.DictReader(open(out / "runs.csv")))
+    assert len(runs) == 3 and {r["scene"] for r in runs} == {"hall", "room"}
+    assert {r["scene_name"] for r in runs} == {"hall-0", "hall-1", "room-0"}
+
+
+def test_bench_refuses_a_bad_family_count(capsys):
+    assert main(["bench", "--families", "hall:0", "--jobs", "1"]) == 2
+    assert "FAMILY:COUNT" in capsys.readouterr().err
+    assert main(["bench", "--families", "castle:3", "--jobs", "1"]) == 2
+    assert "unknown family 'castle'" in capsys.readouterr().err

@@ -1,0 +1,64 @@
+"""`ctroad scene`: generate scene files from seeded families, and check scene files.
+
+    ctroad scene generate --list
+    ctroad scene generate room --seed 4 --out room_4.yaml
+    ctroad scene check room_4.yaml
+"""
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("scene", help="generate scene files from seeded families; check scene files",
+                              description="Generate scene files from seeded families, or check a scene file "
+                                          "(its fields, its start pose, and that the torso gets through).")
+    verbs = p.add_subparsers(dest="scene_verb", metavar="ACTION")
+    g = verbs.add_parser("generate", help="write a generated scene file",
+                         description="Write the scene of FAMILY for --seed to --out, checked to let the torso "
+                                     "through before it is written. The same family and seed give the same file.")
+    g.add_argument("family", nargs="?", help="the family (see --list)")
+    g.add_argument("--seed", type=int, default=0, help="the seed (an integer >= 0; default 0)")
+    g.add_argument("--out", default=None, metavar="FILE", help="the scene file to write (default FAMILY_SEED.yaml)")
+    g.add_argument("--list", action="store_true", help="name the families and stop")
+    g.set_defaults(func=generate_handler)
+    c = verbs.add_parser("check", help="check scene files: fields, start pose, the torso's way through",
+                         description="Load each scene file (every bad field is named), check its start pose is "
+                                     "free and that the torso can walk from the start to the finish line.")
+    c.add_argument("files", nargs="+", help="scene files (or A-D)")
+    c.set_defaults(func=check_handler)
+    p.set_defaults(func=lambda args: p.print_help() or 2)
+
+
+def generate_handler(args: argparse.Namespace) -> int:
+    from ctroad import CtroadError
+    from ctroad.scene.generate import FAMILIES, generate
+
+    if args.list:
+        width = max(map(len, FAMILIES))
+        for f in FAMILIES.values():
+            print(f"{f.name:<{width}}  {f.summary}")
+        return 0
+    if not args.family:
+        raise CtroadError("scene generate: name a family (ctroad scene generate --list names them)")
+    out = Path(args.out) if args.out else Path(f"{args.family}_{args.seed}.yaml")
+    path, draw = generate(args.family, args.seed, out)
+    print(f"{path}: {args.family} seed {args.seed} (draw {draw}), the torso gets through")
+    return 0
+
+
+def check_handler(args: argparse.Namespace) -> int:
+    from ctroad.scene.generate import torso_passes
+    from ctroad.scene.model import resolve_scene
+    from ctroad.datafile import DataFileError
+
+    bad = 0
+    for name in args.files:
+        try:
+            why = torso_passes(resolve_scene(name))
+        except DataFileError as exc:
+            why = str(exc)
+        print(f"{name}: {'ok, the torso gets through' if why is None else why}")
+        bad += why is not None
+    return 1 if bad else 0

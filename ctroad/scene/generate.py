@@ -1,0 +1,250 @@
+"""Seeded generators of scene families, written as ordinary scene files.
+
+    ctroad scene generate --list
+    ctroad scene generate hall --seed 3 --out hall_3.yaml
+
+A family is a function of a ``numpy.random.Generator`` that lays out obstacles in the
+frame of the walk (``station`` metres ahead of the start, ``lateral`` metres to the
+left, ``y`` up); :func:`generate` turns that into a scene document in world
+coordinates. The same family and seed always give the same file.
+
+Before a scene is written it is checked to let the torso through
+(:func:`torso_passes`): the global planner walks the root from the start to the finish
+line, each step's root path clear of every obstacle by the footprint margin, as in a
+run. A layout that fails the check is drawn again from the next sub-seed (at most
+:data:`MAX_DRAWS` times), so every written scene can be walked; what the upper body
+has to do on the way is the planners' business, and the benchmark's.
+
+The families keep the torso's path free (things stand or hang beside it, or leave an
+opening in a wall) and put things within the arms' and shoulders' reach: the
+shoulders are 0.5 m wide, the torso 0.3 m, the hands swing some 0.3 m from the
+centre line.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ctroad import CtroadError
+
+#: Layouts drawn for one seed before giving up (each from its own sub-seed).
+MAX_DRAWS = 20
+
+
+@dataclass(frozen=True)
+class Layout:
+    """What a family lays out, in the frame of the walk."""
+
+    description: str
+    yaw_deg: float
+    finish_distance: float
+    obstacles: list[dict]      # each: name, type, station, lateral, y, (size | radius, height), yaw_deg
+
+
+@dataclass(frozen=True)
+class Family:
+    name: str
+    summary: str
+    make: Callable[[np.random.Generator], Layout]
+
+
+def _box(name: str, station: float, lateral: float, y: float, size, yaw_deg: float = 0.0) -> dict:
+    return {"name": name, "type": "box", "station": station, "lateral": lateral, "y": y,
+            "size": [float(v) for v in size], "yaw_deg": yaw_deg}
+
+
+def _post(name: str, station: float, lateral: float, y: float, radius: float, height: float) -> dict:
+    return {"name": name, "type": "cylinder", "station": station, "lateral": lateral, "y": y,
+            "radius": radius, "height": height}
+
+
+def _side(rng: np.random.Generator) -> float:
+    return 1.0 if rng.random() < 0.5 else -1.0
+
+
+def furnished_room(rng: np.random.Generator) -> Layout:
+    """A room crossed corner to corner: tables, chairs, a shelf and a floor lamp beside
+    the diagonal, at the height of the hands, the elbows and the shoulders."""
+    obstacles = []
+    station = 0.9
+    for i in range(int(rng.integers(4, 7))):
+        side = _side(rng)
+        kind = rng.choice(["table", "chair", "shelf", "lamp"])
+        turn = float(rng.uniform(-20, 20))
+        if kind == "table":
+            w, h, d = rng.uniform(0.6, 1.0), rng.uniform(0.70, 0.80), rng.uniform(0.5, 0.8)
+            lateral = side * (w / 2 + rng.uniform(0.24, 0.36))
+            obstacles.append(_box(f"table_{i}", station, lateral, h / 2, (w, h, d), turn))
+        elif kind == "chair":
+            lateral = side * (0.22 + rng.uniform(0.24, 0.34))
+            obstacles.append(_box(f"chair_{i}_seat", station, lateral, 0.23, (0.44, 0.46, 0.44), turn))
+            obstacles.append(_box(f"chair_{i}_back", station + 0.2, lateral, 0.7, (0.44, 0.5, 0.05), turn))
+        elif kind == "shelf":
+            w, h, d = rng.uniform(0.6, 1.0), rng.uniform(1.6, 2.0), 0.3
+            lateral = side * (d / 2 + rng.uniform(0.3, 0.42))
+            obstacles.append(_box(f"shelf_{i}", station, lateral, h / 2, (d, h, w), 0.0))
+        else:
+            lateral = side * rng.uniform(0.3, 0.42)
+            obstacles.append(_post(f"lamp_{i}_pole", station, lateral, 0.8, 0.02, 1.6))
+            obstacles.append(_post(f"lamp_{i}_shade", station, lateral, 1.5, 0.18, 0.25))
+        station += float(rng.uniform(0.8, 1.2))
+    return Layout("a furnished room crossed diagonally", 45.0, round(station + 0.6, 2), obstacles)
+
+
+def hall(rng: np.random.Generator) -> Layout:
+    """A hall: posts either side of the walk, lamps hanging at head and shoulder height."""
+    obstacles = []
+    station = 1.0
+    for i in range(int(rng.integers(4, 8))):
+        side = _side(rng)
+        if rng.random() < 0.5:
+            r = float(rng.uniform(0.05, 0.12))
+            obstacles.append(_post(f"post_{i}", station, side * (r + rng.uniform(0.22, 0.35)), 1.25, r, 2.5))
+        else:
+            low = float(rng.uniform(1.25, 1.6))            # the lamp's lower edge
+            r = float(rng.uniform(0.12, 0.22))
+            lateral = side * (r + rng.uniform(0.1, 0.25))
+            obstacles.append(_post(f"lamp_{i}", station, lateral, low + 0.1, r, 0.2))
+            obstacles.append(_post(f"lamp_{i}_cord", station, lateral, (low + 0.2 + 3.0) / 2, 0.01, 3.0 - low - 0.2))
+        station += float(rng.uniform(0.6, 1.1))
+    return Layout("a hall with posts and hanging lamps", 0.0, round(station + 0.6, 2), obstacles)
+
+
+def doorways(rng: np.random.Generator) -> Layout:
+    """Walls across the walk, each with a door narrower than the arms' swing."""
+    obstacles = []
+    station = 1.2
+    for i in range(int(rng.integers(2, 5))):
+        width = float(rng.uniform(0.5, 0.75))
+        centre = float(rng.uniform(-0.05, 0.05))
+        half = 2.0
+        thick = float(rng.uniform(0.1, 0.25))
+        left_w = half - (centre + width / 2)
+        right_w = half + (centre - width / 2)
+        obstacles.append(_box(f"door_{i}_left", station, centre + width / 2 + left_w / 2, 1.1, (left_w, 2.2, thick)))
+        obstacles.append(_box(f"door_{i}_right", station, centre - width / 2 - right_w / 2, 1.1,
+                              (right_w, 2.2, thick)))
+        obstacles.append(_box(f"door_{i}_lintel", station, centre, 2.1, (width, 0.2, thick)))
+        station += float(rng.uniform(1.2, 1.8))
+    return Layout("a sequence of doorways narrower than the arms' swing", 0.0, round(station, 2), obstacles)
+
+
+def corridor(rng: np.random.Generator) -> Layout:
+    """A corridor whose walls carry things at arm's height: shelves, a radiator, boxes."""
+    width = float(rng.uniform(1.0, 1.3))
+    length = float(rng.uniform(6.0, 8.0))
+    obstacles = [_box("wall_left", length / 2, width / 2 + 0.05, 1.2, (0.1, 2.4, length)),
+                 _box("wall_right", length / 2, -width / 2 - 0.05, 1.2, (0.1, 2.4, length))]
+    station = 1.0
+    for i in range(int(rng.integers(3, 6))):
+        side = _side(rng)
+        kind = rng.choice(["shelf", "radiator", "crate"])
+        depth = float(rng.uniform(0.15, width / 2 - 0.2))
+        lateral = side * (width / 2 - depth / 2)
+        if kind == "shelf":
+            obstacles.append(_box(f"shelf_{i}", station, lateral, float(rng.uniform(0.9, 1.4)),
+                                  (depth, 0.04, rng.uniform(0.5, 1.0))))
+        elif kind == "radiator":
+            obstacles.append(_box(f"radiator_{i}", station, lateral, 0.45, (min(depth, 0.15), 0.6, 0.9)))
+        else:
+            h = float(rng.uniform(0.5, 1.0))
+            obstacles.append(_box(f"crate_{i}", station, lateral, h / 2, (depth, h, 0.5), float(rng.uniform(-15, 15))))
+        station += float(rng.uniform(0.9, 1.4))
+    finish = min(station + 0.3, length - 0.3)
+    return Layout("a corridor with things on its walls", 0.0, round(finish, 2), obstacles)
+
+
+FAMILIES: dict[str, Family] = {f.name: f for f in (
+    Family("room", "a furnished room crossed diagonally (tables, chairs, shelves, lamps)", furnished_room),
+    Family("hall", "a hall with posts and lamps hanging at head and shoulder height", hall),
+    Family("doorways", "walls across the walk with doors narrower than the arms' swing", doorways),
+    Family("corridor", "a corridor with shelves, radiators and crates on its walls", corridor),
+)}
+
+
+def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
+    """The scene file's content, in world coordinates (the start at the origin)."""
+    yaw = math.radians(layout.yaw_deg)
+    ahead = np.array([math.sin(yaw), math.cos(yaw)])
+    left = np.array([ahead[1], -ahead[0]])
+    obstacles = []
+    for ob in layout.obstacles:
+        x, z = ob["station"] * ahead + ob["lateral"] * left
+        entry = {"name": ob["name"], "type": ob["type"], "center": [round(float(x), 4), round(float(ob["y"]), 4),
+                                                                      round(float(z), 4)]}
+        if ob["type"] == "box":
+            entry["size"] = [round(v, 4) for v in ob["size"]]
+            turn = layout.yaw_deg + ob.get("yaw_deg", 0.0)
+            if abs(turn) > 1e-9:
+                entry["rotation_deg"] = [0.0, round(turn, 3), 0.0]
+        else:
+            entry["radius"] = round(float(ob["radius"]), 4)
+            entry["height"] = round(float(ob["height"]), 4)
+        obstacles.append(entry)
+    return {"name": f"{family}-{seed}", "description": f"{layout.description} (generated: {family}, seed {seed}, "
+                                                        f"draw {draw})",
+            "start": {"x": 0.0, "z": 0.0, "yaw_deg": layout.yaw_deg},
+            "finish_distance": layout.finish_distance, "time_limit_s": 30, "obstacles": obstacles}
+
+
+def torso_passes(path: Path) -> str | None:
+    """Walk the root from the scene's start to its finish line with the global planner,
+    as a run would (forward at walking speed, a second of path at a time). None when
+    it gets there; otherwise why not."""
+    from ctroad.params import Params
+    from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
+    from ctroad.session.world import World
+    from ctroad.datafile import DataFileError
+
+    try:
+        world = World.build(str(path), Params())
+    except DataFileError as exc:
+        return str(exc)
+    scene = world.scene
+    planner = GlobalPlanner(world.checker, world.params)
+    lane = Lane(scene.start[:2].copy(), float(scene.start[2]))
+    pose, walked = scene.start.copy(), 0.0
+    times = np.arange(6) * 0.2
+    for _ in range(int(scene.finish_distance / (world.params.walk_speed * times[-1])) + 20):
+        plan = planner.plan(pose, walked, lane, Command(1.0), times)
+        if not plan.success:
+            return f"the torso finds no way on at {scene.progress(pose[0], pose[1]):.2f} m ({plan.reason})"
+        pose, walked = plan.poses[-1].copy(), float(plan.distances[-1])
+        if scene.passed(pose[0], pose[1]):
+            return None
+    return "the torso does not reach the finish line"
+
+
+def generate(family: str, seed: int, out: Path) -> tuple[Path, int]:
+    """Write scene `family` of `seed` to `out`, checked to let the torso through.
+    Returns the path and which draw passed the check.
+
+    Raises:
+        CtroadError: an unknown family, a negative seed, or no draw passing the check.
+    """
+    import yaml
+
+    if family not in FAMILIES:
+        raise CtroadError(f"unknown scene family {family!r} (expected one of {', '.join(FAMILIES)})")
+    if seed < 0:
+        raise CtroadError(f"--seed: expected an integer >= 0, got {seed}")
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    why = ""
+    for draw in range(MAX_DRAWS):
+        rng = np.random.default_rng([seed, draw])
+        doc = scene_document(family, seed, FAMILIES[family].make(rng), draw)
+        tmp = out.with_name(out.name + ".part")
+        header = (f"# Generated by `ctroad scene generate {family} --seed {seed}`: "
+                  f"{FAMILIES[family].summary}.\n# Checked to let the torso through before it was written.\n")
+        tmp.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
+        why = torso_passes(tmp)
+        if why is None:
+            tmp.replace(out)      # only a checked scene ever appears under its name
+            return out, draw
+        tmp.unlink()
+    raise CtroadError(f"{family} seed {seed}: no layout of {MAX_DRAWS} let the torso through (last: {why})")
