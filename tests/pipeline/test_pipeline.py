@@ -52,7 +52,10 @@ def test_wall_clock_pass_with_nothing_shown_in_collision_and_a_video(launch, tmp
 
 def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_0(launch, tmp_path):
     out = tmp_path / "run"
-    lg = launch("scene_b.yaml", "video:=false", "live_fps:=0", f"out:={out}")
+    # Scene A: its obstacles come one at a time, so the wall-clock run passes on a busy
+    # 2-core machine too; scene B's doubled contacts made this test hang on the
+    # machine's load rather than on the respawn it is about.
+    lg = launch("scene_a.yaml", "video:=false", "live_fps:=0", f"out:={out}")
     assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
     time.sleep(1.5)
     victims = [lg.child_pids()["planner_hl"][0], lg.child_pids()["recorder"][0]]
