@@ -22,7 +22,9 @@ phases, paced at ``--rate`` frames per second:
    make every planner plan again: that is load, not a stall test).
 
 Afterwards it checks and prints: every node still runs (no crash, no respawn), each
-node's RSS against its start, that each node logged one line per (topic, kind) of
+node's RSS against its start (sampled each second until every node is back within 10 %,
+at most ``--settle-s``: the queues a flood fills drain at their readers' pace, and the
+buffers go back to the OS as they empty; the samples and the time it took are printed), that each node logged one line per (topic, kind) of
 refusal (its heartbeat lists the kinds), that the avatar then walks to the finish
 line within the scene's time limit with nothing shown in collision, the launch's
 exit code, and that every message of the log validates against its channel's JSON
