@@ -34,9 +34,13 @@ class PassTestDriver:
             self._backoff_until = None
             self._history.clear()
         self._history.append((t_s, progress_m))
-        while self._history and self._history[0][0] < t_s - p.stuck_window_s - 1e-6:
-            self._history.popleft()
-        t0, x0 = self._history[0]
+        # Keep the newest sample at or before the window's start as the oldest one: the
+        # progress is measured over at least the whole window whatever the spacing of the
+        # samples (a wall clock's frames are not exactly one tick apart).
+        h, start = self._history, t_s - p.stuck_window_s + 1e-6
+        while len(h) >= 2 and h[1][0] <= start:
+            h.popleft()
+        t0, x0 = h[0]
         if t_s - t0 >= p.stuck_window_s - 1e-6 and progress_m - x0 < p.stuck_progress_m:
             self.stuck_times += 1
             self._backoff_until = t_s + p.backoff_s

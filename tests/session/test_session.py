@@ -175,3 +175,25 @@ def test_playback_side_gathers_answers_per_segment_and_attempt_and_ignores_unkno
     assert answers.add_group(5, "hl", 1, ok(np.zeros((3, 4)))) is None
     plan = answers.add_group(5, "hr", 1, ok(np.zeros((3, 4))))
     assert plan.success and 5 not in answers and len(answers) == 0
+
+
+@pytest.mark.parametrize("jitter_ms", [0.0, 3.0])
+def test_the_pass_test_user_backs_off_one_window_after_the_avatar_stopped(jitter_ms):
+    # A wall clock's frames are not exactly one tick apart: the stuck test must fire one
+    # window after the avatar stopped whatever the spacing, not only when a sample falls
+    # exactly one window back (it used to wait ten seconds in the process graph).
+    from ctroad.params import Params
+    from ctroad.sim.driver import PassTestDriver
+    p = Params()
+    driver = PassTestDriver(p)
+    rng = np.random.default_rng(0)
+    t, progress, stopped_at, backed_at = 0.0, 0.0, 2.0, None
+    while t < 6.0 and backed_at is None:
+        cmd = driver.command(t, progress)
+        if cmd.speed < 0:
+            backed_at = t
+        if t < stopped_at:
+            progress += cmd.speed * p.walk_speed / p.frame_rate
+        t += 1 / p.frame_rate + rng.uniform(-jitter_ms, jitter_ms) / 1e3
+    assert backed_at is not None and driver.stuck_times == 1
+    assert abs(backed_at - stopped_at - p.stuck_window_s) <= 2 / p.frame_rate
