@@ -28,7 +28,11 @@ what the pseudocode lacks, each independently:
   queue's size, and only what fits in the queue is committed. The paper's depth
   is n = |Q|, so a segment committed when an obstacle was just beyond the
   horizon can leave the limb no time to get out of its way (a dead end the next
-  call cannot repair); looking further ahead removes most of those;
+  call cannot repair); looking further ahead removes most of those. Five key
+  frames (1 m at walking speed) cover the ~0.8 m the waist needs to bend under a
+  head-high beam; with three, a wall-clock call that committed a whole queue from a
+  standstill just before the beam came into view left the waist no way on, and the
+  avatar stuck there again after every back-off;
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
   free (one more batched motion check), instead of a failure.
@@ -46,7 +50,7 @@ from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult,
 
 class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
-                 expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 3,
+                 expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, goal_node: bool = True, memoize: bool = True,
                  min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True):
         self.name = name

@@ -21,8 +21,8 @@ Rules (PAPER.md section 5, made exact):
 * Only one request is outstanding; an answer for another segment id is stale and
   is dropped.
 * An anytime answer (a prefix of the key frames asked for) is committed up to the
-  look-ahead's worth of frames before its end (so what is committed still has a free
-  way on); when that leaves room in the queue the next request is due at once, and
+  look-ahead's worth of frames before its end, the look-ahead the request asked for
+  (with the boost after a failure), so what is committed still has a free way on; when that leaves room in the queue the next request is due at once, and
   when it leaves nothing the call counts as failed.
 * Flow C resets the queue to the shown configuration: when the queue runs dry
   while the user wants to move, when the user stops, when the command's
@@ -163,7 +163,12 @@ class Playback:
         k = len(plan.distances) - 1           # key frames answered (fewer for a prefix)
         # Of a prefix, the frames with the look-ahead's worth of free frames after them:
         # committing its last frames could walk into a dead end the look-ahead exists for.
-        m = min(free, k - self.lookahead_frames if plan.partial else k)
+        # The look-ahead is the one the request asked for, with the boost after a failure:
+        # near where a call failed, a prefix that was cut short by the deadline is the
+        # search's first guess, and committing it walked the avatar into the very dead end
+        # (a beam met upright, too close to bend under) again after every back-off.
+        reserve = len(req.times_s) - 1 - self.queue.size
+        m = min(free, k - reserve if plan.partial else k)
         if m < 1:
             self.stats.successes -= 1
             self.stats.failures += 1

@@ -61,13 +61,19 @@ def test_launch_records_the_run(recorded):
         for m in bag.messages():
             counts[m.topic] = counts.get(m.topic, 0) + 1
         meta = bag.metadata()
+        requested = [msg.segment for _, _, msg in bag.decoded(["/plan/request"])]
+        answered = {g: [(msg.segment, msg.attempt) for _, _, msg in bag.decoded([f"/plan/{g}"])] for g in GROUPS}
     assert counts["/scene"] == 1
     assert counts["/avatar/state"] > 100
     segments = counts["/plan/request"]
-    assert segments > 5
+    assert segments > 5 and len(set(requested)) == segments
     assert counts["/plan/root"] == segments
+    # Every segment's waist answered its first attempt; every answer (an arm's, or the
+    # waist's re-plan around an arm's conflict) names a requested segment, once.
+    assert sorted(s for s, a in answered["waist"] if a == 0) == sorted(requested)
     for g in GROUPS:
-        assert counts[f"/plan/{g}"] == segments
+        assert len(set(answered[g])) == len(answered[g]) == counts[f"/plan/{g}"]
+        assert {s for s, _ in answered[g]} <= set(requested)
     assert "/render/frame" not in counts and "/rt/clock_ack" not in counts
     args = json.loads(meta["launch"]["args"])
     assert args["scene"] == "C" and args["seed"] == 0 and args["planner"] == "ctroadmap"
@@ -139,7 +145,7 @@ def test_other_planner_gives_a_report(recorded, tmp_path):
     text = report.read_text()
     assert "# Re-run of `run.mcap`" in text and "ctroadmap-paper" in text
     rows = {int(m[0]): m[1:] for m in re.findall(r"^\| (\d+) \| (.*?) \| (.*?) \| (.*?) \|$", text, re.M)}
-    assert len(rows) == len(read_run(recorded).answers["waist"])
+    assert len(rows) == len({seg for seg, _ in read_run(recorded).answers["waist"]})  # a row per segment
     for seg, group, status in named:
         assert rows[int(seg)][GROUPS.index(group)].startswith(status)
 

@@ -45,7 +45,8 @@ def test_playback_shows_a_frame_each_tick_and_asks_for_a_plan_when_the_user_move
     pb, req = first_request(tmp_path)
     states = pb.sent(AVATAR_STATE)
     assert len(states) == 2 and states[-1].flow == "reset" and states[-1].queue_length == 0
-    assert req.segment == 1 and len(req.times_ns) == 4 + 3 + 1   # |Q| + the search's look-ahead
+    lookahead = registry.specs("ctroadmap").lookahead_frames
+    assert req.segment == 1 and len(req.times_ns) == 4 + lookahead + 1   # |Q| + the search's look-ahead
     assert ("plan", 1) in pb.holding                              # lockstep waits for the answer
 
 
@@ -105,9 +106,9 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
         playback(tmp_path, qeue_size=3)
 
 
-@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("B", 6, 2, True)])
+@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("C", 3, 1, True)])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):
-    """B,6,2 is the run where an arm finds no path under the waist's first answer: the
+    """C,3,1 is a run where an arm finds no path under the waist's first answer: the
     waist node hears it and plans again (cross-group backtracking), in both drivers."""
     common = {"scene": scene}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
