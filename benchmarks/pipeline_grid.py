@@ -1,7 +1,8 @@
 """The paper's grid through the process graph, wall clock: is every cell real-time?
 
 Launches ``launch/scene_X.yaml`` for each scene x |Q| x seed (wall clock, the
-renderer drawing live at 640x480, no video file) and reports per cell: real_time
+renderer drawing live at 640x480, no video file) and reports per cell: passed,
+straight, times stuck, the median time to pass, real_time
 (no starvation caused by planning latency), planning-call latency p50/p99 beside
 the slack the queue had when the call was made, answers that came after the
 deadline they were given, anytime prefixes committed, collisions shown, and the
@@ -35,6 +36,11 @@ def launch(scene: str, q: int, seed: int, out: Path, live_fps: float = 15.0) -> 
     return json.loads((out / "summary.json").read_text()), render
 
 
+def _median_passed_time(cell) -> str:
+    times = [s["passed_time_s"] for s, _ in cell if s["passed"]]
+    return f"{statistics.median(times):.1f}" if times else "-"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scenes", default="ABCD")
@@ -53,8 +59,9 @@ def main() -> int:
             rows.append((sc, q, seed, s, r))
             print(f"\r[{i}/{len(jobs)}] scene {sc} |Q|={q} seed={seed}", end="", file=sys.stderr, flush=True)
     print(f"\n{len(jobs)} launches in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
-    lines = ["| cell | passed | real time | starvations from latency | call ms p50 / p99 | slack ms p50 / min "
-             "| late answers / calls | prefixes | collisions shown | live render fps |", "|" + "---|" * 10]
+    lines = ["| cell | passed | straight | times stuck | passed time s | real time | starvations from latency "
+             "| call ms p50 / p99 | slack ms p50 / min | late answers / calls | prefixes | collisions shown "
+             "| live render fps |", "|" + "---|" * 13]
     fps_all = []
     for sc in args.scenes:
         for q in queues:
@@ -64,6 +71,8 @@ def main() -> int:
             fps_text = f"{statistics.median(fps):.1f}" if fps else "off"
             lines.append(
                 f"| {sc},{q} | {sum(s['passed'] for s, _ in cell)}/{len(cell)} "
+                f"| {sum(s['straight'] for s, _ in cell)}/{len(cell)} | {sum(s['stuck_times'] for s, _ in cell)} "
+                f"| {_median_passed_time(cell)} "
                 f"| {'Y' if all(s['real_time'] for s, _ in cell) else 'N'} "
                 f"| {sum(s['latency_starvations'] for s, _ in cell)} "
                 f"| {statistics.median(s['plan_call_ms_p50'] for s, _ in cell):.1f} / "

@@ -67,7 +67,10 @@ def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_
     assert "respawned planner_hl 1 time(s) during the run: killed by SIGKILL" in lg.output()
     assert "respawned recorder 1 time(s) during the run: killed by SIGKILL" in lg.output()
     s = summary(out)
-    assert s["passed"] and s["collisions_shown"] == 0, {k: v for k, v in s.items() if not isinstance(v, (dict, list))}
+    facts = {k: s.get(k) for k in ("passed", "passed_time_s", "sim_time_s", "stuck_times", "starvations",
+                                   "latency_starvations", "resets", "planner_calls_total", "planner_success_rate",
+                                   "collisions_shown", "plan_call_ms_p99", "wall_time_s")}
+    assert s["passed"] and s["collisions_shown"] == 0, json.dumps(facts)
     assert not any(pid_alive(p) for p in victims)
     # The killed recorder's file opens with the mcap package's reader as it is; the
     # respawned one wrote run.1.mcap beside it, finished, with the launcher's report.
