@@ -68,23 +68,25 @@ class Progress:
         self.stream.flush()
 
 
-def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[dict], None] | None = None) -> list[dict]:
-    """Every job's row, in the order of `jobs`. workers <= 1 runs in this process."""
+def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[Job, dict], None] | None = None) -> list[dict]:
+    """Every job's row, in the order of `jobs`; `on_done(job, row)` as each one ends
+    (in the order they end). workers <= 1 runs in this process."""
     rows: list[dict | None] = [None] * len(jobs)
     if workers <= 1:
         for i, job in enumerate(jobs):
             rows[i] = run_one(job)
             if on_done:
-                on_done(rows[i])
+                on_done(job, rows[i])
         return rows  # type: ignore[return-value]
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_one, job): i for i, job in enumerate(jobs)}
         from concurrent.futures import as_completed
 
         for fut in as_completed(futures):
-            rows[futures[fut]] = fut.result()
+            i = futures[fut]
+            rows[i] = fut.result()
             if on_done:
-                on_done(rows[futures[fut]])
+                on_done(jobs[i], rows[i])
     return rows  # type: ignore[return-value]
 
 

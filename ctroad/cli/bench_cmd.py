@@ -9,7 +9,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bench", help="compare planners on the pass test: table, CSV and plots",
         description="Run the paper's pass test for every scene x |Q| x seed x planner (a process pool), "
-                    "print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out.",
+                    "print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out "
+                    "(and each run to runs.jsonl as it ends: --resume goes on from there).",
     )
     p.add_argument("--scenes", default="A,B,C,D", help="comma-separated scenes (default A,B,C,D)")
     p.add_argument("--families", default="", metavar="FAMILY:COUNT,...",
@@ -21,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated planner names, or 'all' for every installed one (default all)")
     p.add_argument("--jobs", "-j", type=int, default=2, help="worker processes (default 2; 1 = in process)")
     p.add_argument("--out", default="bench_out/planners", help="output folder (default bench_out/planners)")
+    p.add_argument("--resume", action="store_true",
+                   help="keep the runs already in OUT/runs.jsonl (each run is written there as it ends) and run "
+                        "only the others: a grid stopped by Ctrl-C or a crash goes on where it was")
     p.set_defaults(func=main)
 
 
@@ -60,6 +64,7 @@ def main(args: argparse.Namespace) -> int:
 
     from ctroad import CtroadError
     from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
+    from ctroad.bench.journal import Journal
     from ctroad.bench.report import markdown, paper_rows, write_all
     from ctroad.planning import registry
 
@@ -96,9 +101,19 @@ def main(args: argparse.Namespace) -> int:
         for name in planners:
             registry.create(name)  # unknown or unavailable: the error says which and why
     jobs = jobs_for(scenes, queues, seeds, planners, labels)
-    bar = Progress(len(jobs))
-    rows = run_grid(jobs, workers=args.jobs,
-                    on_done=lambda r: bar.step(f"{r['planner']} {r['scene']} |Q|={r['queue_size']} s{r['seed']}"))
+    with Journal(Path(args.out), resume=args.resume) as journal:
+        kept = journal.rows_for(jobs)
+        todo = journal.pending(jobs)
+        if args.resume:
+            print(f"ctroad bench: {len(kept)} of {len(jobs)} runs kept from {journal.path}", file=sys.stderr)
+        bar = Progress(len(todo))
+
+        def done(job, row):
+            journal.add(job, row)
+            bar.step(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}")
+
+        fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+    rows = [kept[j] if j in kept else fresh[j] for j in jobs]
     cells = aggregate(rows)
     files = write_all(Path(args.out), rows, cells)
     print(markdown(cells, paper_rows()))

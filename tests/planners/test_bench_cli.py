@@ -64,3 +64,31 @@ def test_bench_refuses_a_bad_family_count(capsys):
     assert "FAMILY:COUNT" in capsys.readouterr().err
     assert main(["bench", "--families", "castle:3", "--jobs", "1"]) == 2
     assert "unknown family 'castle'" in capsys.readouterr().err
+
+
+def test_bench_writes_each_run_as_it_ends_and_resume_runs_only_the_missing_ones(tmp_path, capsys):
+    """A grid stopped half-way (here: its journal cut after one run, the last line torn
+    as a kill leaves it) goes on with --resume: only the missing run is run, and the
+    tables hold every run, the kept one as it was."""
+    import json
+    out = tmp_path / "b"
+    argv = ["bench", "--scenes", "A", "--seeds", "0,1", "--planners", "canned", "--jobs", "1", "--out", str(out)]
+    assert main(argv) == 0
+    journal = (out / "runs.jsonl").read_text().splitlines()
+    assert len(journal) == 2 and {tuple(json.loads(line)["job"])[2] for line in journal} == {0, 1}
+    first = {r["seed"]: r for r in csv.DictReader(open(out / "runs.csv"))}
+    (out / "runs.jsonl").write_text(journal[0] + "\n" + journal[1][: len(journal[1]) // 2])
+    (out / "runs.csv").unlink()
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0
+    err = capsys.readouterr().err
+    assert "1 of 2 runs kept" in err and "1/1" in err   # one run kept, one run made
+    again = {r["seed"]: r for r in csv.DictReader(open(out / "runs.csv"))}
+    assert set(again) == {"0", "1"}
+    for seed in ("0", "1"):
+        assert again[seed]["keyframes_sha256"] == first[seed]["keyframes_sha256"]
+        assert again[seed]["collisions_shown"] == first[seed]["collisions_shown"]
+    # Without --resume a grid starts over: the journal holds this grid's runs only.
+    assert main(["bench", "--scenes", "A", "--seeds", "2", "--planners", "canned", "--jobs", "1",
+                 "--out", str(out)]) == 0
+    assert [json.loads(line)["job"][2] for line in (out / "runs.jsonl").read_text().splitlines()] == [2]
