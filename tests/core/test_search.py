@@ -63,8 +63,10 @@ def test_with_no_obstacles_the_plan_is_the_goal_function():
 
 @pytest.mark.parametrize("planner", ["ctroadmap", "ctroadmap-paper"])
 def test_same_seed_same_plan(planner):
-    a = run_pass_test("B", 4, 7, planner, skeleton=SKELETON).summary
-    b = run_pass_test("B", 4, 7, planner, skeleton=SKELETON).summary
+    # the first 8 s hold B's obstacles (and the paper variant's failed calls among them)
+    a = run_pass_test("B", 4, 7, planner, skeleton=SKELETON, max_time_s=8).summary
+    b = run_pass_test("B", 4, 7, planner, skeleton=SKELETON, max_time_s=8).summary
+    assert a["planner_calls_total"] > 10 and a["collision_checks_total"] > 1000
     assert a["keyframes_sha256"] == b["keyframes_sha256"]
     assert a["collision_checks_total"] == b["collision_checks_total"]
 
