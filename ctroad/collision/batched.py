@@ -41,6 +41,19 @@ def capsule_spheres(radius: float, length: float, tolerance: float = COVER_TOLER
     return np.column_stack([np.zeros(k), np.zeros(k), z]), float(np.sqrt(radius ** 2 + (step / 2) ** 2))
 
 
+def _kernel_input(a: np.ndarray) -> np.ndarray:
+    """`a` as a writable C-contiguous float64 array, copied only when it is not one.
+
+    A compiled kernel is specialised by its arguments' types, and numba types a
+    read-only array (a broadcast view, or an array decoded from a message) apart from a
+    writable one: such an argument made the arm planners compile fk_shapes again in
+    their first call (13 s on a fresh machine, while the avatar stood and the user
+    backed off), after the warm-up had compiled it for writable ones."""
+    if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")
+
+
 class Body:
     """Some of a skeleton's joints and shapes, compiled for the kernels: their forward
     kinematics (from a base frame and the values of their DOFs) and their cover.
@@ -116,11 +129,9 @@ class Body:
     def world(self, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """(N, dof) values and (N, 4, 4) base frames (default: the world) -> the shapes'
         transforms (N, S, 4, 4)."""
-        values = np.ascontiguousarray(np.atleast_2d(values), dtype=float)
+        values = _kernel_input(np.atleast_2d(values))
         n = values.shape[0]
-        if base is None:
-            base = np.broadcast_to(np.eye(4), (n, 4, 4))
-        base = np.ascontiguousarray(np.broadcast_to(base, (n, 4, 4)), dtype=float)
+        base = _kernel_input(np.broadcast_to(np.eye(4) if base is None else base, (n, 4, 4)))
         out = np.empty((n, self.n_shapes, 4, 4))
         kernels.fk_shapes(values, base, self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
