@@ -156,3 +156,27 @@ def test_the_boxes_the_arms_are_planned_against_hold_the_legs_at_every_phase():
         assert inside.all(), points[~inside][:3]
     # sideways as tight as the legs: an arm hanging straight keeps its centimetre
     assert np.isclose(half[:, 0].max(), 0.09 + 0.06)
+
+
+def test_the_warm_up_compiles_every_kernel_the_planners_call():
+    """After `warm_up`, planning a segment of every group, from arrays as a message
+    decodes them (read-only), compiles nothing: a kernel specialised anew in a planner's
+    first call took 13 s on a fresh machine while the avatar stood."""
+    from ctroad.collision import kernels
+    from ctroad.planning import registry
+    from ctroad.planning.global_planner import Command, Lane
+    from ctroad.planning.segment import SegmentRequest, goal_functions
+    from ctroad.session.protocol import SegmentPlanner
+    from ctroad.session.world import initial_configuration
+
+    world = World.build("C")
+    world.checker.warm_up()
+    compiled = {name: len(getattr(kernels, name).signatures) for name in ("fk_shapes", "group_bounds", "intervals_safe")}
+    start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.clips))
+    start.setflags(write=False)
+    times = 0.2 * np.arange(11)
+    times.setflags(write=False)
+    planners = SegmentPlanner(world, lambda: registry.create("ctroadmap"), seed=0)
+    plan = planners.plan(SegmentRequest(1, start, 0.0, times, Command(1.0), Lane(np.zeros(2), 0.0)))
+    assert set(plan.stats) == {"waist", "hl", "hr"} and all(s.checks > 0 for s in plan.stats.values())
+    assert {name: len(getattr(kernels, name).signatures) for name in compiled} == compiled
