@@ -18,9 +18,9 @@ from ctroad.bench.grid import Job
 JOURNAL = "runs.jsonl"
 
 
-def job_key(job: Job) -> list:
+def job_key(job: Job) -> tuple:
     """What identifies a run of the grid (the scene as given: A..D or a file)."""
-    return [job.scene, job.queue_size, job.seed, job.planner]
+    return (job.scene, job.queue_size, job.seed, job.planner)
 
 
 class Journal:
@@ -36,19 +36,19 @@ class Journal:
             self._file.write("\n")   # a line cut short by a kill: start the next one on its own line
 
     def pending(self, jobs: list[Job]) -> list[Job]:
-        return [j for j in jobs if tuple(job_key(j)) not in self.done]
+        return [j for j in jobs if job_key(j) not in self.done]
 
     def rows_for(self, jobs: list[Job]) -> dict[Job, dict]:
         """The journal's rows of these jobs, relabelled for this grid's cells."""
         out = {}
         for j in jobs:
-            row = self.done.get(tuple(job_key(j)))
+            row = self.done.get(job_key(j))
             if row is not None:
                 out[j] = dict(row, scene=j.label or j.scene)
         return out
 
     def add(self, job: Job, row: dict) -> None:
-        self._file.write(json.dumps({"job": job_key(job), "row": row}) + "\n")
+        self._file.write(json.dumps({"job": list(job_key(job)), "row": row}) + "\n")
         self._file.flush()
 
     def close(self) -> None:
