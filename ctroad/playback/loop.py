@@ -22,8 +22,9 @@ Rules (PAPER.md section 5, made exact):
   is dropped.
 * An anytime answer (a prefix of the key frames asked for) is committed up to the
   look-ahead's worth of frames before its end, the look-ahead the request asked for
-  (with the boost after a failure), so what is committed still has a free way on; when that leaves room in the queue the next request is due at once, and
-  when it leaves nothing the call counts as failed.
+  (with the boost after a failure), so what is committed still has a free way on;
+  when that leaves room in the queue the next request is due at once, and when it
+  leaves nothing the call counts as failed.
 * Flow C resets the queue to the shown configuration: when the queue runs dry
   while the user wants to move, when the user stops, when the command's
   direction reverses, and when the guard refuses a frame.
