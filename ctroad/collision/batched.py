@@ -131,7 +131,9 @@ class Body:
         transforms (N, S, 4, 4)."""
         values = _kernel_input(np.atleast_2d(values))
         n = values.shape[0]
-        base = _kernel_input(np.broadcast_to(np.eye(4) if base is None else base, (n, 4, 4)))
+        base = np.eye(4) if base is None else np.asarray(base)
+        # a broadcast view is read-only (a copy); base frames given whole are passed as they are
+        base = _kernel_input(base if base.shape == (n, 4, 4) else np.broadcast_to(base, (n, 4, 4)))
         out = np.empty((n, self.n_shapes, 4, 4))
         kernels.fk_shapes(values, base, self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
