@@ -12,7 +12,7 @@ are far beyond any legitimate run and bound the work one message can cause.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Annotated
 
 import numpy as np
@@ -32,6 +32,8 @@ MAX_GROUP_DOF = 64
 MAX_COORD = 1e6
 #: The user's turn rate (rad/s): a full turn per second is far beyond walking.
 MAX_TURN = 2 * math.pi
+#: Points of a route a request's lane may carry (the start included).
+MAX_ROUTE_POINTS = 256
 #: Texts that carry a file (the scene file, the summary's JSON), characters.
 MAX_TEXT = 4 * 1024 * 1024
 MAX_NAME = 4096
@@ -76,10 +78,12 @@ class Cmd(Message, type_name="ctroad/Cmd", version=1):
 
 
 @dataclass
-class PlanRequest(Message, type_name="ctroad/PlanRequest", version=2):
+class PlanRequest(Message, type_name="ctroad/PlanRequest", version=3):
     """Flow A: plan key frames 1..n after `start` (key frame 0 at times_ns[0]).
     deadline_ns: the wall clock (``time.time_ns()``) by which playback needs the answer
-    (0: none, a lockstep run: planners then stop by their work budget only)."""
+    (0: none, a lockstep run: planners then stop by their work budget only).
+    lane_route / lane_turn_radius: the lane is the route through these points (the
+    start included), corners of that radius; none (0 rows): the straight lane."""
 
     segment: Count
     stamp_ns: Stamp
@@ -91,6 +95,23 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=2):
     lane_origin: Annotated[np.ndarray, Array("float64", [2], bound=MAX_COORD)]   # (2,) x, z
     lane_yaw: Coord
     deadline_ns: Stamp = 0
+    lane_route: Annotated[np.ndarray, Array("float64", [(0, MAX_ROUTE_POINTS), 2], bound=MAX_COORD)] = \
+        field(default_factory=lambda: np.zeros((0, 2)))
+    lane_turn_radius: Annotated[float, Range(0.0, MAX_COORD)] = 0.0
+
+    @classmethod
+    def upgrade(cls, version: int, fields: dict) -> dict | None:
+        """Version 2 (logs written before routes) had straight lanes only."""
+        if version == 2:
+            return {**fields, "lane_route": np.zeros((0, 2)), "lane_turn_radius": 0.0}
+        return None
+
+    def inconsistency(self) -> str | None:
+        if len(self.lane_route) == 1:
+            return "a route has the start and at least one more point"
+        if len(self.lane_route) and self.lane_turn_radius <= 0:
+            return "a route's corners need a positive lane_turn_radius"
+        return None
 
 
 @dataclass

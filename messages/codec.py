@@ -100,6 +100,12 @@ class Message:
     def inconsistency(self) -> str | None:
         return None
 
+    @classmethod
+    def upgrade(cls, version: int, fields: dict) -> dict | None:
+        """The fields of an older `version` of this type as this version's (a log
+        written by an older build), or None where that version cannot be read."""
+        return None
+
 
 def message_types() -> dict[str, type[Message]]:
     """All registered message types, by wire type name (a copy)."""
@@ -215,7 +221,11 @@ def _build(obj: Any, expected: type[Message] | None = None) -> Message:
     if expected is not None and cls is not expected:
         raise _Invalid(f"expected message type {expected.TYPE_NAME!r}", f"got {type_name!r}")
     if version != cls.VERSION:
-        raise _Invalid("version mismatch", f"{type_name} version {version} received, this build speaks {cls.VERSION}")
+        upgraded = cls.upgrade(version, fields) if version < cls.VERSION else None
+        if upgraded is None:
+            raise _Invalid("version mismatch",
+                           f"{type_name} version {version} received, this build speaks {cls.VERSION}")
+        fields = upgraded
     return _schema(cls).build(fields)
 
 

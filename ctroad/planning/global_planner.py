@@ -1,14 +1,17 @@
 """The global planner: a root path for the torso's footprint, timed at walking speed.
 
 The user's command says forward, backward or stop (and a turn rate). Walking
-straight, the planner follows a *lane* (a line through a point, along a heading,
-kept by the caller): it plans the lateral offset from the lane over stations
-``ds`` apart up to ``horizon_m`` ahead, by dynamic programming on a lattice. The
-cost pulls the path back onto the lane and penalises swerving; a cell is usable
-only where the root's shapes (pelvis, the stride volume of the legs) and the
-upright torso clear every obstacle by ``footprint_margin_m``. So the path is
-straight where the torso fits and goes around what it cannot pass, as the paper
-asks. Turning, the path is an arc at the commanded rate.
+without turning, the planner follows a *lane* kept by the caller: a line through a
+point along a heading, or the scene's route (:class:`~ctroad.scene.route.Route`, a
+course with rounded corners). It plans the lateral offset from the lane over
+stations ``ds`` apart (in arc length) up to ``horizon_m`` ahead, by dynamic
+programming on a lattice. The cost pulls the path back onto the lane and penalises
+swerving; a cell is usable only where the root's shapes (pelvis, the stride volume
+of the legs) and the upright torso clear every obstacle by ``footprint_margin_m``.
+So the path is straight (or follows the route's curve) where the torso fits and goes
+around what it cannot pass, as the paper asks. Turning, the path is an arc at the
+commanded rate; where that arc is blocked, the nearest rate on either side whose
+arc is clear (a fan of headings around the commanded one).
 
 The path is then timed: the root is at arc length ``v (t_i - t_0)`` at each
 requested key-frame time ``t_i``; the walked distance (which the legs and the
@@ -22,6 +25,16 @@ import numpy as np
 
 from ctroad.collision.checker import CollisionChecker
 from ctroad.params import Params
+from ctroad.scene.route import Route, left_of
+
+#: Turn-rate offsets (rad/s) tried, nearest first, when the commanded arc is blocked.
+TURN_FAN = tuple(sign * k * 0.15 for k in range(1, 8) for sign in (1, -1))
+
+SHORT = "path shorter than the segment"
+
+#: Lattice cells this close to a corner's centre (as a fraction of its radius), on its
+#: inside, are never used: there the lateral lines of neighbouring stations cross.
+INSIDE_CORNER = 0.9
 
 
 @dataclass(frozen=True)
@@ -38,8 +51,18 @@ class Command:
 
 @dataclass(frozen=True)
 class Lane:
+    """What the root keeps to while the user holds a direction: the line through
+    `origin` along `yaw`, or, with a `route`, that route (which starts at `origin`
+    facing `yaw`). Stations along it are arc lengths from `origin`."""
+
     origin: np.ndarray  # (2,) x, z
     yaw: float
+    route: Route | None = None
+
+    @classmethod
+    def of_scene(cls, scene) -> "Lane":
+        """The lane a pass test starts on: the scene's route, or straight ahead."""
+        return cls(scene.start[:2].copy(), float(scene.start[2]), scene.route)
 
     @property
     def ahead(self) -> np.ndarray:
@@ -49,6 +72,30 @@ class Lane:
     def left(self) -> np.ndarray:
         u = self.ahead
         return np.array([u[1], -u[0]])
+
+    @property
+    def key(self) -> tuple:
+        """Identifies the lane's geometry (for caching lattice cells)."""
+        base = (round(self.origin[0], 6), round(self.origin[1], 6), round(self.yaw, 6))
+        return base if self.route is None else base + self.route.key
+
+    def coords(self, xz: np.ndarray) -> tuple[float, float]:
+        """(station, lateral offset) of a ground point."""
+        if self.route is not None:
+            return self.route.project(xz)
+        rel = np.asarray(xz) - self.origin
+        return float(rel @ self.ahead), float(rel @ self.left)
+
+    def frame(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """At stations a (n,): centre points (n, 2), left normals (n, 2), headings (n,),
+        signed curvatures (n,)."""
+        a = np.asarray(a, float)
+        if self.route is None:
+            n = len(a)
+            return (self.origin + a[:, None] * self.ahead, np.broadcast_to(self.left, (n, 2)),
+                    np.full(n, self.yaw), np.zeros(n))
+        pts, yaw, curv = self.route.frame(a)
+        return pts, left_of(yaw), yaw, curv
 
 
 @dataclass
@@ -84,15 +131,23 @@ class GlobalPlanner:
             plan = self._arc(start, start_distance, command, times_s, arc)
         else:
             plan = self._lane(start, start_distance, lane, command.direction, arc)
+            # On the inside of a route's corner a path is shorter than the stations it
+            # spans: plan over more stations until it covers the segment.
+            reach = 1.0
+            for _ in range(3):
+                if plan.success or plan.reason != SHORT or lane.route is None:
+                    break
+                reach *= 1.5
+                plan = self._lane(start, start_distance, lane, command.direction, arc, reach=reach)
         plan.checks = self.checker.checks["root"] - checks0
         return plan
 
     # -- walking along the lane ---------------------------------------------------------
-    def _lane(self, start, start_distance, lane: Lane, sign: int, arc: np.ndarray) -> RootPlan:
+    def _lane(self, start, start_distance, lane: Lane, sign: int, arc: np.ndarray, reach: float = 1.0) -> RootPlan:
+        """reach: stations over `reach` times the horizon (or the segment, if longer)."""
         p = self.params
-        rel = np.asarray(start[:2]) - lane.origin
-        a0, l0 = float(rel @ lane.ahead), float(rel @ lane.left)
-        stations = int(np.ceil(max(p.horizon_m, arc[-1] + self.ds) / self.ds))
+        a0, l0 = lane.coords(np.asarray(start[:2], float))
+        stations = int(np.ceil(max(p.horizon_m, arc[-1] + self.ds) * reach / self.ds))
         # Stations sit on a grid along the lane, so cached cells are exact.
         first = (np.floor(a0 / self.ds + 1e-9) + 1) if sign > 0 else (np.ceil(a0 / self.ds - 1e-9) - 1)
         grid_a = (first + sign * np.arange(stations)) * self.ds
@@ -156,11 +211,12 @@ class GlobalPlanner:
         """Time a lateral profile (one value per grid station) at walking speed."""
         profile = np.concatenate([[l0], profile])
         along = np.concatenate([[a0], grid_a])
-        pts = lane.origin + along[:, None] * lane.ahead + profile[:, None] * lane.left
+        centre, left, lane_yaw, _ = lane.frame(along)
+        pts = centre + profile[:, None] * left
         seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
         s = np.concatenate([[0.0], np.cumsum(seg)])
         if arc[-1] > s[-1] + 1e-9:
-            return RootPlan(False, reason="path shorter than the segment")
+            return RootPlan(False, reason=SHORT)
         x = np.interp(arc, s, pts[:, 0])
         z = np.interp(arc, s, pts[:, 1])
         # Face along the path, smoothed over about half a metre so the body turns
@@ -169,7 +225,7 @@ class GlobalPlanner:
         width = max(1, int(round(0.25 / self.ds)))
         padded = np.pad(slope, width, mode="edge")
         slope = np.convolve(padded, np.ones(2 * width + 1) / (2 * width + 1), mode="valid")
-        yaw_path = lane.yaw + sign * np.arctan(slope)
+        yaw_path = lane_yaw + sign * np.arctan(slope)
         yaw = np.interp(arc, s, yaw_path)
         yaw[0] = start[2]
         poses = np.stack([x, z, yaw], axis=1)
@@ -178,7 +234,7 @@ class GlobalPlanner:
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
         """Which lateral cells at station `a` along the lane are free (cached per lane)."""
-        key0 = (round(lane.origin[0], 6), round(lane.origin[1], 6), round(lane.yaw, 6), round(a / self.ds))
+        key0 = lane.key + (round(a / self.ds),)
         out = np.empty(len(lateral), dtype=bool)
         todo = []
         for idx, l in enumerate(lateral):
@@ -189,9 +245,12 @@ class GlobalPlanner:
             else:
                 out[idx] = hit
         if todo:
-            pts = np.array([lane.origin + a * lane.ahead + lateral[idx] * lane.left for idx, _ in todo])
-            poses = np.column_stack([pts, np.full(len(todo), lane.yaw)])
+            centre, left, yaw, curv = lane.frame(np.array([a]))
+            offsets = np.array([lateral[idx] for idx, _ in todo])
+            pts = centre[0] + offsets[:, None] * left[0]
+            poses = np.column_stack([pts, np.full(len(todo), yaw[0])])
             free = self.checker.root_clear(poses, margin=self.params.footprint_margin_m)
+            free &= curv[0] * offsets < INSIDE_CORNER
             for (idx, key), f in zip(todo, free):
                 self._cells[key] = bool(f)
                 out[idx] = bool(f)
@@ -201,12 +260,24 @@ class GlobalPlanner:
 
     # -- turning --------------------------------------------------------------------------
     def _arc(self, start, start_distance, command: Command, times_s, arc) -> RootPlan:
+        """The arc at the commanded turn rate; if the torso cannot take it, the nearest
+        rate on either side (:data:`TURN_FAN`) whose arc it can."""
+        for offset in (0.0,) + TURN_FAN:
+            poses = self._turning(start, command, times_s, arc, command.turn + offset)
+            if poses is not None:
+                return RootPlan(True, poses, start_distance + command.direction * arc,
+                                reason="" if offset == 0.0 else f"turned {offset:+.2f} rad/s off the command")
+        return RootPlan(False, reason="turning path blocked")
+
+    def _turning(self, start, command: Command, times_s, arc, turn: float) -> np.ndarray | None:
+        """Root poses at the key-frame times on the arc of rate `turn`, or None where
+        the torso does not clear it (checked every 5 cm)."""
         dt = times_s - times_s[0]
-        yaw = start[2] + command.turn * dt
+        yaw = start[2] + turn * dt
         sign = command.direction
         # integrate the heading finely, then sample at the key-frame times
         fine_t = np.linspace(0, dt[-1], max(2, int(np.ceil(arc[-1] / 0.05)) + 1))
-        fine_yaw = start[2] + command.turn * fine_t
+        fine_yaw = start[2] + turn * fine_t
         v = self.params.walk_speed * abs(command.speed) * sign
         dx = v * np.sin(fine_yaw)
         dz = v * np.cos(fine_yaw)
@@ -215,7 +286,7 @@ class GlobalPlanner:
         fz = start[1] + np.cumsum(dz * step)
         poses_fine = np.column_stack([fx, fz, fine_yaw])
         if not self.checker.root_clear(poses_fine, margin=self.params.footprint_margin_m).all():
-            return RootPlan(False, reason="turning path blocked")
+            return None
         poses = np.column_stack([np.interp(dt, fine_t, fx), np.interp(dt, fine_t, fz), yaw])
         poses[0] = start
-        return RootPlan(True, poses, start_distance + sign * arc)
+        return poses

@@ -81,13 +81,27 @@ def lane_frame(scene: Scene) -> np.ndarray:
     return m
 
 
+def _in_lane_frame(scene: Scene, xz: np.ndarray) -> np.ndarray:
+    """World ground points (m, 2) as (lateral x, along z) in the lane frame."""
+    yaw = float(scene.start[2])
+    rel = np.asarray(xz, float) - scene.start[:2]
+    ahead, left = np.array([np.sin(yaw), np.cos(yaw)]), np.array([np.cos(yaw), -np.sin(yaw)])
+    return np.column_stack([rel @ left, rel @ ahead])
+
+
 def ground_tiles(scene: Scene, tile: float = 1.0, half_width: float = 8.0,
                  behind: float = 8.0, beyond: float = 10.0) -> tuple[trimesh.Trimesh, trimesh.Trimesh]:
     """Two meshes (light and dark squares) of a checkerboard floor at y = 0, in the
-    lane frame (:func:`lane_frame`). The checker pattern is there so that motion
+    lane frame (:func:`lane_frame`), covering the course (straight ahead, or the
+    route's bounding box) with margins. The checker pattern is there so that motion
     reads in the video even where no obstacle is in view."""
-    xs = np.arange(-half_width, half_width, tile)
-    zs = np.arange(-behind, scene.finish_distance + beyond, tile)
+    if scene.route is None:
+        lo, hi = np.array([0.0, 0.0]), np.array([0.0, scene.finish_distance])
+    else:
+        course = _in_lane_frame(scene, scene.route.polyline(step=0.25))
+        lo, hi = course.min(axis=0), course.max(axis=0)
+    xs = np.arange(np.floor(lo[0]) - half_width, hi[0] + half_width, tile)
+    zs = np.arange(np.floor(lo[1]) - behind, hi[1] + beyond, tile)
     quads = [[], []]
     for i, x in enumerate(xs):
         for j, z in enumerate(zs):
@@ -106,8 +120,15 @@ def ground_tiles(scene: Scene, tile: float = 1.0, half_width: float = 8.0,
 
 
 def finish_line(scene: Scene, width: float = 6.0, depth: float = 0.12) -> trimesh.Trimesh:
-    """A flat strip across the lane at the finish distance, in the lane frame,
-    raised 5 mm above the floor so it does not z-fight with it."""
+    """A flat strip across the course at the finish line, in the lane frame, raised
+    5 mm above the floor so it does not z-fight with it."""
     strip = trimesh.creation.box(extents=[width, 0.01, depth])
-    strip.apply_translation([0.0, 0.0, scene.finish_distance])
+    if scene.route is None:
+        strip.apply_translation([0.0, 0.0, scene.finish_distance])
+        return strip
+    point, yaw = scene.finish_pose()
+    (x, z), = _in_lane_frame(scene, point[None])
+    turn = yaw - float(scene.start[2])
+    strip.apply_transform(trimesh.transformations.rotation_matrix(turn, [0, 1, 0]))
+    strip.apply_translation([x, 0.0, z])
     return strip

@@ -79,9 +79,17 @@ def draw_top_view(scene: Scene, path: str | Path, *, skeleton: Skeleton | None =
     side = np.array([heading[1], -heading[0]])  # the avatar's left in (x, z)
     end = start + heading * (scene.finish_distance + 0.5)
     half = torso_half_width(skeleton)
+    if scene.route is None:
+        course = np.array([start, end])
+        normals = np.broadcast_to(side, (2, 2))
+    else:
+        s = np.linspace(0.0, scene.route.length + 0.5, 200)
+        course, yaw, _ = scene.route.frame(s)
+        normals = np.column_stack([np.cos(yaw), -np.sin(yaw)])
+        end = course[-1]
     for sign in (-1, 1):
-        a, b = start + sign * half * side, end + sign * half * side
-        ax.plot([a[0], b[0]], [a[1], b[1]], "--", color="0.35", lw=1,
+        edge = course + sign * half * normals
+        ax.plot(edge[:, 0], edge[:, 1], "--", color="0.35", lw=1,
                 label=f"torso footprint ({2 * half:.2f} m)" if sign > 0 else None)
     for ob in scene.obstacles:
         hull, lo, hi = footprint(ob)
@@ -98,13 +106,15 @@ def draw_top_view(scene: Scene, path: str | Path, *, skeleton: Skeleton | None =
         ax.annotate(f"{ob.name}\ny {lo:.2f}–{hi:.2f} m", anchor, xytext=text, fontsize=7, va="center",
                     ha="right" if left == (side[0] >= 0) else "left",
                     arrowprops=dict(arrowstyle="-", color="0.4", lw=0.6))
-    f0, f1 = start + heading * scene.finish_distance + 1.2 * side, start + heading * scene.finish_distance - 1.2 * side
-    ax.plot([f0[0], f1[0]], [f0[1], f1[1]], color="#d4a800", lw=3, label=f"finish ({scene.finish_distance:g} m)")
+    finish, finish_yaw = scene.finish_pose()
+    across = np.array([np.cos(finish_yaw), -np.sin(finish_yaw)])
+    f0, f1 = finish + 1.2 * across, finish - 1.2 * across
+    ax.plot([f0[0], f1[0]], [f0[1], f1[1]], color="#d4a800", lw=3, label=f"finish ({scene.finish_distance:.3g} m)")
     ax.plot(*start, "o", color="k", ms=6, label="start")
     ax.annotate("", start + 0.8 * heading, start, arrowprops=dict(arrowstyle="-|>", color="k", lw=1.5))
     ax.set_aspect("equal")
     ax.invert_xaxis()  # top view: +x (the avatar's left) on the left
-    pts = np.concatenate([np.array([start, end, f0, f1])] + [footprint(o)[0] for o in scene.obstacles])
+    pts = np.concatenate([course, np.array([start, end, f0, f1])] + [footprint(o)[0] for o in scene.obstacles])
     lo, hi = pts.min(axis=0) - 0.6, pts.max(axis=0) + 0.6
     ax.set_xlim(max(hi[0] + 1.6, start[0] + 3.0), min(lo[0] - 1.6, start[0] - 3.0))
     ax.set_ylim(lo[1], hi[1])

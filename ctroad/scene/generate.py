@@ -37,12 +37,17 @@ MAX_DRAWS = 20
 
 @dataclass(frozen=True)
 class Layout:
-    """What a family lays out, in the frame of the walk."""
+    """What a family lays out, in the frame of the walk. With a `route` (points after
+    the start, in the walk's frame), stations and laterals are along the route and an
+    obstacle's yaw is relative to the route's heading there; `finish_distance` is then
+    unused (the route ends at its last point)."""
 
     description: str
     yaw_deg: float
     finish_distance: float
     obstacles: list[dict]      # each: name, type, station, lateral, y, (size | radius, height), yaw_deg
+    route: list | None = None  # [(lateral, station)] waypoints in the walk's frame
+    turn_radius_m: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -158,11 +163,58 @@ def corridor(rng: np.random.Generator) -> Layout:
     return Layout("a corridor with things on its walls", 0.0, round(finish, 2), obstacles)
 
 
+def turns(rng: np.random.Generator) -> Layout:
+    """A course with two turns (an S or a U-bend's half, left or right first), things at
+    both corners: a post or a hanging lamp on the inside, a shelf or a crate on the
+    outside, within the arms' reach of the rounded path; a few more along the legs."""
+    from ctroad.scene.route import Route
+
+    radius = float(rng.uniform(0.9, 1.3))
+    legs = [float(rng.uniform(2.2, 3.2)), float(rng.uniform(2.4, 3.2)), float(rng.uniform(2.2, 3.2))]
+    first = _side(rng) * float(rng.uniform(60, 90))
+    second = (-1.0 if rng.random() < 0.7 else 1.0) * np.sign(first) * float(rng.uniform(60, 90))
+    heading, point, points = 0.0, np.zeros(2), []
+    for leg, turn in zip(legs, (first, second, 0.0)):
+        point = point + leg * np.array([math.sin(math.radians(heading)), math.cos(math.radians(heading))])
+        points.append(point.copy())
+        heading += turn
+    route = Route(np.vstack([np.zeros(2), points]), radius)
+    obstacles = []
+    for c, turn in enumerate((first, second)):
+        # The corner's middle: where the route passes nearest the waypoint.
+        station, _ = route.project(points[c])
+        inside = 1.0 if turn > 0 else -1.0   # a left turn (yaw up) has its centre on the left
+        if rng.random() < 0.6:
+            r = float(rng.uniform(0.04, 0.08))
+            obstacles.append(_post(f"corner_{c}_post", station, inside * (r + rng.uniform(0.22, 0.3)), 1.1, r, 2.2))
+        else:
+            low = float(rng.uniform(1.25, 1.5))
+            r = float(rng.uniform(0.12, 0.2))
+            lateral = inside * (r + rng.uniform(0.1, 0.2))
+            obstacles.append(_post(f"corner_{c}_lamp", station, lateral, low + 0.1, r, 0.2))
+            obstacles.append(_post(f"corner_{c}_cord", station, lateral, (low + 0.2 + 3.0) / 2, 0.01, 3.0 - low - 0.2))
+        depth = float(rng.uniform(0.25, 0.4))
+        if rng.random() < 0.5:
+            obstacles.append(_box(f"corner_{c}_shelf", station, -inside * (depth / 2 + rng.uniform(0.24, 0.32)),
+                                  float(rng.uniform(0.85, 1.1)), (depth, 0.04, rng.uniform(0.6, 0.9))))
+        else:
+            h = float(rng.uniform(0.75, 0.95))
+            obstacles.append(_box(f"corner_{c}_crate", station, -inside * (depth / 2 + rng.uniform(0.26, 0.34)),
+                                  h / 2, (depth, h, rng.uniform(0.5, 0.8)), float(rng.uniform(-15, 15))))
+    for i in range(int(rng.integers(1, 3))):
+        station = float(rng.uniform(0.8, route.length - 0.8))
+        r = float(rng.uniform(0.05, 0.1))
+        obstacles.append(_post(f"post_{i}", station, _side(rng) * (r + rng.uniform(0.24, 0.34)), 1.2, r, 2.4))
+    return Layout("a course with two turns and things at the corners", 0.0, 0.0, obstacles,
+                  route=[(float(p[0]), float(p[1])) for p in points], turn_radius_m=round(radius, 3))
+
+
 FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("room", "a furnished room crossed diagonally (tables, chairs, shelves, lamps)", furnished_room),
     Family("hall", "a hall with posts and lamps hanging at head and shoulder height", hall),
     Family("doorways", "walls across the walk with doors narrower than the arms' swing", doorways),
     Family("corridor", "a corridor with shelves, radiators and crates on its walls", corridor),
+    Family("turns", "a course with two turns, posts, lamps, shelves and crates at the corners", turns),
 )}
 
 
@@ -171,24 +223,41 @@ def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
     yaw = math.radians(layout.yaw_deg)
     ahead = np.array([math.sin(yaw), math.cos(yaw)])
     left = np.array([ahead[1], -ahead[0]])
+    route = None
+    if layout.route is not None:
+        from ctroad.scene.route import Route
+
+        points = [lat * left + st * ahead for lat, st in layout.route]
+        route = Route(np.vstack([np.zeros(2), points]), layout.turn_radius_m, start_yaw=yaw)
     obstacles = []
     for ob in layout.obstacles:
-        x, z = ob["station"] * ahead + ob["lateral"] * left
+        turn = layout.yaw_deg + ob.get("yaw_deg", 0.0)
+        if route is None:
+            x, z = ob["station"] * ahead + ob["lateral"] * left
+        else:
+            (centre,), (heading,), _ = route.frame([ob["station"]])
+            x, z = centre + ob["lateral"] * np.array([math.cos(heading), -math.sin(heading)])
+            turn = math.degrees(heading) + ob.get("yaw_deg", 0.0)
         entry = {"name": ob["name"], "type": ob["type"], "center": [round(float(x), 4), round(float(ob["y"]), 4),
                                                                       round(float(z), 4)]}
         if ob["type"] == "box":
             entry["size"] = [round(v, 4) for v in ob["size"]]
-            turn = layout.yaw_deg + ob.get("yaw_deg", 0.0)
             if abs(turn) > 1e-9:
                 entry["rotation_deg"] = [0.0, round(turn, 3), 0.0]
         else:
             entry["radius"] = round(float(ob["radius"]), 4)
             entry["height"] = round(float(ob["height"]), 4)
         obstacles.append(entry)
-    return {"name": f"{family}-{seed}", "description": f"{layout.description} (generated: {family}, seed {seed}, "
-                                                        f"draw {draw})",
-            "start": {"x": 0.0, "z": 0.0, "yaw_deg": layout.yaw_deg},
-            "finish_distance": layout.finish_distance, "time_limit_s": 30, "obstacles": obstacles}
+    doc = {"name": f"{family}-{seed}", "description": f"{layout.description} (generated: {family}, seed {seed}, "
+                                                       f"draw {draw})",
+           "start": {"x": 0.0, "z": 0.0, "yaw_deg": layout.yaw_deg}}
+    if route is None:
+        doc["finish_distance"] = layout.finish_distance
+    else:
+        doc["route"] = {"turn_radius_m": layout.turn_radius_m,
+                        "points": [{"x": round(float(p[0]), 4), "z": round(float(p[1]), 4)} for p in points]}
+    doc.update({"time_limit_s": 30, "obstacles": obstacles})
+    return doc
 
 
 def torso_passes(path: Path) -> str | None:
@@ -206,7 +275,7 @@ def torso_passes(path: Path) -> str | None:
         return str(exc)
     scene = world.scene
     planner = GlobalPlanner(world.checker, world.params)
-    lane = Lane(scene.start[:2].copy(), float(scene.start[2]))
+    lane = Lane.of_scene(scene)
     pose, walked = scene.start.copy(), 0.0
     times = np.arange(6) * 0.2
     for _ in range(int(scene.finish_distance / (world.params.walk_speed * times[-1])) + 20):

@@ -2,8 +2,11 @@
 
 A scene file (YAML) lists obstacles (box, cylinder, or a mesh file trimesh can
 load), the avatar's start pose, the finish line (a distance along the start
-heading) and the time limit. Every bad field is a :class:`DataFileError` naming
-the file, the line, the field and what was expected.
+heading) and the time limit. Instead of a finish distance a scene may give a
+``route``: waypoints the walk goes through in order, its corners rounded by
+``turn_radius_m``; it finishes across the last leg at the last point. Every bad
+field is a :class:`DataFileError` naming the file, the line, the field and what was
+expected.
 """
 from __future__ import annotations
 
@@ -13,9 +16,17 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.datafile import DataFileError, Document
+from ctroad.scene.route import Route, RouteError
 
 OBSTACLE_TYPES = ("box", "cylinder", "mesh")
 SCENE_NAMES = ("A", "B", "C", "D")
+
+#: Default radius of a route's rounded corners (m).
+TURN_RADIUS_M = 1.0
+
+#: Heights (m) at which a route point is tested to lie outside every obstacle: the
+#: torso's, from the knees to the head.
+_STANDING_HEIGHTS = np.linspace(0.3, 1.7, 15)
 
 
 @dataclass(frozen=True)
@@ -47,6 +58,16 @@ class Obstacle:
         signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
         return signs * half
 
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Which world points (m, 3) lie inside the obstacle (a mesh: inside its box)."""
+        local = (np.asarray(points, float) - self.pose[:3, 3]) @ self.pose[:3, :3]
+        if self.kind == "cylinder":
+            return (np.hypot(local[:, 0], local[:, 1]) <= self.radius) & (np.abs(local[:, 2]) <= self.height / 2)
+        if self.kind == "box":
+            return np.all(np.abs(local) <= self.size / 2, axis=1)
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        return np.all((local >= lo) & (local <= hi), axis=1)
+
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """World axis-aligned bounding box (lo (3,), hi (3,))."""
         pts = self.corners_local() @ self.pose[:3, :3].T + self.pose[:3, 3]
@@ -62,6 +83,7 @@ class Scene:
     finish_distance: float  # metres along the start heading
     time_limit_s: float
     source: Path | None = None
+    route: Route | None = None  # the course, when it is not straight ahead (finish_distance: its length)
 
     @property
     def heading(self) -> np.ndarray:
@@ -70,8 +92,16 @@ class Scene:
         return np.array([np.sin(yaw), np.cos(yaw)])
 
     def progress(self, x: float, z: float) -> float:
-        """Signed distance from the start along the start heading (m)."""
+        """Signed distance from the start along the start heading, or along the route (m)."""
+        if self.route is not None:
+            return self.route.project(np.array([x, z]))[0]
         return float(np.dot(np.array([x, z]) - self.start[:2], self.heading))
+
+    def finish_pose(self) -> tuple[np.ndarray, float]:
+        """Where the finish line crosses the course ((2,) x, z) and the heading there."""
+        if self.route is not None:
+            return self.route.points[-1].copy(), self.route.end_yaw
+        return self.start[:2] + self.finish_distance * self.heading, float(self.start[2])
 
     def passed(self, x: float, z: float) -> bool:
         return self.progress(x, z) >= self.finish_distance
@@ -97,8 +127,8 @@ def resolve_scene(name_or_path: str | Path) -> Path:
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load and validate a scene. Raises DataFileError on any bad field."""
     doc = Document.load(resolve_scene(name_or_path))
-    doc.mapping((), ["name", "description", "start", "finish_distance", "time_limit_s", "obstacles"],
-                required=["name", "start", "finish_distance", "obstacles"])
+    doc.mapping((), ["name", "description", "start", "finish_distance", "route", "time_limit_s", "obstacles"],
+                required=["name", "start", "obstacles"])
     name = doc.string(("name",))
     description = doc.string(("description",)) if "description" in doc.data else ""
     doc.mapping(("start",), ["x", "z", "yaw_deg"], required=["x", "z"])
@@ -106,7 +136,18 @@ def load_scene(name_or_path: str | Path) -> Scene:
         doc.number(("start", "x")), doc.number(("start", "z")),
         np.radians(doc.number(("start", "yaw_deg"))) if "yaw_deg" in doc.data["start"] else 0.0,
     ])
-    finish = doc.number(("finish_distance",), positive=True)
+    route = None
+    if "route" in doc.data:
+        if "finish_distance" in doc.data:
+            raise doc.error(("finish_distance",), "a scene with a route finishes at the route's last point; "
+                                                  "expected no finish_distance")
+        route = _load_route(doc, start)
+        start[2] = route.start_yaw
+        finish = route.length
+    elif "finish_distance" not in doc.data:
+        raise doc.error((), "missing required field 'finish_distance' (or a 'route')")
+    else:
+        finish = doc.number(("finish_distance",), positive=True)
     limit = doc.number(("time_limit_s",), positive=True) if "time_limit_s" in doc.data else 30.0
     obstacles = []
     names = set()
@@ -116,7 +157,50 @@ def load_scene(name_or_path: str | Path) -> Scene:
             raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
         names.add(ob.name)
         obstacles.append(ob)
-    return Scene(name, description, tuple(obstacles), start, finish, limit, doc.file)
+    if route is not None:
+        _check_route_points(doc, route, obstacles)
+    return Scene(name, description, tuple(obstacles), start, finish, limit, doc.file, route)
+
+
+def _load_route(doc: Document, start: np.ndarray) -> Route:
+    """The route's points (after the start) and corner radius; the start's heading, if
+    the file gives one, must be the first leg's."""
+    doc.mapping(("route",), ["points", "turn_radius_m"], required=["points"])
+    radius = doc.number(("route", "turn_radius_m"), positive=True) if "turn_radius_m" in doc.data["route"] \
+        else TURN_RADIUS_M
+    points = [start[:2]]
+    for i, _ in enumerate(doc.sequence(("route", "points"), min_length=1)):
+        p = ("route", "points", i)
+        doc.mapping(p, ["x", "z"], required=["x", "z"])
+        points.append(np.array([doc.number(p + ("x",)), doc.number(p + ("z",))]))
+    given_yaw = "yaw_deg" in doc.data["start"]
+    try:
+        route = Route(np.array(points), radius, start_yaw=float(start[2]) if given_yaw else None)
+    except RouteError as exc:
+        raise doc.error(("route", "points", exc.index), str(exc)) from None
+    if given_yaw and abs(np.degrees(route.start_yaw - start[2])) > 1.0:
+        raise doc.error(("route", "points", 0), f"expected a point straight ahead of the start (yaw_deg "
+                                                f"{np.degrees(start[2]):g}); it lies at {np.degrees(route.start_yaw):.1f} "
+                                                f"degrees (or leave start.yaw_deg out)")
+    return route
+
+
+def _check_route_points(doc: Document, route: Route, obstacles: list[Obstacle]) -> None:
+    """Where the route passes each of its points (a corner's point is cut by the
+    rounded corner: the route's point nearest to it) lies outside every obstacle at the
+    torso's heights: otherwise the walk could never get there."""
+    for i, point in enumerate(route.points[1:]):
+        s, _ = route.project(point)
+        (x, z), = route.frame([s])[0]
+        column = np.column_stack([np.full(len(_STANDING_HEIGHTS), x), _STANDING_HEIGHTS,
+                                  np.full(len(_STANDING_HEIGHTS), z)])
+        for ob in obstacles:
+            if ob.contains(column).any():
+                where = "" if np.hypot(x - point[0], z - point[1]) < 1e-6 else \
+                    f" (the rounded corner at this point, x={x:.2f}, z={z:.2f})"
+                raise doc.error(("route", "points", i), f"expected a point the avatar can stand at; the route "
+                                                       f"passes x={point[0]:g}, z={point[1]:g}{where} inside "
+                                                       f"obstacle {ob.name!r}")
 
 
 _FIELDS = {

@@ -74,7 +74,7 @@ class Session:
         self.goals = goal_functions(sk, world.clips)
         self.playback = Playback(sk, world.checker, world.params, queue_size,
                                  start=initial_configuration(sk, scene, self.goals),
-                                 lane=Lane(scene.start[:2].copy(), float(scene.start[2])), guard=self.guard,
+                                 lane=Lane.of_scene(scene), guard=self.guard,
                                  lookahead_frames=specs.lookahead_frames,
                                  adaptive_lookahead=specs.adaptive_lookahead, keep_history=keep_history)
         self.tally = RunTally()

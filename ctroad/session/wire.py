@@ -13,6 +13,7 @@ from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import Command, Lane, RootPlan
 from ctroad.planning.segment import SegmentRequest
 from ctroad.runtime.refusals import MessageRefused
+from ctroad.scene.route import Route, RouteError
 from ctroad.session.protocol import RootAnswer
 from ctroad.units import NS
 
@@ -27,16 +28,30 @@ def _configuration(start: np.ndarray, skeleton: Skeleton | None, what: str) -> n
 
 
 def request_message(req: SegmentRequest, stamp_ns: int, deadline_ns: int = 0) -> msg.PlanRequest:
+    route = req.lane.route
     return msg.PlanRequest(req.segment_id, stamp_ns, req.start, req.start_distance,
                            np.round(req.times_s * NS).astype(np.int64), req.command.speed, req.command.turn,
-                           np.asarray(req.lane.origin, float), float(req.lane.yaw), int(deadline_ns))
+                           np.asarray(req.lane.origin, float), float(req.lane.yaw), int(deadline_ns),
+                           np.zeros((0, 2)) if route is None else route.points.copy(),
+                           0.0 if route is None else route.radius)
+
+
+def _lane(m: msg.PlanRequest) -> Lane:
+    """Raises MessageRefused: route points that do not make a route."""
+    route = None
+    if len(m.lane_route):
+        try:
+            route = Route(np.asarray(m.lane_route, float), m.lane_turn_radius, start_yaw=m.lane_yaw)
+        except RouteError as exc:
+            raise MessageRefused("a lane route that is not a route", f"point {exc.index}: {exc}") from None
+    return Lane(np.asarray(m.lane_origin, float), m.lane_yaw, route)
 
 
 def request_from_message(m: msg.PlanRequest, skeleton: Skeleton | None = None) -> SegmentRequest:
-    """Raises MessageRefused (with a skeleton): a start of the wrong length."""
+    """Raises MessageRefused: a start of the wrong length (with a skeleton), a lane
+    route that is not a route."""
     return SegmentRequest(m.segment, _configuration(m.start, skeleton, "start"), m.start_distance,
-                          np.asarray(m.times_ns, dtype=np.int64) / NS, Command(m.speed, m.turn),
-                          Lane(np.asarray(m.lane_origin, float), m.lane_yaw))
+                          np.asarray(m.times_ns, dtype=np.int64) / NS, Command(m.speed, m.turn), _lane(m))
 
 
 def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:

@@ -40,12 +40,16 @@ def test_the_same_seed_writes_the_same_file_and_another_seed_another(tmp_path):
 
 def test_things_stand_within_the_arms_reach_of_the_walk(tmp_path):
     # A family that put everything out of reach would test nothing: some obstacle of
-    # every family is within 0.7 m of the straight line the avatar walks.
+    # every family is within 0.7 m of the line the avatar walks (straight ahead, or
+    # the route).
     for family in gen.FAMILIES:
         scene = load_scene(gen.generate(family, 0, tmp_path / f"{family}.yaml")[0])
         ahead = scene.heading
         left = np.array([ahead[1], -ahead[0]])
-        near = [o for o in scene.obstacles if abs(float(np.dot(o.pose[[0, 2], 3] - scene.start[:2], left))) < 0.7]
+
+        def lateral(xz):
+            return scene.route.project(xz)[1] if scene.route else float(np.dot(xz - scene.start[:2], left))
+        near = [o for o in scene.obstacles if abs(lateral(o.pose[[0, 2], 3])) < 0.7]
         assert near, family
 
 

@@ -19,6 +19,7 @@ from ctroad.planning.global_planner import GlobalPlanner
 from ctroad.planning.segment import GroupPlanner
 from ctroad.runtime.node import NodeError
 from ctroad.runtime.testing import HarnessGraph, NodeHarness
+from ctroad.scene.model import scenes_dir
 from ctroad.session import World
 from ctroad.session.protocol import GroupCall, plan_group, plan_root
 from ctroad.session.wire import request_from_message, root_from_message
@@ -106,10 +107,12 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
         playback(tmp_path, qeue_size=3)
 
 
-@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("C", 3, 1, True)])
+@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("C", 3, 1, True),
+                                                     (str(scenes_dir() / "course_s.yaml"), 4, 0, False)])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):
     """C,3,1 is a run where an arm finds no path under the waist's first answer: the
-    waist node hears it and plans again (cross-group backtracking), in both drivers."""
+    waist node hears it and plans again (cross-group backtracking), in both drivers.
+    The S-course's requests carry its route as their lane, through the codec."""
     common = {"scene": scene}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
                                                        "out": str(tmp_path), "await_cmd": True})
