@@ -32,6 +32,8 @@ MAX_GROUP_DOF = 64
 MAX_COORD = 1e6
 #: The user's turn rate (rad/s): a full turn per second is far beyond walking.
 MAX_TURN = 2 * math.pi
+#: Moving obstacles one message may place.
+MAX_OBSTACLES = 4096
 #: Points of a route a request's lane may carry (the start included).
 MAX_ROUTE_POINTS = 256
 #: Texts that carry a file (the scene file, the summary's JSON), characters.
@@ -169,6 +171,23 @@ class GroupPlan(Message, type_name="ctroad/GroupPlan", version=2):
 
 
 @dataclass
+class ObstaclePose(Message, type_name="ctroad/ObstaclePose", version=1):
+    """One moving obstacle's pose (4, 4) in the world."""
+
+    name: Name
+    pose: Annotated[np.ndarray, Array("float64", [4, 4], bound=MAX_COORD)]
+
+
+@dataclass
+class ObstaclePoses(Message, type_name="ctroad/ObstaclePoses", version=1):
+    """Where the scene's moving obstacles are at a shown frame (published with each
+    /avatar/state of a scene where something moves)."""
+
+    stamp_ns: Stamp
+    obstacles: Annotated[list[ObstaclePose], MaxLen(MAX_OBSTACLES)]
+
+
+@dataclass
 class AvatarState(Message, type_name="ctroad/AvatarState", version=1):
     """What playback shows, every frame."""
 
@@ -212,6 +231,7 @@ PLAN_WAIST = topic("/plan/waist", GroupPlan, doc="the waist's key frames")
 PLAN_HL = topic("/plan/hl", GroupPlan, doc="the left arm's key frames")
 PLAN_HR = topic("/plan/hr", GroupPlan, doc="the right arm's key frames")
 AVATAR_STATE = topic("/avatar/state", AvatarState, doc="what playback shows, every frame")
+OBSTACLE_POSES = topic("/scene/obstacles", ObstaclePoses, doc="where the moving obstacles are, every frame")
 RENDER_FRAME = topic("/render/frame", RenderedFrame, doc="the renderer's live pictures (JPEG)")
 RUN_SUMMARY = topic("/run/summary", RunSummary, latched=True, doc="the run's summary when it ends")
 

@@ -19,8 +19,9 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from ctroad.messages.avatar import (AVATAR_STATE, CMD, GROUP_TOPICS, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE,
-                                    AvatarState, Cmd, GroupPlan, RootPlan, RunSummary, SceneInfo)
+from ctroad.messages.avatar import (AVATAR_STATE, CMD, GROUP_TOPICS, OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT,
+                                    RUN_SUMMARY, SCENE, AvatarState, Cmd, GroupPlan, ObstaclePose, ObstaclePoses,
+                                    RootPlan, RunSummary, SceneInfo)
 from ctroad.messages.runtime import RESPAWNS, Respawns
 from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.planning import registry
@@ -81,6 +82,7 @@ class PlaybackNode(Node):
         self.wall0 = time.perf_counter()
         self.done = False
         self.state_pub = self.publisher(AVATAR_STATE)
+        self.poses_pub = self.publisher(OBSTACLE_POSES)
         self.request_pub = self.publisher(PLAN_REQUEST)
         self.summary_pub = self.publisher(RUN_SUMMARY)
         self.latency_pub = self.publisher(PLAN_LATENCY)
@@ -154,6 +156,12 @@ class PlaybackNode(Node):
         self.state_pub.publish(AvatarState(now, frame.q, frame.distance, session.progress, frame.flow.value,
                                            frame.queue_length, frame.colliding, pb.stats.collisions_shown,
                                            pb.stats.starvations))
+        scene = session.world.scene
+        if scene.moving:
+            t = now / NS
+            self.poses_pub.publish(ObstaclePoses(now, [ObstaclePose(scene.obstacles[i].name,
+                                                                    scene.obstacles[i].pose_at(t))
+                                                       for i in scene.moving]))
         if session.finished:
             return self.finish(now / NS)
         if request is not None:

@@ -14,8 +14,9 @@ and a conservative bound elsewhere. A clearance <= 0 is a collision.
 """
 from __future__ import annotations
 
+import copy
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import coal
 import numpy as np
@@ -127,6 +128,48 @@ class CollisionChecker:
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()
         self._tf_b = coal.Transform3s()
+        self._base: CollisionChecker | None = None   # the checker a time view was made from
+        self.moving = scene.moving
+        self._views: dict[tuple[int, int], CollisionChecker] = {}
+        self._moving_only: CollisionChecker | None = None
+
+    # -- the scene in time ----------------------------------------------------------------------
+    def moving_only(self) -> "CollisionChecker":
+        """A checker against the moving obstacles alone (for asking whether a place is
+        safe to stand while they go by); its time views are its own."""
+        base = self._base or self
+        if base._moving_only is None:
+            scene = replace(base.scene, obstacles=tuple(base.scene.obstacles[i] for i in base.moving))
+            base._moving_only = CollisionChecker(base.skeleton, scene, cap=base.cap, exact_below=base.exact_below)
+        return base._moving_only
+
+    def at(self, t0: float, t1: float | None = None) -> "CollisionChecker":
+        """This checker against the scene over the time interval [t0, t1] (s; an instant
+        when t1 is None): every moving obstacle stands still, posed at the middle and
+        grown to hold itself at every instant of the interval (:meth:`Obstacle.swept`).
+        A clearance it gives is a lower bound of the distance at every instant of the
+        interval. The same checker in a scene where nothing moves. Views share the
+        counters, and keep the obstacles' order (so pairs number the same)."""
+        if not self.moving:
+            return self
+        base = self._base or self
+        t1 = t0 if t1 is None else t1
+        key = (round(t0 * 1e9), round(t1 * 1e9))
+        view = base._views.get(key)
+        if view is None:
+            if len(base._views) > 512:    # bounded over a long walk
+                base._views.clear()
+            view = base._views[key] = copy.copy(base)
+            view._base = base
+            swept = list(base.scene.obstacles)
+            view._ob_geom, view._ob_tf = list(base._ob_geom), list(base._ob_tf)
+            for i in base.moving:
+                swept[i] = base.scene.obstacles[i].swept(t0, t1)
+                view._ob_geom[i] = obstacle_geometry(swept[i])
+                view._ob_tf[i] = transform(swept[i].pose)
+            view.scene = replace(base.scene, obstacles=tuple(swept))
+            view.obstacles = Obstacles.of_scene(swept)
+        return view
 
     # -- set-up -------------------------------------------------------------------------------
     def _pairs_for(self, group: str) -> list[tuple[int, str]]:
@@ -183,7 +226,12 @@ class CollisionChecker:
         one = np.zeros((1, 1))
         kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
                                np.zeros(1), np.zeros(1), np.zeros(1, np.int64), 1, np.zeros(1, bool))
-        self.checks, self.self_checks, self.guard_checks = checks, self_checks, guard
+        # In place: time views (:meth:`at`) share these counters.
+        self.checks.clear()
+        self.checks.update(checks)
+        self.self_checks.clear()
+        self.self_checks.update(self_checks)
+        self.guard_checks = guard
 
     # -- kinematics -----------------------------------------------------------------------------
     def group_world(self, group: str, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
@@ -328,7 +376,7 @@ class CollisionChecker:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
         configuration (D,). Exact for every pair that is near by its bound; counts one
         guard check."""
-        self.guard_checks += 1
+        (self._base or self).guard_checks += 1
         q = np.atleast_2d(np.asarray(q_full, dtype=float))
         world = self._whole.world(q)                                   # (1, S, 4, 4)
         names = self._whole.names

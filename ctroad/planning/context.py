@@ -14,6 +14,13 @@ from DOF j's joint). If the clearances at the two ends add up to more than B,
 every intermediate configuration is collision-free; otherwise each (shape, obstacle)
 pair is certified across its separating planes, and what is left uncertified is
 bisected, all the midpoints of one level in one batch (a "rake"), up to a depth limit.
+
+Where obstacles move, key frame ``d`` is checked against the scene over
+``[t_{d-1}, t_{d+1}]`` (:meth:`CollisionChecker.at`: each moving obstacle grown to hold
+itself throughout), and the midpoints of the motion into ``d`` against the same. Both
+ends of a motion then see a static superset of every pose the obstacle takes during
+it, so the certificate above holds against the moving obstacle too; and every depth
+sees the same obstacles by index, so a pair is the same pair at both ends.
 """
 from __future__ import annotations
 
@@ -25,7 +32,7 @@ from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.collision import kernels
 from ctroad.collision.batched import Body
-from ctroad.collision.checker import CollisionChecker
+from ctroad.collision.checker import CollisionChecker, ObstacleSubset, Units
 
 #: Slack (m) added to the region a group can reach over a segment, for the arcs the
 #: base frame follows between key frames when the root turns.
@@ -126,7 +133,7 @@ class SegmentContext:
 
     def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
                  lipschitz_env: np.ndarray, lipschitz_self: np.ndarray, reach: float | None = None,
-                 cache: ClearanceCache | None = None):
+                 cache: ClearanceCache | None = None, times_s: np.ndarray | None = None):
         self.checker = checker
         self.kin: Kinematics = checker.kin
         self.group = group
@@ -156,8 +163,47 @@ class SegmentContext:
         # Only what the group can reach during the segment can matter.
         centres = self._base[:, :3, 3]
         pad = (group_reach(checker.skeleton, group) if reach is None else reach) + _REACH_SLACK
-        self.obstacles = checker.near_obstacles(centres.min(axis=0) - pad, centres.max(axis=0) + pad)
+        lo, hi = centres.min(axis=0) - pad, centres.max(axis=0) + pad
+        self._moving = bool(checker.moving) and times_s is not None
+        if self._moving:
+            t = np.asarray(times_s, float)
+            n = len(t) - 1
+            self._views = [checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
+            index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in self._views]).astype(np.int64))
+            self._subsets = [ObstacleSubset(index, v.obstacles.take(index)) for v in self._views]
+            self.obstacles = self._subsets[0]
+            # What a key frame's clearance is depends on its time window too.
+            self._base_key = [k + np.array([t[max(d - 1, 0)], t[min(d + 1, n)]]).tobytes()
+                              for d, k in enumerate(self._base_key)]
+        else:
+            self.obstacles = checker.near_obstacles(lo, hi)
         self._n_pairs = len(checker.bodies[group].names) * len(self.obstacles)
+
+    def _env_clearance(self, depths: np.ndarray, world: np.ndarray) -> np.ndarray:
+        """Clearances (m,) of the group's shapes `world` (m, S, 4, 4), each at key frame
+        `depths` (m,), from the scene as it is around then."""
+        if not self._moving:
+            return self.checker.env_clearance(self.group, world, self.obstacles)
+        depths = np.asarray(depths)
+        out = np.empty(len(world))
+        for d in np.unique(depths):
+            m = depths == d
+            out[m] = self._views[d].env_clearance(self.group, world[m], self._subsets[d])
+        return out
+
+    def _env_units(self, depths: np.ndarray, world: np.ndarray) -> Units:
+        """The same with the units of the exact motion check (:meth:`env_units`)."""
+        if not self._moving:
+            return self.checker.env_units(self.group, world, self.obstacles)
+        depths = np.asarray(depths)
+        parts = [(depths == d, self._views[d].env_units(self.group, world[depths == d], self._subsets[d]))
+                 for d in np.unique(depths)]
+        first = parts[0][1]
+        d_, n_ = np.empty((len(world),) + first.d.shape[1:]), np.empty((len(world),) + first.n.shape[1:])
+        c_ = np.empty(len(world))
+        for m, u in parts:
+            d_[m], n_[m], c_[m] = u.d, u.n, u.clearance
+        return Units(d_, n_, first.pair, c_, first.n_pairs)
 
     @property
     def depth(self) -> int:
@@ -186,7 +232,7 @@ class SegmentContext:
         if todo:
             idx = np.array(todo)
             world = self.checker.group_world(self.group, configs[idx], self._base[np.asarray(depths)[idx]])
-            values = self.checker.env_clearance(self.group, world, self.obstacles)
+            values = self._env_clearance(np.asarray(depths)[idx], world)
             for i, v in zip(todo, values):
                 table[keys[i]] = float(v)
             self._cache.trim()
@@ -202,7 +248,8 @@ class SegmentContext:
         p = self._parents_at(np.array([float(s)]))
         base = np.ascontiguousarray(self.kin.group_base(self.group, p))
         world = self.checker.group_world(self.group, configs, np.repeat(base, len(configs), axis=0))
-        env = self.checker.env_clearance(self.group, world, self.obstacles)
+        # The window of the key frame that ends the interval holding s holds instant s.
+        env = self._env_clearance(np.full(len(configs), min(max(int(np.ceil(s)), 1), self.depth)), world)
         return env, self._self_clearance(configs, np.repeat(p[:, self._wsl], len(configs), axis=0))
 
     def _parents_at(self, s: np.ndarray) -> np.ndarray:
@@ -344,7 +391,7 @@ class SegmentContext:
         if todo:
             idx = np.array(todo)
             world = self.checker.group_world(self.group, qs[idx], self._base[np.asarray(depths)[idx]])
-            u = self.checker.env_units(self.group, world, self.obstacles)
+            u = self._env_units(np.asarray(depths)[idx], world)
             for j, i in enumerate(todo):
                 self._units[keys[i]] = (u.d[j], u.n[j], float(u.clearance[j]))
             self._unit_pair = u.pair
@@ -383,7 +430,7 @@ class SegmentContext:
             sm = (s0 + s1) / 2
             qm = (qa + qb) / 2
             world = self.checker.group_world(self.group, qm, self._base_at(depth[which] - 1 + sm))
-            u = self.checker.env_units(self.group, world, self.obstacles)
+            u = self._env_units(depth[which], world)
             hit = u.clearance <= 0
             verdict[which[hit]] = False
             alive = ~hit & verdict[which]

@@ -32,6 +32,16 @@ TURN_FAN = tuple(sign * k * 0.15 for k in range(1, 8) for sign in (1, -1))
 
 SHORT = "path shorter than the segment"
 
+#: Speeds (fractions of the commanded one) tried when the way on is blocked by
+#: something moving, before standing still to let it pass.
+SLOWER = (0.5, 0.25)
+#: How long (s) the end of a root path must stay clear of moving obstacles, and by how
+#: much (m, from the torso: the arms' reach), should the avatar have to stand there.
+STAND_S = 2.0
+ARM_REACH_M = 0.12
+#: A root plan's reason starts with this when it slowed or stood for something moving.
+WAITED = "waited for a moving obstacle"
+
 #: Lattice cells this close to a corner's centre (as a fraction of its radius), on its
 #: inside, are never used: there the lateral lines of neighbouring stations cross.
 INSIDE_CORNER = 0.9
@@ -116,37 +126,69 @@ class GlobalPlanner:
         self.dl = dl
         self.max_slope = max_slope  # lateral m per forward m
         self._cells: dict[tuple, bool] = {}
+        self._t0, self._v, self._a0 = 0.0, 0.0, 0.0   # the segment's clock: when the root is where
 
     def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
              times_s: np.ndarray) -> RootPlan:
-        """start: (3,) root pose at times_s[0]; times_s: (n+1,) key-frame times (s)."""
+        """start: (3,) root pose at times_s[0]; times_s: (n+1,) key-frame times (s).
+        Where obstacles move and the way on is blocked, the root walks slower or waits
+        where it is (:meth:`_yield`)."""
         checks0 = self.checker.checks["root"]
         times_s = np.asarray(times_s, dtype=float)
-        v = self.params.walk_speed * abs(command.speed)
-        arc = v * (times_s - times_s[0])
         if command.direction == 0:
             poses = np.repeat(np.asarray(start, float)[None, :], len(times_s), axis=0)
             return RootPlan(True, poses, np.full(len(times_s), start_distance))
-        if abs(command.turn) > 1e-9:
-            plan = self._arc(start, start_distance, command, times_s, arc)
-        else:
-            plan = self._lane(start, start_distance, lane, command.direction, arc)
-            # On the inside of a route's corner a path is shorter than the stations it
-            # spans: plan over more stations until it covers the segment.
-            reach = 1.0
-            for _ in range(3):
-                if plan.success or plan.reason != SHORT or lane.route is None:
-                    break
-                reach *= 1.5
-                plan = self._lane(start, start_distance, lane, command.direction, arc, reach=reach)
+        plan = self._walk(start, start_distance, lane, command, times_s)
+        if self.checker.moving:
+            if plan.success and not self._safe_to_stand(plan.poses[-1], float(times_s[-1])):
+                plan = RootPlan(False, reason="the segment ends where something moving will come")
+            if not plan.success:
+                plan = self._yield(start, start_distance, lane, command, times_s, plan)
         plan.checks = self.checker.checks["root"] - checks0
         return plan
+
+    def _walk(self, start, start_distance, lane: Lane, command: Command, times_s: np.ndarray) -> RootPlan:
+        v = self.params.walk_speed * abs(command.speed)
+        arc = v * (times_s - times_s[0])
+        self._t0, self._v = float(times_s[0]), v
+        if abs(command.turn) > 1e-9:
+            return self._arc(start, start_distance, command, times_s, arc)
+        plan = self._lane(start, start_distance, lane, command.direction, arc)
+        # On the inside of a route's corner a path is shorter than the stations it
+        # spans: plan over more stations until it covers the segment.
+        reach = 1.0
+        for _ in range(3):
+            if plan.success or plan.reason != SHORT or lane.route is None:
+                break
+            reach *= 1.5
+            plan = self._lane(start, start_distance, lane, command.direction, arc, reach=reach)
+        return plan
+
+    def _yield(self, start, start_distance, lane: Lane, command: Command, times_s: np.ndarray,
+               blocked: RootPlan) -> RootPlan:
+        """The way on is blocked (by something moving, it may clear): walk at a
+        fraction of the speed (:data:`SLOWER`) if that lets the moving things pass
+        first, or else stand where the root is if nothing hits it there meanwhile."""
+        for fraction in SLOWER:
+            slow = Command(command.speed * fraction, command.turn)
+            plan = self._walk(start, start_distance, lane, slow, times_s)
+            if plan.success and self._safe_to_stand(plan.poses[-1], float(times_s[-1])):
+                plan.reason = f"{WAITED}: slowed to {fraction:g} of the speed"
+                return plan
+        here = np.asarray(start, float)[None, :]
+        windows = zip(times_s[:-1], times_s[1:])
+        if all(self.checker.at(float(a), float(b)).root_clear(here, margin=self.params.footprint_margin_m)[0]
+               for a, b in windows) and self._safe_to_stand(here[0], float(times_s[-1])):
+            return RootPlan(True, np.repeat(here, len(times_s), axis=0), np.full(len(times_s), start_distance),
+                            reason=f"{WAITED}: standing")
+        return blocked
 
     # -- walking along the lane ---------------------------------------------------------
     def _lane(self, start, start_distance, lane: Lane, sign: int, arc: np.ndarray, reach: float = 1.0) -> RootPlan:
         """reach: stations over `reach` times the horizon (or the segment, if longer)."""
         p = self.params
         a0, l0 = lane.coords(np.asarray(start[:2], float))
+        self._a0 = a0
         stations = int(np.ceil(max(p.horizon_m, arc[-1] + self.ds) * reach / self.ds))
         # Stations sit on a grid along the lane, so cached cells are exact.
         first = (np.floor(a0 / self.ds + 1e-9) + 1) if sign > 0 else (np.ceil(a0 / self.ds - 1e-9) - 1)
@@ -234,7 +276,16 @@ class GlobalPlanner:
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
         """Which lateral cells at station `a` along the lane are free (cached per lane)."""
-        key0 = lane.key + (round(a / self.ds),)
+        view, key0 = self.checker, lane.key + (round(a / self.ds),)
+        if self.checker.moving and self._v > 0:
+            # The root is at station `a` about |a - a0| / v after the segment starts;
+            # the cell must be free around then as the local planners will see it: a
+            # key frame is checked against the scene over a key-frame interval either
+            # side of it (:class:`SegmentContext`), and the upright torso must fit there.
+            t = self._t0 + abs(a - self._a0) / self._v
+            half = self.params.t_interval_s
+            view = self.checker.at(t - half, t + half)
+            key0 += (round(t * 1000),)
         out = np.empty(len(lateral), dtype=bool)
         todo = []
         for idx, l in enumerate(lateral):
@@ -249,7 +300,7 @@ class GlobalPlanner:
             offsets = np.array([lateral[idx] for idx, _ in todo])
             pts = centre[0] + offsets[:, None] * left[0]
             poses = np.column_stack([pts, np.full(len(todo), yaw[0])])
-            free = self.checker.root_clear(poses, margin=self.params.footprint_margin_m)
+            free = view.root_clear(poses, margin=self.params.footprint_margin_m)
             free &= curv[0] * offsets < INSIDE_CORNER
             for (idx, key), f in zip(todo, free):
                 self._cells[key] = bool(f)
@@ -269,6 +320,26 @@ class GlobalPlanner:
                                 reason="" if offset == 0.0 else f"turned {offset:+.2f} rad/s off the command")
         return RootPlan(False, reason="turning path blocked")
 
+    def _safe_to_stand(self, pose: np.ndarray, t: float) -> bool:
+        """Whether the avatar could stand at `pose` from time t for :data:`STAND_S`
+        without anything moving coming within an arm's reach of its torso: a segment
+        ends where the next one may not come in time, and playback then holds the last
+        frame."""
+        moving = self.checker.moving_only()
+        step = self.params.t_interval_s
+        return all(moving.at(t + k * step, t + (k + 1) * step).root_clear(pose[None], margin=ARM_REACH_M)[0]
+                   for k in range(int(round(STAND_S / step))))
+
+    def _clear_on_time(self, poses: np.ndarray, times: np.ndarray) -> bool:
+        """Whether the root clears the scene at each of these poses (m, 3), each at its
+        time (m,) (give or take half a step, where things move)."""
+        margin = self.params.footprint_margin_m
+        if not self.checker.moving:
+            return bool(self.checker.root_clear(poses, margin=margin).all())
+        half = float(np.max(np.diff(times))) / 2 if len(times) > 1 else 0.0
+        return all(self.checker.at(t - half, t + half).root_clear(p[None], margin=margin)[0]
+                   for p, t in zip(poses, times))
+
     def _turning(self, start, command: Command, times_s, arc, turn: float) -> np.ndarray | None:
         """Root poses at the key-frame times on the arc of rate `turn`, or None where
         the torso does not clear it (checked every 5 cm)."""
@@ -285,7 +356,7 @@ class GlobalPlanner:
         fx = start[0] + np.cumsum(dx * step)
         fz = start[1] + np.cumsum(dz * step)
         poses_fine = np.column_stack([fx, fz, fine_yaw])
-        if not self.checker.root_clear(poses_fine, margin=self.params.footprint_margin_m).all():
+        if not self._clear_on_time(poses_fine, times_s[0] + fine_t):
             return None
         poses = np.column_stack([np.interp(dt, fine_t, fx), np.interp(dt, fine_t, fz), yaw])
         poses[0] = start

@@ -104,7 +104,7 @@ class GroupPlanner:
         otherwise the work budget alone ends the call, so runs are deterministic);
         conflict: configurations not to take, per key frame (see LocalProblem)."""
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
-                                 reach=self._reach, cache=self.cache)
+                                 reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float))
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,

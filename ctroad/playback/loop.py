@@ -54,6 +54,10 @@ class Flow(str, enum.Enum):
     RESET = "reset"  # C
 
 
+#: How far (m) off its lane a committed root path must go to count as a detour.
+DETOUR_M = 0.1
+
+
 @dataclass
 class PlaybackStats:
     frames_shown: int = 0
@@ -70,6 +74,8 @@ class PlaybackStats:
     starvations: int = 0          # the queue ran dry while the user wanted to move
     keyframes_committed: int = 0
     prefixes: int = 0             # answers shorter than the queue's room (anytime prefixes)
+    waits: int = 0                # segments committed slower than asked (or standing): something moved across
+    detours: int = 0              # segments committed that leave the lane by more than DETOUR_M
     contacts: list[Contact] = field(default_factory=list)  # first few, for diagnosis
 
 
@@ -182,6 +188,7 @@ class Playback:
         times = [tail.time_ns + (i + 1) * self.interval_ns for i in range(m)]
         self.queue.commit(times, qs[:m], plan.distances[1:m + 1])
         self.stats.keyframes_committed += m
+        self._count_ways(req, plan, m)
         if m < free:
             # an anytime prefix that leaves room in the queue: ask again at once
             self.stats.prefixes += 1
@@ -190,6 +197,20 @@ class Playback:
         self.flow = Flow.PLAY
         return True
 
+    def _count_ways(self, req: SegmentRequest, plan: SegmentPlan, m: int) -> None:
+        """A committed segment that walked less than the user asked (the global planner
+        slowed or stood for something moving) is a wait; one whose root leaves the lane
+        by more than :data:`DETOUR_M` (to go around what the torso cannot pass) a detour."""
+        if req.command.direction == 0:
+            return
+        asked = self.params.walk_speed * abs(req.command.speed) * (req.times_s[m] - req.times_s[0])
+        if abs(plan.distances[m] - plan.distances[0]) < 0.95 * asked:
+            self.stats.waits += 1
+        root = plan.frames.get("root")
+        if root is not None and abs(req.command.turn) < 1e-9 and \
+                max(abs(req.lane.coords(p[:2])[1]) for p in root[:m]) > DETOUR_M:
+            self.stats.detours += 1
+
     # -- flow B ----------------------------------------------------------------------------
     def show(self, now_ns: int) -> ShownFrame:
         consumed = self.queue.consume(now_ns)
@@ -197,9 +218,10 @@ class Playback:
         q, distance = self.queue.sample(now_ns)
         q[self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, distance)[0]
         colliding = False
-        if not np.array_equal(q, self._shown_q):
+        # Where things move, a frame that shows the same pose may still be hit.
+        if self.checker.moving or not np.array_equal(q, self._shown_q):
             self.stats.guard_checks += 1
-            contacts = self.checker.contacts(q)
+            contacts = self.checker.at(now_ns / NS).contacts(q)
             colliding = bool(contacts)
             if colliding:
                 self.stats.collisions_shown += 1

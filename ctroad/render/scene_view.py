@@ -122,6 +122,7 @@ class Renderer:
         # Each coloured thing is a pair of meshes (normal, red) and one of them is
         # visible: swapping a material in place is not something pyrender supports.
         self._obstacles: dict[str, tuple] = {}
+        self._moving_nodes: list[tuple] = []    # (obstacle, its nodes): posed at each frame's time
         for ob in self.scene.obstacles:
             tm = obstacle_mesh(ob)
             smooth = ob.kind == "cylinder"
@@ -130,11 +131,14 @@ class Renderer:
             # see-through so the avatar stays in view.
             variants = tuple(pyrender.Mesh.from_trimesh(tm, material=_material(c, ghost), smooth=smooth)
                              for ghost in (False, True) for c in (ob.kind, "collision"))
+            nodes = []
             for m in variants:
                 m.is_visible = m is variants[0]
-                s.add(m, pose=ob.pose)
+                nodes.append(s.add(m, pose=ob.pose))
             corners = ob.corners_local()
             self._obstacles[ob.name] = (variants, np.linalg.inv(ob.pose), corners.min(0), corners.max(0))
+            if ob.motion is not None:
+                self._moving_nodes.append((ob, nodes))
         self._sight_joints = [j for j in ("skullbase", "humanoid_root", "l_ankle", "r_ankle") if j in self.skeleton.joints]
         self._parts = body_parts(self.skeleton)
         self._part_nodes = []
@@ -193,7 +197,14 @@ class Renderer:
         # The frame's own flag decides; contacts only say *what* to colour. (With the
         # playback guard on, a colliding sample is not shown, so its shown q may
         # have no contacts: then only the overlay's tag says so.)
-        self.last_contacts = self.checker.contacts(q) if frame.colliding else []
+        t = frame.time_ns / 1e9
+        self.last_contacts = self.checker.at(t).contacts(q) if frame.colliding else []
+        for ob, nodes in self._moving_nodes:
+            pose = ob.pose_at(t)
+            for n in nodes:
+                self._pr.set_pose(n, pose)
+            variants, _, lo, hi = self._obstacles[ob.name]
+            self._obstacles[ob.name] = (variants, np.linalg.inv(pose), lo, hi)
         red_shapes = {c.shape for c in self.last_contacts} | {c.other[5:] for c in self.last_contacts
                                                               if c.other.startswith("self:")}
         red_obstacles = {c.other for c in self.last_contacts}

@@ -10,12 +10,13 @@ expected.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from ctroad.datafile import DataFileError, Document
+from ctroad.scene.motion import MODES, Motion
 from ctroad.scene.route import Route, RouteError
 
 OBSTACLE_TYPES = ("box", "cylinder", "mesh")
@@ -46,6 +47,26 @@ class Obstacle:
     height: float = 0.0
     vertices: np.ndarray | None = None
     faces: np.ndarray | None = None
+    motion: Motion | None = None      # None: it stands still; else `pose` is its rest pose
+
+    def pose_at(self, t: float) -> np.ndarray:
+        """(4, 4) pose at time t (s)."""
+        return self.pose if self.motion is None else self.motion.pose_at(self.pose, t)
+
+    def swept(self, t0: float, t1: float) -> "Obstacle":
+        """An obstacle standing still that holds this one at every instant of [t0, t1]:
+        itself posed at the middle, grown by how far it moves from there (itself, when
+        it does not move)."""
+        if self.motion is None:
+            return self
+        pose, grow = self.motion.sweep(self.pose, self.corners_local(), t0, t1)
+        if self.kind == "box":
+            return replace(self, pose=pose, size=self.size + 2 * grow, motion=None)
+        if not np.any(grow > 0):
+            return replace(self, pose=pose, motion=None)
+        # A cylinder grown along some of its axes only is held by its box grown so.
+        size = np.array([2 * self.radius, 2 * self.radius, self.height]) + 2 * grow
+        return Obstacle(self.name, "box", pose, size=size)
 
     def corners_local(self) -> np.ndarray:
         """Points whose convex hull contains the obstacle, in its own frame: (m, 3)."""
@@ -102,6 +123,11 @@ class Scene:
         if self.route is not None:
             return self.route.points[-1].copy(), self.route.end_yaw
         return self.start[:2] + self.finish_distance * self.heading, float(self.start[2])
+
+    @property
+    def moving(self) -> tuple[int, ...]:
+        """Indices of the obstacles that move."""
+        return tuple(i for i, ob in enumerate(self.obstacles) if ob.motion is not None)
 
     def passed(self, x: float, z: float) -> bool:
         return self.progress(x, z) >= self.finish_distance
@@ -195,7 +221,7 @@ def _check_route_points(doc: Document, route: Route, obstacles: list[Obstacle]) 
         column = np.column_stack([np.full(len(_STANDING_HEIGHTS), x), _STANDING_HEIGHTS,
                                   np.full(len(_STANDING_HEIGHTS), z)])
         for ob in obstacles:
-            if ob.contains(column).any():
+            if ob.motion is None and ob.contains(column).any():
                 where = "" if np.hypot(x - point[0], z - point[1]) < 1e-6 else \
                     f" (the rounded corner at this point, x={x:.2f}, z={z:.2f})"
                 raise doc.error(("route", "points", i), f"expected a point the avatar can stand at; the route "
@@ -218,22 +244,32 @@ def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
         raise doc.error(p, f"missing required field 'type' ({', '.join(OBSTACLE_TYPES)})")
     kind = doc.string(p + ("type",), OBSTACLE_TYPES)
     extra, required = _FIELDS[kind]
-    doc.mapping(p, ["name", "type", "center", "rotation_deg", *extra], required=["name", "center", *required])
+    path_motion = isinstance(raw.get("motion"), dict) and raw["motion"].get("type") == "path"
+    # A path's keys say where the obstacle is: it has no centre of its own.
+    doc.mapping(p, ["name", "type", "center", "rotation_deg", "motion", *extra],
+                required=["name", *([] if path_motion else ["center"]), *required])
     name = doc.string(p + ("name",))
+    if path_motion and "center" in raw:
+        raise doc.error(p + ("center",), "a path motion's keys give the centre; expected no center")
+    motion = None
+    if "motion" in raw:
+        if kind == "mesh":
+            raise doc.error(p + ("motion",), "expected no motion on a mesh (a box or a cylinder may move)")
+        motion = _load_motion(doc, p + ("motion",))
     pose = np.eye(4)
-    pose[:3, 3] = doc.vector(p + ("center",), 3)
+    pose[:3, 3] = motion.centres[0] if path_motion else doc.vector(p + ("center",), 3)
     rot = np.eye(3)
     if "rotation_deg" in raw:
         rot = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
     if kind == "box":
         pose[:3, :3] = rot
-        return Obstacle(name, kind, pose, size=np.array(doc.vector(p + ("size",), 3, positive=True)))
+        return Obstacle(name, kind, pose, size=np.array(doc.vector(p + ("size",), 3, positive=True)), motion=motion)
     if kind == "cylinder":
         # Cylinders stand upright (axis along world y) before `rotation_deg`.
         upright = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
         pose[:3, :3] = rot @ upright
         return Obstacle(name, kind, pose, radius=doc.number(p + ("radius",), positive=True),
-                        height=doc.number(p + ("height",), positive=True))
+                        height=doc.number(p + ("height",), positive=True), motion=motion)
     pose[:3, :3] = rot
     file = doc.string(p + ("file",))
     path = (doc.file.parent / file) if not Path(file).is_absolute() else Path(file)
@@ -248,6 +284,54 @@ def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
         raise doc.error(p + ("file",), f"expected a mesh with triangles, {file!r} has none")
     return Obstacle(name, kind, pose, vertices=np.asarray(mesh.vertices, float) * scale,
                     faces=np.asarray(mesh.faces, np.int64))
+
+
+MOTION_TYPES = ("path", "hinge")
+
+
+def _increasing(doc: Document, p: tuple, times: list[float], label) -> None:
+    for i in range(1, len(times)):
+        if times[i] <= times[i - 1]:
+            raise doc.error(label(i), f"expected a time after the one before ({times[i - 1]:g} s), got {times[i]:g}")
+
+
+def _load_motion(doc: Document, p: tuple) -> Motion:
+    """A path (timed key poses) or a hinge (an axis, two angles, two times)."""
+    raw = doc.get(p)
+    if not isinstance(raw, dict):
+        raise doc.error(p, f"expected a mapping describing a motion, got {raw!r}")
+    if "type" not in raw:
+        raise doc.error(p, f"missing required field 'type' ({', '.join(MOTION_TYPES)})")
+    kind = doc.string(p + ("type",), MOTION_TYPES)
+    mode = doc.string(p + ("mode",), MODES) if "mode" in raw else "once"
+    if kind == "path":
+        doc.mapping(p, ["type", "mode", "keys"], required=["keys"])
+        keys = doc.sequence(p + ("keys",), min_length=2)
+        times, centres, yaws = [], [], []
+        for i, _ in enumerate(keys):
+            k = p + ("keys", i)
+            doc.mapping(k, ["t", "center", "yaw_deg"], required=["t", "center"])
+            times.append(doc.number(k + ("t",), minimum=0.0))
+            centres.append(doc.vector(k + ("center",), 3))
+            yaws.append(np.radians(doc.number(k + ("yaw_deg",))) if "yaw_deg" in doc.get(k) else 0.0)
+        _increasing(doc, p, times, lambda i: p + ("keys", i, "t"))
+        if mode == "loop" and (not np.allclose(centres[0], centres[-1]) or abs(yaws[0] - yaws[-1]) > 1e-9):
+            raise doc.error(p + ("mode",), "a loop starts over where it began: expected the last key's centre "
+                                           "and yaw_deg to be the first's (or mode back_and_forth)")
+        return Motion("path", mode, np.array(times), centres=np.array(centres), yaws=np.array(yaws))
+    doc.mapping(p, ["type", "mode", "axis", "point", "angles_deg", "times"],
+                required=["axis", "point", "angles_deg", "times"])
+    if mode == "loop":
+        raise doc.error(p + ("mode",), "a hinge swings to and fro: expected once or back_and_forth")
+    axis = np.array(doc.vector(p + ("axis",), 3))
+    if np.linalg.norm(axis) < 1e-9:
+        raise doc.error(p + ("axis",), "expected a direction (not all zero)")
+    times = doc.vector(p + ("times",), 2)
+    if times[0] < 0:
+        raise doc.error(p + ("times",), f"expected times >= 0, got {times}")
+    _increasing(doc, p, times, lambda i: p + ("times",))
+    return Motion("hinge", mode, np.array(times), angles=np.radians(doc.vector(p + ("angles_deg",), 2)),
+                  axis_point=np.array(doc.vector(p + ("point",), 3)), axis=axis / np.linalg.norm(axis))
 
 
 def _euler_xyz(angles: np.ndarray) -> np.ndarray:

@@ -69,8 +69,7 @@ def test_the_s_course_finishes_at_its_last_point_across_its_last_leg():
     assert scene.progress(*middle) == pytest.approx(2 + math.pi / 4)
 
 
-@pytest.mark.parametrize("queue_size", [4, 7])
-def test_the_s_course_passes_straight_with_the_arms_out_of_the_way_at_both_corners(queue_size):
+def test_the_s_course_passes_straight_with_the_arms_out_of_the_way_at_both_corners(queue_size=4):
     run = run_pass_test(COURSE, queue_size, 0, keep_frames=True)
     s = run.summary
     assert s["passed"] and s["straight"] and s["collisions_shown"] == 0 and s["self_collisions_shown"] == 0

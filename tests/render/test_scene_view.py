@@ -106,3 +106,19 @@ def test_closing_one_renderer_leaves_the_others_working(renderer_a, scene_a, can
     with Renderer(scene_a, width=W, height=H, overlay=False) as other:
         other.render(canned_frames[0])
     assert np.array_equal(still(renderer_a, canned_frames[0]), before)
+
+
+def test_a_moving_obstacle_is_drawn_where_it_is_at_the_frames_time(open_renderer, canned_frames):
+    from ctroad.scene.model import load_scene, scenes_dir
+
+    scene = load_scene(scenes_dir() / "moving_cart.yaml")
+    moving = open_renderer(scene, overlay=False)
+    standing = dataclasses.replace(canned_frames[0], colliding=False)
+    at = {t: still(moving, dataclasses.replace(standing, time_ns=int(t * 1e9))) for t in (1.0, 4.0)}
+    assert _diff(at[1.0], at[4.0]) > 1, "the cart crossed the view between 1 s and 4 s"
+    # At 4 s it is drawn exactly as a cart standing where the scene puts it then.
+    cart = scene.obstacles[0]
+    placed = dataclasses.replace(scene, obstacles=(dataclasses.replace(cart, pose=cart.pose_at(4.0), motion=None),
+                                                   *scene.obstacles[1:]))
+    assert _diff(at[4.0], still(open_renderer(placed, overlay=False),
+                                dataclasses.replace(standing, time_ns=4_000_000_000))) < 0.05

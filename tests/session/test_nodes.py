@@ -8,8 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from ctroad.messages.avatar import (AVATAR_STATE, CMD, PLAN_HL, PLAN_REQUEST, PLAN_ROOT, PLAN_WAIST, RUN_SUMMARY,
-                                    Cmd, GroupPlan)
+from ctroad.messages.avatar import (AVATAR_STATE, CMD, OBSTACLE_POSES, PLAN_HL, PLAN_REQUEST, PLAN_ROOT,
+                                    PLAN_WAIST, RUN_SUMMARY, Cmd, GroupPlan)
 from ctroad.nodes.global_planner import GlobalPlannerNode
 from ctroad.nodes.input import InputNode
 from ctroad.nodes.local_planner import LocalPlannerNode
@@ -108,11 +108,13 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
 
 
 @pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("C", 3, 1, True),
-                                                     (str(scenes_dir() / "course_s.yaml"), 4, 0, False)])
+                                                     (str(scenes_dir() / "course_s.yaml"), 4, 0, False),
+                                                     (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False)])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):
     """C,3,1 is a run where an arm finds no path under the waist's first answer: the
     waist node hears it and plans again (cross-group backtracking), in both drivers.
-    The S-course's requests carry its route as their lane, through the codec."""
+    The S-course's requests carry its route as their lane, through the codec; in the
+    cart's scene playback also places the cart at every frame."""
     common = {"scene": scene}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
                                                        "out": str(tmp_path), "await_cmd": True})
@@ -135,3 +137,10 @@ def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_p
     assert all(not h.bad_messages for h in nodes)
     waist_answers = nodes[3].sent(PLAN_WAIST)
     assert any(m.attempt > 0 for m in waist_answers) == replans
+    world = World.build(scene)
+    placed = pb.sent(OBSTACLE_POSES)
+    assert len(placed) == (len(pb.sent(AVATAR_STATE)) if world.scene.moving else 0)
+    for m in placed[::25]:
+        ob = world.scene.obstacles[world.scene.moving[0]]
+        assert [o.name for o in m.obstacles] == [ob.name]
+        assert np.allclose(m.obstacles[0].pose, ob.pose_at(m.stamp_ns / NS))
