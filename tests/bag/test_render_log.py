@@ -11,7 +11,7 @@ from ctroad.bag.reader import BagReader
 from ctroad.bag.writer import BagWriter
 
 from .support import ctroad
-from .test_rerun import recorded_scene_c
+from runtime.support import recorded_scene_c
 
 W, H, FPS = 96, 72, 10
 

@@ -8,7 +8,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import subprocess
 from dataclasses import replace
 from pathlib import Path
 
@@ -20,33 +19,9 @@ from ctroad.bag.rerun import GROUPS, compare, read_run, rerun
 from ctroad.messages.avatar import CMD, SCENE, Cmd, SceneInfo
 from ctroad.nodes.recorder import Recorder
 from ctroad.runtime.testing import NodeHarness
-from runtime.support import Launch
+from runtime.support import recorded_scene_c
 
-from .support import CTROAD, LAUNCH_DIR, ctroad
-
-_RECORDED: dict[str, Path] = {}
-
-
-def recorded_scene_c(tmp_path_factory) -> Path:
-    """<tmp>/run/run.mcap of one lockstep scene C launch (made once per test session,
-    shared with test_render_log). Every process it started is killed afterwards, by pid,
-    whatever happened."""
-    if "path" not in _RECORDED:
-        folder = tmp_path_factory.mktemp("scene_c")
-        env = dict(os.environ, CTROAD_RUNTIME_DIR=str(folder / "rt"))
-        out = folder / "run"
-        lg = Launch([*CTROAD, "launch", str(LAUNCH_DIR / "scene_c.yaml"), "clock:=lockstep", "video:=false",
-                     "live_fps:=0", f"out:={out}"], folder / "launch.log", env)
-        try:
-            rc = lg.wait(120)
-        except subprocess.TimeoutExpired:
-            pytest.fail(f"scene C launch did not end in 120 s:\n{lg.output()[-3000:]}")
-        finally:
-            lg.kill_everything()
-        assert rc == 0, lg.output()[-3000:]
-        _RECORDED["path"] = out / "run.mcap"
-    return _RECORDED["path"]
-
+from .support import ctroad
 
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory) -> Path:
@@ -157,17 +132,6 @@ def test_rerun_of_a_log_without_a_run(tmp_path):
         pass
     p = ctroad("bag", "rerun", str(path))
     assert p.returncode == 2 and "no /scene message" in p.stderr
-
-
-def test_record_false_writes_no_log(launch, tmp_path):
-    """record:=false: the run happens, its folder holds no log (the recorder is not started)."""
-    out = tmp_path / "run"
-    lg = launch(LAUNCH_DIR / "scene_c.yaml", "clock:=lockstep", "video:=false", "live_fps:=0", "record:=false",
-                f"out:={out}")
-    assert lg.proc.wait(120) == 0, lg.output()[-3000:]
-    assert (out / "summary.json").is_file()
-    assert not list(out.glob("*.mcap"))
-    assert "not started: recorder (if: record is false)" in lg.output()
 
 
 def test_recorder_takes_its_folder_from_scene(tmp_path):

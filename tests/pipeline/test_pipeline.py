@@ -11,21 +11,19 @@ import imageio.v3 as iio
 import numpy as np
 
 from ctroad.sim.runner import run_pass_test
-from runtime.support import cmdline, pid_alive, wait_until
+from runtime.support import cmdline, pid_alive, recorded_scene_c, wait_until
 
 
 def summary(folder):
     return json.loads((folder / "summary.json").read_text())
 
 
-def test_lockstep_launch_commits_exactly_what_ctroad_run_commits(launch, tmp_path):
-    out = tmp_path / "run"
-    lg = launch("scene_a.yaml", "clock:=lockstep", "video:=false", "live_fps:=0", "queue_size:=4", "seed:=3",
-                f"out:={out}")
-    assert lg.wait(240) == 0, lg.output()
-    graph = summary(out)
-    local = run_pass_test("A", 4, 3, "ctroadmap").summary
-    assert graph["keyframes_sha256"] == local["keyframes_sha256"]
+def test_lockstep_launch_commits_exactly_what_ctroad_run_commits(tmp_path_factory):
+    # The session's recorded lockstep launch of scene C (|Q| 5, seed 0), also read by
+    # the bag tests: one launch serves both.
+    graph = summary(recorded_scene_c(tmp_path_factory).parent)
+    local = run_pass_test("C", 5, 0, "ctroadmap").summary
+    assert graph["clock"] == "lockstep" and graph["keyframes_sha256"] == local["keyframes_sha256"]
     for key in ("passed", "stuck_times", "passed_time_s", "planner_calls_total", "collision_checks_total"):
         assert graph[key] == local[key], key
 
@@ -125,15 +123,19 @@ def test_a_second_ctrl_c_while_the_video_is_written_leaves_no_partial_video(laun
     assert "video" in lg.output() and "given up" in lg.output()
 
 
-def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end(launch, tmp_path):
+def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end_and_record_false_writes_no_log(launch,
+                                                                                                     tmp_path):
     out = tmp_path / "run"
     lg = launch("scene_b.yaml", "clock:=lockstep", "planner:=canned", "video:=false", "live_fps:=0",
-                f"out:={out}")
+                "record:=false", f"out:={out}")
     assert lg.wait(240) == 0, lg.output()
     s = summary(out)
     assert s["planner"] == "canned" and s["guard"] is False
     assert s["passed"] and s["collisions_shown"] > 0  # canned animation goes through the obstacles
     assert s["keyframes_sha256"] == run_pass_test("B", 5, 0, "canned").summary["keyframes_sha256"]
+    # record:=false: the run happens, its folder holds no log (the recorder is not started).
+    assert not list(out.glob("*.mcap"))
+    assert "not started: recorder (if: record is false)" in lg.output()
 
 
 def test_an_unknown_planner_stops_the_launch_with_the_known_names(launch, tmp_path):

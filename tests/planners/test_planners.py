@@ -81,7 +81,8 @@ def test_the_checks_catch_a_colliding_answer():
 
 @pytest.mark.parametrize("name", PLANNERS)
 def test_planner_by_name_in_a_pass_test(name):
-    rec = run_pass_test("A", 5, 0, name, max_time_s=1.5)
+    # OMPL's calls are the slowest by far: a few of them show it plans in a pass test.
+    rec = run_pass_test("A", 5, 0, name, max_time_s=0.7 if name.startswith("ompl") else 1.5)
     s = rec.summary
     assert s["planner"] == name and s["planner_calls_total"] > 0
     planner = registry.create(name)

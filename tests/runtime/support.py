@@ -111,3 +111,31 @@ def ctroad(*args: str, env: dict | None = None, timeout: float = 30.0) -> subpro
     """Run the `ctroad` CLI to completion, capturing its output."""
     return subprocess.run([*CTROAD, *args], capture_output=True,
                           text=True, env=env, timeout=timeout)
+
+
+_RECORDED: dict[str, Path] = {}
+
+
+def recorded_scene_c(tmp_path_factory) -> Path:
+    """<tmp>/run/run.mcap of one lockstep launch of launch/scene_c.yaml (|Q| 5, seed 0),
+    made once per test session and shared by the tests that need a real recorded run
+    (bag rerun, re-rendering a log, the lockstep launch's equality with `ctroad run`);
+    its summary.json lies beside it. Every process it started is killed afterwards, by
+    pid, whatever happened."""
+    import pytest
+
+    if "path" not in _RECORDED:
+        folder = tmp_path_factory.mktemp("scene_c")
+        env = dict(os.environ, CTROAD_RUNTIME_DIR=str(folder / "rt"))
+        out = folder / "run"
+        lg = Launch([*CTROAD, "launch", str(LAUNCH_DIR / "scene_c.yaml"), "clock:=lockstep", "video:=false",
+                     "live_fps:=0", f"out:={out}"], folder / "launch.log", env)
+        try:
+            rc = lg.wait(120)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"scene C launch did not end in 120 s:\n{lg.output()[-3000:]}")
+        finally:
+            lg.kill_everything()
+        assert rc == 0, lg.output()[-3000:]
+        _RECORDED["path"] = out / "run.mcap"
+    return _RECORDED["path"]

@@ -149,7 +149,7 @@ def test_introspection_without_a_graph_is_a_clear_error(runtime_env):
 
 # -- arguments that reach node parameters: checked before anything starts ----------------------
 
-@pytest.mark.parametrize("arg,expected", [
+BAD_ARGUMENTS = [
     ("queue_size:=0", r"argument queue_size:=0: expected an integer >= 1"),
     ("queue_size:=x", r"argument queue_size:='x': expected an integer >= 1"),
     ("seed:=-1", r"argument seed:=-1: expected an integer >= 0"),
@@ -157,8 +157,14 @@ def test_introspection_without_a_graph_is_a_clear_error(runtime_env):
     ("clock:=sometimes", r"clock\.mode: argument clock:='sometimes': expected wall or lockstep"),
     ("params:=walk_speed=nan", r"argument params:='walk_speed=nan': parameter walk_speed: expected a finite number"),
     ("scene:=Z", r"argument 'scene' cannot be given here: include\[0\] sets scene: 'C'"),
-])
-@pytest.mark.parametrize("check", [False, True])
+]
+
+
+# `launch --check` and `launch` validate by the same code before anything starts: every
+# argument is checked with --check, and two of them (a node parameter, a planner) also
+# by a launch that must then start nothing.
+@pytest.mark.parametrize("arg,expected,check", [(a, e, True) for a, e in BAD_ARGUMENTS]
+                         + [(a, e, False) for a, e in BAD_ARGUMENTS if a in ("queue_size:=0", "planner:=nope")])
 def test_a_bad_argument_exits_2_naming_it_and_starts_nothing(arg, expected, check, runtime_env):
     r = ctroad("launch", *(["--check"] if check else []), str(LAUNCH_DIR / "scene_c.yaml"), arg, env=runtime_env)
     assert r.returncode == 2, r.stdout + r.stderr

@@ -107,7 +107,8 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
         playback(tmp_path, qeue_size=3)
 
 
-@pytest.mark.parametrize("scene,queue,seed,replans", [("A", 4, 3, False), ("C", 3, 1, True),
+# (Through real processes: tests/pipeline, the lockstep launch of scene C.)
+@pytest.mark.parametrize("scene,queue,seed,replans", [("C", 3, 1, True),
                                                      (str(scenes_dir() / "course_s.yaml"), 4, 0, False),
                                                      (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False)])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):

@@ -37,8 +37,10 @@ class Graph:
         return status(self.url)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def graph(tmp_path_factory):
+    """One interactive graph for every viewer test (the HTTP and the browser ones):
+    starting it is most of their time."""
     tmp = tmp_path_factory.mktemp("viewer")
     env = dict(os.environ, CTROAD_RUNTIME_DIR=str(tmp / "rt"))
     argv = [*CTROAD, "launch", str(REPO / "launch" / "interactive.yaml"), "port:=0",
