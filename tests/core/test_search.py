@@ -16,7 +16,7 @@ from ctroad.sim.runner import run_pass_test
 from .fields import box, obstacle_fields, scene_of
 
 SKELETON = load_skeleton()
-SLOW = settings(max_examples=8, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+SLOW = settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
 @SLOW

@@ -47,13 +47,14 @@ def test_a_data_file_error_survives_a_process_pool():
 
 def test_bench_over_generated_families_reports_one_cell_per_family(tmp_path):
     out = tmp_path / "b"
-    rc = main(["bench", "--scenes", "", "--families", "hall:2,room:1", "--seeds", "0", "--planners", "ctroadmap",
+    # (What the planners do in the families: test_scene_generate. Here the cells: the
+    # canned animation is the cheapest planner to fill them.)
+    rc = main(["bench", "--scenes", "", "--families", "hall:2,room:1", "--seeds", "0", "--planners", "canned",
                "--jobs", "1", "--out", str(out)])
     assert rc == 0
     assert sorted(p.name for p in (out / "scenes").iterdir()) == ["hall_0.yaml", "hall_1.yaml", "room_0.yaml"]
     cells = {r["scene"]: r for r in csv.DictReader(open(out / "cells.csv"))}
     assert set(cells) == {"hall", "room"} and cells["hall"]["runs"] == "2" and cells["room"]["runs"] == "1"
-    assert all(float(c["collisions_shown"]) == 0 for c in cells.values())
     runs = list(csv.DictReader(open(out / "runs.csv")))
     assert len(runs) == 3 and {r["scene"] for r in runs} == {"hall", "room"}
     assert {r["scene_name"] for r in runs} == {"hall-0", "hall-1", "room-0"}
