@@ -236,13 +236,18 @@ _FIELDS = {
 }
 
 
-def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
+def _typed(doc: Document, p: tuple, what: str, types: tuple[str, ...]) -> tuple[dict, str]:
+    """The mapping at `p` and its `type` (one of `types`): an obstacle, a motion."""
     raw = doc.get(p)
     if not isinstance(raw, dict):
-        raise doc.error(p, f"expected a mapping describing an obstacle, got {raw!r}")
+        raise doc.error(p, f"expected a mapping describing {what}, got {raw!r}")
     if "type" not in raw:
-        raise doc.error(p, f"missing required field 'type' ({', '.join(OBSTACLE_TYPES)})")
-    kind = doc.string(p + ("type",), OBSTACLE_TYPES)
+        raise doc.error(p, f"missing required field 'type' ({', '.join(types)})")
+    return raw, doc.string(p + ("type",), types)
+
+
+def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
+    raw, kind = _typed(doc, p, "an obstacle", OBSTACLE_TYPES)
     extra, required = _FIELDS[kind]
     path_motion = isinstance(raw.get("motion"), dict) and raw["motion"].get("type") == "path"
     # A path's keys say where the obstacle is: it has no centre of its own.
@@ -297,12 +302,7 @@ def _increasing(doc: Document, p: tuple, times: list[float], label) -> None:
 
 def _load_motion(doc: Document, p: tuple) -> Motion:
     """A path (timed key poses) or a hinge (an axis, two angles, two times)."""
-    raw = doc.get(p)
-    if not isinstance(raw, dict):
-        raise doc.error(p, f"expected a mapping describing a motion, got {raw!r}")
-    if "type" not in raw:
-        raise doc.error(p, f"missing required field 'type' ({', '.join(MOTION_TYPES)})")
-    kind = doc.string(p + ("type",), MOTION_TYPES)
+    raw, kind = _typed(doc, p, "a motion", MOTION_TYPES)
     mode = doc.string(p + ("mode",), MODES) if "mode" in raw else "once"
     if kind == "path":
         doc.mapping(p, ["type", "mode", "keys"], required=["keys"])
