@@ -39,6 +39,10 @@ def main(args: argparse.Namespace) -> int:
     if args.video and not args.out:
         raise CtroadError("--video needs --out FOLDER")
     params = Params().with_overrides(args.param)
+    from ctroad.scene.model import load_scene
+
+    if load_scene(args.scene).avatars:
+        return _run_avatars(args, params)
     record = run_pass_test(args.scene, args.queue_size, args.seed, args.planner, params=params,
                            keep_frames=bool(args.video))
     summary = record.summary
@@ -49,6 +53,34 @@ def main(args: argparse.Namespace) -> int:
         sys.stdout.write("\n")
     else:
         print(format_summary(summary))
+    return 0
+
+
+def _run_avatars(args: argparse.Namespace, params) -> int:
+    """A scene with several avatars: all of them in one world, each summary, and the
+    world's (every avatar passed; frames where two touched; how close they came)."""
+    from ctroad import CtroadError
+    from ctroad.session.summary import format_summary
+    from ctroad.sim.runner import run_avatars
+
+    if args.video:
+        raise CtroadError("--video draws one avatar: a scene with several avatars runs without it")
+    record = run_avatars(args.scene, args.queue_size, args.seed, args.planner, params=params)
+    summary = record.summary
+    if args.out:
+        from pathlib import Path
+
+        Path(args.out).mkdir(parents=True, exist_ok=True)
+        (Path(args.out) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+        return 0
+    for name, one in summary["per_avatar"].items():
+        print(f"avatar {name}: " + format_summary(one))
+        print()
+    print(f"all passed: {summary['passed']}  frames where avatars touch: {summary['avatar_contacts_shown']}  "
+          f"closest: {summary['closest_avatars_m']} m")
     return 0
 
 

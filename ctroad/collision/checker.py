@@ -25,6 +25,7 @@ from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision.batched import Body, Bounds, Obstacles, bounds
+from ctroad.collision.others import PAD_M, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Scene
 
@@ -129,9 +130,13 @@ class CollisionChecker:
         self._tf_a = coal.Transform3s()
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
+        self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
         self._moving_only: CollisionChecker | None = None
+        self.others_key = b""                         # which other avatars' tracks are in the scene
+        self._with_others: dict[bytes, CollisionChecker] = {}
+        self._track_bodies: dict[float, TrackBodies] = {}   # by pad
 
     # -- the scene in time ----------------------------------------------------------------------
     def moving_only(self) -> "CollisionChecker":
@@ -139,9 +144,26 @@ class CollisionChecker:
         safe to stand while they go by); its time views are its own."""
         base = self._base or self
         if base._moving_only is None:
-            scene = replace(base.scene, obstacles=tuple(base.scene.obstacles[i] for i in base.moving))
-            base._moving_only = CollisionChecker(base.skeleton, scene, cap=base.cap, exact_below=base.exact_below)
+            base._moving_only = base._with_obstacles([base.scene.obstacles[i] for i in base.moving], [
+                (base._ob_geom[i], base._ob_tf[i]) for i in base.moving])
+            base._moving_only.others_key = base.others_key
         return base._moving_only
+
+    def _with_obstacles(self, obstacles, geometry=None) -> "CollisionChecker":
+        """A checker of its own (its own time views) against `obstacles` instead of the
+        scene's, sharing everything about the avatar and the counters. geometry: their
+        (coal geometry, transform) when known."""
+        out = copy.copy(self)
+        out._base = None
+        out.scene = replace(self.scene, obstacles=tuple(obstacles))
+        out.obstacles = Obstacles.of_scene(out.scene.obstacles)
+        geometry = geometry or [(obstacle_geometry(o), transform(o.pose)) for o in obstacles]
+        out._ob_geom = [g for g, _ in geometry]
+        out._ob_tf = [tf for _, tf in geometry]
+        out._ob_mesh = np.array([o.kind == "mesh" for o in obstacles], bool)
+        out.moving = out.scene.moving
+        out._views, out._moving_only, out._with_others = {}, None, {}
+        return out
 
     def at(self, t0: float, t1: float | None = None) -> "CollisionChecker":
         """This checker against the scene over the time interval [t0, t1] (s; an instant
@@ -170,6 +192,33 @@ class CollisionChecker:
             view.scene = replace(base.scene, obstacles=tuple(swept))
             view.obstacles = Obstacles.of_scene(swept)
         return view
+
+    def with_others(self, tracks, *, pad: float = PAD_M) -> "CollisionChecker":
+        """This checker with other avatars in the scene: each track's body parts as
+        moving obstacles after the scene's own (:mod:`ctroad.collision.others`). Itself
+        when there are none. A checker of its own (its own time views), sharing the
+        counters; the last few are kept, keyed by the tracks."""
+        base = self._base or self
+        if base.others_key:
+            raise ValueError("with_others() of a checker that has others already")
+        tracks = tuple(tracks)
+        if not tracks:
+            return base
+        key = track_key(tracks, pad)
+        found = base._with_others.get(key)
+        if found is not None:
+            return found
+        if len(base._with_others) >= 8:      # the tracks of the last few ticks
+            base._with_others.pop(next(iter(base._with_others)))
+        bodies = base._track_bodies.get(pad)
+        if bodies is None:
+            bodies = base._track_bodies[pad] = TrackBodies(base.skeleton, pad=pad)
+        extra = [ob for track in tracks for ob in bodies.obstacles(track)]
+        geometry = list(zip(base._ob_geom, base._ob_tf)) + [(obstacle_geometry(o), transform(o.pose)) for o in extra]
+        out = base._with_obstacles(tuple(base.scene.obstacles) + tuple(extra), geometry)
+        out.others_key = key
+        base._with_others[key] = out
+        return out
 
     # -- set-up -------------------------------------------------------------------------------
     def _pairs_for(self, group: str) -> list[tuple[int, str]]:
@@ -376,7 +425,7 @@ class CollisionChecker:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
         configuration (D,). Exact for every pair that is near by its bound; counts one
         guard check."""
-        (self._base or self).guard_checks += 1
+        self._counts.guard_checks += 1
         q = np.atleast_2d(np.asarray(q_full, dtype=float))
         world = self._whole.world(q)                                   # (1, S, 4, 4)
         names = self._whole.names

@@ -173,7 +173,7 @@ class SegmentContext:
             self._subsets = [ObstacleSubset(index, v.obstacles.take(index)) for v in self._views]
             self.obstacles = self._subsets[0]
             # What a key frame's clearance is depends on its time window too.
-            self._base_key = [k + np.array([t[max(d - 1, 0)], t[min(d + 1, n)]]).tobytes()
+            self._base_key = [k + np.array([t[max(d - 1, 0)], t[min(d + 1, n)]]).tobytes() + checker.others_key
                               for d, k in enumerate(self._base_key)]
         else:
             self.obstacles = checker.near_obstacles(lo, hi)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ctroad.collision.checker import CollisionChecker
+from ctroad.collision.others import PAD_M, ROOT_ROOM_M
 from ctroad.params import Params
 from ctroad.scene.route import Route, left_of
 
@@ -35,6 +36,9 @@ SHORT = "path shorter than the segment"
 #: Speeds (fractions of the commanded one) tried when the way on is blocked by
 #: something moving, before standing still to let it pass.
 SLOWER = (0.5, 0.25)
+#: How far right of the lane's middle (m) the root keeps while another avatar comes the
+#: other way (:meth:`GlobalPlanner._keep_side`).
+KEEP_SIDE_M = 0.3
 #: How long (s) the end of a root path must stay clear of moving obstacles, and by how
 #: much (m, from the torso: the arms' reach), should the avatar have to stand there.
 STAND_S = 2.0
@@ -120,19 +124,25 @@ class RootPlan:
 class GlobalPlanner:
     def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
                  max_slope: float = 0.5):
-        self.checker = checker
+        self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
         self.params = params
         self.ds = ds
         self.dl = dl
         self.max_slope = max_slope  # lateral m per forward m
         self._cells: dict[tuple, bool] = {}
         self._t0, self._v, self._a0 = 0.0, 0.0, 0.0   # the segment's clock: when the root is where
+        self._keep = 0.0   # the lateral offset the lane's cost is least at: 0, or KEEP_SIDE_M to the right
 
     def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
-             times_s: np.ndarray) -> RootPlan:
-        """start: (3,) root pose at times_s[0]; times_s: (n+1,) key-frame times (s).
-        Where obstacles move and the way on is blocked, the root walks slower or waits
-        where it is (:meth:`_yield`)."""
+             times_s: np.ndarray, others: tuple = ()) -> RootPlan:
+        """start: (3,) root pose at times_s[0]; times_s: (n+1,) key-frame times (s);
+        others: the other avatars' tracks (moving obstacles to plan around). Where
+        obstacles move and the way on is blocked, the root walks slower or waits where
+        it is (:meth:`_yield`)."""
+        # Other avatars: where they are expected to go, with room for two upper bodies.
+        predicted = [t.predicted() for t in others]
+        self.checker = self.scene_checker.with_others(predicted, pad=PAD_M + ROOT_ROOM_M)
+        self._keep = self._keep_side(start, lane, command, predicted)
         checks0 = self.checker.checks["root"]
         times_s = np.asarray(times_s, dtype=float)
         if command.direction == 0:
@@ -183,6 +193,20 @@ class GlobalPlanner:
                             reason=f"{WAITED}: standing")
         return blocked
 
+    def _keep_side(self, start: np.ndarray, lane: Lane, command: Command, others) -> float:
+        """Where on the lane to walk: on its middle, or :data:`KEEP_SIDE_M` to the right
+        while another avatar comes the other way within the horizon (as people pass
+        in a corridor: both keep right, so neither has to make all the room)."""
+        if command.direction <= 0 or abs(command.turn) > 1e-9 or not others:
+            return 0.0
+        a0 = lane.coords(np.asarray(start[:2], float))[0]
+        for track in others:
+            st = np.array([lane.coords(p)[0] for p in track.q[:, :2]])
+            ahead = (st > a0) & (st < a0 + self.params.horizon_m)
+            if ahead.any() and len(st) > 1 and st[-1] < st[0] - 1e-3:
+                return -KEEP_SIDE_M
+        return 0.0
+
     # -- walking along the lane ---------------------------------------------------------
     def _lane(self, start, start_distance, lane: Lane, sign: int, arc: np.ndarray, reach: float = 1.0) -> RootPlan:
         """reach: stations over `reach` times the horizon (or the segment, if longer)."""
@@ -193,7 +217,8 @@ class GlobalPlanner:
         # Stations sit on a grid along the lane, so cached cells are exact.
         first = (np.floor(a0 / self.ds + 1e-9) + 1) if sign > 0 else (np.ceil(a0 / self.ds - 1e-9) - 1)
         grid_a = (first + sign * np.arange(stations)) * self.ds
-        straight = self._straight(lane, l0, grid_a)
+        keep = self._keep
+        straight = self._straight(lane, l0, grid_a, keep)
         if straight is not None:
             return self._timed(start, start_distance, lane, sign, a0, l0, grid_a, straight, arc)
         lateral = np.arange(-round(p.lateral_range_m / self.dl), round(p.lateral_range_m / self.dl) + 1) * self.dl
@@ -205,7 +230,7 @@ class GlobalPlanner:
             a = grid_a[k - 1]
             free = self._free_row(lane, a, lateral)
             if k == 1:
-                new = np.where(free, cost + np.abs(lateral) * self.ds + np.abs(lateral - l0), inf)
+                new = np.where(free, cost + np.abs(lateral - keep) * self.ds + np.abs(lateral - l0), inf)
                 back[0] = -1
             else:
                 best = np.full(len(lateral), inf)
@@ -220,7 +245,7 @@ class GlobalPlanner:
                     better = cand < best
                     best[better] = cand[better]
                     arg[better] = (np.arange(len(lateral)) - shift)[better]
-                new = np.where(free, best + np.abs(lateral) * self.ds, inf)
+                new = np.where(free, best + np.abs(lateral - keep) * self.ds, inf)
                 back[k - 1] = arg
             if not np.isfinite(new).any():
                 needed = int(np.ceil(arc[-1] / self.ds))
@@ -237,11 +262,12 @@ class GlobalPlanner:
             j = back[k - 1][j] if k > 1 else j
         return self._timed(start, start_distance, lane, sign, a0, l0, grid_a[:stations], profile, arc)
 
-    def _straight(self, lane: Lane, l0: float, grid_a: np.ndarray) -> np.ndarray | None:
-        """The lateral profile that heads back onto the lane as fast as allowed and then
-        keeps to it, if every cell of it is free (the common case: no DP needed)."""
+    def _straight(self, lane: Lane, l0: float, grid_a: np.ndarray, keep: float = 0.0) -> np.ndarray | None:
+        """The lateral profile that heads back onto the lane (or to the side it keeps
+        to) as fast as allowed and then keeps to it, if every cell of it is free (the
+        common case: no DP needed)."""
         k = np.arange(1, len(grid_a) + 1)
-        profile = np.sign(l0) * np.maximum(abs(l0) - k * self.max_slope * self.ds, 0.0)
+        profile = keep + np.sign(l0 - keep) * np.maximum(abs(l0 - keep) - k * self.max_slope * self.ds, 0.0)
         profile = np.round(profile / self.dl) * self.dl
         for a, l in zip(grid_a, profile):
             if not self._free_row(lane, a, np.array([l]))[0]:
@@ -285,7 +311,7 @@ class GlobalPlanner:
             t = self._t0 + abs(a - self._a0) / self._v
             half = self.params.t_interval_s
             view = self.checker.at(t - half, t + half)
-            key0 += (round(t * 1000),)
+            key0 += (round(t * 1000), self.checker.others_key)
         out = np.empty(len(lateral), dtype=bool)
         todo = []
         for idx, l in enumerate(lateral):

@@ -30,7 +30,8 @@ class SegmentRequest:
     """Plan key frames 1..n after the start (key frame 0).
 
     start: (D,) full configuration at times_s[0]; start_distance: walked distance
-    there (m); times_s: (n+1,) key-frame times (s)."""
+    there (m); times_s: (n+1,) key-frame times (s); others: the other avatars'
+    committed near futures (:class:`ctroad.collision.others.Track`) to plan around."""
 
     segment_id: int
     start: np.ndarray
@@ -38,6 +39,7 @@ class SegmentRequest:
     times_s: np.ndarray
     command: Command
     lane: Lane
+    others: tuple = ()
 
 
 @dataclass
@@ -82,7 +84,7 @@ class GroupPlanner:
         if group not in LOCAL_GROUPS:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
-        self.checker = checker
+        self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
         self.skeleton = checker.skeleton
         self.params = params
         self.planner = planner
@@ -98,11 +100,13 @@ class GroupPlanner:
 
     def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
              distances: np.ndarray, deadline: float | None = None,
-             conflict: dict[int, np.ndarray] | None = None) -> PlanResult:
+             conflict: dict[int, np.ndarray] | None = None, others: tuple = ()) -> PlanResult:
         """parents: (n+1, D) full configurations with the groups above this one filled in;
         deadline: a ``time.perf_counter()`` value to answer by (wall-clock runs only;
         otherwise the work budget alone ends the call, so runs are deterministic);
-        conflict: configurations not to take, per key frame (see LocalProblem)."""
+        conflict: configurations not to take, per key frame (see LocalProblem);
+        others: the other avatars' tracks to plan around."""
+        self.checker = self.scene_checker.with_others([t.predicted() for t in others])
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
                                  reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float))
         problem = LocalProblem(

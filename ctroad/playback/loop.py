@@ -41,6 +41,7 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.avatar.walk_cycle import leg_angles
 from ctroad.collision.checker import CollisionChecker, Contact
+from ctroad.collision.others import Track
 from ctroad.params import Params
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan, SegmentRequest
@@ -63,6 +64,7 @@ class PlaybackStats:
     frames_shown: int = 0
     collisions_shown: int = 0     # frames whose configuration collided (see module doc)
     self_collisions_shown: int = 0  # of which with the avatar's own body (torso, pelvis, head)
+    avatar_collisions_shown: int = 0  # of which with another avatar (as its track has it)
     guard_checks: int = 0
     requests: int = 0
     answers: int = 0
@@ -117,6 +119,20 @@ class Playback:
         self._shown_distance = 0.0
         self.queue.reset(now_ns, q, 0.0)
         self._needs_plan = False
+        self.others: tuple = ()   # the other avatars' tracks (set each frame by whoever knows them)
+
+    @property
+    def _other_names(self) -> set[str]:
+        return {t.name for t in self.others}
+
+    def track(self, name: str, now_ns: int) -> Track:
+        """This avatar's committed near future after the frame shown at `now_ns`, for the
+        other avatars to plan around (:class:`ctroad.collision.others.Track`): the shown
+        configuration now, then the key frames after now."""
+        frames = [f for f in self.queue.frames if f.time_ns > now_ns]
+        times = np.array([now_ns / NS] + [f.time_ns / NS for f in frames])
+        q = np.stack([self._shown_q] + [f.q for f in frames])
+        return Track(name, times, q, np.array([self._shown_distance] + [f.distance for f in frames]))
 
     @property
     def outstanding(self) -> SegmentRequest | None:
@@ -218,14 +234,20 @@ class Playback:
         q, distance = self.queue.sample(now_ns)
         q[self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, distance)[0]
         colliding = False
+        checker = self.checker.with_others(self.others)
         # Where things move, a frame that shows the same pose may still be hit.
-        if self.checker.moving or not np.array_equal(q, self._shown_q):
+        if checker.moving or not np.array_equal(q, self._shown_q):
             self.stats.guard_checks += 1
-            contacts = self.checker.at(now_ns / NS).contacts(q)
+            # Another avatar shows, by now, where its track is now or (if it stopped)
+            # where it was when it sent the track: checked over the time in between.
+            since = min((float(t.times_s[0]) for t in self.others), default=now_ns / NS)
+            contacts = checker.at(min(since, now_ns / NS), now_ns / NS).contacts(q)
             colliding = bool(contacts)
             if colliding:
                 self.stats.collisions_shown += 1
                 self.stats.self_collisions_shown += any(c.other.startswith("self:") for c in contacts)
+                self.stats.avatar_collisions_shown += any(c.other.split(":")[0] in self._other_names
+                                                          for c in contacts)
                 if len(self.stats.contacts) < 20:
                     self.stats.contacts.extend(contacts[: 20 - len(self.stats.contacts)])
         if colliding and self.guard:
@@ -257,7 +279,8 @@ class Playback:
         depth = self.queue.size + self.lookahead_frames + self._boost
         times = np.array([(tail.time_ns + i * self.interval_ns) / NS for i in range(depth + 1)])
         self._segment += 1
-        req = SegmentRequest(self._segment, tail.q.copy(), tail.distance, times, self._cmd, self.lane)
+        req = SegmentRequest(self._segment, tail.q.copy(), tail.distance, times, self._cmd, self.lane,
+                             tuple(self.others))
         self._outstanding = req
         self._consumed_since_request = 0
         self._needs_plan = False

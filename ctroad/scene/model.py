@@ -10,6 +10,7 @@ expected.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -96,6 +97,17 @@ class Obstacle:
 
 
 @dataclass(frozen=True)
+class AvatarCourse:
+    """One avatar of a scene with several: its name (it namespaces the avatar's topics),
+    start pose (x, z, yaw) and finish (a distance straight ahead, or a route)."""
+
+    name: str
+    start: np.ndarray
+    finish_distance: float
+    route: Route | None = None
+
+
+@dataclass(frozen=True)
 class Scene:
     name: str
     description: str
@@ -105,6 +117,25 @@ class Scene:
     time_limit_s: float
     source: Path | None = None
     route: Route | None = None  # the course, when it is not straight ahead (finish_distance: its length)
+    avatars: tuple[AvatarCourse, ...] = ()   # several avatars: each one's course (start, finish: the first's)
+
+    @property
+    def avatar_names(self) -> tuple[str, ...]:
+        """The avatars' names; one avatar has none."""
+        return tuple(a.name for a in self.avatars)
+
+    def for_avatar(self, name: str) -> "Scene":
+        """The scene as one of its avatars walks it: that avatar's start and finish (and
+        no avatars: the others are the runner's to place).
+
+        Raises:
+            KeyError: no avatar of that name (the message lists the known ones).
+        """
+        for a in self.avatars:
+            if a.name == name:
+                return replace(self, start=a.start.copy(), finish_distance=a.finish_distance, route=a.route,
+                               avatars=())
+        raise KeyError(f"no avatar {name!r} in scene {self.name!r} (it has: {', '.join(self.avatar_names) or 'one, unnamed'})")
 
     @property
     def heading(self) -> np.ndarray:
@@ -153,27 +184,10 @@ def resolve_scene(name_or_path: str | Path) -> Path:
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load and validate a scene. Raises DataFileError on any bad field."""
     doc = Document.load(resolve_scene(name_or_path))
-    doc.mapping((), ["name", "description", "start", "finish_distance", "route", "time_limit_s", "obstacles"],
-                required=["name", "start", "obstacles"])
+    doc.mapping((), ["name", "description", "start", "finish_distance", "route", "time_limit_s", "obstacles",
+                     "avatars"], required=["name", "obstacles"])
     name = doc.string(("name",))
     description = doc.string(("description",)) if "description" in doc.data else ""
-    doc.mapping(("start",), ["x", "z", "yaw_deg"], required=["x", "z"])
-    start = np.array([
-        doc.number(("start", "x")), doc.number(("start", "z")),
-        np.radians(doc.number(("start", "yaw_deg"))) if "yaw_deg" in doc.data["start"] else 0.0,
-    ])
-    route = None
-    if "route" in doc.data:
-        if "finish_distance" in doc.data:
-            raise doc.error(("finish_distance",), "a scene with a route finishes at the route's last point; "
-                                                  "expected no finish_distance")
-        route = _load_route(doc, start)
-        start[2] = route.start_yaw
-        finish = route.length
-    elif "finish_distance" not in doc.data:
-        raise doc.error((), "missing required field 'finish_distance' (or a 'route')")
-    else:
-        finish = doc.number(("finish_distance",), positive=True)
     limit = doc.number(("time_limit_s",), positive=True) if "time_limit_s" in doc.data else 30.0
     obstacles = []
     names = set()
@@ -183,35 +197,85 @@ def load_scene(name_or_path: str | Path) -> Scene:
             raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
         names.add(ob.name)
         obstacles.append(ob)
-    if route is not None:
-        _check_route_points(doc, route, obstacles)
+    if "avatars" in doc.data:
+        for key in ("start", "finish_distance", "route"):
+            if key in doc.data:
+                raise doc.error((key,), "a scene with avatars gives each avatar its own start and finish; "
+                                        f"expected no top-level {key}")
+        avatars = []
+        for i, _ in enumerate(doc.sequence(("avatars",), min_length=1)):
+            p = ("avatars", i)
+            doc.mapping(p, ["name", "start", "finish_distance", "route"], required=["start"])
+            label = doc.string(p + ("name",)) if "name" in doc.get(p) else f"a{i}"
+            if not _AVATAR_NAME.match(label):
+                raise doc.error(p + ("name",), f"expected a name of letters, digits and '_' starting with a "
+                                               f"letter (it names topics), got {label!r}")
+            if label in {a.name for a in avatars}:
+                raise doc.error(p + ("name",), f"expected a unique name, {label!r} is used twice")
+            avatars.append(AvatarCourse(label, *_load_course(doc, p, obstacles)))
+        first = avatars[0]
+        return Scene(name, description, tuple(obstacles), first.start, first.finish_distance, limit, doc.file,
+                     first.route, tuple(avatars))
+    if "start" not in doc.data:
+        raise doc.error((), "missing required field 'start' (or 'avatars')")
+    start, finish, route = _load_course(doc, (), obstacles)
     return Scene(name, description, tuple(obstacles), start, finish, limit, doc.file, route)
 
 
-def _load_route(doc: Document, start: np.ndarray) -> Route:
+#: An avatar's name: it namespaces its topics.
+_AVATAR_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_]*$")
+
+
+def _load_course(doc: Document, p: tuple, obstacles: list[Obstacle]) -> tuple[np.ndarray, float, Route | None]:
+    """An avatar's start pose and finish (a distance straight ahead, or a route) at `p`
+    (the scene itself, or one of its avatars)."""
+    here = doc.get(p) if p else doc.data
+    doc.mapping(p + ("start",), ["x", "z", "yaw_deg"], required=["x", "z"])
+    start = np.array([
+        doc.number(p + ("start", "x")), doc.number(p + ("start", "z")),
+        np.radians(doc.number(p + ("start", "yaw_deg"))) if "yaw_deg" in here["start"] else 0.0,
+    ])
+    route = None
+    if "route" in here:
+        if "finish_distance" in here:
+            raise doc.error(p + ("finish_distance",), "a scene with a route finishes at the route's last point; "
+                                                      "expected no finish_distance")
+        route = _load_route(doc, start, p)
+        start[2] = route.start_yaw
+        finish = route.length
+        _check_route_points(doc, route, obstacles, p)
+    elif "finish_distance" not in here:
+        raise doc.error(p, "missing required field 'finish_distance' (or a 'route')")
+    else:
+        finish = doc.number(p + ("finish_distance",), positive=True)
+    return start, finish, route
+
+
+def _load_route(doc: Document, start: np.ndarray, at: tuple = ()) -> Route:
     """The route's points (after the start) and corner radius; the start's heading, if
     the file gives one, must be the first leg's."""
-    doc.mapping(("route",), ["points", "turn_radius_m"], required=["points"])
-    radius = doc.number(("route", "turn_radius_m"), positive=True) if "turn_radius_m" in doc.data["route"] \
+    r = at + ("route",)
+    doc.mapping(r, ["points", "turn_radius_m"], required=["points"])
+    radius = doc.number(r + ("turn_radius_m",), positive=True) if "turn_radius_m" in doc.get(r) \
         else TURN_RADIUS_M
     points = [start[:2]]
-    for i, _ in enumerate(doc.sequence(("route", "points"), min_length=1)):
-        p = ("route", "points", i)
+    for i, _ in enumerate(doc.sequence(r + ("points",), min_length=1)):
+        p = r + ("points", i)
         doc.mapping(p, ["x", "z"], required=["x", "z"])
         points.append(np.array([doc.number(p + ("x",)), doc.number(p + ("z",))]))
-    given_yaw = "yaw_deg" in doc.data["start"]
+    given_yaw = "yaw_deg" in doc.get(at + ("start",))
     try:
         route = Route(np.array(points), radius, start_yaw=float(start[2]) if given_yaw else None)
     except RouteError as exc:
-        raise doc.error(("route", "points", exc.index), str(exc)) from None
+        raise doc.error(r + ("points", exc.index), str(exc)) from None
     if given_yaw and abs(np.degrees(route.start_yaw - start[2])) > 1.0:
-        raise doc.error(("route", "points", 0), f"expected a point straight ahead of the start (yaw_deg "
+        raise doc.error(r + ("points", 0), f"expected a point straight ahead of the start (yaw_deg "
                                                 f"{np.degrees(start[2]):g}); it lies at {np.degrees(route.start_yaw):.1f} "
                                                 f"degrees (or leave start.yaw_deg out)")
     return route
 
 
-def _check_route_points(doc: Document, route: Route, obstacles: list[Obstacle]) -> None:
+def _check_route_points(doc: Document, route: Route, obstacles: list[Obstacle], at: tuple = ()) -> None:
     """Where the route passes each of its points (a corner's point is cut by the
     rounded corner: the route's point nearest to it) lies outside every obstacle at the
     torso's heights: otherwise the walk could never get there."""
@@ -224,7 +288,7 @@ def _check_route_points(doc: Document, route: Route, obstacles: list[Obstacle]) 
             if ob.motion is None and ob.contains(column).any():
                 where = "" if np.hypot(x - point[0], z - point[1]) < 1e-6 else \
                     f" (the rounded corner at this point, x={x:.2f}, z={z:.2f})"
-                raise doc.error(("route", "points", i), f"expected a point the avatar can stand at; the route "
+                raise doc.error(at + ("route", "points", i), f"expected a point the avatar can stand at; the route "
                                                        f"passes x={point[0]:g}, z={point[1]:g}{where} inside "
                                                        f"obstacle {ob.name!r}")
 

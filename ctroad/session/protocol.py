@@ -54,14 +54,15 @@ KEEP_SEGMENTS = 4
 @dataclass(frozen=True)
 class RootAnswer:
     """The root's answer for a segment, with the request's start (D,), key-frame times
-    (n+1,) s and deadline (wall clock ns, 0: none): all a local group needs besides the
-    waist's answer."""
+    (n+1,) s, deadline (wall clock ns, 0: none) and the other avatars' tracks: all a
+    local group needs besides the waist's answer."""
 
     segment: int
     start: np.ndarray
     times_s: np.ndarray
     plan: RootPlan
     deadline_ns: int = 0
+    others: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -90,7 +91,7 @@ class GroupCall:
 def plan_root(planner: GlobalPlanner, skeleton: Skeleton, req: SegmentRequest) -> RootPlan:
     """The root's path for the request, at its key-frame times."""
     return planner.plan(req.start[skeleton.group_slice("root")], req.start_distance, req.lane, req.command,
-                        req.times_s)
+                        req.times_s, req.others)
 
 
 def parents_for(skeleton: Skeleton, start: np.ndarray, root_poses: np.ndarray,
@@ -126,7 +127,7 @@ def plan_group(planner: GroupPlanner, call: GroupCall) -> PlanResult:
     m = call.n + 1
     parents = parents_for(sk, root.start, root.plan.poses[:m], call.waist)
     return planner.plan(root.segment, parents, root.start[sk.group_slice(call.group)], root.times_s[:m],
-                        root.plan.distances[:m], call_deadline(call), call.conflict)
+                        root.plan.distances[:m], call_deadline(call), call.conflict, root.others)
 
 
 def waist_conflict(waist: np.ndarray, arms: Mapping[str, PlanResult],
@@ -348,7 +349,7 @@ class SegmentPlanner:
     def plan(self, req: SegmentRequest) -> SegmentPlan:
         seg = req.segment_id
         root = plan_root(self.global_planner, self.skeleton, req)
-        answer = RootAnswer(seg, req.start, req.times_s, root)
+        answer = RootAnswer(seg, req.start, req.times_s, root, others=req.others)
         answers, retry = SegmentAnswers(), WaistRetry()
         answers.expect(seg)
         plan = answers.add_root(seg, root)

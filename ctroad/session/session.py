@@ -92,11 +92,14 @@ class Session:
         """The shown avatar crossed the finish line and the run stops there."""
         return self.stop_at_finish and self.passed_at is not None
 
-    def tick(self, now_ns: int, command: Command) -> tuple[ShownFrame, SegmentRequest | None]:
+    def tick(self, now_ns: int, command: Command, others: tuple = ()) -> tuple[ShownFrame, SegmentRequest | None]:
         """One frame: apply the user's command, show the interpolated, guarded
         configuration (flow B, or C), and return it with the plan request that is due
-        now (flow A), if any. No request once the run has finished."""
+        now (flow A), if any. No request once the run has finished. `others`: the
+        other avatars' tracks as they sent them last (:meth:`track`): the guard checks
+        against them and the request carries them to the planners."""
         pb, scene = self.playback, self.world.scene
+        pb.others = tuple(others)
         pb.command(now_ns, command)
         waiting = pb.outstanding is not None
         dry = pb.stats.starvations
@@ -114,6 +117,11 @@ class Session:
         if request is not None:
             self.tally.slack_s.append(self.slack_s(now_ns))
         return frame, request
+
+    def track(self, name: str, now_ns: int):
+        """This avatar's committed near future after its frame at `now_ns`, named
+        `name`: what the other avatars plan around."""
+        return self.playback.track(name, now_ns)
 
     def slack_s(self, now_ns: int) -> float:
         """How long the queue can still play from `now_ns` (s)."""

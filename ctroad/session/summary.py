@@ -64,6 +64,7 @@ def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bo
         "collision_checks_total": int(sum(tally.call_checks)),
         "collisions_shown": stats.collisions_shown,
         "self_collisions_shown": stats.self_collisions_shown,
+        "avatar_collisions_shown": stats.avatar_collisions_shown,
         "naturalness_rad": round(float(np.mean(tally.departure)), 5) if tally.departure else None,
         "keyframes_sha256": pb.queue.fingerprint(),
         "keyframes_committed": stats.keyframes_committed,

@@ -47,14 +47,19 @@ class World:
         any form :meth:`Params.parse` reads.
 
         Raises:
-            DataFileError: a bad scene or skeleton file, or a scene whose start pose
-                puts the avatar in an obstacle.
+            DataFileError: a bad scene or skeleton file, a scene whose start pose
+                puts the avatar in an obstacle, or a scene with several avatars.
             ParamsError: a bad parameter override.
         """
         if not isinstance(params, Params):
             params = Params().with_overrides(params)
         skeleton = skeleton or load_skeleton()
         sc = scene if isinstance(scene, Scene) else load_scene(scene)
+        if sc.avatars:
+            raise DataFileError(sc.source or sc.name, "avatars",
+                                f"the scene has {len(sc.avatars)} avatars: it runs in one process "
+                                f"(`ctroad run`, which runs every avatar); one world here is one avatar's "
+                                f"(Scene.for_avatar)")
         world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), load_clips())
         world.check_start()
         return world

@@ -1,0 +1,330 @@
+"""Other avatars as moving bodies: what one avatar's planners and guard check against.
+
+Each avatar publishes the key frames it has committed: its own near future
+(:class:`Track`: its shown configuration now, then its queue's key frames; after the
+last one it stands). Another avatar's planners and playback guard check against that
+future as a set of time-indexed moving obstacles, one per body part
+(:func:`track_obstacles`): the collision shapes of its skeleton and its legs as drawn,
+each posed by forward kinematics along the track.
+
+Playback moves the joints linearly between key frames, so a body part's pose is not
+linear in time. The track is sampled :data:`SAMPLES_PER_INTERVAL` times between key
+frames, a body part's pose between two samples is taken rigidly between them, and every
+part is grown by :data:`PAD_M`, which holds the difference (measured in the tests: well
+under a millimetre at the arms' fastest). Over an interval of time a part is held by
+the box, in the axes of its middle pose, around its corners at every sample and at
+both ends (:class:`SampledPoses.sweep`), grown by how far a corner can leave the chord
+between two samples.
+
+A capsule becomes the cylinder that holds it, the batched kernels' and coal's shape
+for a scene obstacle.
+"""
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from ctroad.avatar.kinematics import Kinematics
+from ctroad.avatar.skeleton import Shape, Skeleton
+from ctroad.avatar.walk_cycle import leg_angles, leg_segments
+from ctroad.scene.model import Obstacle
+
+#: Samples of a track between two of its key frames.
+SAMPLES_PER_INTERVAL = 8
+#: How much every body part of another avatar is grown (m): holds the difference
+#: between forward kinematics along the joints' linear motion and the rigid motion
+#: between samples.
+PAD_M = 0.01
+#: How far ahead (s) a planner expects another avatar to go on past the key frames it
+#: has committed: at the pace and heading of its last committed key frames
+#: (:meth:`Track.predicted`). So avatars walking towards each other see each other
+#: coming from further than one queue away, and step aside early.
+PREDICT_S = 2.0
+#: How much more room (m) the global planner keeps from another avatar than from a
+#: wall: the torso's footprint is what it plans, and the shoulders and both arms of
+#: two avatars passing need room beside it.
+ROOT_ROOM_M = 0.08
+#: Body parts that are volumes for the planner, not of the body.
+NOT_A_BODY_PART = frozenset({"stride"})
+
+
+@dataclass(frozen=True)
+class Track:
+    """An avatar's committed near future. name: which avatar; times_s (k,) increasing;
+    q (k, D) its configurations there (the joints move linearly between them);
+    distances (k,) walked (the legs follow them, as drawn). Before the first time it
+    holds the first, after the last the last."""
+
+    name: str
+    times_s: np.ndarray
+    q: np.ndarray
+    distances: np.ndarray
+
+    @classmethod
+    def still(cls, name: str, t_s: float, q: np.ndarray, distance: float) -> "Track":
+        """An avatar standing at `q` from `t_s` on."""
+        return cls(name, np.array([float(t_s)]), np.asarray(q, float)[None, :].copy(), np.array([float(distance)]))
+
+    def predicted(self, horizon_s: float = PREDICT_S, interval_s: float = 0.2) -> "Track":
+        """The track with what the avatar is expected to do after it: its root going on
+        at the velocity of its last two key frames (standing, if it stood) for
+        `horizon_s`, every other joint held. The guard never uses this: past its
+        committed key frames an avatar stands, if anything."""
+        if len(self.times_s) < 2 or horizon_s <= 0:
+            return self
+        dt = float(self.times_s[-1] - self.times_s[-2])
+        if dt <= 0:
+            return self
+        v = (self.q[-1, :2] - self.q[-2, :2]) / dt
+        vd = (self.distances[-1] - self.distances[-2]) / dt
+        if np.linalg.norm(v) < 1e-6:
+            return self
+        steps = np.arange(1, int(np.ceil(horizon_s / interval_s)) + 1) * interval_s
+        q = np.repeat(self.q[-1:], len(steps), axis=0)
+        q[:, :2] += steps[:, None] * v
+        return Track(self.name, np.concatenate([self.times_s, self.times_s[-1] + steps]),
+                     np.concatenate([self.q, q]), np.concatenate([self.distances, self.distances[-1] + vd * steps]))
+
+    @cached_property
+    def key(self) -> bytes:
+        """A digest of the track: equal tracks, equal keys (caches are keyed by it)."""
+        h = hashlib.sha256(self.name.encode())
+        for a in (self.times_s, self.q, self.distances):
+            h.update(np.ascontiguousarray(a, "<f8").tobytes())
+        return h.digest()[:16]
+
+    def sample(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(configurations (m, D), distances (m,)) at times (m,), as playback shows them."""
+        t = np.clip(np.asarray(t_s, float), self.times_s[0], self.times_s[-1])
+        if len(self.times_s) == 1:
+            return np.repeat(self.q, len(t), axis=0), np.repeat(self.distances, len(t))
+        q = np.stack([np.interp(t, self.times_s, self.q[:, j]) for j in range(self.q.shape[1])], axis=1)
+        return q, np.interp(t, self.times_s, self.distances)
+
+
+def track_key(tracks, pad: float = PAD_M) -> bytes:
+    """One digest for several tracks grown by `pad` (b"" for none)."""
+    return b"".join(t.key for t in tracks) + (np.float64(pad).tobytes() if tracks else b"")
+
+
+def _log(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices (m, 3, 3) -> rotation vectors (m, 3) (axis * angle)."""
+    cos = np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
+    angle = np.arccos(cos)
+    w = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
+    small = angle < 1e-9
+    scale = np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))
+    out = w * scale[:, None]
+    half = angle > math.pi - 1e-3      # about a half turn: not between two samples of a walk
+    if half.any():
+        out[half] = Rotation.from_matrix(r[half]).as_rotvec()
+    return out
+
+
+def _exp(v: np.ndarray) -> np.ndarray:
+    """Rotation vector -> rotation matrix (Rodrigues)."""
+    angle = float(np.linalg.norm(v))
+    if angle < 1e-12:
+        return np.eye(3)
+    x, y, z = v / angle
+    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
+    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+
+
+class SampledPoses:
+    """A rigid body's poses (k, 4, 4) at increasing times (k,): the motion of an
+    :class:`~ctroad.scene.model.Obstacle` (the obstacle's own pose is unused: the poses
+    are absolute). Rotation is interpolated along the shortest arc, translation
+    linearly; before the first time the first pose, after the last the last. What a
+    query needs is worked out when first asked for (a guard's query touches one
+    segment of the track)."""
+
+    kind = "sampled"
+
+    def __init__(self, times: np.ndarray, poses: np.ndarray):
+        self.times = np.asarray(times, float)
+        self.poses = np.asarray(poses, float)
+        self._steps_: np.ndarray | None = None
+        self._turns: np.ndarray | None = None
+        self._corners: np.ndarray | None = None
+
+    @property
+    def _steps(self) -> np.ndarray:
+        """(k-1, 3) the rotation vector from each sample to the next, in its frame."""
+        if self._steps_ is None:
+            r = self.poses[:, :3, :3]
+            self._steps_ = _log(np.einsum("kji,kjl->kil", r[:-1], r[1:])) if len(r) > 1 else np.zeros((0, 3))
+            self._turns = np.linalg.norm(self._steps_, axis=1)
+        return self._steps_
+
+    def _segment(self, t: float) -> tuple[int, float]:
+        k = int(np.searchsorted(self.times, t, side="right")) - 1
+        if k < 0:
+            return 0, 0.0
+        if k >= len(self.times) - 1:
+            return len(self.times) - 1, 0.0
+        return k, (t - self.times[k]) / (self.times[k + 1] - self.times[k])
+
+    def pose_at(self, rest: np.ndarray, t: float) -> np.ndarray:
+        k, s = self._segment(float(t))
+        if s == 0.0:
+            return self.poses[k].copy()
+        a, b = self.poses[k], self.poses[k + 1]
+        out = np.eye(4)
+        out[:3, :3] = a[:3, :3] @ _exp(s * self._steps[k])
+        out[:3, 3] = (1 - s) * a[:3, 3] + s * b[:3, 3]
+        return out
+
+    def sweep(self, rest: np.ndarray, corners_local: np.ndarray, t0: float, t1: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """A pose and a growth (3,) along the body's axes such that the body at that
+        pose grown by that much holds it at every instant of [t0, t1]: the box around
+        its corners at both ends and at every sample between, in the middle pose's axes,
+        grown by the most a corner strays from the chord between two samples
+        (``rho (1 - cos(dtheta / 2))`` for a turn of dtheta)."""
+        mid = self.pose_at(rest, 0.5 * (t0 + t1))
+        if self._corners is None:
+            self._corners = np.einsum("pj,kij->kpi", corners_local, self.poses[:, :3, :3]) + self.poses[:, None, :3, 3]
+        inside = np.flatnonzero((self.times > t0) & (self.times < t1))
+        ends = [self.pose_at(rest, t0)] + ([self.pose_at(rest, t1)] if t1 > t0 else [])
+        pts = np.concatenate([corners_local @ p[:3, :3].T + p[:3, 3] for p in ends]
+                             + [self._corners[inside].reshape(-1, 3)])
+        local = (pts - mid[:3, 3]) @ mid[:3, :3]
+        lo, hi = local.min(axis=0), local.max(axis=0)
+        half = np.abs(corners_local).max(axis=0)
+        stray = 0.0
+        if t1 > t0:
+            touched = (self.times[:-1] < t1) & (self.times[1:] > t0)
+            if touched.any():
+                self._steps
+                turn = float(self._turns[touched].max())
+                rho = float(np.linalg.norm(corners_local, axis=1).max())
+                stray = rho * (1.0 - math.cos(turn / 2))
+        pose = mid.copy()
+        pose[:3, 3] = mid[:3, 3] + mid[:3, :3] @ ((lo + hi) / 2)
+        return pose, np.maximum((hi - lo) / 2 - half, 0.0) + stray
+
+
+def _as_obstacle_shape(shape: Shape, pad: float) -> dict:
+    """The obstacle that holds a body shape grown by `pad`, in the shape's own frame."""
+    if shape.kind == "box":
+        return {"kind": "box", "size": np.asarray(shape.size, float) + 2 * pad}
+    if shape.kind == "capsule":
+        r = shape.radius + pad
+        return {"kind": "cylinder", "radius": r, "height": shape.length + 2 * r}
+    r = shape.radius + pad    # a sphere: the cylinder around it
+    return {"kind": "cylinder", "radius": r, "height": 2 * r}
+
+
+class TrackBodies:
+    """Turns tracks of avatars with `skeleton` into moving obstacles."""
+
+    def __init__(self, skeleton: Skeleton, *, pad: float = PAD_M, samples: int = SAMPLES_PER_INTERVAL):
+        self.skeleton = skeleton
+        self.kin = Kinematics(skeleton)
+        self.pad = float(pad)
+        self.samples = int(samples)
+        self.shapes = [s for n, s in skeleton.shapes.items() if n not in NOT_A_BODY_PART] + leg_segments(skeleton)
+        self._legs = skeleton.group_slice("legs") if "legs" in skeleton.groups else None
+
+    def _times(self, track: Track) -> np.ndarray:
+        t = track.times_s
+        if len(t) == 1:
+            return t.copy()
+        steps = np.linspace(0.0, 1.0, self.samples, endpoint=False)
+        inner = (t[:-1, None] + steps[None, :] * np.diff(t)[:, None]).ravel()
+        return np.concatenate([inner, t[-1:]])
+
+    def poses(self, track: Track, times_s: np.ndarray) -> dict[str, np.ndarray]:
+        """{shape name: (m, 4, 4) world pose of its own frame} at the times, as drawn."""
+        q, dist = track.sample(times_s)
+        if self._legs is not None:
+            q[:, self._legs] = leg_angles(self.skeleton, dist)
+        world = self.kin.world(q)
+        return {s.name: world[s.joint] @ s.local for s in self.shapes}
+
+    def obstacles(self, track: Track) -> list[Obstacle]:
+        """One moving obstacle per body part, named ``<avatar>:<part>``."""
+        times = self._times(track)
+        poses = self.poses(track, times)
+        out = []
+        for s in self.shapes:
+            geom = _as_obstacle_shape(s, self.pad)
+            p = poses[s.name]
+            motion = SampledPoses(times, p)
+            out.append(Obstacle(f"{track.name}:{s.name}", geom["kind"], p[0].copy(), size=geom.get("size"),
+                                radius=geom.get("radius", 0.0), height=geom.get("height", 0.0), motion=motion))
+        return out
+
+
+class AvatarContacts:
+    """Exact distances between avatars as shown (no pad), frame by frame: what a run
+    reports as ``avatar_contacts_shown`` (frames where two avatars touch) and
+    ``closest_avatars_m``."""
+
+    def __init__(self, skeleton: Skeleton):
+        import coal
+
+        from ctroad.collision.geometry import shape_geometry
+
+        self._coal = coal
+        self.bodies = TrackBodies(skeleton, pad=0.0)
+        self._geom = {s.name: shape_geometry(s) for s in self.bodies.shapes}
+        self._bound = {s.name: s.bound_radius for s in self.bodies.shapes}
+        self.frames = 0
+        self.closest = math.inf
+        self.first: list[str] = []
+
+    def distance(self, qa: np.ndarray, qb: np.ndarray, *, da: float = 0.0, db: float = 0.0) -> tuple[float, str]:
+        """The least distance (m) between two avatars' body parts and the pair."""
+        from ctroad.collision.geometry import transform
+
+        coal = self._coal
+        pa, pb = self.bodies.poses(Track.still("", 0.0, qa, da), np.zeros(1)), \
+            self.bodies.poses(Track.still("", 0.0, qb, db), np.zeros(1))
+        best, pair = math.inf, ""
+        req, res = coal.DistanceRequest(), coal.DistanceResult()
+        for a, ma in pa.items():
+            for b, mb in pb.items():
+                gap = np.linalg.norm(ma[0, :3, 3] - mb[0, :3, 3]) - self._bound[a] - self._bound[b]
+                if gap >= best:
+                    continue
+                res.clear()
+                d = coal.distance(self._geom[a], transform(ma[0]), self._geom[b], transform(mb[0]), req, res)
+                if d < best:
+                    best, pair = float(d), f"{a}~{b}"
+        return best, pair
+
+    def check(self, now_ns: int, shown: dict) -> None:
+        """Every pair of avatars at one frame: {name: the frame it showed (q, distance)}."""
+        names = list(shown)
+        touching = False
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                fa, fb = shown[a], shown[b]
+                d, pair = self.distance(fa.q, fb.q, da=fa.distance, db=fb.distance)
+                self.closest = min(self.closest, d)
+                if d <= 0:
+                    touching = True
+                    if len(self.first) < 5:
+                        self.first.append(f"{a}:{pair.split('~')[0]}~{b}:{pair.split('~')[1]} at {now_ns / 1e9:.3f} s")
+        self.frames += touching
+
+    def check_start(self, tracks: dict[str, Track], scene) -> None:
+        """Raises DataFileError: two avatars that touch where they start."""
+        from ctroad.datafile import DataFileError
+
+        names = list(tracks)
+        for i, a in enumerate(names):
+            for b in names[i + 1:]:
+                d, pair = self.distance(tracks[a].q[0], tracks[b].q[0], da=tracks[a].distances[0],
+                                        db=tracks[b].distances[0])
+                if d <= 0:
+                    raise DataFileError(scene.source or scene.name, "avatars",
+                                        f"expected avatars that stand apart at their starts; {a} and {b} touch "
+                                        f"({pair})")

@@ -1,0 +1,142 @@
+"""Several avatars in one world: each plans around the key frames the others have
+committed (their tracks, as moving bodies), in process."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ctroad.collision.others import PAD_M, AvatarContacts, Track, TrackBodies
+from ctroad.datafile import DataFileError
+from ctroad.scene.model import load_scene, scenes_dir
+from ctroad.sim.runner import run_avatars, run_pass_test
+
+from .conftest import write_yaml
+
+CORRIDOR, CROSSING = scenes_dir() / "avatars_corridor.yaml", scenes_dir() / "avatars_crossing.yaml"
+
+
+@pytest.fixture(scope="module")
+def walked_track(skeleton):
+    """A real track: the first 4 s of key frames scene C's avatar committed (its arms
+    moving out of the way and swinging, its root turning round the posts)."""
+    rec = run_pass_test("C", 5, 0, keep_frames=True, max_time_s=4.0)
+    frames = {f.time_ns: f for f, kind in rec.history if kind == "commit"}
+    keys = [frames[t] for t in sorted(frames)]
+    return Track("other", np.array([f.time_ns / 1e9 for f in keys]), np.stack([f.q for f in keys]),
+                 np.array([f.distance for f in keys]))
+
+
+def _surface_points(bodies: TrackBodies, poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Points on each body part's surface, in the world (m, 3)."""
+    out = {}
+    for s in bodies.shapes:
+        m = poses[s.name][0]
+        if s.kind == "box":
+            g = np.array(np.meshgrid(*[np.linspace(-h, h, 3) for h in np.asarray(s.size) / 2])).reshape(3, -1).T
+        else:
+            half = s.length / 2 if s.kind == "capsule" else 0.0
+            ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+            ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], 1) * s.radius
+            g = np.concatenate([ring + [0, 0, z] for z in np.linspace(-half, half, 5)]
+                               + [np.array([[0, 0, half + s.radius], [0, 0, -half - s.radius]])])
+        out[s.name] = g @ m[:3, :3].T + m[:3, 3]
+    return out
+
+
+def test_a_tracks_moving_bodies_hold_the_avatar_as_drawn_at_every_instant(skeleton, walked_track):
+    track = walked_track
+    bodies = TrackBodies(skeleton)
+    exact = TrackBodies(skeleton, pad=0.0)
+    obstacles = {ob.name.split(":", 1)[1]: ob for ob in bodies.obstacles(track)}
+    rng = np.random.default_rng(0)
+    t0, t1 = track.times_s[0], track.times_s[-1]
+    for t in rng.uniform(t0, t1, 40):
+        points = _surface_points(exact, exact.poses(track, np.array([t])))
+        for width in (0.0, 0.05, 0.4):          # an instant, a guard's frame, a planner's window
+            a = t - rng.uniform(0, width)
+            for name, ob in obstacles.items():
+                held = ob.swept(a, a + width)
+                assert held.contains(points[name]).all(), (name, t, width)
+    # and the pad is what holds it: without it, the rigid motion between samples misses
+    # nothing by more than a millimetre, far inside the pad
+    assert PAD_M >= 0.005
+
+
+def test_a_track_past_its_key_frames_stands_and_its_prediction_walks_on(walked_track):
+    t = walked_track
+    q, _ = t.sample(np.array([t.times_s[-1] + 5.0]))
+    assert np.array_equal(q[0], t.q[-1])
+    p = t.predicted(2.0)
+    assert p.times_s[-1] == pytest.approx(t.times_s[-1] + 2.0)
+    step = (t.q[-1, :2] - t.q[-2, :2]) / (t.times_s[-1] - t.times_s[-2])
+    assert np.allclose(p.q[-1, :2], t.q[-1, :2] + 2.0 * step)
+    assert np.array_equal(p.q[-1, 2:], t.q[-1, 2:])      # everything but where it stands is held
+    still = Track.still("x", 1.0, t.q[0], 0.0)
+    assert still.predicted() is still
+
+
+def test_scene_avatars_load_and_bad_ones_name_the_field(tmp_path):
+    sc = load_scene(CORRIDOR)
+    assert sc.avatar_names == ("a0", "a1")
+    a1 = sc.for_avatar("a1")
+    assert a1.start[1] == 8 and a1.passed(0.0, 0.5) and not a1.passed(0.0, 1.5)
+    with pytest.raises(KeyError, match="a0, a1"):
+        sc.for_avatar("a2")
+    base = {"name": "x", "obstacles": [], "avatars": [{"start": {"x": 0, "z": 0}, "finish_distance": 3}]}
+    for bad, field, message in (
+        ({**base, "start": {"x": 0, "z": 0}}, "start", "no top-level start"),
+        ({**base, "avatars": base["avatars"] * 2}, "avatars[1].name", "unique name"),
+        ({**base, "avatars": [{"name": "a b", "start": {"x": 0, "z": 0}, "finish_distance": 3}]},
+         "avatars[0].name", "letters, digits"),
+        ({**base, "avatars": [{"start": {"x": 0, "z": 0}}]}, "avatars[0]", "finish_distance"),
+    ):
+        if field == "avatars[1].name":
+            bad = {**base, "avatars": [{"name": "p", **base["avatars"][0]}, {"name": "p", **base["avatars"][0]}]}
+        with pytest.raises(DataFileError, match=message) as err:
+            load_scene(write_yaml(tmp_path, "bad.yaml", bad))
+        assert "bad.yaml" in str(err.value) and field in str(err.value)
+
+
+def test_avatars_that_touch_where_they_start_are_refused_and_one_avatar_runs_alone(tmp_path):
+    two = {"name": "x", "obstacles": [], "avatars": [
+        {"name": "p", "start": {"x": 0, "z": 0}, "finish_distance": 3},
+        {"name": "q", "start": {"x": 0.3, "z": 0}, "finish_distance": 3}]}
+    with pytest.raises(DataFileError, match="p and q touch"):
+        run_avatars(write_yaml(tmp_path, "two.yaml", two), 3, 0)
+    with pytest.raises(DataFileError, match="two.yaml: avatars: the scene has 2 avatars"):
+        run_pass_test(write_yaml(tmp_path, "two.yaml", two), 3, 0)
+    from ctroad.runtime.launch_file import LaunchError, load_launch   # the process graph refuses it too
+
+    with pytest.raises(LaunchError, match="2 avatars"):
+        load_launch(Path(__file__).parents[2] / "launch" / "scene.yaml", {"scene": str(tmp_path / "two.yaml")})
+
+
+def test_avatar_contacts_are_exact_distances_between_bodies(skeleton, walked_track):
+    meter = AvatarContacts(skeleton)
+    q = walked_track.q[0].copy()
+    other = q.copy()
+    other[0] += 1.0                      # a metre to the side: the hands are 0.6 m apart
+    d, _ = meter.distance(q, other)
+    assert 0.4 < d < 0.7
+    other[0] = q[0] + 0.3                # overlapping shoulders
+    assert meter.distance(q, other)[0] < 0
+
+
+@pytest.mark.parametrize("scene", [CORRIDOR, CROSSING], ids=["corridor-1.4m", "right-angle"])
+def test_two_avatars_pass_each_other_without_touching(scene):
+    rec = run_avatars(scene, 5, 0)
+    s = rec.summary
+    assert s["passed"], s
+    assert s["collisions_shown"] == 0 and s["avatar_contacts_shown"] == 0
+    assert s["closest_avatars_m"] > 0
+    for one in s["per_avatar"].values():
+        assert one["collisions_shown"] == 0 and one["avatar_collisions_shown"] == 0
+    if scene == CORRIDOR:
+        # they pass each other within arm's reach, each off the lane (keeping right)
+        assert s["closest_avatars_m"] < 0.3
+        assert all(one["detours"] > 0 for one in s["per_avatar"].values())
+    else:
+        # one of them gave way to the other
+        assert sum(one["waits"] for one in s["per_avatar"].values()) > 0
