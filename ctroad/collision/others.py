@@ -72,7 +72,7 @@ class Track:
 
     def predicted(self, horizon_s: float = PREDICT_S, interval_s: float = 0.2) -> "Track":
         """The track with what the avatar is expected to do after it: its root going on
-        at the velocity of its last two key frames (standing, if it stood) for
+        along its heading at the pace of its last two key frames (standing, if it stood) for
         `horizon_s`, every other joint held. The guard never uses this: past its
         committed key frames an avatar stands, if anything."""
         if len(self.times_s) < 2 or horizon_s <= 0:
@@ -80,10 +80,13 @@ class Track:
         dt = float(self.times_s[-1] - self.times_s[-2])
         if dt <= 0:
             return self
-        v = (self.q[-1, :2] - self.q[-2, :2]) / dt
         vd = (self.distances[-1] - self.distances[-2]) / dt
-        if np.linalg.norm(v) < 1e-6:
+        if abs(vd) < 1e-6:
             return self
+        # along its heading (not its last step's direction: a step aside, as when it
+        # keeps right, would send it on across the corridor)
+        yaw = float(self.q[-1, 2])
+        v = vd * np.array([math.sin(yaw), math.cos(yaw)])
         steps = np.arange(1, int(np.ceil(horizon_s / interval_s)) + 1) * interval_s
         q = np.repeat(self.q[-1:], len(steps), axis=0)
         q[:, :2] += steps[:, None] * v

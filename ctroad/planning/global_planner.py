@@ -19,6 +19,8 @@ arm swing are phase-locked to) grows forwards and shrinks backwards.
 """
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 
 import numpy as np
@@ -195,15 +197,18 @@ class GlobalPlanner:
 
     def _keep_side(self, start: np.ndarray, lane: Lane, command: Command, others) -> float:
         """Where on the lane to walk: on its middle, or :data:`KEEP_SIDE_M` to the right
-        while another avatar comes the other way within the horizon (as people pass
-        in a corridor: both keep right, so neither has to make all the room)."""
+        while another avatar ahead (within twice the horizon, beside the lane) faces the
+        other way, moving or not (as people pass in a corridor: both keep right, so
+        neither has to make all the room)."""
         if command.direction <= 0 or abs(command.turn) > 1e-9 or not others:
             return 0.0
         a0 = lane.coords(np.asarray(start[:2], float))[0]
         for track in others:
-            st = np.array([lane.coords(p)[0] for p in track.q[:, :2]])
-            ahead = (st > a0) & (st < a0 + self.params.horizon_m)
-            if ahead.any() and len(st) > 1 and st[-1] < st[0] - 1e-3:
+            a, l = lane.coords(track.q[0, :2])
+            if not (a0 < a < a0 + 2 * self.params.horizon_m and abs(l) < self.params.lateral_range_m):
+                continue
+            heading = lane.frame(np.array([a]))[2][0]
+            if math.cos(float(track.q[0, 2]) - heading) < -0.5:
                 return -KEEP_SIDE_M
         return 0.0
 

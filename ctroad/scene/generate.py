@@ -265,14 +265,28 @@ def torso_passes(path: Path) -> str | None:
     as a run would (forward at walking speed, a second of path at a time). None when
     it gets there; otherwise why not."""
     from ctroad.params import Params
-    from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
     from ctroad.session.world import World
     from ctroad.datafile import DataFileError
 
+    from ctroad.scene.model import load_scene
+
     try:
-        world = World.build(str(path), Params())
+        base = load_scene(path)
+        if base.avatars:     # each avatar's course, the others aside
+            for name in base.avatar_names:
+                why = _torso_walks(World.build(base.for_avatar(name), Params()))
+                if why is not None:
+                    return f"avatar {name}: {why}"
+            return None
+        world = World.build(base, Params())
     except DataFileError as exc:
         return str(exc)
+    return _torso_walks(world)
+
+
+def _torso_walks(world) -> str | None:
+    from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
+
     scene = world.scene
     planner = GlobalPlanner(world.checker, world.params)
     lane = Lane.of_scene(scene)

@@ -1,5 +1,8 @@
 """One pass test, in one process, deterministically: ``ctroad run``.
 
+:func:`run_pass_test` runs one avatar; :func:`run_avatars` every avatar of a scene with
+several, in one world (each a :class:`Walker`: its session, planners and user).
+
 A synchronous driver of the session (:mod:`ctroad.session`): the clock is simulated,
 ticking at ``frame_rate``; a plan the session asks for is computed at once by the
 in-process planners (:class:`ctroad.session.protocol.SegmentPlanner`) and answered in

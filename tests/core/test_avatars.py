@@ -9,6 +9,7 @@ import pytest
 
 from ctroad.collision.others import PAD_M, AvatarContacts, Track, TrackBodies
 from ctroad.datafile import DataFileError
+from ctroad.scene.generate import torso_passes
 from ctroad.scene.model import load_scene, scenes_dir
 from ctroad.sim.runner import run_avatars, run_pass_test
 
@@ -84,6 +85,7 @@ def test_scene_avatars_load_and_bad_ones_name_the_field(tmp_path):
     assert a1.start[1] == 8 and a1.passed(0.0, 0.5) and not a1.passed(0.0, 1.5)
     with pytest.raises(KeyError, match="a0, a1"):
         sc.for_avatar("a2")
+    assert torso_passes(CORRIDOR) is None and torso_passes(CROSSING) is None    # `ctroad scene check`: each course
     base = {"name": "x", "obstacles": [], "avatars": [{"start": {"x": 0, "z": 0}, "finish_distance": 3}]}
     for bad, field, message in (
         ({**base, "start": {"x": 0, "z": 0}}, "start", "no top-level start"),
