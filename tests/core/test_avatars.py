@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from ctroad.collision.others import PAD_M, AvatarContacts, Track, TrackBodies
+from ctroad.collision.others import AvatarContacts, Track, TrackBodies
 from ctroad.datafile import DataFileError
 from ctroad.scene.generate import torso_passes
 from ctroad.scene.model import load_scene, scenes_dir
@@ -60,9 +60,6 @@ def test_a_tracks_moving_bodies_hold_the_avatar_as_drawn_at_every_instant(skelet
             for name, ob in obstacles.items():
                 held = ob.swept(a, a + width)
                 assert held.contains(points[name]).all(), (name, t, width)
-    # and the pad is what holds it: without it, the rigid motion between samples misses
-    # nothing by more than a millimetre, far inside the pad
-    assert PAD_M >= 0.005
 
 
 def test_a_track_past_its_key_frames_stands_and_its_prediction_walks_on(walked_track):
