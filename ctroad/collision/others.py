@@ -26,12 +26,15 @@ import math
 from dataclasses import dataclass
 from functools import cached_property
 
+import coal
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Shape, Skeleton
 from ctroad.avatar.walk_cycle import leg_angles, leg_segments
+from ctroad.collision.geometry import shape_geometry, transform
+from ctroad.datafile import DataFileError
 from ctroad.scene.model import Obstacle
 
 #: Samples of a track between two of its key frames.
@@ -271,11 +274,6 @@ class AvatarContacts:
     ``closest_avatars_m``."""
 
     def __init__(self, skeleton: Skeleton):
-        import coal
-
-        from ctroad.collision.geometry import shape_geometry
-
-        self._coal = coal
         self.bodies = TrackBodies(skeleton, pad=0.0)
         self._geom = {s.name: shape_geometry(s) for s in self.bodies.shapes}
         self._bound = {s.name: s.bound_radius for s in self.bodies.shapes}
@@ -285,9 +283,6 @@ class AvatarContacts:
 
     def distance(self, qa: np.ndarray, qb: np.ndarray, *, da: float = 0.0, db: float = 0.0) -> tuple[float, str]:
         """The least distance (m) between two avatars' body parts and the pair."""
-        from ctroad.collision.geometry import transform
-
-        coal = self._coal
         pa, pb = self.bodies.poses(Track.still("", 0.0, qa, da), np.zeros(1)), \
             self.bodies.poses(Track.still("", 0.0, qb, db), np.zeros(1))
         best, pair = math.inf, ""
@@ -320,8 +315,6 @@ class AvatarContacts:
 
     def check_start(self, tracks: dict[str, Track], scene) -> None:
         """Raises DataFileError: two avatars that touch where they start."""
-        from ctroad.datafile import DataFileError
-
         names = list(tracks)
         for i, a in enumerate(names):
             for b in names[i + 1:]:

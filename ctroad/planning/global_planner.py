@@ -20,7 +20,6 @@ arm swing are phase-locked to) grows forwards and shrinks backwards.
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import numpy as np
@@ -38,8 +37,8 @@ SHORT = "path shorter than the segment"
 #: Speeds (fractions of the commanded one) tried when the way on is blocked by
 #: something moving, before standing still to let it pass.
 SLOWER = (0.5, 0.25)
-#: How far right of the lane's middle (m) the root keeps while another avatar comes the
-#: other way (:meth:`GlobalPlanner._keep_side`).
+#: How far right of the lane's middle (m) the root keeps while another avatar ahead faces
+#: the other way (:meth:`GlobalPlanner._keep_side`).
 KEEP_SIDE_M = 0.3
 #: How long (s) the end of a root path must stay clear of moving obstacles, and by how
 #: much (m, from the torso: the arms' reach), should the avatar have to stand there.
