@@ -32,6 +32,10 @@ def _names(default: tuple[str, ...]):
     return field(default=default, metadata={"names": True})
 
 
+def _text(default: str):
+    return field(default=default, metadata={"text": True})
+
+
 @dataclass(frozen=True)
 class Params:
     # Time and walking
@@ -45,6 +49,9 @@ class Params:
     max_added: int = _num(400, ge=0)                  # vertices Enhance may add per graph before the oldest is forgotten
     arm_clips: tuple[str, ...] = _names(("arm_swing", "raise_arm_forward", "raise_arm_sideways", "pull_arm_in"))
     waist_clips: tuple[str, ...] = _names(("bend_forward", "twist", "lean_sideways", "duck_and_turn"))
+    # "bundled": the clips above and the hand-written swing; else a clip library's name
+    # (scenes/libraries: "deepmimic", captured motion) or file, which names its own clips
+    clip_library: str = _text("bundled")
     # Search
     margin_m: float = _num(0.01, ge=0, le=1)          # key frames keep at least this clearance (m)
     check_budget: int = _num(2500, ge=1)              # collision checks one group may spend on one call
@@ -126,6 +133,8 @@ class Params:
 def _expected(f: dataclasses.Field, current: Any) -> str:
     if f.metadata.get("names"):
         return "a comma-separated list of one or more names"
+    if f.metadata.get("text"):
+        return "a non-empty name or path"
     m = f.metadata
     kind = "an integer" if isinstance(current, int) else "a finite number"
     bounds = [f"> {m['gt']:g}" if m.get("gt") is not None else None,
@@ -138,6 +147,10 @@ def _expected(f: dataclasses.Field, current: Any) -> str:
 def _convert(f: dataclasses.Field, current: Any, value: Any) -> Any:
     """`value` (text or a typed value) as the type of `current`, or ParamsError."""
     try:
+        if isinstance(current, str):
+            if not isinstance(value, str):
+                raise ValueError
+            return value.strip()
         if isinstance(current, tuple):
             if isinstance(value, (list, tuple)):
                 items = [str(v).strip() for v in value]
@@ -161,6 +174,8 @@ def _check(f: dataclasses.Field, value: Any) -> None:
     m = f.metadata
     if m.get("names"):
         ok = isinstance(value, tuple) and len(value) > 0 and all(isinstance(v, str) and v for v in value)
+    elif m.get("text"):
+        ok = isinstance(value, str) and bool(value.strip())
     else:
         ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
         if ok and m.get("gt") is not None:

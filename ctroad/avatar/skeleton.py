@@ -74,6 +74,9 @@ class Skeleton:
     self_exclude: frozenset[frozenset[str]]
     walk_cycle: dict[str, float]
     source: Path | None = None
+    # The legs' cycle as a periodic clip of the legs group (phase = distance / stride),
+    # from captured motion (ctroad.motion.library); None: the sinusoid of `walk_cycle`.
+    leg_cycle: object | None = None
     # derived
     dof_index: dict[str, int] = field(default_factory=dict)
     joint_group: dict[str, str] = field(default_factory=dict)

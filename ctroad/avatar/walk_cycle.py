@@ -24,10 +24,13 @@ def walk_phase(distance: np.ndarray | float, stride_length: float) -> np.ndarray
 def leg_angles(skeleton: Skeleton, distance: np.ndarray | float) -> np.ndarray:
     """Distance walked (n,) -> legs group values (n, 4) in the skeleton's legs order.
 
-    Hip flexion is a sinusoid; the knee bends while its leg swings forward
-    (the first half of the leg's own cycle) and is nearly straight in stance.
+    A skeleton with a captured ``leg_cycle`` plays it; otherwise hip flexion is a
+    sinusoid, and the knee bends while its leg swings forward (the first half of the
+    leg's own cycle) and is nearly straight in stance.
     """
     wc = skeleton.walk_cycle
+    if skeleton.leg_cycle is not None:    # captured legs, phase-locked the same way
+        return skeleton.leg_cycle.sample(walk_phase(np.atleast_1d(distance), wc["stride_length"]))
     phi = 2 * np.pi * walk_phase(np.atleast_1d(distance), wc["stride_length"])
     right_hip = wc["hip_amplitude"] * np.sin(phi)
     left_hip = -right_hip
@@ -115,3 +118,4 @@ def leg_sweep(skeleton: Skeleton) -> list[Shape]:
         local[:3, 3] = [(x0 + x1) / 2, (lo + hi) / 2, (z0 + z1) / 2]
         boxes.append(Shape(f"legs:{i}", root, "box", local, size=np.array([x1 - x0, hi - lo, z1 - z0])))
     return boxes
+

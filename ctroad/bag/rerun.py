@@ -335,7 +335,7 @@ def rerun_group(path: str | Path, group: str, planner: str, seed: int) -> list[O
     with tempfile.TemporaryDirectory(prefix="ctroad-rerun-") as tmp:
         world = World.build(str(scene_file(info, tmp)), overrides)
     core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed,
-                        clips=world.clips)
+                        library=world.library)
     return [_replay(core, c, planner, run.answers[group].get((c.segment, c.attempt))) for c in run.calls
             if c.group == group]
 

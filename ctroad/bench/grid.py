@@ -25,21 +25,26 @@ class Job:
     seed: int
     planner: str
     label: str = ""            # the row's cell key: the scene (A..D) or a generated scene's family
+    params: str = ""           # parameter overrides (NAME=VALUE items), as `ctroad run --param` takes them
 
 
 def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
-             planners: Iterable[str], labels: dict[str, str] | None = None) -> list[Job]:
+             planners: Iterable[str], labels: dict[str, str] | None = None, params: str = "") -> list[Job]:
     """Every planner x scene x |Q| x seed; `labels` names the cell a scene's rows go to
-    (a family for generated scenes; the scene itself otherwise)."""
+    (a family for generated scenes; the scene itself otherwise); `params`: overrides for
+    every run."""
     labels = labels or {}
-    return [Job(sc, q, s, p, labels.get(sc, sc)) for p in planners for sc in scenes for q in queues for s in seeds]
+    return [Job(sc, q, s, p, labels.get(sc, sc), params)
+            for p in planners for sc in scenes for q in queues for s in seeds]
 
 
 def run_one(job: Job) -> dict:
     """One pass test -> its summary, plus the latency (ms) of each planning call."""
+    from ctroad.params import Params
     from ctroad.sim.runner import run_pass_test
 
-    record = run_pass_test(job.scene, job.queue_size, job.seed, job.planner)
+    record = run_pass_test(job.scene, job.queue_size, job.seed, job.planner,
+                           params=Params().with_overrides(job.params))
     row = {k: v for k, v in record.summary.items() if not isinstance(v, (dict, list))}
     # the paper's rows are keyed by A..D; a generated scene's by its family
     row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
@@ -105,6 +110,12 @@ AVERAGED = {
     "collisions_shown": ("collisions_shown", False),
     "self_collisions_shown": ("self_collisions_shown", False),
     "naturalness_rad": ("naturalness_rad", False),
+    "upper_jerk_mean_rad_s3": ("upper_jerk_mean_rad_s3", False),
+    "upper_jerk_p98_rad_s3": ("upper_jerk_p98_rad_s3", False),
+    "rms_from_reference_waist_rad": ("rms_from_reference_waist_rad", False),
+    "rms_from_reference_hl_rad": ("rms_from_reference_hl_rad", False),
+    "rms_from_reference_hr_rad": ("rms_from_reference_hr_rad", False),
+    "foot_skating_ratio": ("foot_skating_ratio", False),
 }
 
 

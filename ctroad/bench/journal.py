@@ -20,7 +20,7 @@ JOURNAL = "runs.jsonl"
 
 def job_key(job: Job) -> tuple:
     """What identifies a run of the grid (the scene as given: A..D or a file)."""
-    return (job.scene, job.queue_size, job.seed, job.planner)
+    return (job.scene, job.queue_size, job.seed, job.planner, job.params)
 
 
 class Journal:
@@ -72,6 +72,6 @@ def read(path: Path) -> dict[tuple, dict]:
             key, row = tuple(entry["job"]), entry["row"]
         except (ValueError, KeyError, TypeError):
             continue   # cut short by a kill, or not ours
-        if isinstance(row, dict) and len(key) == 4:
+        if isinstance(row, dict) and len(key) == 5:   # scene, |Q|, seed, planner, overrides
             done[key] = row
     return done

@@ -23,6 +23,12 @@ METRICS = {
     "collisions_shown": ("collisions shown (frames)", None),
     "self_collisions_shown": ("of which with its own body (frames)", None),
     "naturalness_rad": ("naturalness: departure from the goal (rad)", None),
+    "upper_jerk_mean_rad_s3": ("upper-body jerk, mean (rad/s^3)", None),
+    "upper_jerk_p98_rad_s3": ("upper-body jerk, p98 (rad/s^3)", None),
+    "rms_from_reference_waist_rad": ("waist RMS from its reference (rad)", None),
+    "rms_from_reference_hl_rad": ("left arm RMS from its reference (rad)", None),
+    "rms_from_reference_hr_rad": ("right arm RMS from its reference (rad)", None),
+    "foot_skating_ratio": ("foot-skating ratio", None),
 }
 
 

@@ -20,6 +20,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     p.add_argument("--planners", default="all",
                    help="comma-separated planner names, or 'all' for every installed one (default all)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="a parameter override for every run (repeatable), e.g. clip_library=deepmimic")
     p.add_argument("--jobs", "-j", type=int, default=2, help="worker processes (default 2; 1 = in process)")
     p.add_argument("--out", default="bench_out/planners", help="output folder (default bench_out/planners)")
     p.add_argument("--resume", action="store_true",
@@ -100,7 +102,14 @@ def main(args: argparse.Namespace) -> int:
         planners = [p.strip() for p in args.planners.split(",") if p.strip()]
         for name in planners:
             registry.create(name)  # unknown or unavailable: the error says which and why
-    jobs = jobs_for(scenes, queues, seeds, planners, labels)
+    overrides = " ".join(args.param)
+    if overrides:   # checked here: a bad override is one line and exit 2, not a crash per worker
+        from ctroad.avatar import load_skeleton
+        from ctroad.params import Params
+        from ctroad.session.world import clip_library
+
+        clip_library(Params().with_overrides(overrides), load_skeleton())
+    jobs = jobs_for(scenes, queues, seeds, planners, labels, overrides)
     with Journal(Path(args.out), resume=args.resume) as journal:
         kept = journal.rows_for(jobs)
         todo = journal.pending(jobs)

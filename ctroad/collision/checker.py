@@ -123,8 +123,13 @@ class CollisionChecker:
         self._leg_joints = frozenset(leg.joint for leg in self._legs)
         body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
         self._whole = Body.whole(skeleton, body_shapes)
-        root_names = tuple(self._group_shapes["root"]) + ("torso",)
-        self._footprint = Body.whole(skeleton, root_names)
+        # The global planner's footprint: the pelvis, the boxes that hold the legs as
+        # drawn at every phase (whatever their cycle, captured or not) and the upright
+        # torso. (The skeleton's own `stride` box is a hand-set guess at the legs' sweep.)
+        sweep = {name: box for name, box in self.root_shapes.items() if name not in ROOT_TARGETS}
+        walking = replace(skeleton, shapes={**skeleton.shapes, **sweep})
+        root_names = tuple(s for s in self._group_shapes["root"] if s not in NOT_A_BODY_PART) + tuple(sweep) + ("torso",)
+        self._footprint = Body.whole(walking, root_names)
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()

@@ -15,8 +15,8 @@ import numpy as np
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.motion.activity_graph import ActivityGraph
-from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
+from ctroad.motion.library import ClipLibrary, bundled_library
 from ctroad.params import Params
 from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats
 from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz
@@ -55,32 +55,32 @@ class SegmentPlan:
     partial: bool = False   # fewer key frames than asked for (an anytime prefix)
 
 
-def goal_functions(skeleton: Skeleton, clips: dict[str, Clip]) -> dict[str, GoalFunction]:
-    """The paper's goals: the waist upright and untwisted; each arm the periodic swing,
-    the right arm half a stride behind the left."""
+def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:
+    """The paper's goals: the waist upright and untwisted; each arm its natural swing
+    (the library's: the hand-written one with the right arm half a stride behind the
+    left, or a captured walk's), phase-locked to the distance walked."""
     stride = skeleton.walk_cycle["stride_length"]
-    swing = clips["arm_swing"]
     return {
         "waist": FixedGoal(np.zeros(len(skeleton.groups["waist"]))),
-        "hl": PeriodicGoal(swing, stride, 0.0),
-        "hr": PeriodicGoal(swing, stride, 0.5),
+        **{arm: PeriodicGoal(clip, stride, phase) for arm, (clip, phase) in library.swing.items()},
     }
 
 
-def build_graph(group: str, clips: dict[str, Clip], params: Params) -> ActivityGraph:
-    names = params.waist_clips if group == "waist" else params.arm_clips
-    missing = [n for n in names if n not in clips]
+def build_graph(group: str, library: ClipLibrary, params: Params) -> ActivityGraph:
+    names = library.waist if group == "waist" else library.arm
+    missing = [n for n in names if n not in library.clips]
     if missing:
         raise ValueError(f"clips not found for group {group}: {missing}")
     r = params.r_waist if group == "waist" else params.r_arm
-    return ActivityGraph.from_clips([clips[n] for n in names], params.k_per_clip, r, max_added=params.max_added)
+    return ActivityGraph.from_clips([library.clips[n] for n in names], params.k_per_clip, r,
+                                    max_added=params.max_added)
 
 
 class GroupPlanner:
     """One local group's planner: its activity graph, goal function and search."""
 
     def __init__(self, group: str, checker: CollisionChecker, params: Params, planner, *, seed: int,
-                 clips: dict[str, Clip] | None = None):
+                 library: ClipLibrary | None = None):
         if group not in LOCAL_GROUPS:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
@@ -89,9 +89,9 @@ class GroupPlanner:
         self.params = params
         self.planner = planner
         self.seed = int(seed)
-        clips = clips or load_clips()
-        self.graph = build_graph(group, clips, params)
-        self.goal = goal_functions(self.skeleton, clips)[group]
+        library = library or bundled_library(params.arm_clips, params.waist_clips)
+        self.graph = build_graph(group, library, params)
+        self.goal = goal_functions(self.skeleton, library)[group]
         self.lower, self.upper = self.skeleton.group_limits(group)
         self._lip = lipschitz(self.skeleton, group)
         self._reach = group_reach(self.skeleton, group)

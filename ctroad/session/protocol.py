@@ -343,7 +343,7 @@ class SegmentPlanner:
         self.params = world.params
         self.global_planner = GlobalPlanner(world.checker, world.params)
         self.groups = {g: GroupPlanner(g, world.checker, world.params, planner_factory(), seed=seed,
-                                       clips=world.clips)
+                                       library=world.library)
                        for g in LOCAL_ORDER}
 
     def plan(self, req: SegmentRequest) -> SegmentPlan:

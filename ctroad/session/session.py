@@ -26,6 +26,7 @@ from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan, SegmentRequest, goal_functions
 from ctroad.playback.loop import Playback, ShownFrame
 from ctroad.scene.model import Scene
+from ctroad.session.naturalness import NaturalnessTally
 from ctroad.session.summary import RunTally, summarize
 from ctroad.session.world import World, initial_configuration
 from ctroad.units import NS
@@ -71,13 +72,14 @@ class Session:
         self.stop_at_finish = stop_at_finish
         self.time_limit_s = world.scene.time_limit_s if time_limit_s is None else float(time_limit_s)
         sk, scene = world.skeleton, world.scene
-        self.goals = goal_functions(sk, world.clips)
+        self.goals = goal_functions(sk, world.library)
         self.playback = Playback(sk, world.checker, world.params, queue_size,
                                  start=initial_configuration(sk, scene, self.goals),
                                  lane=Lane.of_scene(scene), guard=self.guard,
                                  lookahead_frames=specs.lookahead_frames,
                                  adaptive_lookahead=specs.adaptive_lookahead, keep_history=keep_history)
         self.tally = RunTally()
+        self.naturalness = NaturalnessTally(sk, self.goals)
         self.passed_at: float | None = None   # s, when the shown root first crossed the finish line
         self.progress = 0.0                   # m along the scene's heading, of the last shown frame
         self._root = sk.group_slice("root")
@@ -107,6 +109,7 @@ class Session:
         if pb.stats.starvations > dry and waiting:
             self.tally.latency_starvations += 1   # ran dry while its plan was still being computed
         self.tally.departure.append(departure(self.world.skeleton, self.goals, frame))
+        self.naturalness.add(frame.time_ns / NS, frame.q, frame.distance)
         root = frame.q[self._root]
         self.progress = scene.progress(root[0], root[1])
         if self.passed_at is None and scene.passed(root[0], root[1]):
@@ -152,4 +155,5 @@ class Session:
         return summarize(scene=self.world.scene.name, queue_size=self.queue_size, seed=self.seed,
                          planner=self.planner, guard=self.guard, params=self.world.params, pb=self.playback,
                          tally=self.tally, passed_at=self.passed_at, stuck_times=stuck_times,
-                         sim_time_s=sim_time_s, wall_time_s=wall_time_s, extra=extra)
+                         sim_time_s=sim_time_s, wall_time_s=wall_time_s,
+                         extra={**self.naturalness.summary(), "clip_library": self.world.library.name, **(extra or {})})

@@ -8,7 +8,9 @@ very same objects. This is what makes the lockstep graph commit exactly what
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
@@ -16,9 +18,9 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.datafile import DataFileError
-from ctroad.motion.clips import Clip, load_clips
+from ctroad.motion.library import BUNDLED, ClipLibrary, bundled_library, library_path, load_library
 from ctroad.motion.goal import GoalFunction
-from ctroad.params import Params
+from ctroad.params import Params, ParamsError
 from ctroad.planning.segment import goal_functions
 from ctroad.scene.model import Scene, load_scene
 
@@ -32,13 +34,41 @@ def initial_configuration(skeleton: Skeleton, scene: Scene, goals: dict[str, Goa
     return q
 
 
+_LIBRARIES: dict[tuple, ClipLibrary] = {}
+
+
+def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
+    """The library `params.clip_library` names (kept per process: a bench builds many
+    worlds from one library, and retargeting a library's motions takes a second).
+
+    Raises:
+        ParamsError: arm_clips / waist_clips changed beside a library, which names its own.
+        DataFileError: a bad library, joint map or motion file.
+    """
+    if params.clip_library == BUNDLED:
+        return bundled_library(params.arm_clips, params.waist_clips)
+    default = Params()
+    changed = [n for n in ("arm_clips", "waist_clips") if getattr(params, n) != getattr(default, n)]
+    if changed:
+        raise ParamsError(f"parameter {changed[0]}: applies to the bundled clips; clip_library="
+                          f"{params.clip_library} names its own (its arm / waist lists)")
+    path = library_path(params.clip_library)
+    if not path.is_file():
+        raise ParamsError(f"parameter clip_library: expected 'bundled', a library in scenes/libraries "
+                          f"or a library file, got {params.clip_library!r} (no file {path})")
+    key = (str(path.resolve()), path.stat().st_mtime_ns, str(skeleton.source), id(skeleton) if skeleton.source is None else 0)
+    if key not in _LIBRARIES:
+        _LIBRARIES[key] = load_library(path, skeleton)
+    return _LIBRARIES[key]
+
+
 @dataclass
 class World:
     skeleton: Skeleton
     scene: Scene
     params: Params
     checker: CollisionChecker
-    clips: dict[str, Clip]
+    library: ClipLibrary     # the clips of the activity graphs, the arms' goals, the legs' cycle
 
     @classmethod
     def build(cls, scene: str | Scene, params: Params | str | Mapping[str, Any] | None = None, *,
@@ -54,20 +84,24 @@ class World:
         if not isinstance(params, Params):
             params = Params().with_overrides(params)
         skeleton = skeleton or load_skeleton()
+        library = clip_library(params, skeleton)
+        if library.legs is not None:
+            # The legs' sweep (which the planners keep clear) is fitted to this cycle.
+            skeleton = dataclasses.replace(skeleton, leg_cycle=library.legs)
         sc = scene if isinstance(scene, Scene) else load_scene(scene)
         if sc.avatars:
             raise DataFileError(sc.source or sc.name, "avatars",
                                 f"the scene has {len(sc.avatars)} avatars: it runs in one process "
                                 f"(`ctroad run`, which runs every avatar); one world here is one avatar's "
                                 f"(Scene.for_avatar)")
-        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), load_clips())
+        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), library)
         world.check_start()
         return world
 
     def check_start(self) -> None:
         """The avatar standing at the scene's start pose touches nothing: otherwise the
         first frame would show it inside an obstacle and no plan could leave it."""
-        q = initial_configuration(self.skeleton, self.scene, goal_functions(self.skeleton, self.clips))
+        q = initial_configuration(self.skeleton, self.scene, goal_functions(self.skeleton, self.library))
         checks = self.checker.guard_checks
         contacts = self.checker.contacts(q)
         self.checker.guard_checks = checks     # not a frame shown

@@ -78,7 +78,7 @@ def test_an_arm_waits_for_the_waist_and_answers_what_its_planner_answers_in_proc
     arm.feed(PLAN_WAIST, w)
     (hl,) = arm.sent(PLAN_HL)
     world = World.build("A")
-    core = GroupPlanner("hl", world.checker, world.params, registry.create("ctroadmap"), seed=0, clips=world.clips)
+    core = GroupPlanner("hl", world.checker, world.params, registry.create("ctroadmap"), seed=0, library=world.library)
     from ctroad.session.wire import group_from_message
     expected = plan_group(core, GroupCall("hl", root_from_message(root), group_from_message(w).keyframes))
     assert hl.success and hl.keyframes.tobytes() == expected.keyframes.tobytes()
