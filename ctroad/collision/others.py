@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import hashlib
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cached_property
 
 import coal
@@ -133,39 +133,51 @@ def _log(r: np.ndarray) -> np.ndarray:
 
 
 def _exp(v: np.ndarray) -> np.ndarray:
-    """Rotation vector -> rotation matrix (Rodrigues)."""
-    angle = float(np.linalg.norm(v))
-    if angle < 1e-12:
-        return np.eye(3)
-    x, y, z = v / angle
-    k = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
-    return np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * (k @ k)
+    """Rotation vectors (m, 3) -> rotation matrices (m, 3, 3) (Rodrigues)."""
+    angle = np.linalg.norm(v, axis=1)
+    unit = v / np.where(angle < 1e-12, 1.0, angle)[:, None]
+    x, y, z = unit[:, 0], unit[:, 1], unit[:, 2]
+    zero = np.zeros_like(x)
+    k = np.stack([np.stack([zero, -z, y], 1), np.stack([z, zero, -x], 1), np.stack([-y, x, zero], 1)], 1)
+    s, c = np.sin(angle)[:, None, None], (1.0 - np.cos(angle))[:, None, None]
+    return np.eye(3) + s * k + c * (k @ k)
 
 
-class SampledPoses:
-    """A rigid body's poses (k, 4, 4) at increasing times (k,): the motion of an
-    :class:`~ctroad.scene.model.Obstacle` (the obstacle's own pose is unused: the poses
-    are absolute). Rotation is interpolated along the shortest arc, translation
-    linearly; before the first time the first pose, after the last the last. What a
-    query needs is worked out when first asked for (a guard's query touches one
-    segment of the track)."""
+class PartsMotion:
+    """The poses (P, k, 4, 4) of P rigid bodies at the same increasing times (k,): the
+    body parts of one avatar's track. Rotation is interpolated along the shortest arc,
+    translation linearly; before the first time the first pose, after the last the
+    last. Each part moves an :class:`~ctroad.scene.model.Obstacle` through a
+    :class:`SampledPoses` view; what a query needs is worked out for all parts at once
+    (a time view asks for every part over the same window in turn), when first asked.
 
-    kind = "sampled"
+    corners: (P, c, 3) points whose hull holds each part, in its own frame."""
 
-    def __init__(self, times: np.ndarray, poses: np.ndarray):
+    def __init__(self, times: np.ndarray, poses: np.ndarray, corners: np.ndarray):
         self.times = np.asarray(times, float)
         self.poses = np.asarray(poses, float)
+        self.corners = np.asarray(corners, float)
         self._steps_: np.ndarray | None = None
         self._turns: np.ndarray | None = None
-        self._corners: np.ndarray | None = None
+        self._world_corners: np.ndarray | None = None
+        self._last_pose: tuple[float, np.ndarray] | None = None
+        self._last_sweep: tuple[tuple[float, float], tuple[np.ndarray, np.ndarray]] | None = None
+
+    def part(self, index: int) -> "SampledPoses":
+        return SampledPoses(self, index)
 
     @property
     def _steps(self) -> np.ndarray:
-        """(k-1, 3) the rotation vector from each sample to the next, in its frame."""
+        """(P, k-1, 3) the rotation vector from each sample to the next, in its frame."""
         if self._steps_ is None:
-            r = self.poses[:, :3, :3]
-            self._steps_ = _log(np.einsum("kji,kjl->kil", r[:-1], r[1:])) if len(r) > 1 else np.zeros((0, 3))
-            self._turns = np.linalg.norm(self._steps_, axis=1)
+            r = self.poses[:, :, :3, :3]
+            n, k = r.shape[:2]
+            if k > 1:
+                rel = (np.swapaxes(r[:, :-1], 2, 3) @ r[:, 1:]).reshape(-1, 3, 3)
+                self._steps_ = _log(rel).reshape(n, k - 1, 3)
+            else:
+                self._steps_ = np.zeros((n, 0, 3))
+            self._turns = np.linalg.norm(self._steps_, axis=2)
         return self._steps_
 
     def _segment(self, t: float) -> tuple[int, float]:
@@ -176,44 +188,84 @@ class SampledPoses:
             return len(self.times) - 1, 0.0
         return k, (t - self.times[k]) / (self.times[k + 1] - self.times[k])
 
-    def pose_at(self, rest: np.ndarray, t: float) -> np.ndarray:
-        k, s = self._segment(float(t))
+    def poses_at(self, t: float) -> np.ndarray:
+        """(P, 4, 4) every part's pose at time t (the last instant asked is kept)."""
+        t = float(t)
+        if self._last_pose is not None and self._last_pose[0] == t:
+            return self._last_pose[1]
+        k, s = self._segment(t)
         if s == 0.0:
-            return self.poses[k].copy()
-        a, b = self.poses[k], self.poses[k + 1]
-        out = np.eye(4)
-        out[:3, :3] = a[:3, :3] @ _exp(s * self._steps[k])
-        out[:3, 3] = (1 - s) * a[:3, 3] + s * b[:3, 3]
+            out = self.poses[:, k].copy()
+        else:
+            a, b = self.poses[:, k], self.poses[:, k + 1]
+            out = np.broadcast_to(np.eye(4), a.shape).copy()
+            out[:, :3, :3] = a[:, :3, :3] @ _exp(s * self._steps[:, k])
+            out[:, :3, 3] = (1 - s) * a[:, :3, 3] + s * b[:, :3, 3]
+        self._last_pose = (t, out)
         return out
 
-    def sweep(self, rest: np.ndarray, corners_local: np.ndarray, t0: float, t1: float
-              ) -> tuple[np.ndarray, np.ndarray]:
-        """A pose and a growth (3,) along the body's axes such that the body at that
-        pose grown by that much holds it at every instant of [t0, t1]: the box around
-        its corners at both ends and at every sample between, in the middle pose's axes,
-        grown by the most a corner strays from the chord between two samples
-        (``rho (1 - cos(dtheta / 2))`` for a turn of dtheta)."""
-        mid = self.pose_at(rest, 0.5 * (t0 + t1))
-        if self._corners is None:
-            self._corners = np.einsum("pj,kij->kpi", corners_local, self.poses[:, :3, :3]) + self.poses[:, None, :3, 3]
+    def sweeps(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
+        """Poses (P, 4, 4) and growths (P, 3) along each part's axes such that each part
+        at its pose grown by that much holds it at every instant of [t0, t1]: the box
+        around its corners at both ends and at every sample between, in the middle
+        pose's axes, grown by the most a corner strays from the chord between two
+        samples (``rho (1 - cos(dtheta / 2))`` for a turn of dtheta)."""
+        key = (float(t0), float(t1))
+        if self._last_sweep is not None and self._last_sweep[0] == key:
+            return self._last_sweep[1]
+        corners = self.corners
+        mid = self.poses_at(0.5 * (t0 + t1)).copy()
+        if self._world_corners is None:
+            rot = self.poses[:, :, :3, :3]
+            self._world_corners = corners[:, None] @ np.swapaxes(rot, 2, 3) + self.poses[:, :, None, :3, 3]
         inside = np.flatnonzero((self.times > t0) & (self.times < t1))
-        ends = [self.pose_at(rest, t0)] + ([self.pose_at(rest, t1)] if t1 > t0 else [])
-        pts = np.concatenate([corners_local @ p[:3, :3].T + p[:3, 3] for p in ends]
-                             + [self._corners[inside].reshape(-1, 3)])
-        local = (pts - mid[:3, 3]) @ mid[:3, :3]
-        lo, hi = local.min(axis=0), local.max(axis=0)
-        half = np.abs(corners_local).max(axis=0)
-        stray = 0.0
+        ends = [self.poses_at(t0).copy()] + ([self.poses_at(t1)] if t1 > t0 else [])
+        n = len(corners)
+        # (batched matmul: numpy's einsum is several times slower on stacks of 3x3s)
+        pts = np.concatenate([corners @ np.swapaxes(e[:, :3, :3], 1, 2) + e[:, None, :3, 3] for e in ends]
+                             + [self._world_corners[:, inside].reshape(n, -1, 3)], axis=1)
+        local = (pts - mid[:, None, :3, 3]) @ mid[:, :3, :3]
+        lo, hi = local.min(axis=1), local.max(axis=1)
+        half = np.abs(corners).max(axis=1)
+        stray = np.zeros(n)
         if t1 > t0:
             touched = (self.times[:-1] < t1) & (self.times[1:] > t0)
             if touched.any():
                 self._steps
-                turn = float(self._turns[touched].max())
-                rho = float(np.linalg.norm(corners_local, axis=1).max())
-                stray = rho * (1.0 - math.cos(turn / 2))
-        pose = mid.copy()
-        pose[:3, 3] = mid[:3, 3] + mid[:3, :3] @ ((lo + hi) / 2)
-        return pose, np.maximum((hi - lo) / 2 - half, 0.0) + stray
+                turn = self._turns[:, touched].max(axis=1)
+                rho = np.linalg.norm(corners, axis=2).max(axis=1)
+                stray = rho * (1.0 - np.cos(turn / 2))
+        pose = mid
+        pose[:, :3, 3] = mid[:, :3, 3] + (mid[:, :3, :3] @ ((lo + hi) / 2)[:, :, None])[:, :, 0]
+        grow = np.maximum((hi - lo) / 2 - half, 0.0) + stray[:, None]
+        self._last_sweep = (key, (pose, grow))
+        return pose, grow
+
+
+class SampledPoses:
+    """One part of a :class:`PartsMotion`: the motion of an
+    :class:`~ctroad.scene.model.Obstacle` (the obstacle's own pose is unused: the poses
+    are absolute)."""
+
+    kind = "sampled"
+
+    def __init__(self, parts: PartsMotion, index: int):
+        self.parts = parts
+        self.index = int(index)
+
+    @property
+    def times(self) -> np.ndarray:
+        return self.parts.times
+
+    def pose_at(self, rest: np.ndarray, t: float) -> np.ndarray:
+        return self.parts.poses_at(t)[self.index].copy()
+
+    def sweep(self, rest: np.ndarray, corners_local: np.ndarray, t0: float, t1: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+        """See :meth:`PartsMotion.sweeps` (`corners_local` are the part's own, which the
+        parts were given)."""
+        pose, grow = self.parts.sweeps(t0, t1)
+        return pose[self.index].copy(), grow[self.index].copy()
 
 
 def _as_obstacle_shape(shape: Shape, pad: float) -> dict:
@@ -258,14 +310,15 @@ class TrackBodies:
         """One moving obstacle per body part, named ``<avatar>:<part>``."""
         times = self._times(track)
         poses = self.poses(track, times)
-        out = []
+        still = []
         for s in self.shapes:
             geom = _as_obstacle_shape(s, self.pad)
-            p = poses[s.name]
-            motion = SampledPoses(times, p)
-            out.append(Obstacle(f"{track.name}:{s.name}", geom["kind"], p[0].copy(), size=geom.get("size"),
-                                radius=geom.get("radius", 0.0), height=geom.get("height", 0.0), motion=motion))
-        return out
+            still.append(Obstacle(f"{track.name}:{s.name}", geom["kind"], poses[s.name][0].copy(),
+                                  size=geom.get("size"), radius=geom.get("radius", 0.0),
+                                  height=geom.get("height", 0.0)))
+        parts = PartsMotion(times, np.stack([poses[s.name] for s in self.shapes]),
+                            np.stack([o.corners_local() for o in still]))
+        return [replace(o, motion=parts.part(i)) for i, o in enumerate(still)]
 
 
 class AvatarContacts:
