@@ -7,7 +7,7 @@ from the paper's Table 1). Also: collision checks per planning call over the
 lower bound (n per local group per call), the improved/faithful ratio of checks
 per call measured in the same run, and planning-call latency.
 
-    python benchmarks/paper_grid.py [--jobs 2] [--seeds 0,1,2] [--out bench_out]
+    python benchmarks/paper_grid.py [--jobs 2] [--seeds 0,1,2] [--out bench_out] [--param clip_library=deepmimic]
 """
 from __future__ import annotations
 
@@ -27,10 +27,11 @@ QUEUES = (3, 4, 5, 6, 7)
 
 
 def one(job):
-    scene, q, seed, planner = job
+    scene, q, seed, planner, overrides = job
+    from ctroad.params import Params
     from ctroad.sim.runner import run_pass_test
 
-    rec = run_pass_test(scene, q, seed, planner)
+    rec = run_pass_test(scene, q, seed, planner, params=Params().with_overrides(overrides))
     s = rec.summary
     s["call_ms"] = [x * 1e3 for x in rec.call_latencies_s]
     s["call_checks"] = rec.call_checks
@@ -65,10 +66,13 @@ def main() -> int:
     ap.add_argument("--scenes", default="ABCD")
     ap.add_argument("--queues", default="3,4,5,6,7")
     ap.add_argument("--out", default="bench_out")
+    ap.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                    help="a parameter override for every run, e.g. clip_library=deepmimic (repeatable)")
     args = ap.parse_args()
     seeds = [int(s) for s in args.seeds.split(",")]
     queues = [int(q) for q in args.queues.split(",")]
-    jobs = [(sc, q, seed, pl) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
+    overrides = " ".join(args.param)
+    jobs = [(sc, q, seed, pl, overrides) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
     t0 = time.perf_counter()
     results = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:

@@ -59,19 +59,27 @@ def main(args: argparse.Namespace) -> int:
 def _run_avatars(args: argparse.Namespace, params) -> int:
     """A scene with several avatars: all of them in one world, each summary, and the
     world's (every avatar passed; frames where two touched; how close they came)."""
-    from ctroad import CtroadError
     from ctroad.session.summary import format_summary
     from ctroad.sim.runner import run_avatars
 
-    if args.video:
-        raise CtroadError("--video draws one avatar: a scene with several avatars runs without it")
-    record = run_avatars(args.scene, args.queue_size, args.seed, args.planner, params=params)
+    record = run_avatars(args.scene, args.queue_size, args.seed, args.planner, params=params,
+                         keep_frames=bool(args.video))
     summary = record.summary
     if args.out:
         from pathlib import Path
 
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+    if args.video:   # one video per avatar, its chase camera, the others drawn beside it
+        from ctroad.render.offline import render_run
+        from ctroad.scene.model import load_scene
+
+        base = load_scene(args.scene)
+        for name, one in record.avatars.items():
+            folder = Path(args.out) / name
+            folder.mkdir(exist_ok=True)
+            render_run(one.frames, base.for_avatar(name), folder,
+                       others={n: r.frames for n, r in record.avatars.items() if n != name})
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         sys.stdout.write("\n")

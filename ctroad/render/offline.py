@@ -11,7 +11,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence, TextIO
+from typing import Mapping, Sequence, TextIO
 
 import numpy as np
 
@@ -78,8 +78,11 @@ def video_ticks(frames: Sequence[ShownFrame], fps: float) -> np.ndarray:
 
 def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, fps: float = 30, width: int = 640,
                height: int = 480, progress: bool = True, *, sheet_frames: int = 8, sheet_columns: int = 4,
-               **renderer_options) -> RenderResult:
+               others: Mapping[str, Sequence[ShownFrame]] | None = None, **renderer_options) -> RenderResult:
     """Write ``out_dir/video.mp4`` and ``out_dir/contact_sheet.png`` for a run's frames.
+
+    `others`: the frames of other avatars in the same world (a scene with several), by
+    name: each is drawn at every video tick as its latest frame then showed it.
 
     `renderer_options` go to :class:`Renderer` (msaa, shadows, overlay, skeleton...).
     The contact sheet holds `sheet_frames` video ticks evenly spread over the run,
@@ -97,18 +100,23 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
     sheet_images, sheet_times = [], []
     ms: list[float] = []
     bar = Progress(len(picks)) if progress else None
-    with Renderer(scene, width=width, height=height, **renderer_options) as renderer, \
+    others = dict(others or {})
+    other_times = {n: np.array([f.time_ns for f in fs], dtype=np.int64) for n, fs in others.items()}
+    with Renderer(scene, width=width, height=height, others=tuple(others), **renderer_options) as renderer, \
             VideoWriter(out / "video.mp4", fps=fps) as video:
-        last_index, image = -1, None
+        last_key, image = None, None
         for k, index in enumerate(picks):
             # A second Ctrl-C (or a launcher that died) while the video is made: give
             # up between frames; VideoWriter then removes its unfinished file.
             abort.check(f"video {out / 'video.mp4'} ({k} of {len(picks)} frames)")
-            if index != last_index:  # a frame held over several ticks is drawn once
+            now = frames[picks[0]].time_ns + int(round(k * NS / fps))
+            shown = {n: int(np.searchsorted(ts, now, side="right")) - 1 for n, ts in other_times.items()}
+            key = (index, tuple(shown.values()))
+            if key != last_key:  # a frame held over several ticks is drawn once
                 t = time.perf_counter()
-                image = renderer.render(frames[index])
+                image = renderer.render(frames[index], {n: others[n][i].q for n, i in shown.items() if i >= 0})
                 ms.append((time.perf_counter() - t) * 1e3)
-                last_index = index
+                last_key = key
             video.append(image)
             if k in sheet_at:
                 sheet_images.append(image)

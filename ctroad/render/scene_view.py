@@ -12,6 +12,7 @@ after :meth:`open`.
 from __future__ import annotations
 
 import math
+from typing import Mapping, Sequence
 
 import numpy as np
 
@@ -41,6 +42,7 @@ COLOURS = {
     "trousers": (0.22, 0.24, 0.34, 1.0),
     "shoes": (0.12, 0.12, 0.12, 1.0),
     "collision": (0.95, 0.05, 0.04, 1.0),
+    "other_shirt": (0.86, 0.47, 0.12, 1.0),     # the other avatars of a scene with several
 }
 _PART_COLOUR = {"head": "skin", "neck": "skin", "l_hand": "skin", "r_hand": "skin", "pelvis": "trousers"}
 
@@ -94,7 +96,8 @@ class Renderer:
 
     def __init__(self, scene: Scene, skeleton: Skeleton | None = None, *, width: int = 640, height: int = 480,
                  msaa: bool = False, shadows: bool = False, overlay: bool = True, show_avatar: bool = True,
-                 camera: ChaseCamera | None = None, checker: CollisionChecker | None = None):
+                 camera: ChaseCamera | None = None, checker: CollisionChecker | None = None,
+                 others: Sequence[str] = ()):
         if width < 8 or height < 8:
             raise ValueError(f"expected width and height >= 8 pixels, got {width}x{height}")
         self.scene = scene
@@ -105,6 +108,7 @@ class Renderer:
         self.camera = camera or ChaseCamera()
         self.checker = checker or CollisionChecker(self.skeleton, scene)
         self.kin = Kinematics(self.skeleton)
+        self.others = tuple(others)
         self.last_contacts: list = []
         self._gl = None
         self._build()
@@ -150,6 +154,17 @@ class Renderer:
                                                          smooth=part.smooth))
                 meshes[1].is_visible = False
             self._part_nodes.append((part, meshes, [s.add(m) for m in meshes]))
+        # Other avatars: the same body, another shirt; drawn where their frames say.
+        self._other_nodes: dict[str, list] = {}
+        for name in self.others:
+            nodes = []
+            for part in self._parts:
+                colour = _part_colour(part.name)
+                colour = "other_shirt" if colour == "shirt" else colour
+                m = pyrender.Mesh.from_trimesh(part.mesh, material=_material(colour), smooth=part.smooth)
+                m.is_visible = False
+                nodes.append((part, m, s.add(m)))
+            self._other_nodes[name] = nodes
         # Sun from above, behind-left of the start heading; directional lights shine
         # along their node's -z.
         yaw = float(self.scene.start[2])
@@ -191,8 +206,10 @@ class Renderer:
             pass
 
     # -- per frame ---------------------------------------------------------------------------
-    def pose(self, frame: ShownFrame) -> None:
-        """Move the avatar, colour contacts red and move the camera for `frame` (no GL)."""
+    def pose(self, frame: ShownFrame, others: Mapping[str, np.ndarray] | None = None) -> None:
+        """Move the avatar, colour contacts red and move the camera for `frame` (no GL);
+        `others`: each other avatar's configuration now (one named at construction and
+        missing here is not drawn)."""
         q = np.asarray(frame.q, float)
         # The frame's own flag decides; contacts only say *what* to colour. (With the
         # playback guard on, a colliding sample is not shown, so its shown q may
@@ -227,12 +244,21 @@ class Renderer:
             for i, (m, n) in enumerate(zip(meshes, nodes)):
                 m.is_visible = self.show_avatar and (i == 1) == is_red
                 self._pr.set_pose(n, pose)
+        others = others or {}
+        for name, nodes in self._other_nodes.items():
+            q_other = others.get(name)
+            other_world = self.kin.world(np.asarray(q_other, float)[None]) if q_other is not None else None
+            for part, m, n in nodes:
+                m.is_visible = other_world is not None
+                if other_world is not None:
+                    self._pr.set_pose(n, other_world[part.joint][0] @ part.local)
 
-    def render(self, frame: ShownFrame) -> np.ndarray:
-        """Draw `frame` -> (height, width, 3) uint8 RGB, overlay included if enabled."""
+    def render(self, frame: ShownFrame, others: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
+        """Draw `frame` (and the other avatars at `others`) -> (height, width, 3) uint8
+        RGB, overlay included if enabled."""
         if self._gl is None:
             raise RendererClosed("Renderer is not open: call open() or use it as a context manager")
-        self.pose(frame)
+        self.pose(frame, others)
         flags = pyrender.RenderFlags.SHADOWS_DIRECTIONAL if self.shadows else pyrender.RenderFlags.NONE
         with msaa_samples(self._samples):
             color, _depth = self._gl.render(self._pr, flags=flags)

@@ -209,12 +209,37 @@ def turns(rng: np.random.Generator) -> Layout:
                   route=[(float(p[0]), float(p[1])) for p in points], turn_radius_m=round(radius, 3))
 
 
+def crossing(rng: np.random.Generator) -> Layout:
+    """Carts crossing the walk from either side, timed to meet the avatar on its way
+    (it walks 1 m/s: it must slow or stand until each has gone by), and posts beside
+    the walk for the arms."""
+    obstacles = []
+    station = 1.6
+    for i in range(int(rng.integers(1, 4))):
+        side = _side(rng)
+        width, height, depth = (float(v) for v in rng.uniform([0.6, 0.7, 0.5], [1.0, 1.1, 0.8]))
+        speed = float(rng.uniform(0.6, 1.2))
+        reach = 2.6                                  # it starts and ends this far either side
+        arrive = station + float(rng.uniform(-0.6, 0.4))   # s: when it is on the walk's line
+        start = min(reach, speed * arrive)           # from no earlier than t = 0
+        keys = [{"t": round(arrive - start / speed, 3), "station": station, "lateral": side * start},
+                {"t": round(arrive + reach / speed, 3), "station": station, "lateral": -side * reach}]
+        obstacles.append({**_box(f"cart_{i}", station, side * start, height / 2, [width, height, depth]),
+                          "motion": {"type": "path", "keys": keys}})
+        r = float(rng.uniform(0.04, 0.08))
+        post = station + float(rng.uniform(0.7, 1.0))
+        obstacles.append(_post(f"post_{i}", post, _side(rng) * (r + rng.uniform(0.24, 0.34)), 1.2, r, 2.4))
+        station += float(rng.uniform(1.9, 2.6))
+    return Layout("carts crossing the walk, and posts", 0.0, round(station, 2), obstacles)
+
+
 FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("room", "a furnished room crossed diagonally (tables, chairs, shelves, lamps)", furnished_room),
     Family("hall", "a hall with posts and lamps hanging at head and shoulder height", hall),
     Family("doorways", "walls across the walk with doors narrower than the arms' swing", doorways),
     Family("corridor", "a corridor with shelves, radiators and crates on its walls", corridor),
     Family("turns", "a course with two turns, posts, lamps, shelves and crates at the corners", turns),
+    Family("crossing", "carts crossing the walk in front of the avatar, posts beside it", crossing),
 )}
 
 
@@ -229,17 +254,28 @@ def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
 
         points = [lat * left + st * ahead for lat, st in layout.route]
         route = Route(np.vstack([np.zeros(2), points]), layout.turn_radius_m, start_yaw=yaw)
+    def world(station: float, lateral: float) -> tuple[float, float, float]:
+        """(x, z, heading in degrees) of a point in the walk's frame."""
+        if route is None:
+            x, z = station * ahead + lateral * left
+            return float(x), float(z), layout.yaw_deg
+        (centre,), (heading,), _ = route.frame([station])
+        x, z = centre + lateral * np.array([math.cos(heading), -math.sin(heading)])
+        return float(x), float(z), math.degrees(heading)
+
     obstacles = []
     for ob in layout.obstacles:
-        turn = layout.yaw_deg + ob.get("yaw_deg", 0.0)
-        if route is None:
-            x, z = ob["station"] * ahead + ob["lateral"] * left
+        x, z, heading = world(ob["station"], ob["lateral"])
+        turn = heading + ob.get("yaw_deg", 0.0)
+        entry = {"name": ob["name"], "type": ob["type"]}
+        if "motion" in ob:      # a path in the walk's frame: its keys give the centre
+            keys = []
+            for key in ob["motion"]["keys"]:
+                kx, kz, _ = world(key["station"], key["lateral"])
+                keys.append({"t": key["t"], "center": [round(kx, 4), round(float(ob["y"]), 4), round(kz, 4)]})
+            entry["motion"] = {**ob["motion"], "keys": keys}
         else:
-            (centre,), (heading,), _ = route.frame([ob["station"]])
-            x, z = centre + ob["lateral"] * np.array([math.cos(heading), -math.sin(heading)])
-            turn = math.degrees(heading) + ob.get("yaw_deg", 0.0)
-        entry = {"name": ob["name"], "type": ob["type"], "center": [round(float(x), 4), round(float(ob["y"]), 4),
-                                                                      round(float(z), 4)]}
+            entry["center"] = [round(x, 4), round(float(ob["y"]), 4), round(z, 4)]
         if ob["type"] == "box":
             entry["size"] = [round(v, 4) for v in ob["size"]]
             if abs(turn) > 1e-9:
@@ -291,15 +327,17 @@ def _torso_walks(world) -> str | None:
     planner = GlobalPlanner(world.checker, world.params)
     lane = Lane.of_scene(scene)
     pose, walked = scene.start.copy(), 0.0
-    times = np.arange(6) * 0.2
-    for _ in range(int(scene.finish_distance / (world.params.walk_speed * times[-1])) + 20):
-        plan = planner.plan(pose, walked, lane, Command(1.0), times)
+    step = np.arange(6) * 0.2
+    # Each second of path is planned at its own time, so moving obstacles are where
+    # they will be then; the run's time limit bounds the walk.
+    for k in range(int(scene.time_limit_s / step[-1])):
+        plan = planner.plan(pose, walked, lane, Command(1.0), k * step[-1] + step)
         if not plan.success:
             return f"the torso finds no way on at {scene.progress(pose[0], pose[1]):.2f} m ({plan.reason})"
         pose, walked = plan.poses[-1].copy(), float(plan.distances[-1])
         if scene.passed(pose[0], pose[1]):
             return None
-    return "the torso does not reach the finish line"
+    return f"the torso does not reach the finish line within the time limit ({scene.time_limit_s:g} s)"
 
 
 def generate(family: str, seed: int, out: Path) -> tuple[Path, int]:

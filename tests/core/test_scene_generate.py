@@ -27,6 +27,8 @@ def test_a_generated_scene_loads_and_the_avatar_walks_it_with_nothing_shown_in_c
     assert gen.torso_passes(path) is None
     s = run_pass_test(str(path), 5, 0, "ctroadmap").summary
     assert s["passed"] and s["collisions_shown"] == 0 and s["self_collisions_shown"] == 0
+    if scene.moving:    # the crossing's carts are timed to meet the avatar: it waits for them
+        assert family == "crossing" and s["waits"] > 0
 
 
 def test_the_same_seed_writes_the_same_file_and_another_seed_another(tmp_path):

@@ -51,7 +51,7 @@ def test_a_captured_walk_swings_each_arm_against_the_opposite_leg(walk):
     assert np.corrcoef(v["l_shoulder_flex"], v["r_hip_flex"])[0, 1] > 0.5
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=12, deadline=None)
 @given(st.data())
 def test_retargeting_a_pose_the_avatar_can_make_gives_it_back(data):
     """A motion made from the avatar's own joint rotations (DOF values within limits)

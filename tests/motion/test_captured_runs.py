@@ -37,7 +37,7 @@ def test_with_no_obstacles_the_arms_play_the_captured_walk_and_the_legs_its_cycl
 
 def test_scene_c_passes_with_the_captured_clips_and_the_captured_legs_skate_less():
     captured = run_pass_test("C", 5, 0, params=CAPTURED).summary
-    bundled = run_pass_test("C", 5, 0).summary
+    bundled = run_pass_test(scene_of([]), 5, 0, max_time_s=4).summary     # the sinusoid, walking
     assert captured["passed"] and captured["straight"]
     assert captured["collisions_shown"] == 0 and captured["clip_library"] == "deepmimic"
     # a stance foot of the captured cycle stays put; the sinusoid's slides under the avatar

@@ -9,7 +9,8 @@ import trimesh
 
 from ctroad.render.camera import ChaseCamera
 from ctroad.render.scene_view import Renderer, RendererClosed
-from ctroad.scene.model import Obstacle
+from ctroad.scene.model import Obstacle, load_scene, scenes_dir
+from ctroad.sim.runner import run_avatars
 
 from .conftest import H, W
 from .support import centre, red_mask, still
@@ -122,3 +123,19 @@ def test_a_moving_obstacle_is_drawn_where_it_is_at_the_frames_time(open_renderer
                                                    *scene.obstacles[1:]))
     assert _diff(at[4.0], still(open_renderer(placed, overlay=False),
                                 dataclasses.replace(standing, time_ns=4_000_000_000))) < 0.05
+
+
+def test_another_avatar_is_drawn_where_its_frame_puts_it(open_renderer):
+    """Two avatars meeting in the corridor: from behind the first, the second (its
+    orange shirt) is in the picture ahead when its frame is given, and not without."""
+    base = load_scene(scenes_dir() / "avatars_corridor.yaml")
+    world = run_avatars(base, 5, 0, keep_frames=True, max_time_s=2.5)   # 2 m apart by then
+    mine, theirs = world.avatars["a0"].frames[-1], world.avatars["a1"].frames[-1]
+    r = open_renderer(base.for_avatar("a0"), others=("a1",), overlay=False)
+    with_other = r.render(mine, {"a1": theirs.q}).astype(int)
+    without = r.render(mine).astype(int)
+    changed = np.abs(with_other - without).sum(axis=2) > 30
+    assert changed.sum() > 40
+    # what appeared is the orange shirt (through a see-through wall where one is between)
+    redder = (with_other[..., 0] - with_other[..., 2])[changed].mean() - (without[..., 0] - without[..., 2])[changed].mean()
+    assert redder > 20

@@ -14,6 +14,7 @@ from ctroad.nodes.global_planner import GlobalPlannerNode
 from ctroad.nodes.input import InputNode
 from ctroad.nodes.local_planner import LocalPlannerNode
 from ctroad.nodes.playback import PlaybackNode
+from ctroad.params import Params
 from ctroad.planning import registry
 from ctroad.planning.global_planner import GlobalPlanner
 from ctroad.planning.segment import GroupPlanner
@@ -108,15 +109,20 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
 
 
 # (Through real processes: tests/pipeline, the lockstep launch of scene C.)
-@pytest.mark.parametrize("scene,queue,seed,replans", [("C", 3, 1, True),
-                                                     (str(scenes_dir() / "course_s.yaml"), 4, 0, False),
-                                                     (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False)])
-def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans):
+@pytest.mark.parametrize("scene,queue,seed,replans,overrides", [
+    ("C", 3, 1, True, ""),
+    (str(scenes_dir() / "course_s.yaml"), 4, 0, False, ""),
+    (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False, ""),
+    ("A", 4, 0, False, "clip_library=deepmimic"),
+])
+def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans,
+                                                                           overrides):
     """C,3,1 is a run where an arm finds no path under the waist's first answer: the
     waist node hears it and plans again (cross-group backtracking), in both drivers.
     The S-course's requests carry its route as their lane, through the codec; in the
-    cart's scene playback also places the cart at every frame."""
-    common = {"scene": scene}
+    cart's scene playback also places the cart at every frame. With the captured
+    clips every node retargets the same library the same way."""
+    common = {"scene": scene, "params": overrides}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
                                                        "out": str(tmp_path), "await_cmd": True})
     nodes = [pb, NodeHarness(InputNode, "input"), NodeHarness(GlobalPlannerNode, "global_planner", params=common)]
@@ -130,8 +136,9 @@ def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_p
         assert not pb.holding, pb.holding          # every answer came within the tick
     assert pb.stopped and pb.stop_reason == "run finished"
     graph_summary = json.loads(pb.sent(RUN_SUMMARY)[0].json)
-    local = run_pass_test(scene, queue, seed).summary
+    local = run_pass_test(scene, queue, seed, params=Params().with_overrides(overrides)).summary
     assert graph_summary["keyframes_sha256"] == local["keyframes_sha256"]
+    assert graph_summary["clip_library"] == local["clip_library"] == (overrides.partition("=")[2] or "bundled")
     for key in ("passed", "stuck_times", "passed_time_s", "planner_calls_total", "collision_checks_total",
                 "collisions_shown"):
         assert graph_summary[key] == local[key], key

@@ -1,0 +1,31 @@
+"""`ctroad clips LIBRARY`: what a clip library gives each group, and how well its
+captured motions retarget onto the avatar (see ctroad.motion.library)."""
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "clips", help="report a clip library: its clips per group and each motion's retargeting error",
+        description="Load a clip library (a name in scenes/libraries, e.g. deepmimic, or a file), retarget its "
+                    "motions onto the avatar and print which clips feed each group's activity graph, each "
+                    "avatar joint's decomposition error (mean and max, rad) and the frames held at a limit.",
+    )
+    p.add_argument("library", help="'bundled', a library name (deepmimic) or a library file")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from ctroad.avatar import load_skeleton
+    from ctroad.params import Params
+    from ctroad.session.world import clip_library
+
+    library = clip_library(Params().with_overrides({"clip_library": args.library}), load_skeleton())
+    print(library.report())
+    print(f"arm graph:   {', '.join(library.arm)}")
+    print(f"waist graph: {', '.join(library.waist)}")
+    swing = ", ".join(f"{arm} {clip.name} (phase {phase:g})" for arm, (clip, phase) in library.swing.items())
+    print(f"arms' goal:  {swing}")
+    print(f"legs:        {library.legs.name if library.legs is not None else 'the skeleton sinusoid'}")
+    return 0
