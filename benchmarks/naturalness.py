@@ -55,8 +55,13 @@ def main() -> int:
             for q in queues for seed in seeds]
     jobs += [("empty", queues[0], 0, "canned", lib) for lib in LIBRARIES]
     t0 = time.perf_counter()
+    rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        rows = list(pool.map(one, jobs))
+        for i, row in enumerate(pool.map(one, jobs), 1):
+            rows.append(row)
+            print(f"\r[{i}/{len(jobs)}] {row['library']} {row['planner']} {row['scene']}", end="",
+                  file=sys.stderr, flush=True)
+    print(file=sys.stderr)
     print(f"{len(jobs)} runs in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     head = "| library | planner | runs | " + " | ".join(c for c, _ in COLUMNS) + " |"
     print(head)

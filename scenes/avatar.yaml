@@ -57,8 +57,9 @@ shapes:
   # As wide as the legs' outer edges (hips at +-0.09, legs 0.06 thick): an arm hanging
   # straight down (its forearm's inner edge at 0.16) clears it by a centimetre.
   pelvis:       {joint: humanoid_root, type: box, center: [0, 0, 0], size: [0.30, 0.20, 0.20]}
-  # The volume the walking legs sweep (render-only legs are not collision-checked
-  # one by one; the global planner keeps this box clear).
+  # Roughly the volume the walking legs sweep, as a hand-set box (the top view takes
+  # its width). The planners keep clear boxes fitted to the legs at every phase of whatever
+  # cycle they play (walk_cycle.leg_sweep), which the legs overrun nowhere.
   stride:       {joint: humanoid_root, type: box, center: [0, -0.52, 0], size: [0.30, 0.86, 0.60]}
   torso:        {joint: vl5, type: box, center: [0, 0.23, 0], size: [0.30, 0.42, 0.20]}
   # The shoulder girdle (H-Anim's sternoclavicular/acromioclavicular region) moves

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.datafile import DataFileError, Document
+from ctroad.datafile import Document
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.retarget import Retargeted, load_joint_map, retarget
@@ -126,13 +126,13 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
         cycle = {side: shifted(c, LEFT_ARM_FORWARD_PHASE - shift) for side, c in cycle.items()}
         swing = {"hl": (cycle["hl"], 0.0), "hr": (cycle["hr"], 0.0)}
         legs = cycle["legs"]
-        for side, c in cycle.items():
+        for c in cycle.values():   # the graphs take the walk's clips as played, shifted
             clips[c.name] = c
         notes.append(f"walk {walk_name}: one cycle is {walk.motion.duration_s:.2f} s and "
                      f"{_travel(walk):.2f} m; played over the avatar's stride of "
                      f"{skeleton.walk_cycle['stride_length']:.2f} m")
     return ClipLibrary(name, clips, tuple(groups["arm"]), tuple(groups["waist"]), swing, legs,
-                       tuple(motions.values()), tuple(notes + _closures(motions, clips)), str(path))
+                       tuple(motions.values()), tuple(notes + _closures(motions)), str(path))
 
 
 def _relative(base: Path, name: str) -> Path:
@@ -195,7 +195,7 @@ def _travel(r: Retargeted) -> float:
     return float(np.linalg.norm(p[-1, [0, 2]] - p[0, [0, 2]]))
 
 
-def _closures(motions: dict[str, Retargeted], clips: dict[str, Clip]) -> list[str]:
+def _closures(motions: dict[str, Retargeted]) -> list[str]:
     out = []
     for name, r in motions.items():
         if r.motion.loop:

@@ -6,8 +6,9 @@ point along a heading, or the scene's route (:class:`~ctroad.scene.route.Route`,
 course with rounded corners). It plans the lateral offset from the lane over
 stations ``ds`` apart (in arc length) up to ``horizon_m`` ahead, by dynamic
 programming on a lattice. The cost pulls the path back onto the lane and penalises
-swerving; a cell is usable only where the root's shapes (pelvis, the stride volume
-of the legs) and the upright torso clear every obstacle by ``footprint_margin_m``.
+swerving; a cell is usable only where the pelvis, the boxes that hold the legs at
+every phase of their cycle and the upright torso clear every obstacle by
+``footprint_margin_m``.
 So the path is straight (or follows the route's curve) where the torso fits and goes
 around what it cannot pass, as the paper asks. Turning, the path is an arc at the
 commanded rate; where that arc is blocked, the nearest rate on either side whose

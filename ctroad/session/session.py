@@ -25,7 +25,6 @@ from ctroad.planning.base import PlannerSpecs
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan, SegmentRequest, goal_functions
 from ctroad.playback.loop import Playback, ShownFrame
-from ctroad.scene.model import Scene
 from ctroad.session.naturalness import NaturalnessTally
 from ctroad.session.summary import RunTally, summarize
 from ctroad.session.world import World, initial_configuration

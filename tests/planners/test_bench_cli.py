@@ -73,7 +73,11 @@ def test_bench_writes_each_run_as_it_ends_and_resume_runs_only_the_missing_ones(
     tables hold every run, the kept one as it was."""
     import json
     out = tmp_path / "b"
-    argv = ["bench", "--scenes", "A", "--seeds", "0,1", "--planners", "canned", "--jobs", "1", "--out", str(out)]
+    short = tmp_path / "short.yaml"     # the journal is the point, not the walk: 2 m past one post
+    short.write_text("name: short\nstart: {x: 0, z: 0}\nfinish_distance: 2.0\nobstacles:\n"
+                     "  - {name: post, type: cylinder, center: [0.35, 1.0, 1.0], radius: 0.05, height: 2.0}\n")
+    argv = ["bench", "--scenes", str(short), "--seeds", "0,1", "--planners", "canned", "--jobs", "1",
+            "--out", str(out)]
     assert main(argv) == 0
     journal = (out / "runs.jsonl").read_text().splitlines()
     assert len(journal) == 2 and {tuple(json.loads(line)["job"])[2] for line in journal} == {0, 1}
@@ -90,6 +94,14 @@ def test_bench_writes_each_run_as_it_ends_and_resume_runs_only_the_missing_ones(
         assert again[seed]["keyframes_sha256"] == first[seed]["keyframes_sha256"]
         assert again[seed]["collisions_shown"] == first[seed]["collisions_shown"]
     # Without --resume a grid starts over: the journal holds this grid's runs only.
-    assert main(["bench", "--scenes", "A", "--seeds", "2", "--planners", "canned", "--jobs", "1",
+    assert main(["bench", "--scenes", str(short), "--seeds", "2", "--planners", "canned", "--jobs", "1",
                  "--out", str(out)]) == 0
     assert [json.loads(line)["job"][2] for line in (out / "runs.jsonl").read_text().splitlines()] == [2]
+
+
+def test_bench_refuses_a_bad_parameter_before_running_anything(tmp_path, capsys):
+    out = tmp_path / "b"
+    assert main(["bench", "--param", "clip_library=mocap", "--jobs", "1", "--out", str(out)]) == 2
+    assert "clip_library" in capsys.readouterr().err and not out.exists()
+    assert main(["bench", "--param", "walk_speed=-1", "--jobs", "1", "--out", str(out)]) == 2
+    assert "walk_speed" in capsys.readouterr().err
