@@ -23,13 +23,11 @@ METRICS = {
     "collisions_shown": ("collisions shown (frames)", None),
     "self_collisions_shown": ("of which with its own body (frames)", None),
     "naturalness_rad": ("naturalness: departure from the goal (rad)", None),
-    "upper_jerk_mean_rad_s3": ("upper-body jerk, mean (rad/s^3)", None),
-    "upper_jerk_p98_rad_s3": ("upper-body jerk, p98 (rad/s^3)", None),
-    "rms_from_reference_waist_rad": ("waist RMS from its reference (rad)", None),
-    "rms_from_reference_hl_rad": ("left arm RMS from its reference (rad)", None),
-    "rms_from_reference_hr_rad": ("right arm RMS from its reference (rad)", None),
-    "foot_skating_ratio": ("foot-skating ratio", None),
 }
+# Naturalness as character animation measures it: in runs.csv and cells.csv, not in the
+# table or the plots (benchmarks/naturalness.py tabulates them per planner).
+NATURALNESS = ("upper_jerk_mean_rad_s3", "upper_jerk_p98_rad_s3", "rms_from_reference_waist_rad",
+               "rms_from_reference_hl_rad", "rms_from_reference_hr_rad", "foot_skating_ratio")
 
 
 def paper_rows() -> dict[tuple[str, int], dict]:
@@ -136,18 +134,19 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
 
 
 # scene: the cell (A..D, or a generated scene's family); scene_name: the scene file's own name
-RUN_COLUMNS = ["scene", "scene_name", "queue_size", "seed", "planner", "passed", "straight", "stuck_times", "passed_time_s",
-               "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
-               "collisions_shown", "self_collisions_shown", "naturalness_rad", "plan_call_ms_p50", "plan_call_ms_p99", "wall_time_s",
-               "keyframes_sha256"]
+RUN_COLUMNS = ["scene", "scene_name", "queue_size", "seed", "planner", "passed", "straight", "stuck_times",
+               "passed_time_s", "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
+               "collisions_shown", "self_collisions_shown", "naturalness_rad", *NATURALNESS, "plan_call_ms_p50",
+               "plan_call_ms_p99", "wall_time_s", "keyframes_sha256"]
 
 
-def write_all(out: Path, rows: list[dict], cells: list[dict]) -> list[Path]:
-    """Everything into `out` (created). Returns the files written."""
+def write_all(out: Path, rows: list[dict], cells: list[dict], *, plots: bool = True) -> list[Path]:
+    """Everything into `out` (created); the PNG plots unless `plots` is False (they
+    take seconds). Returns the files written."""
     out.mkdir(parents=True, exist_ok=True)
     paper = paper_rows()
     write_csv(out / "runs.csv", rows, RUN_COLUMNS)
-    cell_cols = ["scene", "queue_size", "planner", "runs", *METRICS]
+    cell_cols = ["scene", "queue_size", "planner", "runs", *METRICS, *NATURALNESS]
     with_paper = []
     for c in cells:
         c = dict(c)
@@ -157,4 +156,4 @@ def write_all(out: Path, rows: list[dict], cells: list[dict]) -> list[Path]:
         with_paper.append(c)
     write_csv(out / "cells.csv", with_paper, cell_cols + [f"paper_{c}" for c, (_, p) in METRICS.items() if p])
     (out / "table.md").write_text(markdown(cells, paper))
-    return [out / "runs.csv", out / "cells.csv", out / "table.md", *plot(cells, paper, out)]
+    return [out / "runs.csv", out / "cells.csv", out / "table.md", *(plot(cells, paper, out) if plots else [])]

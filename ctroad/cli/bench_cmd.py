@@ -24,6 +24,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="a parameter override for every run (repeatable), e.g. clip_library=deepmimic")
     p.add_argument("--jobs", "-j", type=int, default=2, help="worker processes (default 2; 1 = in process)")
     p.add_argument("--out", default="bench_out/planners", help="output folder (default bench_out/planners)")
+    p.add_argument("--no-plots", action="store_true", help="write the table and the CSVs only (plots take seconds)")
     p.add_argument("--resume", action="store_true",
                    help="keep the runs already in OUT/runs.jsonl (each run is written there as it ends) and run "
                         "only the others: a grid stopped by Ctrl-C or a crash goes on where it was")
@@ -124,7 +125,7 @@ def main(args: argparse.Namespace) -> int:
         fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
     rows = [kept[j] if j in kept else fresh[j] for j in jobs]
     cells = aggregate(rows)
-    files = write_all(Path(args.out), rows, cells)
+    files = write_all(Path(args.out), rows, cells, plots=not args.no_plots)
     print(markdown(cells, paper_rows()))
     print(f"wrote {len(files)} files to {args.out}", file=sys.stderr)
     return 0

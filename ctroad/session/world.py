@@ -37,8 +37,9 @@ _LIBRARIES: dict[tuple, ClipLibrary] = {}
 
 
 def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
-    """The library `params.clip_library` names (kept per process: a bench builds many
-    worlds from one library, and retargeting a library's motions takes a second).
+    """The library `params.clip_library` names (kept per process, by the library file
+    and the skeleton file: a bench builds many worlds from one library, and retargeting
+    its motions takes a second).
 
     Raises:
         ParamsError: arm_clips / waist_clips changed beside a library, which names its own.
@@ -55,7 +56,9 @@ def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
     if not path.is_file():
         raise ParamsError(f"parameter clip_library: expected 'bundled', a library in scenes/libraries "
                           f"or a library file, got {params.clip_library!r} (no file {path})")
-    key = (str(path.resolve()), path.stat().st_mtime_ns, str(skeleton.source), id(skeleton) if skeleton.source is None else 0)
+    if skeleton.source is None:          # a skeleton built in memory: nothing to key it by
+        return load_library(path, skeleton)
+    key = (str(path.resolve()), path.stat().st_mtime_ns, str(skeleton.source))
     if key not in _LIBRARIES:
         _LIBRARIES[key] = load_library(path, skeleton)
     return _LIBRARIES[key]

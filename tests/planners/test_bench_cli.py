@@ -50,7 +50,7 @@ def test_bench_over_generated_families_reports_one_cell_per_family(tmp_path):
     # (What the planners do in the families: test_scene_generate. Here the cells: the
     # canned animation is the cheapest planner to fill them.)
     rc = main(["bench", "--scenes", "", "--families", "hall:2,room:1", "--seeds", "0", "--planners", "canned",
-               "--jobs", "1", "--out", str(out)])
+               "--jobs", "1", "--out", str(out), "--no-plots"])
     assert rc == 0
     assert sorted(p.name for p in (out / "scenes").iterdir()) == ["hall_0.yaml", "hall_1.yaml", "room_0.yaml"]
     cells = {r["scene"]: r for r in csv.DictReader(open(out / "cells.csv"))}
@@ -77,7 +77,7 @@ def test_bench_writes_each_run_as_it_ends_and_resume_runs_only_the_missing_ones(
     short.write_text("name: short\nstart: {x: 0, z: 0}\nfinish_distance: 2.0\nobstacles:\n"
                      "  - {name: post, type: cylinder, center: [0.35, 1.0, 1.0], radius: 0.05, height: 2.0}\n")
     argv = ["bench", "--scenes", str(short), "--seeds", "0,1", "--planners", "canned", "--jobs", "1",
-            "--out", str(out)]
+            "--out", str(out), "--no-plots"]
     assert main(argv) == 0
     journal = (out / "runs.jsonl").read_text().splitlines()
     assert len(journal) == 2 and {tuple(json.loads(line)["job"])[2] for line in journal} == {0, 1}
@@ -95,7 +95,8 @@ def test_bench_writes_each_run_as_it_ends_and_resume_runs_only_the_missing_ones(
         assert again[seed]["collisions_shown"] == first[seed]["collisions_shown"]
     # Without --resume a grid starts over: the journal holds this grid's runs only.
     assert main(["bench", "--scenes", str(short), "--seeds", "2", "--planners", "canned", "--jobs", "1",
-                 "--out", str(out)]) == 0
+                 "--out", str(out), "--no-plots"]) == 0
+    assert not list(out.glob("*.png"))          # --no-plots: the table and CSVs only
     assert [json.loads(line)["job"][2] for line in (out / "runs.jsonl").read_text().splitlines()] == [2]
 
 
