@@ -6,7 +6,8 @@
 #   ctroad launch launch/scene.yaml scene:=C [queue_size:=5] [seed:=0] [planner:=ctroadmap]
 #       [clock:=wall|lockstep] [out:=DIR] [record:=false] [input:=none await_cmd:=false]
 # scene_a.yaml ... scene_d.yaml are this file with the scene chosen; interactive.yaml is
-# this file with the browser viewer driving.
+# this file with the browser viewer driving; avatars.yaml runs it once per avatar of a scene
+# with several, each in its namespace ($(ns): the avatar's name).
 args:
   scene: {doc: "A, B, C, D or a scene file"}
   queue_size: 5
@@ -20,12 +21,14 @@ args:
   await_cmd: {default: true, doc: "lockstep: hold each frame until the input node answered it"}
   live_fps: 15.0
   video: true
+  renderer: {default: true, doc: "start the renderer (false: no video, no live pictures, one process less)"}
   width: 640
   height: 480
   record: {default: true, doc: "write every message into <out>/run.mcap"}
   viewer: {default: false, doc: "the browser viewer drives instead of the input node"}
   port: {default: 8765, doc: "the viewer's HTTP port (0 picks a free one)"}
   endless: {default: false, doc: "no finish line and no time limit (interactive use)"}
+  avatars: {default: "", doc: "a scene with several avatars (avatars.yaml): every avatar the launch runs"}
 clock: {mode: $(arg clock), tick_ns: 33333333}
 shutdown: {sigint_timeout_s: 180, sigterm_timeout_s: 5}
 nodes:
@@ -40,28 +43,34 @@ nodes:
   - name: playback
     module: ctroad.nodes.playback
     required: true
-    params: {scene: $(arg scene), queue_size: $(arg queue_size), seed: $(arg seed), planner: $(arg planner),
-             params: $(arg params), out: $(arg out), await_cmd: $(arg await_cmd), endless: $(arg endless)}
+    params: {scene: $(arg scene), avatar: $(ns), avatars: $(arg avatars), queue_size: $(arg queue_size),
+             seed: $(arg seed), planner: $(arg planner), params: $(arg params), out: $(arg out),
+             await_cmd: $(arg await_cmd), endless: $(arg endless)}
   - name: global_planner
     module: ctroad.nodes.global_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), params: $(arg params)}
+    params: {scene: $(arg scene), avatar: $(ns), params: $(arg params)}
   - name: planner_waist
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), group: waist, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+    params: {scene: $(arg scene), avatar: $(ns), group: waist, planner: $(arg planner), seed: $(arg seed),
+             params: $(arg params)}
   - name: planner_hl
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), group: hl, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+    params: {scene: $(arg scene), avatar: $(ns), group: hl, planner: $(arg planner), seed: $(arg seed),
+             params: $(arg params)}
   - name: planner_hr
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), group: hr, planner: $(arg planner), seed: $(arg seed), params: $(arg params)}
+    params: {scene: $(arg scene), avatar: $(ns), group: hr, planner: $(arg planner), seed: $(arg seed),
+             params: $(arg params)}
   - name: renderer
+    if: $(arg renderer)
     module: ctroad.nodes.renderer
     env: {LP_NUM_THREADS: "1"}
-    params: {live_fps: $(arg live_fps), video: $(arg video), width: $(arg width), height: $(arg height)}
+    params: {live_fps: $(arg live_fps), video: $(arg video), width: $(arg width), height: $(arg height),
+             avatar: $(ns)}
   - name: recorder
     if: $(arg record)
     module: ctroad.nodes.recorder

@@ -39,6 +39,8 @@ MAX_ROUTE_POINTS = 256
 #: Texts that carry a file (the scene file, the summary's JSON), characters.
 MAX_TEXT = 4 * 1024 * 1024
 MAX_NAME = 4096
+#: Other avatars one request may carry the tracks of.
+MAX_AVATARS = 64
 
 Stamp = Annotated[int, Range(0, INT64_MAX)]
 Count = Annotated[int, Range(0, INT64_MAX)]
@@ -80,12 +82,38 @@ class Cmd(Message, type_name="ctroad/Cmd", version=1):
 
 
 @dataclass
-class PlanRequest(Message, type_name="ctroad/PlanRequest", version=3):
+class AvatarTrack(Message, type_name="ctroad/AvatarTrack", version=1):
+    """An avatar's committed near future, in a scene with several
+    (:class:`ctroad.collision.others.Track`): its shown configuration at times_s[0], then
+    its queue's key frames (the joints move linearly between them; after the last it
+    stands); distances walked (the legs follow them). after_ns: the frame it was sent
+    after (-1: before the first); final: its run has ended, it stands here from now on."""
+
+    name: Name
+    after_ns: Annotated[int, Range(-1, INT64_MAX)]
+    times_s: Annotated[np.ndarray, Array("float64", [(1, MAX_KEY_FRAMES + 1)], bound=MAX_COORD, increasing=True)]
+    q: Annotated[np.ndarray, Array("float64", [(1, MAX_KEY_FRAMES + 1), (1, MAX_DOF)], bound=MAX_COORD)]
+    distances: Annotated[np.ndarray, Array("float64", [(1, MAX_KEY_FRAMES + 1)], bound=MAX_COORD)]
+    final: bool = False
+
+    def inconsistency(self) -> str | None:
+        if not len(self.times_s) == len(self.q) == len(self.distances):
+            return (f"a track has one configuration and distance per time: {len(self.times_s)} times, "
+                    f"{len(self.q)} configurations, {len(self.distances)} distances")
+        return None
+
+
+Tracks = Annotated[list[AvatarTrack], MaxLen(MAX_AVATARS)]
+
+
+@dataclass
+class PlanRequest(Message, type_name="ctroad/PlanRequest", version=4):
     """Flow A: plan key frames 1..n after `start` (key frame 0 at times_ns[0]).
     deadline_ns: the wall clock (``time.time_ns()``) by which playback needs the answer
     (0: none, a lockstep run: planners then stop by their work budget only).
     lane_route / lane_turn_radius: the lane is the route through these points (the
-    start included), corners of that radius; none (0 rows): the straight lane."""
+    start included), corners of that radius; none (0 rows): the straight lane. others: the
+    other avatars' tracks to plan around (a scene with several)."""
 
     segment: Count
     stamp_ns: Stamp
@@ -100,12 +128,16 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=3):
     lane_route: Annotated[np.ndarray, Array("float64", [(0, MAX_ROUTE_POINTS), 2], bound=MAX_COORD)] = \
         field(default_factory=lambda: np.zeros((0, 2)))
     lane_turn_radius: Annotated[float, Range(0.0, MAX_COORD)] = 0.0
+    others: Tracks = field(default_factory=list)
 
     @classmethod
     def upgrade(cls, version: int, fields: dict) -> dict | None:
-        """Version 2 (logs written before routes) had straight lanes only."""
+        """Version 2 (logs written before routes) had straight lanes only; versions 2
+        and 3, one avatar."""
         if version == 2:
-            return {**fields, "lane_route": np.zeros((0, 2)), "lane_turn_radius": 0.0}
+            fields = {**fields, "lane_route": np.zeros((0, 2)), "lane_turn_radius": 0.0}
+        if version in (2, 3):
+            return {**fields, "others": []}
         return None
 
     def inconsistency(self) -> str | None:
@@ -117,10 +149,10 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=3):
 
 
 @dataclass
-class RootPlan(Message, type_name="ctroad/RootPlan", version=2):
+class RootPlan(Message, type_name="ctroad/RootPlan", version=3):
     """The global planner's answer: the root path at the request's key-frame times,
-    with the request repeated (its deadline included) so each local planner needs this
-    message only."""
+    with the request repeated (its deadline and the other avatars' tracks included) so
+    each local planner needs this message only."""
 
     segment: Count
     success: bool
@@ -132,6 +164,12 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=2):
     checks: Count
     reason: Name
     deadline_ns: Stamp = 0
+    others: Tracks = field(default_factory=list)
+
+    @classmethod
+    def upgrade(cls, version: int, fields: dict) -> dict | None:
+        """Version 2: one avatar."""
+        return {**fields, "others": []} if version == 2 else None
 
     def inconsistency(self) -> str | None:
         rows = {len(self.poses), len(self.distances)}
@@ -234,5 +272,9 @@ AVATAR_STATE = topic("/avatar/state", AvatarState, doc="what playback shows, eve
 OBSTACLE_POSES = topic("/scene/obstacles", ObstaclePoses, doc="where the moving obstacles are, every frame")
 RENDER_FRAME = topic("/render/frame", RenderedFrame, doc="the renderer's live pictures (JPEG)")
 RUN_SUMMARY = topic("/run/summary", RunSummary, latched=True, doc="the run's summary when it ends")
+AVATAR_TRACKS = topic("/avatars/track", AvatarTrack, shared=True,
+                      doc="several avatars: each one's committed near future, after every frame")
+AVATAR_SUMMARIES = topic("/avatars/summary", RunSummary, shared=True,
+                         doc="several avatars: each one's summary when its run ends")
 
 GROUP_TOPICS = {"waist": PLAN_WAIST, "hl": PLAN_HL, "hr": PLAN_HR}

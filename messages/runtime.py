@@ -100,14 +100,14 @@ class Respawns(Message, type_name="ctroad/Respawns", version=1):
     nodes: Annotated[dict[Name, Annotated[list[Name], MaxLen(MAX_LISTED)]], MaxLen(MAX_LISTED)]
 
 
-HEARTBEAT = topic("/rt/heartbeat", Heartbeat, doc="node liveness and counters")
-RESPAWNS = topic("/rt/respawns", Respawns, latched=True, doc="nodes respawned during the run (latched)")
-READY = topic("/rt/ready", Ready, doc="a node's subscriptions reached the proxy")
-START = topic("/rt/start", Start, latched=True, doc="graph is ready: sources start")
-CLOCK = topic("/rt/clock", ClockTick, doc="lockstep clock ticks")
-CLOCK_ACK = topic("/rt/clock_ack", ClockAck, doc="lockstep tick acknowledgements")
-PARAMS = topic("/rt/params", NodeParams, latched=True, doc="each node's parameters")
-LOG = topic("/rt/log", LogLine, doc="log lines of every node")
+HEARTBEAT = topic("/rt/heartbeat", Heartbeat, doc="node liveness and counters", shared=True)
+RESPAWNS = topic("/rt/respawns", Respawns, latched=True, doc="nodes respawned during the run (latched)", shared=True)
+READY = topic("/rt/ready", Ready, doc="a node's subscriptions reached the proxy", shared=True)
+START = topic("/rt/start", Start, latched=True, doc="graph is ready: sources start", shared=True)
+CLOCK = topic("/rt/clock", ClockTick, doc="lockstep clock ticks", shared=True)
+CLOCK_ACK = topic("/rt/clock_ack", ClockAck, doc="lockstep tick acknowledgements", shared=True)
+PARAMS = topic("/rt/params", NodeParams, latched=True, doc="each node's parameters", shared=True)
+LOG = topic("/rt/log", LogLine, doc="log lines of every node", shared=True)
 
 #: Wire name of the readiness probe; each node subscribes to its own suffix of it.
 PROBE_NAME = "/rt/probe"

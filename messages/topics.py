@@ -1,7 +1,9 @@
 """The topic registry: every topic name is spelled once, here or beside its type.
 
 A :class:`Topic` binds a name to the one message type it carries and says whether it
-is *latched* (its last message is re-sent to every subscriber that joins later).
+is *latched* (its last message is re-sent to every subscriber that joins later) and
+whether it is *shared* (graph-wide: a node in a namespace uses it under its own name;
+every other topic is ``/<namespace>/...`` on the wire for such a node).
 Code refers to topics by these objects, never by string; launch files may remap the
 name a node uses (remapping changes the wire name, not the type).
 """
@@ -41,15 +43,18 @@ class Topic(Generic[M]):
         msg_type: the Message subclass published on it.
         latched: late subscribers get the last message.
         doc: one line for ``ctroad topic list``.
+        shared: graph-wide, never namespaced (the runtime's topics, what several
+            avatars tell each other).
     """
 
     name: str
     msg_type: type[M]
     latched: bool = False
     doc: str = ""
+    shared: bool = False
 
 
-def topic(name: str, msg_type: type[M], *, latched: bool = False, doc: str = "") -> Topic[M]:
+def topic(name: str, msg_type: type[M], *, latched: bool = False, doc: str = "", shared: bool = False) -> Topic[M]:
     """Register and return a topic.
 
     Raises:
@@ -58,7 +63,7 @@ def topic(name: str, msg_type: type[M], *, latched: bool = False, doc: str = "")
     check_name(name)
     if not (isinstance(msg_type, type) and issubclass(msg_type, Message)):
         raise TopicError(f"topic {name}: msg_type must be a Message subclass, got {msg_type!r}")
-    t = Topic(name, msg_type, latched, doc)
+    t = Topic(name, msg_type, latched, doc, shared)
     old = _TOPICS.get(name)
     if old is not None and (old.msg_type.TYPE_NAME, old.latched) != (msg_type.TYPE_NAME, latched):
         raise TopicError(f"topic {name} is already registered for {old.msg_type.TYPE_NAME}")
@@ -67,15 +72,22 @@ def topic(name: str, msg_type: type[M], *, latched: bool = False, doc: str = "")
 
 
 def lookup(name: str) -> Topic:
-    """The registered topic called `name`.
+    """The registered topic called `name`, or the one `name` is in a namespace
+    (``/a0/avatar/state`` is /avatar/state's in namespace a0).
 
     Raises:
         TopicError: no such topic.
     """
-    try:
-        return _TOPICS[name]
-    except KeyError:
-        raise TopicError(f"unknown topic {name!r}; known: {', '.join(sorted(_TOPICS))}") from None
+    found = _TOPICS.get(name)
+    parts = name.split("/")[1:]
+    for i in range(1, len(parts)):
+        if found is not None:
+            break
+        inner = _TOPICS.get("/" + "/".join(parts[i:]))
+        found = inner if inner is not None and not inner.shared else None
+    if found is None:
+        raise TopicError(f"unknown topic {name!r}; known: {', '.join(sorted(_TOPICS))}")
+    return found
 
 
 def all_topics() -> list[Topic]:

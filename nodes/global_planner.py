@@ -15,10 +15,11 @@ from ctroad.session.wire import request_from_message, root_message
 
 
 class GlobalPlannerNode(Node):
-    PARAMETERS = Parameters(run_params.SCENE, run_params.PARAMS)
+    PARAMETERS = Parameters(run_params.SCENE, run_params.AVATAR, run_params.PARAMS,
+                            rules=(run_params.avatar_in_scene,))
 
     def setup(self) -> None:
-        self.world = World.build(self.param("scene"), self.param("params"))
+        self.world = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
         self.planner = GlobalPlanner(self.world.checker, self.world.params)
         self.world.checker.warm_up()   # compiled kernels load now, not in the first call
         self.out = self.publisher(PLAN_ROOT)

@@ -26,13 +26,13 @@ from ctroad.session.wire import group_from_message, group_message, root_from_mes
 
 class LocalPlannerNode(Node):
     PARAMETERS = Parameters(
-        run_params.SCENE, Param("group", choices=tuple(GROUP_TOPICS), doc="waist, hl or hr"),
-        run_params.PLANNER, run_params.SEED, run_params.PARAMS,
+        run_params.SCENE, run_params.AVATAR, Param("group", choices=tuple(GROUP_TOPICS), doc="waist, hl or hr"),
+        run_params.PLANNER, run_params.SEED, run_params.PARAMS, rules=(run_params.avatar_in_scene,),
     )
 
     def setup(self) -> None:
         self.group = self.param("group")
-        world = World.build(self.param("scene"), self.param("params"))
+        world = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
         self.planner_name = self.param("planner")
         self.core = GroupPlanner(self.group, world.checker, world.params, registry.create(self.planner_name),
                                  seed=self.param("seed"), library=world.library)

@@ -9,6 +9,15 @@ segment is decided. The run ends at the finish line or the scene's time limit: t
 node writes ``summary.json`` into ``out``, publishes /run/summary, prints the summary
 and stops (the launch file marks it required, so the graph stops with it).
 
+In a scene with several avatars (``avatar``: which one; ``launch/avatars.yaml`` runs a
+pipeline per avatar, each in its own namespace) it publishes its track on
+/avatars/track after every frame and plans around the others'
+(:mod:`ctroad.session.avatars`: in lockstep a frame waits for the tracks it needs, so the
+graph commits what ``ctroad run`` commits). It writes its summary into
+``<out>/<avatar>`` and publishes it on /avatars/summary too. The scene's first avatar
+keeps the world: it measures how close the avatars come at every frame and, once all
+have finished, writes the world's ``summary.json`` into ``out`` and stops the graph.
+
 Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
@@ -16,33 +25,38 @@ from __future__ import annotations
 import json
 import math
 import time
-from datetime import datetime
+from collections import namedtuple
 from pathlib import Path
 
-from ctroad.messages.avatar import (AVATAR_STATE, CMD, GROUP_TOPICS, OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT,
-                                    RUN_SUMMARY, SCENE, AvatarState, Cmd, GroupPlan, ObstaclePose, ObstaclePoses,
-                                    RootPlan, RunSummary, SceneInfo)
+from ctroad.collision.others import AvatarContacts, Track
+from ctroad.messages.avatar import (AVATAR_STATE, AVATAR_SUMMARIES, AVATAR_TRACKS, CMD, GROUP_TOPICS,
+                                    OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE, AvatarState,
+                                    AvatarTrack, Cmd, GroupPlan, ObstaclePose, ObstaclePoses, RootPlan, RunSummary,
+                                    SceneInfo)
 from ctroad.messages.runtime import RESPAWNS, Respawns
 from ctroad.messages.viewer import PLAN_LATENCY, PlanLatency
 from ctroad.planning import registry
 from ctroad.planning.global_planner import Command
-from ctroad.runtime.node import Node, run_node
+from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
+from ctroad.scene.model import load_scene
 from ctroad.session import Session, World
 from ctroad.session import parameters as run_params
+from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, world_summary
 from ctroad.session.protocol import SegmentAnswers
 from ctroad.session.summary import format_summary
-from ctroad.session.wire import group_from_message, request_message, root_from_message
+from ctroad.session.wire import (group_from_message, request_message, root_from_message, track_from_message,
+                                 track_message)
 from ctroad.units import NS
 
-
-def run_folder(out: str) -> Path:
-    return Path(out) if out else Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S")
+#: What the world's meter reads of a frame.
+_Shown = namedtuple("_Shown", "q distance")
 
 
 class PlaybackNode(Node):
     PARAMETERS = Parameters(
-        run_params.SCENE, run_params.QUEUE_SIZE, run_params.SEED, run_params.PLANNER, run_params.PARAMS,
+        run_params.SCENE, run_params.AVATAR, run_params.AVATARS, run_params.QUEUE_SIZE, run_params.SEED,
+        run_params.PLANNER, run_params.PARAMS,
         Param("out", "", doc="the run's folder (default runs/<timestamp>)"),
         Param("await_cmd", False, doc="lockstep: hold each frame until the input node answered it"),
         Param("answer_timeout_s", 2.0, gt=0, doc="wall clock: a request unanswered this long (a planner died) "
@@ -52,10 +66,11 @@ class PlaybackNode(Node):
                                                    "(the time to deliver and commit the answer)"),
         Param("min_budget_s", 0.15, gt=0, le=60, doc="wall clock: the least time a request is given (when the "
                                                      "queue is empty, e.g. after a reset)"),
+        rules=(run_params.avatar_in_scene, run_params.all_avatars_launched),
     )
 
     def setup(self) -> None:
-        self.world = w = World.build(self.param("scene"), self.param("params"))
+        self.world = w = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
         w.checker.warm_up()   # the guard's kernels load now, before the graph starts
         self.queue_size = self.param("queue_size")
         self.seed = self.param("seed")
@@ -68,7 +83,8 @@ class PlaybackNode(Node):
         endless = self.param("endless")
         self.session = Session(w, self.queue_size, self.seed, self.planner, registry.specs(self.planner),
                                stop_at_finish=not endless, time_limit_s=math.inf if endless else None)
-        self.out_dir = run_folder(self.param("out"))
+        self.run_dir = self.config.run_folder(self.param("out"))
+        self.out_dir = self.run_dir / w.avatar if w.avatar else self.run_dir   # one folder per avatar
         self.out_dir.mkdir(parents=True, exist_ok=True)
         self.answers = SegmentAnswers()
         self.cmd = Command()
@@ -96,6 +112,9 @@ class PlaybackNode(Node):
         self.subscribe(PLAN_ROOT, self.on_root)
         for t in GROUP_TOPICS.values():
             self.subscribe(t, self.on_group)
+        self.exchange: TrackExchange | None = None
+        if w.avatar:
+            self._setup_world()
         self.create_timer(int(round(NS / w.params.frame_rate)), self.step)
 
     # -- inputs ------------------------------------------------------------------------
@@ -126,20 +145,138 @@ class PlaybackNode(Node):
         now = self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns())
         committed = self.session.answer(plan, now, latency_s)
         self.failures_in_row = 0 if committed else self.failures_in_row + 1
+        if self.exchange is not None:
+            self._publish_track(self.now)   # this frame's plan is in: what the others plan around next
         self.release(("plan", segment))
+
+    # -- several avatars ---------------------------------------------------------------
+    def _setup_world(self) -> None:
+        """A scene with several avatars: hear the others' tracks, publish ours; the
+        first avatar of the scene keeps the world's report."""
+        names = load_scene(self.param("scene")).avatar_names
+        me = self.world.avatar
+        self.exchange = TrackExchange(me, names, exact=self.clock.mode == "lockstep")
+        self.keeper = names[0] == me
+        self.meter = AvatarContacts(self.world.skeleton) if self.keeper else None
+        self.measured_ns = BEFORE_FIRST       # the keeper measured the frames up to this one
+        self.shown: dict[int, tuple] = {}     # the keeper's own last frames: time -> (q, distance)
+        start = self.session.track(me, 0)
+        self.last_shown = (start.q[0].copy(), float(start.distances[0]))
+        self.summaries: dict[str, dict] = {}
+        self.world_written = False
+        self.pending_ns: int | None = None    # a lockstep frame waiting for the others' tracks
+        self.prev_ns = BEFORE_FIRST           # the last frame shown
+        self.track_pub = self.publisher(AVATAR_TRACKS)
+        self.summaries_pub = self.publisher(AVATAR_SUMMARIES)
+        self.subscribe(AVATAR_TRACKS, self.on_track)
+        self.subscribe(AVATAR_SUMMARIES, self.on_summary)
+
+    def on_start(self) -> None:
+        if self.exchange is not None:   # where we stand, for the others' first frame
+            self.track_pub.publish(track_message(self.session.track(self.world.avatar, 0), BEFORE_FIRST))
+
+    def on_track(self, msg: AvatarTrack) -> None:
+        if msg.name == self.world.avatar:
+            return
+        if not self.exchange.add(track_from_message(msg, self.world.skeleton), msg.after_ns, msg.final):
+            raise MessageRefused("a track of an avatar not in the scene",
+                                 f"{msg.name!r}; the scene's: {', '.join(self.exchange.names)}")
+        if self.pending_ns is not None:
+            others = self.exchange.for_frame(self.prev_ns)
+            if others is not None:
+                now, self.pending_ns = self.pending_ns, None
+                self._frame(now, others)
+                self.release(("tracks", now))
+        self._try_end()
+
+    def on_summary(self, msg: RunSummary) -> None:
+        try:
+            summary = json.loads(msg.json)
+            name = summary["avatar"]
+        except (ValueError, KeyError, TypeError):
+            raise MessageRefused("a summary that names no avatar", msg.json[:80]) from None
+        if name in self.exchange.names:
+            self.summaries.setdefault(name, summary)
+        self._try_end()
+
+    def _publish_track(self, after_ns: int) -> None:
+        """Our track after the frame at `after_ns`: the shown frame and the committed key
+        frames; once our run has ended, where we stand (final)."""
+        if self.done:
+            q, d = self.last_shown
+            track, final = Track.still(self.world.avatar, max(after_ns, 0) / NS, q, d), True
+        else:
+            track, final = self.session.track(self.world.avatar, after_ns), False
+        self.track_pub.publish(track_message(track, after_ns, final))
+
+    def _measure(self, after_ns: int, others: tuple) -> None:
+        """The keeper: how close the avatars came at the frame at `after_ns` (ours, and
+        the others' shown then: the first row of their tracks after it)."""
+        if self.meter is None or after_ns <= self.measured_ns:
+            return
+        own = self.last_shown if self.done else self.shown.get(after_ns)
+        if own is None:
+            return
+        shown = {self.world.avatar: own, **{t.name: (t.q[0], float(t.distances[0])) for t in others}}
+        self.meter.check(after_ns, {n: _Shown(*shown[n]) for n in self.exchange.names if n in shown})
+        self.measured_ns = after_ns
+
+    def _try_end(self) -> None:
+        """The keeper, once every avatar has finished and said so: the last frame
+        measured, the world's summary written; then the graph stops."""
+        ex = self.exchange
+        if not self.keeper or not self.done or self.world_written:
+            return
+        if not ex.all_standing or not all(n in self.summaries for n in ex.names):
+            return
+        last = max(ex.last_after_ns, self.prev_ns)
+        others = ex.for_frame(last)
+        if others is not None:
+            self._measure(last, others)
+        self._write_world(interrupted=False)
+        self.stop("run finished")
+
+    def _write_world(self, interrupted: bool) -> None:
+        self.world_written = True
+        per_avatar = {n: self.summaries[n] for n in self.exchange.names if n in self.summaries}
+        w = self.world
+        summary = world_summary(per_avatar, scene=w.scene.name, queue_size=self.queue_size, seed=self.seed,
+                                planner=self.planner, contacts=self.meter,
+                                sim_time_s=max((s["sim_time_s"] for s in per_avatar.values()), default=0.0),
+                                wall_time_s=time.perf_counter() - self.wall0,
+                                extra={"clock": self.clock.mode, "interrupted": interrupted,
+                                       "out": str(self.run_dir)})
+        (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
+        print(format_world_summary(summary), flush=True)
 
     # -- the loop ----------------------------------------------------------------------
     def _rel(self, now_abs: int) -> int:
         return now_abs - (self.t0 or now_abs)
 
     def step(self) -> None:
-        if self.done:
-            return
         now_abs = self.clock.now_ns()
         if self.t0 is None:
             self.t0 = now_abs
+        if self.done and (self.exchange is None or not self.keeper or self.world_written):
+            return
         self.now = now = now_abs - self.t0
+        others = ()
+        if self.exchange is not None:
+            others = self.exchange.for_frame(self.prev_ns)
+            if others is None:             # lockstep: the frame waits for the others' tracks
+                self.pending_ns = now
+                self.hold(("tracks", now))
+                return
+        self._frame(now, others)
+
+    def _frame(self, now: int, others: tuple) -> None:
+        """The frame at `now` (ns since the start), the other avatars at `others`."""
         session = self.session
+        if self.exchange is not None:
+            self._measure(self.prev_ns, others)   # the keeper: the frame before, every avatar's now known
+            if self.done:                         # the keeper stands; the others walk on
+                self.prev_ns = now
+                return self._try_end()
         if session.over(now):
             return self.finish(now / NS)
         if self.clock.mode != "lockstep":
@@ -149,7 +286,7 @@ class PlaybackNode(Node):
                 self.answers.drop(dropped)
                 for per_call in (self.sent_at, self.slack_at, self.budget_at):
                     per_call.pop(dropped, None)
-        frame, request = session.tick(now, self.cmd)
+        frame, request = session.tick(now, self.cmd, others)
         if self.await_cmd and self.clock.mode == "lockstep":
             self.hold(("cmd", now))
         pb = session.playback
@@ -162,8 +299,17 @@ class PlaybackNode(Node):
             self.poses_pub.publish(ObstaclePoses(now, [ObstaclePose(scene.obstacles[i].name,
                                                                     scene.obstacles[i].pose_at(t))
                                                        for i in scene.moving]))
+        if self.exchange is not None:
+            self.prev_ns = now
+            self.last_shown = (frame.q.copy(), frame.distance)
+            if self.keeper:
+                self.shown[now] = self.last_shown
+                while len(self.shown) > 4:
+                    self.shown.pop(min(self.shown))
         if session.finished:
             return self.finish(now / NS)
+        if request is None and self.exchange is not None:
+            self._publish_track(now)
         if request is not None:
             segment = request.segment_id
             slack = session.tally.slack_s[-1]
@@ -192,6 +338,8 @@ class PlaybackNode(Node):
     def on_stop(self) -> None:
         if not self.done:  # stopped from outside (Ctrl-C): still leave a readable summary
             self.finish(self.now / NS, interrupted=True)
+        if self.exchange is not None and self.keeper and not self.world_written:
+            self._write_world(interrupted=True)   # what the avatars that finished said
 
     def finish(self, t_s: float, interrupted: bool = False) -> None:
         self.done = True
@@ -200,11 +348,18 @@ class PlaybackNode(Node):
             stuck_times=self.stuck_times, sim_time_s=t_s, wall_time_s=time.perf_counter() - self.wall0,
             extra={"clock": self.clock.mode, "timeouts": pb.stats.timeouts, "stale_answers": pb.stats.stale_answers,
                    "late_answers": self.late_answers if self.clock.mode != "lockstep" else None,
-                   "respawns": self.respawns, "interrupted": interrupted, "out": str(self.out_dir)})
+                   "respawns": self.respawns, "interrupted": interrupted, "out": str(self.out_dir),
+                   **({"avatar": self.world.avatar} if self.world.avatar else {})})
         text = json.dumps(summary, indent=2)
         (self.out_dir / "summary.json").write_text(text + "\n")
         self.summary_pub.publish(RunSummary(self.now, text))
-        print(format_summary(summary), flush=True)
+        print(f"avatar {self.world.avatar}: " * bool(self.world.avatar) + format_summary(summary), flush=True)
+        if self.exchange is not None:
+            # Where we stand from now on, then what we did: the keeper ends the run.
+            self._publish_track(self.prev_ns)
+            self.summaries_pub.publish(RunSummary(self.now, text))
+            self.summaries.setdefault(self.world.avatar, summary)
+            return self._try_end()
         if not interrupted:
             self.stop("run finished")
 

@@ -67,10 +67,19 @@ def _topic_names(names: list) -> None:
         check_name(t)   # TopicError says what a topic name looks like
 
 
+def _listed(name: str, names: set) -> bool:
+    """`name` is one of `names`, or one of them in a namespace (/a0/render/frame is
+    /render/frame's in namespace a0)."""
+    return name in names or any(name.endswith(n) for n in names)
+
+
 class Recorder(Node):
     PARAMETERS = Parameters(
         Param("out", "", doc="the .mcap file to write (replaced if it exists)"),
         Param("out_dir", "", doc="folder of the file when out is empty"),
+        Param("folder", "scene", choices=("scene", "launch"),
+              doc="when out and out_dir are empty: the run folder /scene names (scene), or the launch's, "
+                  "runs/<when the graph started>, as every node of it has (launch: a graph of several avatars)"),
         Param("file_name", "run.mcap", doc="file name inside out_dir (or the /scene folder)"),
         Param("pending_max", 100_000, ge=0, doc="messages held while waiting for /scene; more are refused"),
         Param("topics", [], check=_topic_names, doc="wire names to record ([]: every topic)"),
@@ -101,6 +110,8 @@ class Recorder(Node):
         self.writer: BagWriter | None = None
         # (frame, receipt time) held until /scene names the run folder
         self._pending: list[tuple[Frame, int]] | None = None
+        if not (out or out_dir) and self.param("folder") == "launch":
+            out_dir = str(self.config.run_folder())
         if out or out_dir:
             self._open(out or os.path.join(out_dir, self.file_name))
         else:
@@ -176,7 +187,8 @@ class Recorder(Node):
             return
         wanted = self._wanted.get(f.name)
         if wanted is None:
-            wanted = f.name != PROBE_NAME and (f.name in self.only if self.only else f.name not in self.exclude)
+            wanted = f.name != PROBE_NAME and (_listed(f.name, self.only) if self.only
+                                               else not _listed(f.name, self.exclude))
             if len(self._wanted) < 4096:   # garbage topic names must not grow it
                 self._wanted[f.name] = wanted
         valid = True

@@ -12,6 +12,9 @@ the kept states, so a lagging live view never makes a jerky video — and
 Each live picture is also published, JPEG-encoded, on /render/frame (for the
 browser viewer); a slow subscriber drops pictures, it never slows the renderer.
 
+In a scene with several avatars (``avatar``: the one it follows) it draws the others
+too, where their tracks on /avatars/track showed them.
+
 Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
@@ -23,7 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ctroad.messages.avatar import AVATAR_STATE, RENDER_FRAME, SCENE, AvatarState, RenderedFrame, SceneInfo
+from ctroad.messages.avatar import (AVATAR_STATE, AVATAR_TRACKS, RENDER_FRAME, SCENE, AvatarState, AvatarTrack,
+                                    RenderedFrame, SceneInfo)
 from ctroad.playback.loop import Flow, ShownFrame
 from ctroad.datafile import DataFileError
 from ctroad.runtime.node import MessageRefused, Node, run_node
@@ -54,6 +58,8 @@ class RendererNode(Node):
         Param("video", True, doc="write video.mp4 and contact_sheet.png when the graph stops"),
         Param("publish_frames", True, doc="publish each live picture on /render/frame (JPEG)"),
         Param("jpeg_quality", 80, ge=1, le=100),
+        Param("avatar", "", doc="a scene with several avatars: the one it follows (the others are drawn "
+                                "where /avatars/track shows them)"),
     )
 
     def setup(self) -> None:
@@ -85,6 +91,11 @@ class RendererNode(Node):
         self.jpeg_quality = self.param("jpeg_quality")
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
+        self.avatar = self.param("avatar")
+        self.others: dict[str, list[ShownFrame]] = {}   # another avatar's shown frames, by name
+        self.other_names: tuple = ()                      # the scene's other avatars
+        if self.avatar:
+            self.subscribe(AVATAR_TRACKS, self.on_track)
         self._live_timer = None
         if self.live_fps > 0:
             # A frame that takes longer than the period must not be followed by a burst
@@ -98,7 +109,21 @@ class RendererNode(Node):
                 scene = load_scene(msg.path)
             except DataFileError as exc:   # keep waiting for a /scene we can draw
                 raise MessageRefused("scene file not readable", str(exc)) from None
+            if self.avatar:
+                if self.avatar not in scene.avatar_names:
+                    raise MessageRefused("a scene without the avatar followed",
+                                         f"{self.avatar!r} is not among {', '.join(scene.avatar_names) or 'none'}")
+                self.other_names = tuple(n for n in scene.avatar_names if n != self.avatar)
+                scene = scene.for_avatar(self.avatar)
             self.info, self.scene = msg, scene
+
+    def on_track(self, msg: AvatarTrack) -> None:
+        if msg.name == self.avatar or msg.after_ns < 0:
+            return
+        frames = self.others.setdefault(msg.name, [])
+        if frames and frames[-1].time_ns >= msg.after_ns:   # a frame's track again (its plan came in)
+            frames.pop()
+        frames.append(ShownFrame(msg.after_ns, np.array(msg.q[0]), float(msg.distances[0]), Flow.PLAY, 0, False))
 
     def on_state(self, s: AvatarState) -> None:
         frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
@@ -114,10 +139,12 @@ class RendererNode(Node):
         if self.renderer is None:
             from ctroad.render.scene_view import Renderer
 
-            self.renderer = Renderer(self.scene, width=self.width, height=self.height).open()
+            self.renderer = Renderer(self.scene, width=self.width, height=self.height,
+                                     others=self.other_names).open()
         t = time.perf_counter()
         frame = self.latest
-        image = self.renderer.render(frame)
+        image = self.renderer.render(frame, {n: fs[-1].q for n, fs in self.others.items()
+                                             if n in self.other_names})
         self.live_ms.append((time.perf_counter() - t) * 1e3)
         self.live_drawn += 1
         if self.frames_out is not None:
@@ -146,7 +173,8 @@ class RendererNode(Node):
             from ctroad.render.offline import render_run
 
             result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
-                                height=self.height)
+                                height=self.height,
+                                others={n: fs for n, fs in self.others.items() if n in self.other_names})
             stats.update(video_frames=result.video_frames, video_render_ms_median=result.render_ms_median)
             self.log(f"wrote {out / 'video.mp4'} and the contact sheet ({len(self.frames)} states)")
         (out / "render.json").write_text(json.dumps(stats, indent=2) + "\n")

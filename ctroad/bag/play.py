@@ -32,7 +32,7 @@ from ctroad.messages.topics import check_name, topic
 from ctroad.runtime.bus import BusAddress, BusClient, FramingError, split
 from ctroad.units import NS
 
-BAG_CLOCK = topic("/bag/clock", ClockTick, doc="ctroad bag play: the log time being replayed")
+BAG_CLOCK = topic("/bag/clock", ClockTick, doc="ctroad bag play: the log time being replayed", shared=True)
 #: Sleep this much short of a due time, then spin: time.sleep overshoots by ~0.1-1 ms.
 SPIN_NS = 300_000
 READY_TIMEOUT_S = 10.0

@@ -59,6 +59,7 @@ def main(args: argparse.Namespace) -> int:
 def _run_avatars(args: argparse.Namespace, params) -> int:
     """A scene with several avatars: all of them in one world, each summary, and the
     world's (every avatar passed; frames where two touched; how close they came)."""
+    from ctroad.session.avatars import format_world_summary
     from ctroad.session.summary import format_summary
     from ctroad.sim.runner import run_avatars
 
@@ -87,8 +88,7 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
     for name, one in summary["per_avatar"].items():
         print(f"avatar {name}: " + format_summary(one))
         print()
-    print(f"all passed: {summary['passed']}  frames where avatars touch: {summary['avatar_contacts_shown']}  "
-          f"closest: {summary['closest_avatars_m']} m")
+    print(format_world_summary(summary))
     return 0
 
 

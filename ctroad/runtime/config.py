@@ -1,4 +1,5 @@
-"""What a node process is told by its launcher: name, parameters, remapping, bus, clock.
+"""What a node process is told by its launcher: name, namespace, parameters, remapping,
+bus, clock.
 
 The launcher passes it in environment variables (one JSON value each), so any program,
 not only ones written against this runtime, can be started the same way.
@@ -8,6 +9,8 @@ from __future__ import annotations
 import json
 import os
 from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
 from typing import Mapping
 
 from ctroad import CtroadError
@@ -23,6 +26,7 @@ ENV_WAIT_START = "CTROAD_WAIT_START"
 ENV_HWM = "CTROAD_HWM"
 ENV_LAUNCHER_PID = "CTROAD_LAUNCHER_PID"
 ENV_LAUNCH = "CTROAD_LAUNCH"
+ENV_NAMESPACE = "CTROAD_NAMESPACE"
 #: Which start of the node this is (1, then 2, 3... after respawns): set by the launcher.
 ENV_START = "CTROAD_START"
 
@@ -36,7 +40,10 @@ class NodeConfig:
     """Settings of one node, read once at its start.
 
     Attributes:
-        name: node name, unique in the graph.
+        name: node name, unique in the graph (``ns/name`` in a namespace).
+        namespace: the include's namespace (``a0``, ``a/b``; empty: none): every topic
+            the node uses, except the graph-wide ones (``Topic.shared``), is ``/ns/...``
+            on the wire, so one launch file can run a pipeline per avatar.
         params: parameter values (JSON-compatible).
         remap: topic name in the code → name on the wire.
         bus: proxy addresses; None only for the in-memory test double.
@@ -44,9 +51,11 @@ class NodeConfig:
         wait_for_start: hold timers until the launcher's Start (True under a launcher).
         hwm: socket high-water marks, messages.
         launch: what the graph was launched with (empty outside a launcher):
-            ``{"file": path, "args": {name: value}, "seeds": {node: seed}}``, the
-            arguments' values after defaults and forwarding, and each node's ``seed``
-            parameter (for the recorder's metadata).
+            ``{"file": path, "args": {name: value}, "seeds": {node: seed}, "stamp":
+            "YYYYmmdd-HHMMSS", "checked": bool}``, the arguments' values after defaults
+            and forwarding, each node's ``seed`` parameter (for the recorder's
+            metadata), when the graph started (its default run folder, the same for
+            every node), and whether the launcher ran every parameter's check already.
     """
 
     name: str
@@ -57,6 +66,7 @@ class NodeConfig:
     wait_for_start: bool = False
     hwm: int = DEFAULT_HWM
     launch: dict = field(default_factory=dict)
+    namespace: str = ""
 
     def __post_init__(self) -> None:
         if self.clock_mode not in MODES:
@@ -71,6 +81,8 @@ class NodeConfig:
             env[ENV_BUS] = self.bus.to_env()
         if self.launch:
             env[ENV_LAUNCH] = json.dumps(self.launch)
+        if self.namespace:
+            env[ENV_NAMESPACE] = self.namespace
         return env
 
     @classmethod
@@ -98,4 +110,12 @@ class NodeConfig:
             bus = find_graph().bus
         return cls(name=name, params=params, remap=remap, bus=bus,
                    clock_mode=env.get(ENV_CLOCK, WALL),
-                   wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm, launch=launch)
+                   wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm, launch=launch,
+                   namespace=env.get(ENV_NAMESPACE, ""))
+
+    def run_folder(self, out: str = "") -> Path:
+        """Where a run writes: `out` if given, else ``runs/<the graph's start>`` (one
+        folder for every node of a launch; outside a launcher, this moment's)."""
+        if out:
+            return Path(out)
+        return Path("runs") / (self.launch.get("stamp") or datetime.now().strftime("%Y%m%d-%H%M%S"))

@@ -12,6 +12,10 @@ column, the field, and what was expected. Format::
         forward: true          # also pass it every argument of this file (and those given to
                                # this file that it does not declare itself)
         if: $(arg with_other)  # or unless: ... (true or false)
+        ns: a0                 # its nodes in namespace a0: named a0/<name>, their topics
+                               # /a0/... (all but the graph-wide ones: /rt/..., /avatars/...);
+                               # several words ("a0 a1", or a list): one copy per namespace.
+                               # $(ns) in the included file says which.
     bus: {transport: ipc}      # ipc (default) | tcp with host (127.0.0.1), pub_port, sub_port; hwm;
                                # a non-loopback host needs allow_remote: true and secret_file
     clock: {mode: wall}        # wall | lockstep with tick_ns and ticks (then stop); follow: /bag/clock
@@ -70,17 +74,18 @@ class _Read:
 
 
 def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[str, tuple[Any, str | None]],
-          stack: tuple[Path, ...], top: LaunchSpec, origin: tuple[SourceFile, yaml.Node] | None) -> _Read:
+          stack: tuple[Path, ...], top: LaunchSpec, origin: tuple[SourceFile, yaml.Node] | None,
+          namespace: str = "") -> _Read:
     """Read one file. `given`: arguments passed to it by name (value, top-level
     argument it came from); `forwarded`: arguments a forwarding include passes on,
-    used where this file declares them."""
+    used where this file declares them; `namespace`: the one its nodes run in."""
     def fail(what: str) -> LaunchError:
         return origin[0].err(origin[1], "include", what) if origin else LaunchError(what)
     try:
         text = path.read_text()
     except OSError as exc:
         raise fail(f"cannot read launch file {path}: {exc.strerror}") from None
-    f = SourceFile(path, text)
+    f = SourceFile(path, text, namespace)
     try:
         root = f.loader.get_single_node()
     except yaml.YAMLError as exc:
@@ -134,8 +139,9 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
             fld = f"include[{i}]"
             sub_args: dict[str, tuple[Any, str | None]] = {}
             forward = False
+            spaces = [namespace]
             if isinstance(item, yaml.MappingNode):
-                im = f.mapping(item, fld, ("file", "args", "forward", "if", "unless"))
+                im = f.mapping(item, fld, ("file", "args", "forward", "if", "unless", "ns"))
                 if "file" not in im:
                     raise f.err(item, fld, "missing key 'file'")
                 rel = f.typed(im["file"], f"{fld}.file", str, "a file path")
@@ -152,6 +158,8 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
                 if why is not None:
                     top.skipped.append(f"{rel} ({why})")
                     continue
+                if "ns" in im:
+                    spaces = [f"{namespace}/{w}" if namespace else w for w in _namespaces(f, im["ns"], f"{fld}.ns")]
             else:
                 rel = f.typed(item, fld, str, "a file path or {file, args, forward, if, unless}")
             target = (path.parent / rel).resolve()
@@ -159,13 +167,14 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
                 chain = " → ".join(p.name for p in (*stack, path, target))
                 raise f.err(item, fld, f"include cycle: {chain}")
             sub_forwarded = {n: v for n, v in passing.items() if n not in sub_args} if forward else {}
-            sub = _read(target, sub_args, sub_forwarded, (*stack, path), top, (f, item))
-            nodes += sub.nodes
-            if forward:
-                accepts |= sub.accepts
-                fixed.update({n: f"{fld} sets {n}: {v[0]!r}" for n, v in sub_args.items()})
-                for n, v in sub.effective.items():
-                    effective.setdefault(n, v)
+            for space in spaces:
+                sub = _read(target, sub_args, sub_forwarded, (*stack, path), top, (f, item), space)
+                nodes += sub.nodes
+                if forward:
+                    accepts |= sub.accepts
+                    fixed.update({n: f"{fld} sets {n}: {v[0]!r}" for n, v in sub_args.items()})
+                    for n, v in sub.effective.items():
+                        effective.setdefault(n, v)
     for name in given:
         if name in declared:
             continue
@@ -186,6 +195,17 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
             if spec is not None:
                 nodes.append(spec)
     return _Read(nodes, accepts, effective)
+
+
+def _namespaces(f: SourceFile, node: yaml.Node, fld: str) -> list[str]:
+    """An include's ``ns``: one name, several separated by spaces or commas, or a list."""
+    v = f.value(node, fld)
+    words = v if isinstance(v, list) else str(v).replace(",", " ").split() if isinstance(v, str) else None
+    if not words or not all(isinstance(w, str) and NAME_RE.match(w) for w in words):
+        raise f.err(node, fld, f"expected one or more names of letters, digits and '_', got {v!r}")
+    if len(set(words)) != len(words):
+        raise f.err(node, fld, f"a namespace is named twice in {v!r}")
+    return words
 
 
 def _globals(f: SourceFile, m: dict, spec: LaunchSpec) -> None:
@@ -289,4 +309,5 @@ def load_launch(path: str | Path, overrides: dict[str, Any] | None = None, *,
     if check_parameters:
         for n in nodes:
             check_node_parameters(n)
+        spec.checked = True
     return spec

@@ -58,9 +58,10 @@ def read_node(f: SourceFile, node: yaml.Node, fld: str, skipped: list) -> NodeSp
         raise f.err(m["name"], f"{fld}.name", f"{name!r} is reserved (the launcher's own output)")
     why = condition(f, m, fld)
     if why is not None:
-        skipped.append(f"{name} ({why})")
+        skipped.append(f"{f.namespace}/{name} ({why})" if f.namespace else f"{name} ({why})")
         return None
-    spec = NodeSpec(name=name, where=f.where(node))
+    spec = NodeSpec(name=f"{f.namespace}/{name}" if f.namespace else name, where=f.where(node),
+                    namespace=f.namespace)
     if ("module" in m) == ("entry_point" in m):
         raise f.err(node, fld, f"node {name}: give exactly one of 'module' or 'entry_point'")
     if "module" in m:

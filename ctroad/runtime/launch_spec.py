@@ -16,6 +16,7 @@ from ctroad import CtroadError
 from ctroad.runtime.bus import DEFAULT_HWM
 
 ARG_RE = re.compile(r"\$\(arg ([A-Za-z_][A-Za-z0-9_]*)\)")
+NS_RE = re.compile(r"\$\(ns\)")
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 ENTRY_RE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
 REQUIRED = object()
@@ -35,8 +36,9 @@ class RespawnSpec:
 
 @dataclass
 class NodeSpec:
-    name: str
+    name: str                        # ns/name in a namespace
     where: str                       # file:line of the node's entry
+    namespace: str = ""              # the include's (``ns``): its topics are /ns/...
     module: str | None = None
     entry_point: str | None = None
     params: dict = field(default_factory=dict)
@@ -72,6 +74,7 @@ class LaunchSpec:
     sigterm_timeout_s: float = 3.0
     ready_timeout_s: float = 30.0
     skipped: list = field(default_factory=list)   # "name (why)" of nodes left out by if/unless
+    checked: bool = False      # every node's parameters were checked against its declaration
 
 
 def parse_overrides(items: list[str]) -> dict[str, Any]:
@@ -97,8 +100,9 @@ class SourceFile:
     """One launch file being read, with its argument values and, for each, the
     top-level argument it came from (None: a value written in a file)."""
 
-    def __init__(self, path: Path, text: str) -> None:
+    def __init__(self, path: Path, text: str, namespace: str = "") -> None:
         self.path = path
+        self.namespace = namespace   # what $(ns) says: the include's namespace, "" outside one
         self.loader = yaml.SafeLoader(text)
         self.args: dict[str, Any] = {}
         self.origins: dict[str, str | None] = {}
@@ -159,6 +163,7 @@ class SourceFile:
                 known = ", ".join(sorted(self.args)) or "none"
                 raise self.err(node, fld, f"$(arg {name}): no such argument (declared: {known})")
             return self.args[name]
+        text = NS_RE.sub(self.namespace, text)
         whole = ARG_RE.fullmatch(text)
         if whole:
             return arg(whole.group(1))

@@ -105,7 +105,9 @@ class Launcher:
         self.members = [n.name for n in spec.nodes if n.joins_bus]
         # What every node is told the graph was launched with (the recorder writes it).
         self.launch_info = {"file": spec.file, "args": spec.args,
-                            "seeds": {n.name: n.params["seed"] for n in spec.nodes if "seed" in n.params}}
+                            "seeds": {n.name: n.params["seed"] for n in spec.nodes if "seed" in n.params},
+                            "stamp": time.strftime("%Y%m%d-%H%M%S"),   # the graph's run folder
+                            "checked": spec.checked}   # every node's parameters passed their checks
 
     def log(self, text: str, publish: bool = False, level: str = "info") -> None:
         """Print a line; `publish`: on /rt/log too, so the recorder keeps it in the log."""
@@ -126,7 +128,7 @@ class Launcher:
         env.update(n.env)
         cfg = NodeConfig(name=n.name, params=n.params, remap=n.remap, bus=bus,
                          clock_mode=self.spec.clock_mode, wait_for_start=True, hwm=self.spec.hwm,
-                         launch=self.launch_info)
+                         launch=self.launch_info, namespace=n.namespace)
         env.update(cfg.to_env())
         env[ENV_LAUNCHER_PID] = str(os.getpid())
         env["PYTHONUNBUFFERED"] = "1"   # line-buffered output, so prefixes interleave cleanly

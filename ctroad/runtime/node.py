@@ -153,9 +153,18 @@ class Node:
                                 f"{type(default).__name__}, got {value!r}")
         return value
 
+    @property
+    def namespace(self) -> str:
+        """The namespace the launcher put this node in ("" for none)."""
+        return self.config.namespace
+
     def wire_name(self, topic: Topic) -> str:
-        """The name `topic` has on the wire for this node, after remapping."""
-        return check_name(self.config.remap.get(topic.name, topic.name))
+        """The name `topic` has on the wire for this node: remapped, then in the node's
+        namespace unless the topic is graph-wide (``shared``)."""
+        name = self.config.remap.get(topic.name, topic.name)
+        if self.config.namespace and not topic.shared:
+            name = f"/{self.config.namespace}{name}"
+        return check_name(name)
 
     def publisher(self, topic: Topic) -> Publisher:
         """A publisher for `topic` (one per topic per node)."""
@@ -231,7 +240,10 @@ class Node:
     def _setup_all(self) -> None:
         if self.PARAMETERS is not None:
             try:
-                self._values = self.PARAMETERS.resolve(self.config.params)
+                # Under a launcher the checks ran there (building a scene's worlds, a
+                # second or more a node); types, ranges and rules are checked again here.
+                self._values = self.PARAMETERS.resolve(self.config.params,
+                                                       checks=not self.config.launch.get("checked", False))
             except ParameterError as exc:
                 raise NodeError(f"node {self.name}: {exc}") from None
         self.subscribe(START, self._on_start_msg)

@@ -82,8 +82,9 @@ class Param:
         bounds = [b for b in bounds if b]
         return f"{label} {' and '.join(bounds)}" if bounds else label
 
-    def validate(self, value: Any) -> Any:
-        """The value, normalised (an int given for a float becomes a float).
+    def validate(self, value: Any, checks: bool = True) -> Any:
+        """The value, normalised (an int given for a float becomes a float); `checks`:
+        run `check` too (False: it passed already, in the launcher).
 
         Raises:
             ParameterError: wrong type, out of range, not a choice, or refused by `check`.
@@ -98,7 +99,7 @@ class Param:
             ok = value in self.choices
         if not ok:
             raise ParameterError(self.name, value, f"expected {self.expected()}")
-        if self.check is not None:
+        if self.check is not None and checks:
             try:
                 self.check(value)
             except (ValueError, CtroadError) as exc:
@@ -125,8 +126,10 @@ class Parameters:
     def __getitem__(self, name: str) -> Param:
         return self._params[name]
 
-    def resolve(self, given: Mapping[str, Any]) -> dict[str, Any]:
+    def resolve(self, given: Mapping[str, Any], checks: bool = True) -> dict[str, Any]:
         """Every declared parameter's value: given (validated) or its default.
+        `checks`: run each parameter's `check` (False: they passed in the launcher,
+        which checked every node's parameters before it started any).
 
         Raises:
             ParameterError: an unknown name, a missing required one, a bad value, or
@@ -138,7 +141,7 @@ class Parameters:
         out: dict[str, Any] = {}
         for name, p in self._params.items():
             if name in given:
-                out[name] = p.validate(given[name])
+                out[name] = p.validate(given[name], checks)
             elif p.default is REQUIRED:
                 raise ParameterError(name, None, p.doc or p.expected(), missing=True)
             else:

@@ -59,14 +59,14 @@ class NodeHarness:
 
     Args:
         node_cls: the Node subclass under test.
-        name, params, remap: as a launch file would give them.
+        name, params, remap, namespace: as a launch file would give them.
     """
 
     def __init__(self, node_cls: type[Node], name: str = "node_under_test",
-                 params: dict | None = None, remap: dict | None = None) -> None:
+                 params: dict | None = None, remap: dict | None = None, namespace: str = "") -> None:
         self.transport = MemoryTransport()
         cfg = NodeConfig(name=name, params=dict(params or {}), remap=dict(remap or {}),
-                         clock_mode=LOCKSTEP)
+                         clock_mode=LOCKSTEP, namespace=namespace)
         self.node = node_cls(cfg, transport=self.transport)
         self._seq = 0
         self.node._setup_all()

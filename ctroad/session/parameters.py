@@ -7,20 +7,37 @@ so the launcher checks them before it starts anything.
 """
 from __future__ import annotations
 
-from ctroad.runtime.parameters import Param
+from ctroad.runtime.parameters import Param, ParameterError
+
+
+#: Scenes whose check passed in this process (by file and modification time): a launch
+#: file names the same scene for a dozen nodes, and a scene with several avatars builds
+#: a world for each.
+_CHECKED: set = set()
 
 
 def _scene(value: str) -> None:
-    from ctroad.session.world import World
+    from pathlib import Path
 
-    # DataFileError names the file, line and field; the start pose is free.
-    world = World.build(value)
+    from ctroad.scene.model import load_scene
+    from ctroad.session.world import World, avatar_worlds
+
+    path = Path(value)
+    key = (str(path.resolve()), path.stat().st_mtime_ns) if path.is_file() else value
+    if key in _CHECKED:
+        return
+
+    # DataFileError names the file, line and field; the start pose is free (every
+    # avatar's, and they stand apart, in a scene with several).
+    scene = load_scene(value)
+    world = next(iter(avatar_worlds(scene).values())) if scene.avatars else World.build(scene)
     # The launcher checks parameters in its own process before it starts any node: the
     # compiled collision kernels go into numba's on-disk cache here, once, and the
     # planners started next load them. Left to the nodes, five processes would each
     # compile them at once on a fresh machine (~15 s alone on 2 cores, past the ready
     # timeout together); with a warm cache this costs milliseconds.
     world.checker.warm_up()
+    _CHECKED.add(key)
 
 
 def _overrides(value: str) -> None:
@@ -41,3 +58,42 @@ PARAMS = Param("params", "", doc="parameter overrides: NAME=VALUE items (space o
 PLANNER = Param("planner", "ctroadmap", doc="local planner by name", check=_planner)
 SEED = Param("seed", 0, ge=0, doc="random seed")
 QUEUE_SIZE = Param("queue_size", 5, ge=1, le=1000, doc="key-frame queue size |Q|")
+AVATAR = Param("avatar", "", doc="which avatar of a scene with several (launch/avatar.yaml gives $(ns)); "
+                                  "empty for a scene with one")
+
+
+def avatar_in_scene(values: dict) -> None:
+    """A rule beside SCENE and AVATAR: `avatar` names one of the scene's avatars, or is
+    empty for a scene without (checked before anything starts)."""
+    from ctroad.scene.model import load_scene
+
+    name, scene = values.get("avatar", ""), load_scene(values["scene"])
+    if scene.avatars and not name:
+        raise ParameterError("avatar", name, f"scene {values['scene']} has {len(scene.avatars)} avatars "
+                                             f"({', '.join(scene.avatar_names)}): launch/avatars.yaml runs a "
+                                             f"pipeline for each (or name one: avatar:=NAME)")
+    if scene.avatars and name not in scene.avatar_names:
+        raise ParameterError("avatar", name, f"expected one of the avatars of scene {values['scene']}: "
+                                             f"{', '.join(scene.avatar_names)}")
+    if not scene.avatars and name:
+        raise ParameterError("avatar", name, f"scene {values['scene']} has one avatar, unnamed: expected ''")
+
+
+AVATARS = Param("avatars", "", doc="a scene with several avatars: every avatar the launch runs (names separated by "
+                                   "spaces), checked to be the scene's")
+
+
+def all_avatars_launched(values: dict) -> None:
+    """A rule beside SCENE and AVATARS: a launch of a scene with several avatars runs
+    every one of them (one left out would never be planned around, and in lockstep the
+    others would wait for it)."""
+    from ctroad.scene.model import load_scene
+
+    words = values.get("avatars", "").replace(",", " ").split()
+    if not words:
+        return
+    scene = load_scene(values["scene"])
+    if sorted(words) != sorted(scene.avatar_names):
+        raise ParameterError("avatars", values["avatars"],
+                             f"expected the avatars of scene {values['scene']}: "
+                             f"{' '.join(scene.avatar_names) or 'none (it has one, unnamed)'}")

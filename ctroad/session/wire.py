@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
+from ctroad.collision.others import Track
 from ctroad.messages import avatar as msg
 from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import Command, Lane, RootPlan
@@ -27,13 +28,32 @@ def _configuration(start: np.ndarray, skeleton: Skeleton | None, what: str) -> n
     return np.asarray(start, float)
 
 
+def track_message(track: Track, after_ns: int, final: bool = False) -> msg.AvatarTrack:
+    """An avatar's track, sent after its frame at `after_ns` (-1: before the first)."""
+    return msg.AvatarTrack(track.name, int(after_ns), np.asarray(track.times_s, float), np.asarray(track.q, float),
+                           np.asarray(track.distances, float), bool(final))
+
+
+def track_from_message(m: msg.AvatarTrack, skeleton: Skeleton | None = None) -> Track:
+    """Raises MessageRefused (with a skeleton): configurations of the wrong width."""
+    if skeleton is not None and m.q.shape[1] != len(skeleton.dof_index):
+        raise MessageRefused("a track of the wrong width",
+                             f"{m.q.shape[1]} values a row, the skeleton has {len(skeleton.dof_index)} DOFs")
+    return Track(m.name, np.asarray(m.times_s, float), np.asarray(m.q, float), np.asarray(m.distances, float))
+
+
+def _tracks(others: list[msg.AvatarTrack], skeleton: Skeleton | None) -> tuple[Track, ...]:
+    return tuple(track_from_message(t, skeleton) for t in others)
+
+
 def request_message(req: SegmentRequest, stamp_ns: int, deadline_ns: int = 0) -> msg.PlanRequest:
     route = req.lane.route
     return msg.PlanRequest(req.segment_id, stamp_ns, req.start, req.start_distance,
                            np.round(req.times_s * NS).astype(np.int64), req.command.speed, req.command.turn,
                            np.asarray(req.lane.origin, float), float(req.lane.yaw), int(deadline_ns),
                            np.zeros((0, 2)) if route is None else route.points.copy(),
-                           0.0 if route is None else route.radius)
+                           0.0 if route is None else route.radius,
+                           [track_message(t, stamp_ns) for t in req.others])
 
 
 def _lane(m: msg.PlanRequest) -> Lane:
@@ -48,10 +68,11 @@ def _lane(m: msg.PlanRequest) -> Lane:
 
 
 def request_from_message(m: msg.PlanRequest, skeleton: Skeleton | None = None) -> SegmentRequest:
-    """Raises MessageRefused: a start of the wrong length (with a skeleton), a lane
-    route that is not a route."""
+    """Raises MessageRefused: a start or another avatar's track of the wrong length
+    (with a skeleton), a lane route that is not a route."""
     return SegmentRequest(m.segment, _configuration(m.start, skeleton, "start"), m.start_distance,
-                          np.asarray(m.times_ns, dtype=np.int64) / NS, Command(m.speed, m.turn), _lane(m))
+                          np.asarray(m.times_ns, dtype=np.int64) / NS, Command(m.speed, m.turn), _lane(m),
+                          _tracks(m.others, skeleton))
 
 
 def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:
@@ -59,14 +80,15 @@ def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:
     planner needs this message only)."""
     return msg.RootPlan(req.segment, plan.success, np.asarray(req.start, float), np.asarray(req.times_ns, np.int64),
                         plan.poses if plan.success else np.zeros((0, 3)),
-                        plan.distances if plan.success else np.zeros(0), plan.checks, plan.reason, req.deadline_ns)
+                        plan.distances if plan.success else np.zeros(0), plan.checks, plan.reason, req.deadline_ns,
+                        list(req.others))
 
 
 def root_from_message(m: msg.RootPlan, skeleton: Skeleton | None = None) -> RootAnswer:
     """Raises MessageRefused (with a skeleton): a start of the wrong length."""
     plan = RootPlan(m.success, np.asarray(m.poses, float), np.asarray(m.distances, float), m.reason, m.checks)
     return RootAnswer(m.segment, _configuration(m.start, skeleton, "start"),
-                      np.asarray(m.times_ns, dtype=np.int64) / NS, plan, m.deadline_ns)
+                      np.asarray(m.times_ns, dtype=np.int64) / NS, plan, m.deadline_ns, _tracks(m.others, skeleton))
 
 
 def group_message(segment: int, group: str, planner: str, result: PlanResult, dof: int,

@@ -71,16 +71,20 @@ class World:
     params: Params
     checker: CollisionChecker
     library: ClipLibrary     # the clips of the activity graphs, the arms' goals, the legs' cycle
+    avatar: str = ""         # which avatar of a scene with several this world is ("": the only one)
 
     @classmethod
     def build(cls, scene: str | Scene, params: Params | str | Mapping[str, Any] | None = None, *,
-              skeleton: Skeleton | None = None) -> "World":
+              skeleton: Skeleton | None = None, avatar: str = "") -> "World":
         """scene: a name (A-D), a file, or a Scene; params: a Params, or overrides in
-        any form :meth:`Params.parse` reads.
+        any form :meth:`Params.parse` reads; avatar: which of a scene's avatars this
+        world is (the scene as that avatar walks it; required for a scene with
+        several, refused for one without).
 
         Raises:
             DataFileError: a bad scene or skeleton file, a scene whose start pose
-                puts the avatar in an obstacle, or a scene with several avatars.
+                puts the avatar in an obstacle, a scene with several avatars and no
+                (or an unknown) `avatar`, or an `avatar` for a scene without.
             ParamsError: a bad parameter override.
         """
         if not isinstance(params, Params):
@@ -92,11 +96,19 @@ class World:
             skeleton = dataclasses.replace(skeleton, leg_cycle=library.legs)
         sc = scene if isinstance(scene, Scene) else load_scene(scene)
         if sc.avatars:
+            if not avatar:
+                raise DataFileError(sc.source or sc.name, "avatars",
+                                    f"the scene has {len(sc.avatars)} avatars ({', '.join(sc.avatar_names)}): a "
+                                    f"world is one avatar's (avatar:=NAME); `ctroad run` and "
+                                    f"launch/avatars.yaml run every avatar")
+            try:
+                sc = sc.for_avatar(avatar)
+            except KeyError as exc:
+                raise DataFileError(sc.source or sc.name, "avatars", exc.args[0]) from None
+        elif avatar:
             raise DataFileError(sc.source or sc.name, "avatars",
-                                f"the scene has {len(sc.avatars)} avatars: it runs in one process "
-                                f"(`ctroad run`, which runs every avatar); one world here is one avatar's "
-                                f"(Scene.for_avatar)")
-        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), library)
+                                f"no avatar {avatar!r}: the scene has one avatar, unnamed (give avatar:=\"\")")
+        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), library, avatar)
         world.check_start()
         return world
 
@@ -113,3 +125,27 @@ class World:
                                 f"expected a pose where the avatar touches nothing; at x={self.scene.start[0]:g}, "
                                 f"z={self.scene.start[1]:g} its {c.shape} is {-c.distance * 1e3:.0f} mm inside "
                                 f"{c.other}")
+
+
+def avatar_worlds(scene: str | Scene, params: Params | None = None) -> dict[str, World]:
+    """Each avatar's world of a scene with several, by name in the scene's order,
+    checked to stand apart where they start.
+
+    Raises:
+        DataFileError: a bad scene, a scene without avatars, an avatar whose start puts
+            it in an obstacle, or two avatars that touch where they start.
+    """
+    from ctroad.collision.others import AvatarContacts, Track
+
+    base = scene if isinstance(scene, Scene) else load_scene(scene)
+    if not base.avatars:
+        raise DataFileError(base.source or base.name, "avatars",
+                            "expected a scene with avatars (a list of {name, start, finish_distance})")
+    params = params or Params()
+    worlds = {name: World.build(base, params, avatar=name) for name in base.avatar_names}
+    starts = {}
+    for name, w in worlds.items():
+        q = initial_configuration(w.skeleton, w.scene, goal_functions(w.skeleton, w.library))
+        starts[name] = Track.still(name, 0.0, q, 0.0)
+    AvatarContacts(next(iter(worlds.values())).skeleton).check_start(starts, base)
+    return worlds

@@ -25,6 +25,8 @@ from ctroad.planning.global_planner import Command
 from ctroad.playback.loop import ShownFrame
 from ctroad.scene.model import Scene, load_scene
 from ctroad.session import Session, World
+from ctroad.session.avatars import world_summary
+from ctroad.session.world import avatar_worlds
 from ctroad.session.protocol import SegmentPlanner
 from ctroad.sim.driver import PassTestDriver
 from ctroad.units import NS
@@ -132,15 +134,14 @@ def run_avatars(scene: str | Scene, queue_size: int, seed: int, planner: str = "
     base = scene if isinstance(scene, Scene) else load_scene(scene)
     if not base.avatars:
         raise CtroadError(f"scene {base.name!r} has no avatars (run it with run_pass_test, ctroad run)")
-    walkers = [Walker(name, World.build(base.for_avatar(name), params), queue_size, seed, planner, guard=guard,
-                      driver=None, stop_at_finish=True, max_time_s=max_time_s, keep_frames=keep_frames)
-               for name in base.avatar_names]
+    walkers = [Walker(name, world, queue_size, seed, planner, guard=guard, driver=None, stop_at_finish=True,
+                      max_time_s=max_time_s, keep_frames=keep_frames)
+               for name, world in avatar_worlds(base, params).items()]   # checked to stand apart
     meter = AvatarContacts(walkers[0].session.world.skeleton)
     dt_ns = int(round(NS / params.frame_rate))
     wall0 = time.perf_counter()
     tick = 0
     tracks = {w.name: w.session.track(w.name, 0) for w in walkers}
-    meter.check_start(tracks, base)
     while not all(w.session.finished or w.session.over(tick * dt_ns) for w in walkers):
         now_ns = tick * dt_ns
         for w in walkers:
@@ -152,15 +153,7 @@ def run_avatars(scene: str | Scene, queue_size: int, seed: int, planner: str = "
         tick += 1
     wall = time.perf_counter() - wall0
     records = {w.name: w.finish(tick * dt_ns / NS, wall) for w in walkers}
-    sums = [r.summary for r in records.values()]
-    summary = {
-        "scene": base.name, "queue_size": queue_size, "seed": seed, "planner": planner,
-        "avatars": list(records), "passed": all(s["passed"] for s in sums),
-        "straight": all(s["straight"] for s in sums),
-        "collisions_shown": sum(s["collisions_shown"] for s in sums),
-        "avatar_contacts_shown": meter.frames, "closest_avatars_m": round(meter.closest, 4),
-        "first_avatar_contacts": meter.first,
-        "sim_time_s": round(tick * dt_ns / NS, 4), "wall_time_s": round(wall, 3),
-        "per_avatar": {n: r.summary for n, r in records.items()},
-    }
+    summary = world_summary({n: r.summary for n, r in records.items()}, scene=base.name, queue_size=queue_size,
+                            seed=seed, planner=planner, contacts=meter, sim_time_s=tick * dt_ns / NS,
+                            wall_time_s=wall)
     return WorldRecord(summary, records)

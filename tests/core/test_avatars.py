@@ -19,6 +19,12 @@ CORRIDOR, CROSSING = scenes_dir() / "avatars_corridor.yaml", scenes_dir() / "ava
 
 
 @pytest.fixture(scope="module")
+def corridor_run():
+    """The two avatars of the corridor, in process (what the graph must commit too)."""
+    return run_avatars(CORRIDOR, 5, 0)
+
+
+@pytest.fixture(scope="module")
 def walked_track(skeleton):
     """A real track: the first 4 s of key frames scene C's avatar committed (its arms
     moving out of the way and swinging, its root turning round the posts)."""
@@ -108,8 +114,9 @@ def test_avatars_that_touch_where_they_start_are_refused_and_one_avatar_runs_alo
         run_pass_test(write_yaml(tmp_path, "two.yaml", two), 3, 0)
     from ctroad.runtime.launch_file import LaunchError, load_launch   # the process graph refuses it too
 
-    with pytest.raises(LaunchError, match="2 avatars"):
-        load_launch(Path(__file__).parents[2] / "launch" / "scene.yaml", {"scene": str(tmp_path / "two.yaml")})
+    with pytest.raises(LaunchError, match="p and q touch"):
+        load_launch(Path(__file__).parents[2] / "launch" / "avatars.yaml",
+                    {"scene": str(tmp_path / "two.yaml"), "avatars": "p q"})
 
 
 def test_avatar_contacts_are_exact_distances_between_bodies(skeleton, walked_track):
@@ -124,8 +131,8 @@ def test_avatar_contacts_are_exact_distances_between_bodies(skeleton, walked_tra
 
 
 @pytest.mark.parametrize("scene", [CORRIDOR, CROSSING], ids=["corridor-1.4m", "right-angle"])
-def test_two_avatars_pass_each_other_without_touching(scene):
-    rec = run_avatars(scene, 5, 0)
+def test_two_avatars_pass_each_other_without_touching(scene, request):
+    rec = request.getfixturevalue("corridor_run") if scene == CORRIDOR else run_avatars(scene, 5, 0)
     s = rec.summary
     assert s["passed"], s
     assert s["collisions_shown"] == 0 and s["avatar_contacts_shown"] == 0
@@ -139,3 +146,79 @@ def test_two_avatars_pass_each_other_without_touching(scene):
     else:
         # one of them gave way to the other
         assert sum(one["waits"] for one in s["per_avatar"].values()) > 0
+
+
+def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
+    """One avatar's nodes as launch/avatars.yaml starts them: in namespace `name`."""
+    from ctroad.nodes.global_planner import GlobalPlannerNode
+    from ctroad.nodes.input import InputNode
+    from ctroad.nodes.local_planner import LocalPlannerNode
+    from ctroad.nodes.playback import PlaybackNode
+    from ctroad.runtime.testing import NodeHarness
+
+    common = {"scene": str(scene), "avatar": name}
+    nodes = [NodeHarness(PlaybackNode, f"{name}/playback", namespace=name,
+                         params={**common, "avatars": "a0 a1", "queue_size": 5, "seed": 0, "out": str(out),
+                                 "await_cmd": True}),
+             NodeHarness(InputNode, f"{name}/input", namespace=name),
+             NodeHarness(GlobalPlannerNode, f"{name}/global_planner", params=common, namespace=name)]
+    return nodes + [NodeHarness(LocalPlannerNode, f"{name}/planner_{g}", namespace=name,
+                                params={**common, "group": g, "seed": 0}) for g in ("waist", "hl", "hr")]
+
+
+def test_two_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(tmp_path, corridor_run):
+    """The process graph's rule with only the sockets taken away (tests/pipeline launches
+    launch/avatars.yaml itself): each pipeline in its namespace, the tracks on the shared
+    topic, every frame waiting for the tracks it needs."""
+    import json
+
+    from ctroad.messages.avatar import AVATAR_STATE, AVATAR_TRACKS
+    from ctroad.runtime.testing import HarnessGraph
+
+    a0, a1 = _avatar_pipeline("a0", CORRIDOR, tmp_path), _avatar_pipeline("a1", CORRIDOR, tmp_path)
+    assert a0[0].subscribes("/a0/plan/root") and not a0[0].subscribes("/plan/root")
+    assert a0[0].subscribes("/avatars/track") and a1[3].subscribes("/a1/plan/root")
+    graph = HarnessGraph(*a0, *a1)
+    keeper = a0[0]
+    for _ in range(30 * 30):
+        graph.tick(33_333_333)
+        if keeper.stopped:
+            break
+        assert not keeper.holding and not a1[0].holding, (keeper.holding, a1[0].holding)
+    assert keeper.stopped and keeper.stop_reason == "run finished"
+    world = json.loads((tmp_path / "summary.json").read_text())
+    local = corridor_run.summary
+    for name in ("a0", "a1"):
+        mine = json.loads((tmp_path / name / "summary.json").read_text())
+        assert mine["avatar"] == name
+        assert mine["keyframes_sha256"] == local["per_avatar"][name]["keyframes_sha256"], name
+        for key in ("passed", "passed_time_s", "planner_calls_total", "collisions_shown", "avatar_collisions_shown"):
+            assert mine[key] == local["per_avatar"][name][key], (name, key)
+        assert world["per_avatar"][name]["keyframes_sha256"] == mine["keyframes_sha256"]
+    for key in ("passed", "straight", "collisions_shown", "avatar_contacts_shown", "closest_avatars_m"):
+        assert world[key] == local[key], key
+    assert world["avatars"] == ["a0", "a1"] and world["passed"]
+    # each showed its own frames on its own topic; both tracks went on the shared one
+    assert len(a0[0].sent(AVATAR_STATE)) and len(a1[0].sent(AVATAR_STATE))
+    assert {t.name for t in a0[0].sent(AVATAR_TRACKS)} == {"a0"} and a1[0].sent(AVATAR_TRACKS)[-1].final
+    assert all(not h.bad_messages for h in (*a0, *a1))
+
+
+def test_a_launch_that_leaves_an_avatar_out_or_names_one_not_in_the_scene_starts_nothing():
+    from ctroad.runtime.launch_file import LaunchError, load_launch
+
+    launch = Path(__file__).parents[2] / "launch"
+    spec = load_launch(launch / "avatars.yaml", {"scene": str(CROSSING)})
+    assert sorted({n.namespace for n in spec.nodes}) == ["", "a0", "a1"]
+    with pytest.raises(LaunchError, match=r"argument avatars:='a0': expected the avatars of scene .*: a0 a1"):
+        load_launch(launch / "avatars.yaml", {"avatars": "a0"})
+    with pytest.raises(LaunchError, match=r"argument avatars:='a0 b7': expected the avatars"):
+        load_launch(launch / "avatars.yaml", {"avatars": "a0 b7"})
+    from ctroad.nodes.global_planner import GlobalPlannerNode
+    from ctroad.runtime.node import NodeError
+    from ctroad.runtime.testing import NodeHarness
+
+    with pytest.raises(NodeError, match=r"parameter avatar: expected one of the avatars .*: a0, a1, got 'b7'"):
+        NodeHarness(GlobalPlannerNode, params={"scene": str(CORRIDOR), "avatar": "b7"})
+    with pytest.raises(LaunchError, match=r"has 2 avatars \(a0, a1\): launch/avatars.yaml runs a pipeline for each"):
+        load_launch(launch / "scene.yaml", {"scene": str(CORRIDOR)})

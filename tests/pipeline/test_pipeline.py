@@ -1,5 +1,6 @@
-"""The avatar pipeline as real processes: lockstep equivalence, a wall-clock pass with a
-video, a planner killed mid-run, and Ctrl-C."""
+"""The avatar pipeline as real processes: lockstep equivalence (one avatar, and one
+pipeline per avatar of a scene with two), a wall-clock pass with a video, a planner
+killed mid-run, and Ctrl-C."""
 from __future__ import annotations
 
 import json
@@ -10,7 +11,7 @@ import time
 import imageio.v3 as iio
 import numpy as np
 
-from ctroad.sim.runner import run_pass_test
+from ctroad.sim.runner import run_avatars, run_pass_test
 from runtime.support import cmdline, pid_alive, recorded_scene_c, wait_until
 
 
@@ -52,7 +53,7 @@ def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_
     out = tmp_path / "run"
     # Scene A: its obstacles come one at a time, so the run is short; the test is about
     # the respawn, not about how fast a planner plans on a busy 2-core machine.
-    lg = launch("scene_a.yaml", "video:=false", "live_fps:=0", f"out:={out}")
+    lg = launch("scene_a.yaml", "renderer:=false", f"out:={out}")
     assert lg.wait_for(r"all \d+ nodes ready", 60), lg.output()
     time.sleep(1.5)
     victims = [lg.child_pids()["planner_hl"][0], lg.child_pids()["recorder"][0]]
@@ -126,8 +127,8 @@ def test_a_second_ctrl_c_while_the_video_is_written_leaves_no_partial_video(laun
 def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end_and_record_false_writes_no_log(launch,
                                                                                                      tmp_path):
     out = tmp_path / "run"
-    lg = launch("scene_b.yaml", "clock:=lockstep", "planner:=canned", "video:=false", "live_fps:=0",
-                "record:=false", f"out:={out}")
+    lg = launch("scene_b.yaml", "clock:=lockstep", "planner:=canned", "renderer:=false", "record:=false",
+                f"out:={out}")
     assert lg.wait(240) == 0, lg.output()
     s = summary(out)
     assert s["planner"] == "canned" and s["guard"] is False
@@ -139,7 +140,7 @@ def test_a_planner_chosen_by_name_in_the_launch_file_runs_end_to_end_and_record_
 
 
 def test_an_unknown_planner_stops_the_launch_with_the_known_names(launch, tmp_path):
-    lg = launch("scene_a.yaml", "planner:=rrt-star", "video:=false", "live_fps:=0", f"out:={tmp_path / 'run'}")
+    lg = launch("scene_a.yaml", "planner:=rrt-star", "renderer:=false", f"out:={tmp_path / 'run'}")
     assert lg.wait(120) != 0
     assert "known planners" in lg.output()
 
@@ -157,3 +158,44 @@ def test_kill_9_of_the_launcher_leaves_no_runtime_folder_and_no_partial_video(la
     assert wait_until(lambda: not any(pid_alive(p) for p in pids), 20), [cmdline(p) for p in pids if pid_alive(p)]
     assert not run_dir.exists()
     assert not (out / "video.mp4").exists() and not list(out.glob(".video.part-*"))
+
+
+# Two avatars meeting in a 1.4 m corridor 3.6 m apart: they pass each other half-way.
+MEETING = """\
+name: avatars-meeting
+time_limit_s: 12
+avatars:
+  - {name: a0, start: {x: 0, z: 0, yaw_deg: 0}, finish_distance: 3.0}
+  - {name: a1, start: {x: 0, z: 3.6, yaw_deg: 180}, finish_distance: 3.0}
+obstacles:
+  - {name: wall_left, type: box, center: [0.8, 1.0, 1.8], size: [0.2, 2.0, 6.0]}
+  - {name: wall_right, type: box, center: [-0.8, 1.0, 1.8], size: [0.2, 2.0, 6.0]}
+"""
+
+
+def test_a_pipeline_per_avatar_commits_what_ctroad_run_commits_and_one_log_holds_every_avatar(launch, tmp_path):
+    from ctroad.bag.reader import BagReader
+
+    scene = tmp_path / "meeting.yaml"
+    scene.write_text(MEETING)
+    out = tmp_path / "run"
+    lg = launch("avatars.yaml", f"scene:={scene}", "queue_size:=3", "clock:=lockstep", "renderer:=false",
+                f"out:={out}")
+    assert lg.wait(240) == 0, lg.output()[-3000:]
+    assert "started a0/playback" in lg.output() and "started a1/planner_hr" in lg.output()
+    world, local = summary(out), run_avatars(scene, 3, 0).summary
+    assert world["passed"] and world["avatar_contacts_shown"] == 0 and world["collisions_shown"] == 0
+    assert world["closest_avatars_m"] == local["closest_avatars_m"] < 0.3        # they passed close
+    for name in ("a0", "a1"):
+        mine = summary(out / name)
+        assert mine["keyframes_sha256"] == local["per_avatar"][name]["keyframes_sha256"], name
+        assert mine["avatar"] == name and world["per_avatar"][name]["keyframes_sha256"] == mine["keyframes_sha256"]
+    with BagReader(out / "run.mcap") as bag:
+        assert bag.finished
+        topics = {m.topic for m in bag.messages()}
+        assert {"/a0/avatar/state", "/a1/avatar/state", "/a0/plan/request", "/a1/plan/hl",
+                "/avatars/track", "/avatars/summary"} <= topics
+        assert "/avatar/state" not in topics and "/plan/request" not in topics
+        # each avatar's requests carried the other's committed key frames to its planners
+        heard = {t.name for _, _, m in bag.decoded(["/a0/plan/request"]) for t in m.others}
+        assert heard == {"a1"}

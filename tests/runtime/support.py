@@ -128,8 +128,8 @@ def recorded_scene_c(tmp_path_factory) -> Path:
         folder = tmp_path_factory.mktemp("scene_c")
         env = dict(os.environ, CTROAD_RUNTIME_DIR=str(folder / "rt"))
         out = folder / "run"
-        lg = Launch([*CTROAD, "launch", str(LAUNCH_DIR / "scene_c.yaml"), "clock:=lockstep", "video:=false",
-                     "live_fps:=0", f"out:={out}"], folder / "launch.log", env)
+        lg = Launch([*CTROAD, "launch", str(LAUNCH_DIR / "scene_c.yaml"), "clock:=lockstep", "renderer:=false",
+                     f"out:={out}"], folder / "launch.log", env)
         try:
             rc = lg.wait(120)
         except subprocess.TimeoutExpired:

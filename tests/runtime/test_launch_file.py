@@ -226,3 +226,53 @@ def test_a_node_parameter_is_checked_against_its_declaration(tmp_path):
                                         "    params: {widht: 3}\n")
     with pytest.raises(LaunchError, match=r"node renderer: unknown parameter 'widht' \(declared: width, height"):
         load_launch(typo)
+
+
+def test_an_include_in_namespaces_makes_one_copy_per_name(tmp_path):
+    write(tmp_path, "one.yaml", """\
+        args: {gain: 1.0}
+        nodes:
+          - name: sink
+            module: ctroad.nodes.demo_sink
+            params: {out: "/tmp/$(ns).txt"}
+            remap: {/demo/relayed: /demo/raw}
+        """)
+    write(tmp_path, "top.yaml", """\
+        args: {who: "a0 a1"}
+        include:
+          - {file: one.yaml, ns: $(arg who), args: {gain: 2.0}}
+          - {file: one.yaml, ns: [solo]}
+          - {file: one.yaml}
+        """)
+    spec = load_launch(tmp_path / "top.yaml")
+    assert [(n.name, n.namespace, n.params["out"]) for n in spec.nodes] == [
+        ("a0/sink", "a0", "/tmp/a0.txt"), ("a1/sink", "a1", "/tmp/a1.txt"), ("solo/sink", "solo", "/tmp/solo.txt"),
+        ("sink", "", "/tmp/.txt")]
+    assert load_launch(tmp_path / "top.yaml", {"who": "b"}).nodes[0].name == "b/sink"
+    # nested: the namespaces join
+    write(tmp_path, "outer.yaml", "include:\n  - {file: top.yaml, ns: world}\n")
+    assert load_launch(tmp_path / "outer.yaml").nodes[0].namespace == "world/a0"
+    for ns, expected in (('"a b a"', "named twice"), ('"a-b"', "names of letters"), ('""', "one or more names")):
+        write(tmp_path, "bad.yaml", f"include:\n  - {{file: one.yaml, ns: {ns}}}\n")
+        with pytest.raises(LaunchError, match=rf"bad\.yaml:2:\d+: include\[0\]\.ns: .*{expected}"):
+            load_launch(tmp_path / "bad.yaml")
+
+
+def test_a_namespaced_node_uses_its_topics_under_its_namespace_and_shared_ones_as_they_are():
+    from ctroad.messages.avatar import AVATAR_STATE, AVATAR_TRACKS
+    from ctroad.messages.demo import DEMO_DATA, DEMO_RELAYED
+    from ctroad.messages.runtime import CLOCK, LOG
+    from ctroad.messages.topics import TopicError, lookup
+    from ctroad.nodes.demo_relay import DemoRelay
+    from ctroad.runtime.testing import NodeHarness
+
+    h = NodeHarness(DemoRelay, "a0/relay", namespace="a0", remap={"/demo/relayed": "/demo/other"})
+    node = h.node
+    assert node.namespace == "a0"
+    assert node.wire_name(DEMO_DATA) == "/a0/demo/data" and h.subscribes("/a0/demo/data")
+    assert node.wire_name(DEMO_RELAYED) == "/a0/demo/other"     # remapped, then namespaced
+    assert [node.wire_name(t) for t in (CLOCK, LOG, AVATAR_TRACKS)] == ["/rt/clock", "/rt/log", "/avatars/track"]
+    # tools find a namespaced name's type (the recorder, `ctroad topic echo`)
+    assert lookup("/a0/avatar/state") is AVATAR_STATE and lookup("/x/y/avatar/state") is AVATAR_STATE
+    with pytest.raises(TopicError):
+        lookup("/a0/rt/clock")     # graph-wide topics are never namespaced

@@ -1,0 +1,28 @@
+# Every avatar of a scene with several, each its own pipeline: scene.yaml once per avatar,
+# in namespace /<avatar> (its topics /<avatar>/cmd, /<avatar>/plan/..., its nodes
+# <avatar>/playback, ...). Each playback publishes the key frames its avatar has committed
+# on /avatars/track (graph-wide) and plans around the others'; with clock:=lockstep the
+# graph commits exactly what `ctroad run SCENE` commits. One recorder logs every avatar's
+# topics into <out>/run.mcap; each avatar's summary, video and contact sheet go into
+# <out>/<avatar>, the world's summary (every avatar passed? how close did they come?) into
+# <out>/summary.json (default out: runs/<timestamp>).
+#   ctroad launch launch/avatars.yaml [scene:=scenes/avatars_crossing.yaml] [avatars:="a0 a1"]
+#       [clock:=lockstep] [queue_size:=5] [video:=false] [out:=DIR]
+# Every argument of scene.yaml works here too, for every avatar.
+args:
+  scene: {default: scenes/avatars_corridor.yaml, doc: "a scene with avatars"}
+  avatars: {default: "a0 a1", doc: "the scene's avatars, by name: one pipeline each, in namespace /<name>"}
+  out: ""
+  record: {default: true, doc: "write every avatar's messages into <out>/run.mcap"}
+include:
+  - file: scene.yaml
+    ns: $(arg avatars)
+    args: {scene: $(arg scene), avatars: $(arg avatars), out: $(arg out), record: false}
+    forward: true
+nodes:
+  - name: recorder
+    if: $(arg record)
+    module: ctroad.nodes.recorder
+    respawn: {delay_s: 0.2, max: 3}
+    # /render/frame (each avatar's live JPEGs) is left out in every namespace, as scene.yaml does.
+    params: {out_dir: $(arg out), folder: launch, file_name: run.mcap, exclude: [/rt/clock_ack, /render/frame]}
