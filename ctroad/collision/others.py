@@ -28,13 +28,13 @@ from functools import cached_property
 
 import coal
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Shape, Skeleton
 from ctroad.avatar.walk_cycle import leg_angles, leg_segments
 from ctroad.collision.geometry import shape_geometry, transform
 from ctroad.datafile import DataFileError
+from ctroad.motion.rotations import rotation_matrices, rotation_vectors
 from ctroad.scene.model import Obstacle
 
 #: Samples of a track between two of its key frames.
@@ -118,31 +118,6 @@ def track_key(tracks, pad: float = PAD_M) -> bytes:
     return b"".join(t.key for t in tracks) + (np.float64(pad).tobytes() if tracks else b"")
 
 
-def _log(r: np.ndarray) -> np.ndarray:
-    """Rotation matrices (m, 3, 3) -> rotation vectors (m, 3) (axis * angle)."""
-    cos = np.clip((np.trace(r, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    w = np.stack([r[:, 2, 1] - r[:, 1, 2], r[:, 0, 2] - r[:, 2, 0], r[:, 1, 0] - r[:, 0, 1]], axis=1)
-    small = angle < 1e-9
-    scale = np.where(small, 0.5, angle / (2.0 * np.sin(np.where(small, 1.0, angle))))
-    out = w * scale[:, None]
-    half = angle > math.pi - 1e-3      # about a half turn: not between two samples of a walk
-    if half.any():
-        out[half] = Rotation.from_matrix(r[half]).as_rotvec()
-    return out
-
-
-def _exp(v: np.ndarray) -> np.ndarray:
-    """Rotation vectors (m, 3) -> rotation matrices (m, 3, 3) (Rodrigues)."""
-    angle = np.linalg.norm(v, axis=1)
-    unit = v / np.where(angle < 1e-12, 1.0, angle)[:, None]
-    x, y, z = unit[:, 0], unit[:, 1], unit[:, 2]
-    zero = np.zeros_like(x)
-    k = np.stack([np.stack([zero, -z, y], 1), np.stack([z, zero, -x], 1), np.stack([-y, x, zero], 1)], 1)
-    s, c = np.sin(angle)[:, None, None], (1.0 - np.cos(angle))[:, None, None]
-    return np.eye(3) + s * k + c * (k @ k)
-
-
 class PartsMotion:
     """The poses (P, k, 4, 4) of P rigid bodies at the same increasing times (k,): the
     body parts of one avatar's track. Rotation is interpolated along the shortest arc,
@@ -174,7 +149,7 @@ class PartsMotion:
             n, k = r.shape[:2]
             if k > 1:
                 rel = (np.swapaxes(r[:, :-1], 2, 3) @ r[:, 1:]).reshape(-1, 3, 3)
-                self._steps_ = _log(rel).reshape(n, k - 1, 3)
+                self._steps_ = rotation_vectors(rel).reshape(n, k - 1, 3)
             else:
                 self._steps_ = np.zeros((n, 0, 3))
             self._turns = np.linalg.norm(self._steps_, axis=2)
@@ -199,7 +174,7 @@ class PartsMotion:
         else:
             a, b = self.poses[:, k], self.poses[:, k + 1]
             out = np.broadcast_to(np.eye(4), a.shape).copy()
-            out[:, :3, :3] = a[:, :3, :3] @ _exp(s * self._steps[:, k])
+            out[:, :3, :3] = a[:, :3, :3] @ rotation_matrices(s * self._steps[:, k])
             out[:, :3, 3] = (1 - s) * a[:, :3, 3] + s * b[:, :3, 3]
         self._last_pose = (t, out)
         return out

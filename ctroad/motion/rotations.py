@@ -1,4 +1,5 @@
-"""Rotation matrices, vectorised over frames: what importing captured motion needs.
+"""Rotation matrices, vectorised over frames: what importing captured motion needs, and
+what sweeping another avatar's body parts between samples does (the log and exp maps).
 
 Every function takes stacks — ``(n, 4)`` quaternions, ``(n, 3, 3)`` matrices — so a
 clip of thousands of frames is converted in a few numpy calls.
@@ -47,6 +48,17 @@ def rotation_vectors(r: np.ndarray) -> np.ndarray:
         axis = b[:, j] / np.sqrt(max(b[j, j], 1e-12))
         out[i] = axis / np.linalg.norm(axis) * angle[i]
     return out
+
+
+def rotation_matrices(v: np.ndarray) -> np.ndarray:
+    """(n, 3) axis * angle -> (n, 3, 3) rotations (the exp map, Rodrigues)."""
+    angle = np.linalg.norm(v, axis=1)
+    unit = v / np.where(angle < 1e-12, 1.0, angle)[:, None]
+    x, y, z = unit[:, 0], unit[:, 1], unit[:, 2]
+    zero = np.zeros_like(x)
+    k = np.stack([np.stack([zero, -z, y], 1), np.stack([z, zero, -x], 1), np.stack([-y, x, zero], 1)], 1)
+    s, c = np.sin(angle)[:, None, None], (1.0 - np.cos(angle))[:, None, None]
+    return np.eye(3) + s * k + c * (k @ k)
 
 
 def rotation_angles(r: np.ndarray) -> np.ndarray:

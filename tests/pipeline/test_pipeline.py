@@ -31,22 +31,23 @@ def test_lockstep_launch_commits_exactly_what_ctroad_run_commits(tmp_path_factor
 
 def test_wall_clock_pass_with_nothing_shown_in_collision_and_a_video(launch, tmp_path):
     out = tmp_path / "run"
-    lg = launch("scene_a.yaml", "width:=320", "height:=240", f"out:={out}")
+    # Small pictures: software rendering takes most of this test's time after the run.
+    lg = launch("scene_a.yaml", "width:=192", "height:=144", f"out:={out}")
     assert lg.wait(300) == 0, lg.output()
     s = summary(out)
     assert s["passed"] and s["collisions_shown"] == 0 and s["clock"] == "wall"
     assert "real_time" in s and s["plan_call_ms_p99"] > 0
     frames = np.stack(list(iio.imiter(out / "video.mp4")))
-    assert frames.shape[1:] == (240, 320, 3)
+    assert frames.shape[1:] == (144, 192, 3)
     assert abs(len(frames) - s["sim_time_s"] * 30) <= 3  # a steady 30 fps of the run's time
     first, last = frames[0].astype(int), frames[-1].astype(int)
     assert np.abs(first - last).mean() > 5  # the picture changes over the run
     # the avatar stands in the middle of a chase-camera frame: the centre differs
     # from the sky-and-floor colours around it
-    centre = frames[len(frames) // 2, 80:200, 140:180].astype(int)
-    border = frames[len(frames) // 2, 80:200, :30].astype(int)
+    centre = frames[len(frames) // 2, 48:120, 84:108].astype(int)
+    border = frames[len(frames) // 2, 48:120, :18].astype(int)
     assert np.abs(centre.mean(axis=(0, 1)) - border.mean(axis=(0, 1))).max() > 10
-    assert (out / "contact_sheet.png").stat().st_size > 10_000
+    assert (out / "contact_sheet.png").stat().st_size > 5_000
 
 
 def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_0(launch, tmp_path):
