@@ -24,6 +24,9 @@ def register(subparsers) -> None:
     p.add_argument("--height", type=int, default=480)
     p.add_argument("--fps", type=float, default=30.0, help="video frames per second of the run's time")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--avatar", default="", metavar="NAME",
+                   help="a log of several avatars (launch/avatars.yaml): the one whose chase camera to render "
+                        "(the others are drawn where they were)")
     p.set_defaults(func=render_handler)
 
 
@@ -37,12 +40,19 @@ def render_handler(args: argparse.Namespace) -> int:
     if args.width <= 0 or args.height <= 0 or args.fps <= 0:
         raise CtroadError("--width, --height and --fps must be positive")
     src = Path(args.file)
-    info = scene_info(src)
-    frames = shown_frames(src)
+    info = scene_info(src, args.avatar)
+    frames = shown_frames(src, args.avatar)
     if not frames:
-        raise CtroadError(f"{src}: no /avatar/state messages to render")
+        raise CtroadError(f"{src}: no {'/' + args.avatar if args.avatar else ''}/avatar/state messages to render")
     with tempfile.TemporaryDirectory(prefix="ctroad-render-") as tmp:
         scene = load_scene(scene_file(info, tmp))
+    others = {}
+    if scene.avatars:    # the others, where their own /avatar/state showed them
+        if args.avatar not in scene.avatar_names:
+            raise CtroadError(f"{src}: scene {scene.name!r} has the avatars {', '.join(scene.avatar_names)}: "
+                              f"pick one with --avatar NAME")
+        others = {n: shown_frames(src, n) for n in scene.avatar_names if n != args.avatar}
+        scene = scene.for_avatar(args.avatar)
     out = Path(args.out) if args.out else src.parent / f"{src.stem}_render"
     out.mkdir(parents=True, exist_ok=True)
     # Imported late: it loads the GL stack, which `ctroad --help` must not pay for.
@@ -52,7 +62,7 @@ def render_handler(args: argparse.Namespace) -> int:
     print(f"rendering {len(frames)} states ({span_s:.2f} s of scene {info.name}) at {args.width}x{args.height}, "
           f"{args.fps:g} fps", file=sys.stderr)
     result = render_run(frames, scene, out, fps=args.fps, width=args.width, height=args.height,
-                        progress=not args.quiet)
+                        progress=not args.quiet, others=others)
     print(f"video:         {result.video} ({result.video_frames} frames, {result.video_frames / args.fps:.2f} s)")
     print(f"contact sheet: {result.contact_sheet}")
     print(f"drawn:         {result.rendered_frames} frames, {result.render_ms_median:.1f} ms median "

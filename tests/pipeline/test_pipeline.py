@@ -12,7 +12,7 @@ import imageio.v3 as iio
 import numpy as np
 
 from ctroad.sim.runner import run_avatars, run_pass_test
-from runtime.support import cmdline, pid_alive, recorded_scene_c, wait_until
+from runtime.support import cmdline, ctroad, pid_alive, recorded_scene_c, wait_until
 
 
 def summary(folder):
@@ -200,3 +200,10 @@ def test_a_pipeline_per_avatar_commits_what_ctroad_run_commits_and_one_log_holds
         # each avatar's requests carried the other's committed key frames to its planners
         heard = {t.name for _, _, m in bag.decoded(["/a0/plan/request"]) for t in m.others}
         assert heard == {"a1"}
+    # yesterday's run again: one avatar's chase camera, the other drawn where it was
+    p = ctroad("render", str(out / "run.mcap"), "--width", "64", "--height", "48", "-q", timeout=120)
+    assert p.returncode == 2 and "holds the avatars a0, a1 (pick one: --avatar NAME)" in p.stderr
+    p = ctroad("render", str(out / "run.mcap"), "--avatar", "a1", "--width", "64", "--height", "48", "-q",
+               "--out", str(tmp_path / "a1"), timeout=120)
+    assert p.returncode == 0, p.stderr
+    assert len(list(iio.imiter(tmp_path / "a1" / "video.mp4"))) > 30
