@@ -256,7 +256,10 @@ class PlaybackNode(Node):
     def step(self) -> None:
         now_abs = self.clock.now_ns()
         if self.t0 is None:
-            self.t0 = now_abs
+            # Several avatars on a wall clock: time counts from the graph's start, the same
+            # instant for every playback, so the tracks they send share one time axis.
+            shared = self.exchange is not None and self.clock.mode != "lockstep" and self.graph_started_ns
+            self.t0 = min(self.graph_started_ns, now_abs) if shared else now_abs
         if self.done and (self.exchange is None or not self.keeper or self.world_written):
             return
         self.now = now = now_abs - self.t0

@@ -109,6 +109,9 @@ class Node:
         self._values: dict[str, Any] = {}
         self._seq = SeqTracker()
         self._started = False
+        #: When the launcher started the graph (wall clock ns, its Start message): one
+        #: instant every node of the graph shares. None outside a launcher.
+        self.graph_started_ns: int | None = None
         self._setup_done = False
         self._stopping = False
         self.stop_reason = ""
@@ -268,6 +271,8 @@ class Node:
 
     def _on_start_msg(self, msg: Start) -> None:
         if self.config.wait_for_start:
+            if self.graph_started_ns is None:
+                self.graph_started_ns = msg.stamp_ns
             self._begin()
 
     def _on_tick(self, tick: ClockTick) -> None:

@@ -222,3 +222,31 @@ def test_a_launch_that_leaves_an_avatar_out_or_names_one_not_in_the_scene_starts
         NodeHarness(GlobalPlannerNode, params={"scene": str(CORRIDOR), "avatar": "b7"})
     with pytest.raises(LaunchError, match=r"has 2 avatars \(a0, a1\): launch/avatars.yaml runs a pipeline for each"):
         load_launch(launch / "scene.yaml", {"scene": str(CORRIDOR)})
+
+
+def test_the_exchange_hands_a_frame_the_tracks_after_the_frame_before_and_finished_avatars_standing():
+    from ctroad.session.avatars import BEFORE_FIRST, TrackExchange
+
+    def track(name, t, x):
+        return Track(name, np.array([t, t + 0.5]), np.array([[x, 0.0], [x + 0.5, 0.0]]), np.array([0.0, 0.5]))
+
+    ex = TrackExchange("a0", ["a0", "a1", "a2"], exact=True)
+    assert ex.others == ("a1", "a2") and ex.for_frame(BEFORE_FIRST) is None
+    assert not ex.add(track("zz", 0.0, 0.0), BEFORE_FIRST, False)        # not of this world
+    ex.add(track("a1", 0.0, 1.0), BEFORE_FIRST, False)
+    assert ex.for_frame(BEFORE_FIRST) is None                             # a2's is still missing
+    ex.add(track("a2", 0.0, 2.0), BEFORE_FIRST, False)
+    assert [t.q[0, 0] for t in ex.for_frame(BEFORE_FIRST)] == [1.0, 2.0]
+    ex.add(track("a1", 0.0, 1.1), 0, False)
+    ex.add(track("a1", 0.033, 1.2), 33, False)                           # one frame ahead: kept for later
+    assert ex.for_frame(0) is None
+    ex.add(track("a2", 0.0, 2.1), 0, True)                               # a2 finished at frame 0
+    assert [t.q[0, 0] for t in ex.for_frame(0)] == [1.1, 2.1]
+    later = ex.for_frame(33)
+    assert later[0].q[0, 0] == 1.2 and len(later[1].times_s) == 1 and later[1].q[0, 0] == 2.1   # standing
+    assert ex.standing.keys() == {"a2"} and not ex.all_standing and ex.last_after_ns == 0
+    wall = TrackExchange("a0", ["a0", "a1"], exact=False)
+    assert wall.for_frame(BEFORE_FIRST) == ()                             # nothing heard: nobody to avoid
+    wall.add(track("a1", 0.0, 1.0), 5, False)
+    wall.add(track("a1", 0.0, 1.5), 40, False)
+    assert wall.for_frame(1000)[0].q[0, 0] == 1.5                        # the latest, whatever frame
