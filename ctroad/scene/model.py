@@ -1,7 +1,8 @@
 """Scene files: load, validate, and the geometry the rest of ctroad needs.
 
-A scene file (YAML) lists obstacles (box, cylinder, or a mesh file trimesh can
-load), the avatar's start pose, the finish line (a distance along the start
+A scene file (YAML) lists obstacles (box, cylinder, a mesh file trimesh can load, or
+a level: a glTF / OBJ / PLY scene file whose every mesh node becomes an obstacle, with
+its transform), the avatar's start pose, the finish line (a distance along the start
 heading) and the time limit. Instead of a finish distance a scene may give a
 ``route``: waypoints the walk goes through in order, its corners rounded by
 ``turn_radius_m``; it finishes across the last leg at the last point. Every bad
@@ -20,7 +21,7 @@ from ctroad.datafile import DataFileError, Document
 from ctroad.scene.motion import MODES, Motion
 from ctroad.scene.route import Route, RouteError
 
-OBSTACLE_TYPES = ("box", "cylinder", "mesh")
+OBSTACLE_TYPES = ("box", "cylinder", "mesh", "level")
 SCENE_NAMES = ("A", "B", "C", "D")
 
 #: Default radius of a route's rounded corners (m).
@@ -192,11 +193,11 @@ def load_scene(name_or_path: str | Path) -> Scene:
     obstacles = []
     names = set()
     for i, _ in enumerate(doc.sequence(("obstacles",))):
-        ob = _load_obstacle(doc, ("obstacles", i))
-        if ob.name in names:
-            raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
-        names.add(ob.name)
-        obstacles.append(ob)
+        for ob in _load_obstacles(doc, ("obstacles", i)):
+            if ob.name in names:
+                raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
+            names.add(ob.name)
+            obstacles.append(ob)
     if "avatars" in doc.data:
         for key in ("start", "finish_distance", "route"):
             if key in doc.data:
@@ -297,6 +298,7 @@ _FIELDS = {
     "box": (["size"], ["size"]),
     "cylinder": (["radius", "height"], ["radius", "height"]),
     "mesh": (["file", "scale"], ["file"]),
+    "level": (["file", "scale"], ["file"]),
 }
 
 
@@ -308,6 +310,58 @@ def _typed(doc: Document, p: tuple, what: str, types: tuple[str, ...]) -> tuple[
     if "type" not in raw:
         raise doc.error(p, f"missing required field 'type' ({', '.join(types)})")
     return raw, doc.string(p + ("type",), types)
+
+
+def _load_obstacles(doc: Document, p: tuple) -> list[Obstacle]:
+    """The obstacles one entry gives: itself, or a level's meshes."""
+    raw, kind = _typed(doc, p, "an obstacle", OBSTACLE_TYPES)
+    return _load_level(doc, p, raw) if kind == "level" else [_load_obstacle(doc, p)]
+
+
+def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
+    """A level file's mesh nodes, each an obstacle named ``<name>/<node>``: its
+    triangles in a frame that is the node's world transform (rigid part; the node's
+    scale stays in the vertices), placed by the entry's ``center`` (default the
+    origin) and ``rotation_deg``, the whole scaled by ``scale``. Axes as glTF's: y up."""
+    doc.mapping(p, ["name", "type", "file", "scale", "center", "rotation_deg"], required=["name", "file"])
+    name = doc.string(p + ("name",))
+    file = doc.string(p + ("file",))
+    path = (doc.file.parent / file) if not Path(file).is_absolute() else Path(file)
+    scale = doc.number(p + ("scale",), positive=True) if "scale" in raw else 1.0
+    place = np.eye(4)
+    if "center" in raw:
+        place[:3, 3] = doc.vector(p + ("center",), 3)
+    if "rotation_deg" in raw:
+        place[:3, :3] = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
+    try:
+        import trimesh
+
+        level = trimesh.load(path, force="scene")
+    except Exception as exc:  # trimesh raises many kinds; all mean the same to a user
+        raise doc.error(p + ("file",), f"expected a level file trimesh can load (glTF, OBJ, PLY...), "
+                                       f"got {file!r} ({exc})") from None
+    out = []
+    for node in level.graph.nodes_geometry:
+        transform, geometry = level.graph[node]
+        mesh = level.geometry[geometry]
+        if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+            continue                                      # points, lines: nothing to collide with
+        m = np.asarray(transform, float)
+        linear, shift = m[:3, :3] * scale, m[:3, 3] * scale
+        u, _, vt = np.linalg.svd(linear)
+        rot = u @ vt
+        if np.linalg.det(rot) < 0:                        # a mirrored node: keep a proper rotation
+            u[:, -1] *= -1
+            rot = u @ vt
+        pose = np.eye(4)
+        pose[:3, :3], pose[:3, 3] = rot, shift
+        pose = place @ pose
+        local = np.asarray(mesh.vertices, float) @ (rot.T @ linear).T   # the node's scale, in its frame
+        out.append(Obstacle(f"{name}/{node}", "mesh", pose, vertices=local,
+                            faces=np.asarray(mesh.faces, np.int64)))
+    if not out:
+        raise doc.error(p + ("file",), f"expected a level with triangle meshes, {file!r} has none")
+    return out
 
 
 def _load_obstacle(doc: Document, p: tuple) -> Obstacle:

@@ -1,6 +1,8 @@
 """Scene files: the bundled A-D, the canned swing colliding in each, and clear errors."""
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -95,3 +97,48 @@ def test_mesh_obstacle_from_a_file_is_collision_checked(tmp_path, skeleton):
     assert any(c.other == "ball" for c in checker.contacts(q))
     q[skeleton.dof_index["x"]] = -1.0
     assert not checker.contacts(q)
+
+
+LEVEL_ROOM = resolve_scene("A").parent / "level_room.yaml"
+
+
+def test_a_level_file_gives_one_obstacle_per_mesh_node_placed_by_its_transform():
+    scene = load_scene(LEVEL_ROOM)
+    by_name = {o.name: o for o in scene.obstacles}
+    assert set(by_name) == {f"room/{n}" for n in ("wall_left", "wall_right", "table", "shelf", "chair", "lamp")}
+    assert all(o.kind == "mesh" for o in scene.obstacles)
+    # the lamp's node scales a unit cylinder: the scale is in its vertices, its pose is rigid
+    lamp = by_name["room/lamp"]
+    assert np.allclose(np.ptp(lamp.vertices, axis=0), [0.24, 0.24, 0.35], atol=1e-6)
+    assert np.allclose(lamp.pose[:3, :3] @ lamp.pose[:3, :3].T, np.eye(3))
+    lo, hi = lamp.aabb()
+    assert np.allclose([lo[1], hi[1]], [1.25 - 0.175, 1.25 + 0.175], atol=1e-6)   # hanging, axis up
+    chair = by_name["room/chair"]           # turned 30 degrees about the vertical
+    assert np.degrees(np.arctan2(chair.pose[0, 2], chair.pose[0, 0])) == pytest.approx(30.0)
+    assert chair.contains(np.array([[0.62, 0.45, 5.2]])).all()
+    assert not chair.contains(np.array([[0.62 + 0.3, 0.45, 5.2]])).any()          # past its corner
+
+
+def test_the_level_is_walked_with_the_arms_kept_clear_and_drawn(tmp_path):
+    rec = run_pass_test(LEVEL_ROOM, 5, 0, keep_frames=True)
+    s = rec.summary
+    assert s["passed"] and s["collisions_shown"] == 0, s
+    from ctroad.render.scene_view import Renderer
+
+    scene = load_scene(LEVEL_ROOM)
+    empty = dataclasses.replace(scene, obstacles=())
+    frame = rec.frames[60]
+    with Renderer(scene, width=96, height=72) as with_level, Renderer(empty, width=96, height=72) as bare:
+        assert np.abs(with_level.render(frame).astype(int) - bare.render(frame).astype(int)).mean() > 5
+
+
+def test_a_level_without_triangles_or_that_does_not_load_names_the_file(tmp_path):
+    trimesh.PointCloud(np.random.default_rng(0).random((20, 3))).export(tmp_path / "points.ply")
+    (tmp_path / "broken.glb").write_bytes(b"glTF not really")
+    for file, message in (("points.ply", "expected a level with triangle meshes, 'points.ply' has none"),
+                          ("broken.glb", "expected a level file trimesh can load"),
+                          ("missing.glb", "expected a level file trimesh can load")):
+        data = _scene(obstacles=[{"name": "room", "type": "level", "file": file}])
+        with pytest.raises(DataFileError, match=message) as err:
+            load_scene(write_yaml(tmp_path, "scene.yaml", data))
+        assert "scene.yaml" in str(err.value) and "obstacles[0].file" in str(err.value)
