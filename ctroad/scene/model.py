@@ -2,7 +2,8 @@
 
 A scene file (YAML) lists obstacles (box, cylinder, a mesh file trimesh can load, or
 a level: a glTF / OBJ / PLY scene file whose every mesh node becomes an obstacle, with
-its transform), the avatar's start pose, the finish line (a distance along the start
+its transform, or a VRML97 / X3D file whose boxes and cylinders do,
+:mod:`ctroad.scene.vrml`), the avatar's start pose, the finish line (a distance along the start
 heading) and the time limit. Instead of a finish distance a scene may give a
 ``route``: waypoints the walk goes through in order, its corners rounded by
 ``turn_radius_m``; it finishes across the last leg at the last point. Every bad
@@ -333,6 +334,8 @@ def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
         place[:3, 3] = doc.vector(p + ("center",), 3)
     if "rotation_deg" in raw:
         place[:3, :3] = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
+    if path.suffix.lower() in (".wrl", ".vrml", ".x3d"):
+        return _vrml_level(name, path, place, scale)
     try:
         import trimesh
 
@@ -361,6 +364,23 @@ def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
                             faces=np.asarray(mesh.faces, np.int64)))
     if not out:
         raise doc.error(p + ("file",), f"expected a level with triangle meshes, {file!r} has none")
+    return out
+
+
+def _vrml_level(name: str, path: Path, place: np.ndarray, scale: float) -> list[Obstacle]:
+    """A VRML97 / X3D level's boxes and cylinders as box and cylinder obstacles."""
+    from ctroad.scene.vrml import load_vrml
+
+    out = []
+    for solid in load_vrml(path):
+        pose = solid.pose.copy()
+        pose[:3, 3] *= scale
+        pose = place @ pose
+        if solid.kind == "box":
+            out.append(Obstacle(f"{name}/{solid.name}", "box", pose, size=solid.size * scale))
+        else:
+            out.append(Obstacle(f"{name}/{solid.name}", "cylinder", pose, radius=solid.radius * scale,
+                                height=solid.height * scale))
     return out
 
 

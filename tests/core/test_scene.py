@@ -142,3 +142,55 @@ def test_a_level_without_triangles_or_that_does_not_load_names_the_file(tmp_path
         with pytest.raises(DataFileError, match=message) as err:
             load_scene(write_yaml(tmp_path, "scene.yaml", data))
         assert "scene.yaml" in str(err.value) and "obstacles[0].file" in str(err.value)
+
+
+def _same_obstacles(a, b) -> bool:
+    return len(a) == len(b) and all(
+        o.kind == p.kind and np.array_equal(o.pose, p.pose) and o.radius == p.radius and o.height == p.height
+        and (o.size is None) == (p.size is None) and (o.size is None or np.array_equal(o.size, p.size))
+        for o, p in zip(a, b))
+
+
+def test_scenes_a_to_d_in_vrml_and_x3d_give_the_yaml_scenes_obstacles_and_the_same_run():
+    vrml = resolve_scene("A").parent / "vrml"
+    for x in "abcd":
+        ours, theirs = load_scene(x.upper()), load_scene(vrml / f"scene_{x}.yaml")
+        assert _same_obstacles(ours.obstacles, theirs.obstacles), x    # bit for bit, poses and sizes
+        assert [o.name for o in theirs.obstacles] == [f"{x}/{o.name}" for o in ours.obstacles]   # the DEFs
+    # D: six turned boxes, written in X3D
+    assert run_pass_test(vrml / "scene_d.yaml", 5, 0).summary["keyframes_sha256"] == \
+        run_pass_test("D", 5, 0).summary["keyframes_sha256"]
+
+
+def test_vrml_transforms_compose_and_what_is_outside_the_subset_is_named(tmp_path):
+    (tmp_path / "nested.wrl").write_text("""#VRML V2.0 utf8
+Transform { translation 1 0 0 rotation 0 1 0 1.5707963267948966 scale 2 2 2
+  children [ DEF post Transform { translation 0 0.5 1 scale 1 2 1
+    children Shape { geometry Cylinder { radius 0.1 height 0.5 } } } ] }
+""")
+    data = _scene(obstacles=[{"name": "lvl", "type": "level", "file": "nested.wrl"}])
+    (post,) = load_scene(write_yaml(tmp_path, "scene.yaml", data)).obstacles
+    assert post.name == "lvl/post" and post.kind == "cylinder"
+    # x = (1, 0, 0) + R_y(90) * 2 * (0, 0.5, 1): the post stands 2 m along +x, 1 m up
+    assert np.allclose(post.pose[:3, 3], [3.0, 1.0, 0.0])
+    assert post.radius == pytest.approx(0.2) and post.height == pytest.approx(2.0)
+    assert np.allclose(post.pose[:3, 2], [0, 1, 0])        # upright, whatever the turn
+    for text, message in (
+        ("Transform { children [ Shape { geometry Box { size 1 1 1 } } ] }", "starting with '#VRML V2.0 utf8'"),
+        ("#VRML V2.0 utf8\nDEF a Shape { geometry Box { size 1 1 1 } }\nUSE a\n", r"bad\.wrl:3: USE is not supported"),
+        ("#VRML V2.0 utf8\nTransform { scale 1 2 1 children [ Transform { rotation 1 0 0 0.5\n"
+         " children [ Shape { geometry Box { } } ] } ] }", r"bad\.wrl:2: Transform.rotation: .*shears"),
+        ("#VRML V2.0 utf8\nTransform { scale 2 1 1 children [ Shape { geometry Cylinder { } } ] }",
+         r"bad\.wrl:2: Cylinder: expected the same scale across its axis"),
+        ("#VRML V2.0 utf8\nShape { geometry Sphere { radius 1 } }", r"bad\.wrl:2: Shape.geometry: .*got Sphere"),
+        ("#VRML V2.0 utf8\nTransform { children [ Shape { geometry Box { size 1 1 1 } } ]\n",
+         r"bad\.wrl:\d+: unexpected end of file"),
+    ):
+        (tmp_path / "bad.wrl").write_text(text)
+        data = _scene(obstacles=[{"name": "lvl", "type": "level", "file": "bad.wrl"}])
+        with pytest.raises(DataFileError, match=message):
+            load_scene(write_yaml(tmp_path, "scene.yaml", data))
+    (tmp_path / "bad.x3d").write_text("<X3D><Scene><Transform><Shape><Box size='1 1'/></Shape></Transform>")
+    data = _scene(obstacles=[{"name": "lvl", "type": "level", "file": "bad.x3d"}])
+    with pytest.raises(DataFileError, match=r"bad\.x3d:1: not valid XML"):
+        load_scene(write_yaml(tmp_path, "scene.yaml", data))
