@@ -57,11 +57,13 @@ class RecordedRun:
     calls: list[GroupCall]                       # every group's calls, in recorded order
     answers: dict[str, dict[tuple[int, int], GroupPlan]]   # group -> (segment, attempt) -> recorded answer
     duplicates: int = 0                          # answers for a call already answered
+    avatar: str = ""                             # whose pipeline, in a log of several avatars
 
 
-def read_run(path: str | Path) -> RecordedRun:
-    """The planner inputs and answers of a recorded run. Raises BagError if the log
-    has no /scene (not a pipeline run)."""
+def read_run(path: str | Path, avatar: str = "") -> RecordedRun:
+    """The planner inputs and answers of a recorded run (`avatar`'s, in a log of
+    several: its namespace's topics and nodes). Raises BagError if the log has no
+    /scene (not a pipeline run; in a log of several, the error names the avatars)."""
     info: SceneInfo | None = None
     node_params: dict[str, dict] = {}
     calls: list[GroupCall] = []
@@ -77,17 +79,20 @@ def read_run(path: str | Path) -> RecordedRun:
             if call.group == "waist":
                 waist_calls[(call.segment, call.attempt)] = call
 
-    topics = [SCENE.name, PARAMS.name, PLAN_ROOT.name, *(GROUP_TOPICS[g].name for g in GROUPS)]
-    answer_topic = {GROUP_TOPICS[g].name: g for g in GROUPS}
+    ns = f"/{avatar}" if avatar else ""
+    scene_topic, root_topic = ns + SCENE.name, ns + PLAN_ROOT.name
+    answer_topic = {ns + GROUP_TOPICS[g].name: g for g in GROUPS}
+    topics = [scene_topic, PARAMS.name, root_topic, *answer_topic]
     with BagReader(path) as bag:
         for topic, _, msg in bag.decoded(topics):
-            if topic == SCENE.name:
+            if topic == scene_topic:
                 info = info or msg
             elif topic == PARAMS.name:
                 assert isinstance(msg, NodeParams)
-                if msg.params.get("group") in GROUPS and "planner" in msg.params:
+                mine = msg.node.startswith(f"{avatar}/") if avatar else "/" not in msg.node
+                if mine and msg.params.get("group") in GROUPS and "planner" in msg.params:
                     node_params[msg.params["group"]] = msg.params
-            elif topic == PLAN_ROOT.name:
+            elif topic == root_topic:
                 # replayed by the work budget alone: a recorded deadline is past
                 root = replace(root_from_message(msg), deadline_ns=0)
                 for g in GROUPS:
@@ -100,7 +105,7 @@ def read_run(path: str | Path) -> RecordedRun:
                     continue
                 answers[group][key] = msg
                 result = group_from_message(msg)
-                if topic == PLAN_WAIST.name:
+                if topic == ns + PLAN_WAIST.name:
                     if key in waist_calls:
                         retry.add_own(waist_calls[key], result)
                     for g in ("hl", "hr"):
@@ -109,8 +114,11 @@ def read_run(path: str | Path) -> RecordedRun:
                     again = retry.add_arm(msg.segment, group, msg.attempt, result)
                     made([again] if again is not None else [])
     if info is None:
-        raise BagError(f"{path}: no {SCENE.name} message (not a pipeline run, or recorded without it)")
-    return RecordedRun(Path(path), info, node_params, calls, answers, duplicates)
+        from ctroad.bag.runlog import scene_info
+
+        scene_info(path, avatar)     # raises, naming the avatars a log of several holds
+        raise BagError(f"{path}: no {scene_topic} message (not a pipeline run, or recorded without it)")
+    return RecordedRun(Path(path), info, node_params, calls, answers, duplicates, avatar)
 
 
 @dataclass
@@ -284,7 +292,8 @@ class _Progress:
         self.stream.flush()
 
 
-def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None = sys.stderr) -> RerunReport:
+def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None = sys.stderr,
+          avatar: str = "") -> RerunReport:
     """Re-run the recorded inputs of `path` through fresh planners (`planner`: a
     registry name; None: the one each group's node used) and compare their answers.
 
@@ -293,8 +302,8 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
     the waist's calls, the right arm's answers on scene C changed from segment 5 on),
     while each group alone reproduces its node's answers bit for bit.
     Raises BagError (not a pipeline run, a worker died) or the registry's errors
-    (unknown planner)."""
-    run = read_run(path)
+    (unknown planner). `avatar`: whose calls, in a log of several avatars."""
+    run = read_run(path, avatar)
     info = run.info
     recorded = {g: run.node_params.get(g, {}).get("planner", info.planner) for g in GROUPS}
     seeds = {g: int(run.node_params.get(g, {}).get("seed", info.seed)) for g in GROUPS}
@@ -302,7 +311,7 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
         registry.create(planner)   # an unknown name fails here, not in three workers
     t0 = time.perf_counter()
     workers = {g: subprocess.Popen([sys.executable, "-m", "ctroad.bag.rerun", str(path), g, planner or recorded[g],
-                                    str(seeds[g])], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                                    str(seeds[g]), avatar], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for g in GROUPS}
     per_call = {(c.group, c.segment, c.attempt): i for i, c in enumerate(run.calls)}
     bar = _Progress(len(run.calls), progress)
@@ -326,14 +335,14 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
                        seeds, outcomes, not_replayed, run.duplicates, time.perf_counter() - t0)
 
 
-def rerun_group(path: str | Path, group: str, planner: str, seed: int) -> list[Outcome]:
+def rerun_group(path: str | Path, group: str, planner: str, seed: int, avatar: str = "") -> list[Outcome]:
     """One group's calls through a fresh planner, in this process (a worker of `rerun`)."""
-    run = read_run(path)
+    run = read_run(path, avatar)
     info = run.info
     # The node's own overrides text when recorded; else playback's full parameter set.
     overrides = run.node_params[group].get("params", "") if group in run.node_params else info.params_json
     with tempfile.TemporaryDirectory(prefix="ctroad-rerun-") as tmp:
-        world = World.build(str(scene_file(info, tmp)), overrides)
+        world = World.build(str(scene_file(info, tmp)), overrides, avatar=avatar)
     core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed,
                         library=world.library)
     return [_replay(core, c, planner, run.answers[group].get((c.segment, c.attempt))) for c in run.calls
@@ -364,9 +373,9 @@ __all__ = ["RecordedRun", "Outcome", "RerunReport", "read_run", "compare", "reru
 
 
 def _worker_main(argv: list[str]) -> int:
-    """``python -m ctroad.bag.rerun FILE GROUP PLANNER SEED``: one group's outcomes as JSON."""
-    path, group, planner, seed = argv
-    json.dump([asdict(o) for o in rerun_group(path, group, planner, int(seed))], sys.stdout)
+    """``python -m ctroad.bag.rerun FILE GROUP PLANNER SEED [AVATAR]``: one group's outcomes as JSON."""
+    path, group, planner, seed, *avatar = argv
+    json.dump([asdict(o) for o in rerun_group(path, group, planner, int(seed), *avatar)], sys.stdout)
     return 0
 
 

@@ -80,6 +80,8 @@ def register(subparsers) -> None:
     xp.add_argument("--out", default=None, metavar="REPORT.md",
                     help="Markdown report (default: rerun_<planner>.md beside the file)")
     xp.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    xp.add_argument("--avatar", default="", metavar="NAME",
+                    help="a log of several avatars (launch/avatars.yaml): whose planners to re-run")
     xp.set_defaults(func=rerun_handler)
 
 
@@ -135,7 +137,7 @@ def rerun_handler(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ctroad.bag.rerun import rerun, write_report
-    rep = rerun(args.file, args.planner, None if args.quiet else sys.stderr)
+    rep = rerun(args.file, args.planner, None if args.quiet else sys.stderr, avatar=args.avatar)
     out = Path(args.out) if args.out else Path(args.file).parent / f"rerun_{rep.planner.replace(', ', '+')}.md"
     print(rep.format())
     print(f"report: {write_report(rep, out)}")

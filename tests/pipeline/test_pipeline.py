@@ -207,3 +207,7 @@ def test_a_pipeline_per_avatar_commits_what_ctroad_run_commits_and_one_log_holds
                "--out", str(tmp_path / "a1"), timeout=120)
     assert p.returncode == 0, p.stderr
     assert len(list(iio.imiter(tmp_path / "a1" / "video.mp4"))) > 30
+    # a1's planners fed what they heard (the other's tracks included) answer bit for bit again
+    p = ctroad("bag", "rerun", str(out / "run.mcap"), "--avatar", "a1", "-q", "--out", str(tmp_path / "r.md"),
+               timeout=120)
+    assert p.returncode == 0 and "every re-run answer is identical" in p.stdout, p.stdout + p.stderr
