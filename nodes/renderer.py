@@ -7,7 +7,9 @@ playback or planning, it only drops to the newest state. It runs under SCHED_IDL
 start late is skipped, not drawn in a burst. When the graph stops it
 writes ``video.mp4`` — a steady ``video_fps`` of the run's own time, rendered from
 the kept states, so a lagging live view never makes a jerky video — and
-``contact_sheet.png`` into the run's folder (from /scene), with a progress bar.
+``contact_sheet.png`` into the run's folder (from /scene), with a progress bar; the
+sheet shows the frames where the waist and arms moved furthest out of their natural
+motion (the run's goal functions, from /scene's parameters).
 
 Each live picture is also published, JPEG-encoded, on /render/frame (for the
 browser viewer); a slow subscriber drops pictures, it never slows the renderer.
@@ -171,9 +173,10 @@ class RendererNode(Node):
             stats["live_fps_achieved"] = self.live_drawn / span
         if self.write_video and self.frames:
             from ctroad.render.offline import render_run
+            from ctroad.session.session import departures
 
             result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
-                                height=self.height,
+                                height=self.height, sheet_scores=departures(self.frames, self.info.params_json or None),
                                 others={n: fs for n, fs in self.others.items() if n in self.other_names})
             stats.update(video_frames=result.video_frames, video_render_ms_median=result.render_ms_median)
             self.log(f"wrote {out / 'video.mp4'} and the contact sheet ({len(self.frames)} states)")

@@ -47,7 +47,7 @@ def main(args: argparse.Namespace) -> int:
                            keep_frames=bool(args.video))
     summary = record.summary
     if args.out:
-        write_outputs(args.out, record, args.scene, args.video)
+        write_outputs(args.out, record, args.scene, args.video, params)
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -74,12 +74,13 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
     if args.video:   # one video per avatar, its chase camera, the others drawn beside it
         from ctroad.render.offline import render_run
         from ctroad.scene.model import load_scene
+        from ctroad.session.session import departures
 
         base = load_scene(args.scene)
         for name, one in record.avatars.items():
             folder = Path(args.out) / name
             folder.mkdir(exist_ok=True)
-            render_run(one.frames, base.for_avatar(name), folder,
+            render_run(one.frames, base.for_avatar(name), folder, sheet_scores=departures(one.frames, params),
                        others={n: r.frames for n, r in record.avatars.items() if n != name})
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
@@ -92,7 +93,7 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
     return 0
 
 
-def write_outputs(out: str, record, scene: str, video: bool) -> None:
+def write_outputs(out: str, record, scene: str, video: bool, params=None) -> None:
     from pathlib import Path
 
     folder = Path(out)
@@ -102,4 +103,6 @@ def write_outputs(out: str, record, scene: str, video: bool) -> None:
         from ctroad.render.offline import render_run
         from ctroad.scene.model import load_scene
 
-        render_run(record.frames, load_scene(scene), folder)
+        from ctroad.session.session import departures
+
+        render_run(record.frames, load_scene(scene), folder, sheet_scores=departures(record.frames, params))

@@ -76,18 +76,46 @@ def video_ticks(frames: Sequence[ShownFrame], fps: float) -> np.ndarray:
     return np.searchsorted(times, ticks, side="right") - 1
 
 
+def sheet_ticks(count: int, frames: int, scores: np.ndarray | None = None) -> set[int]:
+    """Which of `frames` video ticks the contact sheet shows (`count` of them): spread
+    evenly over the run; or, with each tick's score (how far the limbs are from their
+    natural motion, rad), the first and the last tick and between them the ticks where
+    the score peaks, no two closer than a (2 `count`)-th of the run (so one obstacle's
+    dodge is shown once), topped up evenly where nothing moved out of the way."""
+    count = min(count, frames)
+    even = set(np.unique(np.round(np.linspace(0, frames - 1, count)).astype(int)).tolist())
+    if scores is None or count < 3:
+        return even
+    gap = max(1, frames // (2 * count))
+    chosen = {0, frames - 1}
+    for k in np.argsort(-np.asarray(scores, float), kind="stable"):
+        if len(chosen) >= count or scores[k] <= 1e-3:
+            break
+        if all(abs(int(k) - c) >= gap for c in chosen):
+            chosen.add(int(k))
+    for k in sorted(even, key=lambda e: -min(abs(e - c) for c in chosen)):   # the emptiest stretches first
+        if len(chosen) >= count:
+            break
+        chosen.add(k)
+    return chosen
+
+
 def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, fps: float = 30, width: int = 640,
                height: int = 480, progress: bool = True, *, sheet_frames: int = 8, sheet_columns: int = 4,
-               others: Mapping[str, Sequence[ShownFrame]] | None = None, **renderer_options) -> RenderResult:
+               others: Mapping[str, Sequence[ShownFrame]] | None = None, sheet_scores: Sequence[float] | None = None,
+               **renderer_options) -> RenderResult:
     """Write ``out_dir/video.mp4`` and ``out_dir/contact_sheet.png`` for a run's frames.
 
     `others`: the frames of other avatars in the same world (a scene with several), by
     name: each is drawn at every video tick as its latest frame then showed it.
 
     `renderer_options` go to :class:`Renderer` (msaa, shadows, overlay, skeleton...).
-    The contact sheet holds `sheet_frames` video ticks evenly spread over the run,
-    taken from the video pass (the same pictures, no second render). Both files appear
-    only complete (see :mod:`ctroad.render.video`).
+    The contact sheet holds `sheet_frames` video ticks, taken from the video pass (the
+    same pictures, no second render): evenly spread over the run, or, given each
+    frame's `sheet_scores` (:func:`ctroad.session.session.departures`: how far the
+    waist and arms are from their natural motion), where the limbs moved out of the
+    way most (:func:`sheet_ticks`). Both files appear only complete (see
+    :mod:`ctroad.render.video`).
 
     Raises:
         Aborted: an abort was requested (:mod:`ctroad.runtime.abort`); no video is left.
@@ -96,7 +124,9 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
     if not out.is_dir():
         raise FileNotFoundError(f"output folder {out} does not exist")
     picks = video_ticks(frames, fps)
-    sheet_at = set(np.unique(np.round(np.linspace(0, len(picks) - 1, min(sheet_frames, len(picks)))).astype(int)))
+    if sheet_scores is not None and len(sheet_scores) != len(frames):
+        raise ValueError(f"expected one sheet score per frame: {len(sheet_scores)} scores, {len(frames)} frames")
+    sheet_at = sheet_ticks(sheet_frames, len(picks), None if sheet_scores is None else np.asarray(sheet_scores)[picks])
     sheet_images, sheet_times = [], []
     ms: list[float] = []
     bar = Progress(len(picks)) if progress else None

@@ -40,6 +40,20 @@ def departure(skeleton: Skeleton, goals: dict[str, GoalFunction], frame: ShownFr
                      for g, goal in goals.items()))
 
 
+def departures(frames, params=None) -> np.ndarray:
+    """Each frame's :func:`departure` (rad) under the goal functions of a run with
+    `params` (a :class:`ctroad.params.Params`, overrides in any form it reads, or None):
+    what a contact sheet shows most of."""
+    from ctroad.avatar.skeleton import load_skeleton
+    from ctroad.params import Params
+    from ctroad.session.world import clip_library
+
+    params = params if isinstance(params, Params) else Params().with_overrides(params)
+    skeleton = load_skeleton()
+    goals = goal_functions(skeleton, clip_library(params, skeleton))
+    return np.array([departure(skeleton, goals, f) for f in frames])
+
+
 class Session:
     """One pass test of one avatar in one world.
 

@@ -102,3 +102,25 @@ def test_a_video_appears_only_complete(tmp_path):
         for _ in range(5):
             v.append(frame)
     assert [p.name for p in tmp_path.iterdir()] == ["ok.mp4"]
+
+
+def test_the_contact_sheet_shows_where_the_limbs_moved_out_of_the_way():
+    from ctroad.render.offline import sheet_ticks
+
+    assert sheet_ticks(8, 100) == {0, 14, 28, 42, 57, 71, 85, 99}          # no scores: even times
+    scores = np.zeros(100)
+    scores[[30, 31, 32, 70]] = [0.5, 0.9, 0.4, 0.6]                     # two dodges, one of three frames
+    picked = sheet_ticks(8, 100, scores)
+    assert {0, 31, 70, 99} <= picked and len(picked) == 8
+    assert not {30, 32} & picked                                         # one dodge is shown once
+    assert sheet_ticks(8, 5, scores[:5]) == {0, 1, 2, 3, 4}              # fewer ticks than pictures
+
+
+def test_the_sheet_scores_are_the_run_s_own_departure_frame_by_frame():
+    from ctroad.session.session import departures
+    from ctroad.sim.runner import run_pass_test
+
+    rec = run_pass_test("A", 5, 0, keep_frames=True)
+    d = departures(rec.frames)
+    assert len(d) == len(rec.frames)
+    assert np.mean(d) == pytest.approx(rec.summary["naturalness_rad"], abs=1e-5)   # the summary's figure
