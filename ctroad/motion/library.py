@@ -23,6 +23,13 @@ per stride of the avatar (``walk_cycle.stride_length``).
 
 A file path starting ``pybullet_data:`` is inside the ``pybullet`` package's data
 (DeepMimic's captured clips ship there: ``pip install 'ctroad[capture]'``).
+
+Formats: ``deepmimic`` (:func:`ctroad.motion.capture.load_deepmimic`) and ``bvh``
+(:func:`ctroad.motion.bvh.load_bvh`), which also takes ``scale`` (the file's length
+unit in metres: 0.01 for centimetres), ``forward`` (the character's facing at rest:
++z, -z, +x or -x, y up) and ``loop`` (a walk must loop; BVH does not say)::
+
+      walk: {file: walk.bvh, format: bvh, scale: 0.01, forward: +z, loop: true}
 """
 from __future__ import annotations
 
@@ -33,11 +40,14 @@ import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.datafile import Document
+from ctroad.motion.bvh import FORWARD_AXES, load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.retarget import Retargeted, load_joint_map, retarget
 
-MOTION_FORMATS = {"deepmimic": load_deepmimic}
+MOTION_FORMATS = {"deepmimic": load_deepmimic, "bvh": load_bvh}
+#: What each format takes besides its file: option -> how it is read from the entry.
+_OPTIONS = {"deepmimic": {}, "bvh": {"scale": "number", "forward": FORWARD_AXES, "loop": "bool"}}
 BUNDLED = "bundled"
 #: The bundled convention: at this phase of the cycle the left arm is furthest forward.
 LEFT_ARM_FORWARD_PHASE = 0.25
@@ -89,10 +99,17 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
     motions: dict[str, Retargeted] = {}
     doc.mapping(("motions",), list(doc.data["motions"] or {}))
     for motion, spec in (doc.data["motions"] or {}).items():
-        doc.mapping(("motions", motion), ["file", "format"], required=["file", "format"])
-        fmt = doc.string(("motions", motion, "format"), tuple(MOTION_FORMATS))
-        file = _motion_file(doc, ("motions", motion, "file"), path)
-        motions[motion] = retarget(MOTION_FORMATS[fmt](file, motion), skeleton, joint_map)
+        at = ("motions", motion)
+        fmt = doc.string(at + ("format",), tuple(MOTION_FORMATS)) if isinstance(spec, dict) and "format" in spec \
+            else None
+        doc.mapping(at, ["file", "format", *_OPTIONS.get(fmt, {})], required=["file", "format"])
+        options = {}
+        for option, kind in _OPTIONS[fmt].items():
+            if option in spec:
+                options[option] = (doc.number(at + (option,), positive=True) if kind == "number" else
+                                   _boolean(doc, at + (option,)) if kind == "bool" else doc.string(at + (option,), kind))
+        file = _motion_file(doc, at + ("file",), path)
+        motions[motion] = retarget(MOTION_FORMATS[fmt](file, motion, **options), skeleton, joint_map)
     bundled = load_clips()
     clips: dict[str, Clip] = dict(bundled)
     notes: list[str] = []
@@ -120,7 +137,8 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
         walk_name = doc.string(("walk",), tuple(motions))
         walk = motions[walk_name]
         if not walk.motion.loop:
-            raise doc.error(("walk",), f"expected a motion that loops (DeepMimic's Loop: wrap); {walk_name!r} does not")
+            raise doc.error(("walk",), f"expected a motion that loops (DeepMimic's Loop: wrap; a BVH's loop: true); "
+                                       f"{walk_name!r} does not")
         cycle = {side: _clip_of(doc, ("walk",), walk, side, periodic=True) for side in ("hl", "hr", "legs")}
         shift = _peak_phase(cycle["hl"], dof=0)
         cycle = {side: shifted(c, LEFT_ARM_FORWARD_PHASE - shift) for side, c in cycle.items()}
@@ -133,6 +151,13 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
                      f"{skeleton.walk_cycle['stride_length']:.2f} m")
     return ClipLibrary(name, clips, tuple(groups["arm"]), tuple(groups["waist"]), swing, legs,
                        tuple(motions.values()), tuple(notes + _closures(motions)), str(path))
+
+
+def _boolean(doc: Document, where: tuple) -> bool:
+    value = doc.get(where)
+    if not isinstance(value, bool):
+        raise doc.error(where, f"expected true or false, got {value!r}")
+    return value
 
 
 def _relative(base: Path, name: str) -> Path:

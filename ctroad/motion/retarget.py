@@ -18,7 +18,7 @@ tilt goes to the joints that list it.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +26,7 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.datafile import DataFileError, Document
 from ctroad.motion.capture import CapturedMotion
-from ctroad.motion.rotations import axis_rotations, heading_yaw, rotation_angles, rotation_vectors
+from ctroad.motion.rotations import axis_rotations, euler_xyz, heading_yaw, rotation_angles, rotation_vectors
 
 _ITERATIONS = 40
 _STEP = 1e-5      # finite-difference step for the Jacobian (rad)
@@ -37,13 +37,22 @@ class JointMap:
     name: str
     source: str                             # the map's file
     joints: dict[str, tuple[str, ...]]      # avatar joint -> source joints, parent first
+    # avatar joint -> the rotation (3, 3) from its rest frame to the source's bone's rest
+    # frame (a T-pose's arm points out where the avatar's hangs down); none: the same rest
+    rest: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def load_joint_map(path: str | Path, skeleton: Skeleton) -> JointMap:
     """Raises DataFileError naming the map file and field: an avatar joint the
-    skeleton does not have, or one without rotation DOFs."""
+    skeleton does not have, or one without rotation DOFs; a rest that is not three
+    angles.
+
+    ``rest: {l_shoulder: [0, 0, 90]}`` (degrees, about x, y, z, applied x first, as a
+    scene's ``rotation_deg``): how the source's bone stands at rest relative to the
+    avatar's, so the joint turns by ``C_parent^T R C_joint`` (the source's rotation `R`
+    seen from the avatar's rest frames)."""
     doc = Document.load(path)
-    doc.mapping((), ["name", "joints"], required=["joints"])
+    doc.mapping((), ["name", "joints", "rest"], required=["joints"])
     name = doc.string(("name",)) if "name" in doc.data else Path(path).stem
     doc.mapping(("joints",), list(doc.data["joints"] or {}))
     joints: dict[str, tuple[str, ...]] = {}
@@ -58,7 +67,14 @@ def load_joint_map(path: str | Path, skeleton: Skeleton) -> JointMap:
         joints[avatar_joint] = tuple(sources)
     if not joints:
         raise doc.error(("joints",), "expected at least one avatar joint")
-    return JointMap(name, str(path), joints)
+    rest: dict[str, np.ndarray] = {}
+    if "rest" in doc.data:
+        doc.mapping(("rest",), list(doc.data["rest"] or {}))
+        for avatar_joint in doc.data["rest"] or {}:
+            if avatar_joint not in skeleton.joints:
+                raise doc.error(("rest", avatar_joint), f"the avatar {skeleton.name!r} has no joint {avatar_joint!r}")
+            rest[avatar_joint] = euler_xyz(np.radians(doc.vector(("rest", avatar_joint), 3)))
+    return JointMap(name, str(path), joints, rest)
 
 
 @dataclass(frozen=True)
@@ -109,6 +125,9 @@ def retarget(motion: CapturedMotion, skeleton: Skeleton, joint_map: JointMap) ->
         target = np.broadcast_to(np.eye(3), (n, 3, 3)).copy()
         for s in sources:
             target = target @ _source_rotation(motion, s, joint_map, avatar_joint)
+        parent = skeleton.joints[avatar_joint].parent
+        if avatar_joint in joint_map.rest or parent in joint_map.rest:   # seen from the avatar's rest frames
+            target = joint_map.rest.get(parent, np.eye(3)).T @ target @ joint_map.rest.get(avatar_joint, np.eye(3))
         dofs = _rotation_dofs(skeleton, avatar_joint)
         axes = [skeleton.dofs[d].axis for d in dofs]
         lower = np.array([skeleton.dofs[d].lower for d in dofs])

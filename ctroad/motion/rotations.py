@@ -73,3 +73,14 @@ def heading_yaw(r: np.ndarray, forward: np.ndarray = np.array([0.0, 0.0, 1.0])) 
     f = np.asarray(r, dtype=float) @ forward
     # With +y up, a yaw psi turns +z into (sin psi, 0, cos psi).
     return np.arctan2(f[:, 0], f[:, 2]) - np.arctan2(forward[0], forward[2])
+
+
+def euler_xyz(angles: np.ndarray) -> np.ndarray:
+    """Angles (3,) about x, y, z (rad), applied x first -> (3, 3): Rz Ry Rx (a scene's
+    ``rotation_deg``, a joint map's ``rest``)."""
+    rx, ry, rz = angles
+    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
+    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
+    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
+    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
+    return mz @ my @ mx

@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.datafile import DataFileError, Document
+from ctroad.motion.rotations import euler_xyz
 from ctroad.scene.motion import MODES, Motion
 from ctroad.scene.route import Route, RouteError
 
@@ -333,7 +334,7 @@ def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
     if "center" in raw:
         place[:3, 3] = doc.vector(p + ("center",), 3)
     if "rotation_deg" in raw:
-        place[:3, :3] = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
+        place[:3, :3] = euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
     if path.suffix.lower() in (".wrl", ".vrml", ".x3d"):
         return _vrml_level(name, path, place, scale)
     try:
@@ -403,7 +404,7 @@ def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
     pose[:3, 3] = motion.centres[0] if path_motion else doc.vector(p + ("center",), 3)
     rot = np.eye(3)
     if "rotation_deg" in raw:
-        rot = _euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
+        rot = euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
     if kind == "box":
         pose[:3, :3] = rot
         return Obstacle(name, kind, pose, size=np.array(doc.vector(p + ("size",), 3, positive=True)), motion=motion)
@@ -470,12 +471,3 @@ def _load_motion(doc: Document, p: tuple) -> Motion:
     _increasing(doc, p, times, lambda i: p + ("times",))
     return Motion("hinge", mode, np.array(times), angles=np.radians(doc.vector(p + ("angles_deg",), 2)),
                   axis_point=np.array(doc.vector(p + ("point",), 3)), axis=axis / np.linalg.norm(axis))
-
-
-def _euler_xyz(angles: np.ndarray) -> np.ndarray:
-    rx, ry, rz = angles
-    cx, sx, cy, sy, cz, sz = np.cos(rx), np.sin(rx), np.cos(ry), np.sin(ry), np.cos(rz), np.sin(rz)
-    mx = np.array([[1, 0, 0], [0, cx, -sx], [0, sx, cx]])
-    my = np.array([[cy, 0, sy], [0, 1, 0], [-sy, 0, cy]])
-    mz = np.array([[cz, -sz, 0], [sz, cz, 0], [0, 0, 1]])
-    return mz @ my @ mx

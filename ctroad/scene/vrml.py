@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.datafile import DataFileError
+from ctroad.motion.rotations import euler_xyz
 
 #: ctroad's cylinders run along their local z; VRML's along y.
 _Y_TO_Z = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
@@ -187,8 +188,6 @@ def _vector(node: _Node, key: str, n: int, default: list[float], path: Path) -> 
 def _rotation(axis_angle: np.ndarray) -> np.ndarray:
     """VRML's rotation (x, y, z, angle): about a coordinate axis exactly as a scene file's
     ``rotation_deg`` makes it (so the same pose, bit for bit), else by Rodrigues."""
-    from ctroad.scene.model import _euler_xyz
-
     axis, angle = axis_angle[:3], axis_angle[3]
     norm = np.linalg.norm(axis)
     if angle == 0.0 or norm == 0.0:
@@ -198,7 +197,7 @@ def _rotation(axis_angle: np.ndarray) -> np.ndarray:
         if axis[i] == 1.0 or axis[i] == -1.0:
             e = np.zeros(3)
             e[i] = angle * axis[i]
-            return _euler_xyz(e)
+            return euler_xyz(e)
     k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
