@@ -8,10 +8,11 @@ and planning latency is the p50/p99 of every call of every run of the cell.
 """
 from __future__ import annotations
 
+import multiprocessing
+import signal
 import statistics
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -73,9 +74,21 @@ class Progress:
         self.stream.flush()
 
 
+def _worker_ignores_ctrl_c() -> None:
+    # Ctrl-C reaches the whole process group: only the parent acts on it (it stops the
+    # workers), so a stopped grid prints one line, not a traceback per worker.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_indexed(item: tuple[int, Job]) -> tuple[int, dict]:
+    return item[0], run_one(item[1])
+
+
 def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[Job, dict], None] | None = None) -> list[dict]:
     """Every job's row, in the order of `jobs`; `on_done(job, row)` as each one ends
-    (in the order they end). workers <= 1 runs in this process."""
+    (in the order they end). workers <= 1 runs in this process. Ctrl-C
+    (KeyboardInterrupt) stops the workers at once and propagates: what `on_done` has
+    seen is all that ran."""
     rows: list[dict | None] = [None] * len(jobs)
     if workers <= 1:
         for i, job in enumerate(jobs):
@@ -83,15 +96,12 @@ def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[Job, dict], N
             if on_done:
                 on_done(job, rows[i])
         return rows  # type: ignore[return-value]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_one, job): i for i, job in enumerate(jobs)}
-        from concurrent.futures import as_completed
-
-        for fut in as_completed(futures):
-            i = futures[fut]
-            rows[i] = fut.result()
+    # fork: the workers start from this process's imports (the kernels' cache is warm)
+    with multiprocessing.get_context("fork").Pool(workers, initializer=_worker_ignores_ctrl_c) as pool:
+        for i, row in pool.imap_unordered(_run_indexed, list(enumerate(jobs))):   # leaving: terminate()
+            rows[i] = row
             if on_done:
-                on_done(jobs[i], rows[i])
+                on_done(jobs[i], row)
     return rows  # type: ignore[return-value]
 
 

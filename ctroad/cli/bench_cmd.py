@@ -122,7 +122,12 @@ def main(args: argparse.Namespace) -> int:
             journal.add(job, row)
             bar.step(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}")
 
-        fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+        try:
+            fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+        except KeyboardInterrupt:
+            print(f"\nctroad bench: stopped; {len(kept) + bar.done} of {len(jobs)} runs are in {journal.path} "
+                  f"(the same command with --resume goes on from there)", file=sys.stderr)
+            return 130
     rows = [kept[j] if j in kept else fresh[j] for j in jobs]
     cells = aggregate(rows)
     files = write_all(Path(args.out), rows, cells, plots=not args.no_plots)

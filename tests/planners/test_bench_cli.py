@@ -106,3 +106,31 @@ def test_bench_refuses_a_bad_parameter_before_running_anything(tmp_path, capsys)
     assert "clip_library" in capsys.readouterr().err and not out.exists()
     assert main(["bench", "--param", "walk_speed=-1", "--jobs", "1", "--out", str(out)]) == 2
     assert "walk_speed" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_a_grid_with_one_line_no_worker_left_and_the_runs_kept(tmp_path):
+    """Ctrl-C in a terminal reaches the whole process group, the pool's workers too."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "b"
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from ctroad.cli import main; sys.exit(main())",
+                             "bench", "--scenes", "A", "--seeds", "0,1,2,3,4,5,6,7", "--queues", "3",
+                             "--planners", "canned", "--jobs", "2", "--no-plots", "--out", str(out)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    journal = out / "runs.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (journal.exists() and journal.read_text().count("\n") >= 1):
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err and "ctroad bench: stopped;" in err and "--resume" in err
+    kept = journal.read_text().splitlines()
+    assert 1 <= len(kept) < 8 and all(line.endswith("}") for line in kept)   # whole lines only
+    time.sleep(0.5)
+    ps = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True)
+    assert ps.stdout.strip() == "", ps.stdout                                  # no worker left
