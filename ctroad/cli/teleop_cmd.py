@@ -30,6 +30,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     add_graph_option(p)
     p.add_argument("--rate", type=float, default=30.0, help="commands per second (default 30)")
     p.add_argument("--turn-hold", type=float, default=0.3, help="a turn lasts this long after its key (s)")
+    p.add_argument("--avatar", default="", metavar="NAME",
+                   help="a graph of several avatars (launch/avatars.yaml input:=none): drive this one "
+                        "(its /NAME/cmd)")
     p.set_defaults(func=main)
 
 
@@ -73,6 +76,9 @@ def main(args: argparse.Namespace) -> int:
         raise CtroadError("teleop reads the keyboard: run it in a terminal")
     from ctroad.viewer.arbitration import ActiveSource
 
+    if args.avatar and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", args.avatar):
+        raise CtroadError(f"--avatar: expected a name of letters, digits and '_', got {args.avatar!r}")
+    topic = f"/{args.avatar}{CMD.name}" if args.avatar else CMD.name   # the avatar's namespace
     bus = join_bus(find_graph(args.graph).bus, f"teleop-{os.getpid()}")
     state = KeyState(args.turn_hold)
     source = ActiveSource()
@@ -88,12 +94,12 @@ def main(args: argparse.Namespace) -> int:
             if not state.feed(text, now):
                 break
             if source.should_send(state.speed, state.turn, now):   # idle: silent
-                bus.send(CMD.name, encode(Cmd(time.time_ns(), state.speed, state.turn, "teleop")))
+                bus.send(topic, encode(Cmd(time.time_ns(), state.speed, state.turn, "teleop")))
             print(f"\rspeed {state.speed:+.1f}  turn {state.turn:+.1f}   ", end="", file=sys.stderr, flush=True)
     finally:
         termios.tcsetattr(sys.stdin, termios.TCSADRAIN, old)
         if source.was_active:   # we drove: leave the avatar standing
-            bus.send(CMD.name, encode(Cmd(time.time_ns(), 0.0, 0.0, "teleop")))
+            bus.send(topic, encode(Cmd(time.time_ns(), 0.0, 0.0, "teleop")))
         bus.close()
         print(file=sys.stderr)
     return 0
