@@ -18,10 +18,15 @@ from .conftest import write_yaml
 CORRIDOR, CROSSING = scenes_dir() / "avatars_corridor.yaml", scenes_dir() / "avatars_crossing.yaml"
 
 
-@pytest.fixture(scope="module")
-def corridor_run():
-    """The two avatars of the corridor, in process (what the graph must commit too)."""
-    return run_avatars(CORRIDOR, 5, 0)
+_RUNS: dict = {}
+
+
+def in_process(scene: Path):
+    """The two avatars of `scene`, in process, once per session (what the graph must
+    commit too)."""
+    if scene not in _RUNS:
+        _RUNS[scene] = run_avatars(scene, 5, 0)
+    return _RUNS[scene]
 
 
 @pytest.fixture(scope="module")
@@ -131,8 +136,8 @@ def test_avatar_contacts_are_exact_distances_between_bodies(skeleton, walked_tra
 
 
 @pytest.mark.parametrize("scene", [CORRIDOR, CROSSING], ids=["corridor-1.4m", "right-angle"])
-def test_two_avatars_pass_each_other_without_touching(scene, request):
-    rec = request.getfixturevalue("corridor_run") if scene == CORRIDOR else run_avatars(scene, 5, 0)
+def test_two_avatars_pass_each_other_without_touching(scene):
+    rec = in_process(scene)
     s = rec.summary
     assert s["passed"], s
     assert s["collisions_shown"] == 0 and s["avatar_contacts_shown"] == 0
@@ -166,16 +171,19 @@ def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
                                 params={**common, "group": g, "seed": 0}) for g in ("waist", "hl", "hr")]
 
 
-def test_two_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(tmp_path, corridor_run):
+def test_two_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(tmp_path):
     """The process graph's rule with only the sockets taken away (tests/pipeline launches
     launch/avatars.yaml itself): each pipeline in its namespace, the tracks on the shared
-    topic, every frame waiting for the tracks it needs."""
+    topic, every frame waiting for the tracks it needs. (The right-angle crossing gives
+    equal fingerprints too, `ctroad launch launch/avatars.yaml
+    scene:=scenes/avatars_crossing.yaml clock:=lockstep`; 27 s more here.)"""
+    scene = CORRIDOR
     import json
 
     from ctroad.messages.avatar import AVATAR_STATE, AVATAR_TRACKS
     from ctroad.runtime.testing import HarnessGraph
 
-    a0, a1 = _avatar_pipeline("a0", CORRIDOR, tmp_path), _avatar_pipeline("a1", CORRIDOR, tmp_path)
+    a0, a1 = _avatar_pipeline("a0", scene, tmp_path), _avatar_pipeline("a1", scene, tmp_path)
     assert a0[0].subscribes("/a0/plan/root") and not a0[0].subscribes("/plan/root")
     assert a0[0].subscribes("/avatars/track") and a1[3].subscribes("/a1/plan/root")
     graph = HarnessGraph(*a0, *a1)
@@ -187,7 +195,7 @@ def test_two_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(
         assert not keeper.holding and not a1[0].holding, (keeper.holding, a1[0].holding)
     assert keeper.stopped and keeper.stop_reason == "run finished"
     world = json.loads((tmp_path / "summary.json").read_text())
-    local = corridor_run.summary
+    local = in_process(scene).summary
     for name in ("a0", "a1"):
         mine = json.loads((tmp_path / name / "summary.json").read_text())
         assert mine["avatar"] == name
