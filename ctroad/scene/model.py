@@ -373,15 +373,12 @@ def _vrml_level(name: str, path: Path, place: np.ndarray, scale: float) -> list[
     from ctroad.scene.vrml import load_vrml
 
     out = []
-    for solid in load_vrml(path):
-        pose = solid.pose.copy()
+    for ob in load_vrml(path):
+        pose = ob.pose.copy()
         pose[:3, 3] *= scale
-        pose = place @ pose
-        if solid.kind == "box":
-            out.append(Obstacle(f"{name}/{solid.name}", "box", pose, size=solid.size * scale))
-        else:
-            out.append(Obstacle(f"{name}/{solid.name}", "cylinder", pose, radius=solid.radius * scale,
-                                height=solid.height * scale))
+        out.append(replace(ob, name=f"{name}/{ob.name}", pose=place @ pose,
+                           size=None if ob.size is None else ob.size * scale,
+                           radius=ob.radius * scale, height=ob.height * scale))
     return out
 
 

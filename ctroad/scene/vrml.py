@@ -22,6 +22,7 @@ import numpy as np
 
 from ctroad.datafile import DataFileError
 from ctroad.motion.rotations import euler_xyz
+from ctroad.scene.model import Obstacle
 
 #: ctroad's cylinders run along their local z; VRML's along y.
 _Y_TO_Z = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])
@@ -35,19 +36,6 @@ class _Node:
     name: str = ""                             # its DEF
     fields: dict = field(default_factory=dict)  # name -> list of numbers, or list of _Node
     children: list = field(default_factory=list)
-
-
-@dataclass(frozen=True)
-class Solid:
-    """One shape of a level: `kind` box (``size`` (3,)) or cylinder (``radius``,
-    ``height``, along its pose's z), posed rigidly in the level's frame."""
-
-    name: str
-    kind: str
-    pose: np.ndarray
-    size: np.ndarray | None = None
-    radius: float = 0.0
-    height: float = 0.0
 
 
 # -- VRML97 -----------------------------------------------------------------------------
@@ -202,8 +190,8 @@ def _rotation(axis_angle: np.ndarray) -> np.ndarray:
     return np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * (k @ k)
 
 
-def _solids(nodes: list[_Node], path: Path) -> list[Solid]:
-    out: list[Solid] = []
+def _solids(nodes: list[_Node], path: Path) -> list[Obstacle]:
+    out: list[Obstacle] = []
 
     def walk(node: _Node, rot: np.ndarray, scale: np.ndarray, shift: np.ndarray, name: str) -> None:
         name = node.name or name
@@ -238,15 +226,15 @@ def _solids(nodes: list[_Node], path: Path) -> list[Solid]:
             pose[:3, 3] = shift
             if g.kind == "Box":
                 pose[:3, :3] = rot
-                out.append(Solid(label, "box", pose, size=_vector(g, "size", 3, [2.0, 2.0, 2.0], path) * scale))
+                out.append(Obstacle(label, "box", pose, size=_vector(g, "size", 3, [2.0, 2.0, 2.0], path) * scale))
             elif g.kind == "Cylinder":
                 if not np.isclose(scale[0], scale[2]):
                     raise DataFileError(path, "Cylinder", "expected the same scale across its axis (x and z)",
                                         line=g.line or None)
                 pose[:3, :3] = rot @ _Y_TO_Z
-                out.append(Solid(label, "cylinder", pose,
-                                 radius=float(_vector(g, "radius", 1, [1.0], path)[0] * scale[0]),
-                                 height=float(_vector(g, "height", 1, [2.0], path)[0] * scale[1])))
+                out.append(Obstacle(label, "cylinder", pose,
+                                    radius=float(_vector(g, "radius", 1, [1.0], path)[0] * scale[0]),
+                                    height=float(_vector(g, "height", 1, [2.0], path)[0] * scale[1])))
             else:
                 raise DataFileError(path, "Shape.geometry", f"expected a Box or a Cylinder, got {g.kind}",
                                     line=g.line or None)
@@ -256,8 +244,10 @@ def _solids(nodes: list[_Node], path: Path) -> list[Solid]:
     return out
 
 
-def load_vrml(path: str | Path) -> list[Solid]:
-    """The boxes and cylinders of a VRML97 (``.wrl``) or X3D (``.x3d``) level.
+def load_vrml(path: str | Path) -> list[Obstacle]:
+    """The boxes and cylinders of a VRML97 (``.wrl``) or X3D (``.x3d``) level, as
+    obstacles named by their ``DEF`` (cylinders along their pose's z, as ctroad's are),
+    posed in the level's frame.
 
     Raises:
         DataFileError: unreadable, not VRML97 / X3D, or outside the subset (named).
