@@ -28,7 +28,7 @@ import time
 from collections import namedtuple
 from pathlib import Path
 
-from ctroad.collision.others import AvatarContacts, Track
+from ctroad.collision.others import AvatarContacts
 from ctroad.messages.avatar import (AVATAR_STATE, AVATAR_SUMMARIES, AVATAR_TRACKS, CMD, GROUP_TOPICS,
                                     OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE, AvatarState,
                                     AvatarTrack, Cmd, GroupPlan, ObstaclePose, ObstaclePoses, RootPlan, RunSummary,
@@ -42,7 +42,7 @@ from ctroad.runtime.parameters import Param, Parameters
 from ctroad.scene.model import load_scene
 from ctroad.session import Session, World
 from ctroad.session import parameters as run_params
-from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, world_summary
+from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, standing, world_summary
 from ctroad.session.protocol import SegmentAnswers
 from ctroad.session.summary import format_summary
 from ctroad.session.wire import (group_from_message, request_message, root_from_message, track_from_message,
@@ -204,7 +204,7 @@ class PlaybackNode(Node):
         frames; once our run has ended, where we stand (final)."""
         if self.done:
             q, d = self.last_shown
-            track, final = Track.still(self.world.avatar, max(after_ns, 0) / NS, q, d), True
+            track, final = standing(self.world.avatar, after_ns, q, d), True
         else:
             track, final = self.session.track(self.world.avatar, after_ns), False
         self.track_pub.publish(track_message(track, after_ns, final))

@@ -29,6 +29,12 @@ BEFORE_FIRST = -1
 KEEP = 8
 
 
+def standing(name: str, after_ns: int, q: np.ndarray, distance: float) -> Track:
+    """The track of an avatar whose run has ended, sent after its frame at `after_ns`:
+    it stands at `q` (the rule's one statement of it, for every driver)."""
+    return Track.still(name, max(after_ns, 0) / NS, q, distance)
+
+
 @dataclass(frozen=True)
 class Standing:
     """An avatar that has finished: where it stands from `after_ns` on."""
@@ -77,7 +83,7 @@ class TrackExchange:
         """`name`'s track after its frame at `after_ns` (exact), or the latest heard."""
         stood = self.standing.get(name)
         if stood is not None and after_ns >= stood.after_ns:
-            return Track.still(name, max(after_ns, 0) / NS, stood.q, stood.distance)
+            return standing(name, after_ns, stood.q, stood.distance)
         if self.exact:
             return self._heard[name].get(after_ns)
         return self._latest.get(name)

@@ -18,14 +18,14 @@ from dataclasses import dataclass, field
 
 from ctroad import CtroadError
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.collision.others import AvatarContacts, Track
+from ctroad.collision.others import AvatarContacts
 from ctroad.params import Params
 from ctroad.planning import registry
 from ctroad.planning.global_planner import Command
 from ctroad.playback.loop import ShownFrame
 from ctroad.scene.model import Scene, load_scene
 from ctroad.session import Session, World
-from ctroad.session.avatars import world_summary
+from ctroad.session.avatars import standing, world_summary
 from ctroad.session.world import avatar_worlds
 from ctroad.session.protocol import SegmentPlanner
 from ctroad.sim.driver import PassTestDriver
@@ -148,7 +148,7 @@ def run_avatars(scene: str | Scene, queue_size: int, seed: int, planner: str = "
             if not w.session.finished:
                 w.tick(now_ns, tuple(t for n, t in tracks.items() if n != w.name))
         tracks = {w.name: w.session.track(w.name, now_ns) if not w.session.finished else
-                  Track.still(w.name, now_ns / NS, w.last.q, w.last.distance) for w in walkers}
+                  standing(w.name, now_ns, w.last.q, w.last.distance) for w in walkers}
         meter.check(now_ns, {w.name: w.last for w in walkers})
         tick += 1
     wall = time.perf_counter() - wall0
