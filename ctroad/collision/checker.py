@@ -24,10 +24,11 @@ import numpy as np
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
+from ctroad.collision import kernels
 from ctroad.collision.batched import Body, Bounds, Obstacles, bounds
-from ctroad.collision.others import PAD_M, TrackBodies, track_key
+from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
-from ctroad.scene.model import Scene
+from ctroad.scene.model import Obstacle, Scene
 
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
 # their relative pose depends on the arm's own DOFs only; and, in the root's frame
@@ -86,6 +87,7 @@ class CollisionChecker:
 
     def __init__(self, skeleton: Skeleton, scene: Scene, *, cap: float = 0.5, exact_below: float = EXACT_BELOW):
         self.skeleton = skeleton
+        self._swept: _SweptObstacles | None = None    # a time view's moving obstacles, made when asked
         self.scene = scene
         self.kin = Kinematics(skeleton)
         self.cap = float(cap)
@@ -143,6 +145,18 @@ class CollisionChecker:
         self._with_others: dict[bytes, CollisionChecker] = {}
         self._track_bodies: dict[float, TrackBodies] = {}   # by pad
 
+    @property
+    def scene(self) -> Scene:
+        """The scene this checker checks against (a time view's: the moving obstacles
+        swept over its interval, made when first asked)."""
+        if self._scene is None:
+            self._scene = self._swept.scene()
+        return self._scene
+
+    @scene.setter
+    def scene(self, value: Scene) -> None:
+        self._scene = value
+
     # -- the scene in time ----------------------------------------------------------------------
     def moving_only(self) -> "CollisionChecker":
         """A checker against the moving obstacles alone (for asking whether a place is
@@ -186,16 +200,61 @@ class CollisionChecker:
         if view is None:
             if len(base._views) > 512:    # bounded over a long walk
                 base._views.clear()
-            view = base._views[key] = copy.copy(base)
-            view._base = base
-            swept = list(base.scene.obstacles)
-            view._ob_geom, view._ob_tf = list(base._ob_geom), list(base._ob_tf)
-            for i in base.moving:
-                swept[i] = base.scene.obstacles[i].swept(t0, t1)
-                view._ob_geom[i] = obstacle_geometry(swept[i])
-                view._ob_tf[i] = transform(swept[i].pose)
-            view.scene = replace(base.scene, obstacles=tuple(swept))
-            view.obstacles = Obstacles.of_scene(swept)
+            view = base._views[key] = base._swept_view(t0, t1)
+        return view
+
+    def _swept_view(self, t0: float, t1: float) -> "CollisionChecker":
+        """The view of :meth:`at`. The moving obstacles' swept poses and growths are
+        worked out at once (an other avatar's body parts share one motion: one call for
+        all of them) and written into the batched arrays directly; the swept obstacles
+        as objects, and their coal geometry, are made only when a query asks for one
+        (a pair the batched bound cannot settle, a contact's name)."""
+        base = self
+        view = copy.copy(base)
+        view._base = base
+        obstacles = base.scene.obstacles
+        moving = [i for i in base.moving if obstacles[i].kind != "mesh"]
+        sweeps: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        shared: dict[int, tuple[object, list[int]]] = {}
+        for i in moving:
+            motion = obstacles[i].motion
+            if isinstance(motion, SampledPoses):
+                shared.setdefault(id(motion.parts), (motion.parts, []))[1].append(i)
+            else:
+                sweeps[i] = motion.sweep(obstacles[i].pose, obstacles[i].corners_local(), t0, t1)
+        for parts, members in shared.values():
+            pose, grow = parts.sweeps(t0, t1)
+            for i in members:
+                sweeps[i] = (pose[obstacles[i].motion.index], grow[obstacles[i].motion.index])
+        index = np.array(sorted(sweeps), np.int64)
+        arrays = base.obstacles
+        if len(index):
+            pose = np.stack([sweeps[i][0] for i in index])
+            grow = np.stack([sweeps[i][1] for i in index])
+            kind, centre, axes = arrays.kind.copy(), arrays.centre.copy(), arrays.axes.copy()
+            half, radius, hh = arrays.half.copy(), arrays.radius.copy(), arrays.hh.copy()
+            # Obstacle.swept: a box grows; a cylinder grown anywhere is held by its box grown so
+            boxed = (kind[index] == kernels.BOX) | np.any(grow > 0, axis=1)
+            centre[index], axes[index] = pose[:, :3, 3], pose[:, :3, :3]
+            half[index] = half[index] + grow
+            kind[index] = np.where(boxed, kernels.BOX, kind[index])
+            radius[index] = np.where(boxed, 0.0, radius[index])
+            hh[index] = np.where(boxed, 0.0, hh[index])
+            arrays = replace(arrays, kind=kind, centre=centre, axes=axes, half=half, radius=radius, hh=hh)
+        meshes = [i for i in base.moving if i not in sweeps]
+        for i in meshes:             # a moving mesh: swept as an object, now
+            sweeps[i] = None
+        view._swept = _SweptObstacles(base, t0, t1, sweeps, arrays)
+        if meshes:
+            rows = Obstacles.of_scene([view._swept.obstacle(i) for i in meshes])
+            centre, axes, half = arrays.centre.copy(), arrays.axes.copy(), arrays.half.copy()
+            centre[meshes], axes[meshes], half[meshes] = rows.centre, rows.axes, rows.half
+            arrays = replace(arrays, centre=centre, axes=axes, half=half)
+            view._swept.arrays = arrays
+        view.obstacles = arrays
+        view._scene = None
+        view._ob_geom = _Lazy(base._ob_geom, view._swept.geometry, sweeps)
+        view._ob_tf = _Lazy(base._ob_tf, view._swept.transform, sweeps)
         return view
 
     def with_others(self, tracks, *, pad: float = PAD_M) -> "CollisionChecker":
@@ -500,3 +559,62 @@ class CollisionChecker:
                     break
             clear[i] = ok
         return clear
+
+
+class _SweptObstacles:
+    """A time view's moving obstacles as objects, made one by one when asked: index ->
+    the swept pose and growth (None: sweep the obstacle itself), the arrays they went
+    into (the kinds there say box or cylinder)."""
+
+    def __init__(self, base: CollisionChecker, t0: float, t1: float, sweeps: dict, arrays: Obstacles):
+        self.base, self.t0, self.t1, self.sweeps, self.arrays = base, t0, t1, sweeps, arrays
+        self._made: dict[int, object] = {}
+        self._geom: dict[int, coal.CollisionGeometry] = {}
+        self._tf: dict[int, coal.Transform3s] = {}
+
+    def obstacle(self, i: int):
+        ob = self._made.get(i)
+        if ob is None:
+            original = self.base.scene.obstacles[i]
+            sweep = self.sweeps[i]
+            if sweep is None:
+                ob = original.swept(self.t0, self.t1)
+            elif self.arrays.kind[i] == kernels.BOX:
+                ob = Obstacle(original.name, "box", sweep[0], size=2 * self.arrays.half[i])
+            else:
+                ob = replace(original, pose=sweep[0], motion=None)
+            self._made[i] = ob
+        return ob
+
+    def geometry(self, i: int) -> coal.CollisionGeometry:
+        if i not in self._geom:
+            self._geom[i] = obstacle_geometry(self.obstacle(i))
+        return self._geom[i]
+
+    def transform(self, i: int) -> coal.Transform3s:
+        if i not in self._tf:
+            self._tf[i] = transform(self.obstacle(i).pose)
+        return self._tf[i]
+
+    def scene(self) -> Scene:
+        obstacles = list(self.base.scene.obstacles)
+        for i in self.sweeps:
+            obstacles[i] = self.obstacle(i)
+        return replace(self.base.scene, obstacles=tuple(obstacles))
+
+
+class _Lazy:
+    """A list whose entries at the swept indices are made when first read."""
+
+    def __init__(self, items: list, make, swept):
+        self._items, self._make, self._swept = items, make, swept
+
+    def __getitem__(self, i):
+        i = int(i)
+        return self._make(i) if i in self._swept else self._items[i]
+
+    def __len__(self) -> int:
+        return len(self._items)
+
+    def __iter__(self):
+        return (self[i] for i in range(len(self)))

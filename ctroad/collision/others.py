@@ -179,6 +179,24 @@ class PartsMotion:
         self._last_pose = (t, out)
         return out
 
+    def _poses_at_times(self, times: list[float]) -> list[np.ndarray]:
+        """:meth:`poses_at` at a few times, the rotations of all of them in one call."""
+        segments = [self._segment(float(t)) for t in times]
+        out = [self.poses[:, k].copy() for k, _ in segments]
+        between = [j for j, (_, s) in enumerate(segments) if s != 0.0]
+        if between:
+            n = len(self.poses)
+            turns = rotation_matrices(np.concatenate([segments[j][1] * self._steps[:, segments[j][0]]
+                                                      for j in between])).reshape(len(between), n, 3, 3)
+            for m, j in enumerate(between):
+                k, s = segments[j]
+                a, b = self.poses[:, k], self.poses[:, k + 1]
+                pose = np.broadcast_to(np.eye(4), a.shape).copy()
+                pose[:, :3, :3] = a[:, :3, :3] @ turns[m]
+                pose[:, :3, 3] = (1 - s) * a[:, :3, 3] + s * b[:, :3, 3]
+                out[j] = pose
+        return out
+
     def sweeps(self, t0: float, t1: float) -> tuple[np.ndarray, np.ndarray]:
         """Poses (P, 4, 4) and growths (P, 3) along each part's axes such that each part
         at its pose grown by that much holds it at every instant of [t0, t1]: the box
@@ -189,12 +207,13 @@ class PartsMotion:
         if self._last_sweep is not None and self._last_sweep[0] == key:
             return self._last_sweep[1]
         corners = self.corners
-        mid = self.poses_at(0.5 * (t0 + t1)).copy()
+        at = self._poses_at_times([0.5 * (t0 + t1), t0] + ([t1] if t1 > t0 else []))
+        mid = at[0]
         if self._world_corners is None:
             rot = self.poses[:, :, :3, :3]
             self._world_corners = corners[:, None] @ np.swapaxes(rot, 2, 3) + self.poses[:, :, None, :3, 3]
         inside = np.flatnonzero((self.times > t0) & (self.times < t1))
-        ends = [self.poses_at(t0).copy()] + ([self.poses_at(t1)] if t1 > t0 else [])
+        ends = at[1:]
         n = len(corners)
         # (batched matmul: numpy's einsum is several times slower on stacks of 3x3s)
         pts = np.concatenate([corners @ np.swapaxes(e[:, :3, :3], 1, 2) + e[:, None, :3, 3] for e in ends]
