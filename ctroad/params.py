@@ -52,6 +52,9 @@ class Params:
     # "bundled": the clips above and the hand-written swing; else a clip library's name
     # (scenes/libraries: "deepmimic", captured motion) or file, which names its own clips
     clip_library: str = _text("bundled")
+    # The avatar: "bundled" (scenes/avatar.yaml), an imported humanoid in scenes/avatars
+    # ("deepmimic_humanoid": a URDF through its bone map) or a skeleton / bone-map file
+    skeleton: str = _text("bundled")
     # Search
     margin_m: float = _num(0.01, ge=0, le=1)          # key frames keep at least this clearance (m)
     check_budget: int = _num(2500, ge=1)              # collision checks one group may spend on one call

@@ -5,6 +5,7 @@
 # runs/<timestamp>, chosen by playback).
 #   ctroad launch launch/scene.yaml scene:=C [queue_size:=5] [seed:=0] [planner:=ctroadmap]
 #       [clock:=wall|lockstep] [out:=DIR] [record:=false] [input:=none await_cmd:=false]
+#       [skeleton:=deepmimic_humanoid]
 # scene_a.yaml ... scene_d.yaml are this file with the scene chosen; interactive.yaml is
 # this file with the browser viewer driving; avatars.yaml runs it once per avatar of a scene
 # with several, each in its namespace ($(ns): the avatar's name).
@@ -14,6 +15,7 @@ args:
   seed: 0
   planner: ctroadmap
   params: {default: "", doc: "parameter overrides, NAME=VALUE items separated by spaces or ';'"}
+  skeleton: {default: bundled, doc: "the avatar: bundled, an imported humanoid in scenes/avatars (deepmimic_humanoid) or a skeleton / bone-map file"}
   out: ""
   clock: {default: wall, doc: "wall | lockstep (deterministic: commits what `ctroad run` commits)"}
   input: {default: pass_test, doc: "pass_test | script (with script:=FILE) | none (ctroad teleop drives)"}
@@ -35,7 +37,7 @@ nodes:
   - name: input
     unless: $(arg viewer)
     module: ctroad.nodes.input
-    params: {mode: $(arg input), script: $(arg script), params: $(arg params)}
+    params: {mode: $(arg input), script: $(arg script), params: "$(arg params) skeleton=$(arg skeleton)"}
   - name: viewer
     if: $(arg viewer)
     module: ctroad.nodes.viewer
@@ -44,27 +46,27 @@ nodes:
     module: ctroad.nodes.playback
     required: true
     params: {scene: $(arg scene), avatar: $(ns), avatars: $(arg avatars), queue_size: $(arg queue_size),
-             seed: $(arg seed), planner: $(arg planner), params: $(arg params), out: $(arg out),
+             seed: $(arg seed), planner: $(arg planner), params: "$(arg params) skeleton=$(arg skeleton)", out: $(arg out),
              await_cmd: $(arg await_cmd), endless: $(arg endless)}
   - name: global_planner
     module: ctroad.nodes.global_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), avatar: $(ns), params: $(arg params)}
+    params: {scene: $(arg scene), avatar: $(ns), params: "$(arg params) skeleton=$(arg skeleton)"}
   - name: planner_waist
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: waist, planner: $(arg planner), seed: $(arg seed),
-             params: $(arg params)}
+             params: "$(arg params) skeleton=$(arg skeleton)"}
   - name: planner_hl
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: hl, planner: $(arg planner), seed: $(arg seed),
-             params: $(arg params)}
+             params: "$(arg params) skeleton=$(arg skeleton)"}
   - name: planner_hr
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: hr, planner: $(arg planner), seed: $(arg seed),
-             params: $(arg params)}
+             params: "$(arg params) skeleton=$(arg skeleton)"}
   - name: renderer
     if: $(arg renderer)
     module: ctroad.nodes.renderer

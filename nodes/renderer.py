@@ -135,13 +135,20 @@ class RendererNode(Node):
         self.last_ns = frame.time_ns
         self.latest = frame
 
+    def skeleton(self):
+        """The run's avatar (its `skeleton` parameter, from /scene)."""
+        from ctroad.params import Params
+        from ctroad.session.world import avatar_skeleton
+
+        return avatar_skeleton(Params().with_overrides(self.info.params_json or None))
+
     def draw_live(self) -> None:
         if self.scene is None or self.latest is None:
             return
         if self.renderer is None:
             from ctroad.render.scene_view import Renderer
 
-            self.renderer = Renderer(self.scene, width=self.width, height=self.height,
+            self.renderer = Renderer(self.scene, self.skeleton(), width=self.width, height=self.height,
                                      others=self.other_names).open()
         t = time.perf_counter()
         frame = self.latest
@@ -177,7 +184,8 @@ class RendererNode(Node):
 
             result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
                                 height=self.height, sheet_scores=departures(self.frames, self.info.params_json or None),
-                                others={n: fs for n, fs in self.others.items() if n in self.other_names})
+                                others={n: fs for n, fs in self.others.items() if n in self.other_names},
+                                skeleton=self.skeleton())
             stats.update(video_frames=result.video_frames, video_render_ms_median=result.render_ms_median)
             self.log(f"wrote {out / 'video.mp4'} and the contact sheet ({len(self.frames)} states)")
         (out / "render.json").write_text(json.dumps(stats, indent=2) + "\n")

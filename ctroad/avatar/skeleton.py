@@ -77,6 +77,10 @@ class Skeleton:
     # The legs' cycle as a periodic clip of the legs group (phase = distance / stride),
     # from captured motion (ctroad.motion.library); None: the sinusoid of `walk_cycle`.
     leg_cycle: object | None = None
+    # The legs as the file draws them (an imported humanoid's own leg shapes, in the legs
+    # group's joints); empty: capsules along the leg bones (walk_cycle.leg_segments).
+    # Never collision shapes of the planners: the legs are animated, not planned.
+    leg_shapes: tuple = ()
     # derived
     dof_index: dict[str, int] = field(default_factory=dict)
     joint_group: dict[str, str] = field(default_factory=dict)
@@ -116,45 +120,64 @@ def load_skeleton(path: str | Path | None = None) -> Skeleton:
     groups = _load_groups(doc, dofs)
     shapes = _load_shapes(doc, joints)
     exclude = _load_exclude(doc, shapes) if "self_collision_exclude" in top else frozenset()
-    walk = {}
-    if "walk_cycle" in top:
-        doc.mapping(("walk_cycle",), ["stride_length", "hip_amplitude", "knee_amplitude"],
-                    required=["stride_length", "hip_amplitude", "knee_amplitude"])
-        walk = {
-            "stride_length": doc.number(("walk_cycle", "stride_length"), positive=True),
-            "hip_amplitude": doc.number(("walk_cycle", "hip_amplitude"), minimum=0),
-            "knee_amplitude": doc.number(("walk_cycle", "knee_amplitude"), minimum=0),
-        }
+    walk = load_walk_cycle(doc) if "walk_cycle" in top else {}
+    return assemble_skeleton(name=str(top.get("name", "avatar")), joints=joints, dofs=dofs, groups=groups,
+                             shapes=shapes, exclude=exclude, walk=walk, source=doc.file, error=doc.error)
+
+
+def load_walk_cycle(doc: Document) -> dict[str, float]:
+    """A file's `walk_cycle` field (the legs' sinusoids, when no captured walk drives them)."""
+    doc.mapping(("walk_cycle",), ["stride_length", "hip_amplitude", "knee_amplitude"],
+                required=["stride_length", "hip_amplitude", "knee_amplitude"])
+    return {
+        "stride_length": doc.number(("walk_cycle", "stride_length"), positive=True),
+        "hip_amplitude": doc.number(("walk_cycle", "hip_amplitude"), minimum=0),
+        "knee_amplitude": doc.number(("walk_cycle", "knee_amplitude"), minimum=0),
+    }
+
+
+def assemble_skeleton(*, name: str, joints: dict[str, Joint], dofs: dict[str, Dof],
+                      groups: dict[str, tuple[str, ...]], shapes: dict[str, Shape],
+                      exclude: frozenset[frozenset[str]], walk: dict[str, float], source: Path | None,
+                      error, leg_shapes: tuple[Shape, ...] = ()) -> Skeleton:
+    """A Skeleton from its parts, with what derives from them (the DOF order, each joint's
+    and shape's group), checked: every planned group present, every DOF in a group, each
+    joint's DOFs in one group. `error(field_path, message)` makes the exception to raise
+    (a skeleton file's or an importer's, naming its own file and fields)."""
     for group in PLANNED_GROUPS:
         if group not in groups:
-            raise doc.error(("groups",), f"missing required group '{group}'")
+            raise error(("groups",), f"missing required group '{group}'")
     # DOF order of a full configuration vector: group by group, in the file's order.
     dof_index: dict[str, int] = {}
     for group in groups.values():
-        for name in group:
-            dof_index[name] = len(dof_index)
+        for dof in group:
+            dof_index[dof] = len(dof_index)
     joint_group = {}
     dof_group = {d: g for g, names in groups.items() for d in names}
-    for name, joint in joints.items():
+    for jname, joint in joints.items():
         if joint.dofs:
             for i, d in enumerate(joint.dofs):
                 if d not in dof_group:
-                    raise doc.error(("joints", name, "dofs", i), f"DOF {d!r} is in no group; expected it under 'groups'")
+                    raise error(("joints", jname, "dofs", i), f"DOF {d!r} is in no group; expected it under 'groups'")
             owners = {dof_group[d] for d in joint.dofs}
             if len(owners) != 1:
-                raise doc.error(("joints", name, "dofs"), f"expected DOFs of one group, got DOFs of {sorted(owners)}")
-            joint_group[name] = owners.pop()
+                raise error(("joints", jname, "dofs"), f"expected DOFs of one group, got DOFs of {sorted(owners)}")
+            joint_group[jname] = owners.pop()
         elif joint.parent is not None:
-            joint_group[name] = joint_group[joint.parent]
+            joint_group[jname] = joint_group[joint.parent]
         else:
-            raise doc.error(("joints", name, "dofs"), "expected the root joint to have DOFs")
+            raise error(("joints", jname, "dofs"), "expected the root joint to have DOFs")
+    for group, names in groups.items():
+        if not any(d in j.dofs for j in joints.values() for d in names):
+            raise error(("groups", group), f"group {group!r} moves no joint: none of its DOFs {list(names)} "
+                                           f"is a joint's")
     shape_group = {s.name: joint_group[s.joint] for s in shapes.values()}
     if not walk and "legs" in groups:
-        raise doc.error((), "missing required field 'walk_cycle' (the skeleton has a legs group)")
+        raise error((), "missing required field 'walk_cycle' (the skeleton has a legs group)")
     return Skeleton(
-        name=str(top.get("name", "avatar")), joints=joints, dofs=dofs, groups=groups, shapes=shapes,
-        self_exclude=exclude, walk_cycle=walk, source=doc.file, dof_index=dof_index,
-        joint_group=joint_group, shape_group=shape_group,
+        name=name, joints=joints, dofs=dofs, groups=groups, shapes=shapes,
+        self_exclude=exclude, walk_cycle=walk, source=source, leg_shapes=tuple(leg_shapes),
+        dof_index=dof_index, joint_group=joint_group, shape_group=shape_group,
     )
 
 

@@ -47,7 +47,12 @@ def leg_segments(skeleton: Skeleton) -> list[Shape]:
     """The legs as drawn: a capsule of :data:`LEG_RADIUS` from each joint that moves by
     a legs DOF to each of its children (hip to knee, knee to ankle), named
     ``leg:<joint>``. They are not among the skeleton's collision shapes: the legs are
-    animated, and the planners keep the `stride` volume around them clear instead."""
+    animated, and the planners keep the `stride` volume around them clear instead.
+
+    An imported humanoid draws its legs with its own shapes (``Skeleton.leg_shapes``):
+    its capsules are the legs then (its feet, boxes, are drawn only)."""
+    if skeleton.leg_shapes:
+        return [s for s in skeleton.leg_shapes if s.kind == "capsule"]
     leg_joints = {name for name, joint in skeleton.joints.items()
                   if any(d in joint.dofs for d in skeleton.groups.get("legs", ()))}
     segments = []

@@ -105,11 +105,11 @@ def main(args: argparse.Namespace) -> int:
             registry.create(name)  # unknown or unavailable: the error says which and why
     overrides = " ".join(args.param)
     if overrides:   # checked here: a bad override is one line and exit 2, not a crash per worker
-        from ctroad.avatar import load_skeleton
         from ctroad.params import Params
-        from ctroad.session.world import clip_library
+        from ctroad.session.world import avatar_skeleton, clip_library
 
-        clip_library(Params().with_overrides(overrides), load_skeleton())
+        params = Params().with_overrides(overrides)
+        clip_library(params, avatar_skeleton(params))
     jobs = jobs_for(scenes, queues, seeds, planners, labels, overrides)
     with Journal(Path(args.out), resume=args.resume) as journal:
         kept = journal.rows_for(jobs)

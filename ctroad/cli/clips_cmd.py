@@ -13,15 +13,17 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "avatar joint's decomposition error (mean and max, rad) and the frames held at a limit.",
     )
     p.add_argument("library", help="'bundled', a library name (deepmimic) or a library file")
+    p.add_argument("--skeleton", default="bundled", metavar="AVATAR",
+                   help="the avatar to retarget onto (default: bundled; e.g. deepmimic_humanoid)")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from ctroad.avatar import load_skeleton
     from ctroad.params import Params
-    from ctroad.session.world import clip_library
+    from ctroad.session.world import avatar_skeleton, clip_library
 
-    library = clip_library(Params().with_overrides({"clip_library": args.library}), load_skeleton())
+    params = Params().with_overrides({"clip_library": args.library, "skeleton": args.skeleton})
+    library = clip_library(params, avatar_skeleton(params))
     print(library.report())
     print(f"arm graph:   {', '.join(library.arm)}")
     print(f"waist graph: {', '.join(library.waist)}")

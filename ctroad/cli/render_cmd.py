@@ -61,11 +61,14 @@ def render_handler(args: argparse.Namespace) -> int:
     span_s = (frames[-1].time_ns - frames[0].time_ns) / NS
     print(f"rendering {len(frames)} states ({span_s:.2f} s of scene {info.name}) at {args.width}x{args.height}, "
           f"{args.fps:g} fps", file=sys.stderr)
+    from ctroad.params import Params
     from ctroad.session.session import departures
+    from ctroad.session.world import avatar_skeleton
 
+    params = Params().with_overrides(info.params_json or None)
     result = render_run(frames, scene, out, fps=args.fps, width=args.width, height=args.height,
-                        progress=not args.quiet, others=others,
-                        sheet_scores=departures(frames, info.params_json or None))
+                        progress=not args.quiet, others=others, sheet_scores=departures(frames, params),
+                        skeleton=avatar_skeleton(params))
     print(f"video:         {result.video} ({result.video_frames} frames, {result.video_frames / args.fps:.2f} s)")
     print(f"contact sheet: {result.contact_sheet}")
     print(f"drawn:         {result.rendered_frames} frames, {result.render_ms_median:.1f} ms median "

@@ -18,6 +18,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planner", "-p", default="ctroadmap", help="local planner by name (default ctroadmap)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable); see README for the list")
+    p.add_argument("--skeleton", metavar="AVATAR",
+                   help="the avatar: an imported humanoid in scenes/avatars (deepmimic_humanoid), or a skeleton "
+                        "or bone-map file (the same as --param skeleton=AVATAR)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--out", help="also write summary.json (and, with --video, video.mp4) into this folder")
     p.add_argument("--video", action="store_true", help="render the run offscreen into --out")
@@ -39,6 +42,8 @@ def main(args: argparse.Namespace) -> int:
     if args.video and not args.out:
         raise CtroadError("--video needs --out FOLDER")
     params = Params().with_overrides(args.param)
+    if args.skeleton:
+        params = params.with_overrides({"skeleton": args.skeleton})
     from ctroad.scene.model import load_scene
 
     if load_scene(args.scene).avatars:
@@ -75,13 +80,15 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
         from ctroad.render.offline import render_run
         from ctroad.scene.model import load_scene
         from ctroad.session.session import departures
+        from ctroad.session.world import avatar_skeleton
 
         base = load_scene(args.scene)
         for name, one in record.avatars.items():
             folder = Path(args.out) / name
             folder.mkdir(exist_ok=True)
             render_run(one.frames, base.for_avatar(name), folder, sheet_scores=departures(one.frames, params),
-                       others={n: r.frames for n, r in record.avatars.items() if n != name})
+                       others={n: r.frames for n, r in record.avatars.items() if n != name},
+                       skeleton=avatar_skeleton(params))
     if args.json:
         json.dump(summary, sys.stdout, indent=2)
         sys.stdout.write("\n")
@@ -103,6 +110,9 @@ def write_outputs(out: str, record, scene: str, video: bool, params=None) -> Non
         from ctroad.render.offline import render_run
         from ctroad.scene.model import load_scene
 
+        from ctroad.params import Params
         from ctroad.session.session import departures
+        from ctroad.session.world import avatar_skeleton
 
-        render_run(record.frames, load_scene(scene), folder, sheet_scores=departures(record.frames, params))
+        render_run(record.frames, load_scene(scene), folder, sheet_scores=departures(record.frames, params),
+                   skeleton=avatar_skeleton(params or Params()))

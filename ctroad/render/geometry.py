@@ -43,9 +43,13 @@ def shape_mesh(shape: Shape) -> trimesh.Trimesh:
 
 def body_parts(skeleton: Skeleton) -> list[Part]:
     """The avatar's collision shapes (minus swept volumes such as `stride`), plus a
-    capsule for every leg segment and a box for each foot."""
+    capsule for every leg segment and a box for each foot (an imported humanoid: its
+    own leg shapes)."""
     parts = [Part(s.name, s.joint, s.local, shape_mesh(s), s.name, s.kind != "box")
              for s in skeleton.shapes.values() if s.name not in NOT_A_BODY_PART]
+    if skeleton.leg_shapes:     # an imported humanoid's own legs and feet
+        return parts + [Part(f"{'foot' if s.kind == 'box' else 'leg'}:{s.name}", s.joint, s.local, shape_mesh(s),
+                             None, s.kind != "box") for s in skeleton.leg_shapes]
     legs = leg_segments(skeleton)
     for leg in legs:
         mesh = trimesh.creation.capsule(height=leg.length, radius=leg.radius, count=[16, 16])

@@ -44,12 +44,11 @@ def departures(frames, params=None) -> np.ndarray:
     """Each frame's :func:`departure` (rad) under the goal functions of a run with
     `params` (a :class:`ctroad.params.Params`, overrides in any form it reads, or None):
     what a contact sheet shows most of."""
-    from ctroad.avatar.skeleton import load_skeleton
     from ctroad.params import Params
-    from ctroad.session.world import clip_library
+    from ctroad.session.world import avatar_skeleton, clip_library
 
     params = params if isinstance(params, Params) else Params().with_overrides(params)
-    skeleton = load_skeleton()
+    skeleton = avatar_skeleton(params)
     goals = goal_functions(skeleton, clip_library(params, skeleton))
     return np.array([departure(skeleton, goals, f) for f in frames])
 
@@ -169,4 +168,5 @@ class Session:
                          planner=self.planner, guard=self.guard, params=self.world.params, pb=self.playback,
                          tally=self.tally, passed_at=self.passed_at, stuck_times=stuck_times,
                          sim_time_s=sim_time_s, wall_time_s=wall_time_s,
-                         extra={**self.naturalness.summary(), "clip_library": self.world.library.name, **(extra or {})})
+                         extra={**self.naturalness.summary(), "clip_library": self.world.library.name,
+                                "skeleton": self.world.skeleton.name, **(extra or {})})

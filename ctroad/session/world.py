@@ -34,6 +34,39 @@ def initial_configuration(skeleton: Skeleton, scene: Scene, goals: dict[str, Goa
 
 
 _LIBRARIES: dict[tuple, ClipLibrary] = {}
+_SKELETONS: dict[tuple, Skeleton] = {}
+
+
+def avatar_skeleton(params: Params) -> Skeleton:
+    """The skeleton `params.skeleton` names: 'bundled' (scenes/avatar.yaml), an imported
+    humanoid's bone map in scenes/avatars (``deepmimic_humanoid``), or a file (a skeleton
+    file, or a bone map: :mod:`ctroad.avatar.urdf`). Kept per process, by file and time.
+
+    Raises:
+        ParamsError: a name that is no file.
+        DataFileError: a bad skeleton, bone map or URDF file.
+    """
+    from ctroad.avatar.skeleton import default_skeleton_path
+    from ctroad.avatar.urdf import is_bone_map, load_bone_map
+
+    path = default_skeleton_path() if params.skeleton == BUNDLED else avatar_path(params.skeleton)
+    if not path.is_file():
+        raise ParamsError(f"parameter skeleton: expected 'bundled', an avatar in scenes/avatars or a skeleton "
+                          f"or bone-map file, got {params.skeleton!r} (no file {path})")
+    key = (str(path.resolve()), path.stat().st_mtime_ns)
+    if key not in _SKELETONS:
+        _SKELETONS[key] = load_bone_map(path) if is_bone_map(path) else load_skeleton(path)
+    return _SKELETONS[key]
+
+
+def avatar_path(name: str):
+    """An avatar's name in scenes/avatars (``deepmimic_humanoid``) or a file's path -> the file."""
+    from pathlib import Path
+
+    import ctroad.scenes
+
+    bundled = Path(ctroad.scenes.__file__).parent / "avatars" / f"{name}.yaml"
+    return bundled if "/" not in name and not name.endswith((".yaml", ".yml")) else Path(name)
 
 
 def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
@@ -89,7 +122,7 @@ class World:
         """
         if not isinstance(params, Params):
             params = Params().with_overrides(params)
-        skeleton = skeleton or load_skeleton()
+        skeleton = skeleton or avatar_skeleton(params)
         library = clip_library(params, skeleton)
         if library.legs is not None:
             # The legs' sweep (which the planners keep clear) is fitted to this cycle.

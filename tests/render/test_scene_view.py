@@ -139,3 +139,39 @@ def test_another_avatar_is_drawn_where_its_frame_puts_it(open_renderer):
     # what appeared is the orange shirt (through a see-through wall where one is between)
     redder = (with_other[..., 0] - with_other[..., 2])[changed].mean() - (without[..., 0] - without[..., 2])[changed].mean()
     assert redder > 20
+
+
+def test_an_imported_humanoid_is_drawn_with_its_own_shapes_and_its_contacts_red(open_renderer, scene_a,
+                                                                                renderer_a, canned_frames):
+    """DeepMimic's humanoid (its URDF's spheres, capsules and boxes) through scene A with
+    the canned swing: drawn, not as ctroad's avatar, and red where its own arm is in a post."""
+    pytest.importorskip("pybullet_data")
+    from ctroad.params import Params
+    from ctroad.render.geometry import body_parts
+    from ctroad.session.world import avatar_skeleton
+    from ctroad.sim.runner import run_pass_test
+
+    params = Params(skeleton="deepmimic_humanoid")
+    humanoid = avatar_skeleton(params)
+    parts = {p.name for p in body_parts(humanoid)}
+    assert set(humanoid.shapes) <= parts and {"leg:l_thigh", "foot:r_foot"} <= parts
+    assert not any(p.startswith("leg:l_hip") for p in parts), "no generated leg capsules beside the file's"
+    frames = run_pass_test("A", 5, 0, "canned", params=params, keep_frames=True).frames
+    r = open_renderer(scene_a, skeleton=humanoid, overlay=False)
+    empty = open_renderer(dataclasses.replace(scene_a, obstacles=()), skeleton=humanoid, overlay=False)
+    ours = open_renderer(dataclasses.replace(scene_a, obstacles=()), overlay=False)
+
+    def silhouette(renderer, frame):
+        renderer.show_avatar = False
+        try:
+            hidden = still(renderer, frame)
+        finally:
+            renderer.show_avatar = True
+        return np.abs(still(renderer, frame).astype(int) - hidden.astype(int)).sum(axis=2) > 30
+
+    a, b = silhouette(empty, frames[0]), silhouette(ours, canned_frames[0])
+    assert a.sum() > 100 and b.sum() > 100
+    assert (a & b).sum() / (a | b).sum() < 0.8, "the humanoid should look like itself, not like ctroad's avatar"
+    colliding = next(f for f in frames if f.colliding)
+    assert red_mask(still(r, colliding)).sum() > 20 and r.last_contacts
+    assert red_mask(still(r, next(f for f in frames if not f.colliding))).sum() == 0

@@ -113,7 +113,7 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
     ("C", 3, 1, True, ""),
     (str(scenes_dir() / "course_s.yaml"), 4, 0, False, ""),
     (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False, ""),
-    ("A", 4, 0, False, "clip_library=deepmimic"),
+    ("A", 4, 0, False, "clip_library=deepmimic skeleton=deepmimic_humanoid"),
 ])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans,
                                                                            overrides):
@@ -121,7 +121,8 @@ def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_p
     waist node hears it and plans again (cross-group backtracking), in both drivers.
     The S-course's requests carry its route as their lane, through the codec; in the
     cart's scene playback also places the cart at every frame. With the captured
-    clips every node retargets the same library the same way."""
+    clips every node retargets the same library the same way, onto the same imported
+    humanoid (DeepMimic's, from its URDF)."""
     common = {"scene": scene, "params": overrides}
     pb = NodeHarness(PlaybackNode, "playback", params={**common, "queue_size": queue, "seed": seed,
                                                        "out": str(tmp_path), "await_cmd": True})
@@ -138,7 +139,9 @@ def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_p
     graph_summary = json.loads(pb.sent(RUN_SUMMARY)[0].json)
     local = run_pass_test(scene, queue, seed, params=Params().with_overrides(overrides)).summary
     assert graph_summary["keyframes_sha256"] == local["keyframes_sha256"]
-    assert graph_summary["clip_library"] == local["clip_library"] == (overrides.partition("=")[2] or "bundled")
+    params = Params().with_overrides(overrides)
+    assert graph_summary["clip_library"] == local["clip_library"] == params.clip_library
+    assert graph_summary["skeleton"] == local["skeleton"] == World.build(scene, params).skeleton.name
     for key in ("passed", "stuck_times", "passed_time_s", "planner_calls_total", "collision_checks_total",
                 "collisions_shown"):
         assert graph_summary[key] == local[key], key
