@@ -81,6 +81,9 @@ class Skeleton:
     # group's joints); empty: capsules along the leg bones (walk_cycle.leg_segments).
     # Never collision shapes of the planners: the legs are animated, not planned.
     leg_shapes: tuple = ()
+    # A skinned mesh that draws the avatar (ctroad.avatar.gltf.Skin: an imported glTF
+    # character's); None: the renderer draws its shapes.
+    skin: object | None = None
     # derived
     dof_index: dict[str, int] = field(default_factory=dict)
     joint_group: dict[str, str] = field(default_factory=dict)

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 import xml.etree.ElementTree as ET
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -185,27 +185,27 @@ def load_urdf(path: str | Path) -> Urdf:
 # -- the bone map --------------------------------------------------------------------------------
 
 def is_bone_map(path: str | Path) -> bool:
-    """Whether a YAML file is a bone map (it names a `urdf`), not a skeleton file."""
+    """Whether a YAML file is a bone map (it names a `urdf` or a `gltf`), not a skeleton file."""
     try:
         doc = Document.load(path)
     except DataFileError:
         return False
-    return isinstance(doc.data, dict) and "urdf" in doc.data
+    return isinstance(doc.data, dict) and ("urdf" in doc.data or "gltf" in doc.data)
 
 
-def _urdf_path(doc: Document) -> Path:
-    text = doc.string(("urdf",))
+def _model_path(doc: Document, key: str) -> Path:
+    text = doc.string((key,))
     if text.startswith("pybullet_data:"):
         try:
             import pybullet_data
         except ImportError:
-            raise doc.error(("urdf",), "needs the pybullet package, which ships this humanoid "
-                                       "(pip install 'ctroad[capture]')") from None
+            raise doc.error((key,), "needs the pybullet package, which ships this humanoid "
+                                    "(pip install 'ctroad[capture]')") from None
         file = Path(pybullet_data.getDataPath()) / text.split(":", 1)[1]
     else:
         file = Path(text) if Path(text).is_absolute() else doc.file.parent / text
     if not file.is_file():
-        raise doc.error(("urdf",), f"no such file: {file}")
+        raise doc.error((key,), f"no such file: {file}")
     return file
 
 
@@ -216,10 +216,18 @@ def load_bone_map(path: str | Path) -> Skeleton:
         DataFileError: the bone map's or the URDF's file, the field and what was expected
             (a joint the URDF lacks, a group the map leaves empty, an unsupported shape...)."""
     doc = Document.load(path)
-    top = doc.mapping((), ["name", "urdf", "scale", "forward", "height", "joints", "dofs", "groups", "shapes",
-                           "walk_cycle", "self_collision_exclude"],
-                      required=["urdf", "joints", "dofs", "groups"])
-    urdf = load_urdf(_urdf_path(doc))
+    top = doc.mapping((), ["name", "urdf", "gltf", "scale", "forward", "height", "joints", "dofs", "groups",
+                           "shapes", "walk_cycle", "self_collision_exclude"],
+                      required=["joints", "dofs", "groups"])
+    if ("urdf" in top) == ("gltf" in top):
+        raise doc.error((), "expected one of 'urdf' (a URDF file) and 'gltf' (a glTF file with a skin)")
+    skin_mesh = None
+    if "urdf" in top:
+        urdf = load_urdf(_model_path(doc, "urdf"))
+    else:
+        from ctroad.avatar.gltf import load_skin_model
+
+        urdf, skin_mesh = load_skin_model(_model_path(doc, "gltf"))
     scale = doc.number(("scale",), positive=True) if "scale" in top else 1.0
     forward = doc.string(("forward",), FORWARD_AXES) if "forward" in top else "+z"
     b = basis(forward)
@@ -249,8 +257,13 @@ def load_bone_map(path: str | Path) -> Skeleton:
             if name in shapes or any(s.name == name for s in leg_shapes):
                 raise doc.error(("shapes", name), f"the file's shapes already have one named {name!r}")
             shapes[name] = shape
-    height = doc.number(("height",), positive=True) if "height" in top else _standing_height(
-        [*shapes.values(), *leg_shapes], joints)
+    if "height" in top:
+        height = doc.number(("height",), positive=True)
+    elif skin_mesh is not None:     # a skin stands on its own soles (its capsules hold them, a little lower)
+        g = np.linalg.inv(skin_mesh.frames[root_link[0]])
+        height = -float(((skin_mesh.vertices @ g[:3, :3].T + g[:3, 3]) @ b.T)[:, 1].min() * scale)
+    else:
+        height = _standing_height([*shapes.values(), *leg_shapes], joints)
     joints[root_name] = Joint(root_name, None, np.array([0.0, height, 0.0]), joints[root_name].dofs)
     for required in REQUIRED_SHAPES:
         if required not in shapes:
@@ -259,9 +272,21 @@ def load_bone_map(path: str | Path) -> Skeleton:
     exclude = set(_load_exclude(doc, shapes)) if "self_collision_exclude" in top else set()
     exclude |= _touching(shapes, joints)
     walk = load_walk_cycle(doc) if "walk_cycle" in top else {}
-    return assemble_skeleton(name=str(top.get("name", urdf.file.stem)), joints=joints, dofs=dofs, groups=groups,
-                             shapes=shapes, exclude=frozenset(exclude), walk=walk, source=doc.file,
-                             error=doc.error, leg_shapes=tuple(leg_shapes))
+    skeleton = assemble_skeleton(name=str(top.get("name", urdf.file.stem)), joints=joints, dofs=dofs,
+                                 groups=groups, shapes=shapes, exclude=frozenset(exclude), walk=walk,
+                                 source=doc.file, error=doc.error, leg_shapes=tuple(leg_shapes))
+    if skin_mesh is not None:
+        from ctroad.avatar.gltf import bind_skin
+
+        owner = {}
+        for bone in skin_mesh.bones:
+            if bone in by_link:
+                owner[bone] = by_link[bone]
+            else:
+                above = _mapped_ancestor(urdf, bone, by_link) if bone in rest else None
+                owner[bone] = by_link[above] if above is not None else root_name
+        skeleton = replace(skeleton, skin=bind_skin(skin_mesh, skeleton, owner, root_link[0], b, scale))
+    return skeleton
 
 
 def _mapped(doc: Document, urdf: Urdf) -> dict[str, tuple[str, UrdfJoint | None]]:

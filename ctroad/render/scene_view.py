@@ -15,6 +15,7 @@ import math
 from typing import Mapping, Sequence
 
 import numpy as np
+import trimesh
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton, load_skeleton
@@ -78,6 +79,27 @@ def _part_colour(name: str) -> str:
     if name.startswith("leg:"):
         return "trousers"
     return _PART_COLOUR.get(name, "shirt")
+
+
+def _skin_colours(skeleton: Skeleton) -> np.ndarray:
+    """(V, 4) uint8 vertex colours of a skin, by the joint that moves each vertex most:
+    head and hands skin, legs trousers, feet shoes, the rest the shirt."""
+    skin = skeleton.skin
+    joint = np.array(skin.joints)[skin.index[np.arange(len(skin.index)), np.argmax(skin.weights, axis=1)]]
+    legs = set(skeleton.groups.get("legs", ()))
+    names = []
+    for j in skin.joints:
+        jt = skeleton.joints[j]
+        if j == "skullbase" or j.endswith("_wrist"):
+            names.append("skin")
+        elif j.endswith("_ankle"):
+            names.append("shoes")
+        elif j == "humanoid_root" or any(d in legs for d in jt.dofs):
+            names.append("trousers")
+        else:
+            names.append("shirt")
+    table = {j: (np.array(COLOURS[c]) * 255).astype(np.uint8) for j, c in zip(skin.joints, names)}
+    return np.stack([table[j] for j in joint])
 
 
 class RendererClosed(RuntimeError):
@@ -144,6 +166,14 @@ class Renderer:
             if ob.motion is not None:
                 self._moving_nodes.append((ob, nodes))
         self._sight_joints = [j for j in ("skullbase", "humanoid_root", "l_ankle", "r_ankle") if j in self.skeleton.joints]
+        # An imported character's skin is drawn itself, deformed at every frame (linear
+        # blend skinning); its collision shapes are drawn only when red, over it.
+        self._skin = self.skeleton.skin
+        self._skin_node = None
+        if self._skin is not None:
+            self._skin_colours = _skin_colours(self.skeleton)
+            self._skin_material = pyrender.MetallicRoughnessMaterial(baseColorFactor=(1.0, 1.0, 1.0, 1.0),
+                                                                     metallicFactor=0.0, roughnessFactor=0.85)
         self._parts = body_parts(self.skeleton)
         self._part_nodes = []
         for part in self._parts:
@@ -242,8 +272,10 @@ class Renderer:
             pose = world[part.joint][0] @ part.local
             is_red = part.shape in red_shapes
             for i, (m, n) in enumerate(zip(meshes, nodes)):
-                m.is_visible = self.show_avatar and (i == 1) == is_red
+                m.is_visible = self.show_avatar and (i == 1) == is_red and (self._skin is None or is_red)
                 self._pr.set_pose(n, pose)
+        if self._skin is not None:
+            self._pose_skin(world)
         others = others or {}
         for name, nodes in self._other_nodes.items():
             q_other = others.get(name)
@@ -252,6 +284,20 @@ class Renderer:
                 m.is_visible = other_world is not None
                 if other_world is not None:
                     self._pr.set_pose(n, other_world[part.joint][0] @ part.local)
+
+    def _pose_skin(self, world: dict) -> None:
+        """The skinned mesh at this frame: a new mesh each frame (pyrender uploads it and
+        frees the last one's buffers)."""
+        if self._skin_node is not None:
+            self._pr.remove_node(self._skin_node)
+            self._skin_node = None
+        if not self.show_avatar:
+            return
+        vertices = self._skin.deform({j: m[0] for j, m in world.items()})
+        normals = trimesh.Trimesh(vertices, self._skin.faces, process=False).vertex_normals
+        primitive = pyrender.Primitive(positions=vertices, normals=normals, indices=self._skin.faces,
+                                       color_0=self._skin_colours, material=self._skin_material)
+        self._skin_node = self._pr.add(pyrender.Mesh([primitive]))
 
     def render(self, frame: ShownFrame, others: Mapping[str, np.ndarray] | None = None) -> np.ndarray:
         """Draw `frame` (and the other avatars at `others`) -> (height, width, 3) uint8

@@ -175,3 +175,30 @@ def test_an_imported_humanoid_is_drawn_with_its_own_shapes_and_its_contacts_red(
     colliding = next(f for f in frames if f.colliding)
     assert red_mask(still(r, colliding)).sum() > 20 and r.last_contacts
     assert red_mask(still(r, next(f for f in frames if not f.colliding))).sum() == 0
+
+
+def test_a_skinned_character_is_drawn_as_its_skin_deformed_to_each_frame(open_renderer, scene_a):
+    """The glTF character (scenes/avatars/skinned_humanoid.glb): what is drawn is its
+    mesh posed by linear blend skinning at the frame, and its capsules turn red over it
+    where an arm is in a post (the canned swing through scene A)."""
+    from ctroad.params import Params
+    from ctroad.session.world import avatar_skeleton
+    from ctroad.sim.runner import run_pass_test
+
+    params = Params(skeleton="skinned_humanoid")
+    character = avatar_skeleton(params)
+    frames = run_pass_test("A", 5, 0, "canned", params=params, keep_frames=True).frames
+    r = open_renderer(scene_a, skeleton=character, overlay=False)
+    frame = next(f for f in frames if not f.colliding and f.distance > 1.0)
+    image = still(r, frame)
+    world = {j: m[0] for j, m in r.kin.world(np.asarray(frame.q)[None]).items()}
+    np.testing.assert_allclose(r._skin_node.mesh.primitives[0].positions, character.skin.deform(world), atol=1e-5)
+    r.show_avatar = False
+    try:
+        hidden = still(r, frame)
+    finally:
+        r.show_avatar = True
+    assert (np.abs(image.astype(int) - hidden.astype(int)).sum(axis=2) > 30).sum() > 100
+    colliding = next(f for f in frames if f.colliding)
+    assert red_mask(still(r, colliding)).sum() > 20 and r.last_contacts
+    assert red_mask(image).sum() == 0
