@@ -100,11 +100,21 @@ def test_the_humanoid_walks_scene_c_with_nothing_shown_in_collision():
     assert summary["passed"] and summary["collisions_shown"] == 0
 
 
-def test_the_captured_walks_map_retargets_onto_the_humanoid():
-    world = World.build("A", Params(skeleton="deepmimic_humanoid", clip_library="deepmimic"))
-    assert world.skeleton.name == "deepmimic-humanoid" and world.library.legs is not None
-    summary = run_pass_test("B", 5, 0, params=Params(skeleton="deepmimic_humanoid", clip_library="deepmimic")).summary
-    assert summary["passed"] and summary["collisions_shown"] == 0
+def test_the_captured_walk_retargets_onto_the_humanoid_as_onto_ctroads_avatar():
+    """The bone map gives the file's joints ctroad's names and DOF axes, and both
+    skeletons hang their limbs down at rest: DeepMimic's captured walk (captured on
+    this very humanoid) becomes the same DOF values on either. (A run with it through
+    the node graph: tests/session/test_nodes.py.)"""
+    from ctroad.planning.segment import goal_functions
+
+    humanoid = World.build("A", Params(skeleton="deepmimic_humanoid", clip_library="deepmimic"))
+    ours = World.build("A", Params(clip_library="deepmimic"))
+    assert humanoid.skeleton.name == "deepmimic-humanoid" and humanoid.library.legs is not None
+    t = np.linspace(0.0, 3.0, 31)
+    for group, goal in goal_functions(humanoid.skeleton, humanoid.library).items():
+        other = goal_functions(ours.skeleton, ours.library)[group]
+        np.testing.assert_allclose(goal.sample(t, t), other.sample(t, t), atol=1e-9, err_msg=group)
+    np.testing.assert_allclose(humanoid.library.legs.values, ours.library.legs.values, atol=1e-9)
 
 
 # -- bad files ----------------------------------------------------------------------------------
