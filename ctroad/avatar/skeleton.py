@@ -84,6 +84,9 @@ class Skeleton:
     # A skinned mesh that draws the avatar (ctroad.avatar.gltf.Skin: an imported glTF
     # character's); None: the renderer draws its shapes.
     skin: object | None = None
+    # How an imported URDF humanoid's links are drawn (ctroad.avatar.urdf.Visual: its
+    # <visual> geometry); empty: the renderer draws the collision shapes.
+    visuals: tuple = ()
     # derived
     dof_index: dict[str, int] = field(default_factory=dict)
     joint_group: dict[str, str] = field(default_factory=dict)

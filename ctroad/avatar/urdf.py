@@ -56,6 +56,27 @@ class UrdfGeometry:
     size: np.ndarray | None = None
     radius: float = 0.0
     length: float = 0.0
+    mesh: Path | None = None               # a mesh's file
+    mesh_scale: np.ndarray | None = None   # (3,)
+    rgba: tuple | None = None              # a visual's colour
+
+
+@dataclass(frozen=True)
+class Visual:
+    """How an imported humanoid's link is drawn (a URDF's <visual>), in the frame of the
+    ctroad joint it moves with: a box, sphere, capsule, cylinder (along z) or a mesh file
+    (scaled), in metres; rgba its colour, if the file gives one."""
+
+    name: str
+    joint: str
+    kind: str
+    local: np.ndarray
+    size: np.ndarray | None = None
+    radius: float = 0.0
+    length: float = 0.0
+    mesh: Path | None = None
+    mesh_scale: np.ndarray | None = None
+    rgba: tuple | None = None
 
 
 @dataclass(frozen=True)
@@ -75,6 +96,7 @@ class Urdf:
     file: Path
     links: dict[str, list[UrdfGeometry]]
     joints: dict[str, UrdfJoint]
+    visuals: dict[str, list[UrdfGeometry]] | None = None    # link -> its <visual> geometry
 
     def error(self, where: str, message: str) -> DataFileError:
         return DataFileError(self.file, where, message)
@@ -115,6 +137,57 @@ def _positive(element: ET.Element, attribute: str, where: str, file: Path) -> fl
     return float(value)
 
 
+def _rgba(material: ET.Element) -> tuple | None:
+    colour = material.find("color")
+    if colour is None or colour.get("rgba") is None:
+        return None
+    values = [float(v) for v in colour.get("rgba").split()]
+    return tuple(values) if len(values) == 4 else None
+
+
+def _geometry(element: ET.Element, where: str, file: Path, colours: dict) -> UrdfGeometry:
+    """One <collision> or <visual>: its origin and geometry (a mesh: its file, resolved
+    beside the URDF; ``package://NAME/...`` in a folder NAME above it)."""
+    origin = _origin(element.find("origin"), where, file)
+    geometry = element.find("geometry")
+    child = geometry[0] if geometry is not None and len(geometry) else None
+    if child is None:
+        raise DataFileError(file, where, "expected a <geometry> with a box, sphere, capsule, cylinder or mesh")
+    material = element.find("material")
+    rgba = None
+    if material is not None:
+        rgba = _rgba(material) or colours.get(material.get("name"))
+    g = f"{where}.{child.tag}"
+    if child.tag == "box":
+        size = _floats(child.get("size"), 3, [], f"{g}.size", file)
+        if (size <= 0).any():
+            raise DataFileError(file, f"{g}.size", f"expected 3 positive numbers, got {child.get('size')!r}")
+        return UrdfGeometry("box", origin, size=size, rgba=rgba)
+    if child.tag == "sphere":
+        return UrdfGeometry("sphere", origin, radius=_positive(child, "radius", g, file), rgba=rgba)
+    if child.tag in ("capsule", "cylinder"):
+        return UrdfGeometry(child.tag, origin, radius=_positive(child, "radius", g, file),
+                            length=_positive(child, "length", g, file), rgba=rgba)
+    if child.tag == "mesh":
+        return UrdfGeometry("mesh", origin, mesh=_mesh_file(child.get("filename"), f"{g}.filename", file),
+                            mesh_scale=_floats(child.get("scale"), 3, [1, 1, 1], f"{g}.scale", file), rgba=rgba)
+    raise DataFileError(file, g, "expected a box, sphere, capsule, cylinder or mesh")
+
+
+def _mesh_file(name: str | None, where: str, file: Path) -> Path | None:
+    if not name:
+        raise DataFileError(file, where, "expected a mesh file name")
+    if name.startswith("package://"):
+        package, _, rest = name[len("package://"):].partition("/")
+        for folder in file.resolve().parents:
+            if folder.name == package:
+                return folder / rest
+        return file.parent / rest
+    if name.startswith("file://"):
+        name = name[len("file://"):]
+    return Path(name) if Path(name).is_absolute() else file.parent / name
+
+
 def load_urdf(path: str | Path) -> Urdf:
     """The links (collision geometry) and joints of a URDF file.
 
@@ -130,35 +203,17 @@ def load_urdf(path: str | Path) -> Urdf:
         raise DataFileError(file, "", f"not an XML file ({exc})", exc.position[0]) from None
     if root.tag != "robot":
         raise DataFileError(file, "", f"expected a URDF file (a <robot> element), got <{root.tag}>")
+    colours = {m.get("name"): _rgba(m) for m in root.findall("material") if m.get("name")}
     links: dict[str, list[UrdfGeometry]] = {}
+    visuals: dict[str, list[UrdfGeometry]] = {}
     for link in root.findall("link"):
         name = link.get("name")
         if not name:
             raise DataFileError(file, "link", "expected a name attribute")
-        shapes = []
-        for i, collision in enumerate(link.findall("collision")):
-            where = f"link[{name}].collision[{i}]"
-            origin = _origin(collision.find("origin"), where, file)
-            geometry = collision.find("geometry")
-            child = geometry[0] if geometry is not None and len(geometry) else None
-            if child is None:
-                raise DataFileError(file, where, "expected a <geometry> with a box, sphere, capsule or cylinder")
-            g = f"{where}.{child.tag}"
-            if child.tag == "box":
-                size = _floats(child.get("size"), 3, [], f"{g}.size", file)
-                if (size <= 0).any():
-                    raise DataFileError(file, f"{g}.size", f"expected 3 positive numbers, got {child.get('size')!r}")
-                shapes.append(UrdfGeometry("box", origin, size=size))
-            elif child.tag == "sphere":
-                shapes.append(UrdfGeometry("sphere", origin, radius=_positive(child, "radius", g, file)))
-            elif child.tag in ("capsule", "cylinder"):
-                shapes.append(UrdfGeometry(child.tag, origin, radius=_positive(child, "radius", g, file),
-                                           length=_positive(child, "length", g, file)))
-            elif child.tag == "mesh":
-                shapes.append(UrdfGeometry("mesh", origin))
-            else:
-                raise DataFileError(file, g, "expected a box, sphere, capsule, cylinder or mesh")
-        links[name] = shapes
+        links[name] = [_geometry(element, f"link[{name}].collision[{i}]", file, colours)
+                       for i, element in enumerate(link.findall("collision"))]
+        visuals[name] = [_geometry(element, f"link[{name}].visual[{i}]", file, colours)
+                         for i, element in enumerate(link.findall("visual"))]
     joints: dict[str, UrdfJoint] = {}
     for joint in root.findall("joint"):
         name, kind = joint.get("name"), joint.get("type")
@@ -179,7 +234,7 @@ def load_urdf(path: str | Path) -> Urdf:
             upper = float(_floats(limit.get("upper"), 1, [], f"{where}.limit.upper", file)[0])
         joints[name] = UrdfJoint(name, kind, parent.get("link"), child.get("link"),
                                  _origin(joint.find("origin"), where, file), axis / np.linalg.norm(axis), lower, upper)
-    return Urdf(file, links, joints)
+    return Urdf(file, links, joints, visuals)
 
 
 # -- the bone map --------------------------------------------------------------------------------
@@ -275,6 +330,9 @@ def load_bone_map(path: str | Path) -> Skeleton:
     skeleton = assemble_skeleton(name=str(top.get("name", urdf.file.stem)), joints=joints, dofs=dofs,
                                  groups=groups, shapes=shapes, exclude=frozenset(exclude), walk=walk,
                                  source=doc.file, error=doc.error, leg_shapes=tuple(leg_shapes))
+    visuals = _visuals(urdf, by_link, rest, scale)
+    if visuals:
+        skeleton = replace(skeleton, visuals=visuals)
     if skin_mesh is not None:
         from ctroad.avatar.gltf import bind_skin
 
@@ -433,10 +491,7 @@ def _shapes(doc: Document, urdf: Urdf, mapped: dict, by_link: dict, rest: dict, 
                 raise doc.error(p + ("shapes",), f"{urdf.file}: link {link!r} has {len(urdf.links[link])} collision "
                                                  f"shape(s), the map names {len(seq)}")
             names_given[link] = [str(s) for s in seq]
-    joint_of = {}
-    for link in rest:
-        owner = link if link in by_link else _mapped_ancestor(urdf, link, by_link)
-        joint_of[link] = by_link[owner]
+    frames = _link_frames(urdf, by_link, rest)
     dof_joint = {d: n for n, j in joints.items() for d in j.dofs}
     leg_joints = {dof_joint[d] for d in legs_dofs if d in dof_joint}
     in_legs = {}
@@ -447,10 +502,7 @@ def _shapes(doc: Document, urdf: Urdf, mapped: dict, by_link: dict, rest: dict, 
     for link, geometries in urdf.links.items():
         if link not in rest:
             continue
-        joint = joint_of[link]
-        owner_link = next(lk for lk, n in by_link.items() if n == joint)
-        to_joint = rest[link].copy()
-        to_joint[:3, 3] -= rest[owner_link][:3, 3]
+        joint, to_joint = frames[link]
         for i, g in enumerate(geometries):
             name = names_given.get(link, [None] * len(geometries))[i] or (
                 link if len(geometries) == 1 else f"{link}:{i}")
@@ -474,6 +526,38 @@ def _shapes(doc: Document, urdf: Urdf, mapped: dict, by_link: dict, rest: dict, 
             else:
                 shapes[name] = shape
     return shapes, legs
+
+
+def _link_frames(urdf: Urdf, by_link: dict, rest: dict) -> dict[str, tuple[str, np.ndarray]]:
+    """Every link under the root: the ctroad joint it moves with (itself if named, else
+    the nearest named link above it) and its frame in that joint's (aligned) frame."""
+    out = {}
+    for link in rest:
+        owner = link if link in by_link else _mapped_ancestor(urdf, link, by_link)
+        to_joint = rest[link].copy()
+        to_joint[:3, 3] -= rest[owner][:3, 3]
+        out[link] = (by_link[owner], to_joint)
+    return out
+
+
+def _visuals(urdf: Urdf, by_link: dict, rest: dict, scale: float) -> tuple[Visual, ...]:
+    """The file's visual geometry, in the frames of the ctroad joints it moves with."""
+    frames = _link_frames(urdf, by_link, rest)
+    out = []
+    for link, geometries in (urdf.visuals or {}).items():
+        if link not in rest:
+            continue
+        joint, to_joint = frames[link]
+        for i, g in enumerate(geometries):
+            if g.kind == "mesh" and not g.mesh.is_file():
+                raise urdf.error(f"link[{link}].visual[{i}].mesh.filename", f"no such file: {g.mesh}")
+            origin = g.origin.copy()
+            origin[:3, 3] *= scale
+            out.append(Visual(link if len(geometries) == 1 else f"{link}:{i}", joint, g.kind, to_joint @ origin,
+                              size=None if g.size is None else g.size * scale, radius=g.radius * scale,
+                              length=g.length * scale, mesh=g.mesh,
+                              mesh_scale=None if g.mesh_scale is None else g.mesh_scale * scale, rgba=g.rgba))
+    return tuple(out)
 
 
 def _lowest_point(shape: Shape, frame: np.ndarray) -> float:

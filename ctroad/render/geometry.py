@@ -30,6 +30,7 @@ class Part:
     mesh: trimesh.Trimesh
     shape: str | None
     smooth: bool
+    rgba: tuple | None = None     # its own colour (an imported humanoid's visual's)
 
 
 def shape_mesh(shape: Shape) -> trimesh.Trimesh:
@@ -41,12 +42,31 @@ def shape_mesh(shape: Shape) -> trimesh.Trimesh:
     return trimesh.creation.icosphere(subdivisions=2, radius=shape.radius)
 
 
+def visual_mesh(visual) -> trimesh.Trimesh:
+    """An imported humanoid's visual (:class:`ctroad.avatar.urdf.Visual`) as triangles,
+    in its own frame."""
+    if visual.kind == "mesh":
+        mesh = trimesh.load(visual.mesh, force="mesh")
+        mesh.apply_scale(visual.mesh_scale)
+        return mesh
+    if visual.kind == "cylinder":
+        return trimesh.creation.cylinder(radius=visual.radius, height=visual.length, sections=24)
+    if visual.kind == "box":
+        return trimesh.creation.box(extents=visual.size)
+    if visual.kind == "capsule":
+        return trimesh.creation.capsule(height=visual.length, radius=visual.radius, count=[16, 16])
+    return trimesh.creation.icosphere(subdivisions=2, radius=visual.radius)
+
+
 def body_parts(skeleton: Skeleton) -> list[Part]:
     """The avatar's collision shapes (minus swept volumes such as `stride`), plus a
     capsule for every leg segment and a box for each foot (an imported humanoid: its
-    own leg shapes)."""
+    own leg shapes; one with visual geometry: that, its shapes only for red)."""
     parts = [Part(s.name, s.joint, s.local, shape_mesh(s), s.name, s.kind != "box")
              for s in skeleton.shapes.values() if s.name not in NOT_A_BODY_PART]
+    if skeleton.visuals:        # an imported humanoid's own look, legs included
+        return parts + [Part(f"visual:{v.name}", v.joint, v.local, visual_mesh(v), None, v.kind != "box", v.rgba)
+                        for v in skeleton.visuals]
     if skeleton.leg_shapes:     # an imported humanoid's own legs and feet
         return parts + [Part(f"{'foot' if s.kind == 'box' else 'leg'}:{s.name}", s.joint, s.local, shape_mesh(s),
                              None, s.kind != "box") for s in skeleton.leg_shapes]

@@ -176,9 +176,13 @@ class Renderer:
                                                                      metallicFactor=0.0, roughnessFactor=0.85)
         self._parts = body_parts(self.skeleton)
         self._part_nodes = []
+        # Drawn as its collision shapes unless it has a look of its own (a skin, visuals).
+        self._by_shapes = self._skin is None and not self.skeleton.visuals
         for part in self._parts:
-            meshes = [pyrender.Mesh.from_trimesh(part.mesh, material=_material(_part_colour(part.name)),
-                                                 smooth=part.smooth)]
+            material = _material(_part_colour(part.name)) if part.rgba is None else \
+                pyrender.MetallicRoughnessMaterial(baseColorFactor=tuple(part.rgba), metallicFactor=0.0,
+                                                   roughnessFactor=0.85)
+            meshes = [pyrender.Mesh.from_trimesh(part.mesh, material=material, smooth=part.smooth)]
             if part.shape is not None:  # only collision shapes can turn red
                 meshes.append(pyrender.Mesh.from_trimesh(part.mesh, material=_material("collision"),
                                                          smooth=part.smooth))
@@ -186,9 +190,11 @@ class Renderer:
             self._part_nodes.append((part, meshes, [s.add(m) for m in meshes]))
         # Other avatars: the same body, another shirt; drawn where their frames say.
         self._other_nodes: dict[str, list] = {}
+        # (A skinned character's others are drawn as its shapes; one with visuals, as those.)
+        other_parts = [part for part in self._parts if part.shape is None or not self.skeleton.visuals]
         for name in self.others:
             nodes = []
-            for part in self._parts:
+            for part in other_parts:
                 colour = _part_colour(part.name)
                 colour = "other_shirt" if colour == "shirt" else colour
                 m = pyrender.Mesh.from_trimesh(part.mesh, material=_material(colour), smooth=part.smooth)
@@ -271,8 +277,9 @@ class Renderer:
         for part, meshes, nodes in self._part_nodes:
             pose = world[part.joint][0] @ part.local
             is_red = part.shape in red_shapes
+            own_look = part.shape is None or self._by_shapes
             for i, (m, n) in enumerate(zip(meshes, nodes)):
-                m.is_visible = self.show_avatar and (i == 1) == is_red and (self._skin is None or is_red)
+                m.is_visible = self.show_avatar and (i == 1) == is_red and (own_look or is_red)
                 self._pr.set_pose(n, pose)
         if self._skin is not None:
             self._pose_skin(world)

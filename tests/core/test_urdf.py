@@ -182,3 +182,53 @@ def test_not_a_urdf_and_an_unknown_avatar(tmp_path):
         load_urdf(bad)
     with pytest.raises(ParamsError, match=r"parameter skeleton: expected 'bundled', an avatar in scenes/avatars"):
         avatar_skeleton(Params(skeleton="no_such_humanoid"))
+
+
+# -- visual geometry ------------------------------------------------------------------------------
+
+def urdf_with_visuals(tmp_path: Path) -> Path:
+    """The humanoid's URDF with a look of its own, as robot files have: every link's
+    collision geometry repeated as its <visual> (coloured by a named material), and
+    the head a mesh file (package://humanoid_meshes/head.obj, found in a folder of that
+    name above the URDF)."""
+    import trimesh
+
+    folder = tmp_path / "humanoid_meshes" / "urdf"
+    folder.mkdir(parents=True)
+    head = trimesh.creation.icosphere(subdivisions=2, radius=1.0)
+    head.apply_scale([0.40, 0.46, 0.36])
+    head.export(tmp_path / "humanoid_meshes" / "head.obj")
+    text = URDF.read_bytes().rstrip(b"\x00").decode()
+    text = text.replace("<robot name=\"dumpUrdf\">", "<robot name=\"dumpUrdf\"><material name=\"suit\">"
+                        "<color rgba=\"0.2 0.7 0.2 1\"/></material>")
+    out, rest = [], text
+    while "<collision>" in rest:
+        before, _, after = rest.partition("<collision>")
+        body, _, rest = after.partition("</collision>")
+        if "0.410000" in body:      # the neck link's sphere: the head, as a mesh
+            visual = body.replace('<sphere radius = "0.410000" />',
+                                  '<mesh filename="package://humanoid_meshes/head.obj"/>')
+        else:
+            visual = body
+        out.append(before + "<collision>" + body + "</collision><visual>" + visual
+                   + '<material name="suit"/></visual>')
+    (folder / "humanoid.urdf").write_text("".join(out) + rest)
+    source = BONE_MAP.read_text().replace('"pybullet_data:humanoid/humanoid.urdf"', '"humanoid.urdf"')
+    (folder / "map.yaml").write_text(source)
+    return folder / "map.yaml"
+
+
+def test_a_urdfs_visual_geometry_is_read_in_the_frames_of_ctroads_joints(tmp_path, humanoid):
+    dressed = load_bone_map(urdf_with_visuals(tmp_path))
+    visuals = {v.name: v for v in dressed.visuals}
+    assert len(visuals) == 15 and all(v.rgba == (0.2, 0.7, 0.2, 1.0) for v in visuals.values())
+    chest = visuals["chest"]       # the same geometry as the torso's shape, so the same frame
+    assert chest.joint == "vl5" and chest.kind == "sphere" and chest.radius == pytest.approx(0.11)
+    np.testing.assert_allclose(chest.local, humanoid.shapes["torso"].local, atol=1e-12)
+    head = visuals["neck"]
+    assert head.kind == "mesh" and head.mesh == tmp_path / "humanoid_meshes" / "head.obj"
+    np.testing.assert_allclose(head.mesh_scale, [0.25, 0.25, 0.25])
+    assert visuals["left_knee"].joint == "l_knee" and visuals["left_knee"].kind == "capsule"
+    (tmp_path / "humanoid_meshes" / "head.obj").unlink()
+    with pytest.raises(DataFileError, match=r"humanoid\.urdf: link\[neck\]\.visual\[0\]\.mesh\.filename: no such file"):
+        load_bone_map(tmp_path / "humanoid_meshes" / "urdf" / "map.yaml")

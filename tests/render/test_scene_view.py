@@ -202,3 +202,32 @@ def test_a_skinned_character_is_drawn_as_its_skin_deformed_to_each_frame(open_re
     colliding = next(f for f in frames if f.colliding)
     assert red_mask(still(r, colliding)).sum() > 20 and r.last_contacts
     assert red_mask(image).sum() == 0
+
+
+def test_a_urdf_humanoid_with_visual_geometry_is_drawn_as_that(open_renderer, scene_a, tmp_path):
+    """Its visuals (a mesh head, the suit's colour) are what shows; its collision
+    shapes only turn red over them where they touch something."""
+    pytest.importorskip("pybullet_data")
+    from ctroad.avatar.urdf import load_bone_map
+    from ctroad.params import Params
+    from ctroad.session.world import avatar_skeleton
+    from ctroad.sim.runner import run_pass_test
+    from tests.core.test_urdf import urdf_with_visuals
+
+    dressed = load_bone_map(urdf_with_visuals(tmp_path))
+    plain = avatar_skeleton(Params(skeleton="deepmimic_humanoid"))
+    frames = run_pass_test("A", 5, 0, "canned", params=Params(skeleton="deepmimic_humanoid"), keep_frames=True).frames
+    frame = next(f for f in frames if not f.colliding and f.distance > 1.0)
+    empty = dataclasses.replace(scene_a, obstacles=())
+    a = still(open_renderer(empty, skeleton=dressed, overlay=False), frame).astype(int)
+    b = still(open_renderer(empty, skeleton=plain, overlay=False), frame).astype(int)
+    def green(image):        # the suit's colour, lit
+        return (image[..., 1] > 110) & (image[..., 0] < 0.6 * image[..., 1]) & (image[..., 2] < 0.6 * image[..., 1])
+
+    assert green(a).sum() > 100 and green(b).sum() == 0
+    r = open_renderer(scene_a, skeleton=dressed, overlay=False)
+    colliding = next(f for f in frames if f.colliding)
+    still(r, colliding)
+    assert r.last_contacts
+    shown = {part.shape for part, meshes, _ in r._part_nodes if part.shape is not None and meshes[1].is_visible}
+    assert shown and shown <= {c.shape for c in r.last_contacts} | {c.other[5:] for c in r.last_contacts}
