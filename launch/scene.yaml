@@ -15,7 +15,7 @@ args:
   seed: 0
   planner: ctroadmap
   params: {default: "", doc: "parameter overrides, NAME=VALUE items separated by spaces or ';'"}
-  skeleton: {default: bundled, doc: "the avatar: bundled, an imported humanoid in scenes/avatars (deepmimic_humanoid) or a skeleton / bone-map file"}
+  skeleton: {default: "", doc: "the avatar: bundled, an imported humanoid in scenes/avatars (deepmimic_humanoid) or a skeleton / bone-map file (default: params' skeleton, bundled)"}
   out: ""
   clock: {default: wall, doc: "wall | lockstep (deterministic: commits what `ctroad run` commits)"}
   input: {default: pass_test, doc: "pass_test | script (with script:=FILE) | none (ctroad teleop drives)"}
@@ -37,7 +37,7 @@ nodes:
   - name: input
     unless: $(arg viewer)
     module: ctroad.nodes.input
-    params: {mode: $(arg input), script: $(arg script), params: "$(arg params) skeleton=$(arg skeleton)"}
+    params: {mode: $(arg input), script: $(arg script), params: $(arg params)}
   - name: viewer
     if: $(arg viewer)
     module: ctroad.nodes.viewer
@@ -46,27 +46,27 @@ nodes:
     module: ctroad.nodes.playback
     required: true
     params: {scene: $(arg scene), avatar: $(ns), avatars: $(arg avatars), queue_size: $(arg queue_size),
-             seed: $(arg seed), planner: $(arg planner), params: "$(arg params) skeleton=$(arg skeleton)", out: $(arg out),
-             await_cmd: $(arg await_cmd), endless: $(arg endless)}
+             seed: $(arg seed), planner: $(arg planner), params: $(arg params), skeleton: $(arg skeleton),
+             out: $(arg out), await_cmd: $(arg await_cmd), endless: $(arg endless)}
   - name: global_planner
     module: ctroad.nodes.global_planner
     respawn: {delay_s: 0.2, max: 5}
-    params: {scene: $(arg scene), avatar: $(ns), params: "$(arg params) skeleton=$(arg skeleton)"}
+    params: {scene: $(arg scene), avatar: $(ns), params: $(arg params), skeleton: $(arg skeleton)}
   - name: planner_waist
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: waist, planner: $(arg planner), seed: $(arg seed),
-             params: "$(arg params) skeleton=$(arg skeleton)"}
+             params: $(arg params), skeleton: $(arg skeleton)}
   - name: planner_hl
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: hl, planner: $(arg planner), seed: $(arg seed),
-             params: "$(arg params) skeleton=$(arg skeleton)"}
+             params: $(arg params), skeleton: $(arg skeleton)}
   - name: planner_hr
     module: ctroad.nodes.local_planner
     respawn: {delay_s: 0.2, max: 5}
     params: {scene: $(arg scene), avatar: $(ns), group: hr, planner: $(arg planner), seed: $(arg seed),
-             params: "$(arg params) skeleton=$(arg skeleton)"}
+             params: $(arg params), skeleton: $(arg skeleton)}
   - name: renderer
     if: $(arg renderer)
     module: ctroad.nodes.renderer

@@ -8,18 +8,17 @@ from ctroad.messages.avatar import PLAN_REQUEST, PLAN_ROOT, PlanRequest
 from ctroad.planning.global_planner import GlobalPlanner
 from ctroad.runtime.node import Node, run_node
 from ctroad.runtime.parameters import Parameters
-from ctroad.session import World
 from ctroad.session import parameters as run_params
 from ctroad.session.protocol import plan_root
 from ctroad.session.wire import request_from_message, root_message
 
 
 class GlobalPlannerNode(Node):
-    PARAMETERS = Parameters(run_params.SCENE, run_params.AVATAR, run_params.PARAMS,
-                            rules=(run_params.avatar_in_scene,))
+    PARAMETERS = Parameters(run_params.SCENE, run_params.AVATAR, run_params.PARAMS, run_params.SKELETON,
+                            rules=(run_params.avatar_in_scene, run_params.skeleton_in_scene))
 
     def setup(self) -> None:
-        self.world = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
+        self.world = run_params.node_world(self)
         self.planner = GlobalPlanner(self.world.checker, self.world.params)
         self.world.checker.warm_up()   # compiled kernels load now, not in the first call
         self.out = self.publisher(PLAN_ROOT)

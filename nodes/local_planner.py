@@ -18,7 +18,6 @@ from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
 from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
-from ctroad.session import World
 from ctroad.session import parameters as run_params
 from ctroad.session.protocol import GroupCall, GroupInbox, WaistRetry, plan_group
 from ctroad.session.wire import group_from_message, group_message, root_from_message
@@ -27,12 +26,13 @@ from ctroad.session.wire import group_from_message, group_message, root_from_mes
 class LocalPlannerNode(Node):
     PARAMETERS = Parameters(
         run_params.SCENE, run_params.AVATAR, Param("group", choices=tuple(GROUP_TOPICS), doc="waist, hl or hr"),
-        run_params.PLANNER, run_params.SEED, run_params.PARAMS, rules=(run_params.avatar_in_scene,),
+        run_params.PLANNER, run_params.SEED, run_params.PARAMS, run_params.SKELETON,
+        rules=(run_params.avatar_in_scene, run_params.skeleton_in_scene),
     )
 
     def setup(self) -> None:
         self.group = self.param("group")
-        world = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
+        world = run_params.node_world(self)
         self.planner_name = self.param("planner")
         self.core = GroupPlanner(self.group, world.checker, world.params, registry.create(self.planner_name),
                                  seed=self.param("seed"), library=world.library)

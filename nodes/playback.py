@@ -40,7 +40,7 @@ from ctroad.planning.global_planner import Command
 from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.scene.model import load_scene
-from ctroad.session import Session, World
+from ctroad.session import Session
 from ctroad.session import parameters as run_params
 from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, standing, world_summary
 from ctroad.session.protocol import SegmentAnswers
@@ -56,7 +56,7 @@ _Shown = namedtuple("_Shown", "q distance")
 class PlaybackNode(Node):
     PARAMETERS = Parameters(
         run_params.SCENE, run_params.AVATAR, run_params.AVATARS, run_params.QUEUE_SIZE, run_params.SEED,
-        run_params.PLANNER, run_params.PARAMS,
+        run_params.PLANNER, run_params.PARAMS, run_params.SKELETON,
         Param("out", "", doc="the run's folder (default runs/<timestamp>)"),
         Param("await_cmd", False, doc="lockstep: hold each frame until the input node answered it"),
         Param("answer_timeout_s", 2.0, gt=0, doc="wall clock: a request unanswered this long (a planner died) "
@@ -66,11 +66,11 @@ class PlaybackNode(Node):
                                                    "(the time to deliver and commit the answer)"),
         Param("min_budget_s", 0.15, gt=0, le=60, doc="wall clock: the least time a request is given (when the "
                                                      "queue is empty, e.g. after a reset)"),
-        rules=(run_params.avatar_in_scene, run_params.all_avatars_launched),
+        rules=(run_params.avatar_in_scene, run_params.skeleton_in_scene, run_params.all_avatars_launched),
     )
 
     def setup(self) -> None:
-        self.world = w = World.build(self.param("scene"), self.param("params"), avatar=self.param("avatar"))
+        self.world = w = run_params.node_world(self)
         w.checker.warm_up()   # the guard's kernels load now, before the graph starts
         self.queue_size = self.param("queue_size")
         self.seed = self.param("seed")

@@ -109,7 +109,8 @@ class Param:
 
 class Parameters:
     """A node's declared parameters. `rules` check several values together: each is
-    called with the resolved values and raises ParameterError."""
+    called with the resolved values and raises ParameterError (a rule marked
+    ``builds = True``, which builds things as a `check` does, runs where checks run)."""
 
     def __init__(self, *params: Param, rules: Iterable[Callable[[dict], None]] = ()) -> None:
         self._params = {p.name: p for p in params}
@@ -147,7 +148,8 @@ class Parameters:
             else:
                 out[name] = p.default
         for rule in self.rules:
-            rule(out)
+            if checks or not getattr(rule, "builds", False):   # one that builds things is a check too
+                rule(out)
         return out
 
 

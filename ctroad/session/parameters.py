@@ -46,6 +46,59 @@ def _overrides(value: str) -> None:
     Params().with_overrides(value)
 
 
+def _skeleton(value: str) -> None:
+    if value:
+        from ctroad.params import Params
+        from ctroad.session.world import avatar_skeleton
+
+        avatar_skeleton(Params(skeleton=value))   # ParamsError / DataFileError name what is wrong
+
+
+def run_overrides(params: str, skeleton: str):
+    """The run's Params: the `params` overrides, and `skeleton` over them when given."""
+    from ctroad.params import Params
+
+    from pathlib import Path
+
+    merged = Params().with_overrides(params)
+    if not skeleton:
+        return merged
+    if Path(skeleton).is_file():    # so the log names the file wherever it is read
+        skeleton = str(Path(skeleton).resolve())
+    return merged.with_overrides({"skeleton": skeleton})
+
+
+def node_world(node):
+    """The World a node's SCENE, PARAMS, SKELETON and AVATAR parameters name."""
+    from ctroad.session.world import World
+
+    return World.build(node.param("scene"), run_overrides(node.param("params"), node.param("skeleton")),
+                       avatar=node.param("avatar"))
+
+
+def skeleton_in_scene(values: dict) -> None:
+    """A rule beside SCENE, PARAMS and SKELETON: an imported avatar stands free where the
+    scene starts it (the scene's check builds the world with the bundled one)."""
+    if not values.get("skeleton"):
+        return
+    from ctroad import CtroadError
+    from ctroad.scene.model import load_scene
+    from ctroad.session.world import World, avatar_worlds
+
+    try:
+        params = run_overrides(values.get("params", ""), values["skeleton"])
+        scene = load_scene(values["scene"])
+        if scene.avatars:
+            avatar_worlds(scene, params)
+        else:
+            World.build(scene, params)
+    except CtroadError as exc:
+        raise ParameterError("skeleton", values["skeleton"], str(exc)) from None
+
+
+skeleton_in_scene.builds = True
+
+
 def _planner(value: str) -> None:
     from ctroad.planning import registry
 
@@ -56,6 +109,9 @@ SCENE = Param("scene", doc="A, B, C, D or a scene file", check=_scene)
 PARAMS = Param("params", "", doc="parameter overrides: NAME=VALUE items (space or ';' separated) or a JSON object",
                check=_overrides)
 PLANNER = Param("planner", "ctroadmap", doc="local planner by name", check=_planner)
+SKELETON = Param("skeleton", "", doc="the avatar: bundled, an imported humanoid in scenes/avatars "
+                                      "(deepmimic_humanoid) or a skeleton / bone-map file; empty: params' own",
+                 check=_skeleton)
 SEED = Param("seed", 0, ge=0, doc="random seed")
 QUEUE_SIZE = Param("queue_size", 5, ge=1, le=1000, doc="key-frame queue size |Q|")
 AVATAR = Param("avatar", "", doc="which avatar of a scene with several (launch/avatar.yaml gives $(ns)); "

@@ -157,6 +157,8 @@ BAD_ARGUMENTS = [
     ("clock:=sometimes", r"clock\.mode: argument clock:='sometimes': expected wall or lockstep"),
     ("params:=walk_speed=nan", r"argument params:='walk_speed=nan': parameter walk_speed: expected a finite number"),
     ("scene:=Z", r"argument 'scene' cannot be given here: include\[0\] sets scene: 'C'"),
+    ("skeleton:=nope", r"argument skeleton:='nope': parameter skeleton: expected 'bundled', an avatar in "
+                       r"scenes/avatars or a skeleton or bone-map file, got 'nope'"),
 ]
 
 
