@@ -187,6 +187,11 @@ class _Search:
         self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
+        # Motions are checked when a path reaches full depth, all in one batch; once one
+        # into key frame k was refused, motions into frames up to k are checked as the
+        # search steps into them, so it no longer builds whole subtrees under a motion
+        # it is about to refuse again (each refusal let the nodes below be re-expanded).
+        self._check_upto = 0
 
     # -- helpers -------------------------------------------------------------------------
     def used(self) -> int:
@@ -319,6 +324,11 @@ class _Search:
                     family.dead += 1
                 continue
             self.path[d] = Step(v, self.cfg(v), c, family)
+            if 0 < d <= self._check_upto and d < p.n:
+                bad = self._first_bad_edge(self.path[:d + 1])
+                if bad is not None:
+                    self._refused(bad, d)
+                    continue
             if d >= len(self.best):
                 self.best = self.path[:d + 1]
             if d == p.n:
@@ -326,6 +336,7 @@ class _Search:
                 if bad is None:
                     return PlanResult(True, np.array([step.q for step in self.path[1:]]))
                 self.certified = max(self.certified, bad - 1)
+                self._check_upto = max(self._check_upto, bad)
                 self._drop_below(bad)
                 continue
             self._expand(v, d)
@@ -404,6 +415,18 @@ class _Search:
             if not self._edges[(path[k - 1].vertex, path[k].vertex, k)]:
                 return k
         return None
+
+    def _refused(self, k: int, d: int) -> None:
+        """The motion into path[k] collides, found on stepping into path[d] (k <= d): as
+        :meth:`_drop_below`, except that path[d] itself has pushed nothing yet."""
+        if k < d:
+            self._drop_below(k)
+            return
+        family = self.path[d].family
+        if family is not None:
+            family.alive -= 1
+            if family.alive == 0 and family.dead == 0:
+                self._random_expand(family.parent, family.depth)
 
     def _drop_below(self, k: int) -> None:
         """The motion into path[k] collides: forget what was pushed under it, let the

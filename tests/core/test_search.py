@@ -114,3 +114,16 @@ def test_an_arm_whose_every_path_has_a_colliding_motion_tells_the_waist_where():
     move out of the way: it passes straight."""
     s = run_pass_test("D", 6, 1, "ctroadmap", skeleton=SKELETON).summary
     assert s["passed"] and s["straight"] and s["collisions_shown"] == 0
+
+
+def test_a_refused_motion_is_not_rebuilt_under_until_the_call_runs_out():
+    """DeepMimic's humanoid with its captured walk in scene D: at panel_right the
+    waist's full-depth paths were refused by the motion check into key frame 3 (the
+    panel passes the shoulder within that interval), and every refusal let the nodes
+    below be expanded again, so its calls spent their 2,000 expansions rebuilding the
+    same subtrees and answered 2-frame prefixes: stuck 9 times, never through. Checking
+    motions into frames up to a refused one as the search steps into them, it passes."""
+    pytest.importorskip("pybullet_data")
+    params = Params(skeleton="deepmimic_humanoid", clip_library="deepmimic")
+    summary = run_pass_test("D", 3, 0, params=params).summary
+    assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
