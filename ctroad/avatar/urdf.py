@@ -62,18 +62,12 @@ class UrdfGeometry:
 
 
 @dataclass(frozen=True)
-class Visual:
-    """How an imported humanoid's link is drawn (a URDF's <visual>), in the frame of the
-    ctroad joint it moves with: a box, sphere, capsule, cylinder (along z) or a mesh file
-    (scaled), in metres; rgba its colour, if the file gives one."""
+class Visual(Shape):
+    """How an imported humanoid's link is drawn (a URDF's <visual>), placed as a Shape is
+    in the frame of the ctroad joint it moves with; its kind may also be a cylinder
+    (along z, `length` long) or a mesh file (scaled); rgba its colour, if the file gives
+    one. Drawn only, never checked."""
 
-    name: str
-    joint: str
-    kind: str
-    local: np.ndarray
-    size: np.ndarray | None = None
-    radius: float = 0.0
-    length: float = 0.0
     mesh: Path | None = None
     mesh_scale: np.ndarray | None = None
     rgba: tuple | None = None
