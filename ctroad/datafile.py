@@ -154,6 +154,34 @@ class Document:
             raise self.error(path, f"expected a list of at least {min_length} item(s), got {_show(value)}")
         return value
 
+    def file_field(self, path: FieldPath, *, needs: str = "it") -> Path:
+        """A field naming another file: relative to this file, absolute, or
+        ``pybullet_data:...`` inside the pybullet package's data (DeepMimic's clips and
+        humanoid; `needs` says what that file is, for the error when pybullet is missing).
+        Raises DataFileError when the file is not there."""
+        text = self.string(path)
+        if text.startswith("pybullet_data:"):
+            try:
+                import pybullet_data
+            except ImportError:
+                raise self.error(path, f"needs the pybullet package, which ships {needs} "
+                                       "(pip install 'ctroad[capture]')") from None
+            file = Path(pybullet_data.getDataPath()) / text.split(":", 1)[1]
+        else:
+            file = Path(text) if Path(text).is_absolute() else self.file.parent / text
+        if not file.is_file():
+            raise self.error(path, f"no such file: {file}")
+        return file
+
+
+def bundled_or_file(folder: str, name: str) -> Path:
+    """A name of a file bundled in scenes/<folder> (``deepmimic``) or a file's path -> the file."""
+    import ctroad.scenes
+
+    if "/" in name or name.endswith((".yaml", ".yml")):
+        return Path(name)
+    return Path(ctroad.scenes.__file__).parent / folder / f"{name}.yaml"
+
 
 def _show(value: Any) -> str:
     text = repr(value)

@@ -242,22 +242,6 @@ def is_bone_map(path: str | Path) -> bool:
     return isinstance(doc.data, dict) and ("urdf" in doc.data or "gltf" in doc.data)
 
 
-def _model_path(doc: Document, key: str) -> Path:
-    text = doc.string((key,))
-    if text.startswith("pybullet_data:"):
-        try:
-            import pybullet_data
-        except ImportError:
-            raise doc.error((key,), "needs the pybullet package, which ships this humanoid "
-                                    "(pip install 'ctroad[capture]')") from None
-        file = Path(pybullet_data.getDataPath()) / text.split(":", 1)[1]
-    else:
-        file = Path(text) if Path(text).is_absolute() else doc.file.parent / text
-    if not file.is_file():
-        raise doc.error((key,), f"no such file: {file}")
-    return file
-
-
 def load_bone_map(path: str | Path) -> Skeleton:
     """A ctroad skeleton from a bone map and the URDF file it names (module notes).
 
@@ -272,11 +256,11 @@ def load_bone_map(path: str | Path) -> Skeleton:
         raise doc.error((), "expected one of 'urdf' (a URDF file) and 'gltf' (a glTF file with a skin)")
     skin_mesh = None
     if "urdf" in top:
-        urdf = load_urdf(_model_path(doc, "urdf"))
+        urdf = load_urdf(doc.file_field(("urdf",), needs="this humanoid"))
     else:
         from ctroad.avatar.gltf import load_skin_model
 
-        urdf, skin_mesh = load_skin_model(_model_path(doc, "gltf"))
+        urdf, skin_mesh = load_skin_model(doc.file_field(("gltf",)))
     scale = doc.number(("scale",), positive=True) if "scale" in top else 1.0
     forward = doc.string(("forward",), FORWARD_AXES) if "forward" in top else "+z"
     b = basis(forward)

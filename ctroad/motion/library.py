@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.datafile import Document
+from ctroad.datafile import Document, bundled_or_file
 from ctroad.motion.bvh import FORWARD_AXES, load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
@@ -80,10 +80,7 @@ def bundled_library(arm: tuple[str, ...], waist: tuple[str, ...]) -> ClipLibrary
 
 def library_path(name: str) -> Path:
     """A bundled library's name (``deepmimic``) or a file's path -> the file."""
-    import ctroad.scenes
-
-    bundled = Path(ctroad.scenes.__file__).parent / "libraries" / f"{name}.yaml"
-    return bundled if "/" not in name and not name.endswith((".yaml", ".yml")) else Path(name)
+    return bundled_or_file("libraries", name)
 
 
 def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
@@ -108,7 +105,7 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
             if option in spec:
                 options[option] = (doc.number(at + (option,), positive=True) if kind == "number" else
                                    _boolean(doc, at + (option,)) if kind == "bool" else doc.string(at + (option,), kind))
-        file = _motion_file(doc, at + ("file",), path)
+        file = doc.file_field(at + ("file",), needs="DeepMimic's captured clips")
         motions[motion] = retarget(MOTION_FORMATS[fmt](file, motion, **options), skeleton, joint_map)
     bundled = load_clips()
     clips: dict[str, Clip] = dict(bundled)
@@ -163,22 +160,6 @@ def _boolean(doc: Document, where: tuple) -> bool:
 def _relative(base: Path, name: str) -> Path:
     p = Path(name)
     return p if p.is_absolute() else base.parent / p
-
-
-def _motion_file(doc: Document, where: tuple, base: Path) -> Path:
-    text = doc.string(where)
-    if text.startswith("pybullet_data:"):
-        try:
-            import pybullet_data
-        except ImportError:
-            raise doc.error(where, "needs the pybullet package, which ships DeepMimic's captured clips "
-                                   "(pip install 'ctroad[capture]')") from None
-        file = Path(pybullet_data.getDataPath()) / text.split(":", 1)[1]
-    else:
-        file = _relative(base, text)
-    if not file.is_file():
-        raise doc.error(where, f"no such file: {file}")
-    return file
 
 
 _SIDE_GROUP = {"hl": "arm", "hr": "arm", "waist": "waist", "legs": "legs"}

@@ -56,9 +56,9 @@ def _skeleton(value: str) -> None:
 
 def run_overrides(params: str, skeleton: str):
     """The run's Params: the `params` overrides, and `skeleton` over them when given."""
-    from ctroad.params import Params
-
     from pathlib import Path
+
+    from ctroad.params import Params
 
     merged = Params().with_overrides(params)
     if not skeleton:

@@ -16,7 +16,7 @@ import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
-from ctroad.datafile import DataFileError
+from ctroad.datafile import DataFileError, bundled_or_file
 from ctroad.motion.library import BUNDLED, ClipLibrary, bundled_library, library_path, load_library
 from ctroad.motion.goal import GoalFunction
 from ctroad.params import Params, ParamsError
@@ -61,12 +61,7 @@ def avatar_skeleton(params: Params) -> Skeleton:
 
 def avatar_path(name: str):
     """An avatar's name in scenes/avatars (``deepmimic_humanoid``) or a file's path -> the file."""
-    from pathlib import Path
-
-    import ctroad.scenes
-
-    bundled = Path(ctroad.scenes.__file__).parent / "avatars" / f"{name}.yaml"
-    return bundled if "/" not in name and not name.endswith((".yaml", ".yml")) else Path(name)
+    return bundled_or_file("avatars", name)
 
 
 def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
