@@ -18,7 +18,7 @@ from ctroad.messages.runtime import Heartbeat
 from ctroad.runtime.bus import make_frame
 from ctroad.runtime.graphs import find_graph, running_graphs
 from ctroad.runtime.introspect import collect_heartbeats, messages
-from .support import LAUNCH_DIR, ctroad, pid_alive, wait_until
+from .support import LAUNCH_DIR, ctroad, ctroad_popen, pid_alive, wait_until
 
 GRAPH = LAUNCH_DIR / "demo_graph.yaml"
 READY = r"all 3 nodes ready: starting the graph"
@@ -44,17 +44,28 @@ def test_1khz_for_10s_loses_nothing_and_ctrl_c_leaves_no_process(launch, tmp_pat
     out = tmp_path / "sink.txt"
     lg = launch(GRAPH, "rate_hz:=1000", "count:=10000", f"out:={out}")
     assert lg.wait_for(READY, 30), lg.output()
-    # Introspection against the live graph, while the traffic runs.
-    nodes = ctroad("node", "list", env=runtime_env)
-    assert nodes.returncode == 0 and all(re.search(rf"^{n}  pid \d+  running", nodes.stdout, re.M)
-                                         for n in ("source", "relay", "sink")), nodes.stdout
-    topics = ctroad("topic", "list", env=runtime_env).stdout
-    assert "/demo/data [ctroad/DemoSample]  publishers: source  subscribers: relay" in topics
-    hz = ctroad("topic", "hz", "/demo/data", "-n", "1", env=runtime_env)
-    rate = float(re.search(r"([\d.]+) Hz", hz.stdout).group(1))
-    assert rate > 100, hz.stdout              # ~1000; loose: the machine is shared
-    echo = ctroad("topic", "echo", "/demo/relayed", "-n", "2", env=runtime_env)
-    assert echo.stdout.count("ctroad/DemoSample{seq: ") == 2
+    # Introspection against the live graph, while the traffic runs: the data flows for
+    # 10 s only, so the two commands that need it start at once, side by side, rather
+    # than after the others (on a loaded machine those can take most of the 10 s).
+    hz_p = ctroad_popen("topic", "hz", "/demo/data", "-n", "1", env=runtime_env)
+    echo_p = ctroad_popen("topic", "echo", "/demo/relayed", "-n", "2", "--timeout", "20",
+                          env=runtime_env)
+    try:
+        nodes = ctroad("node", "list", env=runtime_env)
+        assert nodes.returncode == 0 and all(
+            re.search(rf"^{n}  pid \d+  running", nodes.stdout, re.M)
+            for n in ("source", "relay", "sink")), nodes.stdout
+        topics = ctroad("topic", "list", env=runtime_env).stdout
+        assert "/demo/data [ctroad/DemoSample]  publishers: source  subscribers: relay" in topics
+        hz_out = hz_p.communicate(timeout=30)[0]
+        rate = float(re.search(r"([\d.]+) Hz", hz_out).group(1))
+        assert rate > 100, hz_out             # ~1000; loose: the machine is shared
+        echo_out = echo_p.communicate(timeout=30)[0]
+        assert echo_out.count("ctroad/DemoSample{seq: ") == 2, echo_out
+    finally:
+        for p in (hz_p, echo_p):
+            p.kill()
+            p.wait()
     assert lg.wait_for(r"\[sink\] info: received all 10000 samples", 60), lg.output()[-3000:]
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-3000:]
