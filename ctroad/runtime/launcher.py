@@ -182,7 +182,7 @@ class Launcher:
             graph_file = announce(spec.file, address)
             for n in spec.nodes:
                 mp = ManagedProcess(n.name, self._node_argv(n), self._node_env(n, address),
-                                    self.out, self.lock, n.respawn, n.required)
+                                    self.out, self.lock, n.respawn, n.required, forkable=not n.env)
                 self.nodes[n.name] = mp
                 mp.start()
                 self.log(f"started {n.name} (pid {mp.pid})")

@@ -5,17 +5,24 @@ only the launcher, which then decides how to stop them (and a second Ctrl-C can
 escalate); signals go to the child's whole process group, so grandchildren end too.
 Start children from the launcher's main thread only: the parent-death signal armed
 in the child fires when the *thread* that forked it exits.
+
+A Python node run through :mod:`ctroad.runtime.bootstrap` is forked from the launcher
+where it can be (:mod:`ctroad.runtime.forked`: it starts without importing anything
+again); any other program, and such a node where a fork would differ, is started in
+a fresh interpreter.
 """
 from __future__ import annotations
 
 import os
 import signal
 import subprocess
+import sys
 import threading
 import time
 from typing import Callable, TextIO
 
 from ctroad.runtime.config import ENV_START
+from ctroad.runtime.forked import ForkedNode, can_fork
 from ctroad.runtime.launch_file import RespawnSpec
 
 
@@ -24,12 +31,17 @@ class ManagedProcess:
 
     def __init__(self, name: str, argv: list[str], env: dict[str, str], out: TextIO,
                  out_lock: threading.Lock, respawn: RespawnSpec | None = None,
-                 required: bool = False) -> None:
+                 required: bool = False, forkable: bool = False) -> None:
+        """forkable: `argv` runs ctroad.runtime.bootstrap in this Python with nothing
+        in its environment that must be there before its imports, so it may be
+        forked from this process (when :func:`can_fork` says so)."""
         self.name, self.argv, self.env = name, argv, env
+        self.forkable = forkable and argv[:4] == [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap"]
         self.out, self.out_lock = out, out_lock
         self.respawn = respawn or RespawnSpec()
         self.required = required
-        self.proc: subprocess.Popen | None = None
+        self.proc: subprocess.Popen | ForkedNode | None = None
+        self.forked = False                    # whether the current process is a fork
         self.starts = 0
         self.respawn_at: float | None = None   # monotonic s; set while waiting to respawn
         self.exit_codes: list[int] = []
@@ -44,11 +56,16 @@ class ManagedProcess:
         return self.proc is not None and self.proc.poll() is None
 
     def start(self) -> None:
-        """Spawn the program (fresh interpreter; never a fork of this one's state)."""
+        """Start the program: forked from this process where it may be, else in a
+        fresh interpreter."""
         env = {**self.env, ENV_START: str(self.starts + 1)}   # a respawned node can tell (the recorder)
-        self.proc = subprocess.Popen(self.argv, env=env, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                     start_new_session=True)
+        self.forked = self.forkable and can_fork()
+        if self.forked:
+            self.proc = ForkedNode(self.name, self.argv[4:], env)
+        else:
+            self.proc = subprocess.Popen(self.argv, env=env, stdout=subprocess.PIPE,
+                                         stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                         start_new_session=True)
         self.starts += 1
         self.respawn_at = None
         self._reader = threading.Thread(target=self._pump, args=(self.proc.stdout,),

@@ -56,6 +56,8 @@ class Launch:
     def __init__(self, argv: list[str], log_path: Path, env: dict) -> None:
         self.log_path = log_path
         self._log = open(log_path, "w")
+        # A node forked from the launcher has the launcher's command line.
+        self._cmdline = b"".join(a.encode() + b"\0" for a in argv)
         self.proc = subprocess.Popen(argv, stdout=self._log, stderr=subprocess.STDOUT,
                                      env=env, start_new_session=True)
 
@@ -91,7 +93,8 @@ class Launch:
     def kill_everything(self) -> None:
         for pid in self.child_pids_flat():
             # Only our own children: a pid that ended long ago may belong to someone else now.
-            if pid_alive(pid) and b"ctroad.runtime.bootstrap" in _cmdline(pid):
+            cmd = _cmdline(pid)
+            if pid_alive(pid) and (b"ctroad.runtime.bootstrap" in cmd or cmd == self._cmdline):
                 try:
                     os.kill(pid, signal.SIGKILL)
                 except ProcessLookupError:
@@ -111,6 +114,12 @@ def ctroad(*args: str, env: dict | None = None, timeout: float = 30.0) -> subpro
     """Run the `ctroad` CLI to completion, capturing its output."""
     return subprocess.run([*CTROAD, *args], capture_output=True,
                           text=True, env=env, timeout=timeout)
+
+
+def ctroad_popen(*args: str, env: dict | None = None) -> subprocess.Popen:
+    """Start the `ctroad` CLI without waiting (stdout and stderr together, as text)."""
+    return subprocess.Popen([*CTROAD, *args], stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, env=env)
 
 
 _RECORDED: dict[str, Path] = {}
