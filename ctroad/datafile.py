@@ -47,6 +47,11 @@ def _format_path(path: FieldPath) -> str:
     return out
 
 
+#: libyaml's parser where PyYAML was built with it (5-10x faster; the same nodes and
+#: marks, so the same lines in errors).
+_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 class Document:
     """A parsed YAML file plus the line of every node, for error messages."""
 
@@ -64,7 +69,7 @@ class Document:
         except OSError as exc:
             raise DataFileError(path, "", f"cannot read file ({exc.strerror})") from None
         try:
-            node = yaml.compose(text, Loader=yaml.SafeLoader)
+            node = yaml.compose(text, Loader=_LOADER)
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             line = mark.line + 1 if mark else None

@@ -8,6 +8,8 @@ leg is forward and (by the arm-swing clip's convention) the left arm is forward.
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ctroad.avatar.skeleton import Shape, Skeleton, frame_with_z
@@ -75,7 +77,21 @@ SWEEP_DEEP = 0.45
 _SWEEP_PHASES, _SWEEP_AXIS = 720, 64
 
 
+_SWEEPS: dict[int, tuple] = {}
+
+
 def leg_sweep(skeleton: Skeleton) -> list[Shape]:
+    """:func:`fit_leg_sweep`, kept per skeleton object (every collision checker of a
+    process builds it, and a process builds a checker per world: ~35 ms each)."""
+    hit = _SWEEPS.get(id(skeleton))
+    if hit is not None and hit[0]() is skeleton:
+        return list(hit[1])
+    boxes = fit_leg_sweep(skeleton)
+    _SWEEPS[id(skeleton)] = (weakref.ref(skeleton, lambda _, k=id(skeleton): _SWEEPS.pop(k, None)), tuple(boxes))
+    return boxes
+
+
+def fit_leg_sweep(skeleton: Skeleton) -> list[Shape]:
     """Boxes in the root joint's frame that hold the legs as drawn at every phase of the
     walk cycle: one per horizontal slice of :data:`SWEEP_SLICE` from the hips down to
     :data:`SWEEP_DEEP`, each as wide and deep as the legs ever are within it, and one

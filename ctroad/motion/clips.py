@@ -45,8 +45,24 @@ def clips_dir() -> Path:
     return Path(ctroad.scenes.__file__).parent / "clips"
 
 
+_LOADED: dict[tuple, Clip] = {}
+
+
 def load_clip(path: str | Path) -> Clip:
-    """Raises DataFileError on any bad field."""
+    """Raises DataFileError on any bad field. Kept per process, by file and time: every
+    world a process builds (a bench builds hundreds) reads the same bundled clips."""
+    path = Path(path)
+    try:
+        st = path.stat()
+        key = (str(path.resolve()), st.st_mtime_ns, st.st_size)
+    except OSError:
+        return _read_clip(path)      # the read names the missing file
+    if key not in _LOADED:
+        _LOADED[key] = _read_clip(path)
+    return _LOADED[key]
+
+
+def _read_clip(path: Path) -> Clip:
     doc = Document.load(path)
     doc.mapping((), ["name", "group", "periodic", "keys"], required=["name", "group", "keys"])
     name = doc.string(("name",))
@@ -63,7 +79,10 @@ def load_clip(path: str | Path) -> Clip:
         raise doc.error(("keys",), "expected key times strictly increasing from 0 to 1")
     if periodic and not np.allclose(keys[0, 1:], keys[-1, 1:]):
         raise doc.error(("keys",), "expected a periodic clip's last key to equal its first")
-    return Clip(name, group, periodic, keys[:, 0], keys[:, 1:])
+    times, values = keys[:, 0].copy(), keys[:, 1:].copy()
+    times.setflags(write=False)      # shared by every caller: nobody may change it in place
+    values.setflags(write=False)
+    return Clip(name, group, periodic, times, values)
 
 
 def load_clips(names: list[str] | None = None, directory: str | Path | None = None) -> dict[str, Clip]:
