@@ -72,6 +72,7 @@ class Kinematics:
             self._group_parent[group] = tops.pop()
         self._group_shapes = {g: skeleton.group_shapes(g) for g in skeleton.groups}
         self._closures: dict[frozenset[str], frozenset[str]] = {}
+        self._chains: dict[str, _Chain] = {}
 
     # -- whole body ---------------------------------------------------------------------
     def world(self, q: np.ndarray, joints: frozenset[str] | None = None) -> dict[str, np.ndarray]:
@@ -117,16 +118,17 @@ class Kinematics:
         parent = self._group_parent[group]
         if parent is None:
             return np.broadcast_to(np.eye(4), (q.shape[0], 4, 4)).copy()
-        chain = []
-        j = parent
-        while j is not None:
-            chain.append(j)
-            j = self.skeleton.joints[j].parent
-        m = None
-        for name in reversed(chain):
-            local = self._joint_local(name, q)
-            m = local if m is None else m @ local
-        return m
+        return self._chain(group).frame(q)
+
+    def _chain(self, group: str) -> "_Chain":
+        if group not in self._chains:
+            chain = []
+            j = self._group_parent[group]
+            while j is not None:
+                chain.append(j)
+                j = self.skeleton.joints[j].parent
+            self._chains[group] = _Chain(self.skeleton, chain[::-1])
+        return self._chains[group]
 
     def group_shapes_local(self, group: str, q_group: np.ndarray) -> np.ndarray:
         """Shapes of `group` relative to its base, for (n, dof) group values -> (n, S, 4, 4).
@@ -158,3 +160,43 @@ class Kinematics:
         for op in ops[1:]:
             m = m @ op.matrices(q[:, op.index])
         return m
+
+
+class _Chain:
+    """The joints from the root to one joint, for the compiled forward kinematics
+    (:func:`ctroad.collision.kernels.fk_shapes`): a planner asks for a group's base
+    frame thousands of times a call, a few configurations at a time, where numpy's
+    per-call cost (~5 us an operation, a dozen operations a joint) was most of it."""
+
+    def __init__(self, skeleton: Skeleton, joints: list[str]):
+        from ctroad.collision import kernels
+
+        self._fk = kernels.fk_shapes
+        self.parent = np.arange(-1, len(joints) - 1, dtype=np.int64)   # each hangs from the one before
+        self.offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
+        starts, counts, axis, kind, col = [], [], [], [], []
+        for j in joints:
+            starts.append(len(axis))
+            counts.append(len(skeleton.joints[j].dofs))
+            for d in skeleton.joints[j].dofs:
+                axis.append(skeleton.dofs[d].axis)
+                kind.append(kernels.ROTATION if skeleton.dofs[d].kind == "rotation" else kernels.TRANSLATION)
+                col.append(skeleton.dof_index[d])
+        self.start, self.count = np.array(starts, np.int64), np.array(counts, np.int64)
+        self.axis = np.array(axis, float).reshape(-1, 3)
+        self.kind, self.col = np.array(kind, np.int64), np.array(col, np.int64)
+        self.last = np.array([len(joints) - 1], np.int64)
+        self.local = np.eye(4)[None].copy()
+
+    def frame(self, q: np.ndarray) -> np.ndarray:
+        """(n, D) full configurations -> the last joint's world transform (n, 4, 4)."""
+        q = np.ascontiguousarray(q, dtype=np.float64)
+        if not q.flags.writeable:
+            q = q.copy()
+        n = q.shape[0]
+        base = np.empty((n, 4, 4))
+        base[:] = np.eye(4)
+        out = np.empty((n, 1, 4, 4))
+        self._fk(q, base, self.parent, self.offset, self.start, self.count, self.axis, self.kind, self.col,
+                 self.last, self.local, out)
+        return out[:, 0]

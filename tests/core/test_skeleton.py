@@ -38,6 +38,11 @@ def test_forward_kinematics_is_vectorised_and_keeps_segment_lengths(skeleton):
     fore = np.linalg.norm(batch["r_wrist"][:, :3, 3] - batch["r_elbow"][:, :3, 3], axis=1)
     np.testing.assert_allclose(upper, 0.29)
     np.testing.assert_allclose(fore, 0.26)
+    # A group's base frame (compiled, for the planners) is the frame its chain hangs from.
+    for group in skeleton.groups:
+        parent = kin.group_parent_joint(group)
+        expected = np.broadcast_to(np.eye(4), (64, 4, 4)) if parent is None else batch[parent]
+        np.testing.assert_allclose(kin.group_base(group, q), expected, atol=1e-12)
 
 
 def test_arm_conventions_mirror_left_and_right(skeleton):
