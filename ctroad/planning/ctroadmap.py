@@ -17,7 +17,9 @@ always ends; a call that exhausts it is a failure). ``improved()`` switches on
 what the pseudocode lacks, each independently:
 
 * ``visited``: a (vertex, depth) is expanded at most once per call (without it
-  DFS re-expands the same node through every path that reaches it);
+  DFS re-expands the same node through every path that reaches it); and once every
+  configuration free at some key frame has failed, the call ends there (no path gets
+  past that frame), instead of searching every node before it to prove so;
 * ``motion_check``: the motion between two key frames must be free at every
   instant (see :mod:`ctroad.planning.context`), not only at the key frames; checked
   on whole candidate paths, all their motions in one batched query (LazyPRM-style:
@@ -185,6 +187,15 @@ class _Search:
         self.certified = 0
         self.stack: list[Candidate] = []
         self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
+        # Nodes whose whole subtree was searched and failed: dead for the rest of the call,
+        # whatever path reaches them (a subtree's motions depend on its own nodes only).
+        # `expanded` also holds nodes whose subtree was cut off when a motion above them
+        # was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
+        # end beyond the queue (one free vertex at a key frame, every motion out of it
+        # refused) was searched again through every path that reached it.
+        self.dead: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
+        self.open: list[Vertex | None] = [None] * (p.n + 1)   # the path's expanded nodes still searched
+        self._dead_end: int | None = None   # a key frame every free node of which is dead
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Motions are checked when a path reaches full depth, all in one batch; once one
@@ -319,7 +330,11 @@ class _Search:
                 self.stats.budget_exhausted = True
                 return self._anytime("budget exhausted")
             v, d, c, family = self.stack.pop()
-            if opts.visited and d < p.n and v in self.expanded[d]:
+            if opts.visited:
+                self._finished_from(d)
+                if self._dead_end is not None:
+                    return PlanResult(False, None, reason=f"no way on past key frame {self._dead_end}")
+            if opts.visited and d < p.n and (v in self.expanded[d] or v in self.dead[d]):
                 if family is not None:
                     family.dead += 1
                 continue
@@ -416,6 +431,33 @@ class _Search:
                 return k
         return None
 
+    def _finished_from(self, d: int) -> None:
+        """A candidate at key frame d was popped: everything pushed after it was searched,
+        so the path's expanded nodes at d and below have failed."""
+        for j in range(d, self.p.n):
+            if self.open[j] is not None:
+                self.dead[j].add(self.open[j])
+                self.open[j] = None
+                if self._dead_end is None and self._all_dead(j):
+                    self._dead_end = j
+
+    def _all_dead(self, d: int) -> bool:
+        """Is every configuration free at key frame d dead (the graph's vertices, checked
+        in one batch where not yet known, the goal's and the samples tried there)? Then
+        no path gets past d and the call can end: without this, a dead end beyond the
+        queue was proved by searching every node before it."""
+        free, dead = self._free[d], self.dead[d]
+        if any(v not in dead for v in free):
+            return False
+        idx, _ = self.graph.vertices()
+        unknown: list[Vertex] = [v for v in idx.tolist() if v not in free and v not in self._colliding[d]]
+        if self.opts.goal_node:
+            goal = Extra("goal", d)
+            if goal not in free and goal not in self._colliding[d]:
+                self._extra[goal] = self.p.goals[d]
+                unknown.append(goal)
+        return not (unknown and any(c is not None for c in self.check(unknown, d)))
+
     def _refused(self, k: int, d: int) -> None:
         """The motion into path[k] collides, found on stepping into path[d] (k <= d): as
         :meth:`_drop_below`, except that path[d] itself has pushed nothing yet."""
@@ -436,6 +478,7 @@ class _Search:
             del self.stack[self.mark[k]:]
         for j in range(k, self.p.n):
             self.expanded[j].discard(self.path[j].vertex)
+            self.open[j] = None      # cut off, not searched through: not dead
         family = self.path[k].family
         if family is not None:
             family.alive -= 1
@@ -449,13 +492,14 @@ class _Search:
         self.mark[d] = len(self.stack)
         if opts.visited:
             self.expanded[d].add(v)
+            self.open[d] = v
         self.stats.expanded += 1
         succ = self.successors(v, d)
         dead = 0
-        if opts.visited and self.expanded[d + 1]:
+        if opts.visited and (self.expanded[d + 1] or self.dead[d + 1]):
             # Skip what this call already expanded at d+1 (its subtree failed).
-            done = self.expanded[d + 1]
-            kept = [j for j in succ if j not in done]
+            done, failed = self.expanded[d + 1], self.dead[d + 1]
+            kept = [j for j in succ if j not in done and j not in failed]
             dead = len(succ) - len(kept)
             succ = kept
         free = [(j, c) for j, c in zip(succ, self.check(succ, d + 1)) if c is not None]

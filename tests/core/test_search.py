@@ -9,7 +9,7 @@ from ctroad.avatar import load_skeleton
 from ctroad.avatar.skeleton import LOCAL_GROUPS
 from ctroad.collision import CollisionChecker
 from ctroad.params import Params
-from ctroad.planning import registry
+from ctroad.planning import ctroadmap, registry
 from ctroad.planning.context import SegmentContext, lipschitz
 from ctroad.sim.runner import run_pass_test
 
@@ -127,3 +127,53 @@ def test_a_refused_motion_is_not_rebuilt_under_until_the_call_runs_out():
     params = Params(skeleton="deepmimic_humanoid", clip_library="deepmimic")
     summary = run_pass_test("D", 3, 0, params=params).summary
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
+
+
+def _a_way_on(search, k: int) -> bool:
+    """Exhaustively (no random samples): does any configuration free at key frame k lead
+    to full depth, each step one edge of the graph (or staying) with its motion free?"""
+    p = search.p
+    memo: dict = {}
+
+    def on(v, d) -> bool:
+        if d == p.n:
+            return True
+        if (v, d) not in memo:
+            memo[(v, d)] = False
+            cv = search.check([v], d)[0]
+            for u in search.successors(v, d):
+                cu = search.check([u], d + 1)[0]
+                if cu is not None and p.context.motions_free(
+                        [(d + 1, search.cfg(v), search.cfg(u), cv, cu)], search.opts.motion_max_depth)[0] \
+                        and on(u, d + 1):
+                    memo[(v, d)] = True
+                    break
+        return memo[(v, d)]
+
+    idx, _ = search.graph.vertices()
+    starts = idx.tolist() + [v for v in search._free[k] if type(v) is ctroadmap.Extra]
+    return any(search.check([v], k)[0] is not None and on(v, k) for v in starts)
+
+
+def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
+    """Scene C, |Q| 5: the right arm's calls meet a key frame (beyond the queue, in the
+    lookahead) where one configuration is free and every motion out of it collides.
+    Such a call used to search every node before that frame (190 expansions, ~350 ms)
+    to fail; it now ends when the frame's last free node fails. Each such answer is
+    checked here, at the time of the call, by an exhaustive search from that frame."""
+    proved = []
+    run = ctroadmap._Search.run
+
+    def checked(self):
+        result = run(self)
+        if not result.success and result.reason.startswith("no way on past key frame") and len(proved) < 3:
+            k = int(result.reason.rsplit(" ", 1)[1])
+            proved.append((self.p.group, k, self.stats.expanded, _a_way_on(self, k)))
+        return result
+
+    monkeypatch.setattr(ctroadmap._Search, "run", checked)
+    summary = run_pass_test("C", 5, 0).summary
+    assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
+    assert proved, "no call ended at a dead end"
+    assert all(not way_on for *_, way_on in proved), proved
+    assert all(expanded < 60 for _, _, expanded, _ in proved), proved
