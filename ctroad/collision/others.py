@@ -334,15 +334,22 @@ class AvatarContacts:
             self.bodies.poses(Track.still("", 0.0, qb, db), np.zeros(1))
         best, pair = math.inf, ""
         req, res = coal.DistanceRequest(), coal.DistanceResult()
-        for a, ma in pa.items():
-            for b, mb in pb.items():
-                gap = np.linalg.norm(ma[0, :3, 3] - mb[0, :3, 3]) - self._bound[a] - self._bound[b]
-                if gap >= best:
-                    continue
-                res.clear()
-                d = coal.distance(self._geom[a], transform(ma[0]), self._geom[b], transform(mb[0]), req, res)
-                if d < best:
-                    best, pair = float(d), f"{a}~{b}"
+        names_a, names_b = list(pa), list(pb)
+        # Every pair's bounding-sphere gap at once, a lower bound of its distance: coal
+        # is asked nearest gap first, until the next gap is no nearer than the best.
+        ca = np.array([pa[a][0, :3, 3] for a in names_a])
+        cb = np.array([pb[b][0, :3, 3] for b in names_b])
+        gap = (np.linalg.norm(ca[:, None, :] - cb[None, :, :], axis=2)
+               - np.array([self._bound[a] for a in names_a])[:, None] - np.array([self._bound[b] for b in names_b])[None, :])
+        for flat in np.argsort(gap, axis=None, kind="stable").tolist():
+            i, j = divmod(flat, len(names_b))
+            if gap[i, j] >= best:
+                break
+            a, b = names_a[i], names_b[j]
+            res.clear()
+            d = coal.distance(self._geom[a], transform(pa[a][0]), self._geom[b], transform(pb[b][0]), req, res)
+            if d < best:
+                best, pair = float(d), f"{a}~{b}"
         return best, pair
 
     def check(self, now_ns: int, shown: dict) -> None:
