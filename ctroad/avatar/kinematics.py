@@ -73,6 +73,7 @@ class Kinematics:
         self._group_shapes = {g: skeleton.group_shapes(g) for g in skeleton.groups}
         self._closures: dict[frozenset[str], frozenset[str]] = {}
         self._chains: dict[str, _Chain] = {}
+        self._trees: dict[frozenset[str], _Chain] = {}
 
     # -- whole body ---------------------------------------------------------------------
     def world(self, q: np.ndarray, joints: frozenset[str] | None = None) -> dict[str, np.ndarray]:
@@ -80,14 +81,14 @@ class Kinematics:
 
         With `joints`, only those and their ancestors are computed."""
         q = np.atleast_2d(np.asarray(q, dtype=float))
-        out: dict[str, np.ndarray] = {}
-        needed = self._closure(joints) if joints is not None else None
-        for name, joint in self.skeleton.joints.items():
-            if needed is not None and name not in needed:
-                continue
-            m = self._joint_local(name, q)
-            out[name] = m if joint.parent is None else out[joint.parent] @ m
-        return out
+        key = joints if joints is not None else frozenset()
+        if key not in self._trees:
+            needed = self._closure(joints) if joints is not None else None
+            names = [n for n in self.skeleton.joints if needed is None or n in needed]
+            self._trees[key] = _Chain(self.skeleton, names, names)
+        tree = self._trees[key]
+        frames = tree.frames(q)
+        return {name: np.ascontiguousarray(frames[:, i]) for i, name in enumerate(tree.outputs)}
 
     def _closure(self, joints: frozenset[str]) -> frozenset[str]:
         key = joints
@@ -127,7 +128,7 @@ class Kinematics:
             while j is not None:
                 chain.append(j)
                 j = self.skeleton.joints[j].parent
-            self._chains[group] = _Chain(self.skeleton, chain[::-1])
+            self._chains[group] = _Chain(self.skeleton, chain[::-1], chain[:1])
         return self._chains[group]
 
     def group_shapes_local(self, group: str, q_group: np.ndarray) -> np.ndarray:
@@ -163,16 +164,20 @@ class Kinematics:
 
 
 class _Chain:
-    """The joints from the root to one joint, for the compiled forward kinematics
-    (:func:`ctroad.collision.kernels.fk_shapes`): a planner asks for a group's base
-    frame thousands of times a call, a few configurations at a time, where numpy's
-    per-call cost (~5 us an operation, a dozen operations a joint) was most of it."""
+    """Some joints (topological, each one's parent among them or none), for the compiled
+    forward kinematics (:func:`ctroad.collision.kernels.fk_shapes`): a planner asks for
+    a group's base frame thousands of times a call, and the other avatars' bodies for
+    whole-body frames, a few configurations at a time, where numpy's per-call cost
+    (~5 us an operation, a dozen operations a joint) was most of it. `outputs`: the
+    joints whose world frames are wanted."""
 
-    def __init__(self, skeleton: Skeleton, joints: list[str]):
+    def __init__(self, skeleton: Skeleton, joints: list[str], outputs: list[str]):
         from ctroad.collision import kernels
 
         self._fk = kernels.fk_shapes
-        self.parent = np.arange(-1, len(joints) - 1, dtype=np.int64)   # each hangs from the one before
+        index = {j: i for i, j in enumerate(joints)}
+        self.parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
+        self.outputs = list(outputs)
         self.offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
         starts, counts, axis, kind, col = [], [], [], [], []
         for j in joints:
@@ -185,18 +190,22 @@ class _Chain:
         self.start, self.count = np.array(starts, np.int64), np.array(counts, np.int64)
         self.axis = np.array(axis, float).reshape(-1, 3)
         self.kind, self.col = np.array(kind, np.int64), np.array(col, np.int64)
-        self.last = np.array([len(joints) - 1], np.int64)
-        self.local = np.eye(4)[None].copy()
+        self.out_joint = np.array([index[j] for j in outputs], np.int64)
+        self.local = np.repeat(np.eye(4)[None], len(outputs), axis=0)
 
-    def frame(self, q: np.ndarray) -> np.ndarray:
-        """(n, D) full configurations -> the last joint's world transform (n, 4, 4)."""
+    def frames(self, q: np.ndarray) -> np.ndarray:
+        """(n, D) full configurations -> the outputs' world transforms (n, K, 4, 4)."""
         q = np.ascontiguousarray(q, dtype=np.float64)
         if not q.flags.writeable:
             q = q.copy()
         n = q.shape[0]
         base = np.empty((n, 4, 4))
         base[:] = np.eye(4)
-        out = np.empty((n, 1, 4, 4))
+        out = np.empty((n, len(self.outputs), 4, 4))
         self._fk(q, base, self.parent, self.offset, self.start, self.count, self.axis, self.kind, self.col,
-                 self.last, self.local, out)
-        return out[:, 0]
+                 self.out_joint, self.local, out)
+        return out
+
+    def frame(self, q: np.ndarray) -> np.ndarray:
+        """(n, D) -> the first output's world transform (n, 4, 4)."""
+        return self.frames(q)[:, 0]

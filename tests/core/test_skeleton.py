@@ -30,6 +30,12 @@ def test_forward_kinematics_is_vectorised_and_keeps_segment_lengths(skeleton):
     q = np.zeros((64, len(skeleton.dof_index)))
     q[:, order] = rng.uniform(lo, hi, size=(64, len(lo)))
     batch = kin.world(q)
+    # The compiled frames are the product of each joint's offset and DOF transforms.
+    reference: dict = {}
+    for name, joint in skeleton.joints.items():
+        local = kin._joint_local(name, q)
+        reference[name] = local if joint.parent is None else reference[joint.parent] @ local
+        np.testing.assert_allclose(batch[name], reference[name], atol=1e-12)
     for i in (0, 17, 63):
         single = kin.world(q[i:i + 1])
         for joint in skeleton.joints:
