@@ -173,23 +173,13 @@ class _Chain:
 
     def __init__(self, skeleton: Skeleton, joints: list[str], outputs: list[str]):
         from ctroad.collision import kernels
+        from ctroad.collision.batched import joint_arrays
 
         self._fk = kernels.fk_shapes
-        index = {j: i for i, j in enumerate(joints)}
-        self.parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
         self.outputs = list(outputs)
-        self.offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
-        starts, counts, axis, kind, col = [], [], [], [], []
-        for j in joints:
-            starts.append(len(axis))
-            counts.append(len(skeleton.joints[j].dofs))
-            for d in skeleton.joints[j].dofs:
-                axis.append(skeleton.dofs[d].axis)
-                kind.append(kernels.ROTATION if skeleton.dofs[d].kind == "rotation" else kernels.TRANSLATION)
-                col.append(skeleton.dof_index[d])
-        self.start, self.count = np.array(starts, np.int64), np.array(counts, np.int64)
-        self.axis = np.array(axis, float).reshape(-1, 3)
-        self.kind, self.col = np.array(kind, np.int64), np.array(col, np.int64)
+        (self.parent, self.offset, self.start, self.count, self.axis, self.kind,
+         self.col) = joint_arrays(skeleton, joints, skeleton.dof_index)
+        index = {j: i for i, j in enumerate(joints)}
         self.out_joint = np.array([index[j] for j in outputs], np.int64)
         self.local = np.repeat(np.eye(4)[None], len(outputs), axis=0)
 

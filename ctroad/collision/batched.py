@@ -54,6 +54,27 @@ def _kernel_input(a: np.ndarray) -> np.ndarray:
     return np.array(a, dtype=np.float64, order="C")
 
 
+def joint_arrays(skeleton: Skeleton, joints: list[str], columns: dict[str, int]) -> tuple[np.ndarray, ...]:
+    """The forward-kinematics arguments of :func:`kernels.fk_shapes` for `joints`
+    (topological; a joint whose parent is not among them hangs from the base):
+    (joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col), the
+    DOF columns from `columns` (DOF name -> column of the values)."""
+    index = {j: i for i, j in enumerate(joints)}
+    parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
+    offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
+    starts, counts, axis, kind, col = [], [], [], [], []
+    for j in joints:
+        starts.append(len(axis))
+        counts.append(len(skeleton.joints[j].dofs))
+        for d in skeleton.joints[j].dofs:
+            dof = skeleton.dofs[d]
+            axis.append(dof.axis)
+            kind.append(kernels.ROTATION if dof.kind == "rotation" else kernels.TRANSLATION)
+            col.append(columns[d])
+    return (parent, offset, np.array(starts, np.int64), np.array(counts, np.int64),
+            np.array(axis, float).reshape(-1, 3), np.array(kind, np.int64), np.array(col, np.int64))
+
+
 class Body:
     """Some of a skeleton's joints and shapes, compiled for the kernels: their forward
     kinematics (from a base frame and the values of their DOFs) and their cover.
@@ -69,20 +90,8 @@ class Body:
                  tolerance: float = COVER_TOLERANCE):
         index = {j: i for i, j in enumerate(joints)}
         self.names = tuple(shapes)
-        self.joint_parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
-        self.joint_offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
-        starts, counts, axis, kind, col = [], [], [], [], []
-        for j in joints:
-            starts.append(len(axis))
-            counts.append(len(skeleton.joints[j].dofs))
-            for d in skeleton.joints[j].dofs:
-                dof = skeleton.dofs[d]
-                axis.append(dof.axis)
-                kind.append(kernels.ROTATION if dof.kind == "rotation" else kernels.TRANSLATION)
-                col.append(columns[d])
-        self.dof_start, self.dof_count = np.array(starts, np.int64), np.array(counts, np.int64)
-        self.dof_axis = np.array(axis, float).reshape(-1, 3)
-        self.dof_kind, self.dof_col = np.array(kind, np.int64), np.array(col, np.int64)
+        (self.joint_parent, self.joint_offset, self.dof_start, self.dof_count, self.dof_axis, self.dof_kind,
+         self.dof_col) = joint_arrays(skeleton, joints, columns)
         objs = [skeleton.shapes[s] for s in shapes]
         self.shape_joint = np.array([index[s.joint] for s in objs], np.int64)
         self.shape_local = np.array([s.local for s in objs], float).reshape(-1, 4, 4)
