@@ -195,7 +195,6 @@ class _Search:
         # refused) was searched again through every path that reached it.
         self.dead: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
         self.open: list[Vertex | None] = [None] * (p.n + 1)   # the path's expanded nodes still searched
-        self._dead_end: int | None = None   # a key frame every free node of which is dead
         self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Motions are checked when a path reaches full depth, all in one batch; once one
@@ -331,9 +330,9 @@ class _Search:
                 return self._anytime("budget exhausted")
             v, d, c, family = self.stack.pop()
             if opts.visited:
-                self._finished_from(d)
-                if self._dead_end is not None:
-                    return PlanResult(False, None, reason=f"no way on past key frame {self._dead_end}")
+                dead_end = self._finished_from(d)
+                if dead_end is not None:
+                    return PlanResult(False, None, reason=f"no way on past key frame {dead_end}")
             if opts.visited and d < p.n and (v in self.expanded[d] or v in self.dead[d]):
                 if family is not None:
                     family.dead += 1
@@ -431,15 +430,17 @@ class _Search:
                 return k
         return None
 
-    def _finished_from(self, d: int) -> None:
+    def _finished_from(self, d: int) -> int | None:
         """A candidate at key frame d was popped: everything pushed after it was searched,
-        so the path's expanded nodes at d and below have failed."""
+        so the path's expanded nodes at d and below have failed. Returns a key frame
+        where every free node is now dead (no path gets past it), if there is one."""
         for j in range(d, self.p.n):
             if self.open[j] is not None:
                 self.dead[j].add(self.open[j])
                 self.open[j] = None
-                if self._dead_end is None and self._all_dead(j):
-                    self._dead_end = j
+                if self._all_dead(j):
+                    return j
+        return None
 
     def _all_dead(self, d: int) -> bool:
         """Is every configuration free at key frame d dead (the graph's vertices, checked

@@ -36,6 +36,9 @@ import traceback
 
 #: ``CTROAD_FORK=0`` starts every node in a fresh interpreter.
 ENV_FORK = "CTROAD_FORK"
+#: How the launcher starts a Python program (its arguments follow): what a fork runs
+#: in-process instead.
+BOOTSTRAP = (sys.executable, "-u", "-m", "ctroad.runtime.bootstrap")
 PR_SET_NAME = 15
 
 
@@ -70,12 +73,6 @@ class ForkedNode:
                 return self.returncode
             if pid == self.pid:
                 self.returncode = os.waitstatus_to_exitcode(status)
-        return self.returncode
-
-    def wait(self, timeout: float | None = None) -> int:
-        if self.returncode is None:
-            _, status = os.waitpid(self.pid, 0)
-            self.returncode = os.waitstatus_to_exitcode(status)
         return self.returncode
 
 

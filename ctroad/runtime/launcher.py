@@ -35,6 +35,7 @@ from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PROBE_NAM
                                      ClockAck, ClockTick, Heartbeat, LogLine, Ready, Respawns, Start)
 from ctroad.runtime.bus import BusClient, FramingError, make_address, split
 from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
+from ctroad.runtime.forked import BOOTSTRAP
 from ctroad.runtime.graphs import announce, graph_file as graph_file_of
 from ctroad.runtime.launch_file import LaunchSpec, NodeSpec
 from ctroad.runtime.lockstep import LockstepDriver
@@ -121,7 +122,7 @@ class Launcher:
     # ------------------------------------------------------------------ setup
     def _node_argv(self, n: NodeSpec) -> list[str]:
         target = ["--module", n.module] if n.module else ["--entry", n.entry_point]
-        return [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap", *target, "--", *n.argv]
+        return [*BOOTSTRAP, *target, "--", *n.argv]
 
     def _node_env(self, n: NodeSpec, bus) -> dict[str, str]:
         env = dict(os.environ)
@@ -156,8 +157,7 @@ class Launcher:
             address = make_address("ipc", run_dir, secret_file=spec.secret_file)
             binds = (address.pub, address.sub)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-        proxy = ManagedProcess("bus", [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap",
-                                       "--module", "ctroad.runtime.proxy", "--", "--pub", binds[0],
+        proxy = ManagedProcess("bus", [*BOOTSTRAP, "--module", "ctroad.runtime.proxy", "--", "--pub", binds[0],
                                        "--sub", binds[1], "--hwm", str(spec.hwm),
                                        *(["--secret-file", spec.secret_file] if spec.secret_file else []),
                                        "--remove", run_dir, "--remove", str(graph_file_of(os.getpid()))],

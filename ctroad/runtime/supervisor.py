@@ -16,13 +16,12 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import sys
 import threading
 import time
 from typing import Callable, TextIO
 
 from ctroad.runtime.config import ENV_START
-from ctroad.runtime.forked import ForkedNode, can_fork
+from ctroad.runtime.forked import BOOTSTRAP, ForkedNode, can_fork
 from ctroad.runtime.launch_file import RespawnSpec
 
 
@@ -32,16 +31,15 @@ class ManagedProcess:
     def __init__(self, name: str, argv: list[str], env: dict[str, str], out: TextIO,
                  out_lock: threading.Lock, respawn: RespawnSpec | None = None,
                  required: bool = False, forkable: bool = False) -> None:
-        """forkable: `argv` runs ctroad.runtime.bootstrap in this Python with nothing
-        in its environment that must be there before its imports, so it may be
-        forked from this process (when :func:`can_fork` says so)."""
+        """forkable: `argv` runs :data:`BOOTSTRAP` with nothing in its environment that
+        must be there before its imports, so it may be forked from this process (when
+        :func:`can_fork` says so)."""
         self.name, self.argv, self.env = name, argv, env
-        self.forkable = forkable and argv[:4] == [sys.executable, "-u", "-m", "ctroad.runtime.bootstrap"]
+        self.forkable = forkable and tuple(argv[:len(BOOTSTRAP)]) == BOOTSTRAP
         self.out, self.out_lock = out, out_lock
         self.respawn = respawn or RespawnSpec()
         self.required = required
         self.proc: subprocess.Popen | ForkedNode | None = None
-        self.forked = False                    # whether the current process is a fork
         self.starts = 0
         self.respawn_at: float | None = None   # monotonic s; set while waiting to respawn
         self.exit_codes: list[int] = []
@@ -52,6 +50,11 @@ class ManagedProcess:
     def pid(self) -> int | None:
         return self.proc.pid if self.proc else None
 
+    @property
+    def forked(self) -> bool:
+        """Whether the current process is a fork of this one."""
+        return isinstance(self.proc, ForkedNode)
+
     def alive(self) -> bool:
         return self.proc is not None and self.proc.poll() is None
 
@@ -59,9 +62,8 @@ class ManagedProcess:
         """Start the program: forked from this process where it may be, else in a
         fresh interpreter."""
         env = {**self.env, ENV_START: str(self.starts + 1)}   # a respawned node can tell (the recorder)
-        self.forked = self.forkable and can_fork()
-        if self.forked:
-            self.proc = ForkedNode(self.name, self.argv[4:], env)
+        if self.forkable and can_fork():
+            self.proc = ForkedNode(self.name, self.argv[len(BOOTSTRAP):], env)
         else:
             self.proc = subprocess.Popen(self.argv, env=env, stdout=subprocess.PIPE,
                                          stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
