@@ -58,6 +58,12 @@ class RendererNode(Node):
         Param("idle", True, doc="run under SCHED_IDLE (Linux): draw only with the CPU nobody else wants, so "
                                 "the renderer never takes the planners' time"),
         Param("video", True, doc="write video.mp4 and contact_sheet.png when the graph stops"),
+        # (the names of ctroad.render.gl.SHADINGS: importing it here would load OpenGL into
+        # the launcher, which reads these parameters, and a GL process cannot fork nodes)
+        Param("live_shading", "lambert", choices=("lambert", "pbr"),
+              doc="the live pictures' shading: lambert (diffuse light only, about half a "
+                  "640x480 frame's cost on a software rasteriser) or pbr (pyrender's)"),
+        Param("video_shading", "pbr", choices=("lambert", "pbr"), doc="the video's and contact sheet's shading"),
         Param("publish_frames", True, doc="publish each live picture on /render/frame (JPEG)"),
         Param("jpeg_quality", 80, ge=1, le=100),
         Param("avatar", "", doc="a scene with several avatars: the one it follows (the others are drawn "
@@ -70,6 +76,8 @@ class RendererNode(Node):
         self.live_fps = self.param("live_fps")
         self.video_fps = self.param("video_fps")
         self.write_video = self.param("video")
+        self.live_shading = self.param("live_shading")
+        self.video_shading = self.param("video_shading")
         nice = self.param("nice")
         if nice:
             os.nice(nice)
@@ -149,7 +157,7 @@ class RendererNode(Node):
             from ctroad.render.scene_view import Renderer
 
             self.renderer = Renderer(self.scene, self.skeleton(), width=self.width, height=self.height,
-                                     others=self.other_names).open()
+                                     others=self.other_names, shading=self.live_shading).open()
         t = time.perf_counter()
         frame = self.latest
         image = self.renderer.render(frame, {n: fs[-1].q for n, fs in self.others.items()
@@ -173,6 +181,7 @@ class RendererNode(Node):
             self.log(f"cannot write into the run folder {out}: {exc.strerror}; no video", "error")
             return
         stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps, "sched_idle": self.idle,
+                 "live_shading": self.live_shading,
                  "live_skipped": self._live_timer.skipped if self._live_timer is not None else 0,
                  "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}
         span = (self.last_ns - self.first_ns) / NS
@@ -185,7 +194,7 @@ class RendererNode(Node):
             result = render_run(self.frames, self.scene, out, fps=self.video_fps, width=self.width,
                                 height=self.height, sheet_scores=departures(self.frames, self.info.params_json or None),
                                 others={n: fs for n, fs in self.others.items() if n in self.other_names},
-                                skeleton=self.skeleton())
+                                skeleton=self.skeleton(), shading=self.video_shading)
             stats.update(video_frames=result.video_frames, video_render_ms_median=result.render_ms_median)
             self.log(f"wrote {out / 'video.mp4'} and the contact sheet ({len(self.frames)} states)")
         (out / "render.json").write_text(json.dumps(stats, indent=2) + "\n")

@@ -20,6 +20,10 @@ Why each step:
   is shared by every context of the process: closing one renderer killed the
   others (seen in this package's tests). :func:`release` terminates the display
   only when the last context goes.
+* pyrender's one mesh program is physically based (Cook-Torrance with three light
+  kinds); on llvmpipe it is two thirds of a frame's GL time. :func:`lambert_shading`
+  gives a renderer ctroad's Lambert program (``shaders/lambert.*``) in its place, with
+  the same attributes and uniforms, for a live view that must keep up.
 * Never fork a process after it created a GL context (it hangs): spawn workers.
 """
 from __future__ import annotations
@@ -37,7 +41,12 @@ if not hasattr(np, "infty"):  # numpy >= 2
 import pyrender  # noqa: E402
 import pyrender.renderer as _pr_renderer  # noqa: E402
 
-__all__ = ["pyrender", "offscreen", "release", "colour_only", "RenderUnavailable", "msaa_samples"]
+__all__ = ["pyrender", "offscreen", "release", "colour_only", "lambert_shading", "RenderUnavailable", "msaa_samples",
+           "SHADINGS"]
+
+#: The shadings a renderer can draw with: pyrender's physically based one, or Lambert's.
+SHADINGS = ("pbr", "lambert")
+_SHADERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "shaders")
 
 
 class RenderUnavailable(RuntimeError):
@@ -133,3 +142,24 @@ def colour_only(r: "pyrender.OffscreenRenderer", samples: int) -> None:
         return np.frombuffer(buf, dtype=np.uint8).reshape(height, width, 3)[::-1], None
 
     r._renderer._read_main_framebuffer = types.MethodType(read, r._renderer)
+
+
+class _LambertPrograms(pyrender.shader_program.ShaderProgramCache):
+    """pyrender's program cache with ctroad's Lambert program for its mesh program:
+    every other program (depth, shadow maps, text) is pyrender's own."""
+
+    def get_program(self, vertex_shader, fragment_shader, geometry_shader=None, defines=None):
+        if vertex_shader == "mesh.vert" and fragment_shader == "mesh.frag" and geometry_shader is None:
+            # an absolute path: os.path.join(shader_dir, path) is the path itself
+            vertex_shader = os.path.join(_SHADERS, "lambert.vert")
+            fragment_shader = os.path.join(_SHADERS, "lambert.frag")
+        return super().get_program(vertex_shader, fragment_shader, geometry_shader, defines)
+
+
+def lambert_shading(r: "pyrender.OffscreenRenderer") -> None:
+    """Make `r` draw meshes with ctroad's Lambert program (the base colour, vertex
+    colours and base-colour texture, lit by the ambient and directional lights; no
+    specular light, no shadows) instead of pyrender's physically based one."""
+    old = r._renderer._program_cache
+    r._renderer._program_cache = _LambertPrograms()
+    old.clear()

@@ -23,7 +23,7 @@ from ctroad.collision.checker import CollisionChecker
 from ctroad.playback.loop import ShownFrame
 from ctroad.render.camera import ChaseCamera, look_at
 from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_frame, obstacle_mesh
-from ctroad.render.gl import colour_only, msaa_samples, offscreen, pyrender, release
+from ctroad.render.gl import SHADINGS, colour_only, lambert_shading, msaa_samples, offscreen, pyrender, release
 from ctroad.render.overlay import draw_overlay
 from ctroad.scene.model import Scene
 from ctroad.units import NS
@@ -111,17 +111,25 @@ class Renderer:
 
     width, height: pixels. msaa: 4x multisampling (off by default: ~30 % cheaper on
     llvmpipe, see benchmarks/render_bench.py). shadows: directional shadow map (off
-    by default, nearly doubles the cost). overlay: the text overlay. show_avatar: a
+    by default, nearly doubles the cost). shading: ``"pbr"`` (pyrender's physically
+    based program) or ``"lambert"`` (diffuse light only, about a third of its cost per
+    pixel on llvmpipe; no shadows). overlay: the text overlay. show_avatar: a
     public attribute, may be changed between frames. ``last_contacts`` holds the
     contacts of the last rendered frame; ``camera`` the :class:`ChaseCamera`.
     """
 
     def __init__(self, scene: Scene, skeleton: Skeleton | None = None, *, width: int = 640, height: int = 480,
-                 msaa: bool = False, shadows: bool = False, overlay: bool = True, show_avatar: bool = True,
+                 msaa: bool = False, shadows: bool = False, shading: str = "pbr", overlay: bool = True,
+                 show_avatar: bool = True,
                  camera: ChaseCamera | None = None, checker: CollisionChecker | None = None,
                  others: Sequence[str] = ()):
         if width < 8 or height < 8:
             raise ValueError(f"expected width and height >= 8 pixels, got {width}x{height}")
+        if shading not in SHADINGS:
+            raise ValueError(f"expected shading to be one of {', '.join(SHADINGS)}, got {shading!r}")
+        if shading == "lambert" and shadows:
+            raise ValueError("shadows need the physically based shading (shading='pbr')")
+        self.shading = shading
         self.scene = scene
         self.skeleton = skeleton or load_skeleton()
         self.width, self.height = int(width), int(height)
@@ -221,6 +229,8 @@ class Renderer:
         if self._gl is None:
             self._gl = offscreen(self.width, self.height)
             colour_only(self._gl, self._samples)
+            if self.shading == "lambert":
+                lambert_shading(self._gl)
         return self
 
     def close(self) -> None:

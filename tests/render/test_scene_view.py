@@ -231,3 +231,35 @@ def test_a_urdf_humanoid_with_visual_geometry_is_drawn_as_that(open_renderer, sc
     assert r.last_contacts
     shown = {part.shape for part, meshes, _ in r._part_nodes if part.shape is not None and meshes[1].is_visible}
     assert shown and shown <= {c.shape for c in r.last_contacts} | {c.other[5:] for c in r.last_contacts}
+
+
+def test_lambert_shading_draws_the_same_scene_as_the_physically_based_one(open_renderer, scene_a, canned_frames):
+    """The live view's cheaper program: the same things in the same places and colours
+    (it lacks only the specular light), the avatar lit from the sun's side, collisions red."""
+    pbr = open_renderer(scene_a, overlay=False)
+    lambert = open_renderer(scene_a, overlay=False, shading="lambert")
+    for frame in (canned_frames[0], canned_frames[90]):
+        a, b = still(pbr, frame), still(lambert, frame)
+        assert _diff(a, b) < 2, "the two shadings should draw nearly the same picture"
+        assert np.abs(a.astype(int) - b.astype(int)).max(axis=2).mean() < 3
+    hidden = open_renderer(scene_a, overlay=False, shading="lambert", show_avatar=False)
+    assert _diff(centre(still(lambert, canned_frames[0])), centre(still(hidden, canned_frames[0]))) > 5
+    colliding = next(f for f in canned_frames if f.colliding)
+    assert red_mask(still(lambert, colliding)).sum() > 20
+    assert red_mask(still(lambert, canned_frames[0])).sum() == 0
+
+
+def test_shading_options_are_checked(scene_a):
+    with pytest.raises(ValueError, match="one of pbr, lambert"):
+        Renderer(scene_a, shading="toon")
+    with pytest.raises(ValueError, match="shadows need"):
+        Renderer(scene_a, shading="lambert", shadows=True)
+
+
+def test_the_renderer_node_offers_the_renderer_s_shadings():
+    from ctroad.nodes.renderer import RendererNode
+    from ctroad.render.gl import SHADINGS
+
+    params = {p.name: p for p in RendererNode.PARAMETERS}
+    for name in ("live_shading", "video_shading"):
+        assert sorted(params[name].choices) == sorted(SHADINGS)
