@@ -338,7 +338,7 @@ class CollisionChecker:
         from ctroad.collision import kernels
         one = np.zeros((1, 1))
         kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
-                               np.zeros(1), np.zeros(1), np.zeros(1, np.int64), 1, np.zeros(1, bool))
+                               np.zeros(1), np.zeros((1, 1)), np.zeros(1, np.int64), 1, np.zeros(1, bool))
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)

@@ -274,15 +274,16 @@ def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
     at most `rot` of rotation): can no (shape, obstacle) pair meet?
 
     da, db (M, U): each end's unit bounds; na, nb (M, U, 3): their directions (from
-    the obstacle to the body part; zero: none); unit_pair (U,) in 0..n_pairs. Seen from
-    end a a pair is certainly apart for the fraction min over its units of d / k of the
-    motion, k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n;
-    the two fractions must add up to more than 1. out (M,) bool."""
+    the obstacle to the body part; zero: none); rot (M, U): how far the rotations move
+    each unit's points at most; unit_pair (U,) in 0..n_pairs. Seen from end a a pair
+    is certainly apart for the fraction min over its units of d / k of the motion,
+    k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n; the two
+    fractions must add up to more than 1. out (M,) bool."""
     m, u = da.shape[0], da.shape[1]
     fa = np.empty(n_pairs)
     fb = np.empty(n_pairs)
     for i in range(m):
-        iso = rot[i] + np.sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i])
+        shift = np.sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i])
         for p in range(n_pairs):
             fa[p] = np.inf
             fb[p] = np.inf
@@ -298,9 +299,9 @@ def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
                     ok = False
                     break
                 if x == 0.0 and y == 0.0 and z == 0.0:
-                    kk = iso
+                    kk = rot[i, k] + shift
                 else:
-                    kk = rot[i] - sgn * (tx[i] * x + ty[i] * y + tz[i] * z)
+                    kk = rot[i, k] - sgn * (tx[i] * x + ty[i] * y + tz[i] * z)
                 if kk > 0.0:
                     f = d / kk
                     if side == 0:

@@ -67,6 +67,30 @@ def lipschitz(skeleton: Skeleton, group: str) -> np.ndarray:
     return out
 
 
+def lipschitz_units(skeleton: Skeleton, group: str, body: Body) -> np.ndarray:
+    """(K + B, D): the bound of :func:`lipschitz` for each primitive of `body` (the
+    group's, :meth:`Body.of_group`): its K cover spheres, then its B boxes, the order of
+    the motion check's units. A primitive near a joint moves less than the group's
+    farthest point when the joint turns, so the certificate for a unit uses its own row:
+    an upper arm's sphere by the shoulder moves a third as far as the hand."""
+    joints = skeleton.joints
+    rows = np.zeros((len(body.sphere_shape) + len(body.box_shape), len(skeleton.dof_index)))
+    prims = [(body.names[s], c, r) for s, c, r in zip(body.sphere_shape, body.sphere_local, body.sphere_radius)]
+    prims += [(body.names[s], np.zeros(3), float(np.linalg.norm(h))) for s, h in zip(body.box_shape, body.box_half)]
+    for row, (name, centre, radius) in zip(rows, prims):
+        shape = skeleton.shapes[name]
+        # the farthest point of the primitive from its joint's origin, then up the chain
+        reach = float(np.linalg.norm(shape.local[:3, :3] @ centre + shape.local[:3, 3])) + radius
+        joint = shape.joint
+        while joint is not None:
+            for dof in joints[joint].dofs:
+                i = skeleton.dof_index[dof]
+                row[i] = max(row[i], 1.0 if skeleton.dofs[dof].kind == "translation" else reach)
+            reach += float(np.linalg.norm(joints[joint].offset))
+            joint = joints[joint].parent
+    return rows
+
+
 def group_reach(skeleton: Skeleton, group: str) -> float:
     """How far (m) any point of the group's bounding primitives can be from the origin
     of the frame the group hangs from, whatever its configuration."""
@@ -133,7 +157,8 @@ class SegmentContext:
 
     def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
                  lipschitz_env: np.ndarray, lipschitz_self: np.ndarray, reach: float | None = None,
-                 cache: ClearanceCache | None = None, times_s: np.ndarray | None = None):
+                 cache: ClearanceCache | None = None, times_s: np.ndarray | None = None,
+                 lipschitz_per_unit: np.ndarray | None = None):
         self.checker = checker
         self.kin: Kinematics = checker.kin
         self.group = group
@@ -156,6 +181,12 @@ class SegmentContext:
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
         self._l_env[self._xz] = 0.0
+        # per primitive ((K + B, D), :func:`lipschitz_units`; default: the group's bound for all)
+        body = checker.bodies[group]
+        n_prims = len(body.sphere_shape) + len(body.box_shape)
+        self._l_units = (np.broadcast_to(lipschitz_env, (n_prims, len(lipschitz_env))) if lipschitz_per_unit is None
+                         else np.asarray(lipschitz_per_unit, float)).copy()
+        self._l_units[:, self._xz] = 0.0
         # How far the waist's motion between key frames d-1 and d moves an arm's point
         # relative to the pelvis: part of the self bound when the pelvis is checked.
         waist_steps = np.abs(np.diff(self._waist, axis=0)) @ self._l_env[self._wsl] if self._has_root else None
@@ -407,9 +438,14 @@ class SegmentContext:
         qa = np.array([m[3] for m in motions])
         qb = np.array([m[4] for m in motions])
         t = np.array([m[5] for m in motions])
-        rot = np.array([m[6] for m in motions], float)
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
+        # how far the rotations move each unit ((n, U): by its own primitive's bound; the
+        # units are each primitive against each obstacle, in that order)
+        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq[:, self.sl] = np.abs(qb - qa)
+        prim = np.arange(da.shape[1]) // max(len(self.obstacles), 1)
+        rot = np.ascontiguousarray((dq @ self._l_units.T)[:, prim])
         # the open intervals: which motion, where (s0, s1 in [0, 1]), their ends and units
         which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
         verdict = np.ones(n, bool)

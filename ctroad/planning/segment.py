@@ -19,7 +19,7 @@ from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.motion.library import ClipLibrary, bundled_library
 from ctroad.params import Params
 from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats
-from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz
+from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz, lipschitz_units
 from ctroad.planning.global_planner import Command, Lane
 
 GROUP_SEED = {"root": 0, "waist": 1, "hl": 2, "hr": 3}
@@ -94,6 +94,7 @@ class GroupPlanner:
         self.goal = goal_functions(self.skeleton, library)[group]
         self.lower, self.upper = self.skeleton.group_limits(group)
         self._lip = lipschitz(self.skeleton, group)
+        self._lip_units = lipschitz_units(self.skeleton, group, checker.bodies[group])
         self._reach = group_reach(self.skeleton, group)
         # The improved search keeps collision results across calls; the paper's does not.
         self.cache = ClearanceCache(memoize_env=planner.specs.memoize)
@@ -108,7 +109,8 @@ class GroupPlanner:
         others: the other avatars' tracks to plan around."""
         self.checker = self.scene_checker.with_others([t.predicted() for t in others])
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
-                                 reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float))
+                                 reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float),
+                                 lipschitz_per_unit=self._lip_units)
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,

@@ -10,7 +10,7 @@ from ctroad.avatar.skeleton import LOCAL_GROUPS
 from ctroad.collision import CollisionChecker
 from ctroad.params import Params
 from ctroad.planning import ctroadmap, registry
-from ctroad.planning.context import SegmentContext, lipschitz
+from ctroad.planning.context import SegmentContext, lipschitz, lipschitz_units
 from ctroad.sim.runner import run_pass_test
 
 from .fields import box, obstacle_fields, scene_of
@@ -84,6 +84,88 @@ def test_motion_check_catches_what_key_frame_checks_miss():
     env1, own1 = ctx.clearance(1, q[None])
     assert env[0] > 0.01 and env1[0] > 0.01  # free at both key frames
     assert not ctx.motion_free(1, q, q, (env[0], own[0]), (env1[0], own1[0]), 8)
+
+
+@pytest.mark.parametrize("group", LOCAL_GROUPS)
+def test_each_primitive_moves_no_further_than_its_own_bound(group):
+    """The motion check bounds each unit by its own primitive's row of
+    :func:`lipschitz_units`: over random motions (the root turning, the waist and the
+    group moving), no point of a cover sphere or a body box moves further than the sum of
+    its rows' terms (plus the root's translation), measured along the interpolation."""
+    checker = CollisionChecker(SKELETON, scene_of([]))
+    body = checker.bodies[group]
+    rows = lipschitz_units(SKELETON, group, body)
+    assert np.all(rows <= lipschitz(SKELETON, group) + 1e-12)
+    sl, wsl = SKELETON.group_slice(group), SKELETON.group_slice("waist")
+    yaw, xz = SKELETON.dof_index["yaw"], [SKELETON.dof_index["x"], SKELETON.dof_index["z"]]
+    lo, hi = SKELETON.group_limits(group)
+    wlo, whi = SKELETON.group_limits("waist")
+    rng = np.random.default_rng(3)
+    # the farthest points of each primitive, in its shape's frame: a sphere's centre and
+    # the points of its surface on the axes; a box's corners
+    local = [body.sphere_local[k] + np.vstack([np.zeros(3), body.sphere_radius[k] * np.vstack([np.eye(3), -np.eye(3)])])
+             for k in range(len(body.sphere_shape))]
+    local += [np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * h for h in body.box_half]
+    shape_of = np.concatenate([body.sphere_shape, body.box_shape])
+    dofs = np.arange(len(SKELETON.dof_index))
+    turning = [yaw, *dofs[wsl], *dofs[sl]]
+    worst = np.zeros(len(local))   # the largest share of its bound a primitive's point used
+    for trial in range(40 + 4 * len(turning)):
+        qa, qb = np.zeros((2, len(SKELETON.dof_index)))
+        for q in (qa, qb):
+            q[sl] = rng.uniform(lo, hi)
+            q[wsl] = rng.uniform(wlo, whi)
+            q[yaw] = rng.uniform(-np.pi, np.pi)
+            q[xz] = rng.uniform(-1, 1, 2)
+        if trial >= 40:   # one DOF turning alone, where the bound is nearly tight
+            j = turning[(trial - 40) // 4]
+            qb = qa.copy()
+            qb[j] = qa[j] + 0.5
+        steps = np.linspace(0.0, 1.0, 65)
+        qs = (1 - steps[:, None]) * qa + steps[:, None] * qb
+        base = checker.kin.group_base(group, qs)
+        world = checker.group_world(group, qs[:, sl], base)                 # (65, S, 4, 4)
+        shift = float(np.linalg.norm((qb - qa)[xz]))
+        bound = rows @ np.where(np.isin(np.arange(len(qa)), xz), 0.0, np.abs(qb - qa))
+        for u, (pts, s) in enumerate(zip(local, shape_of)):
+            p = world[:, s, :3, :3] @ pts.T + world[:, s, :3, 3:]          # (65, 3, P)
+            path = np.linalg.norm(np.diff(p, axis=0), axis=1).sum(axis=0)   # each point's path length
+            assert np.all(path <= bound[u] + shift + 1e-9), (group, u, path.max(), bound[u] + shift)
+            if shift == 0 and bound[u] > 0:
+                worst[u] = max(worst[u], path.max() / bound[u])
+    # the rows are each primitive's own, not the group's: most of them are nearly reached
+    assert np.median(worst) > 0.9, worst
+
+
+@SLOW
+@given(obstacle_fields())
+def test_a_motion_the_check_passes_is_free_at_every_instant(scene):
+    """Random motions of an arm and of the waist through random obstacle fields: every
+    one the exact motion check passes is free at 200 instants along it (the batched
+    clearance, exact near contact)."""
+    checker = CollisionChecker(SKELETON, scene)
+    rng = np.random.default_rng(5)
+    passed = 0
+    for group in ("waist", "hl"):
+        lo, hi = SKELETON.group_limits(group)
+        lip = lipschitz(SKELETON, group)
+        for z0 in np.linspace(0.6, 3.4, 8):
+            parents = np.zeros((2, len(SKELETON.dof_index)))
+            parents[:, SKELETON.dof_index["z"]] = [z0, z0 + 0.2]
+            parents[1, SKELETON.dof_index["yaw"]] = rng.uniform(-0.1, 0.1)
+            ctx = SegmentContext(checker, group, parents, lipschitz_env=lip, lipschitz_self=lip,
+                                 lipschitz_per_unit=lipschitz_units(SKELETON, group, checker.bodies[group]))
+            qa, qb = rng.uniform(lo, hi), rng.uniform(lo, hi)
+            qb = qa + np.clip(qb - qa, -0.5, 0.5)
+            ca, cb = ctx.clearance(0, qa[None]), ctx.clearance(1, qb[None])
+            ca, cb = (ca[0][0], ca[1][0]), (cb[0][0], cb[1][0])
+            if min(ca) <= 0 or min(cb) <= 0 or not ctx.motion_free(1, qa, qb, ca, cb, 6):
+                continue
+            passed += 1
+            for s in np.linspace(0.0, 1.0, 200):
+                env, own = ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])
+                assert env[0] > 0 and own[0] > 0, (group, z0, s)
+    assert passed > 0
 
 
 def test_a_call_that_exhausts_its_budget_is_a_counted_failure():
