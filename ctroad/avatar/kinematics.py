@@ -121,6 +121,12 @@ class Kinematics:
             return np.broadcast_to(np.eye(4), (q.shape[0], 4, 4)).copy()
         return self._chain(group).frame(q)
 
+    def base_chain(self, group: str) -> "_Chain | None":
+        """The compiled chain of joints from the world to the frame `group` hangs from
+        (None: it hangs from the world), for kernels that need the base frame of
+        configurations they make themselves."""
+        return None if self._group_parent[group] is None else self._chain(group)
+
     def _chain(self, group: str) -> "_Chain":
         if group not in self._chains:
             chain = []

@@ -41,7 +41,7 @@ def capsule_spheres(radius: float, length: float, tolerance: float = COVER_TOLER
     return np.column_stack([np.zeros(k), np.zeros(k), z]), float(np.sqrt(radius ** 2 + (step / 2) ** 2))
 
 
-def _kernel_input(a: np.ndarray) -> np.ndarray:
+def kernel_input(a: np.ndarray) -> np.ndarray:
     """`a` as a writable C-contiguous float64 array, copied only when it is not one.
 
     A compiled kernel is specialised by its arguments' types, and numba types a
@@ -95,7 +95,7 @@ class Body:
         objs = [skeleton.shapes[s] for s in shapes]
         self.shape_joint = np.array([index[s.joint] for s in objs], np.int64)
         self.shape_local = np.array([s.local for s in objs], float).reshape(-1, 4, 4)
-        sph_shape, sph_local, sph_r, box_shape, box_half = [], [], [], [], []
+        sph_shape, sph_local, sph_r, sph_inner, box_shape, box_half = [], [], [], [], [], []
         for i, s in enumerate(objs):
             if s.kind == "box":
                 box_shape.append(i)
@@ -106,9 +106,11 @@ class Body:
             sph_shape += [i] * len(centres)
             sph_local += list(centres)
             sph_r += [r] * len(centres)
+            sph_inner += [s.radius] * len(centres)   # a sphere of the shape's own radius: inside it
         self.sphere_shape = np.array(sph_shape, np.int64)
         self.sphere_local = np.array(sph_local, float).reshape(-1, 3)
         self.sphere_radius = np.array(sph_r, float)
+        self.sphere_inner = np.array(sph_inner, float)
         self.box_shape = np.array(box_shape, np.int64)
         self.box_half = np.array(box_half, float).reshape(-1, 3)
         # per shape: its spheres (contiguous), its box (or -1), its enclosing radius
@@ -138,11 +140,11 @@ class Body:
     def world(self, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """(N, dof) values and (N, 4, 4) base frames (default: the world) -> the shapes'
         transforms (N, S, 4, 4)."""
-        values = _kernel_input(np.atleast_2d(values))
+        values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
         base = np.eye(4) if base is None else np.asarray(base)
         # a broadcast view is read-only (a copy); base frames given whole are passed as they are
-        base = _kernel_input(base if base.shape == (n, 4, 4) else np.broadcast_to(base, (n, 4, 4)))
+        base = kernel_input(base if base.shape == (n, 4, 4) else np.broadcast_to(base, (n, 4, 4)))
         out = np.empty((n, self.n_shapes, 4, 4))
         kernels.fk_shapes(values, base, self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)

@@ -339,6 +339,20 @@ class CollisionChecker:
         one = np.zeros((1, 1))
         kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
                                np.zeros(1), np.zeros((1, 1)), np.zeros(1, np.int64), 1, np.zeros(1, bool))
+        # the motion check's whole bisection: one motion that stands still, no units
+        body, chain, obs = self.bodies["hl"], self.kin.base_chain("hl"), self.obstacles
+        dof = len(self.skeleton.groups["hl"])
+        kernels.certify_motions(
+            np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64), np.zeros((2, len(self.skeleton.dof_index))),
+            np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 0)), np.zeros((1, 0)), np.zeros((1, 0, 3)),
+            np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1,
+            chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col, chain.out_joint,
+            chain.local, True, body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis,
+            body.dof_kind, body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start,
+            body.sphere_count, body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape,
+            body.shape_box, body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
+            obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, 0.1, np.zeros(1, np.int64),
+            np.zeros(1, np.int64))
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)

@@ -317,3 +317,180 @@ def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
                     ok = False
                     break
         out[i] = ok
+
+
+# -- the motion check's bisection, whole ------------------------------------------------------
+
+CERTIFIED, REFUSED, UNDECIDED, COLLIDES = 1, 0, 2, 3
+
+
+@njit(**_INLINE)
+def _interval_safe(da, na, db, nb, tx, ty, tz, rot, scale, unit_pair, fa, fb):
+    """:func:`intervals_safe` for one interval: rows da, db (U,) and na, nb (U, 3) of
+    its ends, the whole motion's translation t and rotation bounds rot (U,), `scale` the
+    interval's share of the motion. fa, fb (n_pairs,) scratch."""
+    tx, ty, tz = tx * scale, ty * scale, tz * scale
+    shift = np.sqrt(tx * tx + ty * ty + tz * tz)
+    fa[:] = np.inf
+    fb[:] = np.inf
+    for k in range(da.shape[0]):
+        p = unit_pair[k]
+        r = rot[k] * scale
+        for side in range(2):
+            if side == 0:
+                d, x, y, z, sgn = da[k], na[k, 0], na[k, 1], na[k, 2], 1.0
+            else:
+                d, x, y, z, sgn = db[k], nb[k, 0], nb[k, 1], nb[k, 2], -1.0
+            if d <= 0.0:
+                return False
+            if x == 0.0 and y == 0.0 and z == 0.0:
+                kk = r + shift
+            else:
+                kk = r - sgn * (tx * x + ty * y + tz * z)
+            if kk > 0.0:
+                f = d / kk
+                if side == 0:
+                    if f < fa[p]:
+                        fa[p] = f
+                elif f < fb[p]:
+                    fb[p] = f
+    for p in range(fa.shape[0]):
+        if fa[p] + fb[p] <= 1.0:
+            return False
+    return True
+
+
+@njit(**_OPTS)
+def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, n_pairs, max_depth,
+                    c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain,
+                    b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+                    shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half,
+                    kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                    fine_below, status, midpoints):
+    """The exact motion check of :class:`ctroad.planning.context.SegmentContext` for M
+    motions of a group in a scene that does not move, bisection and all, with the
+    kernels' bounds at the midpoints (no coal).
+
+    Motion i goes from the group's values qa[i] at key frame depth[i]-1 to qb[i] at
+    depth[i], the frames above the group interpolated linearly between rows of
+    `parents` (n+1, D) as playback does; t (the root's translation) and rot (M, U)
+    (each unit's rotation bound) as :func:`intervals_safe` takes them; da, na, db, nb
+    the ends' units. Each interval not certified is halved, its midpoint's units
+    bounded (:func:`group_bounds`), down to `max_depth` levels. c_*: the chain of
+    joints to the group's base (:class:`ctroad.avatar.kinematics._Chain`; has_chain
+    False: the base is the world); b_*: the group's body (:class:`Body`); then the
+    obstacles (:class:`Obstacles`).
+
+    status (M,): CERTIFIED; REFUSED where an interval is still open at `max_depth`;
+    COLLIDES where a midpoint certainly collides (the inner sphere of a capsule's cover
+    sphere inside an obstacle other than a mesh, or a body box meeting a box: exact
+    tests); UNDECIDED where a midpoint's bound is <= 0 without a certain collision: the
+    caller asks coal.
+    midpoints (M,): the configurations bounded (collision checks)."""
+    m, u = da.shape[0], da.shape[1]
+    ns, no, nk, nb_ = b_shape_joint.shape[0], kind.shape[0], sph_local.shape[0], box_half.shape[0]
+    cap = 2 + (1 << (max_depth + 1))
+    rows_d = np.empty((cap, u))
+    rows_n = np.empty((cap, u, 3))
+    st_s0 = np.empty(cap)
+    st_s1 = np.empty(cap)
+    st_lv = np.empty(cap, np.int64)
+    st_a = np.empty(cap, np.int64)
+    st_b = np.empty(cap, np.int64)
+    fa = np.empty(n_pairs)
+    fb = np.empty(n_pairs)
+    pq = np.empty((1, parents.shape[1]))
+    gq = np.empty((1, qa.shape[1]))
+    ident = np.empty((1, 4, 4))
+    base = np.empty((1, 4, 4))
+    chain_out = np.empty((1, 1, 4, 4))
+    world = np.empty((1, ns, 4, 4))
+    pair = np.empty((1, ns, no))
+    sd = np.empty((1, nk, no))
+    sn = np.empty((1, nk, no, 3))
+    bd = np.empty((1, nb_, no))
+    bn = np.empty((1, nb_, no, 3))
+    nrm = np.empty(3)
+    for a in range(4):
+        for b in range(4):
+            ident[0, a, b] = 1.0 if a == b else 0.0
+    for i in range(m):
+        d = depth[i]
+        rows_d[0] = da[i]
+        rows_n[0] = na[i]
+        rows_d[1] = db[i]
+        rows_n[1] = nb[i]
+        n_rows = 2
+        top = 0
+        st_s0[0], st_s1[0], st_lv[0], st_a[0], st_b[0] = 0.0, 1.0, 0, 0, 1
+        top = 1
+        verdict = CERTIFIED
+        count = 0
+        while top > 0 and verdict == CERTIFIED:
+            top -= 1
+            s0, s1, lv, ia, ib = st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top]
+            if _interval_safe(rows_d[ia], rows_n[ia], rows_d[ib], rows_n[ib], tx[i], ty[i], tz[i], rot[i],
+                              s1 - s0, unit_pair, fa, fb):
+                continue
+            if lv == max_depth:
+                verdict = REFUSED
+                break
+            sm = 0.5 * (s0 + s1)
+            # the midpoint: the frames above the group, the group's values, its units
+            for j in range(parents.shape[1]):
+                pq[0, j] = (1.0 - sm) * parents[d - 1, j] + sm * parents[d, j]
+            for j in range(qa.shape[1]):
+                gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
+            if has_chain:
+                fk_shapes(pq, ident, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
+                          chain_out)
+                base[0] = chain_out[0, 0]
+            else:
+                base[0] = ident[0]
+            fk_shapes(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                      b_shape_local, world)
+            group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                         kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                         fine_below, True, pair, sd, sn, bd, bn)
+            count += 1
+            lowest = np.inf
+            for s in range(ns):
+                for o in range(no):
+                    lowest = min(lowest, pair[0, s, o])
+            if lowest <= 0.0:
+                verdict = UNDECIDED
+                for k in range(nk):
+                    w = world[0, sph_shape[k]]
+                    lx, ly, lz = sph_local[k, 0], sph_local[k, 1], sph_local[k, 2]
+                    px = w[0, 0] * lx + w[0, 1] * ly + w[0, 2] * lz + w[0, 3]
+                    py = w[1, 0] * lx + w[1, 1] * ly + w[1, 2] * lz + w[1, 3]
+                    pz = w[2, 0] * lx + w[2, 1] * ly + w[2, 2] * lz + w[2, 3]
+                    for o in range(no):
+                        if kind[o] != MESH and _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh,
+                                                               nrm) - sph_inner[k] <= 0.0:
+                            verdict = COLLIDES
+                for b in range(nb_):
+                    for o in range(no):
+                        if kind[o] == BOX and bd[0, b, o] <= 0.0:
+                            verdict = COLLIDES
+                break
+            r = n_rows
+            n_rows += 1
+            for k in range(nk):
+                for o in range(no):
+                    c = k * no + o
+                    rows_d[r, c] = sd[0, k, o]
+                    rows_n[r, c, 0], rows_n[r, c, 1], rows_n[r, c, 2] = sn[0, k, o, 0], sn[0, k, o, 1], sn[0, k, o, 2]
+            for b in range(nb_):
+                for o in range(no):
+                    c = nk * no + b * no + o
+                    rows_d[r, c] = bd[0, b, o]
+                    rows_n[r, c, 0], rows_n[r, c, 1], rows_n[r, c, 2] = bn[0, b, o, 0], bn[0, b, o, 1], bn[0, b, o, 2]
+            # both halves (the right one first, so the left is taken first: the order the
+            # motion goes)
+            st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top] = sm, s1, lv + 1, r, ib
+            top += 1
+            st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top] = s0, sm, lv + 1, ia, r
+            top += 1
+        status[i] = verdict
+        midpoints[i] = count

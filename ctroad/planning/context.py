@@ -31,7 +31,7 @@ import numpy as np
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.collision import kernels
-from ctroad.collision.batched import Body
+from ctroad.collision.batched import FINE_BELOW, Body, kernel_input
 from ctroad.collision.checker import CollisionChecker, ObstacleSubset, Units
 
 #: Slack (m) added to the region a group can reach over a segment, for the arcs the
@@ -107,6 +107,11 @@ def group_reach(skeleton: Skeleton, group: str) -> float:
             joint = joints[joint].parent
         best = max(best, r)
     return best
+
+
+#: The chain arguments of :func:`kernels.certify_motions` for a group that hangs from the world.
+_NO_CHAIN = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
+             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)), False)
 
 
 class ClearanceCache:
@@ -429,10 +434,64 @@ class SegmentContext:
         rows = [self._units[k] for k in keys]
         return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
 
+    def _unit_rotation(self, depth: np.ndarray, qa: np.ndarray, qb: np.ndarray, n_units: int) -> np.ndarray:
+        """How far the rotations move each unit over each motion, (m, U): by its own
+        primitive's bound (the units are each primitive against each obstacle, in that
+        order)."""
+        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq[:, self.sl] = np.abs(qb - qa)
+        prim = np.arange(n_units) // max(len(self.obstacles), 1)
+        return np.ascontiguousarray((dq @ self._l_units.T)[:, prim])
+
     def _certify_env(self, motions: list, max_depth: int) -> list[bool]:
+        """The motions whose ends do not certify them, bisected. In a scene that does not
+        move, all in one compiled call (:func:`kernels.certify_motions`: the midpoints
+        bounded by the kernels, no coal), which leaves to :meth:`_bisect_env` only the
+        motions with a midpoint its bounds cannot tell from a collision: a level of
+        bisection in numpy and Python cost ~0.1 ms, most of a refused motion's cost."""
+        if self._moving:
+            return self._bisect_env(motions, max_depth)
+        status = self.compiled_status(motions, max_depth)
+        out = status == kernels.CERTIFIED
+        undecided = np.nonzero(status == kernels.UNDECIDED)[0]
+        if len(undecided):
+            out[undecided] = self._bisect_env([motions[i] for i in undecided], max_depth)
+        return out.tolist()
+
+    def compiled_status(self, motions: list, max_depth: int) -> np.ndarray:
+        """:func:`kernels.certify_motions`' status of each motion (depth, qa, qb,
+        translation, rotation), in a scene that does not move. Counts a check per
+        midpoint bounded."""
+        depth = np.array([m[2] for m in motions], np.int64)
+        qa = np.array([m[3] for m in motions], float)
+        qb = np.array([m[4] for m in motions], float)
+        t = np.array([m[5] for m in motions], float)
+        da, na, _ = self.units(depth - 1, qa)
+        db, nb, _ = self.units(depth, qb)
+        rot = self._unit_rotation(depth, qa, qb, da.shape[1])
+        body, obs = self.checker.bodies[self.group], self.obstacles.obstacles
+        chain = self.kin.base_chain(self.group)
+        c = (chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col,
+             chain.out_joint, chain.local, True) if chain is not None else _NO_CHAIN
+        status = np.empty(len(motions), np.int64)
+        midpoints = np.zeros(len(motions), np.int64)
+        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
+        kernels.certify_motions(
+            f(qa), f(qb), depth, f(self.parents), f(t[:, 0]), f(t[:, 1]), f(t[:, 2]), f(rot), f(da), f(na), f(db),
+            f(nb), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs), int(max_depth), *c,
+            body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis, body.dof_kind,
+            body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start, body.sphere_count,
+            body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape, body.shape_box,
+            body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start,
+            obs.chain_len, obs.chain_centre, obs.chain_r, FINE_BELOW, status, midpoints)
+        self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
+        return status
+
+    def _bisect_env(self, motions: list, max_depth: int) -> list[bool]:
         """Bisect, level by level, the motions whose ends do not certify them; each level's
-        midpoints (of every motion still open) are one batched query, and each level's
-        intervals are certified in one kernel call."""
+        midpoints (of every motion still open) are one batched query (coal's exact
+        distance for the pairs near contact), and each level's intervals are certified
+        in one kernel call."""
         n = len(motions)
         depth = np.array([m[2] for m in motions])
         qa = np.array([m[3] for m in motions])
@@ -440,12 +499,7 @@ class SegmentContext:
         t = np.array([m[5] for m in motions])
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
-        # how far the rotations move each unit ((n, U): by its own primitive's bound; the
-        # units are each primitive against each obstacle, in that order)
-        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
-        dq[:, self.sl] = np.abs(qb - qa)
-        prim = np.arange(da.shape[1]) // max(len(self.obstacles), 1)
-        rot = np.ascontiguousarray((dq @ self._l_units.T)[:, prim])
+        rot = self._unit_rotation(depth, qa, qb, da.shape[1])
         # the open intervals: which motion, where (s0, s1 in [0, 1]), their ends and units
         which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
         verdict = np.ones(n, bool)

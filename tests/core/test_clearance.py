@@ -171,7 +171,8 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
 
     world = World.build("C")
     world.checker.warm_up()
-    compiled = {name: len(getattr(kernels, name).signatures) for name in ("fk_shapes", "group_bounds", "intervals_safe")}
+    names = ("fk_shapes", "group_bounds", "intervals_safe", "certify_motions")
+    compiled = {name: len(getattr(kernels, name).signatures) for name in names}
     start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.library))
     start.setflags(write=False)
     times = 0.2 * np.arange(11)

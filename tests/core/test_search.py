@@ -84,6 +84,12 @@ def test_motion_check_catches_what_key_frame_checks_miss():
     env1, own1 = ctx.clearance(1, q[None])
     assert env[0] > 0.01 and env1[0] > 0.01  # free at both key frames
     assert not ctx.motion_free(1, q, q, (env[0], own[0]), (env1[0], own1[0]), 8)
+    # the compiled bisection finds the hand inside the slat, as the exact one does
+    from ctroad.collision import kernels
+
+    motion = [(0, None, 1, q, q, *ctx._env_motion(1, q, q))]
+    assert ctx.compiled_status(motion, 8)[0] == kernels.COLLIDES
+    assert not ctx._bisect_env(motion, 8)[0]
 
 
 @pytest.mark.parametrize("group", LOCAL_GROUPS)
@@ -259,3 +265,48 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
     assert proved, "no call ended at a dead end"
     assert all(not way_on for *_, way_on in proved), proved
     assert all(expanded < 60 for _, _, expanded, _ in proved), proved
+
+
+@SLOW
+@given(obstacle_fields())
+def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
+    """Random motions of an arm and of the waist through random obstacle fields: a
+    motion the compiled bisection certifies is free at 200 instants along it; one it
+    finds colliding the exact bisection (coal at the midpoints) refuses too; one it
+    cannot decide is the exact bisection's to decide; and it refuses, uncertified at
+    full depth, few that the exact one passes (its bounds are looser: more conservative,
+    never less)."""
+    from ctroad.collision import kernels
+
+    checker = CollisionChecker(SKELETON, scene)
+    rng = np.random.default_rng(11)
+    seen = {kernels.CERTIFIED: 0, kernels.REFUSED: 0, kernels.COLLIDES: 0, kernels.UNDECIDED: 0}
+    stricter = 0
+    for group in ("waist", "hl", "hr"):
+        lo, hi = SKELETON.group_limits(group)
+        lip = lipschitz(SKELETON, group)
+        for z0 in np.linspace(0.6, 3.4, 12):
+            parents = np.zeros((2, len(SKELETON.dof_index)))
+            parents[:, SKELETON.dof_index["z"]] = [z0, z0 + 0.2]
+            parents[1, SKELETON.dof_index["yaw"]] = rng.uniform(-0.1, 0.1)
+            ctx = SegmentContext(checker, group, parents, lipschitz_env=lip, lipschitz_self=lip,
+                                 lipschitz_per_unit=lipschitz_units(SKELETON, group, checker.bodies[group]))
+            qa = rng.uniform(lo, hi)
+            qb = qa + np.clip(rng.uniform(lo, hi) - qa, -0.5, 0.5)
+            ca, cb = ctx.clearance(0, qa[None])[0][0], ctx.clearance(1, qb[None])[0][0]
+            if ca <= 0 or cb <= 0:
+                continue
+            translation, rotation = ctx._env_motion(1, qa, qb)
+            motion = [(0, None, 1, qa, qb, translation, rotation)]
+            status = int(ctx.compiled_status(motion, 6)[0])
+            exact = ctx._bisect_env(motion, 6)[0]
+            seen[status] += 1
+            if status == kernels.CERTIFIED:
+                for s in np.linspace(0.0, 1.0, 200):
+                    assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[0][0] > 0, (group, z0, s)
+            elif status == kernels.COLLIDES:
+                assert not exact
+            elif status == kernels.REFUSED:
+                stricter += exact
+    assert seen[kernels.CERTIFIED] > 0
+    assert stricter <= max(1, sum(seen.values()) // 10)
