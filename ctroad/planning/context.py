@@ -138,10 +138,11 @@ class ClearanceCache:
         self.self_edges: dict[tuple[bytes, ...], bool] = {}
         self.env_nodes: dict[tuple[bytes, bytes], float] = {}
         self.env_edges: dict[tuple[bytes, ...], bool] = {}
+        self.root_frames: dict[bytes, np.ndarray] = {}   # an arm's base in the root's frame, by waist values
         self.hits = 0
 
     def _tables(self) -> tuple[dict, ...]:
-        return self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges
+        return self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.root_frames
 
     def size(self) -> int:
         return sum(len(t) for t in self._tables())
@@ -331,11 +332,22 @@ class SegmentContext:
 
     def _root_frame(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
         """The group's shapes (m, S, 4, 4) in the root joint's frame, for the waist's
-        values (m, 2): the root's own DOFs do not move the arm relative to the pelvis."""
-        q = np.zeros((len(configs), self.parents.shape[1]))
-        q[:, self._wsl] = waist
-        frame = np.linalg.inv(self.kin.group_base("waist", q)) @ self.kin.group_base(self.group, q)
-        return self.checker.group_world(self.group, configs, np.ascontiguousarray(frame))
+        values (m, 2): the root's own DOFs do not move the arm relative to the pelvis.
+        The arm's base there depends on the waist's values alone: kept per value (a call
+        asks for the few of its key frames, and its midpoints', again and again)."""
+        known = self._cache.root_frames
+        keys = [w.tobytes() for w in waist]
+        first: dict[bytes, int] = {}
+        for i, k in enumerate(keys):
+            if k not in known and k not in first:
+                first[k] = i
+        if first:
+            q = np.zeros((len(first), self.parents.shape[1]))
+            q[:, self._wsl] = waist[list(first.values())]
+            frames = np.linalg.inv(self.kin.group_base("waist", q)) @ self.kin.group_base(self.group, q)
+            known.update(zip(first, frames))
+        frame = np.array([known[k] for k in keys])
+        return self.checker.group_world(self.group, configs, frame)
 
     # -- motions -------------------------------------------------------------------------
     def motion_bounds(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[float, float]:
