@@ -5,8 +5,9 @@
 # Every argument of scene.yaml works here too (record:=true keeps a log of the session).
 args:
   scene: C
-  # Below what the renderer sustains (~85 ms a 640x480 picture on llvmpipe, 2 vCPUs).
-  live_fps: 6.0
+  # About what the renderer sustains beside the planners on 2 vCPUs (Lambert shading:
+  # 8-9 pictures a second at 640x480 on scene C, where pyrender's PBR gave 5).
+  live_fps: 10.0
   video: false
   record: false
 shutdown: {sigint_timeout_s: 15, sigterm_timeout_s: 3}

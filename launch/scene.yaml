@@ -22,6 +22,7 @@ args:
   script: ""
   await_cmd: {default: true, doc: "lockstep: hold each frame until the input node answered it"}
   live_fps: 15.0
+  live_shading: {default: lambert, doc: "the live pictures' shading: lambert (half the cost) or pbr (as the video)"}
   video: true
   renderer: {default: true, doc: "start the renderer (false: no video, no live pictures, one process less)"}
   width: 640
@@ -71,8 +72,8 @@ nodes:
     if: $(arg renderer)
     module: ctroad.nodes.renderer
     env: {LP_NUM_THREADS: "1"}
-    params: {live_fps: $(arg live_fps), video: $(arg video), width: $(arg width), height: $(arg height),
-             avatar: $(ns)}
+    params: {live_fps: $(arg live_fps), live_shading: $(arg live_shading), video: $(arg video), width: $(arg width),
+             height: $(arg height), avatar: $(ns)}
   - name: recorder
     if: $(arg record)
     module: ctroad.nodes.recorder

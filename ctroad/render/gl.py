@@ -24,6 +24,11 @@ Why each step:
   kinds); on llvmpipe it is two thirds of a frame's GL time. :func:`lambert_shading`
   gives a renderer ctroad's Lambert program (``shaders/lambert.*``) in its place, with
   the same attributes and uniforms, for a live view that must keep up.
+* pyrender sets some 360 uniforms a frame (every light, for every primitive), each
+  with a ``glGetUniformLocation`` through PyOpenGL's wrappers, and an exception for a
+  uniform the program lacks (the Lambert program lacks 144 of them): :func:`_set_uniform`
+  keeps each program's locations and skips what it lacks (a Lambert frame ~10 % cheaper,
+  the same pixels).
 * Never fork a process after it created a GL context (it hangs): spawn workers.
 """
 from __future__ import annotations
@@ -65,6 +70,40 @@ def _storage_multisample(target, samples, internalformat, width, height):
 
 
 _pr_renderer.glRenderbufferStorageMultisample = _storage_multisample
+
+_Program = pyrender.shader_program.ShaderProgram
+
+
+def _set_uniform(self, name, value, unsigned=False):
+    """pyrender's ShaderProgram.set_uniform, with the program's uniform locations kept
+    (a program's are fixed once it is linked) and a uniform it lacks skipped."""
+    from OpenGL import GL
+
+    known = self.__dict__.get("_locations")
+    if known is None:
+        known = self.__dict__["_locations"] = {}
+    loc = known.get(name)
+    if loc is None:
+        loc = known[name] = GL.glGetUniformLocation(self._program_id, name)
+    if loc == -1:
+        return
+    if isinstance(value, np.ndarray):
+        if value.ndim == 1:
+            if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:
+                self._FUNC_MAP[(value.shape[0], "u")](loc, 1, value.astype(np.uint32))
+            elif np.issubdtype(value.dtype, np.integer):
+                self._FUNC_MAP[(value.shape[0], "i")](loc, 1, value.astype(np.int32))
+            else:
+                self._FUNC_MAP[(value.shape[0], "f")](loc, 1, value.astype(np.float32))
+        else:
+            self._FUNC_MAP[(value.shape[0], value.shape[1])](loc, 1, GL.GL_TRUE, value)
+    elif isinstance(value, float):
+        GL.glUniform1f(loc, value)
+    elif isinstance(value, (bool, int)):   # (pyrender tests int first: a bool is set as an int too)
+        (GL.glUniform1ui if unsigned else GL.glUniform1i)(loc, int(value))
+
+
+_Program.set_uniform = _set_uniform
 
 
 class msaa_samples:
