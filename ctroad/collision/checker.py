@@ -123,6 +123,7 @@ class CollisionChecker:
         self._legs = leg_segments(skeleton)
         self._legs_geom = {leg.name: shape_geometry(leg) for leg in self._legs}
         self._leg_joints = frozenset(leg.joint for leg in self._legs)
+        self._guard = None   # the guard's own-body pairs, made on first use (_guard_pairs)
         body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
         self._whole = Body.whole(skeleton, body_shapes)
         # The global planner's footprint: the pelvis, the boxes that hold the legs as
@@ -517,35 +518,50 @@ class CollisionChecker:
                 d = coal.distance(self._geom[names[s]], ta, self._ob_geom[k], self._ob_tf[k], req, res)
                 if d <= margin:
                     found.append(Contact(names[s], self.scene.obstacles[k].name, float(d)))
-        index = {n: i for i, n in enumerate(names)}
         # The arms against the legs as drawn at this frame's phase of the walk.
         legs = []
         if self._legs:
             joints = self.kin.world(q, self._leg_joints)
-            legs = [(leg.name, joints[leg.joint][0] @ leg.local, self._legs_geom[leg.name], leg.bound_radius)
-                    for leg in self._legs]
-        for group in LOCAL_GROUPS:
-            own = self._group_shapes[group]
-            others = [(j, other, world[0, index[other]], self._geom[other], self._bound(other))
-                      for j, other in self._self_pairs[group] + self._root_pairs[group]
-                      if other in index]
-            if self._root_pairs[group]:
-                others += [(j, *leg) for j in range(len(own)) for leg in legs]
-            for j, other, b, geom, radius in others:
-                a = world[0, index[own[j]]]
-                gap = np.linalg.norm(a[:3, 3] - b[:3, 3]) - self._bound(own[j]) - radius
-                if gap > margin:
-                    continue
-                transform(a, ta)
+            legs = [joints[leg.joint][0] @ leg.local for leg in self._legs]
+        centre = world[0, :, :3, 3]
+        for own, other, reach, with_legs in self._guard_pairs():
+            # the pairs whose bounding spheres meet, in one go; coal for those
+            near = np.nonzero(np.linalg.norm(centre[own] - centre[other], axis=1) - reach <= margin)[0].tolist()
+            pairs = [(own[i], world[0, other[i]], self._geom[names[other[i]]], names[other[i]]) for i in near]
+            if with_legs and legs:
+                leg_centre = np.array([m[:3, 3] for m in legs])
+                gaps = (np.linalg.norm(centre[with_legs][:, None] - leg_centre[None], axis=2)
+                        - self._shape_bounds[with_legs][:, None] - self._leg_bounds[None])
+                pairs += [(with_legs[j], legs[k], self._legs_geom[self._legs[k].name], self._legs[k].name)
+                          for j, k in np.argwhere(gaps <= margin).tolist()]
+            for a, b, geom, other_name in pairs:
+                transform(world[0, a], ta)
                 transform(b, tb)
                 res.clear()
-                d = coal.distance(self._geom[own[j]], ta, geom, tb, req, res)
+                d = coal.distance(self._geom[names[a]], ta, geom, tb, req, res)
                 if d <= margin:
-                    found.append(Contact(own[j], f"self:{other}", float(d)))
+                    found.append(Contact(names[a], f"self:{other_name}", float(d)))
         return found
 
-    def _bound(self, shape: str) -> float:
-        return self.skeleton.shapes[shape].bound_radius
+    def _guard_pairs(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]]:
+        """Per local group, the guard's own-body pairs as indices into the whole body's
+        shapes: (own (P,), other (P,), the two bounding radii added (P,), the group's
+        shapes checked against the legs as drawn). Made once: the guard asks every frame."""
+        if self._guard is None:
+            names = self._whole.names
+            index = {n: i for i, n in enumerate(names)}
+            self._shape_bounds = np.array([self.skeleton.shapes[n].bound_radius for n in names])
+            self._leg_bounds = np.array([leg.bound_radius for leg in self._legs])
+            self._guard = []
+            for group in LOCAL_GROUPS:
+                own = self._group_shapes[group]
+                pairs = [(index[own[j]], index[other]) for j, other in self._self_pairs[group] + self._root_pairs[group]
+                         if other in index]
+                a = np.array([p[0] for p in pairs], np.int64)
+                b = np.array([p[1] for p in pairs], np.int64)
+                with_legs = [index[n] for n in own] if self._root_pairs[group] else []
+                self._guard.append((a, b, self._shape_bounds[a] + self._shape_bounds[b], with_legs))
+        return self._guard
 
     def root_clear(self, poses: np.ndarray, *, margin: float) -> np.ndarray:
         """Footprint test for the global planner: (n, 3) root (x, z, yaw) with the waist
