@@ -12,8 +12,13 @@ interpolates every DOF linearly, so no point of the group moves further than
 ``B = sum_j L_j |dq_j|`` (``L_j``: the farthest any of the group's points can be
 from DOF j's joint). If the clearances at the two ends add up to more than B,
 every intermediate configuration is collision-free; otherwise each (shape, obstacle)
-pair is certified across its separating planes, and what is left uncertified is
-bisected, all the midpoints of one level in one batch (a "rake"), up to a depth limit.
+pair is certified across its separating planes (each primitive's displacement bounded
+by its own lever arms, :func:`lipschitz_units`), and what is left uncertified is
+bisected up to a depth limit: in a scene that does not move, every motion of a batch
+whole in one compiled call (:func:`kernels.certify_motions`, the kernels' bounds at
+the midpoints), the few it cannot decide (a midpoint within its bounds' slack of an
+obstacle) level by level with coal's exact distances near contact, all the midpoints
+of one level in one batch (a "rake").
 
 Where obstacles move, key frame ``d`` is checked against the scene over
 ``[t_{d-1}, t_{d+1}]`` (:meth:`CollisionChecker.at`: each moving obstacle grown to hold
