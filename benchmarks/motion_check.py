@@ -38,7 +38,7 @@ def collect(cells) -> list:
             run_pass_test(*cell, "ctroadmap")
     finally:
         context.SegmentContext._certify_env = certify
-    return [b for b in batches if not b[0]._moving]
+    return batches
 
 
 def main() -> int:

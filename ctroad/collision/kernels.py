@@ -368,8 +368,9 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                     kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
                     fine_below, status, midpoints):
     """The exact motion check of :class:`ctroad.planning.context.SegmentContext` for M
-    motions of a group in a scene that does not move, bisection and all, with the
-    kernels' bounds at the midpoints (no coal).
+    motions of a group against one static set of obstacles (where obstacles move, the
+    caller's view of the scene for the key frame the motions go into), bisection and
+    all, with the kernels' bounds at the midpoints (no coal).
 
     Motion i goes from the group's values qa[i] at key frame depth[i]-1 to qb[i] at
     depth[i], the frames above the group interpolated linearly between rows of

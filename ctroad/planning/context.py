@@ -14,9 +14,9 @@ from DOF j's joint). If the clearances at the two ends add up to more than B,
 every intermediate configuration is collision-free; otherwise each (shape, obstacle)
 pair is certified across its separating planes (each primitive's displacement bounded
 by its own lever arms, :func:`lipschitz_units`), and what is left uncertified is
-bisected up to a depth limit: in a scene that does not move, every motion of a batch
-whole in one compiled call (:func:`kernels.certify_motions`, the kernels' bounds at
-the midpoints), the few it cannot decide (a midpoint within its bounds' slack of an
+bisected up to a depth limit: every motion of a batch whole in one compiled call
+(:func:`kernels.certify_motions`, the kernels' bounds at the midpoints), the few it
+cannot decide (a midpoint within its bounds' slack of an
 obstacle) level by level with coal's exact distances near contact, all the midpoints
 of one level in one batch (a "rake").
 
@@ -461,13 +461,11 @@ class SegmentContext:
         return np.ascontiguousarray((dq @ self._l_units.T)[:, prim])
 
     def _certify_env(self, motions: list, max_depth: int) -> list[bool]:
-        """The motions whose ends do not certify them, bisected. In a scene that does not
-        move, all in one compiled call (:func:`kernels.certify_motions`: the midpoints
-        bounded by the kernels, no coal), which leaves to :meth:`_bisect_env` only the
-        motions with a midpoint its bounds cannot tell from a collision: a level of
-        bisection in numpy and Python cost ~0.1 ms, most of a refused motion's cost."""
-        if self._moving:
-            return self._bisect_env(motions, max_depth)
+        """The motions whose ends do not certify them, bisected: all in one compiled call
+        (:func:`kernels.certify_motions`: the midpoints bounded by the kernels, no coal;
+        one call per key frame where obstacles move), which leaves to :meth:`_bisect_env`
+        only the motions with a midpoint its bounds cannot tell from a collision: a level
+        of bisection in numpy and Python cost ~0.1 ms, most of a refused motion's cost."""
         status = self.compiled_status(motions, max_depth)
         out = status == kernels.CERTIFIED
         undecided = np.nonzero(status == kernels.UNDECIDED)[0]
@@ -477,8 +475,9 @@ class SegmentContext:
 
     def compiled_status(self, motions: list, max_depth: int) -> np.ndarray:
         """:func:`kernels.certify_motions`' status of each motion (depth, qa, qb,
-        translation, rotation), in a scene that does not move. Counts a check per
-        midpoint bounded."""
+        translation, rotation). Where obstacles move, the midpoints of a motion into key
+        frame d see the scene as key frame d does (one call per key frame), as in
+        :meth:`_bisect_env`. Counts a check per midpoint bounded."""
         depth = np.array([m[2] for m in motions], np.int64)
         qa = np.array([m[3] for m in motions], float)
         qb = np.array([m[4] for m in motions], float)
@@ -486,21 +485,28 @@ class SegmentContext:
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
-        body, obs = self.checker.bodies[self.group], self.obstacles.obstacles
+        body = self.checker.bodies[self.group]
         chain = self.kin.base_chain(self.group)
         c = (chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col,
              chain.out_joint, chain.local, True) if chain is not None else _NO_CHAIN
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
+        if self._moving:
+            batches = [(np.nonzero(depth == d)[0], self._subsets[d].obstacles) for d in np.unique(depth)]
+        else:
+            batches = [(np.arange(len(motions)), self.obstacles.obstacles)]
         f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
-        kernels.certify_motions(
-            f(qa), f(qb), depth, f(self.parents), f(t[:, 0]), f(t[:, 1]), f(t[:, 2]), f(rot), f(da), f(na), f(db),
-            f(nb), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs), int(max_depth), *c,
-            body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis, body.dof_kind,
-            body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start, body.sphere_count,
-            body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape, body.shape_box,
-            body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start,
-            obs.chain_len, obs.chain_centre, obs.chain_r, FINE_BELOW, status, midpoints)
+        for i, obs in batches:
+            out, count = np.empty(len(i), np.int64), np.zeros(len(i), np.int64)
+            kernels.certify_motions(
+                f(qa[i]), f(qb[i]), depth[i], f(self.parents), f(t[i, 0]), f(t[i, 1]), f(t[i, 2]), f(rot[i]), f(da[i]),
+                f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
+                int(max_depth), *c, body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis,
+                body.dof_kind, body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start,
+                body.sphere_count, body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape,
+                body.shape_box, body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
+                obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, FINE_BELOW, out, count)
+            status[i], midpoints[i] = out, count
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
 
