@@ -185,6 +185,7 @@ class SegmentContext:
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
+        self._inv_root: np.ndarray | None = None   # the root joint's frame at zero, inverted (the pelvis check)
         self._unit_pair = np.zeros(0, np.int64)
         self._base_key = [b.tobytes() for b in self._base]
         self._l_env = lipschitz_env.copy()
@@ -559,9 +560,54 @@ class SegmentContext:
         return verdict.tolist()
 
     def _certify_self(self, motions: list, max_depth: int) -> list[bool]:
-        """The same, against the avatar's own body, with the Lipschitz bound of the arm's
-        own DOFs (the torso does not move relative to the arm's base) and of the waist's
-        (the pelvis does)."""
+        """The motions (depth, qa, qb, ca, cb: the ends' own-body clearances) against the
+        avatar's own body, with the Lipschitz bound of the arm's own DOFs (the torso does
+        not move relative to the arm's base) and of the waist's (the pelvis does): all in
+        one compiled call (:func:`kernels.certify_self_motions`), the motions it cannot
+        certify with its bounds bisected by :meth:`_bisect_self` with coal."""
+        status = self.compiled_self_status(motions, max_depth)
+        out = status == kernels.CERTIFIED
+        undecided = np.nonzero(~out)[0]
+        if len(undecided):
+            out[undecided] = self._bisect_self([motions[i] for i in undecided], max_depth)
+        return out.tolist()
+
+    def compiled_self_status(self, motions: list, max_depth: int) -> np.ndarray:
+        """:func:`kernels.certify_self_motions`' status of each motion. Counts a self check
+        per midpoint and part of the body bounded, as :meth:`_bisect_self` does."""
+        checker, group = self.checker, self.group
+        depth = np.array([m[2] for m in motions], np.int64)
+        qa = np.array([m[3] for m in motions], float)
+        qb = np.array([m[4] for m in motions], float)
+        ca = np.array([m[5] for m in motions], float)
+        cb = np.array([m[6] for m in motions], float)
+        bound = np.abs(qb - qa) @ self._l_self[self.sl] + self._waist_step[depth]
+        body = checker.bodies[group]
+        own, own_mask = checker._self_obstacles[group]
+        root, root_mask = checker.root_obstacles, checker._root_mask[group]
+        chain = self.kin.base_chain(group)
+        if self._inv_root is None:
+            self._inv_root = np.ascontiguousarray(
+                np.linalg.inv(self.kin.group_base("waist", np.zeros((1, self.parents.shape[1])))[0]))
+        status = np.empty(len(motions), np.int64)
+        midpoints = np.zeros(len(motions), np.int64)
+        f = kernel_input
+        kernels.certify_self_motions(
+            f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), f(bound), int(max_depth),
+            int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
+            chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col, chain.out_joint,
+            chain.local, self._inv_root, bool(self._has_root), body.joint_parent, body.joint_offset, body.dof_start,
+            body.dof_count, body.dof_axis, body.dof_kind, body.dof_col, body.shape_joint, body.shape_local,
+            body.shape_reach, body.sphere_start, body.sphere_count, body.sphere_local, body.sphere_radius,
+            body.shape_box, body.box_half, own.kind, own.centre, own.axes, own.half, own.radius, own.hh,
+            own.chain_start, own.chain_len, own.chain_centre, own.chain_r, np.ascontiguousarray(own_mask),
+            root.kind, root.centre, root.axes, root.half, root.radius, root.hh, root.chain_start, root.chain_len,
+            root.chain_centre, root.chain_r, np.ascontiguousarray(root_mask), FINE_BELOW, status, midpoints)
+        checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
+        return status
+
+    def _bisect_self(self, motions: list, max_depth: int) -> list[bool]:
+        """:meth:`_certify_self` level by level, coal's distances near contact."""
         n = len(motions)
         depth = np.array([m[2] for m in motions])
         qa = np.array([m[3] for m in motions])

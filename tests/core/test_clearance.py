@@ -171,7 +171,7 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
 
     world = World.build("C")
     world.checker.warm_up()
-    names = ("fk_shapes", "group_bounds", "intervals_safe", "certify_motions")
+    names = ("fk_shapes", "group_bounds", "intervals_safe", "certify_motions", "certify_self_motions")
     compiled = {name: len(getattr(kernels, name).signatures) for name in names}
     start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.library))
     start.setflags(write=False)

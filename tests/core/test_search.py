@@ -300,6 +300,13 @@ def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
             motion = [(0, None, 1, qa, qb, translation, rotation)]
             status = int(ctx.compiled_status(motion, 6)[0])
             exact = ctx._bisect_env(motion, 6)[0]
+            if ctx.checks_self:   # an arm against its own body: certified only where the exact check passes too
+                own_a, own_b = ctx.clearance(0, qa[None])[1][0], ctx.clearance(1, qb[None])[1][0]
+                own_motion = [(0, None, 1, qa, qb, own_a, own_b)]
+                if ctx.compiled_self_status(own_motion, 6)[0] == kernels.CERTIFIED:
+                    assert ctx._bisect_self(own_motion, 6)[0]
+                    for s in np.linspace(0.0, 1.0, 50):
+                        assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[1][0] > 0
             seen[status] += 1
             if status == kernels.CERTIFIED:
                 for s in np.linspace(0.0, 1.0, 200):
