@@ -533,7 +533,7 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
     configurations bounded."""
     m = qa.shape[0]
-    ns, nk, nb_ = b_shape_joint.shape[0], sph_local.shape[0], box_half.shape[0]
+    ns = b_shape_joint.shape[0]
     cap = max_depth + 3
     st_s0, st_s1 = np.empty(cap), np.empty(cap)
     st_c0, st_c1 = np.empty(cap), np.empty(cap)
