@@ -51,6 +51,9 @@ class Walker:
         self.session = Session(world, queue_size, seed, planner, specs, guard=guard, stop_at_finish=stop_at_finish,
                                time_limit_s=max_time_s, keep_history=keep_frames)
         self.planners = SegmentPlanner(world, lambda: registry.create(planner), seed=seed)
+        # The compiled kernels load (or, on a fresh machine, compile) now, as the nodes'
+        # do before a graph starts: not in the first call, whose latency is counted.
+        world.checker.warm_up()
         self.driver = driver if driver is not None else PassTestDriver(world.params)
         self.record = RunRecord(summary={})
         self.keep_frames = keep_frames
