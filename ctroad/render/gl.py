@@ -26,9 +26,10 @@ Why each step:
   the same attributes and uniforms, for a live view that must keep up.
 * pyrender sets some 360 uniforms a frame (every light, for every primitive), each
   with a ``glGetUniformLocation`` through PyOpenGL's wrappers, and an exception for a
-  uniform the program lacks (the Lambert program lacks 144 of them): :func:`_set_uniform`
-  keeps each program's locations and skips what it lacks (a Lambert frame ~10 % cheaper,
-  the same pixels).
+  uniform the program lacks (the Lambert program lacks 144 of them), though a program
+  keeps its uniforms' values and most (view, projection, lights) are the same for every
+  primitive: :func:`_set_uniform` keeps each program's locations and last values and
+  sends GL only what changed (the same pixels).
 * Never fork a process after it created a GL context (it hangs): spawn workers.
 """
 from __future__ import annotations
@@ -76,7 +77,8 @@ _Program = pyrender.shader_program.ShaderProgram
 
 def _set_uniform(self, name, value, unsigned=False):
     """pyrender's ShaderProgram.set_uniform, with the program's uniform locations kept
-    (a program's are fixed once it is linked) and a uniform it lacks skipped."""
+    (a program's are fixed once it is linked), a uniform it lacks skipped, and a value
+    it already holds not set again."""
     from OpenGL import GL
 
     known = self.__dict__.get("_locations")
@@ -87,6 +89,16 @@ def _set_uniform(self, name, value, unsigned=False):
         loc = known[name] = GL.glGetUniformLocation(self._program_id, name)
     if loc == -1:
         return
+    # A program keeps its uniforms' values: the view, projection and every light, set
+    # again for each primitive drawn with it, need not go to GL again.
+    last = self.__dict__.get("_values")
+    if last is None:
+        last = self.__dict__["_values"] = {}
+    key = (value.tobytes(), value.dtype.str, value.shape, unsigned) if isinstance(value, np.ndarray) else \
+        (type(value), value, unsigned)
+    if last.get(name) == key:
+        return
+    last[name] = key
     if isinstance(value, np.ndarray):
         if value.ndim == 1:
             if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:

@@ -263,3 +263,17 @@ def test_the_renderer_node_offers_the_renderer_s_shadings():
     params = {p.name: p for p in RendererNode.PARAMETERS}
     for name in ("live_shading", "video_shading"):
         assert sorted(params[name].choices) == sorted(SHADINGS)
+
+
+@pytest.mark.parametrize("shading", ["pbr", "lambert"])
+def test_a_picture_depends_on_its_frame_alone_not_on_what_was_drawn_before(open_renderer, scene_a, canned_frames,
+                                                                           shading):
+    """The renderer sends GL only the uniforms whose values changed since the program
+    last had them: a frame drawn after others is the frame drawn first by a new renderer."""
+    colliding = next(f for f in canned_frames if f.colliding)
+    sequence = [canned_frames[0], colliding, canned_frames[90], canned_frames[0]]
+    r = open_renderer(scene_a, overlay=False, shading=shading)
+    drawn = [still(r, f) for f in sequence]
+    assert np.array_equal(drawn[0], drawn[3])
+    for f, image in zip(sequence[1:3], drawn[1:3]):
+        assert np.array_equal(image, still(open_renderer(scene_a, overlay=False, shading=shading), f))
