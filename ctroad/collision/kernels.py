@@ -390,7 +390,10 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     midpoints (M,): the configurations bounded (collision checks)."""
     m, u = da.shape[0], da.shape[1]
     ns, no, nk, nb_ = b_shape_joint.shape[0], kind.shape[0], sph_local.shape[0], box_half.shape[0]
-    cap = 2 + (1 << (max_depth + 1))
+    # Units rows: the motion's two ends, then one midpoint per level. Depth first, an
+    # interval's right half is taken only once its left half's whole subtree is done, so
+    # a new midpoint of level l may take the row of the last one of that level.
+    cap = max_depth + 3
     rows_d = np.empty((cap, u))
     rows_n = np.empty((cap, u, 3))
     st_s0 = np.empty(cap)
@@ -421,8 +424,6 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
         rows_n[0] = na[i]
         rows_d[1] = db[i]
         rows_n[1] = nb[i]
-        n_rows = 2
-        top = 0
         st_s0[0], st_s1[0], st_lv[0], st_a[0], st_b[0] = 0.0, 1.0, 0, 0, 1
         top = 1
         verdict = CERTIFIED
@@ -475,8 +476,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                         if kind[o] == BOX and bd[0, b, o] <= 0.0:
                             verdict = COLLIDES
                 break
-            r = n_rows
-            n_rows += 1
+            r = 2 + lv
             for k in range(nk):
                 for o in range(no):
                     c = k * no + o

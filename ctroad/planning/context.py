@@ -16,9 +16,9 @@ pair is certified across its separating planes (each primitive's displacement bo
 by its own lever arms, :func:`lipschitz_units`), and what is left uncertified is
 bisected up to a depth limit: every motion of a batch whole in one compiled call
 (:func:`kernels.certify_motions`, the kernels' bounds at the midpoints), the few it
-cannot decide (a midpoint within its bounds' slack of an
-obstacle) level by level with coal's exact distances near contact, all the midpoints
-of one level in one batch (a "rake").
+cannot decide (a midpoint within its bounds' slack of an obstacle) level by level
+with coal's exact distances near contact, all the midpoints of one level in one batch
+(a "rake").
 
 Where obstacles move, key frame ``d`` is checked against the scene over
 ``[t_{d-1}, t_{d+1}]`` (:meth:`CollisionChecker.at`: each moving obstacle grown to hold
