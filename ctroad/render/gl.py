@@ -98,21 +98,26 @@ def _set_uniform(self, name, value, unsigned=False):
         (type(value), value, unsigned)
     if last.get(name) == key:
         return
-    last[name] = key
-    if isinstance(value, np.ndarray):
-        if value.ndim == 1:
-            if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:
-                self._FUNC_MAP[(value.shape[0], "u")](loc, 1, value.astype(np.uint32))
-            elif np.issubdtype(value.dtype, np.integer):
-                self._FUNC_MAP[(value.shape[0], "i")](loc, 1, value.astype(np.int32))
+    try:   # as pyrender does, a value GL refuses is dropped (and not taken as held)
+        if isinstance(value, np.ndarray):
+            if value.ndim == 1:
+                if np.issubdtype(value.dtype, np.unsignedinteger) or unsigned:
+                    self._FUNC_MAP[(value.shape[0], "u")](loc, 1, value.astype(np.uint32))
+                elif np.issubdtype(value.dtype, np.integer):
+                    self._FUNC_MAP[(value.shape[0], "i")](loc, 1, value.astype(np.int32))
+                else:
+                    self._FUNC_MAP[(value.shape[0], "f")](loc, 1, value.astype(np.float32))
             else:
-                self._FUNC_MAP[(value.shape[0], "f")](loc, 1, value.astype(np.float32))
+                self._FUNC_MAP[(value.shape[0], value.shape[1])](loc, 1, GL.GL_TRUE, value)
+        elif isinstance(value, float):
+            GL.glUniform1f(loc, value)
+        elif isinstance(value, (bool, int)):   # (pyrender tests int first: a bool is set as an int too)
+            (GL.glUniform1ui if unsigned else GL.glUniform1i)(loc, int(value))
         else:
-            self._FUNC_MAP[(value.shape[0], value.shape[1])](loc, 1, GL.GL_TRUE, value)
-    elif isinstance(value, float):
-        GL.glUniform1f(loc, value)
-    elif isinstance(value, (bool, int)):   # (pyrender tests int first: a bool is set as an int too)
-        (GL.glUniform1ui if unsigned else GL.glUniform1i)(loc, int(value))
+            return
+    except Exception:
+        return
+    last[name] = key
 
 
 _Program.set_uniform = _set_uniform
