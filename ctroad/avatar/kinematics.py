@@ -189,6 +189,12 @@ class _Chain:
         self.out_joint = np.array([index[j] for j in outputs], np.int64)
         self.local = np.repeat(np.eye(4)[None], len(outputs), axis=0)
 
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """The chain's arguments of :func:`kernels.fk_shapes` after the values and base
+        (its outputs as shapes with no offset), as the motion kernels take them."""
+        return (self.parent, self.offset, self.start, self.count, self.axis, self.kind, self.col, self.out_joint,
+                self.local)
+
     def frames(self, q: np.ndarray) -> np.ndarray:
         """(n, D) full configurations -> the outputs' world transforms (n, K, 4, 4)."""
         q = np.ascontiguousarray(q, dtype=np.float64)
@@ -198,8 +204,7 @@ class _Chain:
         base = np.empty((n, 4, 4))
         base[:] = np.eye(4)
         out = np.empty((n, len(self.outputs), 4, 4))
-        self._fk(q, base, self.parent, self.offset, self.start, self.count, self.axis, self.kind, self.col,
-                 self.out_joint, self.local, out)
+        self._fk(q, base, *self.kernel_args(), out)
         return out
 
     def frame(self, q: np.ndarray) -> np.ndarray:

@@ -137,6 +137,14 @@ class Body:
     def n_shapes(self) -> int:
         return len(self.names)
 
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """The body's arguments of the motion kernels (:func:`kernels.certify_motions`):
+        its forward kinematics, then its cover."""
+        return (self.joint_parent, self.joint_offset, self.dof_start, self.dof_count, self.dof_axis, self.dof_kind,
+                self.dof_col, self.shape_joint, self.shape_local, self.shape_reach, self.sphere_start,
+                self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner, self.sphere_shape,
+                self.shape_box, self.box_half)
+
     def world(self, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """(N, dof) values and (N, 4, 4) base frames (default: the world) -> the shapes'
         transforms (N, S, 4, 4)."""
@@ -182,6 +190,11 @@ class Obstacles:
 
     def __len__(self) -> int:
         return len(self.names)
+
+    def kernel_args(self) -> tuple[np.ndarray, ...]:
+        """The arrays, in the order the kernels take them."""
+        return (self.kind, self.centre, self.axes, self.half, self.radius, self.hh, self.chain_start, self.chain_len,
+                self.chain_centre, self.chain_r)
 
     @classmethod
     def of_scene(cls, obstacles) -> "Obstacles":

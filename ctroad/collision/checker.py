@@ -346,14 +346,8 @@ class CollisionChecker:
         kernels.certify_motions(
             np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64), np.zeros((2, len(self.skeleton.dof_index))),
             np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 0)), np.zeros((1, 0)), np.zeros((1, 0, 3)),
-            np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1,
-            chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col, chain.out_joint,
-            chain.local, True, body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis,
-            body.dof_kind, body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start,
-            body.sphere_count, body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape,
-            body.shape_box, body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
-            obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, 0.1, np.zeros(1, np.int64),
-            np.zeros(1, np.int64))
+            np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1, *chain.kernel_args(), True,
+            *body.kernel_args(), *obs.kernel_args(), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64))
         # and against the avatar's own body: one motion whose ends are far apart enough
         # to need one midpoint
         own, own_mask = self._self_obstacles["hl"]
@@ -361,15 +355,10 @@ class CollisionChecker:
         kernels.certify_self_motions(
             np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
             np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01), np.ones(1), 1,
-            len(self.skeleton.dof_index), np.arange(waist.start, waist.stop, dtype=np.int64),
-            chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col, chain.out_joint,
-            chain.local, np.eye(4), True, body.joint_parent, body.joint_offset, body.dof_start, body.dof_count,
-            body.dof_axis, body.dof_kind, body.dof_col, body.shape_joint, body.shape_local, body.shape_reach,
-            body.sphere_start, body.sphere_count, body.sphere_local, body.sphere_radius, body.shape_box, body.box_half,
-            own.kind, own.centre, own.axes, own.half, own.radius, own.hh, own.chain_start, own.chain_len,
-            own.chain_centre, own.chain_r, np.ascontiguousarray(own_mask), root.kind, root.centre, root.axes, root.half,
-            root.radius, root.hh, root.chain_start, root.chain_len, root.chain_centre, root.chain_r,
-            np.ascontiguousarray(self._root_mask["hl"]), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64))
+            len(self.skeleton.dof_index), np.arange(waist.start, waist.stop, dtype=np.int64), *chain.kernel_args(),
+            np.eye(4), True, *body.kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
+            *root.kernel_args(), np.ascontiguousarray(self._root_mask["hl"]), 0.1, np.zeros(1, np.int64),
+            np.zeros(1, np.int64))
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)

@@ -511,13 +511,15 @@ def _masked_min(pair, mask):
 def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
                          has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                         b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                         b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+                         shape_box, box_half,
                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, status, midpoints):
     """The motion check of an arm against the avatar's own body, bisection and all
     (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
-    bounds at the midpoints.
+    bounds at the midpoints. The chain, body and obstacle arguments are those of
+    :func:`certify_motions` (sph_inner and sph_shape unused here).
 
     Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
     ends' clearances ca, cb; `bound` (M,) how far any of the arm's points moves relative

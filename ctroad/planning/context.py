@@ -116,7 +116,7 @@ def group_reach(skeleton: Skeleton, group: str) -> float:
 
 #: The chain arguments of :func:`kernels.certify_motions` for a group that hangs from the world.
 _NO_CHAIN = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
-             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)), False)
+             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)))
 
 
 class ClearanceCache:
@@ -486,10 +486,9 @@ class SegmentContext:
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
-        body = self.checker.bodies[self.group]
+        body = self.checker.bodies[self.group].kernel_args()
         chain = self.kin.base_chain(self.group)
-        c = (chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col,
-             chain.out_joint, chain.local, True) if chain is not None else _NO_CHAIN
+        c = (*chain.kernel_args(), True) if chain is not None else (*_NO_CHAIN, False)
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
         if self._moving:
@@ -502,11 +501,7 @@ class SegmentContext:
             kernels.certify_motions(
                 f(qa[i]), f(qb[i]), depth[i], f(self.parents), f(t[i, 0]), f(t[i, 1]), f(t[i, 2]), f(rot[i]), f(da[i]),
                 f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
-                int(max_depth), *c, body.joint_parent, body.joint_offset, body.dof_start, body.dof_count, body.dof_axis,
-                body.dof_kind, body.dof_col, body.shape_joint, body.shape_local, body.shape_reach, body.sphere_start,
-                body.sphere_count, body.sphere_local, body.sphere_radius, body.sphere_inner, body.sphere_shape,
-                body.shape_box, body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
-                obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, FINE_BELOW, out, count)
+                int(max_depth), *c, *body, *obs.kernel_args(), FINE_BELOW, out, count)
             status[i], midpoints[i] = out, count
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
@@ -582,7 +577,6 @@ class SegmentContext:
         ca = np.array([m[5] for m in motions], float)
         cb = np.array([m[6] for m in motions], float)
         bound = np.abs(qb - qa) @ self._l_self[self.sl] + self._waist_step[depth]
-        body = checker.bodies[group]
         own, own_mask = checker._self_obstacles[group]
         root, root_mask = checker.root_obstacles, checker._root_mask[group]
         chain = self.kin.base_chain(group)
@@ -595,14 +589,9 @@ class SegmentContext:
         kernels.certify_self_motions(
             f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), f(bound), int(max_depth),
             int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
-            chain.parent, chain.offset, chain.start, chain.count, chain.axis, chain.kind, chain.col, chain.out_joint,
-            chain.local, self._inv_root, bool(self._has_root), body.joint_parent, body.joint_offset, body.dof_start,
-            body.dof_count, body.dof_axis, body.dof_kind, body.dof_col, body.shape_joint, body.shape_local,
-            body.shape_reach, body.sphere_start, body.sphere_count, body.sphere_local, body.sphere_radius,
-            body.shape_box, body.box_half, own.kind, own.centre, own.axes, own.half, own.radius, own.hh,
-            own.chain_start, own.chain_len, own.chain_centre, own.chain_r, np.ascontiguousarray(own_mask),
-            root.kind, root.centre, root.axes, root.half, root.radius, root.hh, root.chain_start, root.chain_len,
-            root.chain_centre, root.chain_r, np.ascontiguousarray(root_mask), FINE_BELOW, status, midpoints)
+            *chain.kernel_args(), self._inv_root, bool(self._has_root), *checker.bodies[group].kernel_args(),
+            *own.kernel_args(), np.ascontiguousarray(own_mask), *root.kernel_args(), np.ascontiguousarray(root_mask),
+            FINE_BELOW, status, midpoints)
         checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
         return status
 
