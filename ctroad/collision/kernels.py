@@ -268,65 +268,9 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
                 pair[c, s, o] = best
 
 
-@njit(**_OPTS)
-def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
-    """For M motions between two ends a and b (every point of the body moving by t plus
-    at most `rot` of rotation): can no (shape, obstacle) pair meet?
-
-    da, db (M, U): each end's unit bounds; na, nb (M, U, 3): their directions (from
-    the obstacle to the body part; zero: none); rot (M, U): how far the rotations move
-    each unit's points at most; unit_pair (U,) in 0..n_pairs. Seen from end a a pair
-    is certainly apart for the fraction min over its units of d / k of the motion,
-    k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n; the two
-    fractions must add up to more than 1. out (M,) bool."""
-    m, u = da.shape[0], da.shape[1]
-    fa = np.empty(n_pairs)
-    fb = np.empty(n_pairs)
-    for i in range(m):
-        shift = np.sqrt(tx[i] * tx[i] + ty[i] * ty[i] + tz[i] * tz[i])
-        for p in range(n_pairs):
-            fa[p] = np.inf
-            fb[p] = np.inf
-        ok = True
-        for k in range(u):
-            p = unit_pair[k]
-            for side in range(2):
-                if side == 0:
-                    d, x, y, z, sgn = da[i, k], na[i, k, 0], na[i, k, 1], na[i, k, 2], 1.0
-                else:
-                    d, x, y, z, sgn = db[i, k], nb[i, k, 0], nb[i, k, 1], nb[i, k, 2], -1.0
-                if d <= 0.0:
-                    ok = False
-                    break
-                if x == 0.0 and y == 0.0 and z == 0.0:
-                    kk = rot[i, k] + shift
-                else:
-                    kk = rot[i, k] - sgn * (tx[i] * x + ty[i] * y + tz[i] * z)
-                if kk > 0.0:
-                    f = d / kk
-                    if side == 0:
-                        if f < fa[p]:
-                            fa[p] = f
-                    elif f < fb[p]:
-                        fb[p] = f
-            if not ok:
-                break
-        if ok:
-            for p in range(n_pairs):
-                if fa[p] + fb[p] <= 1.0:
-                    ok = False
-                    break
-        out[i] = ok
-
-
-# -- the motion check's bisection, whole ------------------------------------------------------
-
-CERTIFIED, REFUSED, UNDECIDED, COLLIDES = 1, 0, 2, 3
-
-
 @njit(**_INLINE)
 def _interval_safe(da, na, db, nb, tx, ty, tz, rot, scale, unit_pair, fa, fb):
-    """:func:`intervals_safe` for one interval: rows da, db (U,) and na, nb (U, 3) of
+    """One interval of :func:`intervals_safe`: rows da, db (U,) and na, nb (U, 3) of
     its ends, the whole motion's translation t and rotation bounds rot (U,), `scale` the
     interval's share of the motion. fa, fb (n_pairs,) scratch."""
     tx, ty, tz = tx * scale, ty * scale, tz * scale
@@ -358,6 +302,28 @@ def _interval_safe(da, na, db, nb, tx, ty, tz, rot, scale, unit_pair, fa, fb):
         if fa[p] + fb[p] <= 1.0:
             return False
     return True
+
+
+@njit(**_OPTS)
+def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
+    """For M motions between two ends a and b (every point of the body moving by t plus
+    at most `rot` of rotation): can no (shape, obstacle) pair meet?
+
+    da, db (M, U): each end's unit bounds; na, nb (M, U, 3): their directions (from
+    the obstacle to the body part; zero: none); rot (M, U): how far the rotations move
+    each unit's points at most; unit_pair (U,) in 0..n_pairs. Seen from end a a pair
+    is certainly apart for the fraction min over its units of d / k of the motion,
+    k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n; the two
+    fractions must add up to more than 1. out (M,) bool."""
+    fa = np.empty(n_pairs)
+    fb = np.empty(n_pairs)
+    for i in range(da.shape[0]):
+        out[i] = _interval_safe(da[i], na[i], db[i], nb[i], tx[i], ty[i], tz[i], rot[i], 1.0, unit_pair, fa, fb)
+
+
+# -- the motion check's bisection, whole ------------------------------------------------------
+
+CERTIFIED, REFUSED, UNDECIDED, COLLIDES = 1, 0, 2, 3
 
 
 @njit(**_OPTS)

@@ -149,29 +149,36 @@ def test_a_motion_the_check_passes_is_free_at_every_instant(scene):
     """Random motions of an arm and of the waist through random obstacle fields: every
     one the exact motion check passes is free at 200 instants along it (the batched
     clearance, exact near contact)."""
-    checker = CollisionChecker(SKELETON, scene)
-    rng = np.random.default_rng(5)
     passed = 0
-    for group in ("waist", "hl"):
+    for group, z0, ctx, qa, qb in _random_motions(CollisionChecker(SKELETON, scene), ("waist", "hl"), 8, seed=5):
+        ca, cb = ctx.clearance(0, qa[None]), ctx.clearance(1, qb[None])
+        ca, cb = (ca[0][0], ca[1][0]), (cb[0][0], cb[1][0])
+        if min(ca) <= 0 or min(cb) <= 0 or not ctx.motion_free(1, qa, qb, ca, cb, 6):
+            continue
+        passed += 1
+        for s in np.linspace(0.0, 1.0, 200):
+            env, own = ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])
+            assert env[0] > 0 and own[0] > 0, (group, z0, s)
+    assert passed > 0
+
+
+def _random_motions(checker, groups, count, *, seed):
+    """(group, z0, context, qa, qb): for each group, `count` one-interval segments along
+    the walk (z0 from 0.6 to 3.4 m, a 0.2 m step, the root turning a little), each with a
+    random motion of the group of at most 0.5 rad a DOF."""
+    rng = np.random.default_rng(seed)
+    for group in groups:
         lo, hi = SKELETON.group_limits(group)
         lip = lipschitz(SKELETON, group)
-        for z0 in np.linspace(0.6, 3.4, 8):
+        for z0 in np.linspace(0.6, 3.4, count):
             parents = np.zeros((2, len(SKELETON.dof_index)))
             parents[:, SKELETON.dof_index["z"]] = [z0, z0 + 0.2]
             parents[1, SKELETON.dof_index["yaw"]] = rng.uniform(-0.1, 0.1)
             ctx = SegmentContext(checker, group, parents, lipschitz_env=lip, lipschitz_self=lip,
                                  lipschitz_per_unit=lipschitz_units(SKELETON, group, checker.bodies[group]))
-            qa, qb = rng.uniform(lo, hi), rng.uniform(lo, hi)
-            qb = qa + np.clip(qb - qa, -0.5, 0.5)
-            ca, cb = ctx.clearance(0, qa[None]), ctx.clearance(1, qb[None])
-            ca, cb = (ca[0][0], ca[1][0]), (cb[0][0], cb[1][0])
-            if min(ca) <= 0 or min(cb) <= 0 or not ctx.motion_free(1, qa, qb, ca, cb, 6):
-                continue
-            passed += 1
-            for s in np.linspace(0.0, 1.0, 200):
-                env, own = ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])
-                assert env[0] > 0 and own[0] > 0, (group, z0, s)
-    assert passed > 0
+            qa = rng.uniform(lo, hi)
+            qb = qa + np.clip(rng.uniform(lo, hi) - qa, -0.5, 0.5)
+            yield group, z0, ctx, qa, qb
 
 
 def test_a_call_that_exhausts_its_budget_is_a_counted_failure():
@@ -278,42 +285,31 @@ def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
     never less)."""
     from ctroad.collision import kernels
 
-    checker = CollisionChecker(SKELETON, scene)
-    rng = np.random.default_rng(11)
     seen = {kernels.CERTIFIED: 0, kernels.REFUSED: 0, kernels.COLLIDES: 0, kernels.UNDECIDED: 0}
     stricter = 0
-    for group in ("waist", "hl", "hr"):
-        lo, hi = SKELETON.group_limits(group)
-        lip = lipschitz(SKELETON, group)
-        for z0 in np.linspace(0.6, 3.4, 12):
-            parents = np.zeros((2, len(SKELETON.dof_index)))
-            parents[:, SKELETON.dof_index["z"]] = [z0, z0 + 0.2]
-            parents[1, SKELETON.dof_index["yaw"]] = rng.uniform(-0.1, 0.1)
-            ctx = SegmentContext(checker, group, parents, lipschitz_env=lip, lipschitz_self=lip,
-                                 lipschitz_per_unit=lipschitz_units(SKELETON, group, checker.bodies[group]))
-            qa = rng.uniform(lo, hi)
-            qb = qa + np.clip(rng.uniform(lo, hi) - qa, -0.5, 0.5)
-            ca, cb = ctx.clearance(0, qa[None])[0][0], ctx.clearance(1, qb[None])[0][0]
-            if ca <= 0 or cb <= 0:
-                continue
-            translation, rotation = ctx._env_motion(1, qa, qb)
-            motion = [(0, None, 1, qa, qb, translation, rotation)]
-            status = int(ctx.compiled_status(motion, 6)[0])
-            exact = ctx._bisect_env(motion, 6)[0]
-            if ctx.checks_self:   # an arm against its own body: certified only where the exact check passes too
-                own_a, own_b = ctx.clearance(0, qa[None])[1][0], ctx.clearance(1, qb[None])[1][0]
-                own_motion = [(0, None, 1, qa, qb, own_a, own_b)]
-                if ctx.compiled_self_status(own_motion, 6)[0] == kernels.CERTIFIED:
-                    assert ctx._bisect_self(own_motion, 6)[0]
-                    for s in np.linspace(0.0, 1.0, 50):
-                        assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[1][0] > 0
-            seen[status] += 1
-            if status == kernels.CERTIFIED:
-                for s in np.linspace(0.0, 1.0, 200):
-                    assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[0][0] > 0, (group, z0, s)
-            elif status == kernels.COLLIDES:
-                assert not exact
-            elif status == kernels.REFUSED:
-                stricter += exact
+    for group, z0, ctx, qa, qb in _random_motions(CollisionChecker(SKELETON, scene), ("waist", "hl", "hr"), 12,
+                                                  seed=11):
+        ca, cb = ctx.clearance(0, qa[None])[0][0], ctx.clearance(1, qb[None])[0][0]
+        if ca <= 0 or cb <= 0:
+            continue
+        translation, rotation = ctx._env_motion(1, qa, qb)
+        motion = [(0, None, 1, qa, qb, translation, rotation)]
+        status = int(ctx.compiled_status(motion, 6)[0])
+        exact = ctx._bisect_env(motion, 6)[0]
+        if ctx.checks_self:   # an arm against its own body: certified only where the exact check passes too
+            own_a, own_b = ctx.clearance(0, qa[None])[1][0], ctx.clearance(1, qb[None])[1][0]
+            own_motion = [(0, None, 1, qa, qb, own_a, own_b)]
+            if ctx.compiled_self_status(own_motion, 6)[0] == kernels.CERTIFIED:
+                assert ctx._bisect_self(own_motion, 6)[0]
+                for s in np.linspace(0.0, 1.0, 50):
+                    assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[1][0] > 0
+        seen[status] += 1
+        if status == kernels.CERTIFIED:
+            for s in np.linspace(0.0, 1.0, 200):
+                assert ctx.clearance_at(s, ((1 - s) * qa + s * qb)[None])[0][0] > 0, (group, z0, s)
+        elif status == kernels.COLLIDES:
+            assert not exact
+        elif status == kernels.REFUSED:
+            stricter += exact
     assert seen[kernels.CERTIFIED] > 0
     assert stricter <= max(1, sum(seen.values()) // 10)
