@@ -408,7 +408,7 @@ class SegmentContext:
                 elif ca[0] + cb[0] > float(np.linalg.norm(translation)) + rotation:
                     ok = True   # the two ends' clearances cover the whole motion
                 else:
-                    todo.append((i, key, depth, qa, qb, translation, rotation))
+                    todo.append((i, key, depth, qa, qb, translation))
                     continue
             else:
                 cache.hits += 1
@@ -475,8 +475,8 @@ class SegmentContext:
         return out.tolist()
 
     def compiled_status(self, motions: list, max_depth: int) -> np.ndarray:
-        """:func:`kernels.certify_motions`' status of each motion (depth, qa, qb,
-        translation, rotation). Where obstacles move, the midpoints of a motion into key
+        """:func:`kernels.certify_motions`' status of each motion (its depth, qa, qb
+        and the root's translation at [2:6]; each unit's rotation bound is worked out here). Where obstacles move, the midpoints of a motion into key
         frame d see the scene as key frame d does (one call per key frame), as in
         :meth:`_bisect_env`. Counts a check per midpoint bounded."""
         depth = np.array([m[2] for m in motions], np.int64)

@@ -87,7 +87,7 @@ def test_motion_check_catches_what_key_frame_checks_miss():
     # the compiled bisection finds the hand inside the slat, as the exact one does
     from ctroad.collision import kernels
 
-    motion = [(0, None, 1, q, q, *ctx._env_motion(1, q, q))]
+    motion = [(0, None, 1, q, q, ctx._env_motion(1, q, q)[0])]
     assert ctx.compiled_status(motion, 8)[0] == kernels.COLLIDES
     assert not ctx._bisect_env(motion, 8)[0]
 
@@ -292,8 +292,7 @@ def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
         ca, cb = ctx.clearance(0, qa[None])[0][0], ctx.clearance(1, qb[None])[0][0]
         if ca <= 0 or cb <= 0:
             continue
-        translation, rotation = ctx._env_motion(1, qa, qb)
-        motion = [(0, None, 1, qa, qb, translation, rotation)]
+        motion = [(0, None, 1, qa, qb, ctx._env_motion(1, qa, qb)[0])]
         status = int(ctx.compiled_status(motion, 6)[0])
         exact = ctx._bisect_env(motion, 6)[0]
         if ctx.checks_self:   # an arm against its own body: certified only where the exact check passes too
