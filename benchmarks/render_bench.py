@@ -1,5 +1,8 @@
 """Offscreen render cost per frame: 640x480 and 320x240, MSAA on and off, PBR and Lambert shading, side by side.
 
+The Lambert renderers draw with the live view's lean forward pass; one more at
+640x480 without MSAA draws with pyrender's own pass (the same pictures) for the ratio.
+
     .venv/bin/python benchmarks/render_bench.py [--frames 120] [--scene A]
 
 Renders the frames of a canned pass through the scene (it collides, so red
@@ -17,6 +20,7 @@ import time
 
 import numpy as np
 
+from ctroad.render.lean_pass import lean_forward_pass
 from ctroad.render.scene_view import Renderer
 from ctroad.scene.model import load_scene
 from ctroad.sim.runner import run_pass_test
@@ -31,12 +35,17 @@ def main(argv=None) -> int:
     scene = load_scene(args.scene)
     frames = run_pass_test(scene, 5, 0, "canned", keep_frames=True).frames
     frames = [frames[i % len(frames)] for i in range(args.frames)]
-    configs = [(w, h, msaa, False, shading) for (w, h) in ((640, 480), (320, 240)) for msaa in (True, False)
-               for shading in ("pbr", "lambert")]
+    # (width, height, msaa, shadows, shading, forward pass)
+    configs = [(w, h, msaa, False, shading, "lean" if shading == "lambert" else "pyrender")
+               for (w, h) in ((640, 480), (320, 240)) for msaa in (True, False) for shading in ("pbr", "lambert")]
+    configs.append((640, 480, False, False, "lambert", "pyrender"))
     if args.shadows:
-        configs.append((640, 480, False, True, "pbr"))
+        configs.append((640, 480, False, True, "pbr", "pyrender"))
     renderers = {c: Renderer(scene, width=c[0], height=c[1], msaa=c[2], shadows=c[3], shading=c[4]).open()
                  for c in configs}
+    for c, r in renderers.items():
+        if c[4] == "lambert":
+            lean_forward_pass(r._gl, c[5] == "lean")
     times = {c: [] for c in configs}
     try:
         for r in renderers.values():  # warm-up: context, shader compile, uploads
@@ -51,10 +60,10 @@ def main(argv=None) -> int:
             r.close()
     print(f"scene {scene.name}, {args.frames} frames per configuration, "
           f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS', 'unset')}, cpus={os.cpu_count()}")
-    print(f"{'size':>9} {'msaa':>5} {'shadows':>7} {'shading':>8} {'median ms':>10} {'p99 ms':>8}")
+    print(f"{'size':>9} {'msaa':>5} {'shadows':>7} {'shading':>8} {'pass':>9} {'median ms':>10} {'p99 ms':>8}")
     for c in configs:
         ms = np.array(times[c])
-        print(f"{c[0]:>4}x{c[1]:<4} {'4x' if c[2] else 'off':>5} {'on' if c[3] else 'off':>7} {c[4]:>8} "
+        print(f"{c[0]:>4}x{c[1]:<4} {'4x' if c[2] else 'off':>5} {'on' if c[3] else 'off':>7} {c[4]:>8} {c[5]:>9} "
               f"{np.median(ms):>10.1f} {np.percentile(ms, 99):>8.1f}")
     return 0
 

@@ -24,6 +24,7 @@ from ctroad.playback.loop import ShownFrame
 from ctroad.render.camera import ChaseCamera, look_at
 from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_frame, obstacle_mesh
 from ctroad.render.gl import SHADINGS, colour_only, lambert_shading, msaa_samples, offscreen, pyrender, release
+from ctroad.render.lean_pass import lean_forward_pass
 from ctroad.render.overlay import draw_overlay
 from ctroad.scene.model import Scene
 from ctroad.units import NS
@@ -231,6 +232,7 @@ class Renderer:
             colour_only(self._gl, self._samples)
             if self.shading == "lambert":
                 lambert_shading(self._gl)
+                lean_forward_pass(self._gl)
         return self
 
     def close(self) -> None:

@@ -277,3 +277,46 @@ def test_a_picture_depends_on_its_frame_alone_not_on_what_was_drawn_before(open_
     assert np.array_equal(drawn[0], drawn[3])
     for f, image in zip(sequence[1:3], drawn[1:3]):
         assert np.array_equal(image, still(open_renderer(scene_a, overlay=False, shading=shading), f))
+
+
+def test_the_live_view_s_lean_pass_draws_what_pyrender_s_pass_draws(open_renderer, scene_a, canned_frames):
+    """The Lambert renderer's forward pass sets the camera, the lights and the GL state
+    once a frame instead of once a primitive: the same picture, pixel for pixel, as
+    pyrender's own pass with the same program, whatever is drawn: collisions (red
+    twins), see-through obstacles (blended, drawn last), another avatar, a skinned
+    character's vertex colours (scene A's canned swing)."""
+    from ctroad.params import Params
+    from ctroad.render.lean_pass import lean_forward_pass
+    from ctroad.session.world import avatar_skeleton
+    from ctroad.sim.runner import run_pass_test
+
+    def both(renderer, frame, others=None):
+        pictures = []
+        for lean in (True, False):
+            lean_forward_pass(renderer._gl, lean)
+            renderer.camera.reset()
+            pictures.append(renderer.render(frame, others))
+        lean_forward_pass(renderer._gl, True)
+        return pictures
+
+    r = open_renderer(scene_a, overlay=False, shading="lambert")
+    colliding = next(f for f in canned_frames if f.colliding)
+    see_through = 0
+    for frame in [colliding] + canned_frames[::12]:
+        lean, full = both(r, frame)
+        assert np.array_equal(lean, full)
+        # (scene A's posts come between the chase camera and the avatar at times)
+        see_through += any(variants[2].is_visible or variants[3].is_visible for variants, *_ in r._obstacles.values())
+    assert see_through > 0, "no frame drew a see-through obstacle: the blended path went untested"
+    assert red_mask(both(r, colliding)[0]).sum() > 20
+    base = load_scene(scenes_dir() / "avatars_corridor.yaml")
+    world = run_avatars(base, 5, 0, keep_frames=True, max_time_s=2.5)
+    two = open_renderer(base.for_avatar("a0"), others=("a1",), overlay=False, shading="lambert")
+    lean, full = both(two, world.avatars["a0"].frames[-1], {"a1": world.avatars["a1"].frames[-1].q})
+    assert np.array_equal(lean, full)
+    params = Params(skeleton="skinned_humanoid")
+    skinned = open_renderer(scene_a, skeleton=avatar_skeleton(params), overlay=False, shading="lambert")
+    frame = next(f for f in run_pass_test("A", 5, 0, "canned", params=params, keep_frames=True).frames
+                 if f.distance > 1.0)
+    lean, full = both(skinned, frame)
+    assert np.array_equal(lean, full)
