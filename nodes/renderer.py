@@ -96,6 +96,7 @@ class RendererNode(Node):
         self.first_ns: int | None = None
         self.last_ns: int | None = None
         self.live_drawn = 0
+        self.first_live_ns: int | None = None   # the run's time of the first live picture's state
         self.live_ms: list[float] = []
         self.frames_out = self.publisher(RENDER_FRAME) if self.param("publish_frames") else None
         self.jpeg_quality = self.param("jpeg_quality")
@@ -108,6 +109,12 @@ class RendererNode(Node):
             self.subscribe(AVATAR_TRACKS, self.on_track)
         self._live_timer = None
         if self.live_fps > 0:
+            # pyrender, trimesh and OpenGL take ~2 s to import: here, before this node says
+            # it is ready (the graph starts when every node is), not in the run's first
+            # live picture, which took the run's first 1.3 s of pictures with it. (This
+            # module must not import them: the launcher reads its parameters, and a
+            # process with GL loaded cannot fork the nodes.)
+            import ctroad.render.scene_view  # noqa: F401
             # A frame that takes longer than the period must not be followed by a burst
             # of catch-up frames of the same state: skip to the next due time.
             self._live_timer = self.create_timer(int(NS / self.live_fps), self.draw_live)
@@ -126,6 +133,8 @@ class RendererNode(Node):
                 self.other_names = tuple(n for n in scene.avatar_names if n != self.avatar)
                 scene = scene.for_avatar(self.avatar)
             self.info, self.scene = msg, scene
+            if self.live_fps > 0:   # ready before the first state comes (the graph starting)
+                self._open_renderer()
 
     def on_track(self, msg: AvatarTrack) -> None:
         if msg.name == self.avatar or msg.after_ns < 0:
@@ -150,20 +159,25 @@ class RendererNode(Node):
 
         return avatar_skeleton(Params().with_overrides(self.info.params_json or None))
 
+    def _open_renderer(self) -> None:
+        from ctroad.render.scene_view import Renderer
+
+        self.renderer = Renderer(self.scene, self.skeleton(), width=self.width, height=self.height,
+                                 others=self.other_names, shading=self.live_shading).open()
+
     def draw_live(self) -> None:
         if self.scene is None or self.latest is None:
             return
         if self.renderer is None:
-            from ctroad.render.scene_view import Renderer
-
-            self.renderer = Renderer(self.scene, self.skeleton(), width=self.width, height=self.height,
-                                     others=self.other_names, shading=self.live_shading).open()
+            self._open_renderer()
         t = time.perf_counter()
         frame = self.latest
         image = self.renderer.render(frame, {n: fs[-1].q for n, fs in self.others.items()
                                              if n in self.other_names})
         self.live_ms.append((time.perf_counter() - t) * 1e3)
         self.live_drawn += 1
+        if self.first_live_ns is None:
+            self.first_live_ns = frame.time_ns
         if self.frames_out is not None:
             self.frames_out.publish(RenderedFrame(frame.time_ns, image.shape[1], image.shape[0],
                                                   encode_jpeg(image, self.jpeg_quality), frame.flow.value,
@@ -183,7 +197,9 @@ class RendererNode(Node):
         stats = {"live_frames": self.live_drawn, "live_fps_target": self.live_fps, "sched_idle": self.idle,
                  "live_shading": self.live_shading,
                  "live_skipped": self._live_timer.skipped if self._live_timer is not None else 0,
-                 "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None}
+                 "live_render_ms_median": float(np.median(self.live_ms)) if self.live_ms else None,
+                 "live_first_state_s": (self.first_live_ns - self.first_ns) / NS if self.first_live_ns is not None
+                 else None}
         span = (self.last_ns - self.first_ns) / NS
         if self.live_ms and span > 0:
             stats["live_fps_achieved"] = self.live_drawn / span
