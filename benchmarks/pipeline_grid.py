@@ -84,6 +84,16 @@ def main() -> int:
                 f"| {sum(s['collisions_shown'] for s, _ in cell)} | {fps_text} |")
     table = "\n".join(lines)
     print(table)
+    detail = [d for (*_, s, _r) in rows for d in s.get("late_answer_detail", [])]
+    if detail:
+        # A late answer whose local planners alone took longer than its deadline gave
+        # it was the planners' overrun; otherwise the graph took the time (the root
+        # planner, the messages, processes waiting for a CPU).
+        planners = [d for d in detail if d["waist_ms"] + d["arms_ms"] > d["budget_ms"]]
+        print(f"\nlate answers split ({len(detail)}): the local planners alone over the deadline in "
+              f"{len(planners)}, the rest of the graph's time in {len(detail) - len(planners)}; graph ms median "
+              f"{statistics.median(d['graph_ms'] for d in detail):.0f}, over by median "
+              f"{statistics.median(d['latency_ms'] - d['budget_ms'] for d in detail):.0f} ms")
     if fps_all:
         print(f"\nlive renderer, 640x480, while the pipeline ran: median {statistics.median(fps_all):.1f} fps "
               f"(min {min(fps_all):.1f})")

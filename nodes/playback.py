@@ -43,7 +43,7 @@ from ctroad.scene.model import load_scene
 from ctroad.session import Session
 from ctroad.session import parameters as run_params
 from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, standing, world_summary
-from ctroad.session.protocol import SegmentAnswers
+from ctroad.session.protocol import SegmentAnswers, latency_split
 from ctroad.session.summary import format_summary
 from ctroad.session.wire import (group_from_message, request_message, root_from_message, track_from_message,
                                  track_message)
@@ -51,6 +51,10 @@ from ctroad.units import NS
 
 #: What the world's meter reads of a frame.
 _Shown = namedtuple("_Shown", "q distance")
+
+
+#: Late answers whose latency is split and logged (the rest are counted).
+LATE_DETAILED = 10
 
 
 class PlaybackNode(Node):
@@ -95,6 +99,7 @@ class PlaybackNode(Node):
         self.slack_at: dict[int, float] = {}  # per call: for /plan/latency (the live viewer's plot)
         self.budget_at: dict[int, float] = {}  # per call: the time (s) its deadline gave it
         self.late_answers = 0                  # answers that came after their deadline
+        self.late_detail: list[dict] = []      # where the time of the first of them went
         self.wall0 = time.perf_counter()
         self.done = False
         self.state_pub = self.publisher(AVATAR_STATE)
@@ -139,7 +144,8 @@ class PlaybackNode(Node):
             return
         latency_s = time.perf_counter() - self.sent_at.pop(segment, time.perf_counter())
         budget_s = self.budget_at.pop(segment, None)
-        self.late_answers += budget_s is not None and latency_s > budget_s
+        if budget_s is not None and latency_s > budget_s:
+            self._late(segment, plan, latency_s, budget_s)
         self.latency_pub.publish(PlanLatency(self.now, segment, plan.success, latency_s * 1e3,
                                              self.slack_at.pop(segment, 0.0) * 1e3))
         now = self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns())
@@ -148,6 +154,23 @@ class PlaybackNode(Node):
         if self.exchange is not None:
             self._publish_track(self.now)   # this frame's plan is in: what the others plan around next
         self.release(("plan", segment))
+
+    def _late(self, segment: int, plan, latency_s: float, budget_s: float) -> None:
+        """An answer came after its deadline: counted, and (the first few) where its time
+        went logged and kept for the summary, so a late answer says whether a planner
+        overran its share or the graph (the root planner, the messages, a process
+        waiting for a CPU) took the time."""
+        self.late_answers += 1
+        if len(self.late_detail) >= LATE_DETAILED:
+            return
+        split = {"segment": segment, "budget_ms": round(budget_s * 1e3, 2),
+                 **{k: round(v, 2) for k, v in latency_split(plan, latency_s).items()}}
+        self.late_detail.append(split)
+        more = " (further late answers are only counted)" if len(self.late_detail) == LATE_DETAILED else ""
+        self.log(f"segment {segment} answered in {split['latency_ms']:.1f} ms, {split['budget_ms']:.1f} ms given: "
+                 f"waist {split['waist_ms']:.1f} ms ({split['waist_attempts']} attempt(s)), slower arm "
+                 f"{split['arms_ms']:.1f} ms, the rest (root planner, messages, waiting for a CPU) "
+                 f"{split['graph_ms']:.1f} ms{more}", "warning")
 
     # -- several avatars ---------------------------------------------------------------
     def _setup_world(self) -> None:
@@ -351,6 +374,7 @@ class PlaybackNode(Node):
             stuck_times=self.stuck_times, sim_time_s=t_s, wall_time_s=time.perf_counter() - self.wall0,
             extra={"clock": self.clock.mode, "timeouts": pb.stats.timeouts, "stale_answers": pb.stats.stale_answers,
                    "late_answers": self.late_answers if self.clock.mode != "lockstep" else None,
+                   "late_answer_detail": self.late_detail,
                    "respawns": self.respawns, "interrupted": interrupted, "out": str(self.out_dir),
                    **({"avatar": self.world.avatar} if self.world.avatar else {})})
         text = json.dumps(summary, indent=2)

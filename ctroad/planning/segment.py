@@ -53,6 +53,7 @@ class SegmentPlan:
     failed_group: str | None = None
     reason: str = ""
     partial: bool = False   # fewer key frames than asked for (an anytime prefix)
+    attempts: int = 1       # the waist's answers it took (an arm found no path under the others)
 
 
 def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:

@@ -170,7 +170,7 @@ def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]
     arms succeeded; an arm's failure waits for the waist's next answer, unless it was
     the last allowed. A prefix answer (anytime) shortens the segment to the shortest
     group's key frames. The statistics count every attempt."""
-    plan = SegmentPlan(segment, False, root_checks=root.checks)
+    plan = SegmentPlan(segment, False, root_checks=root.checks, attempts=sum("waist" in a for a in attempts))
     plan.stats = {g: _summed([a[g] for a in attempts if g in a]) for g in LOCAL_ORDER
                   if any(g in a for a in attempts)}
     if not root.success:
@@ -198,6 +198,18 @@ def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]
             plan.failed_group, plan.reason = failed[0], answers[failed[0]].reason
             return plan
     return None
+
+
+def latency_split(plan: SegmentPlan, latency_s: float) -> dict[str, float]:
+    """Where an answer's latency went (ms): the local planners' own time on its
+    critical path — the waist's calls (every attempt; the arms wait for each) and the
+    slower arm's — and the rest: the root planner, the messages between the processes
+    and the time each waited for a CPU. (An arm's time over several attempts is summed:
+    the split is exact with one attempt and close with more.)"""
+    waist = plan.stats["waist"].elapsed_s if "waist" in plan.stats else 0.0
+    arms = max((plan.stats[g].elapsed_s for g in ARMS if g in plan.stats), default=0.0)
+    return {"latency_ms": latency_s * 1e3, "waist_ms": waist * 1e3, "arms_ms": arms * 1e3,
+            "graph_ms": (latency_s - waist - arms) * 1e3, "waist_attempts": plan.attempts}
 
 
 class GroupInbox:

@@ -10,7 +10,8 @@ from ctroad.planning.global_planner import Command, RootPlan
 from ctroad.playback.loop import Flow
 from ctroad.session import Session, World
 from ctroad.session.protocol import (WAIST_ATTEMPTS, GroupCall, GroupInbox, RootAnswer, SegmentAnswers,
-                                     SegmentPlanner, WaistRetry, decide, parents_for, waist_conflict)
+                                     SegmentPlanner, WaistRetry, decide, latency_split, parents_for,
+                                     waist_conflict)
 from ctroad.sim.runner import run_pass_test
 from ctroad.units import NS
 from tests.core.fields import scene_of
@@ -122,6 +123,27 @@ def test_a_prefix_answer_shortens_the_segment():
     plan = decide(1, root, [answers])
     assert plan.success and plan.partial and len(plan.distances) == 3
     assert all(len(f) == 2 for f in plan.frames.values())
+
+
+def test_a_late_answer_s_latency_is_split_into_the_waist_the_slower_arm_and_the_rest():
+    """Playback logs where a late answer's time went: the waist's calls (every attempt),
+    the slower arm's (the arms plan side by side) and what is left for the graph."""
+    def timed(result, seconds):
+        result.stats.elapsed_s = seconds
+        return result
+
+    root = root_plan()
+    first = {"waist": timed(ok(np.zeros((3, 2))), 0.010), "hl": timed(ok(np.zeros((3, 4))), 0.004),
+             "hr": timed(failed(), 0.020)}
+    again = {"waist": timed(ok(np.ones((3, 2))), 0.006), "hl": timed(ok(np.zeros((3, 4))), 0.003),
+             "hr": timed(ok(np.ones((3, 4))), 0.005)}
+    plan = decide(1, root, [first, again])
+    split = latency_split(plan, 0.080)
+    assert plan.attempts == split["waist_attempts"] == 2
+    assert split["latency_ms"] == pytest.approx(80.0)
+    assert split["waist_ms"] == pytest.approx(16.0) and split["arms_ms"] == pytest.approx(25.0)
+    assert split["graph_ms"] == pytest.approx(80.0 - 16.0 - 25.0)
+    assert decide(1, root, [again]).attempts == 1
 
 
 def _root(seg, n=3):
