@@ -5,8 +5,10 @@
 # Every argument of scene.yaml works here too (record:=true keeps a log of the session).
 args:
   scene: C
-  # About what the renderer sustains beside the planners on 2 vCPUs (Lambert shading:
-  # 8-9 pictures a second at 640x480 on scene C, where pyrender's PBR gave 5).
+  # The renderer sustains 15 pictures a second beside the planners on 2 vCPUs (Lambert
+  # shading, the lean pass), but the viewer forwarding 15 a second to the browser made a
+  # key press take ~40 ms longer to move the avatar (benchmarks/viewer_bench.py, 10 vs
+  # 15 side by side twice: key to state p50 63/51 ms vs 100/92 ms): 10 keeps it quick.
   live_fps: 10.0
   video: false
   record: false
