@@ -347,7 +347,8 @@ class CollisionChecker:
             np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64), np.zeros((2, len(self.skeleton.dof_index))),
             np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 0)), np.zeros((1, 0)), np.zeros((1, 0, 3)),
             np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1, *chain.kernel_args(), True,
-            *body.kernel_args(), *obs.kernel_args(), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64))
+            *body.kernel_args(), *obs.kernel_args(), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64),
+            np.zeros(1, np.int64))
         # and against the avatar's own body: one motion whose ends are far apart enough
         # to need one midpoint
         own, own_mask = self._self_obstacles["hl"]

@@ -193,6 +193,59 @@ def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
     return best
 
 
+@njit(**_OPTS)
+def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
+    """A lower bound of the distance between a capsule (the segment z0..z1 on the z axis
+    of frame m (4, 4), radius r) and obstacle o, exact to ~1e-9 m where the two are apart:
+    the gap between them along one direction, written to n_out (from the obstacle to the
+    capsule). The direction is the one from the obstacle to the capsule's axis where the
+    axis is nearest it (the distance to a convex set is convex along a segment: a golden
+    section search finds that point); the gap along a direction (the capsule's least
+    extent along it less the obstacle's greatest) is a lower bound of the distance
+    whatever the direction, so the answer is one even where the search is off. A mesh
+    counts as its box form, which holds it. Not apart along that direction: -inf."""
+    ax, ay, az = m[0, 2] * z0 + m[0, 3], m[1, 2] * z0 + m[1, 3], m[2, 2] * z0 + m[2, 3]
+    ex, ey, ez = m[0, 2] * (z1 - z0), m[1, 2] * (z1 - z0), m[2, 2] * (z1 - z0)
+    lo, hi = 0.0, 1.0
+    g = 0.6180339887498949
+    c, d = hi - g * (hi - lo), lo + g * (hi - lo)
+    fc = _point_obstacle(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh, n_out)
+    fd = _point_obstacle(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh, n_out)
+    for _ in range(40):
+        if fc < fd:
+            hi, d, fd = d, c, fc
+            c = hi - g * (hi - lo)
+            fc = _point_obstacle(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh,
+                                 n_out)
+        else:
+            lo, c, fc = c, d, fd
+            d = lo + g * (hi - lo)
+            fd = _point_obstacle(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh,
+                                 n_out)
+    t = 0.5 * (lo + hi)
+    _point_obstacle(ax + t * ex, ay + t * ey, az + t * ez, o, kind, centre, axes, half, radius, hh, n_out)
+    nx, ny, nz = n_out[0], n_out[1], n_out[2]
+    if nx == 0.0 and ny == 0.0 and nz == 0.0:   # the axis is inside the obstacle there
+        return -np.inf
+    pa = ax * nx + ay * ny + az * nz
+    pb = pa + ex * nx + ey * ny + ez * nz
+    body = min(pa, pb) - r
+    # the obstacle's greatest extent along n
+    top = centre[o, 0] * nx + centre[o, 1] * ny + centre[o, 2] * nz
+    k = kind[o]
+    if k == BOX or k == MESH:
+        for i in range(3):
+            top += half[o, i] * abs(axes[o, 0, i] * nx + axes[o, 1, i] * ny + axes[o, 2, i] * nz)
+    else:
+        zn = axes[o, 0, 2] * nx + axes[o, 1, 2] * ny + axes[o, 2, 2] * nz
+        top += hh[o] * abs(zn)
+        if k == CYLINDER:
+            top += radius[o] * np.sqrt(max(0.0, 1.0 - zn * zn))
+        else:   # CAPSULE, SPHERE
+            top += radius[o]
+    return body - top
+
+
 # -- a group against obstacles ----------------------------------------------------------------
 
 @njit(**_OPTS)
@@ -332,7 +385,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                     b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
                     shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half,
                     kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                    fine_below, status, midpoints):
+                    fine_below, status, midpoints, gapped):
     """The exact motion check of :class:`ctroad.planning.context.SegmentContext` for M
     motions of a group against one static set of obstacles (where obstacles move, the
     caller's view of the scene for the key frame the motions go into), bisection and
@@ -352,8 +405,10 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     COLLIDES where a midpoint certainly collides (the inner sphere of a capsule's cover
     sphere inside an obstacle other than a mesh, or a body box meeting a box: exact
     tests); UNDECIDED where a midpoint's bound is <= 0 without a certain collision: the
-    caller asks coal.
-    midpoints (M,): the configurations bounded (collision checks)."""
+    caller asks coal (a capsule whose cover spheres the bounds put at <= 0 from an
+    obstacle is first bounded by its gap from it, :func:`capsule_gap`).
+    midpoints (M,): the configurations bounded (collision checks); gapped (M,): the
+    (midpoint, shape, obstacle) pairs so bounded."""
     m, u = da.shape[0], da.shape[1]
     ns, no, nk, nb_ = b_shape_joint.shape[0], kind.shape[0], sph_local.shape[0], box_half.shape[0]
     # Units rows: the motion's two ends, then one midpoint per level. Depth first, an
@@ -394,6 +449,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
         top = 1
         verdict = CERTIFIED
         count = 0
+        gaps = 0
         while top > 0 and verdict == CERTIFIED:
             top -= 1
             s0, s1, lv, ia, ib = st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top]
@@ -425,6 +481,25 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
             for s in range(ns):
                 for o in range(no):
                     lowest = min(lowest, pair[0, s, o])
+            if lowest <= 0.0:
+                # A capsule's cover spheres reach past it: a pair they bound at <= 0 may
+                # still be apart. Its exact gap (capsule_gap) then bounds all its units,
+                # along one separating direction; only what is still <= 0 goes to coal.
+                lowest = np.inf
+                for s in range(ns):
+                    for o in range(no):
+                        p = pair[0, s, o]
+                        if p <= 0.0 and shape_box[s] < 0 and sph_count[s] > 0:
+                            k0, k1 = sph_start[s], sph_start[s] + sph_count[s] - 1
+                            gap = capsule_gap(world[0, s], sph_local[k0, 2], sph_local[k1, 2], sph_inner[k0], o,
+                                              kind, centre, axes, half, radius, hh, nrm)
+                            if gap > 0.0:
+                                p = pair[0, s, o] = gap
+                                gaps += 1
+                                for k in range(k0, k1 + 1):
+                                    sd[0, k, o] = gap
+                                    sn[0, k, o, 0], sn[0, k, o, 1], sn[0, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                        lowest = min(lowest, p)
             if lowest <= 0.0:
                 verdict = UNDECIDED
                 for k in range(nk):
@@ -461,6 +536,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
             top += 1
         status[i] = verdict
         midpoints[i] = count
+        gapped[i] = gaps
 
 
 @njit(**_INLINE)

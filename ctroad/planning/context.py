@@ -474,11 +474,13 @@ class SegmentContext:
             out[undecided] = self._bisect_env([motions[i] for i in undecided], max_depth)
         return out.tolist()
 
-    def compiled_status(self, motions: list, max_depth: int) -> np.ndarray:
+    def compiled_status(self, motions: list, max_depth: int, gapped: np.ndarray | None = None) -> np.ndarray:
         """:func:`kernels.certify_motions`' status of each motion (its depth, qa, qb
-        and the root's translation at [2:6]; each unit's rotation bound is worked out here). Where obstacles move, the midpoints of a motion into key
-        frame d see the scene as key frame d does (one call per key frame), as in
-        :meth:`_bisect_env`. Counts a check per midpoint bounded."""
+        and the root's translation at [2:6]; each unit's rotation bound is worked out
+        here). Where obstacles move, the midpoints of a motion into key frame d see the
+        scene as key frame d does (one call per key frame), as in :meth:`_bisect_env`.
+        Counts a check per midpoint bounded. `gapped` (len(motions),), when given,
+        receives the pairs each motion's midpoints had bounded by a capsule's gap."""
         depth = np.array([m[2] for m in motions], np.int64)
         qa = np.array([m[3] for m in motions], float)
         qb = np.array([m[4] for m in motions], float)
@@ -496,13 +498,16 @@ class SegmentContext:
         else:
             batches = [(np.arange(len(motions)), self.obstacles.obstacles)]
         f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
+        gaps = np.zeros(len(motions), np.int64)
         for i, obs in batches:
-            out, count = np.empty(len(i), np.int64), np.zeros(len(i), np.int64)
+            out, count, gap = np.empty(len(i), np.int64), np.zeros(len(i), np.int64), np.zeros(len(i), np.int64)
             kernels.certify_motions(
                 f(qa[i]), f(qb[i]), depth[i], f(self.parents), f(t[i, 0]), f(t[i, 1]), f(t[i, 2]), f(rot[i]), f(da[i]),
                 f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
-                int(max_depth), *c, *body, *obs.kernel_args(), FINE_BELOW, out, count)
-            status[i], midpoints[i] = out, count
+                int(max_depth), *c, *body, *obs.kernel_args(), FINE_BELOW, out, count, gap)
+            status[i], midpoints[i], gaps[i] = out, count, gap
+        if gapped is not None:
+            gapped[:] = gaps
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
 

@@ -181,3 +181,54 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     plan = planners.plan(SegmentRequest(1, start, 0.0, times, Command(1.0), Lane(np.zeros(2), 0.0)))
     assert set(plan.stats) == {"waist", "hl", "hr"} and all(s.checks > 0 for s in plan.stats.values())
     assert {name: len(getattr(kernels, name).signatures) for name in compiled} == compiled
+
+
+def _random_frame(rng: np.random.Generator, spread: float) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    m = np.eye(4)
+    m[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    m[:3, 3] = rng.uniform(-spread, spread, 3)
+    return m
+
+
+def test_a_capsule_s_gap_from_an_obstacle_is_a_lower_bound_and_exact_where_they_are_apart():
+    """The motion check's kernel bounds a capsule its cover spheres put inside an
+    obstacle by the gap between the two along one direction (`capsule_gap`): never more
+    than coal's distance, equal to it (to 1e-5 m) where they are apart, and -inf only
+    where coal finds them touching or the capsule's axis is inside the obstacle."""
+    import coal
+
+    from ctroad.avatar.skeleton import Shape
+    from ctroad.collision import kernels
+    from ctroad.collision.batched import Obstacles
+    from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
+    from ctroad.scene.model import Obstacle
+
+    rng = np.random.default_rng(3)
+    req, res = coal.DistanceRequest(), coal.DistanceResult()
+    nrm = np.empty(3)
+    apart = close = 0
+    for trial in range(600):
+        kind = ("box", "cylinder", "capsule", "sphere")[trial % 4]
+        pose = _random_frame(rng, 0.2)
+        if kind in ("box", "cylinder"):
+            ob = Obstacle("o", kind, pose, size=rng.uniform(0.05, 0.6, 3), radius=float(rng.uniform(0.03, 0.3)),
+                          height=float(rng.uniform(0.05, 0.8)))
+            obs, geom = Obstacles.of_scene([ob]), obstacle_geometry(ob)
+        else:
+            shape = Shape("o", kind, "j", np.eye(4), radius=float(rng.uniform(0.03, 0.2)),
+                          length=float(rng.uniform(0.05, 0.5)) if kind == "capsule" else 0.0)
+            obs, geom = Obstacles.of_shapes([shape], [pose]), shape_geometry(shape)
+        r, length = float(rng.uniform(0.02, 0.08)), float(rng.uniform(0.05, 0.4))
+        m = _random_frame(rng, 0.6)
+        gap = kernels.capsule_gap(m, -length / 2, length / 2, r, 0, *obs.kernel_args()[:6], nrm)
+        res.clear()
+        d = coal.distance(coal.Capsule(r, length), transform(m), geom, transform(pose), req, res)
+        assert gap <= d + 1e-7, (kind, gap, d)
+        if d > 1e-4:
+            apart += 1
+            close += abs(gap - d) < 1e-5     # (coal's own GJK answers to ~1e-6 m)
+            assert gap > -np.inf
+            assert abs(np.linalg.norm(nrm) - 1.0) < 1e-9
+    assert apart > 200 and close == apart

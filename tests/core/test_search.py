@@ -312,3 +312,40 @@ def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
             stricter += exact
     assert seen[kernels.CERTIFIED] > 0
     assert stricter <= max(1, sum(seen.values()) // 10)
+
+
+def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_leniently_than_by_coal(monkeypatch):
+    """Where a capsule's cover spheres reach into an obstacle at a midpoint, the compiled
+    bisection bounds the capsule by its gap from it instead of leaving the motion to coal
+    (B,4 seed 1 has such motions: a forearm passing a post closely). A motion so judged
+    colliding, the exact bisection refuses too; one so certified, it passes and it is
+    free at 100 instants along it."""
+    from ctroad.collision import kernels
+
+    found = []
+    compiled = SegmentContext.compiled_status
+
+    def recorded(self, motions, max_depth, gapped=None):
+        gaps = np.zeros(len(motions), np.int64)
+        status = compiled(self, motions, max_depth, gaps)
+        found.extend((self, m, max_depth, int(s)) for m, s, g in zip(motions, status, gaps) if g > 0)
+        if gapped is not None:
+            gapped[:] = gaps
+        return status
+
+    monkeypatch.setattr(SegmentContext, "compiled_status", recorded)
+    assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON).summary["collisions_shown"] == 0
+    monkeypatch.undo()
+    assert len(found) >= 10, "no motion's midpoint was bounded by a capsule's gap"
+    verdicts = {kernels.CERTIFIED: 0, kernels.COLLIDES: 0, kernels.REFUSED: 0, kernels.UNDECIDED: 0}
+    for ctx, motion, max_depth, status in found:
+        verdicts[status] += 1
+        exact = ctx._bisect_env([motion], max_depth)[0]
+        if status == kernels.COLLIDES:
+            assert not exact
+        elif status == kernels.CERTIFIED:
+            d, qa, qb = motion[2], motion[3], motion[4]
+            assert exact
+            for f in np.linspace(0.0, 1.0, 100):
+                assert ctx.clearance_at(d - 1 + f, ((1 - f) * qa + f * qb)[None])[0][0] > 0, (d, f)
+    assert verdicts[kernels.COLLIDES] > 0

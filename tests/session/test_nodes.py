@@ -111,7 +111,7 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
 # (Through real processes: tests/pipeline, the lockstep launch of scene C.)
 @pytest.mark.parametrize("scene,queue,seed,replans,overrides", [
     ("C", 3, 1, True, ""),
-    (str(scenes_dir() / "course_s.yaml"), 4, 0, True, ""),   # an arm stuck under the waist once too
+    (str(scenes_dir() / "course_s.yaml"), 4, 0, False, ""),
     (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False, ""),
     ("A", 4, 0, False, "clip_library=deepmimic skeleton=deepmimic_humanoid"),
 ])
