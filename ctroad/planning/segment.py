@@ -53,7 +53,7 @@ class SegmentPlan:
     failed_group: str | None = None
     reason: str = ""
     partial: bool = False   # fewer key frames than asked for (an anytime prefix)
-    attempts: int = 1       # the waist's answers it took (an arm found no path under the others)
+    attempts: int = 1       # the waist's answers it took (more than one: an arm found no path under one)
 
 
 def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:

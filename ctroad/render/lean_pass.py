@@ -104,8 +104,8 @@ def _lean_pass(self, scene, flags, seg_node_map=None):
                 GL.glPointSize(self.point_size)
             instances = 1 if primitive.poses is None else len(primitive.poses)
             if primitive.indices is not None:
-                GL.glDrawElementsInstanced(primitive.mode, primitive.indices.size, GL.GL_UNSIGNED_INT, ctypes.c_void_p(0),
-                                            instances)
+                GL.glDrawElementsInstanced(primitive.mode, primitive.indices.size, GL.GL_UNSIGNED_INT,
+                                           ctypes.c_void_p(0), instances)
             else:
                 GL.glDrawArraysInstanced(primitive.mode, 0, len(primitive.positions), instances)
             self._reset_active_textures()
