@@ -92,14 +92,11 @@ def _lean_pass(self, scene, flags, seg_node_map=None):
             if material.tex_flags & TexFlags.BASE_COLOR:
                 self._bind_texture(material.baseColorTexture, "material.base_color_texture", program)
             program.set_uniform("material.base_color_factor", material.baseColorFactor)
-            _state(state, "blend", material.alphaMode == "BLEND",
-                   lambda on: GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA) if on
-                   else GL.glBlendFunc(GL.GL_ONE, GL.GL_ZERO))
-            _state(state, "wireframe", bool(material.wireframe),
-                   lambda on: GL.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_LINE if on else GL.GL_FILL))
-            _state(state, "cull", not material.doubleSided, _cull)
+            _state(state, _blend, material.alphaMode == "BLEND")
+            _state(state, _wireframe, bool(material.wireframe))
+            _state(state, _cull, not material.doubleSided)
             points = primitive.mode == GLTF.POINTS
-            _state(state, "points", points, lambda on: (GL.glEnable if on else GL.glDisable)(GL.GL_PROGRAM_POINT_SIZE))
+            _state(state, _point_size, points)
             if points:
                 GL.glPointSize(self.point_size)
             instances = 1 if primitive.poses is None else len(primitive.poses)
@@ -119,11 +116,27 @@ def _lean_pass(self, scene, flags, seg_node_map=None):
     return None
 
 
-def _state(state: dict, name: str, value: bool, apply) -> None:
-    """Set a piece of GL state only when it is not already `value` in this pass."""
-    if state.get(name) is not value:
+def _state(state: dict, apply, value: bool) -> None:
+    """Set a piece of GL state (`apply` sets it) only when it is not already `value`
+    in this pass."""
+    if state.get(apply) is not value:
         apply(value)
-        state[name] = value
+        state[apply] = value
+
+
+def _blend(on: bool) -> None:
+    from OpenGL import GL
+
+    if on:
+        GL.glBlendFunc(GL.GL_SRC_ALPHA, GL.GL_ONE_MINUS_SRC_ALPHA)
+    else:
+        GL.glBlendFunc(GL.GL_ONE, GL.GL_ZERO)
+
+
+def _wireframe(on: bool) -> None:
+    from OpenGL import GL
+
+    GL.glPolygonMode(GL.GL_FRONT_AND_BACK, GL.GL_LINE if on else GL.GL_FILL)
 
 
 def _cull(on: bool) -> None:
@@ -134,6 +147,12 @@ def _cull(on: bool) -> None:
         GL.glCullFace(GL.GL_BACK)
     else:
         GL.glDisable(GL.GL_CULL_FACE)
+
+
+def _point_size(on: bool) -> None:
+    from OpenGL import GL
+
+    (GL.glEnable if on else GL.glDisable)(GL.GL_PROGRAM_POINT_SIZE)
 
 
 def lean_forward_pass(r: "pyrender.OffscreenRenderer", on: bool = True) -> None:
