@@ -119,6 +119,7 @@ class Body:
         self.shape_box = np.full(len(objs), -1, np.int64)
         self.shape_box[self.box_shape] = np.arange(len(self.box_shape))
         self.shape_reach = self.reach()
+        self._unit_pairs: dict[int, np.ndarray] = {}
 
     @classmethod
     def of_group(cls, skeleton: Skeleton, group: str, shapes: tuple[str, ...] | None = None,
@@ -144,6 +145,18 @@ class Body:
                 self.dof_col, self.shape_joint, self.shape_local, self.shape_reach, self.sphere_start,
                 self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner, self.sphere_shape,
                 self.shape_box, self.box_half)
+
+    def unit_pairs(self, n_obstacles: int) -> np.ndarray:
+        """The (shape, obstacle) pair of each unit against `n_obstacles` obstacles (U,):
+        shape * n_obstacles + obstacle, the cover spheres' units first, then the boxes'
+        (the order of :func:`bounds`' units). Made once per count: a motion check asks
+        for it at every call."""
+        got = self._unit_pairs.get(n_obstacles)
+        if got is None:
+            o = n_obstacles
+            got = self._unit_pairs[o] = np.concatenate([(self.sphere_shape[:, None] * o + np.arange(o)[None, :]).ravel(),
+                                                        (self.box_shape[:, None] * o + np.arange(o)[None, :]).ravel()])
+        return got
 
     def world(self, values: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """(N, dof) values and (N, 4, 4) base frames (default: the world) -> the shapes'

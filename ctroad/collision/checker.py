@@ -45,6 +45,15 @@ NOT_A_BODY_PART = frozenset({"stride"})
 EXACT_BELOW = 0.03
 
 
+def _near_pairs(pair: np.ndarray, below: float) -> list[tuple[int, int, int]]:
+    """The (configuration, shape, other) indices of the bounds in `pair` (N, S, O) below
+    `below`, in C order (as np.argwhere lists them). Many queries have none, and
+    argwhere costs ~20 us even then: a query's fixed cost, paid at every expansion."""
+    if not pair.size or pair.min() >= below:
+        return []
+    return list(zip(*(i.tolist() for i in np.nonzero(pair < below))))
+
+
 @dataclass(frozen=True)
 class Contact:
     shape: str
@@ -138,6 +147,7 @@ class CollisionChecker:
         self._tf_a = coal.Transform3s()
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
+        self._inv_root: np.ndarray | None = None     # root_frame_inverse(), made when first asked
         self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
@@ -307,6 +317,15 @@ class CollisionChecker:
     def has_root_pairs(self, group: str) -> bool:
         return bool(self._root_pairs.get(group))
 
+    def root_frame_inverse(self) -> np.ndarray:
+        """The root joint's frame at the zero configuration, inverted (4, 4): the pelvis
+        check's frame. The skeleton's alone, so made once (a motion check of every arm
+        call asked for it, ~0.1 ms a time)."""
+        if self._inv_root is None:
+            zero = np.zeros((1, len(self.skeleton.dof_index)))
+            self._inv_root = np.ascontiguousarray(np.linalg.inv(self.kin.group_base("waist", zero)[0]))
+        return self._inv_root
+
     def _waist_frame_shapes(self) -> dict[str, np.ndarray]:
         """The waist group's shapes in the frame the arms hang from (constant)."""
         q = np.zeros((1, len(self.skeleton.dof_index)))
@@ -400,8 +419,7 @@ class CollisionChecker:
         b = bounds(body, shapes_world, obs, units=True)
         clearance, exact = self._refined(group, shapes_world, obstacles, b)
         o, n = len(obs), shapes_world.shape[0]
-        pair = np.concatenate([(body.sphere_shape[:, None] * o + np.arange(o)[None, :]).ravel(),
-                               (body.box_shape[:, None] * o + np.arange(o)[None, :]).ravel()])
+        pair = body.unit_pairs(o)
         d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
         nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
         for i, pairs in exact.items():
@@ -418,8 +436,8 @@ class CollisionChecker:
         (o: position in `obstacles`; n zero for a mesh, which has no separating plane)."""
         pair = b.pair
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
-        near = np.argwhere(pair < self.exact_below)
-        if len(near):
+        near = _near_pairs(pair, self.exact_below)
+        if near:
             names = self._group_shapes[group]
             ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
             pair = pair.copy()
@@ -449,8 +467,8 @@ class CollisionChecker:
         local = self.bodies[group].world(values)
         pair = bounds(self.bodies[group], local, obs).pair
         pair = np.where(mask[None], pair, np.inf)
-        near = np.argwhere(pair < self.exact_below)
-        if len(near):
+        near = _near_pairs(pair, self.exact_below)
+        if near:
             names = self._group_shapes[group]
             res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
             for i, s, t in near:
@@ -476,8 +494,8 @@ class CollisionChecker:
         mask = self._root_mask[group]
         pair = np.where(mask[None], b.pair, np.inf)
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
-        near = np.argwhere(pair < self.exact_below)
-        if len(near):
+        near = _near_pairs(pair, self.exact_below)
+        if near:
             names = self._group_shapes[group]
             res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
             for i, k, t in near:
@@ -492,8 +510,7 @@ class CollisionChecker:
         if not units:
             return clearance
         o = len(obs)
-        pair_id = np.concatenate([(body.sphere_shape[:, None] * o + np.arange(o)[None, :]).ravel(),
-                                  (body.box_shape[:, None] * o + np.arange(o)[None, :]).ravel()])
+        pair_id = body.unit_pairs(o)
         d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
         nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
         unchecked = ~mask.ravel()[pair_id]                # pairs never checked: never in the way

@@ -119,6 +119,16 @@ _NO_CHAIN = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.
              np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)))
 
 
+def row_bytes(a: np.ndarray) -> list[bytes]:
+    """Each row of `a` as bytes, equal to ``row.tobytes()`` (the caches' keys): sliced
+    from one copy of the whole, a third of the cost of a view and a copy per row."""
+    a = np.ascontiguousarray(a)
+    if a.ndim < 2:
+        a = a.reshape(len(a), -1)
+    blob, w = a.tobytes(), a.shape[1] * a.itemsize
+    return [blob[i:i + w] for i in range(0, len(a) * w, w)] if w else [b""] * len(a)
+
+
 class ClearanceCache:
     """Collision results kept across a group's planning calls.
 
@@ -185,14 +195,23 @@ class SegmentContext:
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
-        self._inv_root: np.ndarray | None = None   # the root joint's frame at zero, inverted (the pelvis check)
+        self._kernel_args: tuple | None = None     # certify_motions' fixed arguments (_motion_kernel_args)
+        self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
         self._unit_pair = np.zeros(0, np.int64)
         self._base_key = [b.tobytes() for b in self._base]
+        # Per key frame d >= 1: how far the frames above the group move into it (|parents[d]
+        # - parents[d-1]|, row 0 unused), the root's translation and its length: every motion
+        # check into d starts from them.
+        step = np.diff(self.parents, axis=0)
+        self._dq = np.vstack([np.zeros((1, self.parents.shape[1])), np.abs(step)])
         self._l_env = lipschitz_env.copy()
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
         self._l_env[self._xz] = 0.0
+        self._translation = np.zeros((len(self.parents), 3))
+        self._translation[1:, 0], self._translation[1:, 2] = step[:, self._xz[0]], step[:, self._xz[1]]
+        self._step_len = [0.0] + [float(np.linalg.norm(t)) for t in self._translation[1:]]
         # per primitive ((K + B, D), :func:`lipschitz_units`; default: the group's bound for all)
         body = checker.bodies[group]
         n_prims = len(body.sphere_shape) + len(body.box_shape)
@@ -269,7 +288,7 @@ class SegmentContext:
         in one batch. Counts one collision check per configuration not known yet."""
         configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
         table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
-        keys = [(self._base_key[d], c.tobytes()) for d, c in zip(depths, configs)]
+        keys = list(zip([self._base_key[d] for d in np.asarray(depths).tolist()], row_bytes(configs)))
         todo = [i for i, k in enumerate(keys) if k not in table]
         self._cache.hits += len(keys) - len(todo)
         if todo:
@@ -313,7 +332,7 @@ class SegmentContext:
         if not self._has_self:
             return out
         nodes = self._cache.self_nodes
-        keys = [c.tobytes() for c in configs]
+        keys = row_bytes(configs)
         todo = [i for i, k in enumerate(keys) if k not in nodes]
         if todo:
             values = self.checker.self_clearance(self.group, configs[todo])
@@ -327,7 +346,7 @@ class SegmentContext:
 
     def _pelvis_clearance(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
         nodes = self._cache.pelvis_nodes
-        keys = [(w.tobytes(), c.tobytes()) for w, c in zip(waist, configs)]
+        keys = list(zip(row_bytes(waist), row_bytes(configs)))
         todo = [i for i, k in enumerate(keys) if k not in nodes]
         if todo:
             idx = np.array(todo)
@@ -342,7 +361,7 @@ class SegmentContext:
         The arm's base there depends on the waist's values alone: kept per value (a call
         asks for the few of its key frames, and its midpoints', again and again)."""
         known = self._cache.root_frames
-        keys = [w.tobytes() for w in waist]
+        keys = row_bytes(waist)
         first: dict[bytes, int] = {}
         for i, k in enumerate(keys):
             if k not in known and k not in first:
@@ -365,10 +384,9 @@ class SegmentContext:
     def _env_motion(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, float]:
         """The root's translation (3,) over the motion, and the bound on how far any point
         of the group moves by all the rotations (root yaw, the waist, the group's own)."""
-        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq = self._dq[depth].copy()
         dq[self.sl] = np.abs(qb - qa)
-        dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
-        return np.array([dx, 0.0, dz]), float(dq @ self._l_env)
+        return self._translation[depth], float(dq @ self._l_env)
 
     def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
         """How far any of the group's points moves relative to the avatar's own body: by
@@ -379,9 +397,9 @@ class SegmentContext:
         """The bounds of :meth:`motion_bounds` for every motion from a configuration of
         qa (k1, dof) at key frame depth-1 to one of qb (k2, dof) at depth: (k1, k2) each."""
         step = np.abs(qb[None, :, :] - qa[:, None, :])                   # (k1, k2, dof)
-        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq = self._dq[depth].copy()
         dq[self.sl] = 0.0
-        dx, dz = (self.parents[depth] - self.parents[depth - 1])[self._xz]
+        dx, dz = self._translation[depth, [0, 2]]
         fixed = float(np.hypot(dx, dz) + dq @ self._l_env)
         return fixed + step @ self._l_env[self.sl], step @ self._l_self[self.sl] + self._waist_step[depth]
 
@@ -405,7 +423,7 @@ class SegmentContext:
                 translation, rotation = self._env_motion(depth, qa, qb)
                 if ca[0] <= 0 or cb[0] <= 0:
                     ok = False
-                elif ca[0] + cb[0] > float(np.linalg.norm(translation)) + rotation:
+                elif ca[0] + cb[0] > self._step_len[depth] + rotation:
                     ok = True   # the two ends' clearances cover the whole motion
                 else:
                     todo.append((i, key, depth, qa, qb, translation))
@@ -440,7 +458,7 @@ class SegmentContext:
         """The unit bounds of configurations qs (m, dof) at key frames `depths` (m,):
         (d (m, U), n (m, U, 3), clearance (m,)); kept for the call, counted as checks
         the first time."""
-        keys = [(self._base_key[d], q.tobytes()) for d, q in zip(depths, qs)]
+        keys = list(zip([self._base_key[d] for d in np.asarray(depths).tolist()], row_bytes(qs)))
         todo = [i for i, k in enumerate(keys) if k not in self._units]
         if todo:
             idx = np.array(todo)
@@ -456,9 +474,11 @@ class SegmentContext:
         """How far the rotations move each unit over each motion, (m, U): by its own
         primitive's bound (the units are each primitive against each obstacle, in that
         order)."""
-        dq = np.abs(self.parents[depth] - self.parents[depth - 1])
+        dq = self._dq[depth]
         dq[:, self.sl] = np.abs(qb - qa)
-        prim = np.arange(n_units) // max(len(self.obstacles), 1)
+        prim = self._unit_prim.get(n_units)
+        if prim is None:
+            prim = self._unit_prim[n_units] = np.arange(n_units) // max(len(self.obstacles), 1)
         return np.ascontiguousarray((dq @ self._l_units.T)[:, prim])
 
     def _certify_env(self, motions: list, max_depth: int) -> list[bool]:
@@ -488,28 +508,41 @@ class SegmentContext:
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
-        body = self.checker.bodies[self.group].kernel_args()
-        chain = self.kin.base_chain(self.group)
-        c = (*chain.kernel_args(), True) if chain is not None else (*_NO_CHAIN, False)
+        fixed = self._motion_kernel_args()
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
-        if self._moving:
-            batches = [(np.nonzero(depth == d)[0], self._subsets[d].obstacles) for d in np.unique(depth)]
-        else:
-            batches = [(np.arange(len(motions)), self.obstacles.obstacles)]
-        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
         gaps = np.zeros(len(motions), np.int64)
-        for i, obs in batches:
-            out, count, gap = np.empty(len(i), np.int64), np.zeros(len(i), np.int64), np.zeros(len(i), np.int64)
+        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
+        tx, ty, tz = f(t[:, 0]), f(t[:, 1]), f(t[:, 2])
+        if not self._moving:   # one static scene: every motion in one call, nothing to gather
             kernels.certify_motions(
-                f(qa[i]), f(qb[i]), depth[i], f(self.parents), f(t[i, 0]), f(t[i, 1]), f(t[i, 2]), f(rot[i]), f(da[i]),
-                f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
-                int(max_depth), *c, *body, *obs.kernel_args(), FINE_BELOW, out, count, gap)
-            status[i], midpoints[i], gaps[i] = out, count, gap
+                qa, qb, depth, self._parents_c, tx, ty, tz, rot, f(da), f(na), f(db), f(nb),
+                np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs), int(max_depth), *fixed,
+                *self._obstacle_args, FINE_BELOW, status, midpoints, gaps)
+        else:
+            for d in np.unique(depth):
+                i = np.nonzero(depth == d)[0]
+                out, count, gap = np.empty(len(i), np.int64), np.zeros(len(i), np.int64), np.zeros(len(i), np.int64)
+                kernels.certify_motions(
+                    f(qa[i]), f(qb[i]), depth[i], self._parents_c, tx[i], ty[i], tz[i], f(rot[i]), f(da[i]),
+                    f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
+                    int(max_depth), *fixed, *self._subsets[d].obstacles.kernel_args(), FINE_BELOW, out, count, gap)
+                status[i], midpoints[i], gaps[i] = out, count, gap
         if gapped is not None:
             gapped[:] = gaps
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
+
+    def _motion_kernel_args(self) -> tuple:
+        """The arguments of :func:`kernels.certify_motions` that a call does not change:
+        the chain to the group's base and the group's body (made once per context)."""
+        if self._kernel_args is None:
+            chain = self.kin.base_chain(self.group)
+            c = (*chain.kernel_args(), True) if chain is not None else (*_NO_CHAIN, False)
+            self._kernel_args = (*c, *self.checker.bodies[self.group].kernel_args())
+            self._parents_c = kernel_input(self.parents)
+            self._obstacle_args = None if self._moving else self.obstacles.obstacles.kernel_args()
+        return self._kernel_args
 
     def _bisect_env(self, motions: list, max_depth: int) -> list[bool]:
         """Bisect, level by level, the motions whose ends do not certify them; each level's
@@ -585,16 +618,13 @@ class SegmentContext:
         own, own_mask = checker._self_obstacles[group]
         root, root_mask = checker.root_obstacles, checker._root_mask[group]
         chain = self.kin.base_chain(group)
-        if self._inv_root is None:
-            self._inv_root = np.ascontiguousarray(
-                np.linalg.inv(self.kin.group_base("waist", np.zeros((1, self.parents.shape[1])))[0]))
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
         f = kernel_input
         kernels.certify_self_motions(
             f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), f(bound), int(max_depth),
             int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
-            *chain.kernel_args(), self._inv_root, bool(self._has_root), *checker.bodies[group].kernel_args(),
+            *chain.kernel_args(), checker.root_frame_inverse(), bool(self._has_root), *checker.bodies[group].kernel_args(),
             *own.kernel_args(), np.ascontiguousarray(own_mask), *root.kernel_args(), np.ascontiguousarray(root_mask),
             FINE_BELOW, status, midpoints)
         checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
