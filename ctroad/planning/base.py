@@ -81,7 +81,9 @@ class LocalProblem:
     fixed); graph: the group's activity graph (a planner may Enhance it);
     lower/upper: (dof,) joint limits; rng: the call's own seeded generator;
     conflict: {key frame: (k, dof) configurations} the group must not take there
-    (what another group could not plan around; planners that cannot use it ignore it).
+    (what another group could not plan around; planners that cannot use it ignore it);
+    previous: the group's last answer (:class:`PreviousAnswer`), which a planner may
+    carry on where its key frames fall at this call's times (None: none yet).
     """
 
     group: str
@@ -95,10 +97,33 @@ class LocalProblem:
     rng: np.random.Generator
     margin: float = 0.01
     conflict: dict[int, np.ndarray] | None = None
+    previous: "PreviousAnswer | None" = None
 
     @property
     def n(self) -> int:
         return len(self.times_s) - 1
+
+
+@dataclass(frozen=True)
+class PreviousAnswer:
+    """A group's last answer: its key frames (m, dof) and their times (m,) in integer
+    nanoseconds (key frames lie on one grid of times, so a later call's key frame at the
+    same time is found by equality, not by a tolerance)."""
+
+    times_ns: np.ndarray
+    keyframes: np.ndarray
+
+    @classmethod
+    def of(cls, times_s: np.ndarray, keyframes: np.ndarray) -> "PreviousAnswer":
+        """From an answer's key frames 1..m and the call's times (n+1,) (s)."""
+        times = np.round(np.asarray(times_s, float)[1:len(keyframes) + 1] * 1e9).astype(np.int64)
+        return cls(times, np.array(keyframes, float))
+
+    def at(self, times_s: np.ndarray) -> list[np.ndarray | None]:
+        """Its key frame at each of `times_s` (None where it has none)."""
+        index = {int(t): i for i, t in enumerate(self.times_ns.tolist())}
+        wanted = np.round(np.asarray(times_s, float) * 1e9).astype(np.int64).tolist()
+        return [self.keyframes[index[t]] if t in index else None for t in wanted]
 
 
 @dataclass

@@ -37,7 +37,17 @@ what the pseudocode lacks, each independently:
   avatar stuck there again after every back-off;
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
-  free (one more batched motion check), instead of a failure.
+  free (one more batched motion check), instead of a failure;
+* ``reuse``: when the goal function itself is no path, the group's last answer is
+  tried next, as a whole path checked in two batches: its key frames that fall at this
+  call's times (the ones it planned beyond what was committed), then steps of 0.9 r
+  toward the goal for the frames it did not reach. A call asks again for key frames the
+  last one already planned (it searched |Q| + lookahead, and only what fit in the queue
+  was committed), so where that plan still holds it is carried on instead of searched
+  anew: searching rebuilt it expansion by expansion, about one per key frame, and
+  that was most of a call's time beside an obstacle. The steps toward the goal bring
+  the limb back as a search towards its goal does (at most one edge's length a key
+  frame); anything that collides or breaks the one-edge rule leaves it to the search.
 """
 from __future__ import annotations
 
@@ -50,11 +60,17 @@ import numpy as np
 from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
+#: A step toward the goal on a reused path, as a share of the graph's r (an edge is
+#: shorter than r: the margin keeps a step one whatever the rounding).
+_REUSE_STEP = 0.9
+
+
 class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, goal_node: bool = True, memoize: bool = True,
-                 min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True):
+                 min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True,
+                 reuse: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
         # With memoized results a call can expand many nodes without a new check; the
@@ -72,13 +88,14 @@ class CTRoadmapSearch:
         self.motion_check = motion_check
         self.expand_tries = max(1, int(expand_tries))
         self.motion_max_depth = int(motion_max_depth)
+        self.reuse = bool(reuse)
 
     def options(self) -> dict:
         return dict(visited=self.visited, motion_check=self.motion_check, expand_tries=self.expand_tries,
                     motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
-                    max_expansions=self.max_expansions, anytime=self.specs.anytime)
+                    max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
 
     def solve(self, p: LocalProblem, budget: Budget | int) -> PlanResult:
         return _Search(self, p, Budget.of(budget)).run()
@@ -90,7 +107,7 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, goal_node=False, memoize=False, min_spacing=0.0, anytime=False)
+                    anticipate=False, goal_node=False, memoize=False, min_spacing=0.0, anytime=False, reuse=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -102,7 +119,8 @@ class Extra(NamedTuple):
 
     kind: "start" (the group's configuration at key frame 0, when it is no vertex),
     "goal" (the goal function's value at key frame `index`: one node per key frame,
-    shared by every parent that reaches it) or "sample" (a random new neighbour too
+    shared by every parent that reaches it), "reuse" (key frame `index` of the path
+    made from the last answer, see ``reuse``) or "sample" (a random new neighbour too
     close to a vertex to be worth adding to the graph: used in this call only;
     `index` numbers them).
     """
@@ -282,36 +300,73 @@ class _Search:
         goal configuration within r of the one before (the start first), free, and the
         motions between them free. Checked as two batches (the configurations, then the
         motions) instead of expanding node by node; None when it is not such a path."""
+        return self._whole_path("goal", self.p.goals[1:], remember=True)
+
+    def _reuse_path(self) -> PlanResult | None:
+        """The last answer carried on (``reuse``): its key frames at this call's times,
+        then steps of at most 0.9 r toward the goal; checked as :meth:`_goal_path` is.
+        None when there is no last answer at this call's first key frame, or the path it
+        makes is not free."""
         p = self.p
-        goals = p.goals
-        prev = np.vstack([self.cfg(self.start)[None, :], goals[1:-1]])
-        step = goals[1:] - prev
+        if p.previous is None or self._forbidden:
+            return None
+        known = p.previous.at(p.times_s[1:])
+        if known[0] is None:
+            return None
+        step_max = _REUSE_STEP * self.graph.r
+        path, q = [], self.cfg(self.start)
+        for d, kept in enumerate(known, 1):
+            if kept is None:
+                toward = p.goals[d] - q
+                length = float(np.linalg.norm(toward))
+                kept = p.goals[d] if length <= step_max else np.clip(q + toward * (step_max / length), p.lower, p.upper)
+            path.append(kept)
+            q = kept
+        return self._whole_path("reuse", np.array(path), remember=False)
+
+    def _whole_path(self, kind: str, configs: np.ndarray, *, remember: bool) -> PlanResult | None:
+        """configs (n, dof) as key frames 1..n, if they are a path: each within r of the
+        one before (the start first), free, and the motions between them free; checked
+        as two batches (the configurations, then the motions). Its configurations are
+        the call's nodes Extra(kind, d); with `remember`, which of them are free is kept
+        for the search (the goal's nodes are successors the search meets again; a
+        reused path's are not, and a free node it never expands would keep
+        :meth:`_all_dead` from seeing a dead end)."""
+        p = self.p
+        prev = np.vstack([self.cfg(self.start)[None, :], configs[:-1]])
+        step = configs - prev
         if np.any((step * step).sum(axis=1) >= self._r2):
             return None
-        ids = [Extra("goal", d) for d in range(1, p.n + 1)]
-        for v, g in zip(ids, goals[1:]):
+        ids = [Extra(kind, d) for d in range(1, p.n + 1)]
+        for v, g in zip(ids, configs):
             self._extra[v] = g
         start_c = self.check([self.start], 0)[0]
-        env, own = p.context.clearance_many(np.arange(1, p.n + 1), goals[1:])
+        env, own = p.context.clearance_many(np.arange(1, p.n + 1), configs)
         if start_c is None or self._forbidden or not np.all(np.minimum(env, own) > p.margin):
-            for d, e, o in zip(range(1, p.n + 1), env.tolist(), own.tolist()):
-                if min(e, o) > p.margin:
-                    self._free[d][ids[d - 1]] = (e, o)
-                else:
-                    self._colliding[d].add(ids[d - 1])
+            if remember:
+                for d, e, o in zip(range(1, p.n + 1), env.tolist(), own.tolist()):
+                    if min(e, o) > p.margin:
+                        self._free[d][ids[d - 1]] = (e, o)
+                    else:
+                        self._colliding[d].add(ids[d - 1])
             return None
         path = [Step(self.start, self.cfg(self.start), start_c, None)]
-        path += [Step(v, g, (e, o), None) for v, g, e, o in zip(ids, goals[1:], env.tolist(), own.tolist())]
-        for d, step in enumerate(path[1:], 1):
-            self._free[d][step.vertex] = step.clearance
+        path += [Step(v, g, (e, o), None) for v, g, e, o in zip(ids, configs, env.tolist(), own.tolist())]
+        if remember:
+            for d, step in enumerate(path[1:], 1):
+                self._free[d][step.vertex] = step.clearance
         if self._first_bad_edge(path) is not None:
             return None
-        return PlanResult(True, goals[1:].copy())
+        return PlanResult(True, configs.copy())
 
     def _run(self) -> PlanResult:
         p, opts = self.p, self.opts
         if opts.goal_node and opts.motion_check and opts.visited:
             found = self._goal_path()
+            if found is not None:
+                return found
+        if opts.reuse and opts.motion_check and opts.visited:
+            found = self._reuse_path()
             if found is not None:
                 return found
         self.desire = self._anticipated_desire() if opts.anticipate else p.goals

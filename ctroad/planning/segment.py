@@ -18,7 +18,7 @@ from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.motion.library import ClipLibrary, bundled_library
 from ctroad.params import Params
-from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats
+from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats, PreviousAnswer
 from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz, lipschitz_units
 from ctroad.planning.global_planner import Command, Lane
 
@@ -99,6 +99,7 @@ class GroupPlanner:
         self._reach = group_reach(self.skeleton, group)
         # The improved search keeps collision results across calls; the paper's does not.
         self.cache = ClearanceCache(memoize_env=planner.specs.memoize)
+        self.previous: PreviousAnswer | None = None   # the last answer, offered to the next call
 
     def plan(self, segment_id: int, parents: np.ndarray, start: np.ndarray, times_s: np.ndarray,
              distances: np.ndarray, deadline: float | None = None,
@@ -117,6 +118,9 @@ class GroupPlanner:
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,
             lower=self.lower, upper=self.upper,
             rng=np.random.default_rng([self.seed, int(segment_id), GROUP_SEED[self.group]]),
-            margin=self.params.margin_m, conflict=conflict,
+            margin=self.params.margin_m, conflict=conflict, previous=self.previous,
         )
-        return self.planner.solve(problem, Budget(self.params.check_budget, deadline))
+        result = self.planner.solve(problem, Budget(self.params.check_budget, deadline))
+        if result.success and result.keyframes is not None and len(result.keyframes):
+            self.previous = PreviousAnswer.of(times_s, result.keyframes)
+        return result

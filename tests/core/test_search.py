@@ -224,6 +224,13 @@ def test_a_refused_motion_is_not_rebuilt_under_until_the_call_runs_out():
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
 
 
+def search_without_reuse(monkeypatch) -> None:
+    """The improved planner, made by name, without ``reuse``: for tests of what its search
+    does, in runs where carrying the last answer on would answer those calls instead."""
+    improved = ctroadmap.improved
+    monkeypatch.setattr(ctroadmap, "improved", lambda **options: improved(**{"reuse": False, **options}))
+
+
 def _a_way_on(search, k: int) -> bool:
     """Exhaustively (no random samples): does any configuration free at key frame k lead
     to full depth, each step one edge of the graph (or staying) with its motion free?"""
@@ -255,9 +262,12 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
     lookahead) where one configuration is free and every motion out of it collides.
     Such a call used to search every node before that frame (190 expansions, ~350 ms)
     to fail; it now ends when the frame's last free node fails. Each such answer is
-    checked here, at the time of the call, by an exhaustive search from that frame."""
+    checked here, at the time of the call, by an exhaustive search from that frame.
+    (Carrying the last answer on, ``reuse``, keeps this run out of those dead ends: the
+    search is run without it here, as it runs whenever the last answer is no path.)"""
     proved = []
     run = ctroadmap._Search.run
+    search_without_reuse(monkeypatch)
 
     def checked(self):
         result = run(self)
@@ -334,6 +344,7 @@ def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_lenie
         return status
 
     monkeypatch.setattr(SegmentContext, "compiled_status", recorded)
+    search_without_reuse(monkeypatch)   # the search's motions: reuse passes that post by other paths
     assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON).summary["collisions_shown"] == 0
     monkeypatch.undo()
     assert len(found) >= 10, "no motion's midpoint was bounded by a capsule's gap"
