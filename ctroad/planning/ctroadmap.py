@@ -47,9 +47,7 @@ what the pseudocode lacks, each independently:
   anew: searching rebuilt it expansion by expansion, about one per key frame, and
   that was most of a call's time beside an obstacle. The steps toward the goal bring
   the limb back as a search towards its goal does (at most one edge's length a key
-  frame). Where that path is not free, the longest free prefix of the last answer's
-  own key frames seeds the search, which goes on from its last node (a few
-  expansions a key frame left, at most, before it starts over from the start).
+  frame); anything that collides or breaks the one-edge rule leaves it to the search.
 """
 from __future__ import annotations
 
@@ -65,9 +63,6 @@ from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult,
 #: A step toward the goal on a reused path, as a share of the graph's r (an edge is
 #: shorter than r: the margin keeps a step one whatever the rounding).
 _REUSE_STEP = 0.9
-#: Expansions a search from a reused prefix may take per key frame left, before the
-#: search starts over from the start.
-_SEED_EXPANSIONS = 3
 
 
 class CTRoadmapSearch:
@@ -203,34 +198,23 @@ class _Search:
         else:
             self.start = Extra("start", 0)
             self._extra[self.start] = np.asarray(p.start, dtype=float)
+        self.path: list[Step | None] = [None] * (p.n + 1)
+        self.best: list[Step] = []   # the deepest path reached, for an anytime answer
         # The deepest key frame a path of full depth was free up to, its motions checked:
         # where the group got stuck when every such path had a colliding motion.
         self.certified = 0
-        self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
-        self._reset_dfs()
-
-    def _reset_dfs(self) -> None:
-        """The depth-first search's own state, empty: what a search from a seed (see
-        ``reuse``) leaves behind when it found no path and the search starts over from
-        the start. The nodes' and motions' results are kept. So could the dead nodes
-        be, in principle, but a search from a seed that went into a corner marks them
-        with the random neighbours it drew there, and a new search that skips them
-        went the long way round (333 expansions in a call of D,7 seed 0, 164 at most
-        over A-D x |Q| 3,5,7 x 3 seeds with them forgotten)."""
-        n = self.p.n
-        # Nodes whose whole subtree was searched and failed: dead for the rest of the
-        # search, whatever path reaches them (a subtree's motions depend on its own nodes
-        # only). `expanded` also holds nodes whose subtree was cut off when a motion
-        # above them was refused, so a refusal clears it below; `dead` it keeps. Without
-        # it, a dead end beyond the queue (one free vertex at a key frame, every motion
-        # out of it refused) was searched again through every path that reached it.
-        self.dead: list[set[Vertex]] = [set() for _ in range(n + 1)]
-        self.path: list[Step | None] = [None] * (n + 1)
-        self.best: list[Step] = []   # the deepest path reached, for an anytime answer
         self.stack: list[Candidate] = []
-        self.expanded: list[set[Vertex]] = [set() for _ in range(n + 1)]   # per key frame
-        self.open: list[Vertex | None] = [None] * (n + 1)   # the path's expanded nodes still searched
-        self.mark = [0] * (n + 1)  # stack length when path[d]'s successors were pushed
+        self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
+        # Nodes whose whole subtree was searched and failed: dead for the rest of the call,
+        # whatever path reaches them (a subtree's motions depend on its own nodes only).
+        # `expanded` also holds nodes whose subtree was cut off when a motion above them
+        # was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
+        # end beyond the queue (one free vertex at a key frame, every motion out of it
+        # refused) was searched again through every path that reached it.
+        self.dead: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
+        self.open: list[Vertex | None] = [None] * (p.n + 1)   # the path's expanded nodes still searched
+        self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
+        self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Motions are checked when a path reaches full depth, all in one batch; once one
         # into key frame k was refused, motions into frames up to k are checked as the
         # search steps into them, so it no longer builds whole subtrees under a motion
@@ -318,19 +302,17 @@ class _Search:
         motions) instead of expanding node by node; None when it is not such a path."""
         return self._whole_path("goal", self.p.goals[1:], remember=True)
 
-    def _reuse_path(self) -> tuple[PlanResult | None, list[Step] | None]:
+    def _reuse_path(self) -> PlanResult | None:
         """The last answer carried on (``reuse``): its key frames at this call's times,
         then steps of at most 0.9 r toward the goal; checked as :meth:`_goal_path` is.
-        (answer, None) when that path is free; else (None, seed): the longest free
-        prefix of the last answer's key frames (:meth:`_free_prefix`) for the search to
-        go on from, or None when there is no last answer at this call's first key frame
-        or none of it is free."""
+        None when there is no last answer at this call's first key frame, or the path it
+        makes is not free."""
         p = self.p
         if p.previous is None or self._forbidden:
-            return None, None
+            return None
         known = p.previous.at(p.times_s[1:])
         if known[0] is None:
-            return None, None
+            return None
         step_max = _REUSE_STEP * self.graph.r
         path, q = [], self.cfg(self.start)
         for d, kept in enumerate(known, 1):
@@ -340,38 +322,7 @@ class _Search:
                 kept = p.goals[d] if length <= step_max else np.clip(q + toward * (step_max / length), p.lower, p.upper)
             path.append(kept)
             q = kept
-        configs = np.array(path)
-        found = self._whole_path("reuse", configs, remember=False)
-        if found is not None:
-            return found, None
-        kept = next((d for d, frame in enumerate(known) if frame is None), len(known))
-        return None, self._free_prefix("reuse", configs[:kept])
-
-    def _free_prefix(self, kind: str, configs: np.ndarray) -> list[Step] | None:
-        """The longest prefix of configs (m, dof), as key frames 1.., that is a path
-        (one edge a key frame from the start on, free, its motions free): the start's
-        step and theirs, nodes Extra(kind, d); None when not even the first is. Its
-        results are mostly known already (:meth:`_whole_path` asked for them)."""
-        p = self.p
-        prev = np.vstack([self.cfg(self.start)[None, :], configs[:-1]])
-        step = configs - prev
-        far = (step * step).sum(axis=1) >= self._r2
-        m = int(np.argmax(far)) if far.any() else len(configs)
-        start_c = self.check([self.start], 0)[0]
-        if m == 0 or start_c is None:
-            return None
-        env, own = p.context.clearance_many(np.arange(1, m + 1), configs[:m])
-        free = np.minimum(env, own) > p.margin
-        m = m if free.all() else int(np.argmin(free))
-        ids = [Extra(kind, d) for d in range(1, m + 1)]
-        for v, g in zip(ids, configs):
-            self._extra[v] = g
-        path = [Step(self.start, self.cfg(self.start), start_c, None)]
-        path += [Step(v, g, (e, o), None) for v, g, e, o in zip(ids, configs, env.tolist(), own.tolist())]
-        bad = self._first_bad_edge(path) if m else None
-        if bad is not None:
-            path = path[:bad]
-        return path if len(path) >= 2 else None
+        return self._whole_path("reuse", np.array(path), remember=False)
 
     def _whole_path(self, kind: str, configs: np.ndarray, *, remember: bool) -> PlanResult | None:
         """configs (n, dof) as key frames 1..n, if they are a path: each within r of the
@@ -414,9 +365,8 @@ class _Search:
             found = self._goal_path()
             if found is not None:
                 return found
-        seed = None
         if opts.reuse and opts.motion_check and opts.visited:
-            found, seed = self._reuse_path()
+            found = self._reuse_path()
             if found is not None:
                 return found
         self.desire = self._anticipated_desire() if opts.anticipate else p.goals
@@ -427,35 +377,9 @@ class _Search:
                 start_c = (float(env[0]), float(own[0]))
         else:
             start_c = (np.inf, np.inf)
-        start = Step(self.start, self.cfg(self.start), start_c, None)
-        if seed is not None and len(seed) <= p.n:   # (a whole path would have been the answer)
-            # A seed that leads on finds its way in about one expansion a key frame; one
-            # that leads into a corner could take a whole search to prove so (191
-            # expansions in one call of B,6): past a few a frame, it is given up.
-            found = self._dfs([start, *seed[1:]], limit=_SEED_EXPANSIONS * (p.n + 1 - len(seed)))
-            if found is not None:
-                return found
-            self._reset_dfs()   # no path on from the seed: from the start, as without one
-        found = self._dfs([start])
-        # Every path of full depth was tried: that is an answer (a prefix would walk
-        # into the dead end), not a budget running out.
-        return found if found is not None else PlanResult(False, None, reason="no path of full depth")
-
-    def _dfs(self, seed: list[Step], limit: int | None = None) -> PlanResult | None:
-        """The depth-first search from `seed`, path[0..k] (the start alone, or the start
-        and a reused path's free prefix: searched from its last node on). None when
-        every path from it was tried and none reached full depth, or (with `limit`)
-        after that many expansions without an answer."""
-        p, opts = self.p, self.opts
-        k = len(seed) - 1
-        self.path[:k + 1] = seed
-        if k:
-            self.best = list(seed)
-        stop = None if limit is None else self.stats.expanded + limit
-        self._expand(seed[k].vertex, k)
+        self.path[0] = Step(self.start, self.cfg(self.start), start_c, None)
+        self._expand(self.start, 0)
         while self.stack:
-            if stop is not None and self.stats.expanded >= stop:
-                return None
             if self._out_of_budget():
                 self.stats.budget_exhausted = True
                 return self._anytime("budget exhausted")
@@ -485,7 +409,9 @@ class _Search:
                 self._drop_below(bad)
                 continue
             self._expand(v, d)
-        return None
+        # Every path of full depth was tried: that is an answer (a prefix would walk
+        # into the dead end), not a budget running out.
+        return PlanResult(False, None, reason="no path of full depth")
 
     def _anytime(self, reason: str) -> PlanResult:
         """The longest free prefix of the deepest path found (anytime), else a failure."""

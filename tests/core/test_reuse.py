@@ -98,37 +98,3 @@ def test_a_run_carries_answers_on_and_shows_no_collision(monkeypatch):
     summary = run_pass_test("C", 5, 0, "ctroadmap").summary
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
     assert len(carried) >= 5 and {"hl", "hr"} <= set(carried), carried
-
-
-def test_where_the_last_answer_runs_into_something_the_search_goes_on_from_its_free_part():
-    """Scene A's table, the left hand: the last answer carried on is not free as a whole
-    (its steps toward the goal meet the table), but its key frames are; the search goes
-    on from the last of them, keeps them, and needs two expansions where the search
-    from the start needs some thirty."""
-    scene, n, committed = load_scene("A"), 8, 2
-    answer = ctroadmap.improved().solve(build_in(scene, "hl", 0.0, n), BUDGET)
-    assert answer.success and not answer.partial
-    p = _next_call(scene, "hl", 0.0, n, answer.keyframes, committed)
-    found, seed = ctroadmap._Search(ctroadmap.improved(), p, BUDGET)._reuse_path()
-    assert found is None and seed is not None
-    kept = len(seed) - 1
-    assert kept == n - committed          # every key frame of the last answer, free
-    searched = ctroadmap.improved(reuse=False).solve(dataclasses.replace(p, previous=None), BUDGET)
-    result = ctroadmap.improved().solve(p, BUDGET)
-    assert result.success and not result.partial and violations(p, result) == []
-    assert np.array_equal(result.keyframes[:kept], answer.keyframes[committed:])
-    assert 0 < result.stats.expanded <= n - kept < searched.stats.expanded
-
-
-def test_a_free_part_that_leads_nowhere_leaves_the_call_to_the_search_from_the_start():
-    """The right hand at the post, three key frames committed: the search from the last
-    answer's free part finds no way on (the hand has to leave that path earlier), so
-    the call searches from the start, and its answer passes every check."""
-    scene, n, committed = load_scene("A"), 8, 3
-    answer = ctroadmap.improved().solve(build_in(scene, "hr", 2.7, n), BUDGET)
-    p = _next_call(scene, "hr", 2.7, n, answer.keyframes, committed)
-    found, seed = ctroadmap._Search(ctroadmap.improved(), p, BUDGET)._reuse_path()
-    assert found is None and seed is not None
-    result = ctroadmap.improved().solve(p, BUDGET)
-    assert result.success and not result.partial and violations(p, result) == []
-    assert not np.array_equal(result.keyframes[:len(seed) - 1], answer.keyframes[committed:committed + len(seed) - 1])
