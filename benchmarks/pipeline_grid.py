@@ -94,6 +94,14 @@ def main() -> int:
               f"{len(planners)}, the rest of the graph's time in {len(detail) - len(planners)}; graph ms median "
               f"{statistics.median(d['graph_ms'] for d in detail):.0f}, over by median "
               f"{statistics.median(d['latency_ms'] - d['budget_ms'] for d in detail):.0f} ms")
+        hopped = [d for d in detail if "to_waist_ms" in d]
+        if hopped:
+            def med(key):
+                return statistics.median(d[key] for d in hopped)
+            print(f"  hop by hop ({len(hopped)} with one attempt), medians: request to the waist's start "
+                  f"{med('to_waist_ms'):.0f} ms (the root planner's own {med('root_ms'):.0f}), waist "
+                  f"{med('waist_ms'):.0f}, the waist's end to the last arm's start {med('waist_to_arm_ms'):.0f}, "
+                  f"arm {med('arms_ms'):.0f}, its end to playback {med('arm_to_answer_ms'):.0f}")
     if fps_all:
         print(f"\nlive renderer, 640x480, while the pipeline ran: median {statistics.median(fps_all):.1f} fps "
               f"(min {min(fps_all):.1f})")

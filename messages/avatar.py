@@ -149,10 +149,11 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=4):
 
 
 @dataclass
-class RootPlan(Message, type_name="ctroad/RootPlan", version=3):
+class RootPlan(Message, type_name="ctroad/RootPlan", version=4):
     """The global planner's answer: the root path at the request's key-frame times,
     with the request repeated (its deadline and the other avatars' tracks included) so
-    each local planner needs this message only."""
+    each local planner needs this message only. elapsed_s: the global planner's own
+    time on it (0: not known, a log of an older build)."""
 
     segment: Count
     success: bool
@@ -165,11 +166,14 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=3):
     reason: Name
     deadline_ns: Stamp = 0
     others: Tracks = field(default_factory=list)
+    elapsed_s: Annotated[float, Range(0.0, MAX_COORD)] = 0.0
 
     @classmethod
     def upgrade(cls, version: int, fields: dict) -> dict | None:
-        """Version 2: one avatar."""
-        return {**fields, "others": []} if version == 2 else None
+        """Version 2: one avatar; versions 2 and 3: no elapsed time."""
+        if version == 2:
+            fields = {**fields, "others": []}
+        return {**fields, "elapsed_s": 0.0} if version in (2, 3) else None
 
     def inconsistency(self) -> str | None:
         rows = {len(self.poses), len(self.distances)}
@@ -180,11 +184,13 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=3):
 
 
 @dataclass
-class GroupPlan(Message, type_name="ctroad/GroupPlan", version=2):
+class GroupPlan(Message, type_name="ctroad/GroupPlan", version=3):
     """One local group's answer for a segment. attempt: which of the waist's answers
     to this segment it belongs to (the waist is planned again when an arm finds no path
     under it); reached: the deepest key frame the planner's paths reached; partial: an
-    anytime prefix (fewer key frames than asked for)."""
+    anytime prefix (fewer key frames than asked for); started_ns: the wall clock
+    (``time.time_ns()``) when the planner began the call, so a late answer's time can be
+    followed from process to process (0: not known, a log of an older build)."""
 
     segment: Count
     group: GroupName
@@ -201,6 +207,12 @@ class GroupPlan(Message, type_name="ctroad/GroupPlan", version=2):
     attempt: Annotated[int, Range(0, 64)] = 0
     reached: Annotated[int, Range(0, MAX_KEY_FRAMES)] = 0
     partial: bool = False
+    started_ns: Stamp = 0
+
+    @classmethod
+    def upgrade(cls, version: int, fields: dict) -> dict | None:
+        """Version 2: no start time."""
+        return {**fields, "started_ns": 0} if version == 2 else None
 
     def inconsistency(self) -> str | None:
         if self.success and len(self.keyframes) == 0:

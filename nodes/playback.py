@@ -96,6 +96,7 @@ class PlaybackNode(Node):
         self.t0: int | None = None
         self.now = 0
         self.sent_at: dict[int, float] = {}   # per call: wall clock when asked, for its latency
+        self.sent_ns: dict[int, int] = {}     # the same as time.time_ns(), which the planners' stamps share
         self.slack_at: dict[int, float] = {}  # per call: for /plan/latency (the live viewer's plot)
         self.budget_at: dict[int, float] = {}  # per call: the time (s) its deadline gave it
         self.late_answers = 0                  # answers that came after their deadline
@@ -143,9 +144,10 @@ class PlaybackNode(Node):
         if plan is None:
             return
         latency_s = time.perf_counter() - self.sent_at.pop(segment, time.perf_counter())
+        sent_ns, received_ns = self.sent_ns.pop(segment, 0), time.time_ns()
         budget_s = self.budget_at.pop(segment, None)
         if budget_s is not None and latency_s > budget_s:
-            self._late(segment, plan, latency_s, budget_s)
+            self._late(segment, plan, latency_s, budget_s, sent_ns, received_ns)
         self.latency_pub.publish(PlanLatency(self.now, segment, plan.success, latency_s * 1e3,
                                              self.slack_at.pop(segment, 0.0) * 1e3))
         now = self.now if self.clock.mode == "lockstep" else self._rel(self.clock.now_ns())
@@ -155,22 +157,25 @@ class PlaybackNode(Node):
             self._publish_track(self.now)   # this frame's plan is in: what the others plan around next
         self.release(("plan", segment))
 
-    def _late(self, segment: int, plan, latency_s: float, budget_s: float) -> None:
+    def _late(self, segment: int, plan, latency_s: float, budget_s: float, sent_ns: int, received_ns: int) -> None:
         """An answer came after its deadline: counted, and (the first few) where its time
         went logged and kept for the summary, so a late answer says whether a planner
         overran its share or the graph (the root planner, the messages, a process
-        waiting for a CPU) took the time."""
+        waiting for a CPU) took the time, and on which hop."""
         self.late_answers += 1
         if len(self.late_detail) >= LATE_DETAILED:
             return
         split = {"segment": segment, "budget_ms": round(budget_s * 1e3, 2),
-                 **{k: round(v, 2) for k, v in latency_split(plan, latency_s).items()}}
+                 **{k: round(v, 2) for k, v in latency_split(plan, latency_s, sent_ns, received_ns).items()}}
         self.late_detail.append(split)
         more = " (further late answers are only counted)" if len(self.late_detail) == LATE_DETAILED else ""
+        hops = (f" = {split['to_waist_ms']:.1f} ms to the waist's start (root planner {split['root_ms']:.1f}), "
+                f"{split['waist_to_arm_ms']:.1f} from the waist's end to the last arm's start, "
+                f"{split['arm_to_answer_ms']:.1f} from its end to here") if "to_waist_ms" in split else ""
         self.log(f"segment {segment} answered in {split['latency_ms']:.1f} ms, {split['budget_ms']:.1f} ms given: "
                  f"waist {split['waist_ms']:.1f} ms ({split['waist_attempts']} attempt(s)), slower arm "
                  f"{split['arms_ms']:.1f} ms, the rest (root planner, messages, waiting for a CPU) "
-                 f"{split['graph_ms']:.1f} ms{more}", "warning")
+                 f"{split['graph_ms']:.1f} ms{hops}{more}", "warning")
 
     # -- several avatars ---------------------------------------------------------------
     def _setup_world(self) -> None:
@@ -341,6 +346,7 @@ class PlaybackNode(Node):
             slack = session.tally.slack_s[-1]
             self.slack_at[segment] = slack
             self.sent_at[segment] = time.perf_counter()
+            self.sent_ns[segment] = time.time_ns()
             self.answers.expect(segment)
             self.hold(("plan", segment))
             budget_s = self._budget_s(slack)

@@ -136,6 +136,9 @@ class PlanStats:
     # where a failed search got stuck: the deepest key frame a path reached, or for paths
     # of full depth whose motions collide, the deepest it was free up to (n on success)
     reached: int = 0
+    # the wall clock (time.time_ns()) when the call began (0: not known): where a late
+    # answer's time went, process by process
+    started_ns: int = 0
 
     def to_dict(self) -> dict:
         return dict(expanded=self.expanded, checks=self.checks, added=self.added,

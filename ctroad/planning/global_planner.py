@@ -121,6 +121,7 @@ class RootPlan:
     distances: np.ndarray | None = None  # (n+1,) signed distance walked
     reason: str = ""
     checks: int = 0
+    elapsed_s: float = 0.0               # the planner's own time on it
 
 
 class GlobalPlanner:

@@ -54,6 +54,7 @@ class SegmentPlan:
     reason: str = ""
     partial: bool = False   # fewer key frames than asked for (an anytime prefix)
     attempts: int = 1       # the waist's answers it took (more than one: an arm found no path under one)
+    root_elapsed_s: float = 0.0   # the global planner's own time on it
 
 
 def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:

@@ -89,9 +89,12 @@ class GroupCall:
 
 
 def plan_root(planner: GlobalPlanner, skeleton: Skeleton, req: SegmentRequest) -> RootPlan:
-    """The root's path for the request, at its key-frame times."""
-    return planner.plan(req.start[skeleton.group_slice("root")], req.start_distance, req.lane, req.command,
+    """The root's path for the request, at its key-frame times (timed)."""
+    t0 = time.perf_counter()
+    plan = planner.plan(req.start[skeleton.group_slice("root")], req.start_distance, req.lane, req.command,
                         req.times_s, req.others)
+    plan.elapsed_s = time.perf_counter() - t0
+    return plan
 
 
 def parents_for(skeleton: Skeleton, start: np.ndarray, root_poses: np.ndarray,
@@ -126,8 +129,11 @@ def plan_group(planner: GroupPlanner, call: GroupCall) -> PlanResult:
     sk, root = planner.skeleton, call.root
     m = call.n + 1
     parents = parents_for(sk, root.start, root.plan.poses[:m], call.waist)
-    return planner.plan(root.segment, parents, root.start[sk.group_slice(call.group)], root.times_s[:m],
-                        root.plan.distances[:m], call_deadline(call), call.conflict, root.others)
+    started_ns = time.time_ns()
+    result = planner.plan(root.segment, parents, root.start[sk.group_slice(call.group)], root.times_s[:m],
+                          root.plan.distances[:m], call_deadline(call), call.conflict, root.others)
+    result.stats.started_ns = started_ns
+    return result
 
 
 def waist_conflict(waist: np.ndarray, arms: Mapping[str, PlanResult],
@@ -159,6 +165,7 @@ def _summed(results: list[PlanResult]) -> PlanStats:
         out.elapsed_s += s.elapsed_s
         out.budget_exhausted |= s.budget_exhausted
         out.reached = s.reached
+        out.started_ns = out.started_ns or s.started_ns   # the first call's
     return out
 
 
@@ -170,7 +177,8 @@ def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]
     arms succeeded; an arm's failure waits for the waist's next answer, unless it was
     the last allowed. A prefix answer (anytime) shortens the segment to the shortest
     group's key frames. The statistics count every attempt."""
-    plan = SegmentPlan(segment, False, root_checks=root.checks, attempts=sum("waist" in a for a in attempts))
+    plan = SegmentPlan(segment, False, root_checks=root.checks, root_elapsed_s=root.elapsed_s,
+                       attempts=sum("waist" in a for a in attempts))
     plan.stats = {g: _summed([a[g] for a in attempts if g in a]) for g in LOCAL_ORDER
                   if any(g in a for a in attempts)}
     if not root.success:
@@ -200,16 +208,32 @@ def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]
     return None
 
 
-def latency_split(plan: SegmentPlan, latency_s: float) -> dict[str, float]:
+def latency_split(plan: SegmentPlan, latency_s: float, sent_ns: int = 0, received_ns: int = 0
+                  ) -> dict[str, float]:
     """Where an answer's latency went (ms): the local planners' own time on its
     critical path — the waist's calls (every attempt; the arms wait for each) and the
     slower arm's — and the rest: the root planner, the messages between the processes
     and the time each waited for a CPU. (An arm's time over several attempts is summed:
-    the split is exact with one attempt and close with more.)"""
+    the split is exact with one attempt and close with more.)
+
+    With the wall clock when the request was sent and the answer received, and one
+    attempt whose calls say when they began, the rest is split hop by hop: to the
+    waist's start (the request's message, the root planner — ``root_ms`` of it — the
+    root's message, and waiting), from the waist's end to the start of the arm that
+    finished last, and from that arm's end to the answer's arrival."""
     waist = plan.stats["waist"].elapsed_s if "waist" in plan.stats else 0.0
     arms = max((plan.stats[g].elapsed_s for g in ARMS if g in plan.stats), default=0.0)
-    return {"latency_ms": latency_s * 1e3, "waist_ms": waist * 1e3, "arms_ms": arms * 1e3,
-            "graph_ms": (latency_s - waist - arms) * 1e3, "waist_attempts": plan.attempts}
+    out = {"latency_ms": latency_s * 1e3, "waist_ms": waist * 1e3, "arms_ms": arms * 1e3,
+           "graph_ms": (latency_s - waist - arms) * 1e3, "waist_attempts": plan.attempts,
+           "root_ms": plan.root_elapsed_s * 1e3}
+    stats = [plan.stats.get(g) for g in ("waist", *ARMS)]
+    if plan.attempts != 1 or not (sent_ns and received_ns) or any(s is None or not s.started_ns for s in stats):
+        return out
+    w, last = stats[0], max(stats[1:], key=lambda s: s.started_ns + s.elapsed_s * NS)
+    waist_end = w.started_ns + w.elapsed_s * NS
+    arm_end = last.started_ns + last.elapsed_s * NS
+    return {**out, "to_waist_ms": (w.started_ns - sent_ns) / 1e6, "waist_to_arm_ms": (last.started_ns - waist_end) / 1e6,
+            "arm_to_answer_ms": (received_ns - arm_end) / 1e6}
 
 
 class GroupInbox:

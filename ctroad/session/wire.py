@@ -81,12 +81,13 @@ def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:
     return msg.RootPlan(req.segment, plan.success, np.asarray(req.start, float), np.asarray(req.times_ns, np.int64),
                         plan.poses if plan.success else np.zeros((0, 3)),
                         plan.distances if plan.success else np.zeros(0), plan.checks, plan.reason, req.deadline_ns,
-                        list(req.others))
+                        list(req.others), float(plan.elapsed_s))
 
 
 def root_from_message(m: msg.RootPlan, skeleton: Skeleton | None = None) -> RootAnswer:
     """Raises MessageRefused (with a skeleton): a start of the wrong length."""
-    plan = RootPlan(m.success, np.asarray(m.poses, float), np.asarray(m.distances, float), m.reason, m.checks)
+    plan = RootPlan(m.success, np.asarray(m.poses, float), np.asarray(m.distances, float), m.reason, m.checks,
+                    m.elapsed_s)
     return RootAnswer(m.segment, _configuration(m.start, skeleton, "start"),
                       np.asarray(m.times_ns, dtype=np.int64) / NS, plan, m.deadline_ns, _tracks(m.others, skeleton))
 
@@ -97,7 +98,7 @@ def group_message(segment: int, group: str, planner: str, result: PlanResult, do
     frames = result.keyframes if result.success else np.zeros((0, dof))
     return msg.GroupPlan(segment, group, planner, result.success, np.asarray(frames, np.float64), s.expanded,
                          s.checks, s.added, s.elapsed_s, s.budget_exhausted, result.reason, attempt, s.reached,
-                         result.partial)
+                         result.partial, int(s.started_ns))
 
 
 def group_from_message(m: msg.GroupPlan, skeleton: Skeleton | None = None) -> PlanResult:
@@ -106,5 +107,5 @@ def group_from_message(m: msg.GroupPlan, skeleton: Skeleton | None = None) -> Pl
     if skeleton is not None and m.success and m.keyframes.shape[1] != len(skeleton.groups[m.group]):
         raise MessageRefused(f"{m.group} key frames of the wrong width",
                              f"{m.keyframes.shape[1]} columns, the group has {len(skeleton.groups[m.group])} DOFs")
-    stats = PlanStats(m.expanded, m.checks, m.added, m.elapsed_s, m.budget_exhausted, m.reached)
+    stats = PlanStats(m.expanded, m.checks, m.added, m.elapsed_s, m.budget_exhausted, m.reached, m.started_ns)
     return PlanResult(m.success, np.asarray(m.keyframes, float) if m.success else None, stats, m.reason, m.partial)

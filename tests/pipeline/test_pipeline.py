@@ -89,8 +89,14 @@ def test_a_planner_and_the_recorder_killed_mid_run_respawn_and_the_launch_exits_
         # planner's, and its avatar walked on
         hl_ok = sum(m.success for _, _, m in bag.decoded(["/plan/hl"]))
         progress = [m.progress for _, _, m in bag.decoded(["/avatar/state"])]
+        # each answer says when its call began (a late answer is followed hop by hop),
+        # and the root's how long the global planner took
+        hl_started = [(m.started_ns, t) for _, t, m in bag.decoded(["/plan/hl"])]
+        root_elapsed = [m.elapsed_s for _, _, m in bag.decoded(["/plan/root"])]
     assert any("respawned planner_hl" in t for t in logs), logs
     assert hl_ok > 0, json.dumps(facts)
+    assert hl_started and all(0 < started <= logged for started, logged in hl_started), hl_started[:3]
+    assert root_elapsed and all(e > 0 for e in root_elapsed)
     assert max(progress) - progress[0] > 1.0, json.dumps(facts)
 
 

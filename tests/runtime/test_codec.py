@@ -188,3 +188,22 @@ def test_any_bytes_give_a_message_or_decode_error(data):
         assert exc.topic == "/fuzz"
     else:
         assert isinstance(msg, Message)
+
+
+def test_plan_answers_of_older_builds_decode_without_their_timing():
+    """Logs hold /plan/root and /plan/<group> messages from before the hop timing: a
+    version 3 RootPlan decodes with no elapsed time, a version 2 GroupPlan with no start
+    time."""
+    from ctroad.messages.avatar import GroupPlan, RootPlan
+
+    root = RootPlan(4, True, np.zeros(3), np.array([0, 200_000_000], np.int64), np.zeros((2, 3)), np.zeros(2), 9,
+                    "", 123, [], 0.25)
+    fields = msgpack.unpackb(encode(root), raw=False)[2]
+    assert fields.pop("elapsed_s") == 0.25
+    old = decode(_body("ctroad/RootPlan", 3, fields), "/plan/root", RootPlan)
+    assert old.elapsed_s == 0.0 and old.deadline_ns == 123 and old.checks == 9
+    group = GroupPlan(4, "hl", "ctroadmap", True, np.zeros((2, 4)), 3, 40, 0, 0.01, False, "", 0, 2, False, 77)
+    fields = msgpack.unpackb(encode(group), raw=False)[2]
+    assert fields.pop("started_ns") == 77
+    old = decode(_body("ctroad/GroupPlan", 2, fields), "/plan/hl", GroupPlan)
+    assert old.started_ns == 0 and old.checks == 40

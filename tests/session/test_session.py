@@ -144,6 +144,33 @@ def test_a_late_answer_s_latency_is_split_into_the_waist_the_slower_arm_and_the_
     assert split["waist_ms"] == pytest.approx(16.0) and split["arms_ms"] == pytest.approx(25.0)
     assert split["graph_ms"] == pytest.approx(80.0 - 16.0 - 25.0)
     assert decide(1, root, [again]).attempts == 1
+    assert "to_waist_ms" not in latency_split(plan, 0.080, 1, 2)   # two attempts: no hops
+
+
+def test_a_late_answer_s_time_is_followed_hop_by_hop():
+    """With the wall clock of the request and of the answer and the calls' own start
+    times, the rest of an answer's latency is split into its hops: to the waist's start
+    (the root planner's own time in it), from the waist's end to the start of the arm
+    that finished last, and from that arm's end to playback."""
+    def timed(result, started_ms, seconds):
+        result.stats.started_ns, result.stats.elapsed_s = int(1e12 + started_ms * 1e6), seconds
+        return result
+
+    root = root_plan()
+    root.elapsed_s = 0.004
+    answers = {"waist": timed(ok(np.zeros((3, 2))), 20.0, 0.010),              # 20 -> 30 ms
+               "hl": timed(ok(np.zeros((3, 4))), 35.0, 0.012),                 # 35 -> 47
+               "hr": timed(ok(np.zeros((3, 4))), 33.0, 0.020)}                 # 33 -> 53: last
+    plan = decide(1, root, [answers])
+    sent, received = int(1e12), int(1e12 + 60e6)
+    split = latency_split(plan, 0.060, sent, received)
+    assert split["root_ms"] == pytest.approx(4.0)
+    assert split["to_waist_ms"] == pytest.approx(20.0)
+    assert split["waist_to_arm_ms"] == pytest.approx(3.0)         # hr started at 33, 3 ms after the waist
+    assert split["arm_to_answer_ms"] == pytest.approx(7.0)        # hr ended at 53, the answer came at 60
+    assert split["to_waist_ms"] + split["waist_ms"] + split["waist_to_arm_ms"] + 20.0 + split["arm_to_answer_ms"] \
+        == pytest.approx(split["latency_ms"])
+    assert "to_waist_ms" not in latency_split(plan, 0.060)        # without the stamps: the split alone
 
 
 def _root(seg, n=3):
