@@ -45,12 +45,14 @@ class Walker:
     """One avatar of an in-process run: its session, its planners and its user."""
 
     def __init__(self, name: str, world: World, queue_size: int, seed: int, planner: str, *, guard, driver,
-                 stop_at_finish: bool, max_time_s: float | None, keep_frames: bool, on_call=None):
+                 stop_at_finish: bool, max_time_s: float | None, keep_frames: bool, on_call=None,
+                 planner_options: dict | None = None):
         self.name = name
-        specs = registry.specs(planner)  # fails early, listing the known names
+        options = dict(planner_options or {})
+        specs = registry.specs(planner, **options)  # fails early, listing the known names
         self.session = Session(world, queue_size, seed, planner, specs, guard=guard, stop_at_finish=stop_at_finish,
                                time_limit_s=max_time_s, keep_history=keep_frames)
-        self.planners = SegmentPlanner(world, lambda: registry.create(planner), seed=seed)
+        self.planners = SegmentPlanner(world, lambda: registry.create(planner, **options), seed=seed)
         # The compiled kernels load (or, on a fresh machine, compile) now, as the nodes'
         # do before a graph starts: not in the first call, whose latency is counted.
         world.checker.warm_up()
@@ -96,12 +98,15 @@ class Walker:
 def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
                   params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
                   skeleton: Skeleton | None = None, max_time_s: float | None = None, driver=None,
-                  stop_at_finish: bool = True, on_call=None) -> RunRecord:
+                  stop_at_finish: bool = True, on_call=None, planner_options: dict | None = None) -> RunRecord:
     """One run. `driver` defaults to the paper's pass-test user; a ScriptedDriver
-    plays a timeline instead. `on_call(t_s, plan, latency_s)` sees every call."""
+    plays a timeline instead. `on_call(t_s, plan, latency_s)` sees every call.
+    `planner_options`: keyword options of the planner's constructor (e.g.
+    ``{"reuse": False}`` for ``ctroadmap``)."""
     world = World.build(scene, params or Params(), skeleton=skeleton)   # refuses a scene with several avatars
     walker = Walker("avatar", world, queue_size, seed, planner, guard=guard, driver=driver,
-                    stop_at_finish=stop_at_finish, max_time_s=max_time_s, keep_frames=keep_frames, on_call=on_call)
+                    stop_at_finish=stop_at_finish, max_time_s=max_time_s, keep_frames=keep_frames, on_call=on_call,
+                    planner_options=planner_options)
     dt_ns = int(round(NS / world.params.frame_rate))
     wall0 = time.perf_counter()
     tick = 0

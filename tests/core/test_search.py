@@ -17,6 +17,9 @@ from .fields import box, obstacle_fields, scene_of
 
 SKELETON = load_skeleton()
 SLOW = settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+#: The improved search without carrying answers on, for tests of what the search does in
+#: runs where the last answer would answer those calls instead.
+NO_REUSE = {"reuse": False}
 
 
 @SLOW
@@ -224,13 +227,6 @@ def test_a_refused_motion_is_not_rebuilt_under_until_the_call_runs_out():
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
 
 
-def search_without_reuse(monkeypatch) -> None:
-    """The improved planner, made by name, without ``reuse``: for tests of what its search
-    does, in runs where carrying the last answer on would answer those calls instead."""
-    improved = ctroadmap.improved
-    monkeypatch.setattr(ctroadmap, "improved", lambda **options: improved(**{"reuse": False, **options}))
-
-
 def _a_way_on(search, k: int) -> bool:
     """Exhaustively (no random samples): does any configuration free at key frame k lead
     to full depth, each step one edge of the graph (or staying) with its motion free?"""
@@ -267,7 +263,6 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
     search is run without it here, as it runs whenever the last answer is no path.)"""
     proved = []
     run = ctroadmap._Search.run
-    search_without_reuse(monkeypatch)
 
     def checked(self):
         result = run(self)
@@ -277,7 +272,7 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
         return result
 
     monkeypatch.setattr(ctroadmap._Search, "run", checked)
-    summary = run_pass_test("C", 5, 0).summary
+    summary = run_pass_test("C", 5, 0, planner_options=NO_REUSE).summary
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
     assert proved, "no call ended at a dead end"
     assert all(not way_on for *_, way_on in proved), proved
@@ -344,8 +339,9 @@ def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_lenie
         return status
 
     monkeypatch.setattr(SegmentContext, "compiled_status", recorded)
-    search_without_reuse(monkeypatch)   # the search's motions: reuse passes that post by other paths
-    assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON).summary["collisions_shown"] == 0
+    # the search's motions: carrying answers on passes that post by other paths
+    assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON, planner_options=NO_REUSE
+                         ).summary["collisions_shown"] == 0
     monkeypatch.undo()
     assert len(found) >= 10, "no motion's midpoint was bounded by a capsule's gap"
     verdicts = {kernels.CERTIFIED: 0, kernels.COLLIDES: 0, kernels.REFUSED: 0, kernels.UNDECIDED: 0}
