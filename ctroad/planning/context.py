@@ -382,8 +382,9 @@ class SegmentContext:
         return float(np.linalg.norm(translation) + rotation), self._self_bound(depth, qa, qb)
 
     def _env_motion(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, float]:
-        """The root's translation (3,) over the motion, and the bound on how far any point
-        of the group moves by all the rotations (root yaw, the waist, the group's own)."""
+        """The root's translation (3,) over the motion (the context's own row: read, do
+        not write), and the bound on how far any point of the group moves by all the
+        rotations (root yaw, the waist, the group's own)."""
         dq = self._dq[depth].copy()
         dq[self.sl] = np.abs(qb - qa)
         return self._translation[depth], float(dq @ self._l_env)
@@ -508,7 +509,7 @@ class SegmentContext:
         da, na, _ = self.units(depth - 1, qa)
         db, nb, _ = self.units(depth, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
-        fixed = self._motion_kernel_args()
+        parents, fixed, obstacles = self._motion_kernel_args()
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
         gaps = np.zeros(len(motions), np.int64)
@@ -516,15 +517,15 @@ class SegmentContext:
         tx, ty, tz = f(t[:, 0]), f(t[:, 1]), f(t[:, 2])
         if not self._moving:   # one static scene: every motion in one call, nothing to gather
             kernels.certify_motions(
-                qa, qb, depth, self._parents_c, tx, ty, tz, rot, f(da), f(na), f(db), f(nb),
+                qa, qb, depth, parents, tx, ty, tz, rot, f(da), f(na), f(db), f(nb),
                 np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs), int(max_depth), *fixed,
-                *self._obstacle_args, FINE_BELOW, status, midpoints, gaps)
+                *obstacles, FINE_BELOW, status, midpoints, gaps)
         else:
             for d in np.unique(depth):
                 i = np.nonzero(depth == d)[0]
                 out, count, gap = np.empty(len(i), np.int64), np.zeros(len(i), np.int64), np.zeros(len(i), np.int64)
                 kernels.certify_motions(
-                    f(qa[i]), f(qb[i]), depth[i], self._parents_c, tx[i], ty[i], tz[i], f(rot[i]), f(da[i]),
+                    f(qa[i]), f(qb[i]), depth[i], parents, tx[i], ty[i], tz[i], f(rot[i]), f(da[i]),
                     f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
                     int(max_depth), *fixed, *self._subsets[d].obstacles.kernel_args(), FINE_BELOW, out, count, gap)
                 status[i], midpoints[i], gaps[i] = out, count, gap
@@ -533,15 +534,16 @@ class SegmentContext:
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
 
-    def _motion_kernel_args(self) -> tuple:
-        """The arguments of :func:`kernels.certify_motions` that a call does not change:
-        the chain to the group's base and the group's body (made once per context)."""
+    def _motion_kernel_args(self) -> tuple[np.ndarray, tuple, tuple | None]:
+        """The arguments of :func:`kernels.certify_motions` that a call does not change,
+        made once per context: the parents as the kernel takes them, the chain to the
+        group's base with the group's body, and the obstacles' arrays (None where they
+        move: a key frame's own then)."""
         if self._kernel_args is None:
             chain = self.kin.base_chain(self.group)
             c = (*chain.kernel_args(), True) if chain is not None else (*_NO_CHAIN, False)
-            self._kernel_args = (*c, *self.checker.bodies[self.group].kernel_args())
-            self._parents_c = kernel_input(self.parents)
-            self._obstacle_args = None if self._moving else self.obstacles.obstacles.kernel_args()
+            self._kernel_args = (kernel_input(self.parents), (*c, *self.checker.bodies[self.group].kernel_args()),
+                                 None if self._moving else self.obstacles.obstacles.kernel_args())
         return self._kernel_args
 
     def _bisect_env(self, motions: list, max_depth: int) -> list[bool]:
