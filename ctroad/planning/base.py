@@ -19,6 +19,7 @@ import numpy as np
 
 from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.planning.context import SegmentContext
+from ctroad.units import NS
 
 
 @dataclass(frozen=True)
@@ -116,14 +117,18 @@ class PreviousAnswer:
     @classmethod
     def of(cls, times_s: np.ndarray, keyframes: np.ndarray) -> "PreviousAnswer":
         """From an answer's key frames 1..m and the call's times (n+1,) (s)."""
-        times = np.round(np.asarray(times_s, float)[1:len(keyframes) + 1] * 1e9).astype(np.int64)
-        return cls(times, np.array(keyframes, float))
+        return cls(_grid_ns(np.asarray(times_s, float)[1:len(keyframes) + 1]), np.array(keyframes, float))
 
     def at(self, times_s: np.ndarray) -> list[np.ndarray | None]:
         """Its key frame at each of `times_s` (None where it has none)."""
         index = {int(t): i for i, t in enumerate(self.times_ns.tolist())}
-        wanted = np.round(np.asarray(times_s, float) * 1e9).astype(np.int64).tolist()
-        return [self.keyframes[index[t]] if t in index else None for t in wanted]
+        return [self.keyframes[index[t]] if t in index else None for t in _grid_ns(times_s).tolist()]
+
+
+def _grid_ns(times_s) -> np.ndarray:
+    """Key-frame times (s) as the integer ns they were made from (one spelling for
+    both sides of the equality :class:`PreviousAnswer` matches by)."""
+    return np.round(np.asarray(times_s, float) * NS).astype(np.int64)
 
 
 @dataclass
