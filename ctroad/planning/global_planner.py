@@ -275,10 +275,34 @@ class GlobalPlanner:
         k = np.arange(1, len(grid_a) + 1)
         profile = keep + np.sign(l0 - keep) * np.maximum(abs(l0 - keep) - k * self.max_slope * self.ds, 0.0)
         profile = np.round(profile / self.dl) * self.dl
-        for a, l in zip(grid_a, profile):
-            if not self._free_row(lane, a, np.array([l]))[0]:
-                return None
-        return profile
+        return profile if self._all_free(lane, grid_a, profile) else None
+
+    def _all_free(self, lane: Lane, a: np.ndarray, lateral: np.ndarray) -> bool:
+        """Whether the cells (a[i], lateral[i]), one per station, are all free: the
+        cached ones looked up and the rest checked in one batch (the straight path is
+        asked for on every call, and a call finds a few new stations ahead of the last)."""
+        if self.checker.moving and self._v > 0:
+            # each station is checked at its own time (:meth:`_free_row`)
+            return all(self._free_row(lane, s, np.array([l]))[0] for s, l in zip(a, lateral))
+        base = lane.key
+        keys = [base + (s, l) for s, l in zip(np.rint(a / self.ds).astype(int).tolist(),
+                                              np.rint(lateral / self.dl).astype(int).tolist())]
+        known = [self._cells.get(k) for k in keys]
+        if False in known:
+            return False
+        todo = [i for i, hit in enumerate(known) if hit is None]
+        if not todo:
+            return True
+        centre, left, yaw, curv = lane.frame(a[todo])
+        offsets = lateral[todo]
+        pts = centre + offsets[:, None] * left
+        free = self.checker.root_clear(np.column_stack([pts, yaw]), margin=self.params.footprint_margin_m)
+        free &= curv * offsets < INSIDE_CORNER
+        if len(self._cells) > 200_000:  # bounded memory over a long walk
+            self._cells.clear()
+        for i, f in zip(todo, free.tolist()):
+            self._cells[keys[i]] = f
+        return bool(free.all())
 
     def _timed(self, start, start_distance, lane: Lane, sign: int, a0: float, l0: float, grid_a: np.ndarray,
                profile: np.ndarray, arc: np.ndarray) -> RootPlan:
