@@ -262,8 +262,21 @@ class Obstacles:
                    np.array(cr, float))
 
     def take(self, index) -> "Obstacles":
-        """The obstacles at `index` (indices, in that order), chains included."""
+        """The obstacles at `index` (indices, in that order), chains included. Kept per
+        index (the arrays are never written): every planning call takes the obstacles
+        near its group, and in a scene where nothing moves those are the same call after
+        call."""
         index = np.asarray(index, np.int64)
+        taken = self.__dict__.setdefault("_taken", {})
+        key = index.tobytes()
+        out = taken.get(key)
+        if out is None:
+            if len(taken) > 256:   # bounded over a long walk
+                taken.clear()
+            out = taken[key] = self._take(index)
+        return out
+
+    def _take(self, index: np.ndarray) -> "Obstacles":
         starts, lens, cc, cr = [], [], [], []
         for i in index:
             starts.append(len(cc))
@@ -277,9 +290,13 @@ class Obstacles:
                          np.array(cr, float))
 
     def lo_hi(self) -> tuple[np.ndarray, np.ndarray]:
-        """World axis-aligned bounds of each obstacle's box form: ((O, 3), (O, 3))."""
-        extent = np.einsum("ode,oe->od", np.abs(self.axes), self.half)
-        return self.centre - extent, self.centre + extent
+        """World axis-aligned bounds of each obstacle's box form: ((O, 3), (O, 3)),
+        made once."""
+        bounds = self.__dict__.get("_lo_hi")
+        if bounds is None:
+            extent = np.einsum("ode,oe->od", np.abs(self.axes), self.half)
+            bounds = self.__dict__["_lo_hi"] = (self.centre - extent, self.centre + extent)
+        return bounds
 
     def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
         """Indices of the obstacles whose bounds meet the box lo..hi (3,)."""

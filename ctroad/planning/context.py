@@ -211,7 +211,7 @@ class SegmentContext:
         self._l_env[self._xz] = 0.0
         self._translation = np.zeros((len(self.parents), 3))
         self._translation[1:, 0], self._translation[1:, 2] = step[:, self._xz[0]], step[:, self._xz[1]]
-        self._step_len = [0.0] + [float(np.linalg.norm(t)) for t in self._translation[1:]]
+        self._step_len = [0.0] + np.sqrt(np.einsum("ij,ij->i", self._translation[1:], self._translation[1:])).tolist()
         # per primitive ((K + B, D), :func:`lipschitz_units`; default: the group's bound for all)
         body = checker.bodies[group]
         n_prims = len(body.sphere_shape) + len(body.box_shape)
