@@ -113,6 +113,18 @@ class Track:
         return q, np.interp(t, self.times_s, self.distances)
 
 
+def planned_around(tracks) -> list[Track]:
+    """What a planner plans around of other avatars' tracks: each as predicted (walking
+    on past its committed key frames, :meth:`Track.predicted`) and, where that differs,
+    as it stands at its last committed key frame. An avatar may stand there: one that
+    yields to another (the right of way, :mod:`ctroad.playback.loop`) waits with what
+    it has committed, and so does one whose next call fails. Planned around its walking
+    on alone, the other's arms were planned through where it stood (the two-avatar
+    corridor at |Q| = 3: five frames refused)."""
+    out = [t.predicted() for t in tracks]
+    return out + [t for t, p in zip(tracks, out) if p is not t]
+
+
 def track_key(tracks, pad: float = PAD_M) -> bytes:
     """One digest for several tracks grown by `pad` (b"" for none)."""
     return b"".join(t.key for t in tracks) + (np.float64(pad).tobytes() if tracks else b"")

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ctroad.collision.checker import CollisionChecker
-from ctroad.collision.others import PAD_M, ROOT_ROOM_M
+from ctroad.collision.others import PAD_M, ROOT_ROOM_M, planned_around
 from ctroad.params import Params
 from ctroad.scene.route import Route, left_of
 
@@ -134,6 +134,7 @@ class GlobalPlanner:
         self.max_slope = max_slope  # lateral m per forward m
         self._cells: dict[tuple, bool] = {}
         self._t0, self._v, self._a0 = 0.0, 0.0, 0.0   # the segment's clock: when the root is where
+        self._coming = checker   # this call's checker against what may come at the root (_safe_to_stand)
         self._keep = 0.0   # the lateral offset the lane's cost is least at: 0, or KEEP_SIDE_M to the right
 
     def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
@@ -142,9 +143,12 @@ class GlobalPlanner:
         others: the other avatars' tracks (moving obstacles to plan around). Where
         obstacles move and the way on is blocked, the root walks slower or waits where
         it is (:meth:`_yield`)."""
-        # Other avatars: where they are expected to go, with room for two upper bodies.
+        # Other avatars: where they are expected to go, or standing where their tracks end
+        # (planned_around), with room for two upper bodies. Whether the segment's end is
+        # safe to stand at asks only what may come there: one standing comes nowhere.
         predicted = [t.predicted() for t in others]
-        self.checker = self.scene_checker.with_others(predicted, pad=PAD_M + ROOT_ROOM_M)
+        self.checker = self.scene_checker.with_others(planned_around(others), pad=PAD_M + ROOT_ROOM_M)
+        self._coming = self.scene_checker.with_others(predicted, pad=PAD_M + ROOT_ROOM_M)
         self._keep = self._keep_side(start, lane, command, predicted)
         checks0 = self.checker.checks["root"]
         times_s = np.asarray(times_s, dtype=float)
@@ -381,7 +385,7 @@ class GlobalPlanner:
         without anything moving coming within an arm's reach of its torso: a segment
         ends where the next one may not come in time, and playback then holds the last
         frame."""
-        moving = self.checker.moving_only()
+        moving = self._coming.moving_only()
         step = self.params.t_interval_s
         return all(moving.at(t + k * step, t + (k + 1) * step).root_clear(pose[None], margin=ARM_REACH_M)[0]
                    for k in range(int(round(STAND_S / step))))

@@ -14,6 +14,7 @@ import numpy as np
 
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.collision.checker import CollisionChecker
+from ctroad.collision.others import planned_around
 from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.motion.library import ClipLibrary, bundled_library
@@ -110,7 +111,7 @@ class GroupPlanner:
         otherwise the work budget alone ends the call, so runs are deterministic);
         conflict: configurations not to take, per key frame (see LocalProblem);
         others: the other avatars' tracks to plan around."""
-        self.checker = self.scene_checker.with_others([t.predicted() for t in others])
+        self.checker = self.scene_checker.with_others(planned_around(others))
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
                                  reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float),
                                  lipschitz_per_unit=self._lip_units)

@@ -30,6 +30,10 @@ Rules (PAPER.md section 5, made exact):
   direction reverses, and when the guard refuses a frame.
 * The guard: every configuration to be shown is collision-checked first; one that
   collides is counted in ``collisions_shown`` and, with the guard on, not shown.
+* The right of way (several avatars): an avatar commits no key frame near another
+  that comes before it in the scene's order (:attr:`Playback.yields_to`) past what
+  that one had committed when the request was made; what it held back it asks for
+  again once that one has committed further (:meth:`Playback._right_of_way`).
 """
 from __future__ import annotations
 
@@ -57,6 +61,10 @@ class Flow(str, enum.Enum):
 
 #: How far (m) off its lane a committed root path must go to count as a detour.
 DETOUR_M = 0.1
+#: Two avatars whose roots are this close (m) at a key frame's time can touch there or
+#: within a key frame of it: an arm reaches ~0.9 m from the root, and each may walk
+#: ~0.25 m in a key-frame interval. Nearer than this, the right of way holds.
+RIGHT_OF_WAY_M = 2.5
 
 
 @dataclass
@@ -78,6 +86,7 @@ class PlaybackStats:
     prefixes: int = 0             # answers shorter than the queue's room (anytime prefixes)
     waits: int = 0                # segments committed slower than asked (or standing): something moved across
     detours: int = 0              # segments committed that leave the lane by more than DETOUR_M
+    yields: int = 0               # answers cut short or held back for an avatar with the right of way
     contacts: list[Contact] = field(default_factory=list)  # first few, for diagnosis
 
 
@@ -94,7 +103,8 @@ class ShownFrame:
 class Playback:
     def __init__(self, skeleton: Skeleton, checker: CollisionChecker, params: Params, queue_size: int, *,
                  start: np.ndarray, lane: Lane, guard: bool = True, lookahead_frames: int = 0,
-                 adaptive_lookahead: int = 0, now_ns: int = 0, keep_history: bool = False):
+                 adaptive_lookahead: int = 0, now_ns: int = 0, keep_history: bool = False,
+                 yields_to: tuple[str, ...] = ()):
         self.skeleton = skeleton
         self.checker = checker
         self.params = params
@@ -120,6 +130,8 @@ class Playback:
         self.queue.reset(now_ns, q, 0.0)
         self._needs_plan = False
         self.others: tuple = ()   # the other avatars' tracks (set each frame by whoever knows them)
+        self.yields_to = frozenset(yields_to)   # the avatars with the right of way over this one
+        self._waiting_for: tuple[str, int] | None = None   # (name, its horizon in ns): ask again once it commits on
 
     @property
     def _other_names(self) -> set[str]:
@@ -192,26 +204,64 @@ class Playback:
         # (a beam met upright, too close to bend under) again after every back-off.
         reserve = len(req.times_s) - 1 - self.queue.size
         m = min(free, k - reserve if plan.partial else k)
+        qs = np.repeat(req.start[None, :], k, axis=0)
+        for group, frames in plan.frames.items():
+            qs[:, self.skeleton.group_slice(group)] = frames
+        qs[:, self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, plan.distances[1:])
+        way, self._waiting_for = self._right_of_way(req, qs, m)
+        if way < m:
+            self.stats.yields += 1
+            self._needs_plan = True   # the rest, once the one it waits for has committed on
+            if way < 1:
+                return False          # a plan, not a failure: nothing of it may be committed yet
+            m = way
         if m < 1:
             self.stats.successes -= 1
             self.stats.failures += 1
             self._retry_at_ns = now_ns + self.interval_ns
             return False
-        qs = np.repeat(req.start[None, :], k, axis=0)
-        for group, frames in plan.frames.items():
-            qs[:, self.skeleton.group_slice(group)] = frames
-        qs[:, self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, plan.distances[1:])
         times = [tail.time_ns + (i + 1) * self.interval_ns for i in range(m)]
         self.queue.commit(times, qs[:m], plan.distances[1:m + 1])
         self.stats.keyframes_committed += m
         self._count_ways(req, plan, m)
-        if m < free:
+        if m < free and self._waiting_for is None:
             # an anytime prefix that leaves room in the queue: ask again at once
             self.stats.prefixes += 1
             self._needs_plan = True
         self._dry = False
         self.flow = Flow.PLAY
         return True
+
+    def _right_of_way(self, req: SegmentRequest, qs: np.ndarray, m: int) -> tuple[int, tuple[str, int] | None]:
+        """How many of the answer's first `m` key frames (qs: the answer's configurations)
+        come before the first that must wait for an avatar with the right of way, and
+        which one it waits for (its name and its horizon, ns; None: none).
+
+        Avatars plan in the same frame around each other's tracks as they were after the
+        frame before: where two both commit key frames past what the other had committed,
+        neither planned around the other's frames there (each saw the other's arms held
+        as they were), and their arms can meet. So of two avatars that are near (roots
+        within :data:`RIGHT_OF_WAY_M` at a key frame's time), the one that comes later in
+        the scene's order commits no key frame past the other's committed track (as its
+        request carried it); the other's frames there are planned first, and this one's
+        around them at its next request. An avatar that has committed nothing ahead
+        (standing, or finished) holds no one up: its next plan sees this one's frames."""
+        if not self.yields_to or m < 1:
+            return m, None
+        root = self.skeleton.group_slice("root")
+        times = np.asarray(req.times_s[1:m + 1], float)
+        times_ns = np.rint(times * NS).astype(np.int64)
+        way, waiting = m, None
+        for track in req.others:
+            if track.name not in self.yields_to or len(track.times_s) < 2:
+                continue
+            horizon_ns = int(round(float(track.times_s[-1]) * NS))
+            where, _ = track.predicted().sample(times)
+            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < RIGHT_OF_WAY_M
+            held = np.nonzero(near & (times_ns > horizon_ns))[0]
+            if len(held) and held[0] < way:
+                way, waiting = int(held[0]), (track.name, horizon_ns)
+        return way, waiting
 
     def _count_ways(self, req: SegmentRequest, plan: SegmentPlan, m: int) -> None:
         """A committed segment that walked less than the user asked (the global planner
@@ -268,6 +318,12 @@ class Playback:
             return None
         if self._retry_at_ns is not None and now_ns < self._retry_at_ns:
             return None
+        if self._waiting_for is not None:
+            name, horizon_ns = self._waiting_for
+            track = next((t for t in self.others if t.name == name), None)
+            if track is not None and len(track.times_s) > 1 and round(float(track.times_s[-1]) * NS) <= horizon_ns:
+                return None   # the one with the right of way has not committed further yet
+            self._waiting_for = None
         due = self._needs_plan or self._retry_at_ns is not None or self._consumed_since_request > 1
         if not due:
             return None

@@ -89,7 +89,8 @@ class Session:
                                  start=initial_configuration(sk, scene, self.goals),
                                  lane=Lane.of_scene(scene), guard=self.guard,
                                  lookahead_frames=specs.lookahead_frames,
-                                 adaptive_lookahead=specs.adaptive_lookahead, keep_history=keep_history)
+                                 adaptive_lookahead=specs.adaptive_lookahead, keep_history=keep_history,
+                                 yields_to=world.yields_to)
         self.tally = RunTally()
         self.naturalness = NaturalnessTally(sk, self.goals)
         self.passed_at: float | None = None   # s, when the shown root first crossed the finish line

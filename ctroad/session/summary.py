@@ -77,6 +77,7 @@ def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bo
         "prefix_answers": stats.prefixes,
         "waits": stats.waits,
         "detours": stats.detours,
+        "right_of_way_yields": stats.yields,
         "sim_time_s": round(sim_time_s, 4),
         "checks_per_call_over_lower_bound_median": round(float(np.median(per_call)), 3),
         "plan_call_ms_p50": round(float(np.percentile(lat, 50)), 3),

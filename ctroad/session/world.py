@@ -100,6 +100,9 @@ class World:
     checker: CollisionChecker
     library: ClipLibrary     # the clips of the activity graphs, the arms' goals, the legs' cycle
     avatar: str = ""         # which avatar of a scene with several this world is ("": the only one)
+    #: The avatars before this one in the scene's order: they have the right of way (it
+    #: commits no key frame near one of them past what that one has committed).
+    yields_to: tuple[str, ...] = ()
 
     @classmethod
     def build(cls, scene: str | Scene, params: Params | str | Mapping[str, Any] | None = None, *,
@@ -123,12 +126,15 @@ class World:
             # The legs' sweep (which the planners keep clear) is fitted to this cycle.
             skeleton = dataclasses.replace(skeleton, leg_cycle=library.legs)
         sc = scene if isinstance(scene, Scene) else load_scene(scene)
+        yields_to: tuple[str, ...] = ()
         if sc.avatars:
             if not avatar:
                 raise DataFileError(sc.source or sc.name, "avatars",
                                     f"the scene has {len(sc.avatars)} avatars ({', '.join(sc.avatar_names)}): a "
                                     f"world is one avatar's (avatar:=NAME); `ctroad run` and "
                                     f"launch/avatars.yaml run every avatar")
+            names = sc.avatar_names
+            yields_to = names[:names.index(avatar)] if avatar in names else ()
             try:
                 sc = sc.for_avatar(avatar)
             except KeyError as exc:
@@ -136,7 +142,7 @@ class World:
         elif avatar:
             raise DataFileError(sc.source or sc.name, "avatars",
                                 f"no avatar {avatar!r}: the scene has one avatar, unnamed (give avatar:=\"\")")
-        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), library, avatar)
+        world = cls(skeleton, sc, params, CollisionChecker(skeleton, sc), library, avatar, yields_to)
         world.check_start()
         return world
 

@@ -153,6 +153,19 @@ def test_two_avatars_pass_each_other_without_touching(scene):
         assert sum(one["waits"] for one in s["per_avatar"].values()) > 0
 
 
+def test_at_the_crossing_the_later_avatar_yields_and_no_frame_is_refused():
+    """At |Q| = 4 both avatars committed arm motions past what the other had committed,
+    each planned around the other's arms held as they were: a hand met the other's hand
+    in the key frames, the guard refused four frames and both backed off. With the
+    right of way, a1 waits for a0's key frames there and plans around them."""
+    s = run_avatars(CROSSING, 4, 0).summary
+    assert s["passed"] and s["straight"], s
+    assert s["collisions_shown"] == 0 and s["avatar_contacts_shown"] == 0
+    a0, a1 = s["per_avatar"]["a0"], s["per_avatar"]["a1"]
+    assert a0["right_of_way_yields"] == 0 and a1["right_of_way_yields"] > 0
+    assert a0["resets"] == a1["resets"] == 1       # the first frame's, and no back-off
+
+
 def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
     """One avatar's nodes as launch/avatars.yaml starts them: in namespace `name`."""
     from ctroad.nodes.global_planner import GlobalPlannerNode

@@ -6,6 +6,7 @@ import pytest
 
 from ctroad.avatar import load_skeleton
 from ctroad.collision import CollisionChecker
+from ctroad.collision.others import Track
 from ctroad.params import Params
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan
@@ -161,3 +162,59 @@ def test_a_prefix_no_longer_than_the_lookahead_is_a_failure():
     req = pb.want_plan(T)
     assert pb.on_plan(prefix_for(req, 4), T)     # 4 answered, 2 of them committed
     assert pb.queue.pending(T) == 2
+
+
+def _walking(name: str, x: float, times_s) -> Track:
+    """Another avatar's track: x (m) beside the lane, walking along it at 1 m/s, with key
+    frames committed at times_s (s)."""
+    times = np.asarray(times_s, float)
+    q = np.zeros((len(times), D))
+    q[:, SK.dof_index["x"]] = x
+    q[:, SK.dof_index["z"]] = times
+    return Track(name, times, q, times.copy())
+
+
+def _yielding(*others: Track) -> Playback:
+    pb = Playback(SK, CollisionChecker(SK, scene_of([])), Params(), 3, start=np.zeros(D),
+                  lane=Lane(np.zeros(2), 0.0), yields_to=("a0",))
+    pb.others = others
+    pb.command(0, Command(1.0))
+    return pb
+
+
+def test_an_avatar_commits_nothing_near_one_with_the_right_of_way_past_what_that_one_committed():
+    """Two avatars that both committed key frames past what the other had would each
+    have planned around the other's arms held as they were: the one that comes later in
+    the scene's order (here after a0, before a2) waits for a0's frames there, and asks
+    for the rest once a0 has committed further."""
+    a2 = _walking("a2", 0.8, [0.0, 0.1])               # comes after: it holds nothing back
+    pb = _yielding(_walking("a0", 0.8, [0.0, 0.2, 0.4]), a2)
+    req = pb.want_plan(0)
+    assert pb.on_plan(plan_for(req), 0)
+    assert [f.time_ns for f in pb.queue.frames][1:] == [T, 2 * T]    # up to a0's last key frame
+    assert pb.stats.yields == 1 and pb.stats.failures == 0 and pb.stats.prefixes == 0
+    assert pb.want_plan(T) is None                      # a0 has committed nothing further
+    pb.others = (_walking("a0", 0.8, [0.2, 0.4, 0.6, 0.8, 1.0]), a2)
+    nxt = pb.want_plan(T)                               # now it has: at once
+    assert nxt is not None and nxt.times_s[0] == pytest.approx(0.4)
+    assert pb.on_plan(plan_for(nxt), T)
+    assert pb.queue.tail.time_ns == 4 * T and pb.stats.yields == 1   # the room there was, all within a0's
+
+
+def test_an_answer_wholly_past_the_right_of_way_waits_and_is_no_failure():
+    pb = _yielding(_walking("a0", 0.8, [0.0, 0.1]))
+    req = pb.want_plan(0)
+    assert not pb.on_plan(plan_for(req), 0)             # its first frame (0.2 s) is past a0's
+    assert pb.queue.pending(0) == 0
+    assert pb.stats.failures == 0 and pb.stats.successes == 1 and pb.stats.yields == 1
+    assert pb.want_plan(0) is None
+    pb.others = (_walking("a0", 0.8, [0.1, 0.3, 0.5]),)
+    req = pb.want_plan(0)
+    assert req is not None and pb.on_plan(plan_for(req), 0)
+    assert pb.queue.pending(0) == 2                     # 0.2 and 0.4 s: not 0.6
+
+
+def test_the_right_of_way_holds_only_near():
+    pb = _yielding(_walking("a0", 5.0, [0.0, 0.1]))    # roots 5 m apart
+    req = pb.want_plan(0)
+    assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 3 and pb.stats.yields == 0
