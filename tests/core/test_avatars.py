@@ -153,12 +153,16 @@ def test_two_avatars_pass_each_other_without_touching(scene):
         assert sum(one["waits"] for one in s["per_avatar"].values()) > 0
 
 
-def test_at_the_crossing_the_later_avatar_yields_and_no_frame_is_refused():
-    """At |Q| = 4 both avatars committed arm motions past what the other had committed,
-    each planned around the other's arms held as they were: a hand met the other's hand
-    in the key frames, the guard refused four frames and both backed off. With the
-    right of way, a1 waits for a0's key frames there and plans around them."""
-    s = run_avatars(CROSSING, 4, 0).summary
+@pytest.mark.parametrize("scene,queue_size", [(CROSSING, 4), (CORRIDOR, 3)], ids=["right-angle-4", "corridor-1.4m-3"])
+def test_the_later_avatar_yields_and_no_frame_is_refused(scene, queue_size):
+    """At the crossing at |Q| = 4 both avatars committed arm motions past what the other
+    had committed, each planned around the other's arms held as they were: a hand met
+    the other's hand in the key frames, the guard refused four frames and both backed
+    off. With the right of way, a1 waits for a0's key frames there and plans around
+    them. In the corridor at |Q| = 3 a1 then waited where a0 had planned around it
+    walking on, and a0's forearm came through where it stood (five frames refused):
+    the planners plan around another avatar standing where its track ends too."""
+    s = run_avatars(scene, queue_size, 0).summary
     assert s["passed"] and s["straight"], s
     assert s["collisions_shown"] == 0 and s["avatar_contacts_shown"] == 0
     a0, a1 = s["per_avatar"]["a0"], s["per_avatar"]["a1"]
