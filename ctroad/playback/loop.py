@@ -208,7 +208,7 @@ class Playback:
         for group, frames in plan.frames.items():
             qs[:, self.skeleton.group_slice(group)] = frames
         qs[:, self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, plan.distances[1:])
-        way, self._waiting_for = self._right_of_way(req, qs, m)
+        way, self._waiting_for = self._right_of_way(req, qs, m, now_ns)
         if way < m:
             self.stats.yields += 1
             self._needs_plan = True   # the rest, once the one it waits for has committed on
@@ -232,7 +232,8 @@ class Playback:
         self.flow = Flow.PLAY
         return True
 
-    def _right_of_way(self, req: SegmentRequest, qs: np.ndarray, m: int) -> tuple[int, tuple[str, int] | None]:
+    def _right_of_way(self, req: SegmentRequest, qs: np.ndarray, m: int,
+                      now_ns: int) -> tuple[int, tuple[str, int] | None]:
         """How many of the answer's first `m` key frames (qs: the answer's configurations)
         come before the first that must wait for an avatar with the right of way, and
         which one it waits for (its name and its horizon, ns; None: none).
@@ -245,7 +246,8 @@ class Playback:
         the scene's order commits no key frame past the other's committed track (as its
         request carried it); the other's frames there are planned first, and this one's
         around them at its next request. An avatar that has committed nothing ahead
-        (standing, or finished) holds no one up: its next plan sees this one's frames."""
+        (standing, or finished, or gone: its last key frame before `now_ns`) holds no
+        one up: its next plan sees this one's frames."""
         if not self.yields_to or m < 1:
             return m, None
         root = self.skeleton.group_slice("root")
@@ -256,6 +258,8 @@ class Playback:
             if track.name not in self.yields_to or len(track.times_s) < 2:
                 continue
             horizon_ns = int(round(float(track.times_s[-1]) * NS))
+            if horizon_ns < now_ns:
+                continue
             where, _ = track.predicted().sample(times)
             near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < RIGHT_OF_WAY_M
             held = np.nonzero(near & (times_ns > horizon_ns))[0]
@@ -321,7 +325,8 @@ class Playback:
         if self._waiting_for is not None:
             name, horizon_ns = self._waiting_for
             track = next((t for t in self.others if t.name == name), None)
-            if track is not None and len(track.times_s) > 1 and round(float(track.times_s[-1]) * NS) <= horizon_ns:
+            if track is not None and len(track.times_s) > 1 and now_ns <= horizon_ns \
+                    and round(float(track.times_s[-1]) * NS) <= horizon_ns:
                 return None   # the one with the right of way has not committed further yet
             self._waiting_for = None
         due = self._needs_plan or self._retry_at_ns is not None or self._consumed_since_request > 1

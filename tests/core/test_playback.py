@@ -218,3 +218,13 @@ def test_the_right_of_way_holds_only_near():
     pb = _yielding(_walking("a0", 5.0, [0.0, 0.1]))    # roots 5 m apart
     req = pb.want_plan(0)
     assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 3 and pb.stats.yields == 0
+
+
+def test_an_avatar_whose_track_has_run_out_holds_no_one_up():
+    """Its last key frame is behind the clock: it stands there, or its pipeline is gone
+    (a wall-clock graph keeps the last track heard); waiting for it would wait for ever."""
+    pb = _yielding(_walking("a0", 0.8, [0.0, 0.1, 0.2, 0.4]))
+    req = pb.want_plan(0)
+    assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 2
+    assert pb.want_plan(T) is None                       # waiting for a0 to commit past 0.4 s
+    assert pb.want_plan(3 * T) is not None               # 0.6 s: a0's track ran out at 0.4 s
