@@ -64,6 +64,10 @@ class Params:
     horizon_m: float = _num(3.0, gt=0, le=100)        # how far ahead the root path is planned (m)
     lateral_range_m: float = _num(1.5, ge=0, le=20)   # how far sideways it may go around an obstacle (m)
     footprint_margin_m: float = _num(0.02, ge=0, le=1)
+    # Several avatars: nearer than this (m, root to root) at a key frame's time, an avatar
+    # commits no key frame past what one before it in the scene's order has committed,
+    # and planners plan around another avatar standing where its track ends too (0: off)
+    right_of_way_m: float = _num(2.5, ge=0, le=100)
     # Pass-test driver
     stuck_window_s: float = _num(1.0, gt=0, le=60)    # no forward progress for this long while commanded forward = stuck
     stuck_progress_m: float = _num(0.05, ge=0, le=10)

@@ -19,7 +19,7 @@ class GlobalPlannerNode(Node):
 
     def setup(self) -> None:
         self.world = run_params.node_world(self)
-        self.planner = GlobalPlanner(self.world.checker, self.world.params)
+        self.planner = GlobalPlanner(self.world.checker, self.world.params, yields_to=self.world.yields_to)
         self.world.checker.warm_up()   # compiled kernels load now, not in the first call
         self.out = self.publisher(PLAN_ROOT)
         self.subscribe(PLAN_REQUEST, self.on_request)

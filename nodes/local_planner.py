@@ -35,7 +35,7 @@ class LocalPlannerNode(Node):
         world = run_params.node_world(self)
         self.planner_name = self.param("planner")
         self.core = GroupPlanner(self.group, world.checker, world.params, registry.create(self.planner_name),
-                                 seed=self.param("seed"), library=world.library)
+                                 seed=self.param("seed"), library=world.library, yields_to=world.yields_to)
         self.skeleton = world.skeleton
         self.dof = len(world.skeleton.groups[self.group])
         world.checker.warm_up()   # compiled kernels load now, before the graph starts, not in the first call

@@ -344,7 +344,7 @@ def rerun_group(path: str | Path, group: str, planner: str, seed: int, avatar: s
     with tempfile.TemporaryDirectory(prefix="ctroad-rerun-") as tmp:
         world = World.build(str(scene_file(info, tmp)), overrides, avatar=avatar)
     core = GroupPlanner(group, world.checker, world.params, registry.create(planner), seed=seed,
-                        library=world.library)
+                        library=world.library, yields_to=world.yields_to)
     return [_replay(core, c, planner, run.answers[group].get((c.segment, c.attempt))) for c in run.calls
             if c.group == group]
 

@@ -113,16 +113,22 @@ class Track:
         return q, np.interp(t, self.times_s, self.distances)
 
 
-def planned_around(tracks) -> list[Track]:
+def planned_around(tracks, yields_to: frozenset[str] | None) -> list[Track]:
     """What a planner plans around of other avatars' tracks: each as predicted (walking
-    on past its committed key frames, :meth:`Track.predicted`) and, where that differs,
-    as it stands at its last committed key frame. An avatar may stand there: one that
-    yields to another (the right of way, :mod:`ctroad.playback.loop`) waits with what
-    it has committed, and so does one whose next call fails. Planned around its walking
-    on alone, the other's arms were planned through where it stood (the two-avatar
-    corridor at |Q| = 3: five frames refused)."""
+    on past its committed key frames, :meth:`Track.predicted`) and, for one that yields
+    to this avatar (not in `yields_to`, the avatars this one yields to), also as it
+    stands at its last committed key frame where that differs. It may stand there: it
+    waits with what it has committed for this one's key frames (the right of way,
+    :mod:`ctroad.playback.loop`), and so it does when its next call fails. Planned
+    around its walking on alone, this one's arms were planned through where it stood
+    (the two-avatar corridor at |Q| = 3: five frames refused). One this avatar yields
+    to needs no such alternative: near it, this one commits nothing past its track.
+    `yields_to` None (no right of way: Params.right_of_way_m 0): the predicted tracks
+    alone."""
     out = [t.predicted() for t in tracks]
-    return out + [t for t, p in zip(tracks, out) if p is not t]
+    if yields_to is None:
+        return out
+    return out + [t for t, p in zip(tracks, out) if p is not t and t.name not in yields_to]
 
 
 def track_key(tracks, pad: float = PAD_M) -> bytes:

@@ -126,9 +126,11 @@ class RootPlan:
 
 class GlobalPlanner:
     def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
-                 max_slope: float = 0.5):
+                 max_slope: float = 0.5, yields_to: tuple[str, ...] = ()):
         self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
         self.params = params
+        # the avatars this one yields to (World.yields_to); None: no right of way
+        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else None
         self.ds = ds
         self.dl = dl
         self.max_slope = max_slope  # lateral m per forward m
@@ -147,7 +149,7 @@ class GlobalPlanner:
         # (planned_around), with room for two upper bodies. Whether the segment's end is
         # safe to stand at asks only what may come there: one standing comes nowhere.
         predicted = [t.predicted() for t in others]
-        self.checker = self.scene_checker.with_others(planned_around(others), pad=PAD_M + ROOT_ROOM_M)
+        self.checker = self.scene_checker.with_others(planned_around(others, self.yields_to), pad=PAD_M + ROOT_ROOM_M)
         self._coming = self.scene_checker.with_others(predicted, pad=PAD_M + ROOT_ROOM_M)
         self._keep = self._keep_side(start, lane, command, predicted)
         checks0 = self.checker.checks["root"]

@@ -83,7 +83,7 @@ class GroupPlanner:
     """One local group's planner: its activity graph, goal function and search."""
 
     def __init__(self, group: str, checker: CollisionChecker, params: Params, planner, *, seed: int,
-                 library: ClipLibrary | None = None):
+                 library: ClipLibrary | None = None, yields_to: tuple[str, ...] = ()):
         if group not in LOCAL_GROUPS:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
@@ -92,6 +92,8 @@ class GroupPlanner:
         self.params = params
         self.planner = planner
         self.seed = int(seed)
+        # the avatars this one yields to (World.yields_to); None: no right of way
+        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else None
         library = library or bundled_library(params.arm_clips, params.waist_clips)
         self.graph = build_graph(group, library, params)
         self.goal = goal_functions(self.skeleton, library)[group]
@@ -111,7 +113,7 @@ class GroupPlanner:
         otherwise the work budget alone ends the call, so runs are deterministic);
         conflict: configurations not to take, per key frame (see LocalProblem);
         others: the other avatars' tracks to plan around."""
-        self.checker = self.scene_checker.with_others(planned_around(others))
+        self.checker = self.scene_checker.with_others(planned_around(others, self.yields_to))
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
                                  reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float),
                                  lipschitz_per_unit=self._lip_units)

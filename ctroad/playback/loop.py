@@ -61,10 +61,6 @@ class Flow(str, enum.Enum):
 
 #: How far (m) off its lane a committed root path must go to count as a detour.
 DETOUR_M = 0.1
-#: Two avatars whose roots are this close (m) at a key frame's time can touch there or
-#: within a key frame of it: an arm reaches ~0.9 m from the root, and each may walk
-#: ~0.25 m in a key-frame interval. Nearer than this, the right of way holds.
-RIGHT_OF_WAY_M = 2.5
 
 
 @dataclass
@@ -130,7 +126,12 @@ class Playback:
         self.queue.reset(now_ns, q, 0.0)
         self._needs_plan = False
         self.others: tuple = ()   # the other avatars' tracks (set each frame by whoever knows them)
-        self.yields_to = frozenset(yields_to)   # the avatars with the right of way over this one
+        # The avatars with the right of way over this one, and how near (m, root to root) it
+        # holds (Params.right_of_way_m: two avatars that close at a key frame's time can
+        # touch there or within a key frame of it; an arm reaches ~0.9 m from the root, and
+        # each walks ~0.25 m in a key-frame interval).
+        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else frozenset()
+        self.right_of_way_m = params.right_of_way_m
         self._waiting_for: tuple[str, int] | None = None   # (name, its horizon in ns): ask again once it commits on
 
     @property
@@ -242,7 +243,7 @@ class Playback:
         frame before: where two both commit key frames past what the other had committed,
         neither planned around the other's frames there (each saw the other's arms held
         as they were), and their arms can meet. So of two avatars that are near (roots
-        within :data:`RIGHT_OF_WAY_M` at a key frame's time), the one that comes later in
+        within ``right_of_way_m`` at a key frame's time), the one that comes later in
         the scene's order commits no key frame past the other's committed track (as its
         request carried it); the other's frames there are planned first, and this one's
         around them at its next request. An avatar that has committed nothing ahead
@@ -261,7 +262,7 @@ class Playback:
             if horizon_ns < now_ns:
                 continue
             where, _ = track.predicted().sample(times)
-            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < RIGHT_OF_WAY_M
+            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < self.right_of_way_m
             held = np.nonzero(near & (times_ns > horizon_ns))[0]
             if len(held) and held[0] < way:
                 way, waiting = int(held[0]), (track.name, horizon_ns)

@@ -377,9 +377,9 @@ class SegmentPlanner:
     def __init__(self, world, planner_factory: Callable[[], object], *, seed: int):
         self.skeleton = world.skeleton
         self.params = world.params
-        self.global_planner = GlobalPlanner(world.checker, world.params)
+        self.global_planner = GlobalPlanner(world.checker, world.params, yields_to=world.yields_to)
         self.groups = {g: GroupPlanner(g, world.checker, world.params, planner_factory(), seed=seed,
-                                       library=world.library)
+                                       library=world.library, yields_to=world.yields_to)
                        for g in LOCAL_ORDER}
 
     def plan(self, req: SegmentRequest) -> SegmentPlan:

@@ -6,7 +6,7 @@ import pytest
 
 from ctroad.avatar import load_skeleton
 from ctroad.collision import CollisionChecker
-from ctroad.collision.others import Track
+from ctroad.collision.others import Track, planned_around
 from ctroad.params import Params
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan
@@ -228,3 +228,18 @@ def test_an_avatar_whose_track_has_run_out_holds_no_one_up():
     assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 2
     assert pb.want_plan(T) is None                       # waiting for a0 to commit past 0.4 s
     assert pb.want_plan(3 * T) is not None               # 0.6 s: a0's track ran out at 0.4 s
+
+
+def test_the_right_of_way_is_off_at_zero_and_then_planners_see_the_predicted_tracks_alone():
+    pb = Playback(SK, CollisionChecker(SK, scene_of([])), Params(right_of_way_m=0.0), 3, start=np.zeros(D),
+                  lane=Lane(np.zeros(2), 0.0), yields_to=("a0",))
+    pb.others = (_walking("a0", 0.8, [0.0, 0.1]),)
+    pb.command(0, Command(1.0))
+    req = pb.want_plan(0)
+    assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 3 and pb.stats.yields == 0
+    a0, a2 = _walking("a0", 0.8, [0.0, 0.2]), _walking("a2", -0.8, [0.0, 0.2])
+    assert [t.name for t in planned_around((a0, a2), None)] == ["a0", "a2"]
+    # a2 yields to this avatar: it may stand where its track ends, waiting; a0 it yields to
+    both = planned_around((a0, a2), frozenset({"a0"}))
+    assert [t.name for t in both] == ["a0", "a2", "a2"] and both[2] is a2
+    assert both[0].times_s[-1] > a0.times_s[-1]          # the predicted ones walk on past the track
