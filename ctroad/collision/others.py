@@ -113,6 +113,12 @@ class Track:
         return q, np.interp(t, self.times_s, self.distances)
 
 
+def right_of_way(yields_to, params) -> frozenset[str] | None:
+    """The avatars one avatar yields to (``World.yields_to``) as its planners and playback
+    take them: None where the right of way is off (``Params.right_of_way_m`` 0)."""
+    return frozenset(yields_to) if params.right_of_way_m > 0 else None
+
+
 def planned_around(tracks, yields_to: frozenset[str] | None) -> list[Track]:
     """What a planner plans around of other avatars' tracks: each as predicted (walking
     on past its committed key frames, :meth:`Track.predicted`) and, for one that yields

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ctroad.collision.checker import CollisionChecker
-from ctroad.collision.others import PAD_M, ROOT_ROOM_M, planned_around
+from ctroad.collision.others import PAD_M, ROOT_ROOM_M, planned_around, right_of_way
 from ctroad.params import Params
 from ctroad.scene.route import Route, left_of
 
@@ -129,8 +129,7 @@ class GlobalPlanner:
                  max_slope: float = 0.5, yields_to: tuple[str, ...] = ()):
         self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
         self.params = params
-        # the avatars this one yields to (World.yields_to); None: no right of way
-        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else None
+        self.yields_to = right_of_way(yields_to, params)
         self.ds = ds
         self.dl = dl
         self.max_slope = max_slope  # lateral m per forward m

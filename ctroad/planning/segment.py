@@ -14,7 +14,7 @@ import numpy as np
 
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.collision.checker import CollisionChecker
-from ctroad.collision.others import planned_around
+from ctroad.collision.others import planned_around, right_of_way
 from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
 from ctroad.motion.library import ClipLibrary, bundled_library
@@ -92,8 +92,7 @@ class GroupPlanner:
         self.params = params
         self.planner = planner
         self.seed = int(seed)
-        # the avatars this one yields to (World.yields_to); None: no right of way
-        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else None
+        self.yields_to = right_of_way(yields_to, params)
         library = library or bundled_library(params.arm_clips, params.waist_clips)
         self.graph = build_graph(group, library, params)
         self.goal = goal_functions(self.skeleton, library)[group]

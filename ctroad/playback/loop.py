@@ -45,7 +45,7 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.avatar.walk_cycle import leg_angles
 from ctroad.collision.checker import CollisionChecker, Contact
-from ctroad.collision.others import Track
+from ctroad.collision.others import Track, right_of_way
 from ctroad.params import Params
 from ctroad.planning.global_planner import Command, Lane
 from ctroad.planning.segment import SegmentPlan, SegmentRequest
@@ -126,12 +126,11 @@ class Playback:
         self.queue.reset(now_ns, q, 0.0)
         self._needs_plan = False
         self.others: tuple = ()   # the other avatars' tracks (set each frame by whoever knows them)
-        # The avatars with the right of way over this one, and how near (m, root to root) it
-        # holds (Params.right_of_way_m: two avatars that close at a key frame's time can
-        # touch there or within a key frame of it; an arm reaches ~0.9 m from the root, and
-        # each walks ~0.25 m in a key-frame interval).
-        self.yields_to = frozenset(yields_to) if params.right_of_way_m > 0 else frozenset()
-        self.right_of_way_m = params.right_of_way_m
+        # The avatars with the right of way over this one (None: off). It holds within
+        # Params.right_of_way_m, root to root: two avatars that close at a key frame's time
+        # can touch there or within a key frame of it (an arm reaches ~0.9 m from the root,
+        # and each walks ~0.25 m in a key-frame interval).
+        self.yields_to = right_of_way(yields_to, params)
         self._waiting_for: tuple[str, int] | None = None   # (name, its horizon in ns): ask again once it commits on
 
     @property
@@ -262,7 +261,7 @@ class Playback:
             if horizon_ns < now_ns:
                 continue
             where, _ = track.predicted().sample(times)
-            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < self.right_of_way_m
+            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < self.params.right_of_way_m
             held = np.nonzero(near & (times_ns > horizon_ns))[0]
             if len(held) and held[0] < way:
                 way, waiting = int(held[0]), (track.name, horizon_ns)
