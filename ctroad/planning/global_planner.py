@@ -298,16 +298,21 @@ class GlobalPlanner:
         todo = [i for i, hit in enumerate(known) if hit is None]
         if not todo:
             return True
-        centre, left, yaw, curv = lane.frame(a[todo])
-        offsets = lateral[todo]
+        return bool(self._check_cells(self.checker, lane, a[todo], lateral[todo], [keys[i] for i in todo]).all())
+
+    def _check_cells(self, view: CollisionChecker, lane: Lane, a: np.ndarray, offsets: np.ndarray,
+                     keys: list[tuple]) -> np.ndarray:
+        """Whether the cells (a[i], offsets[i]) are free in `view` (the torso's footprint
+        there, and not too near a corner's centre on its inside): (m,) bool, remembered
+        under `keys`."""
+        centre, left, yaw, curv = lane.frame(a)
         pts = centre + offsets[:, None] * left
-        free = self.checker.root_clear(np.column_stack([pts, yaw]), margin=self.params.footprint_margin_m)
+        free = view.root_clear(np.column_stack([pts, yaw]), margin=self.params.footprint_margin_m)
         free &= curv * offsets < INSIDE_CORNER
         if len(self._cells) > 200_000:  # bounded memory over a long walk
             self._cells.clear()
-        for i, f in zip(todo, free.tolist()):
-            self._cells[keys[i]] = f
-        return bool(free.all())
+        self._cells.update(zip(keys, free.tolist()))
+        return free
 
     def _timed(self, start, start_distance, lane: Lane, sign: int, a0: float, l0: float, grid_a: np.ndarray,
                profile: np.ndarray, arc: np.ndarray) -> RootPlan:
@@ -357,17 +362,9 @@ class GlobalPlanner:
             else:
                 out[idx] = hit
         if todo:
-            centre, left, yaw, curv = lane.frame(np.array([a]))
             offsets = np.array([lateral[idx] for idx, _ in todo])
-            pts = centre[0] + offsets[:, None] * left[0]
-            poses = np.column_stack([pts, np.full(len(todo), yaw[0])])
-            free = view.root_clear(poses, margin=self.params.footprint_margin_m)
-            free &= curv[0] * offsets < INSIDE_CORNER
-            for (idx, key), f in zip(todo, free):
-                self._cells[key] = bool(f)
-                out[idx] = bool(f)
-        if len(self._cells) > 200_000:  # bounded memory over a long walk
-            self._cells.clear()
+            free = self._check_cells(view, lane, np.full(len(todo), a), offsets, [key for _, key in todo])
+            out[[idx for idx, _ in todo]] = free
         return out
 
     # -- turning --------------------------------------------------------------------------

@@ -63,6 +63,11 @@ class Flow(str, enum.Enum):
 DETOUR_M = 0.1
 
 
+def _horizon_ns(track: Track) -> int:
+    """When a track's last committed key frame is (ns)."""
+    return int(round(float(track.times_s[-1]) * NS))
+
+
 @dataclass
 class PlaybackStats:
     frames_shown: int = 0
@@ -257,7 +262,7 @@ class Playback:
         for track in req.others:
             if track.name not in self.yields_to or len(track.times_s) < 2:
                 continue
-            horizon_ns = int(round(float(track.times_s[-1]) * NS))
+            horizon_ns = _horizon_ns(track)
             if horizon_ns < now_ns:
                 continue
             where, _ = track.predicted().sample(times)
@@ -326,7 +331,7 @@ class Playback:
             name, horizon_ns = self._waiting_for
             track = next((t for t in self.others if t.name == name), None)
             if track is not None and len(track.times_s) > 1 and now_ns <= horizon_ns \
-                    and round(float(track.times_s[-1]) * NS) <= horizon_ns:
+                    and _horizon_ns(track) <= horizon_ns:
                 return None   # the one with the right of way has not committed further yet
             self._waiting_for = None
         due = self._needs_plan or self._retry_at_ns is not None or self._consumed_since_request > 1
