@@ -35,6 +35,12 @@ what the pseudocode lacks, each independently:
   head-high beam; with three, a wall-clock call that committed a whole queue from a
   standstill just before the beam came into view left the waist no way on, and the
   avatar stuck there again after every back-off;
+* ``hold_targets``: the target that ``anticipate`` gives the frames before a collision
+  is a configuration free at that key frame that the limb can also hold through the
+  frames beside it, the motions in and out free. The one nearest the goal that is only
+  free at the key frame can lie where the limb sweeps through the obstacle on its way in
+  or out (a thin post between two key frames): the search aimed at it, and every motion
+  into it was refused, sibling after sibling (110-340 refusals in the slowest calls);
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
   free (one more batched motion check), instead of a failure;
@@ -68,15 +74,16 @@ _REUSE_STEP = 0.9
 class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
-                 adaptive_lookahead: int = 6, anticipate: bool = True, goal_node: bool = True, memoize: bool = True,
-                 min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True,
-                 reuse: bool = True):
+                 adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
+                 goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
+                 max_expansions: int = 2000, anytime: bool = True, reuse: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
         # With memoized results a call can expand many nodes without a new check; the
         # work budget counts both.
         self.max_expansions = int(max_expansions)
         self.anticipate = anticipate
+        self.hold_targets = bool(hold_targets)
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure;
@@ -94,6 +101,7 @@ class CTRoadmapSearch:
         return dict(visited=self.visited, motion_check=self.motion_check, expand_tries=self.expand_tries,
                     motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
+                    hold_targets=self.hold_targets,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
                     max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
 
@@ -107,7 +115,8 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, goal_node=False, memoize=False, min_spacing=0.0, anytime=False, reuse=False)
+                    anticipate=False, hold_targets=False, goal_node=False, memoize=False, min_spacing=0.0,
+                    anytime=False, reuse=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -432,7 +441,7 @@ class _Search:
         p = self.p
         idx, verts = self.graph.vertices()
         desire = p.goals.copy()
-        targets: dict[int, np.ndarray] = {}
+        targets: dict[int, int] = {}
         orders = {}
         firsts = []
         for d in range(1, p.n + 1):
@@ -452,24 +461,50 @@ class _Search:
         for d, first in zip(depths.tolist(), firsts):
             if first in self._free[d]:
                 continue
-            # the free vertex nearest the goal at this key frame, looked for in small batches
-            order = orders[d]
+            # The free vertex nearest the goal at this key frame that the limb can hold
+            # through the frames beside it, looked for in small batches; failing that, the
+            # nearest free one.
+            order, held, nearest = orders[d], None, None
             for start in range(1, len(order), 8):
                 batch = [int(idx[k]) for k in order[start:start + 8]]
-                found = next((j for j, c in zip(batch, self.check(batch, d)) if c is not None), None)
-                if found is not None:
-                    targets[d] = self.cfg(found)
+                free = [j for j, c in zip(batch, self.check(batch, d)) if c is not None]
+                nearest = free[0] if nearest is None and free else nearest
+                held = next((j for j in free if not self.opts.hold_targets or self._holds(j, d)), None)
+                if held is not None or self._half_spent():
                     break
-            if self.used() >= self.budget.checks // 2 or self.budget.out_of_time():
+            if held is not None or nearest is not None:
+                targets[d] = held if held is not None else nearest
+            if self._half_spent():
                 break
         # From the last obstacle back to the first, so that earlier ones win where
         # the frames they need overlap.
         for d in sorted(targets, reverse=True):
-            target = targets[d]
+            target = self.cfg(targets[d])
             frames = int(np.ceil(np.linalg.norm(target - p.goals[d]) / self.graph.r)) + 1
             for k in range(max(1, d - frames), d + 1):
                 desire[k] = target
         return desire
+
+    def _half_spent(self) -> bool:
+        """Has the anticipation spent what it may: half the work budget, or the time?"""
+        return self.used() >= self.budget.checks // 2 or self.budget.out_of_time()
+
+    def _holds(self, v: Vertex, d: int) -> bool:
+        """Can the group hold v (free at key frame d) from key frame d-1 to d+1: free at
+        both, and the motions between them free? A target free at d that the limb would
+        sweep through the obstacle to reach or to leave (a thin post between two key
+        frames) is no target: the search aimed at it, and every motion into it was
+        refused, one sibling after another."""
+        frames = list(range(max(d - 1, 0), min(d + 1, self.p.n) + 1))
+        if any(c is None for c in (self.check([v], k)[0] for k in frames if k != d)):
+            return False
+        q = self.cfg(v)
+        todo = [k for k in frames[1:] if (v, v, k) not in self._edges]
+        if todo:
+            motions = [(k, q, q, self._free[k - 1][v], self._free[k][v]) for k in todo]
+            for k, ok in zip(todo, self.p.context.motions_free(motions, self.opts.motion_max_depth)):
+                self._edges[(v, v, k)] = ok
+        return all(self._edges[(v, v, k)] for k in frames[1:])
 
     # -- deferred motion checks ------------------------------------------------------------
     def _first_bad_edge(self, path: list[Step]) -> int | None:

@@ -17,9 +17,10 @@ from .fields import box, obstacle_fields, scene_of
 
 SKELETON = load_skeleton()
 SLOW = settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-#: The improved search without carrying answers on, for tests of what the search does in
-#: runs where the last answer would answer those calls instead.
-NO_REUSE = {"reuse": False}
+#: The improved search without carrying answers on (``reuse``) and aiming at the nearest
+#: free target, held or not (``hold_targets`` off): for tests of what the search does in
+#: the close passes and the dead ends that both now keep the runs out of.
+NEAREST_TARGETS = {"reuse": False, "hold_targets": False}
 
 
 @SLOW
@@ -259,8 +260,10 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
     Such a call used to search every node before that frame (190 expansions, ~350 ms)
     to fail; it now ends when the frame's last free node fails. Each such answer is
     checked here, at the time of the call, by an exhaustive search from that frame.
-    (Carrying the last answer on, ``reuse``, keeps this run out of those dead ends: the
-    search is run without it here, as it runs whenever the last answer is no path.)"""
+    (Carrying the last answer on, ``reuse``, keeps this run out of those dead ends, and
+    so does aiming at targets the arm can hold, ``hold_targets``: the search is run
+    without either here, as it runs whenever the last answer is no path and the
+    anticipated target is one the arm cannot hold.)"""
     proved = []
     run = ctroadmap._Search.run
 
@@ -272,11 +275,54 @@ def test_a_dead_end_beyond_the_queue_ends_the_call_and_is_one(monkeypatch):
         return result
 
     monkeypatch.setattr(ctroadmap._Search, "run", checked)
-    summary = run_pass_test("C", 5, 0, planner_options=NO_REUSE).summary
+    summary = run_pass_test("C", 5, 0, planner_options=NEAREST_TARGETS).summary
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
     assert proved, "no call ended at a dead end"
     assert all(not way_on for *_, way_on in proved), proved
     assert all(expanded < 60 for _, _, expanded, _ in proved), proved
+
+
+def _most_refusals_into_one_key_frame(monkeypatch, *args, **kwargs) -> tuple[dict, int]:
+    """A run's summary and the most motions any one call refused into one key frame."""
+    import collections
+
+    counts: list[collections.Counter] = []
+    refused, drop_below, run = ctroadmap._Search._refused, ctroadmap._Search._drop_below, ctroadmap._Search.run
+
+    def counted_run(self):
+        counts.append(collections.Counter())
+        return run(self)
+
+    def counted_refused(self, k, d):
+        counts[-1][k] += 1
+        return refused(self, k, d)
+
+    def counted_drop(self, k):
+        counts[-1][k] += 1
+        return drop_below(self, k)
+
+    with monkeypatch.context() as m:
+        m.setattr(ctroadmap._Search, "run", counted_run)
+        m.setattr(ctroadmap._Search, "_refused", counted_refused)
+        m.setattr(ctroadmap._Search, "_drop_below", counted_drop)
+        summary = run_pass_test(*args, **kwargs).summary
+    return summary, max(max(c.values(), default=0) for c in counts)
+
+
+def test_the_anticipated_target_is_one_the_arm_can_hold(monkeypatch):
+    """Scene B, |Q| 3: the right hand passes a post 0.14 m thick, less than the avatar
+    walks between two key frames. The free configuration nearest the natural swing at
+    the key frame where the swing meets the post lies where the hand, on its way there,
+    sweeps through the post; aiming at it, a call refused 110-120 motions into that one
+    key frame, sibling after sibling. Aiming at a configuration the hand can hold
+    through the key frames beside it, no call refuses more than a handful, and the run
+    still passes straight."""
+    held, most_held = _most_refusals_into_one_key_frame(monkeypatch, "B", 3, 0)
+    assert held["passed"] and held["straight"] and held["collisions_shown"] == 0
+    _, most_nearest = _most_refusals_into_one_key_frame(monkeypatch, "B", 3, 0,
+                                                        planner_options={"hold_targets": False})
+    assert most_nearest > 60, most_nearest   # the scene still sets the trap
+    assert most_held < 30, (most_held, most_nearest)
 
 
 @SLOW
@@ -339,8 +385,9 @@ def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_lenie
         return status
 
     monkeypatch.setattr(SegmentContext, "compiled_status", recorded)
-    # the search's motions: carrying answers on passes that post by other paths
-    assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON, planner_options=NO_REUSE
+    # the search's motions: carrying answers on, and aiming at targets the arm can hold,
+    # pass that post by other paths
+    assert run_pass_test("B", 4, 1, "ctroadmap", skeleton=SKELETON, planner_options=NEAREST_TARGETS
                          ).summary["collisions_shown"] == 0
     monkeypatch.undo()
     assert len(found) >= 10, "no motion's midpoint was bounded by a capsule's gap"

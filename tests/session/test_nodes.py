@@ -110,15 +110,18 @@ def test_bad_node_parameters_are_refused_at_setup(tmp_path):
 
 # (Through real processes: tests/pipeline, the lockstep launch of scene C.)
 @pytest.mark.parametrize("scene,queue,seed,replans,overrides", [
-    ("C", 3, 2, True, ""),
+    ("C", 3, 0, True, "arm_clips=arm_swing,pull_arm_in"),
     (str(scenes_dir() / "course_s.yaml"), 4, 0, False, ""),
     (str(scenes_dir() / "moving_cart.yaml"), 4, 0, False, ""),
     ("A", 4, 0, False, "clip_library=deepmimic skeleton=deepmimic_humanoid"),
 ])
 def test_the_pipeline_of_harnesses_commits_exactly_what_ctroad_run_commits(tmp_path, scene, queue, seed, replans,
                                                                            overrides):
-    """C,3,2 is a run where an arm finds no path under the waist's first answer: the
-    waist node hears it and plans again (cross-group backtracking), in both drivers.
+    """C,3,0 with arms that only swing and pull in is a run where an arm finds no path
+    under the waist's first answer: the waist node hears it and plans again
+    (cross-group backtracking), in both drivers. (With every arm clip, no run of the
+    paper's scenes needs that any more: aiming at targets the arm can hold, it finds a
+    way under the waist's first answer.)
     The S-course's requests carry its route as their lane, through the codec; in the
     cart's scene playback also places the cart at every frame. With the captured
     clips every node retargets the same library the same way, onto the same imported
