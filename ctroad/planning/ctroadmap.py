@@ -41,6 +41,11 @@ what the pseudocode lacks, each independently:
   free at the key frame can lie where the limb sweeps through the obstacle on its way in
   or out (a thin post between two key frames): the search aimed at it, and every motion
   into it was refused, sibling after sibling (110-340 refusals in the slowest calls);
+* ``anticipated_path``: before the search, steps of at most 0.9 r from the start toward
+  what ``anticipate`` aims each key frame at are tried as a whole path, checked as the
+  goal is (two batches). Where it is free, that is the answer: the limb moves out of the
+  obstacle's way as fast as one edge a key frame allows, and holds there; the search
+  found such paths node by node (over A-D x |Q| 3,5,7, 43 % of the expansions);
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
   free (one more batched motion check), instead of a failure;
@@ -75,7 +80,7 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
-                 goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
+                 anticipated_path: bool = True, goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
                  max_expansions: int = 2000, anytime: bool = True, reuse: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
@@ -84,6 +89,7 @@ class CTRoadmapSearch:
         self.max_expansions = int(max_expansions)
         self.anticipate = anticipate
         self.hold_targets = bool(hold_targets)
+        self.anticipated_path = bool(anticipated_path)
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure;
@@ -101,7 +107,7 @@ class CTRoadmapSearch:
         return dict(visited=self.visited, motion_check=self.motion_check, expand_tries=self.expand_tries,
                     motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
-                    hold_targets=self.hold_targets,
+                    hold_targets=self.hold_targets, anticipated_path=self.anticipated_path,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
                     max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
 
@@ -115,8 +121,8 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, hold_targets=False, goal_node=False, memoize=False, min_spacing=0.0,
-                    anytime=False, reuse=False)
+                    anticipate=False, hold_targets=False, anticipated_path=False, goal_node=False, memoize=False,
+                    min_spacing=0.0, anytime=False, reuse=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -129,7 +135,8 @@ class Extra(NamedTuple):
     kind: "start" (the group's configuration at key frame 0, when it is no vertex),
     "goal" (the goal function's value at key frame `index`: one node per key frame,
     shared by every parent that reaches it), "reuse" (key frame `index` of the path
-    made from the last answer, see ``reuse``) or "sample" (a random new neighbour too
+    made from the last answer, see ``reuse``), "desire" (key frame `index` of the path
+    toward the anticipated targets, see ``anticipated_path``) or "sample" (a random new neighbour too
     close to a vertex to be worth adding to the graph: used in this call only;
     `index` numbers them).
     """
@@ -322,16 +329,27 @@ class _Search:
         known = p.previous.at(p.times_s[1:])
         if known[0] is None:
             return None
-        step_max = _REUSE_STEP * self.graph.r
         path, q = [], self.cfg(self.start)
         for d, kept in enumerate(known, 1):
-            if kept is None:
-                toward = p.goals[d] - q
-                length = float(np.linalg.norm(toward))
-                kept = p.goals[d] if length <= step_max else np.clip(q + toward * (step_max / length), p.lower, p.upper)
-            path.append(kept)
-            q = kept
+            q = self._step_toward(q, p.goals[d]) if kept is None else kept
+            path.append(q)
         return self._whole_path("reuse", np.array(path), remember=False)
+
+    def _desire_path(self) -> PlanResult | None:
+        """Steps of at most 0.9 r from the start toward the anticipated desire of each key
+        frame, if that is a path (checked as :meth:`_goal_path` is)."""
+        path, q = [], self.cfg(self.start)
+        for d in range(1, self.p.n + 1):
+            q = self._step_toward(q, self.desire[d])
+            path.append(q)
+        return self._whole_path("desire", np.array(path), remember=False)
+
+    def _step_toward(self, q: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """q moved toward target by at most 0.9 r (all the way when nearer)."""
+        step_max = _REUSE_STEP * self.graph.r
+        toward = target - q
+        length = float(np.linalg.norm(toward))
+        return target if length <= step_max else np.clip(q + toward * (step_max / length), self.p.lower, self.p.upper)
 
     def _whole_path(self, kind: str, configs: np.ndarray, *, remember: bool) -> PlanResult | None:
         """configs (n, dof) as key frames 1..n, if they are a path: each within r of the
@@ -379,6 +397,10 @@ class _Search:
             if found is not None:
                 return found
         self.desire = self._anticipated_desire() if opts.anticipate else p.goals
+        if opts.anticipate and opts.anticipated_path and opts.motion_check and opts.visited:
+            found = self._desire_path()
+            if found is not None:
+                return found
         if opts.motion_check:
             start_c = self.check([self.start], 0)[0]
             if start_c is None:   # the start itself collides: nothing to plan from
@@ -436,8 +458,9 @@ class _Search:
 
     def _anticipated_desire(self) -> np.ndarray:
         """Goals with collisions foreseen: where the goal collides at a key frame, the
-        free vertex nearest it there becomes the target of the frames before it (so the
-        limb starts moving out of the way in time)."""
+        free vertex nearest it there (one the limb can hold, see ``hold_targets``)
+        becomes the target of the frames before it (so the limb starts moving out of the
+        way in time)."""
         p = self.p
         idx, verts = self.graph.vertices()
         desire = p.goals.copy()

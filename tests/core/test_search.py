@@ -325,6 +325,55 @@ def test_the_anticipated_target_is_one_the_arm_can_hold(monkeypatch):
     assert most_held < 30, (most_held, most_nearest)
 
 
+def _expansions_and_anticipated_answers(monkeypatch, *args, **kwargs) -> tuple[dict, int, list]:
+    """A run's summary, its expansions summed over every call, and the calls the
+    anticipated path answered (each with its search)."""
+    answers, expanded = [], []
+    desire_path, run = ctroadmap._Search._desire_path, ctroadmap._Search.run
+
+    def recorded(self):
+        found = desire_path(self)
+        if found is not None:
+            answers.append((self, found))
+        return found
+
+    def counted(self):
+        result = run(self)
+        expanded.append(self.stats.expanded)
+        return result
+
+    with monkeypatch.context() as m:
+        m.setattr(ctroadmap._Search, "_desire_path", recorded)
+        m.setattr(ctroadmap._Search, "run", counted)
+        summary = run_pass_test(*args, **kwargs).summary
+    return summary, sum(expanded), answers
+
+
+def test_the_anticipated_path_answers_by_the_rules_with_fewer_expansions(monkeypatch):
+    """Scene B, |Q| 3 (a hand and a shoulder meet obstacles): calls the goal and the last
+    answer cannot answer are answered by the path that steps toward the anticipated
+    targets, before any search. Each such answer keeps the search's rules, checked here
+    apart from the check that accepted it: each key frame within r of the one before
+    (the start first), each free at its time, and each motion free at 50 instants. The
+    run passes straight, with fewer expansions than the search spent without it."""
+    summary, expanded, answers = _expansions_and_anticipated_answers(monkeypatch, "B", 3, 0)
+    assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
+    assert answers, "no call was answered by the anticipated path"
+    for search, found in answers:
+        p, frames = search.p, found.keyframes
+        path = np.vstack([search.cfg(search.start)[None, :], frames])
+        assert np.all(np.linalg.norm(np.diff(path, axis=0), axis=1) < search.graph.r)
+        for d in range(1, p.n + 1):
+            for f in np.linspace(0.0, 1.0, 50):
+                q = (1 - f) * path[d - 1] + f * path[d]
+                env, own = p.context.clearance_at(d - 1 + f, q[None])
+                assert min(env[0], own[0]) > 0, (p.group, d, f)
+    without, expanded_without, none = _expansions_and_anticipated_answers(
+        monkeypatch, "B", 3, 0, planner_options={"anticipated_path": False})
+    assert without["passed"] and not none
+    assert expanded < expanded_without, (expanded, expanded_without)
+
+
 @SLOW
 @given(obstacle_fields())
 def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
