@@ -46,6 +46,14 @@ what the pseudocode lacks, each independently:
   goal is (two batches). Where it is free, that is the answer: the limb moves out of the
   obstacle's way as fast as one edge a key frame allows, and holds there; the search
   found such paths node by node (over A-D x |Q| 3,5,7, 43 % of the expansions);
+* ``restart_after``: a search that has not reached full depth after this many
+  expansions, where anticipation gave targets, starts over with each target given to
+  one key frame more before it (the memo tables kept). How early a limb must start is
+  a guess (a step of r a key frame, and one more); where its way out is narrower (an
+  obstacle that sweeps across the configurations it passes through, as the beam in
+  scene A across the waist's bends), the depth-first search searched every way that
+  starts too late before it tried one that starts earlier: 130-143 expansions, where
+  a restart after 40 finds it in 8-12 more;
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
   free (one more batched motion check), instead of a failure;
@@ -80,7 +88,7 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
-                 anticipated_path: bool = True, goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
+                 anticipated_path: bool = True, restart_after: int = 40, goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
                  max_expansions: int = 2000, anytime: bool = True, reuse: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
@@ -90,6 +98,7 @@ class CTRoadmapSearch:
         self.anticipate = anticipate
         self.hold_targets = bool(hold_targets)
         self.anticipated_path = bool(anticipated_path)
+        self.restart_after = max(0, int(restart_after))
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure;
@@ -108,6 +117,7 @@ class CTRoadmapSearch:
                     motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
                     hold_targets=self.hold_targets, anticipated_path=self.anticipated_path,
+                    restart_after=self.restart_after,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
                     max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
 
@@ -121,8 +131,8 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, hold_targets=False, anticipated_path=False, goal_node=False, memoize=False,
-                    min_spacing=0.0, anytime=False, reuse=False)
+                    anticipate=False, hold_targets=False, anticipated_path=False, restart_after=0, goal_node=False,
+                    memoize=False, min_spacing=0.0, anytime=False, reuse=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -396,7 +406,8 @@ class _Search:
             found = self._reuse_path()
             if found is not None:
                 return found
-        self.desire = self._anticipated_desire() if opts.anticipate else p.goals
+        targets = self._anticipated_targets() if opts.anticipate else {}
+        self.desire = self._desire(targets)
         if opts.anticipate and opts.anticipated_path and opts.motion_check and opts.visited:
             found = self._desire_path()
             if found is not None:
@@ -408,9 +419,34 @@ class _Search:
                 start_c = (float(env[0]), float(own[0]))
         else:
             start_c = (np.inf, np.inf)
+        if targets and opts.restart_after and opts.visited:
+            found = self._depth_first(start_c, self.stats.expanded + opts.restart_after)
+            if found is not None:
+                return found
+            self._forget_the_search()
+            self.desire = self._desire(targets, lead=2)
+        return self._depth_first(start_c)
+
+    def _forget_the_search(self) -> None:
+        """Before a restart: the stack, the path and what was expanded go; what was
+        checked (configurations, motions), the nodes proved dead, the deepest path found
+        and the graph's new vertices stay."""
+        n = self.p.n
+        self.stack = []
+        self.path = [None] * (n + 1)
+        self.expanded = [set() for _ in range(n + 1)]
+        self.open = [None] * (n + 1)
+        self.mark = [0] * (n + 1)
+
+    def _depth_first(self, start_c: tuple[float, float], limit: int | None = None) -> PlanResult | None:
+        """The depth-first search from the start (clearances start_c); None when it has
+        expanded `limit` nodes in all without an answer."""
+        p, opts = self.p, self.opts
         self.path[0] = Step(self.start, self.cfg(self.start), start_c, None)
         self._expand(self.start, 0)
         while self.stack:
+            if limit is not None and self.stats.expanded >= limit:
+                return None
             if self._out_of_budget():
                 self.stats.budget_exhausted = True
                 return self._anytime("budget exhausted")
@@ -456,14 +492,12 @@ class _Search:
         return PlanResult(True, np.array([step.q for step in path[1:m + 1]]), reason=f"{reason}: a prefix of {m}",
                           partial=True)
 
-    def _anticipated_desire(self) -> np.ndarray:
-        """Goals with collisions foreseen: where the goal collides at a key frame, the
-        free vertex nearest it there (one the limb can hold, see ``hold_targets``)
-        becomes the target of the frames before it (so the limb starts moving out of the
-        way in time)."""
+    def _anticipated_targets(self) -> dict[int, np.ndarray]:
+        """Collisions foreseen: where the goal collides at a key frame, the free vertex
+        nearest it there (one the limb can hold, see ``hold_targets``) is that key
+        frame's target, {key frame: configuration}."""
         p = self.p
         idx, verts = self.graph.vertices()
-        desire = p.goals.copy()
         targets: dict[int, int] = {}
         orders = {}
         firsts = []
@@ -499,13 +533,17 @@ class _Search:
                 targets[d] = held if held is not None else nearest
             if self._half_spent():
                 break
-        # From the last obstacle back to the first, so that earlier ones win where
-        # the frames they need overlap.
+        return {d: self.cfg(v) for d, v in targets.items()}
+
+    def _desire(self, targets: dict[int, np.ndarray], lead: int = 1) -> np.ndarray:
+        """The goals, each target given to its key frame and the frames before it (so
+        the limb starts moving out of the way in time): as many as it is steps of r from
+        the goal there, and `lead` more. From the last obstacle back to the first, so
+        that earlier ones win where the frames they need overlap."""
+        desire = self.p.goals.copy()
         for d in sorted(targets, reverse=True):
-            target = self.cfg(targets[d])
-            frames = int(np.ceil(np.linalg.norm(target - p.goals[d]) / self.graph.r)) + 1
-            for k in range(max(1, d - frames), d + 1):
-                desire[k] = target
+            frames = int(np.ceil(np.linalg.norm(targets[d] - self.p.goals[d]) / self.graph.r)) + lead
+            desire[max(1, d - frames):d + 1] = targets[d]
         return desire
 
     def _half_spent(self) -> bool:

@@ -374,6 +374,32 @@ def test_the_anticipated_path_answers_by_the_rules_with_fewer_expansions(monkeyp
     assert expanded < expanded_without, (expanded, expanded_without)
 
 
+def test_a_search_that_starts_too_late_starts_over_earlier(monkeypatch):
+    """Scene A, |Q| 3: under the beam the waist must be bent past the beam's sweep a key
+    frame sooner than steps of r toward the anticipated target say. Searching depth
+    first, the call that meets the beam tried every way that starts bending too late
+    first (130 expansions); restarted after 40 with the target given one key frame
+    earlier, it gets through soon after, and the run still passes straight."""
+    def most_expansions(**options):
+        calls = []
+        run = ctroadmap._Search.run
+
+        def counted(self):
+            result = run(self)
+            calls.append(self.stats.expanded)
+            return result
+
+        with monkeypatch.context() as m:
+            m.setattr(ctroadmap._Search, "run", counted)
+            summary = run_pass_test("A", 3, 0, planner_options=options).summary
+        assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
+        return max(calls)
+
+    restarted, searched_on = most_expansions(), most_expansions(restart_after=0)
+    assert searched_on > 100, searched_on    # the scene still sets the trap
+    assert restarted < 60, (restarted, searched_on)
+
+
 @SLOW
 @given(obstacle_fields())
 def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
