@@ -88,8 +88,9 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
-                 anticipated_path: bool = True, restart_after: int = 40, goal_node: bool = True, memoize: bool = True, min_spacing: float = 0.25,
-                 max_expansions: int = 2000, anytime: bool = True, reuse: bool = True):
+                 anticipated_path: bool = True, restart_after: int = 40, goal_node: bool = True,
+                 memoize: bool = True, min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True,
+                 reuse: bool = True):
         self.name = name
         self.min_spacing = float(min_spacing)
         # With memoized results a call can expand many nodes without a new check; the
@@ -146,9 +147,9 @@ class Extra(NamedTuple):
     "goal" (the goal function's value at key frame `index`: one node per key frame,
     shared by every parent that reaches it), "reuse" (key frame `index` of the path
     made from the last answer, see ``reuse``), "desire" (key frame `index` of the path
-    toward the anticipated targets, see ``anticipated_path``) or "sample" (a random new neighbour too
-    close to a vertex to be worth adding to the graph: used in this call only;
-    `index` numbers them).
+    toward the anticipated targets, see ``anticipated_path``) or "sample" (a random new
+    neighbour too close to a vertex to be worth adding to the graph: used in this call
+    only; `index` numbers them).
     """
 
     kind: str
