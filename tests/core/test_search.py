@@ -325,8 +325,8 @@ def test_the_anticipated_target_is_one_the_arm_can_hold(monkeypatch):
     assert most_held < 30, (most_held, most_nearest)
 
 
-def _expansions_and_anticipated_answers(monkeypatch, *args, **kwargs) -> tuple[dict, int, list]:
-    """A run's summary, its expansions summed over every call, and the calls the
+def _expansions_and_anticipated_answers(monkeypatch, *args, **kwargs) -> tuple[dict, list[int], list]:
+    """A run's summary, the expansions of each of its calls, and the calls the
     anticipated path answered (each with its search)."""
     answers, expanded = [], []
     desire_path, run = ctroadmap._Search._desire_path, ctroadmap._Search.run
@@ -346,7 +346,7 @@ def _expansions_and_anticipated_answers(monkeypatch, *args, **kwargs) -> tuple[d
         m.setattr(ctroadmap._Search, "_desire_path", recorded)
         m.setattr(ctroadmap._Search, "run", counted)
         summary = run_pass_test(*args, **kwargs).summary
-    return summary, sum(expanded), answers
+    return summary, expanded, answers
 
 
 def test_the_anticipated_path_answers_by_the_rules_with_fewer_expansions(monkeypatch):
@@ -371,7 +371,7 @@ def test_the_anticipated_path_answers_by_the_rules_with_fewer_expansions(monkeyp
     without, expanded_without, none = _expansions_and_anticipated_answers(
         monkeypatch, "B", 3, 0, planner_options={"anticipated_path": False})
     assert without["passed"] and not none
-    assert expanded < expanded_without, (expanded, expanded_without)
+    assert sum(expanded) < sum(expanded_without), (sum(expanded), sum(expanded_without))
 
 
 def test_a_search_that_starts_too_late_starts_over_earlier(monkeypatch):
@@ -381,19 +381,9 @@ def test_a_search_that_starts_too_late_starts_over_earlier(monkeypatch):
     first (130 expansions); restarted after 40 with the target given one key frame
     earlier, it gets through soon after, and the run still passes straight."""
     def most_expansions(**options):
-        calls = []
-        run = ctroadmap._Search.run
-
-        def counted(self):
-            result = run(self)
-            calls.append(self.stats.expanded)
-            return result
-
-        with monkeypatch.context() as m:
-            m.setattr(ctroadmap._Search, "run", counted)
-            summary = run_pass_test("A", 3, 0, planner_options=options).summary
+        summary, expanded, _ = _expansions_and_anticipated_answers(monkeypatch, "A", 3, 0, planner_options=options)
         assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
-        return max(calls)
+        return max(expanded)
 
     restarted, searched_on = most_expansions(), most_expansions(restart_after=0)
     assert searched_on > 100, searched_on    # the scene still sets the trap
