@@ -299,9 +299,14 @@ class Obstacles:
         return bounds
 
     def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Indices of the obstacles whose bounds meet the box lo..hi (3,)."""
-        olo, ohi = self.lo_hi()
-        return np.nonzero(np.all(olo <= hi, axis=1) & np.all(ohi >= lo, axis=1))[0]
+        """Indices of the obstacles whose bounds meet the box lo..hi (3,): lo <= hi and
+        -hi <= -lo per obstacle, as one comparison of (O, 6) (every planning call asks,
+        and two reductions over axes cost twice as much)."""
+        bounds = self.__dict__.get("_lo_neg_hi")
+        if bounds is None:
+            olo, ohi = self.lo_hi()
+            bounds = self.__dict__["_lo_neg_hi"] = np.hstack([olo, -ohi])
+        return np.flatnonzero((bounds <= np.concatenate([hi, -np.asarray(lo)])).all(axis=1))
 
 
 @dataclass

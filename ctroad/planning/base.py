@@ -11,6 +11,7 @@ What a planner can do is declared once, as :class:`PlannerSpecs` (OMPL's
 from __future__ import annotations
 
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 from typing import Protocol
@@ -80,7 +81,9 @@ class LocalProblem:
     times_s: (n+1,) key-frame times; goals: (n+1, dof) the goal function sampled
     there; context: collision queries along the segment (root and parent groups
     fixed); graph: the group's activity graph (a planner may Enhance it);
-    lower/upper: (dof,) joint limits; rng: the call's own seeded generator;
+    lower/upper: (dof,) joint limits; seed: the call's own seed, and rng the generator
+    made from it on first use (seeding one costs ~45 us, a twentieth of a call that
+    never draws a sample);
     conflict: {key frame: (k, dof) configurations} the group must not take there
     (what another group could not plan around; planners that cannot use it ignore it);
     previous: the group's last answer (:class:`PreviousAnswer`), which a planner may
@@ -95,7 +98,7 @@ class LocalProblem:
     graph: ActivityGraph
     lower: np.ndarray
     upper: np.ndarray
-    rng: np.random.Generator
+    seed: tuple[int, ...]
     margin: float = 0.01
     conflict: dict[int, np.ndarray] | None = None
     previous: "PreviousAnswer | None" = None
@@ -103,6 +106,10 @@ class LocalProblem:
     @property
     def n(self) -> int:
         return len(self.times_s) - 1
+
+    @functools.cached_property
+    def rng(self) -> np.random.Generator:
+        return np.random.default_rng(list(self.seed))
 
 
 @dataclass(frozen=True)

@@ -114,6 +114,35 @@ def group_reach(skeleton: Skeleton, group: str) -> float:
     return best
 
 
+def _translation_free(lipschitz_env: np.ndarray, per_unit: np.ndarray | None, xz: list[int], body: Body
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The group's bound (D,) and each primitive's ((K + B, D); default: the group's for
+    all) with the root's translation DOFs at zero (a motion's translation is bounded by
+    its Euclidean length instead). Kept per pair of arrays: a planner passes the same
+    ones to every call, and making them anew was a tenth of a context's cost."""
+    key = (id(lipschitz_env), id(per_unit), id(body))
+    got = _TRANSLATION_FREE.get(key)
+    if got is not None and got[0] is lipschitz_env and got[1] is per_unit and got[2] is body:
+        return got[3], got[4]
+    l_env = np.array(lipschitz_env, float)
+    l_env[xz] = 0.0
+    n_prims = len(body.sphere_shape) + len(body.box_shape)
+    l_units = (np.broadcast_to(lipschitz_env, (n_prims, len(lipschitz_env))) if per_unit is None
+               else np.asarray(per_unit, float)).copy()
+    l_units[:, xz] = 0.0
+    l_env.setflags(write=False)   # shared by every context of the planner
+    l_units.setflags(write=False)
+    if len(_TRANSLATION_FREE) > 64:
+        _TRANSLATION_FREE.clear()
+    _TRANSLATION_FREE[key] = (lipschitz_env, per_unit, body, l_env, l_units)
+    return l_env, l_units
+
+
+#: _translation_free's results, with the arrays they were made from (so an id is never
+#: taken for another array's).
+_TRANSLATION_FREE: dict[tuple[int, int, int], tuple] = {}
+
+
 #: The chain arguments of :func:`kernels.certify_motions` for a group that hangs from the world.
 _NO_CHAIN = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
              np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)))
@@ -192,6 +221,7 @@ class SegmentContext:
         self._has_root = checker.has_root_pairs(group)
         self._wsl = checker.skeleton.group_slice("waist")
         self._waist = np.ascontiguousarray(self.parents[:, self._wsl])
+        self._waist_key = row_bytes(self._waist)
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
@@ -202,30 +232,27 @@ class SegmentContext:
         # Per key frame d >= 1: how far the frames above the group move into it (|parents[d]
         # - parents[d-1]|, row 0 unused), the root's translation and its length: every motion
         # check into d starts from them.
-        step = np.diff(self.parents, axis=0)
-        self._dq = np.vstack([np.zeros((1, self.parents.shape[1])), np.abs(step)])
-        self._l_env = lipschitz_env.copy()
+        step = self.parents[1:] - self.parents[:-1]
+        self._dq = np.zeros_like(self.parents)
+        np.abs(step, out=self._dq[1:])
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
-        self._l_env[self._xz] = 0.0
+        self._l_env, self._l_units = _translation_free(lipschitz_env, lipschitz_per_unit, self._xz,
+                                                       checker.bodies[group])
         self._translation = np.zeros((len(self.parents), 3))
-        self._translation[1:, 0], self._translation[1:, 2] = step[:, self._xz[0]], step[:, self._xz[1]]
-        self._step_len = [0.0] + np.sqrt(np.einsum("ij,ij->i", self._translation[1:], self._translation[1:])).tolist()
-        # per primitive ((K + B, D), :func:`lipschitz_units`; default: the group's bound for all)
-        body = checker.bodies[group]
-        n_prims = len(body.sphere_shape) + len(body.box_shape)
-        self._l_units = (np.broadcast_to(lipschitz_env, (n_prims, len(lipschitz_env))) if lipschitz_per_unit is None
-                         else np.asarray(lipschitz_per_unit, float)).copy()
-        self._l_units[:, self._xz] = 0.0
+        dx, dz = step[:, self._xz[0]], step[:, self._xz[1]]
+        self._translation[1:, 0], self._translation[1:, 2] = dx, dz
+        self._step_len = [0.0] + np.sqrt(dx * dx + dz * dz).tolist()
         # How far the waist's motion between key frames d-1 and d moves an arm's point
         # relative to the pelvis: part of the self bound when the pelvis is checked.
-        waist_steps = np.abs(np.diff(self._waist, axis=0)) @ self._l_env[self._wsl] if self._has_root else None
-        self._waist_step = np.concatenate([[0.0], waist_steps]) if waist_steps is not None else np.zeros(len(self.parents))
+        self._waist_step = np.zeros(len(self.parents))
+        if self._has_root:
+            self._waist_step[1:] = self._dq[1:, self._wsl] @ self._l_env[self._wsl]
         # Only what the group can reach during the segment can matter.
         centres = self._base[:, :3, 3]
         pad = (group_reach(checker.skeleton, group) if reach is None else reach) + _REACH_SLACK
-        lo, hi = centres.min(axis=0) - pad, centres.max(axis=0) + pad
+        lo, hi = np.minimum.reduce(centres) - pad, np.maximum.reduce(centres) + pad
         self._moving = bool(checker.moving) and times_s is not None
         if self._moving:
             t = np.asarray(times_s, float)
@@ -287,19 +314,22 @@ class SegmentContext:
         """Configurations (m, dof) each at its own key frame depths (m,) -> (env, self),
         in one batch. Counts one collision check per configuration not known yet."""
         configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
+        depths = np.asarray(depths)
+        at = depths.tolist()
         table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
-        keys = list(zip([self._base_key[d] for d in np.asarray(depths).tolist()], row_bytes(configs)))
-        todo = [i for i, k in enumerate(keys) if k not in table]
+        rows = row_bytes(configs)   # each configuration's key, made once for all three tables
+        keys = list(zip([self._base_key[d] for d in at], rows))
+        env = [table.get(k) for k in keys]
+        todo = [i for i, v in enumerate(env) if v is None]
         self._cache.hits += len(keys) - len(todo)
         if todo:
             idx = np.array(todo)
-            world = self.checker.group_world(self.group, configs[idx], self._base[np.asarray(depths)[idx]])
-            values = self._env_clearance(np.asarray(depths)[idx], world)
-            for i, v in zip(todo, values):
-                table[keys[i]] = float(v)
+            world = self.checker.group_world(self.group, configs[idx], self._base[depths[idx]])
+            for i, v in zip(todo, self._env_clearance(depths[idx], world).tolist()):
+                table[keys[i]] = env[i] = v
             self._cache.trim()
-        env = np.array([table[k] for k in keys])
-        return env, self._self_clearance(configs, self._waist[np.asarray(depths)])
+        waist = self._waist[depths] if self._has_root else None
+        return np.array(env), self._self_clearance(configs, waist, rows, [self._waist_key[d] for d in at])
 
     def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(m, dof) group configurations at fractional key-frame position `s` in [0, n]
@@ -325,35 +355,37 @@ class SegmentContext:
         """Base frames (m, 4, 4) at fractional key-frame positions s (m,)."""
         return np.ascontiguousarray(self.kin.group_base(self.group, self._parents_at(s)))
 
-    def _self_clearance(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
+    def _self_clearance(self, configs: np.ndarray, waist: np.ndarray | None, rows: list[bytes] | None = None,
+                        waist_rows: list[bytes] | None = None) -> np.ndarray:
         """Clearances (m,) of configurations (m, dof) from the avatar's own body: the
-        torso, shoulders, neck and head, and (with the waist's values (m, 2)) the pelvis."""
-        out = np.full(len(configs), self.checker.cap)
+        torso, shoulders, neck and head, and (with the waist's values (m, 2)) the pelvis.
+        rows, waist_rows: the configurations' and the waist values' keys (row_bytes),
+        where the caller has them."""
         if not self._has_self:
-            return out
+            return np.full(len(configs), self.checker.cap)
         nodes = self._cache.self_nodes
-        keys = row_bytes(configs)
-        todo = [i for i, k in enumerate(keys) if k not in nodes]
+        keys = row_bytes(configs) if rows is None else rows
+        out = [nodes.get(k) for k in keys]
+        todo = [i for i, v in enumerate(out) if v is None]
         if todo:
-            values = self.checker.self_clearance(self.group, configs[todo])
-            for i, v in zip(todo, values):
-                nodes[keys[i]] = float(v)
-        for i, k in enumerate(keys):
-            out[i] = nodes[k]
-        if self._has_root:
-            out = np.minimum(out, self._pelvis_clearance(configs, waist))
-        return out
+            for i, v in zip(todo, self.checker.self_clearance(self.group, configs[todo]).tolist()):
+                nodes[keys[i]] = out[i] = v
+        if not self._has_root:
+            return np.array(out)
+        return np.minimum(np.array(out), self._pelvis_clearance(configs, waist, keys, waist_rows))
 
-    def _pelvis_clearance(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
+    def _pelvis_clearance(self, configs: np.ndarray, waist: np.ndarray, rows: list[bytes],
+                          waist_rows: list[bytes] | None) -> np.ndarray:
         nodes = self._cache.pelvis_nodes
-        keys = list(zip(row_bytes(waist), row_bytes(configs)))
-        todo = [i for i, k in enumerate(keys) if k not in nodes]
+        keys = list(zip(row_bytes(waist) if waist_rows is None else waist_rows, rows))
+        out = [nodes.get(k) for k in keys]
+        todo = [i for i, v in enumerate(out) if v is None]
         if todo:
             idx = np.array(todo)
             values = self.checker.root_frame_clearance(self.group, self._root_frame(configs[idx], waist[idx]))
-            for i, v in zip(todo, values):
-                nodes[keys[i]] = float(v)
-        return np.array([nodes[k] for k in keys])
+            for i, v in zip(todo, values.tolist()):
+                nodes[keys[i]] = out[i] = v
+        return np.array(out)
 
     def _root_frame(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
         """The group's shapes (m, S, 4, 4) in the root joint's frame, for the waist's

@@ -120,7 +120,7 @@ class GroupPlanner:
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,
             lower=self.lower, upper=self.upper,
-            rng=np.random.default_rng([self.seed, int(segment_id), GROUP_SEED[self.group]]),
+            seed=(self.seed, int(segment_id), GROUP_SEED[self.group]),
             margin=self.params.margin_m, conflict=conflict, previous=self.previous,
         )
         result = self.planner.solve(problem, Budget(self.params.check_budget, deadline))
