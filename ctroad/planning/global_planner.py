@@ -124,6 +124,26 @@ class RootPlan:
     elapsed_s: float = 0.0               # the planner's own time on it
 
 
+def _gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``np.gradient(f, x)`` of 1-D f at points x (first-order edges), the same
+    arithmetic without its n-dimensional set-up, which with ``np.pad`` was a third of a
+    root plan's time."""
+    dx = x[1:] - x[:-1]
+    out = np.empty_like(f, dtype=float)
+    if (dx == dx[0]).all():
+        h = dx[0]
+        out[1:-1] = (f[2:] - f[:-2]) / (2. * h)
+        out[0], out[-1] = (f[1] - f[0]) / h, (f[-1] - f[-2]) / h
+        return out
+    dx1, dx2 = dx[:-1], dx[1:]
+    a = -(dx2) / (dx1 * (dx1 + dx2))
+    b = (dx2 - dx1) / (dx1 * dx2)
+    c = dx1 / (dx2 * (dx1 + dx2))
+    out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
+    out[0], out[-1] = (f[1] - f[0]) / dx[0], (f[-1] - f[-2]) / dx[-1]
+    return out
+
+
 class GlobalPlanner:
     def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
                  max_slope: float = 0.5, yields_to: tuple[str, ...] = ()):
@@ -329,9 +349,9 @@ class GlobalPlanner:
         z = np.interp(arc, s, pts[:, 1])
         # Face along the path, smoothed over about half a metre so the body turns
         # gradually instead of snapping at every kink of the lattice path.
-        slope = np.gradient(profile, np.abs(along - a0))
+        slope = _gradient(profile, np.abs(along - a0))
         width = max(1, int(round(0.25 / self.ds)))
-        padded = np.pad(slope, width, mode="edge")
+        padded = np.concatenate([np.full(width, slope[0]), slope, np.full(width, slope[-1])])   # np.pad's "edge"
         slope = np.convolve(padded, np.ones(2 * width + 1) / (2 * width + 1), mode="valid")
         yaw_path = lane_yaw + sign * np.arctan(slope)
         yaw = np.interp(arc, s, yaw_path)
