@@ -300,6 +300,27 @@ class _Search:
                     colliding.add(v)
         return [free.get(v) for v in vs]
 
+    def _check_pairs(self, pairs: list[tuple[Vertex, int]]) -> None:
+        """:meth:`check` for vertices each at its own key frame, (v, d) pairs, in one
+        batch: what it finds is kept as check keeps it."""
+        todo = [(v, d) for v, d in pairs if v not in self._free[d] and v not in self._colliding[d]]
+        if not todo:
+            return
+        qs = self.cfgs([v for v, _ in todo])
+        depths = np.array([d for _, d in todo], np.int64)
+        env, own = self.p.context.clearance_many(depths, qs)
+        for i, ((v, d), e, o) in enumerate(zip(todo, env.tolist(), own.tolist())):
+            if min(e, o) > self.p.margin and not self._is_forbidden(qs[i], d):
+                self._free[d][v] = (e, o)
+            else:
+                self._colliding[d].add(v)
+
+    def _is_forbidden(self, q: np.ndarray, d: int) -> bool:
+        if d not in self._forbidden:
+            return False
+        diff = self._forbidden[d] - q
+        return bool(np.any((diff * diff).sum(axis=1) < 1e-12))
+
     # -- the search ----------------------------------------------------------------------
     def run(self) -> PlanResult:
         t0 = time.perf_counter()
@@ -507,16 +528,8 @@ class _Search:
             orders[d] = np.argsort((diff * diff).sum(axis=1), kind="stable")
             firsts.append(int(idx[orders[d][0]]))
         # the vertex nearest the goal, at every key frame, in one batch
-        depths = np.arange(1, p.n + 1)
-        todo = [(v, int(d)) for v, d in zip(firsts, depths) if v not in self._free[d] and v not in self._colliding[d]]
-        if todo:
-            env, own = p.context.clearance_many(np.array([d for _, d in todo]), self.cfgs([v for v, _ in todo]))
-            for (v, d), e, o in zip(todo, env.tolist(), own.tolist()):
-                if self.node_free((e, o)):
-                    self._free[d][v] = (e, o)
-                else:
-                    self._colliding[d].add(v)
-        for d, first in zip(depths.tolist(), firsts):
+        self._check_pairs(list(zip(firsts, range(1, p.n + 1))))
+        for d, first in enumerate(firsts, 1):
             if first in self._free[d]:
                 continue
             # The free vertex nearest the goal at this key frame that the limb can hold
@@ -527,6 +540,10 @@ class _Search:
                 batch = [int(idx[k]) for k in order[start:start + 8]]
                 free = [j for j, c in zip(batch, self.check(batch, d)) if c is not None]
                 nearest = free[0] if nearest is None and free else nearest
+                if self.opts.hold_targets and self._memo:
+                    # the free ones at the key frames beside d, in one batch (one by one,
+                    # in _holds, they cost a call each, and most fail there)
+                    self._check_pairs([(j, k) for k in (d - 1, d + 1) if k <= p.n for j in free])
                 held = next((j for j in free if not self.opts.hold_targets or self._holds(j, d)), None)
                 if held is not None or self._half_spent():
                     break
