@@ -183,10 +183,15 @@ class ClearanceCache:
         self.env_nodes: dict[tuple[bytes, bytes], float] = {}
         self.env_edges: dict[tuple[bytes, ...], bool] = {}
         self.root_frames: dict[bytes, np.ndarray] = {}   # an arm's base in the root's frame, by waist values
+        # A search's anticipated target at a key frame, by what decides it (the planner's;
+        # see ctroadmap._Search._anticipated_targets): a call asks again for the key
+        # frames the last one planned, and their targets are the same.
+        self.targets: dict[tuple, int] = {}
         self.hits = 0
 
     def _tables(self) -> tuple[dict, ...]:
-        return self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.root_frames
+        return (self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.root_frames,
+                self.targets)
 
     def size(self) -> int:
         return sum(len(t) for t in self._tables())
@@ -297,6 +302,17 @@ class SegmentContext:
     @property
     def depth(self) -> int:
         return len(self.parents) - 1
+
+    @property
+    def cache(self) -> ClearanceCache:
+        """What is kept across the group's calls."""
+        return self._cache
+
+    def frame_key(self, depth: int) -> bytes:
+        """What a configuration's clearance at key frame `depth` depends on beside its own
+        values: the frame the group hangs from (with the time window and the other
+        avatars, where things move) and the waist's values (the pelvis)."""
+        return self._base_key[depth] + self._waist_key[depth]
 
     @property
     def checks_self(self) -> bool:

@@ -79,6 +79,10 @@ import numpy as np
 from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
+#: A key frame kept without an anticipated target (its goal's nearest vertex is free,
+#: or no free one was found).
+_NO_TARGET = -1
+
 #: A step toward the goal on a reused path, as a share of the graph's r (an edge is
 #: shorter than r: the margin keeps a step one whatever the rounding).
 _REUSE_STEP = 0.9
@@ -521,16 +525,30 @@ class _Search:
         p = self.p
         idx, verts = self.graph.vertices()
         targets: dict[int, int] = {}
+        # A key frame's target is kept across calls (the next call asks again for the
+        # frames this one planned) under what decides it: the frames beside it, the
+        # goal there and the graph's vertices. Not where a conflict forbids some.
+        kept = p.context.cache.targets if p.context.cache.memoize_env and not self._forbidden else None
+        keys = {d: self._target_key(d) for d in range(1, p.n + 1)} if kept is not None else {}
+        known = {d: kept[k] for d, k in keys.items() if k in kept} if kept is not None else {}
         orders = {}
-        firsts = []
+        firsts = {}
         for d in range(1, p.n + 1):
+            if d in known:
+                continue
             diff = verts - p.goals[d]
             orders[d] = np.argsort((diff * diff).sum(axis=1), kind="stable")
-            firsts.append(int(idx[orders[d][0]]))
+            firsts[d] = int(idx[orders[d][0]])
         # the vertex nearest the goal, at every key frame, in one batch
-        self._check_pairs(list(zip(firsts, range(1, p.n + 1))))
-        for d, first in enumerate(firsts, 1):
-            if first in self._free[d]:
+        self._check_pairs([(v, d) for d, v in firsts.items()])
+        for d in range(1, p.n + 1):
+            if d in known:
+                if known[d] >= 0:
+                    targets[d] = known[d]
+                continue
+            if firsts[d] in self._free[d]:
+                if kept is not None:
+                    kept[keys[d]] = _NO_TARGET
                 continue
             # The free vertex nearest the goal at this key frame that the limb can hold
             # through the frames beside it, looked for in small batches; failing that, the
@@ -549,9 +567,20 @@ class _Search:
                     break
             if held is not None or nearest is not None:
                 targets[d] = held if held is not None else nearest
-            if self._half_spent():
+            if self._half_spent():   # cut short: nothing kept for this frame
                 break
+            if kept is not None:
+                kept[keys[d]] = targets.get(d, _NO_TARGET)
         return {d: self.cfg(v) for d, v in targets.items()}
+
+    def _target_key(self, d: int) -> tuple:
+        """What decides key frame d's anticipated target: the key frames it is held
+        over (which of d-1, d+1 there are, and what each one's clearances depend on),
+        the goal at d and the graph's vertices (they change only when one is added)."""
+        p = self.p
+        frames = range(max(d - 1, 0), min(d + 1, p.n) + 1)
+        return (d - frames[0], frames[-1] - d, tuple(p.context.frame_key(k) for k in frames), p.goals[d].tobytes(),
+                self.graph.total_added)
 
     def _desire(self, targets: dict[int, np.ndarray], lead: int = 1) -> np.ndarray:
         """The goals, each target given to its key frame and the frames before it (so
