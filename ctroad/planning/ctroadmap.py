@@ -541,37 +541,80 @@ class _Search:
             firsts[d] = int(idx[orders[d][0]])
         # the vertex nearest the goal, at every key frame, in one batch
         self._check_pairs([(v, d) for d, v in firsts.items()])
-        for d in range(1, p.n + 1):
-            if d in known:
-                if known[d] >= 0:
-                    targets[d] = known[d]
-                continue
-            if firsts[d] in self._free[d]:
-                if kept is not None:
-                    kept[keys[d]] = _NO_TARGET
-                continue
-            # The free vertex nearest the goal at this key frame that the limb can hold
-            # through the frames beside it, looked for in small batches; failing that, the
-            # nearest free one.
-            order, held, nearest = orders[d], None, None
-            for start in range(1, len(order), 8):
-                batch = [int(idx[k]) for k in order[start:start + 8]]
-                free = [j for j, c in zip(batch, self.check(batch, d)) if c is not None]
-                nearest = free[0] if nearest is None and free else nearest
-                if self.opts.hold_targets and self._memo:
-                    # the free ones at the key frames beside d, in one batch (one by one,
-                    # in _holds, they cost a call each, and most fail there)
-                    self._check_pairs([(j, k) for k in (d - 1, d + 1) if k <= p.n for j in free])
-                held = next((j for j in free if not self.opts.hold_targets or self._holds(j, d)), None)
-                if held is not None or self._half_spent():
-                    break
-            if held is not None or nearest is not None:
-                targets[d] = held if held is not None else nearest
-            if self._half_spent():   # cut short: nothing kept for this frame
+        todo = [d for d in firsts if firsts[d] not in self._free[d]]
+        for d in firsts:
+            if d not in todo and kept is not None:
+                kept[keys[d]] = _NO_TARGET
+        targets.update({d: v for d, v in known.items() if v >= 0})
+        # Where it collides: the free vertex nearest the goal there that the limb can
+        # hold through the frames beside it (failing that, the nearest free one). Looked
+        # for in rounds, each the next 8 nearest at every such frame in one batch, the
+        # free ones at the frames beside in another, and the hold motions of one
+        # candidate a frame in a third (frame by frame, each was a call).
+        nearest: dict[int, int] = {}
+        held: dict[int, int | None] = {}
+        start = 1
+        while todo:
+            batches = {d: [int(idx[k]) for k in orders[d][start:start + 8]] for d in todo}
+            self._check_pairs([(j, d) for d in todo for j in batches[d]])
+            free = {d: [j for j in batches[d] if j in self._free[d]] for d in todo}
+            for d in todo:
+                if d not in nearest and free[d]:
+                    nearest[d] = free[d][0]
+            if self.opts.hold_targets:
+                self._check_pairs([(j, k) for d in todo for k in (d - 1, d + 1) if k <= p.n for j in free[d]])
+                found = self._first_held(free)
+            else:
+                found = {d: free[d][0] if free[d] else None for d in todo}
+            held.update({d: v for d, v in found.items() if v is not None})
+            start += 8
+            if self._half_spent():   # cut short: nothing kept
+                kept = None
                 break
-            if kept is not None:
-                kept[keys[d]] = targets.get(d, _NO_TARGET)
-        return {d: self.cfg(v) for d, v in targets.items()}
+            todo = [d for d in todo if d not in held and start < len(orders[d])]
+        for d in sorted(set(nearest) | set(held)):
+            targets[d] = held.get(d, nearest.get(d))
+        if kept is not None:
+            for d in orders:
+                if firsts[d] not in self._free[d]:
+                    kept[keys[d]] = targets.get(d, _NO_TARGET)
+        return {d: self.cfg(v) for d, v in sorted(targets.items())}
+
+    def _first_held(self, free: dict[int, list[Vertex]]) -> dict[int, Vertex | None]:
+        """At each key frame d, the first of free[d] (free at d, in that order) that the
+        group can hold from key frame d-1 to d+1: free at both (checked already), and
+        the motions between them free. A target free at d that the limb would sweep
+        through the obstacle to reach or to leave (a thin post between two key frames)
+        is no target: the search aimed at it, and every motion into it was refused, one
+        sibling after another. The motions of one candidate a frame are one batch."""
+        n = self.p.n
+        frames = {d: range(max(d - 1, 0), min(d + 1, n) + 1) for d in free}
+        pos = dict.fromkeys(free, 0)
+        out: dict[int, Vertex | None] = {}
+        while True:
+            ask: dict[int, Vertex] = {}
+            for d, cands in free.items():
+                if d in out:
+                    continue
+                while pos[d] < len(cands) and not all(cands[pos[d]] in self._free[k] for k in frames[d]):
+                    pos[d] += 1
+                if pos[d] == len(cands):
+                    out[d] = None
+                else:
+                    ask[d] = cands[pos[d]]
+            if not ask:
+                return out
+            todo = list(dict.fromkeys((v, k) for d, v in ask.items() for k in frames[d][1:]
+                                      if (v, v, k) not in self._edges))
+            if todo:
+                motions = [(k, self.cfg(v), self.cfg(v), self._free[k - 1][v], self._free[k][v]) for v, k in todo]
+                for (v, k), ok in zip(todo, self.p.context.motions_free(motions, self.opts.motion_max_depth)):
+                    self._edges[(v, v, k)] = ok
+            for d, v in ask.items():
+                if all(self._edges[(v, v, k)] for k in frames[d][1:]):
+                    out[d] = v
+                else:
+                    pos[d] += 1
 
     def _target_key(self, d: int) -> tuple:
         """What decides key frame d's anticipated target: the key frames it is held
@@ -596,23 +639,6 @@ class _Search:
     def _half_spent(self) -> bool:
         """Has the anticipation spent what it may: half the work budget, or the time?"""
         return self.used() >= self.budget.checks // 2 or self.budget.out_of_time()
-
-    def _holds(self, v: Vertex, d: int) -> bool:
-        """Can the group hold v (free at key frame d) from key frame d-1 to d+1: free at
-        both, and the motions between them free? A target free at d that the limb would
-        sweep through the obstacle to reach or to leave (a thin post between two key
-        frames) is no target: the search aimed at it, and every motion into it was
-        refused, one sibling after another."""
-        frames = list(range(max(d - 1, 0), min(d + 1, self.p.n) + 1))
-        if any(c is None for c in (self.check([v], k)[0] for k in frames if k != d)):
-            return False
-        q = self.cfg(v)
-        todo = [k for k in frames[1:] if (v, v, k) not in self._edges]
-        if todo:
-            motions = [(k, q, q, self._free[k - 1][v], self._free[k][v]) for k in todo]
-            for k, ok in zip(todo, self.p.context.motions_free(motions, self.opts.motion_max_depth)):
-                self._edges[(v, v, k)] = ok
-        return all(self._edges[(v, v, k)] for k in frames[1:])
 
     # -- deferred motion checks ------------------------------------------------------------
     def _first_bad_edge(self, path: list[Step]) -> int | None:
