@@ -231,6 +231,7 @@ class SegmentContext:
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
         self._kernel_args: tuple | None = None     # certify_motions' fixed arguments (_motion_kernel_args)
+        self._self_args: tuple | None = None       # certify_self_motions' (_self_kernel_args)
         self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
         self._unit_pair = np.zeros(0, np.int64)
         self._base_key = [b.tobytes() for b in self._base]
@@ -508,7 +509,11 @@ class SegmentContext:
         (d (m, U), n (m, U, 3), clearance (m,)); kept for the call, counted as checks
         the first time."""
         keys = list(zip([self._base_key[d] for d in np.asarray(depths).tolist()], row_bytes(qs)))
-        todo = [i for i, k in enumerate(keys) if k not in self._units]
+        todo, asked = [], set()   # each configuration once (a path's motions share their ends)
+        for i, k in enumerate(keys):
+            if k not in self._units and k not in asked:
+                asked.add(k)
+                todo.append(i)
         if todo:
             idx = np.array(todo)
             world = self.checker.group_world(self.group, qs[idx], self._base[np.asarray(depths)[idx]])
@@ -518,6 +523,13 @@ class SegmentContext:
             self._unit_pair = u.pair
         rows = [self._units[k] for k in keys]
         return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
+
+    def _end_units(self, depth: np.ndarray, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The units of motions' two ends, qa (m, dof) at key frames depth-1 and qb at
+        depth, in one batch: (da, na, db, nb)."""
+        m = len(depth)
+        d, n, _ = self.units(np.concatenate([depth - 1, depth]), np.concatenate([qa, qb]))
+        return d[:m], n[:m], d[m:], n[m:]
 
     def _unit_rotation(self, depth: np.ndarray, qa: np.ndarray, qb: np.ndarray, n_units: int) -> np.ndarray:
         """How far the rotations move each unit over each motion, (m, U): by its own
@@ -554,8 +566,7 @@ class SegmentContext:
         qa = np.array([m[3] for m in motions], float)
         qb = np.array([m[4] for m in motions], float)
         t = np.array([m[5] for m in motions], float)
-        da, na, _ = self.units(depth - 1, qa)
-        db, nb, _ = self.units(depth, qb)
+        da, na, db, nb = self._end_units(depth, qa, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
         parents, fixed, obstacles = self._motion_kernel_args()
         status = np.empty(len(motions), np.int64)
@@ -604,8 +615,7 @@ class SegmentContext:
         qa = np.array([m[3] for m in motions])
         qb = np.array([m[4] for m in motions])
         t = np.array([m[5] for m in motions])
-        da, na, _ = self.units(depth - 1, qa)
-        db, nb, _ = self.units(depth, qb)
+        da, na, db, nb = self._end_units(depth, qa, qb)
         rot = self._unit_rotation(depth, qa, qb, da.shape[1])
         # the open intervals: which motion, where (s0, s1 in [0, 1]), their ends and units
         which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
@@ -665,20 +675,30 @@ class SegmentContext:
         ca = np.array([m[5] for m in motions], float)
         cb = np.array([m[6] for m in motions], float)
         bound = np.abs(qb - qa) @ self._l_self[self.sl] + self._waist_step[depth]
-        own, own_mask = checker._self_obstacles[group]
-        root, root_mask = checker.root_obstacles, checker._root_mask[group]
-        chain = self.kin.base_chain(group)
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
         f = kernel_input
         kernels.certify_self_motions(
             f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), f(bound), int(max_depth),
-            int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
-            *chain.kernel_args(), checker.root_frame_inverse(), bool(self._has_root), *checker.bodies[group].kernel_args(),
-            *own.kernel_args(), np.ascontiguousarray(own_mask), *root.kernel_args(), np.ascontiguousarray(root_mask),
-            FINE_BELOW, status, midpoints)
+            *self._self_kernel_args(), status, midpoints)
+        own = checker._self_obstacles[group][0]
         checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
         return status
+
+    def _self_kernel_args(self) -> tuple:
+        """The arguments of :func:`kernels.certify_self_motions` after max_depth that a
+        call does not change (the chain to the arm's base, its body, the avatar's own
+        parts), made once per context."""
+        if self._self_args is None:
+            checker, group = self.checker, self.group
+            own, own_mask = checker._self_obstacles[group]
+            root, root_mask = checker.root_obstacles, checker._root_mask[group]
+            self._self_args = (
+                int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
+                *self.kin.base_chain(group).kernel_args(), checker.root_frame_inverse(), bool(self._has_root),
+                *checker.bodies[group].kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
+                *root.kernel_args(), np.ascontiguousarray(root_mask), FINE_BELOW)
+        return self._self_args
 
     def _bisect_self(self, motions: list, max_depth: int) -> list[bool]:
         """:meth:`_certify_self` level by level, coal's distances near contact."""
