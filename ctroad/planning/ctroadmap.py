@@ -53,7 +53,15 @@ what the pseudocode lacks, each independently:
   obstacle that sweeps across the configurations it passes through, as the beam in
   scene A across the waist's bends), the depth-first search searched every way that
   starts too late before it tried one that starts earlier: 130-143 expansions, where
-  a restart after 40 finds it in 8-12 more;
+  a restart after 40 finds it in 8-12 more (with ``waist_lead`` the waist starts early
+  enough there; over A-D x |Q| 3..7 x 3 seeds one arm's call restarts);
+* ``waist_lead``: the waist's targets are given to this many key frames more before
+  their own (the arms' to one). The waist carries the head, the torso and both arms,
+  and what it bends under (a beam across the way) sweeps across the bends it passes
+  through on the way down: bent one frame later than steps of r say, it met the beam
+  halfway, and the search tried every late start before the restart (48-52 expansions
+  in scene A's worst call, 12 with two frames). The arms pass posts, which they clear
+  in the frames around them: more lead there made D's arm calls search more;
 * ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
   out, the answer is the longest prefix of the deepest path found whose motions are
   free (one more batched motion check), instead of a failure;
@@ -92,7 +100,7 @@ class CTRoadmapSearch:
     def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
                  expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
                  adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
-                 anticipated_path: bool = True, restart_after: int = 40, goal_node: bool = True,
+                 anticipated_path: bool = True, restart_after: int = 40, waist_lead: int = 2, goal_node: bool = True,
                  memoize: bool = True, min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True,
                  reuse: bool = True):
         self.name = name
@@ -104,6 +112,7 @@ class CTRoadmapSearch:
         self.hold_targets = bool(hold_targets)
         self.anticipated_path = bool(anticipated_path)
         self.restart_after = max(0, int(restart_after))
+        self.waist_lead = max(1, int(waist_lead))
         self.goal_node = goal_node
         # Key frames searched beyond the queue's free slots (committed: only what fits),
         # and how many more after a failed call, until the avatar is past the failure;
@@ -122,7 +131,7 @@ class CTRoadmapSearch:
                     motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
                     adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
                     hold_targets=self.hold_targets, anticipated_path=self.anticipated_path,
-                    restart_after=self.restart_after,
+                    restart_after=self.restart_after, waist_lead=self.waist_lead,
                     goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
                     max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
 
@@ -136,8 +145,8 @@ def improved(**options) -> CTRoadmapSearch:
 
 def paper_faithful(**options) -> CTRoadmapSearch:
     defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, hold_targets=False, anticipated_path=False, restart_after=0, goal_node=False,
-                    memoize=False, min_spacing=0.0, anytime=False, reuse=False)
+                    anticipate=False, hold_targets=False, anticipated_path=False, restart_after=0, waist_lead=1,
+                    goal_node=False, memoize=False, min_spacing=0.0, anytime=False, reuse=False)
     defaults.update(options)
     return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
 
@@ -433,7 +442,8 @@ class _Search:
             if found is not None:
                 return found
         targets = self._anticipated_targets() if opts.anticipate else {}
-        self.desire = self._desire(targets)
+        lead = self.opts.waist_lead if p.group == "waist" else 1
+        self.desire = self._desire(targets, lead)
         if opts.anticipate and opts.anticipated_path and opts.motion_check and opts.visited:
             found = self._desire_path()
             if found is not None:
@@ -450,7 +460,7 @@ class _Search:
             if found is not None:
                 return found
             self._forget_the_search()
-            self.desire = self._desire(targets, lead=2)
+            self.desire = self._desire(targets, lead + 1)
         return self._depth_first(start_c)
 
     def _forget_the_search(self) -> None:

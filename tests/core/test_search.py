@@ -374,20 +374,32 @@ def test_the_anticipated_path_answers_by_the_rules_with_fewer_expansions(monkeyp
     assert sum(expanded) < sum(expanded_without), (sum(expanded), sum(expanded_without))
 
 
-def test_a_search_that_starts_too_late_starts_over_earlier(monkeypatch):
-    """Scene A, |Q| 3: under the beam the waist must be bent past the beam's sweep a key
-    frame sooner than steps of r toward the anticipated target say. Searching depth
-    first, the call that meets the beam tried every way that starts bending too late
-    first (130 expansions); restarted after 40 with the target given one key frame
-    earlier, it gets through soon after, and the run still passes straight."""
-    def most_expansions(**options):
-        summary, expanded, _ = _expansions_and_anticipated_answers(monkeypatch, "A", 3, 0, planner_options=options)
-        assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
-        return max(expanded)
+def _most_expansions(monkeypatch, *cell, **options) -> int:
+    """The most expansions in one call of a run that must pass straight."""
+    summary, expanded, _ = _expansions_and_anticipated_answers(monkeypatch, *cell, planner_options=options)
+    assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
+    return max(expanded)
 
-    restarted, searched_on = most_expansions(), most_expansions(restart_after=0)
+
+def test_a_search_that_starts_too_late_starts_over_earlier(monkeypatch):
+    """Scene A, |Q| 3, the waist's targets given the arms' lead (one key frame): under the
+    beam the waist must be bent past the beam's sweep a key frame sooner than that. Searching
+    depth first, the call that meets the beam tried every way that starts bending too
+    late first (130 expansions); restarted after 40 with the target given one key frame
+    earlier, it gets through soon after, and the run still passes straight."""
+    restarted = _most_expansions(monkeypatch, "A", 3, 0, waist_lead=1)
+    searched_on = _most_expansions(monkeypatch, "A", 3, 0, waist_lead=1, restart_after=0)
     assert searched_on > 100, searched_on    # the scene still sets the trap
     assert restarted < 60, (restarted, searched_on)
+
+
+def test_the_waist_starts_bending_in_time(monkeypatch):
+    """Scene A, |Q| 3: with its targets given two key frames of lead (``waist_lead``), the
+    waist starts bending early enough to pass under the beam without a restart: its worst
+    call takes a few expansions (12 measured), against the restart's 48 with one frame."""
+    early = _most_expansions(monkeypatch, "A", 3, 0, restart_after=0)
+    late = _most_expansions(monkeypatch, "A", 3, 0, waist_lead=1)
+    assert early < 25 < late, (early, late)
 
 
 @SLOW
