@@ -269,9 +269,14 @@ class _Search:
         return self._extra[v] if type(v) is Extra else self.graph.vertex(v)
 
     def cfgs(self, vs: list[Vertex]) -> np.ndarray:
-        if all(type(v) is int for v in vs):
+        extras = [i for i, v in enumerate(vs) if type(v) is Extra]
+        if not extras:
             return self.graph.vertex_rows(vs)
-        return np.array([self._extra[v] if type(v) is Extra else self.graph.vertex(v) for v in vs])
+        # the vertices' rows in one take, the few extras (the goal's, a sample) put in
+        rows = self.graph.vertex_rows([0 if type(v) is Extra else v for v in vs])
+        for i in extras:
+            rows[i] = self._extra[vs[i]]
+        return rows
 
     def successors(self, v: Vertex, d: int) -> list[Vertex]:
         """CTN of (v, d): v itself and its graph neighbours (and, with ``goal_node``,
