@@ -91,6 +91,9 @@ from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult,
 #: or no free one was found).
 _NO_TARGET = -1
 
+#: Candidates a round of anticipation checks at each key frame that needs a target.
+_ROUND = 8
+
 #: A step toward the goal on a reused path, as a share of the graph's r (an edge is
 #: shorter than r: the margin keeps a step one whatever the rounding).
 _REUSE_STEP = 0.9
@@ -570,7 +573,7 @@ class _Search:
         held: dict[int, int | None] = {}
         start = 1
         while todo:
-            batches = {d: [int(idx[k]) for k in orders[d][start:start + 8]] for d in todo}
+            batches = {d: [int(idx[k]) for k in orders[d][start:start + _ROUND]] for d in todo}
             self._check_pairs([(j, d) for d in todo for j in batches[d]])
             free = {d: [j for j in batches[d] if j in self._free[d]] for d in todo}
             for d in todo:
@@ -582,7 +585,7 @@ class _Search:
             else:
                 found = {d: free[d][0] if free[d] else None for d in todo}
             held.update({d: v for d, v in found.items() if v is not None})
-            start += 8
+            start += _ROUND
             if self._half_spent():   # cut short: nothing kept
                 kept = None
                 break
