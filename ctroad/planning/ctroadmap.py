@@ -505,6 +505,7 @@ class _Search:
                 continue
             self.path[d] = Step(v, self.cfg(v), c, family)
             if 0 < d <= self._check_upto and d < p.n:
+                self._siblings_motions(d, family)
                 bad = self._first_bad_edge(self.path[:d + 1])
                 if bad is not None:
                     self._refused(bad, d)
@@ -659,6 +660,25 @@ class _Search:
         return self.used() >= self.budget.checks // 2 or self.budget.out_of_time()
 
     # -- deferred motion checks ------------------------------------------------------------
+    def _siblings_motions(self, d: int, family: Family | None) -> None:
+        """Stepping into key frame d where motions are checked on the way (see
+        ``_check_upto``): the motions from path[d-1] into path[d] and into its siblings
+        still on the stack (popped next if this one is refused), in one batch."""
+        if family is None:
+            return
+        parent = self.path[d - 1]
+        todo = [(self.path[d].vertex, self.path[d].q, self.path[d].clearance)]
+        for cand in reversed(self.stack):
+            if cand.family is not family:
+                break
+            todo.append((cand.vertex, None, cand.clearance))
+        todo = [(v, q, c) for v, q, c in todo if (parent.vertex, v, d) not in self._edges]
+        if len(todo) < 2:
+            return
+        motions = [(d, parent.q, self.cfg(v) if q is None else q, parent.clearance, c) for v, q, c in todo]
+        for (v, _, _), ok in zip(todo, self.p.context.motions_free(motions, self.opts.motion_max_depth)):
+            self._edges[(parent.vertex, v, d)] = ok
+
     def _first_bad_edge(self, path: list[Step]) -> int | None:
         """Check the motions along `path` (the unchecked ones in one batch); the depth
         of the first colliding one."""
