@@ -2,11 +2,13 @@
 from __future__ import annotations
 
 import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
 
 from ctroad.avatar import load_skeleton
 from ctroad.collision import CollisionChecker
 from ctroad.params import Params
-from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
+from ctroad.planning.global_planner import Command, GlobalPlanner, Lane, _gradient
 
 from .fields import box, scene_of
 
@@ -49,3 +51,16 @@ def test_turning_follows_an_arc():
     plan = planner([]).plan(np.zeros(3), 0.0, Lane(np.zeros(2), 0.0), Command(1.0, turn=0.5), TIMES)
     np.testing.assert_allclose(plan.poses[:, 2], 0.5 * TIMES)
     assert plan.poses[-1, 0] > 0.5  # turned left (+x)
+
+
+@given(st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=40), st.floats(0.01, 0.3), st.booleans(),
+       st.integers(0, 2**32 - 1))
+def test_the_heading_slope_is_numpys_gradient(values, step, uniform, seed):
+    """The root faces along its path by the slope of its lateral profile: the planner's
+    own one-dimensional gradient gives numpy's, bit for bit, on a uniform grid and on one
+    whose first step differs (where the start lies between two stations)."""
+    f = np.round(np.array(values) / 0.05) * 0.05
+    x = np.arange(len(f)) * step
+    if not uniform:
+        x[1:] += np.random.default_rng(seed).uniform(0.001, step)
+    assert np.array_equal(_gradient(f, x), np.gradient(f, x))

@@ -480,3 +480,26 @@ def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_lenie
             for f in np.linspace(0.0, 1.0, 100):
                 assert ctx.clearance_at(d - 1 + f, ((1 - f) * qa + f * qb)[None])[0][0] > 0, (d, f)
     assert verdicts[kernels.COLLIDES] > 0
+
+
+def test_targets_kept_across_calls_are_the_ones_found_anew(monkeypatch):
+    """A key frame's anticipated target is kept across a group's calls under what decides
+    it (the frames it is held over, the goal there, the graph's vertices). Scene B, |Q| 5:
+    some calls take kept targets, and the run plans the same key frames as one that
+    looks for every target anew."""
+    key, kept = ctroadmap._Search._target_key, []
+
+    def noted(self, d):
+        k = key(self, d)
+        kept.append(k in self.p.context.cache.targets)
+        return k
+
+    fresh = iter(range(10**9))
+    with monkeypatch.context() as m:
+        m.setattr(ctroadmap._Search, "_target_key", noted)
+        with_kept = run_pass_test("B", 5, 0, "ctroadmap", skeleton=SKELETON).summary
+    with monkeypatch.context() as m:
+        m.setattr(ctroadmap._Search, "_target_key", lambda self, d: ("never kept", next(fresh)))
+        anew = run_pass_test("B", 5, 0, "ctroadmap", skeleton=SKELETON).summary
+    assert any(kept), "no call took a kept target: the test no longer sees the cache"
+    assert with_kept["passed"] and with_kept["keyframes_sha256"] == anew["keyframes_sha256"]
