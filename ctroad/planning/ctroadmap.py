@@ -543,7 +543,7 @@ class _Search:
         frame's target, {key frame: configuration}."""
         p = self.p
         idx, verts = self.graph.vertices()
-        targets: dict[int, int] = {}
+        targets: dict[int, Vertex] = {}
         # A key frame's target is kept across calls (the next call asks again for the
         # frames this one planned) under what decides it: the frames beside it, the
         # goal there and the graph's vertices. Not where a conflict forbids some.
@@ -561,17 +561,14 @@ class _Search:
         # the vertex nearest the goal, at every key frame, in one batch
         self._check_pairs([(v, d) for d, v in firsts.items()])
         todo = [d for d in firsts if firsts[d] not in self._free[d]]
-        for d in firsts:
-            if d not in todo and kept is not None:
-                kept[keys[d]] = _NO_TARGET
-        targets.update({d: v for d, v in known.items() if v >= 0})
+        targets.update({d: v for d, v in known.items() if v != _NO_TARGET})
         # Where it collides: the free vertex nearest the goal there that the limb can
         # hold through the frames beside it (failing that, the nearest free one). Looked
         # for in rounds, each the next 8 nearest at every such frame in one batch, the
         # free ones at the frames beside in another, and the hold motions of one
         # candidate a frame in a third (frame by frame, each was a call).
-        nearest: dict[int, int] = {}
-        held: dict[int, int | None] = {}
+        nearest: dict[int, Vertex] = {}
+        held: dict[int, Vertex] = {}
         start = 1
         while todo:
             batches = {d: [int(idx[k]) for k in orders[d][start:start + _ROUND]] for d in todo}
@@ -594,9 +591,8 @@ class _Search:
         for d in sorted(set(nearest) | set(held)):
             targets[d] = held.get(d, nearest.get(d))
         if kept is not None:
-            for d in orders:
-                if firsts[d] not in self._free[d]:
-                    kept[keys[d]] = targets.get(d, _NO_TARGET)
+            for d in orders:   # every frame looked at here, with its target or none
+                kept[keys[d]] = targets.get(d, _NO_TARGET)
         return {d: self.cfg(v) for d, v in sorted(targets.items())}
 
     def _first_held(self, free: dict[int, list[Vertex]]) -> dict[int, Vertex | None]:
