@@ -82,7 +82,7 @@ class LocalProblem:
     there; context: collision queries along the segment (root and parent groups
     fixed); graph: the group's activity graph (a planner may Enhance it);
     lower/upper: (dof,) joint limits; seed: the call's own seed, and rng the generator
-    made from it on first use (seeding one costs ~45 us, a twentieth of a call that
+    made from it on first use (seeding one costs 20-45 us, a twentieth of a call that
     never draws a sample);
     conflict: {key frame: (k, dof) configurations} the group must not take there
     (what another group could not plan around; planners that cannot use it ignore it);

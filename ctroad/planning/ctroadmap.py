@@ -302,28 +302,17 @@ class _Search:
     def check(self, vs: list[Vertex], d: int) -> list[tuple[float, float] | None]:
         """Clearances of vertices at key frame d, known or checked in one batch; None
         where one collides (within the margin)."""
-        free, colliding = self._free[d], self._colliding[d]
         if not self._memo:
-            free.clear()
-            colliding.clear()
-        todo = [v for v in vs if v not in free and v not in colliding]
-        if todo:
-            qs = self.cfgs(todo)
-            env, own = self.p.context.clearance(d, qs)
-            ok = np.minimum(env, own) > self.p.margin
-            if d in self._forbidden:
-                diff = qs[:, None, :] - self._forbidden[d][None, :, :]
-                ok &= ~np.any((diff * diff).sum(axis=2) < 1e-12, axis=1)
-            for v, e, o, good in zip(todo, env.tolist(), own.tolist(), ok.tolist()):
-                if good:
-                    free[v] = (e, o)
-                else:
-                    colliding.add(v)
+            self._free[d].clear()
+            self._colliding[d].clear()
+        self._check_pairs([(v, d) for v in vs])
+        free = self._free[d]
         return [free.get(v) for v in vs]
 
     def _check_pairs(self, pairs: list[tuple[Vertex, int]]) -> None:
-        """:meth:`check` for vertices each at its own key frame, (v, d) pairs, in one
-        batch: what it finds is kept as check keeps it."""
+        """Vertices each at its own key frame, (v, d) pairs, not known yet, checked in one
+        batch: each free one kept in ``_free[d]`` with its clearances, the others (and
+        those the conflict forbids) in ``_colliding[d]``."""
         todo = [(v, d) for v, d in pairs if v not in self._free[d] and v not in self._colliding[d]]
         if not todo:
             return
