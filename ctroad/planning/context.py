@@ -250,6 +250,8 @@ class SegmentContext:
         dx, dz = step[:, self._xz[0]], step[:, self._xz[1]]
         self._translation[1:, 0], self._translation[1:, 2] = dx, dz
         self._step_len = [0.0] + np.sqrt(dx * dx + dz * dz).tolist()
+        self._step_len_a = np.array(self._step_len)
+        self._parents_rot: np.ndarray | None = None   # _parents_rotation()
         # How far the waist's motion between key frames d-1 and d moves an arm's point
         # relative to the pelvis: part of the self bound when the pelvis is checked.
         self._waist_step = np.zeros(len(self.parents))
@@ -438,6 +440,15 @@ class SegmentContext:
         dq[self.sl] = np.abs(qb - qa)
         return self._translation[depth], float(dq @ self._l_env)
 
+    def _parents_rotation(self) -> np.ndarray:
+        """(n+1,): how far the rotations of the frames above the group (root yaw, the
+        waist for an arm) move any of its points into each key frame; made on first use."""
+        if self._parents_rot is None:
+            dq = self._dq.copy()
+            dq[:, self.sl] = 0.0
+            self._parents_rot = dq @ self._l_env
+        return self._parents_rot
+
     def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
         """How far any of the group's points moves relative to the avatar's own body: by
         its own DOFs, and (against the pelvis) by the waist's between the key frames."""
@@ -466,20 +477,28 @@ class SegmentContext:
         cache = self._cache
         out: list[bool | None] = [None] * len(motions)
         todo = []
-        for i, (depth, qa, qb, ca, cb) in enumerate(motions):
-            key = (self._base_key[depth - 1], self._base_key[depth], qa.tobytes(), qb.tobytes())
-            ok = cache.env_edges.get(key) if cache.memoize_env else None
-            if ok is None:
-                translation, rotation = self._env_motion(depth, qa, qb)
+        keys = [(self._base_key[m[0] - 1], self._base_key[m[0]], m[1].tobytes(), m[2].tobytes()) for m in motions]
+        if cache.memoize_env:
+            known = [cache.env_edges.get(k) for k in keys]
+        else:
+            known = [None] * len(motions)
+        ask = [i for i, ok in enumerate(known) if ok is None]
+        cache.hits += len(motions) - len(ask)
+        if ask:
+            # the motions not known yet, bounded all at once: how far the rotations move
+            # any of the group's points (the frames above it, and the group's own DOFs)
+            depth = np.array([motions[i][0] for i in ask])
+            step = np.abs(np.array([motions[i][2] for i in ask]) - np.array([motions[i][1] for i in ask]))
+            reach = (self._step_len_a[depth] + self._parents_rotation()[depth] + step @ self._l_env[self.sl]).tolist()
+            for i, r in zip(ask, reach):
+                depth_i, qa, qb, ca, cb = motions[i]
                 if ca[0] <= 0 or cb[0] <= 0:
-                    ok = False
-                elif ca[0] + cb[0] > self._step_len[depth] + rotation:
-                    ok = True   # the two ends' clearances cover the whole motion
+                    known[i] = False
+                elif ca[0] + cb[0] > r:
+                    known[i] = True   # the two ends' clearances cover the whole motion
                 else:
-                    todo.append((i, key, depth, qa, qb, translation))
-                    continue
-            else:
-                cache.hits += 1
+                    todo.append((i, keys[i], depth_i, qa, qb, self._translation[depth_i]))
+        for i, ok in enumerate(known):
             out[i] = ok
         if todo:
             for (i, key, *_), ok in zip(todo, self._certify_env(todo, max_depth)):
@@ -487,16 +506,22 @@ class SegmentContext:
                 if cache.memoize_env:
                     cache.env_edges[key] = ok
         if self._has_self:
+            live = [i for i, ok in enumerate(out) if ok]
             own = []
-            for i, (depth, qa, qb, ca, cb) in enumerate(motions):
-                if not out[i] or ca[1] + cb[1] > self._self_bound(depth, qa, qb):
-                    continue
-                key = (self._waist[depth - 1].tobytes(), self._waist[depth].tobytes(), qa.tobytes(), qb.tobytes())
-                ok = cache.self_edges.get(key)
-                if ok is None:
-                    own.append((i, key, depth, qa, qb, ca[1], cb[1]))
-                else:
-                    out[i] = ok
+            if live:
+                depth = np.array([motions[i][0] for i in live])
+                step = np.abs(np.array([motions[i][2] for i in live]) - np.array([motions[i][1] for i in live]))
+                bound = (step @ self._l_self[self.sl] + self._waist_step[depth]).tolist()
+                for i, b in zip(live, bound):
+                    depth_i, qa, qb, ca, cb = motions[i]
+                    if ca[1] + cb[1] > b:
+                        continue
+                    key = (self._waist_key[depth_i - 1], self._waist_key[depth_i], keys[i][2], keys[i][3])
+                    ok = cache.self_edges.get(key)
+                    if ok is None:
+                        own.append((i, key, depth_i, qa, qb, ca[1], cb[1]))
+                    else:
+                        out[i] = ok
             if own:
                 for (i, key, *_), ok in zip(own, self._certify_self(own, max_depth)):
                     out[i] = ok
