@@ -25,7 +25,7 @@ from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision import kernels
-from ctroad.collision.batched import Body, Bounds, Obstacles, bounds
+from ctroad.collision.batched import FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input
 from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Obstacle, Scene
@@ -148,6 +148,7 @@ class CollisionChecker:
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
         self._inv_root: np.ndarray | None = None     # root_frame_inverse(), made when first asked
+        self._own: dict[str, tuple] = {}              # _own_args, per group
         self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
@@ -458,26 +459,73 @@ class CollisionChecker:
         """Clearances (m) of N arm configurations ((N, dof) values) from the avatar's own
         torso, shoulders, neck and head. Depends on the arm's DOFs only, so callers
         cache it. Counts N self checks."""
-        values = np.atleast_2d(values)
+        return self.own_clearance(group, values)[0]
+
+    def own_clearance(self, group: str, values: np.ndarray, waist: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray | None]:
+        """An arm's N configurations ((N, dof) values) against the avatar's own body:
+        their clearances (m) from the torso, shoulders, neck and head (:meth:`self_clearance`)
+        and, with the waist's values (N, 2), from the pelvis and the legs' boxes
+        (:meth:`root_frame_clearance` in the frame those values give; else None), both
+        bounded in one compiled call (:func:`kernels.own_bounds`), coal's exact distance
+        for the pairs near contact. Counts N self checks for each."""
+        values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
         obs, mask = self._self_obstacles[group]
-        if not len(obs):
-            return np.full(n, self.cap)
+        with_root = waist is not None and self.has_root_pairs(group)
+        if not len(obs) and not with_root:
+            return np.full(n, self.cap), None
+        args = self._own_args(group)
+        n_shapes = len(self._group_shapes[group])
+        w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, len(args[1])))
+        local = np.empty((n, n_shapes, 4, 4))
+        root = np.empty((n if with_root else 0, n_shapes, 4, 4))
+        s_pair = np.empty((n, n_shapes, len(obs)))
+        r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
+        kernels.own_bounds(values, w, *args[:11], self.root_frame_inverse(), with_root, *args[11:], local, root,
+                           s_pair, r_pair)
+        own = np.full(n, self.cap)
+        if len(obs):
+            self.self_checks[group] += n
+            self._exact_near(group, s_pair, local, self._self_targets, obs)
+            own = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
+        if not with_root:
+            return own, None
         self.self_checks[group] += n
-        local = self.bodies[group].world(values)
-        pair = bounds(self.bodies[group], local, obs).pair
-        pair = np.where(mask[None], pair, np.inf)
+        self._exact_near(group, r_pair, root, self._root_targets, self.root_obstacles)
+        pelvis = np.minimum(r_pair.min(axis=(1, 2)), self.cap) if r_pair.size else np.full(n, self.cap)
+        return own, pelvis
+
+    def _exact_near(self, group: str, pair: np.ndarray, shapes: np.ndarray, targets: dict[str, np.ndarray],
+                    obs: Obstacles) -> None:
+        """coal's exact distance, in place, for every pair of `pair` (N, S, T) nearer than
+        `exact_below`: the group's shapes (N, S, 4, 4) against the avatar's own `targets`
+        (T, in `obs`' order, each posed in the same frame)."""
         near = _near_pairs(pair, self.exact_below)
-        if near:
-            names = self._group_shapes[group]
-            res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-            for i, s, t in near:
-                transform(local[i, s], ta)
-                transform(self._self_targets[obs.names[t]], tb)
-                res.clear()
-                d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
-                pair[i, s, t] = max(d, pair[i, s, t])
-        return np.minimum(pair.min(axis=(1, 2)), self.cap)
+        if not near:
+            return
+        names = self._group_shapes[group]
+        res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
+        for i, s, t in near:
+            transform(shapes[i, s], ta)
+            transform(targets[obs.names[t]], tb)
+            res.clear()
+            d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
+            pair[i, s, t] = max(d, pair[i, s, t])
+
+    def _own_args(self, group: str) -> tuple:
+        """:func:`kernels.own_bounds`' fixed arguments for `group`, without inv_root and
+        has_root (which go after the first eleven), made once."""
+        got = self._own.get(group)
+        if got is None:
+            own, own_mask = self._self_obstacles[group]
+            waist = self.skeleton.group_slice("waist")
+            got = self._own[group] = (
+                int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
+                *self.kin.base_chain(group).kernel_args(), *self.bodies[group].kernel_args(), *own.kernel_args(),
+                np.ascontiguousarray(own_mask), *self.root_obstacles.kernel_args(),
+                np.ascontiguousarray(self._root_mask[group]), FINE_BELOW)
+        return got
 
     def root_frame_clearance(self, group: str, shapes_root: np.ndarray, *, units: bool = False
                              ) -> np.ndarray | Units:

@@ -25,6 +25,8 @@ ROTATION, TRANSLATION = 0, 1
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_OPTS, inline="always")
+#: group_bounds' mask when it bounds every pair.
+_NO_MASK = np.zeros((0, 0), np.bool_)
 
 
 # -- forward kinematics ---------------------------------------------------------------------
@@ -248,25 +250,12 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
 
 # -- a group against obstacles ----------------------------------------------------------------
 
-@njit(**_OPTS)
-def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                 kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n):
-    """Lower bounds of the distances of N configurations' shapes from O obstacles.
-
-    world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
-    shape's origin that contains it; its cover spheres sph_start / sph_count (S,) into
-    sph_local (K, 3), sph_r (K,); shape_box (S,) the index into box_half (B, 3) of a
-    box shape, else -1. Obstacles: kind (O,), box forms centre (O, 3), axes (O, 3, 3),
-    half (O, 3), radius (O,), hh (O,), and for capsules and spheres their own sphere
-    chains (chain_start, chain_len (O,) into chain_centre (M, 3), chain_r (M,)).
-
-    Each pair is first bounded with the shape's enclosing sphere; only a pair nearer
-    than `fine_below` is bounded with the cover (or the separating-axis test of a box).
-    Writes pair (N, S, O) and, with want_units, per cover sphere and body box their
-    bounds and directions (N, K, O), (N, K, O, 3), (N, B, O), (N, B, O, 3) (a pair left
-    at its coarse bound gives that bound to each of its units: the enclosing sphere's
-    plane separates every part of the shape)."""
+@njit(**_INLINE)
+def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+            kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+            fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, masked, mask):
+    """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
+    (the others are inf, their units left as they are)."""
     n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
     nrm = np.empty(3)
     cm = np.empty((3, 3))
@@ -276,6 +265,9 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
             m = world[c, s]
             b = shape_box[s]
             for o in range(no):
+                if masked and not mask[s, o]:
+                    pair[c, s, o] = np.inf   # a pair never checked
+                    continue
                 coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
                                          nrm) - shape_reach[s]
                 if coarse >= fine_below:
@@ -319,6 +311,30 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
                         box_d[c, b, o] = d
                         box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
                 pair[c, s, o] = best
+
+
+@njit(**_OPTS)
+def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                 kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n):
+    """Lower bounds of the distances of N configurations' shapes from O obstacles.
+
+    world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
+    shape's origin that contains it; its cover spheres sph_start / sph_count (S,) into
+    sph_local (K, 3), sph_r (K,); shape_box (S,) the index into box_half (B, 3) of a
+    box shape, else -1. Obstacles: kind (O,), box forms centre (O, 3), axes (O, 3, 3),
+    half (O, 3), radius (O,), hh (O,), and for capsules and spheres their own sphere
+    chains (chain_start, chain_len (O,) into chain_centre (M, 3), chain_r (M,)).
+
+    Each pair is first bounded with the shape's enclosing sphere; only a pair nearer
+    than `fine_below` is bounded with the cover (or the separating-axis test of a box).
+    Writes pair (N, S, O) and, with want_units, per cover sphere and body box their
+    bounds and directions (N, K, O), (N, K, O, 3), (N, B, O), (N, B, O, 3) (a pair left
+    at its coarse bound gives that bound to each of its units: the enclosing sphere's
+    plane separates every part of the shape)."""
+    _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre, axes,
+            half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair, sphere_d,
+            sphere_n, box_d, box_n, False, _NO_MASK)
 
 
 @njit(**_INLINE)
@@ -613,9 +629,9 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                 gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
             fk_shapes(gq, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
                       b_shape_local, world)
-            group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                         s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
-                         s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n)
+            _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                    s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
+                    s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask)
             cm = _masked_min(s_pair, s_mask)
             if has_root:
                 for j in range(waist_cols.shape[0]):
@@ -625,9 +641,9 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                 _mul(inv_root, chain_out[0, 0], base[0])
                 fk_shapes(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
                           b_shape_local, world)
-                group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                             r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
-                             r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n)
+                _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                        r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
+                        r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask)
                 cm = min(cm, _masked_min(r_pair, r_mask))
             count += 1
             if cm <= 0.0:
@@ -639,3 +655,51 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
             top += 1
         status[i] = verdict
         midpoints[i] = count
+
+
+@njit(**_OPTS)
+def own_bounds(q, w, n_full, waist_cols,
+               c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+               has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+               b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+               shape_box, box_half,
+               s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+               s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, local, root, s_pair, r_pair):
+    """An arm's N configurations against the avatar's own body, both checks of a
+    midpoint of :func:`certify_self_motions` in one call: the arm's shapes in its base's
+    frame (local (N, S, 4, 4)) bounded against the torso, shoulders, neck and head
+    (s_pair (N, S, Os), inf where s_mask leaves a pair out) and, with has_root, in the
+    root joint's frame for the waist's values w (N, len(waist_cols)) (root (N, S, 4, 4))
+    against the pelvis and the legs' boxes (r_pair (N, S, Or), r_mask). The arguments
+    between are those of :func:`certify_self_motions`. In numpy and Python, the two
+    checks and the frames between cost ~0.1 ms of fixed cost a query."""
+    n = q.shape[0]
+    ident = np.empty((n, 4, 4))
+    for c in range(n):
+        for a in range(4):
+            for b in range(4):
+                ident[c, a, b] = 1.0 if a == b else 0.0
+    e_d = np.empty((0, 0, 0))
+    e_n = np.empty((0, 0, 0, 3))
+    fk_shapes(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+              local)
+    _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+            s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
+            s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask)
+    if not has_root:
+        return
+    pq = np.zeros((1, n_full))
+    chain_out = np.empty((1, 1, 4, 4))
+    base = np.empty((n, 4, 4))
+    for c in range(n):
+        for j in range(waist_cols.shape[0]):
+            pq[0, waist_cols[j]] = w[c, j]
+        fk_shapes(pq, ident[:1], c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
+                  chain_out)
+        _mul(inv_root, chain_out[0, 0], base[c])
+    fk_shapes(q, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+              root)
+    _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+            r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
+            r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask)

@@ -182,7 +182,6 @@ class ClearanceCache:
         self.self_edges: dict[tuple[bytes, ...], bool] = {}
         self.env_nodes: dict[tuple[bytes, bytes], float] = {}
         self.env_edges: dict[tuple[bytes, ...], bool] = {}
-        self.root_frames: dict[bytes, np.ndarray] = {}   # an arm's base in the root's frame, by waist values
         # A search's anticipated target at a key frame, by what decides it (the planner's;
         # see ctroadmap._Search._anticipated_targets): a call asks again for the key
         # frames the last one planned, and their targets are the same.
@@ -190,8 +189,7 @@ class ClearanceCache:
         self.hits = 0
 
     def _tables(self) -> tuple[dict, ...]:
-        return (self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.root_frames,
-                self.targets)
+        return (self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.targets)
 
     def size(self) -> int:
         return sum(len(t) for t in self._tables())
@@ -379,51 +377,30 @@ class SegmentContext:
         """Clearances (m,) of configurations (m, dof) from the avatar's own body: the
         torso, shoulders, neck and head, and (with the waist's values (m, 2)) the pelvis.
         rows, waist_rows: the configurations' and the waist values' keys (row_bytes),
-        where the caller has them."""
+        where the caller has them. The first depends on the arm's values alone, the
+        second on the waist's too: each is kept in its own table, and what either lacks
+        is bounded in one call (:meth:`CollisionChecker.own_clearance`)."""
         if not self._has_self:
             return np.full(len(configs), self.checker.cap)
         nodes = self._cache.self_nodes
         keys = row_bytes(configs) if rows is None else rows
         out = [nodes.get(k) for k in keys]
-        todo = [i for i, v in enumerate(out) if v is None]
-        if todo:
-            for i, v in zip(todo, self.checker.self_clearance(self.group, configs[todo]).tolist()):
-                nodes[keys[i]] = out[i] = v
         if not self._has_root:
+            todo = [i for i, v in enumerate(out) if v is None]
+            if todo:
+                for i, v in zip(todo, self.checker.own_clearance(self.group, configs[todo])[0].tolist()):
+                    nodes[keys[i]] = out[i] = v
             return np.array(out)
-        return np.minimum(np.array(out), self._pelvis_clearance(configs, waist, keys, waist_rows))
-
-    def _pelvis_clearance(self, configs: np.ndarray, waist: np.ndarray, rows: list[bytes],
-                          waist_rows: list[bytes] | None) -> np.ndarray:
-        nodes = self._cache.pelvis_nodes
-        keys = list(zip(row_bytes(waist) if waist_rows is None else waist_rows, rows))
-        out = [nodes.get(k) for k in keys]
-        todo = [i for i, v in enumerate(out) if v is None]
+        pelvis_nodes = self._cache.pelvis_nodes
+        pelvis_keys = list(zip(row_bytes(waist) if waist_rows is None else waist_rows, keys))
+        pelvis = [pelvis_nodes.get(k) for k in pelvis_keys]
+        todo = [i for i, (v, p) in enumerate(zip(out, pelvis)) if v is None or p is None]
         if todo:
-            idx = np.array(todo)
-            values = self.checker.root_frame_clearance(self.group, self._root_frame(configs[idx], waist[idx]))
-            for i, v in zip(todo, values.tolist()):
+            own, low = self.checker.own_clearance(self.group, configs[todo], waist[todo])
+            for i, v, p in zip(todo, own.tolist(), low.tolist()):
                 nodes[keys[i]] = out[i] = v
-        return np.array(out)
-
-    def _root_frame(self, configs: np.ndarray, waist: np.ndarray) -> np.ndarray:
-        """The group's shapes (m, S, 4, 4) in the root joint's frame, for the waist's
-        values (m, 2): the root's own DOFs do not move the arm relative to the pelvis.
-        The arm's base there depends on the waist's values alone: kept per value (a call
-        asks for the few of its key frames, and its midpoints', again and again)."""
-        known = self._cache.root_frames
-        keys = row_bytes(waist)
-        first: dict[bytes, int] = {}
-        for i, k in enumerate(keys):
-            if k not in known and k not in first:
-                first[k] = i
-        if first:
-            q = np.zeros((len(first), self.parents.shape[1]))
-            q[:, self._wsl] = waist[list(first.values())]
-            frames = np.linalg.inv(self.kin.group_base("waist", q)) @ self.kin.group_base(self.group, q)
-            known.update(zip(first, frames))
-        frame = np.array([known[k] for k in keys])
-        return self.checker.group_world(self.group, configs, frame)
+                pelvis_nodes[pelvis_keys[i]] = pelvis[i] = p
+        return np.minimum(np.array(out), np.array(pelvis))
 
     # -- motions -------------------------------------------------------------------------
     def motion_bounds(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[float, float]:

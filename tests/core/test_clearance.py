@@ -77,6 +77,11 @@ def test_an_arms_clearance_from_its_own_body_agrees_with_the_exact_one(group):
     ref = exact.root(group, shapes_root)
     assert (ref <= 0).any()
     agree(checker.root_frame_clearance(group, shapes_root), ref, checker.exact_below)
+    # the planner's query: both checks in one compiled call, the root joint's frame made
+    # there from the waist's values
+    own, pelvis = checker.own_clearance(group, values, q[:, waist])
+    agree(own, exact.self_(group, checker.group_world(group, values)), checker.exact_below)
+    agree(pelvis, ref, checker.exact_below)
 
 
 def test_the_planner_sees_an_arm_the_waist_turns_into_the_pelvis_and_so_does_the_guard():
