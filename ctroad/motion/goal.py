@@ -27,8 +27,18 @@ class FixedGoal:
         return np.broadcast_to(self.value, (len(np.atleast_1d(times_s)), self.value.size)).copy()
 
 
+#: A periodic goal's phase is taken on a grid of this many steps a stride (some 20 um
+#: of walking for a 1.2 m stride: no arm angle a viewer could tell apart). The phase of
+#: a key frame one stride after another is then the same number, not one that differs in
+#: its last bits, so the goal's configurations repeat exactly stride after stride and
+#: what the planners know about them (an arm against its own body, the motions between
+#: them) is found again instead of checked again.
+PHASE_STEPS = 1 << 16
+
+
 class PeriodicGoal:
-    """clip(distance / stride_length + phase_offset)."""
+    """clip(distance / stride_length + phase_offset), the phase on a grid of
+    :data:`PHASE_STEPS` a stride."""
 
     def __init__(self, clip: Clip, stride_length: float, phase_offset: float = 0.0):
         if not clip.periodic:
@@ -39,4 +49,4 @@ class PeriodicGoal:
 
     def sample(self, times_s, distances_m):
         phase = np.atleast_1d(np.asarray(distances_m, dtype=float)) / self.stride_length + self.phase_offset
-        return self.clip.sample(phase)
+        return self.clip.sample(np.round(phase * PHASE_STEPS) / PHASE_STEPS)

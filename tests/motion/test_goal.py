@@ -1,0 +1,41 @@
+"""The arms' periodic goal, as the planners sample it."""
+from __future__ import annotations
+
+import numpy as np
+
+from ctroad.motion.goal import PHASE_STEPS, PeriodicGoal
+from ctroad.motion.library import bundled_library
+from ctroad.params import Params
+from ctroad.planning.segment import goal_functions
+from ctroad.session import World
+
+
+def test_the_swing_repeats_exactly_stride_after_stride():
+    """Key frames a stride apart, their distances walked added up as a walk adds them
+    (0.2 s at 1.3 m/s, each step's rounding kept), ask for the same configuration bit for
+    bit: what the planners keep about an arm's configuration (its clearance from its own
+    body, the motions between) is keyed by its bytes, and found again a stride later."""
+    world = World.build("C")
+    stride = world.skeleton.walk_cycle["stride_length"]
+    goals = goal_functions(world.skeleton, bundled_library(Params().arm_clips, Params().waist_clips))
+    distance = np.cumsum(np.full(400, 0.26)) + 0.1234567
+    for arm in ("hl", "hr"):
+        rows = goals[arm].sample(np.zeros(len(distance)), distance)
+        by_phase: dict[int, set[bytes]] = {}
+        for d, row in zip(distance, rows):
+            by_phase.setdefault(round(d / stride * PHASE_STEPS) % PHASE_STEPS, set()).add(row.tobytes())
+        assert len(by_phase) < len(distance) // 4          # phases come round again
+        assert all(len(seen) == 1 for seen in by_phase.values())
+
+
+def test_the_swing_is_the_clip_within_a_step_of_its_phase():
+    """The phase's grid moves the arm by no more than the clip does over one grid step."""
+    world = World.build("C")
+    clip, offset = bundled_library(Params().arm_clips, Params().waist_clips).swing["hr"]
+    stride = world.skeleton.walk_cycle["stride_length"]
+    goal = PeriodicGoal(clip, stride, offset)
+    distance = np.random.default_rng(0).uniform(0.0, 50.0, 2000)
+    exact = clip.sample(distance / stride + offset)
+    grid = clip.sample(np.linspace(0.0, 1.0, PHASE_STEPS + 1))
+    step = np.abs(np.diff(grid, axis=0)).max()
+    assert np.abs(goal.sample(np.zeros(len(distance)), distance) - exact).max() <= step
