@@ -51,7 +51,9 @@ def test_the_last_answer_is_carried_on_where_it_still_holds():
     for d in range(kept + 1, n + 1):
         before, now, goal = result.keyframes[d - 2], result.keyframes[d - 1], p.goals[d]
         assert np.allclose(now, goal) or np.isclose(np.linalg.norm(now - before), 0.9 * r)
-        assert np.linalg.norm(goal - now) < np.linalg.norm(goal - before)
+        # nearer the goal than the frame before, unless that one was at the goal already
+        # (the swing's goal can be the same at two key frames in a row, either side of a turn)
+        assert np.linalg.norm(goal - now) < np.linalg.norm(goal - before) or np.array_equal(before, goal)
 
 
 def test_a_last_answer_that_collides_now_is_not_taken():
