@@ -73,6 +73,7 @@ class Kinematics:
         self._group_shapes = {g: skeleton.group_shapes(g) for g in skeleton.groups}
         self._closures: dict[frozenset[str], frozenset[str]] = {}
         self._chains: dict[str, _Chain] = {}
+        self._base_dofs: dict[str, np.ndarray] = {}
         self._trees: dict[frozenset[str], _Chain] = {}
 
     # -- whole body ---------------------------------------------------------------------
@@ -126,6 +127,15 @@ class Kinematics:
         (None: it hangs from the world), for kernels that need the base frame of
         configurations they make themselves."""
         return None if self._group_parent[group] is None else self._chain(group)
+
+    def base_dofs(self, group: str) -> np.ndarray:
+        """The columns of the DOFs that decide the frame `group` hangs from (sorted; none
+        where it hangs from the world): what a cache of its clearances is keyed by."""
+        got = self._base_dofs.get(group)
+        if got is None:
+            chain = self.base_chain(group)
+            got = self._base_dofs[group] = np.unique(chain.col) if chain is not None else np.zeros(0, np.int64)
+        return got
 
     def _chain(self, group: str) -> "_Chain":
         if group not in self._chains:

@@ -30,6 +30,7 @@ sees the same obstacles by index, so a pair is the same pair at both ends.
 from __future__ import annotations
 
 import itertools
+from functools import cached_property
 
 import numpy as np
 
@@ -217,7 +218,6 @@ class SegmentContext:
         self.group = group
         self.parents = np.asarray(parents, dtype=float)
         self.sl = checker.skeleton.group_slice(group)
-        self._base = np.ascontiguousarray(self.kin.group_base(group, self.parents))  # (n+1, 4, 4)
         self._has_self = bool(checker._self_pairs.get(group))
         # An arm against the pelvis: in the root joint's frame, where the arm moves by the
         # waist's DOFs and its own; the waist's values at each key frame key the cache.
@@ -232,47 +232,97 @@ class SegmentContext:
         self._self_args: tuple | None = None       # certify_self_motions' (_self_kernel_args)
         self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
         self._unit_pair = np.zeros(0, np.int64)
-        self._base_key = [b.tobytes() for b in self._base]
-        # Per key frame d >= 1: how far the frames above the group move into it (|parents[d]
-        # - parents[d-1]|, row 0 unused), the root's translation and its length: every motion
-        # check into d starts from them.
-        step = self.parents[1:] - self.parents[:-1]
-        self._dq = np.zeros_like(self.parents)
-        np.abs(step, out=self._dq[1:])
+        self._parents_rot: np.ndarray | None = None   # _parents_rotation()
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
         self._l_env, self._l_units = _translation_free(lipschitz_env, lipschitz_per_unit, self._xz,
                                                        checker.bodies[group])
-        self._translation = np.zeros((len(self.parents), 3))
-        dx, dz = step[:, self._xz[0]], step[:, self._xz[1]]
-        self._translation[1:, 0], self._translation[1:, 2] = dx, dz
-        self._step_len = [0.0] + np.sqrt(dx * dx + dz * dz).tolist()
-        self._step_len_a = np.array(self._step_len)
-        self._parents_rot: np.ndarray | None = None   # _parents_rotation()
-        # How far the waist's motion between key frames d-1 and d moves an arm's point
-        # relative to the pelvis: part of the self bound when the pelvis is checked.
-        self._waist_step = np.zeros(len(self.parents))
-        if self._has_root:
-            self._waist_step[1:] = self._dq[1:, self._wsl] @ self._l_env[self._wsl]
-        # Only what the group can reach during the segment can matter.
-        centres = self._base[:, :3, 3]
-        pad = (group_reach(checker.skeleton, group) if reach is None else reach) + _REACH_SLACK
-        lo, hi = np.minimum.reduce(centres) - pad, np.maximum.reduce(centres) + pad
+        self._reach = group_reach(checker.skeleton, group) if reach is None else reach
         self._moving = bool(checker.moving) and times_s is not None
+        self._times = None if times_s is None else np.asarray(times_s, float)
+        # A key frame's clearances depend on the frame the group hangs from, which the
+        # values of the DOFs above it decide: those values key the caches, so that a call
+        # the caches answer never works the frames out (a third of a context's cost).
+        self._base_key = row_bytes(self.parents[:, self.kin.base_dofs(group)])
         if self._moving:
-            t = np.asarray(times_s, float)
-            n = len(t) - 1
-            self._views = [checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
-            index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in self._views]).astype(np.int64))
-            self._subsets = [ObstacleSubset(index, v.obstacles.take(index)) for v in self._views]
-            self.obstacles = self._subsets[0]
             # What a key frame's clearance is depends on its time window too.
+            t, n = self._times, len(self.parents) - 1
             self._base_key = [k + np.array([t[max(d - 1, 0)], t[min(d + 1, n)]]).tobytes() + checker.others_key
                               for d, k in enumerate(self._base_key)]
-        else:
-            self.obstacles = checker.near_obstacles(lo, hi)
-        self._n_pairs = len(checker.bodies[group].names) * len(self.obstacles)
+
+    # What a context works out only when a query needs it (a call its caches answer
+    # needs none of it).
+    @cached_property
+    def _base(self) -> np.ndarray:
+        """The frames the group hangs from at each key frame (n+1, 4, 4)."""
+        return np.ascontiguousarray(self.kin.group_base(self.group, self.parents))
+
+    @cached_property
+    def _dq(self) -> np.ndarray:
+        """Per key frame d >= 1: how far the DOFs above the group move into it (|parents[d]
+        - parents[d-1]|, row 0 zero); every motion check into d starts from it."""
+        dq = np.zeros_like(self.parents)
+        np.abs(self.parents[1:] - self.parents[:-1], out=dq[1:])
+        return dq
+
+    @cached_property
+    def _translation(self) -> np.ndarray:
+        """The root's translation into each key frame (n+1, 3), row 0 zero."""
+        out = np.zeros((len(self.parents), 3))
+        out[1:, 0] = self.parents[1:, self._xz[0]] - self.parents[:-1, self._xz[0]]
+        out[1:, 2] = self.parents[1:, self._xz[1]] - self.parents[:-1, self._xz[1]]
+        return out
+
+    @cached_property
+    def _step_len_a(self) -> np.ndarray:
+        """Its length (n+1,)."""
+        t = self._translation
+        return np.sqrt(t[:, 0] * t[:, 0] + t[:, 2] * t[:, 2])
+
+    @cached_property
+    def _step_len(self) -> list[float]:
+        return self._step_len_a.tolist()
+
+    @cached_property
+    def _waist_step(self) -> np.ndarray:
+        """How far the waist's motion between key frames d-1 and d moves an arm's point
+        relative to the pelvis (n+1,): part of the self bound when the pelvis is checked."""
+        out = np.zeros(len(self.parents))
+        if self._has_root:
+            out[1:] = self._dq[1:, self._wsl] @ self._l_env[self._wsl]
+        return out
+
+    @cached_property
+    def obstacles(self) -> ObstacleSubset:
+        """The obstacles the group can reach during the segment (where things move, those
+        of key frame 0's view; each key frame's own are in ``_subsets``)."""
+        centres = self._base[:, :3, 3]
+        pad = self._reach + _REACH_SLACK
+        lo, hi = np.minimum.reduce(centres) - pad, np.maximum.reduce(centres) + pad
+        if not self._moving:
+            return self.checker.near_obstacles(lo, hi)
+        t, n = self._times, len(self.parents) - 1
+        self._views = [self.checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
+        index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in self._views]).astype(np.int64))
+        self._subsets = [ObstacleSubset(index, v.obstacles.take(index)) for v in self._views]
+        return self._subsets[0]
+
+    @cached_property
+    def _views(self) -> list[CollisionChecker]:
+        """Where things move: each key frame's view of the scene (made with ``obstacles``)."""
+        self.obstacles
+        return self.__dict__["_views"]
+
+    @cached_property
+    def _subsets(self) -> list[ObstacleSubset]:
+        """Where things move: each key frame's view of the near obstacles."""
+        self.obstacles
+        return self.__dict__["_subsets"]
+
+    @cached_property
+    def _n_pairs(self) -> int:
+        return len(self.checker.bodies[self.group].names) * len(self.obstacles)
 
     def _env_clearance(self, depths: np.ndarray, world: np.ndarray) -> np.ndarray:
         """Clearances (m,) of the group's shapes `world` (m, S, 4, 4), each at key frame
