@@ -28,6 +28,7 @@ import numpy as np
 from ctroad.collision.checker import CollisionChecker
 from ctroad.collision.others import PAD_M, ROOT_ROOM_M, planned_around, right_of_way
 from ctroad.params import Params
+from ctroad.planning.root_timing import time_profile
 from ctroad.scene.route import Route, left_of
 
 #: Turn-rate offsets (rad/s) tried, nearest first, when the commanded arc is blocked.
@@ -124,26 +125,6 @@ class RootPlan:
     elapsed_s: float = 0.0               # the planner's own time on it
 
 
-def _gradient(f: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """``np.gradient(f, x)`` of 1-D f at points x (first-order edges), the same
-    arithmetic without its n-dimensional set-up, which with ``np.pad`` was a third of a
-    root plan's time."""
-    dx = x[1:] - x[:-1]
-    out = np.empty_like(f, dtype=float)
-    if (dx == dx[0]).all():
-        h = dx[0]
-        out[1:-1] = (f[2:] - f[:-2]) / (2. * h)
-        out[0], out[-1] = (f[1] - f[0]) / h, (f[-1] - f[-2]) / h
-        return out
-    dx1, dx2 = dx[:-1], dx[1:]
-    a = -(dx2) / (dx1 * (dx1 + dx2))
-    b = (dx2 - dx1) / (dx1 * dx2)
-    c = dx1 / (dx2 * (dx1 + dx2))
-    out[1:-1] = a * f[:-2] + b * f[1:-1] + c * f[2:]
-    out[0], out[-1] = (f[1] - f[0]) / dx[0], (f[-1] - f[-2]) / dx[-1]
-    return out
-
-
 class GlobalPlanner:
     def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
                  max_slope: float = 0.5, yields_to: tuple[str, ...] = ()):
@@ -157,6 +138,9 @@ class GlobalPlanner:
         self._t0, self._v, self._a0 = 0.0, 0.0, 0.0   # the segment's clock: when the root is where
         self._coming = checker   # this call's checker against what may come at the root (_safe_to_stand)
         self._keep = 0.0   # the lateral offset the lane's cost is least at: 0, or KEEP_SIDE_M to the right
+        # the compiled timing loads now, not in the first call
+        time_profile(np.array([[0.0, 0.0], [0.0, 1.0]]), np.zeros(2), np.array([0.0, 1.0]), np.zeros(2), np.zeros(1),
+                     1.0, 1, np.zeros(3), np.empty((1, 3)))
 
     def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
              times_s: np.ndarray, others: tuple = ()) -> RootPlan:
@@ -340,24 +324,14 @@ class GlobalPlanner:
         profile = np.concatenate([[l0], profile])
         along = np.concatenate([[a0], grid_a])
         centre, left, lane_yaw, _ = lane.frame(along)
-        pts = centre + profile[:, None] * left
-        seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        s = np.concatenate([[0.0], np.cumsum(seg)])
-        if arc[-1] > s[-1] + 1e-9:
-            return RootPlan(False, reason=SHORT)
-        x = np.interp(arc, s, pts[:, 0])
-        z = np.interp(arc, s, pts[:, 1])
+        pts = np.ascontiguousarray(centre + profile[:, None] * left)
         # Face along the path, smoothed over about half a metre so the body turns
         # gradually instead of snapping at every kink of the lattice path.
-        slope = _gradient(profile, np.abs(along - a0))
         width = max(1, int(round(0.25 / self.ds)))
-        padded = np.concatenate([np.full(width, slope[0]), slope, np.full(width, slope[-1])])   # np.pad's "edge"
-        slope = np.convolve(padded, np.ones(2 * width + 1) / (2 * width + 1), mode="valid")
-        yaw_path = lane_yaw + sign * np.arctan(slope)
-        yaw = np.interp(arc, s, yaw_path)
-        yaw[0] = start[2]
-        poses = np.stack([x, z, yaw], axis=1)
-        poses[0] = start
+        poses = np.empty((len(arc), 3))
+        if not time_profile(pts, profile, along, np.ascontiguousarray(lane_yaw, float), np.ascontiguousarray(arc, float),
+                            float(sign), width, np.array(start, dtype=float), poses):
+            return RootPlan(False, reason=SHORT)
         return RootPlan(True, poses, start_distance + sign * arc)
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:

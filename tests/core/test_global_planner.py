@@ -8,7 +8,8 @@ from hypothesis import strategies as st
 from ctroad.avatar import load_skeleton
 from ctroad.collision import CollisionChecker
 from ctroad.params import Params
-from ctroad.planning.global_planner import Command, GlobalPlanner, Lane, _gradient
+from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
+from ctroad.planning.root_timing import time_profile
 
 from .fields import box, scene_of
 
@@ -53,14 +54,43 @@ def test_turning_follows_an_arc():
     assert plan.poses[-1, 0] > 0.5  # turned left (+x)
 
 
-@given(st.lists(st.floats(-1.0, 1.0), min_size=2, max_size=40), st.floats(0.01, 0.3), st.booleans(),
-       st.integers(0, 2**32 - 1))
-def test_the_heading_slope_is_numpys_gradient(values, step, uniform, seed):
-    """The root faces along its path by the slope of its lateral profile: the planner's
-    own one-dimensional gradient gives numpy's, bit for bit, on a uniform grid and on one
-    whose first step differs (where the start lies between two stations)."""
-    f = np.round(np.array(values) / 0.05) * 0.05
-    x = np.arange(len(f)) * step
+def _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start):
+    """The root's timing as numpy says it: interpolation at the arcs walked, the lateral
+    slope by np.gradient, its edge-padded moving average."""
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
+    slope = np.gradient(profile, np.abs(along - along[0]))
+    k = 2 * width + 1
+    slope = np.convolve(np.pad(slope, width, mode="edge"), np.ones(k) / k, mode="valid")
+    yaw = np.interp(arc, s, lane_yaw + sign * np.arctan(slope))
+    poses = np.stack([np.interp(arc, s, pts[:, 0]), np.interp(arc, s, pts[:, 1]), yaw], axis=1)
+    poses[0] = start
+    return poses
+
+
+@given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=40), st.floats(0.01, 0.3), st.booleans(),
+       st.sampled_from([1, -1]), st.integers(0, 2**32 - 1))
+def test_the_compiled_timing_is_numpys(values, step, uniform, sign, seed):
+    """The root's poses at the key frames from a lateral profile (compiled) are numpy's
+    interpolation, gradient and moving average of it, to rounding, on a uniform grid of
+    stations and on one whose first step differs (the start between two stations)."""
+    rng = np.random.default_rng(seed)
+    profile = np.round(np.array(values) / 0.05) * 0.05
+    along = sign * np.arange(len(profile)) * step
     if not uniform:
-        x[1:] += np.random.default_rng(seed).uniform(0.001, step)
-    assert np.array_equal(_gradient(f, x), np.gradient(f, x))
+        along[1:] += sign * rng.uniform(0.001, step)
+    yaw0 = rng.uniform(-np.pi, np.pi)
+    ahead, left = np.array([np.sin(yaw0), np.cos(yaw0)]), np.array([np.cos(yaw0), -np.sin(yaw0)])
+    pts = np.ascontiguousarray(along[:, None] * ahead + profile[:, None] * left)
+    lane_yaw = np.full(len(profile), yaw0)
+    length = np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()
+    arc = np.sort(rng.uniform(0.0, length, 9))
+    arc[0] = 0.0
+    start = np.array([pts[0, 0], pts[0, 1], yaw0])
+    poses = np.empty((len(arc), 3))
+    width = int(rng.integers(1, 4))
+    assert time_profile(pts, profile, along, lane_yaw, arc, float(sign), width, start, poses)
+    np.testing.assert_allclose(poses, _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start),
+                               rtol=0, atol=1e-9)
+    # a path shorter than the walk is no plan
+    assert not time_profile(pts, profile, along, lane_yaw, np.append(arc, length + 0.01), float(sign), width, start,
+                            np.empty((len(arc) + 1, 3)))
