@@ -148,7 +148,7 @@ class CollisionChecker:
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
         self._inv_root: np.ndarray | None = None     # root_frame_inverse(), made when first asked
-        self._own: dict[str, tuple] = {}              # _own_args, per group
+        self._own: dict[str, tuple] = {}              # own_args, per group
         self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
@@ -371,15 +371,11 @@ class CollisionChecker:
             np.zeros(1, np.int64))
         # and against the avatar's own body: one motion whose ends are far apart enough
         # to need one midpoint
-        own, own_mask = self._self_obstacles["hl"]
-        root, waist = self.root_obstacles, self.skeleton.group_slice("waist")
+        waist = self.skeleton.group_slice("waist")
         kernels.certify_self_motions(
             np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
             np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01), np.ones(1), 1,
-            len(self.skeleton.dof_index), np.arange(waist.start, waist.stop, dtype=np.int64), *chain.kernel_args(),
-            np.eye(4), True, *body.kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
-            *root.kernel_args(), np.ascontiguousarray(self._root_mask["hl"]), 0.1, np.zeros(1, np.int64),
-            np.zeros(1, np.int64))
+            *self.own_args("hl", True), np.zeros(1, np.int64), np.zeros(1, np.int64))
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)
@@ -465,9 +461,9 @@ class CollisionChecker:
                       ) -> tuple[np.ndarray, np.ndarray | None]:
         """An arm's N configurations ((N, dof) values) against the avatar's own body:
         their clearances (m) from the torso, shoulders, neck and head (:meth:`self_clearance`)
-        and, with the waist's values (N, 2), from the pelvis and the legs' boxes
-        (:meth:`root_frame_clearance` in the frame those values give; else None), both
-        bounded in one compiled call (:func:`kernels.own_bounds`), coal's exact distance
+        and, with the waist's values (N, 2), from the pelvis and the legs' boxes in the
+        root joint's frame (where the arm moves by the waist's DOFs and its own; else
+        None), both bounded in one compiled call (:func:`kernels.own_bounds`), coal's exact distance
         for the pairs near contact. Counts N self checks for each."""
         values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
@@ -475,15 +471,14 @@ class CollisionChecker:
         with_root = waist is not None and self.has_root_pairs(group)
         if not len(obs) and not with_root:
             return np.full(n, self.cap), None
-        args = self._own_args(group)
+        args = self.own_args(group, with_root)
         n_shapes = len(self._group_shapes[group])
         w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, len(args[1])))
         local = np.empty((n, n_shapes, 4, 4))
         root = np.empty((n if with_root else 0, n_shapes, 4, 4))
         s_pair = np.empty((n, n_shapes, len(obs)))
         r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
-        kernels.own_bounds(values, w, *args[:11], self.root_frame_inverse(), with_root, *args[11:], local, root,
-                           s_pair, r_pair)
+        kernels.own_bounds(values, w, *args, local, root, s_pair, r_pair)
         own = np.full(n, self.cap)
         if len(obs):
             self.self_checks[group] += n
@@ -513,62 +508,22 @@ class CollisionChecker:
             d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
             pair[i, s, t] = max(d, pair[i, s, t])
 
-    def _own_args(self, group: str) -> tuple:
-        """:func:`kernels.own_bounds`' fixed arguments for `group`, without inv_root and
-        has_root (which go after the first eleven), made once."""
+    def own_args(self, group: str, with_root: bool) -> tuple:
+        """The arguments of the own-body kernels (:func:`kernels.own_bounds`,
+        :func:`kernels.certify_self_motions`) after their motions or configurations: the
+        chain to the arm's base, the root joint's frame inverted, whether the pelvis is
+        checked, the arm's body, the avatar's own parts and their masks. Made once per
+        group (the flag aside)."""
         got = self._own.get(group)
         if got is None:
             own, own_mask = self._self_obstacles[group]
             waist = self.skeleton.group_slice("waist")
             got = self._own[group] = (
-                int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
-                *self.kin.base_chain(group).kernel_args(), *self.bodies[group].kernel_args(), *own.kernel_args(),
-                np.ascontiguousarray(own_mask), *self.root_obstacles.kernel_args(),
-                np.ascontiguousarray(self._root_mask[group]), FINE_BELOW)
-        return got
-
-    def root_frame_clearance(self, group: str, shapes_root: np.ndarray, *, units: bool = False
-                             ) -> np.ndarray | Units:
-        """Clearances (m) of N arm configurations from the pelvis and the boxes that hold
-        the legs (:attr:`root_shapes`), from the arm's shapes
-        in the root joint's frame (N, S, 4, 4) (they move there by the waist's DOFs and
-        the arm's own); with `units`, the Units for the motion check. Counts N self
-        checks."""
-        n = shapes_root.shape[0]
-        obs = self.root_obstacles
-        self.self_checks[group] += n
-        body = self.bodies[group]
-        b = bounds(body, np.ascontiguousarray(shapes_root), obs, units=units)
-        mask = self._root_mask[group]
-        pair = np.where(mask[None], b.pair, np.inf)
-        exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
-        near = _near_pairs(pair, self.exact_below)
-        if near:
-            names = self._group_shapes[group]
-            res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-            for i, k, t in near:
-                transform(shapes_root[i, k], ta)
-                transform(self._root_targets[obs.names[t]], tb)
-                res.clear()
-                d = coal.distance(self._geom[names[k]], ta, self._geom[obs.names[t]], tb, req, res)
-                pair[i, k, t] = max(d, pair[i, k, t])
-                normal = np.zeros(3) if d <= 0 else -np.array(res.normal, dtype=float)
-                exact.setdefault(int(i), {})[(int(k), int(t))] = (float(pair[i, k, t]), normal)
-        clearance = np.minimum(pair.min(axis=(1, 2)), self.cap) if pair.size else np.full(n, self.cap)
-        if not units:
-            return clearance
-        o = len(obs)
-        pair_id = body.unit_pairs(o)
-        d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
-        nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
-        unchecked = ~mask.ravel()[pair_id]                # pairs never checked: never in the way
-        d[:, unchecked] = np.inf
-        for i, pairs in exact.items():
-            for (k, t), (de, ne) in pairs.items():
-                sel = pair_id == k * o + t
-                d[i, sel] = de
-                nrm[i, sel] = ne
-        return Units(d, nrm, pair_id, clearance, body.n_shapes * o)
+                (int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
+                 *self.kin.base_chain(group).kernel_args(), self.root_frame_inverse()),
+                (*self.bodies[group].kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
+                 *self.root_obstacles.kernel_args(), np.ascontiguousarray(self._root_mask[group]), FINE_BELOW))
+        return (*got[0], bool(with_root), *got[1])
 
     # -- the playback guard's query ------------------------------------------------------------
     def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:

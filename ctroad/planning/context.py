@@ -232,7 +232,6 @@ class SegmentContext:
         self._self_args: tuple | None = None       # certify_self_motions' (_self_kernel_args)
         self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
         self._unit_pair = np.zeros(0, np.int64)
-        self._parents_rot: np.ndarray | None = None   # _parents_rotation()
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
@@ -275,14 +274,10 @@ class SegmentContext:
         return out
 
     @cached_property
-    def _step_len_a(self) -> np.ndarray:
+    def _step_len(self) -> np.ndarray:
         """Its length (n+1,)."""
         t = self._translation
         return np.sqrt(t[:, 0] * t[:, 0] + t[:, 2] * t[:, 2])
-
-    @cached_property
-    def _step_len(self) -> list[float]:
-        return self._step_len_a.tolist()
 
     @cached_property
     def _waist_step(self) -> np.ndarray:
@@ -467,14 +462,13 @@ class SegmentContext:
         dq[self.sl] = np.abs(qb - qa)
         return self._translation[depth], float(dq @ self._l_env)
 
+    @cached_property
     def _parents_rotation(self) -> np.ndarray:
         """(n+1,): how far the rotations of the frames above the group (root yaw, the
-        waist for an arm) move any of its points into each key frame; made on first use."""
-        if self._parents_rot is None:
-            dq = self._dq.copy()
-            dq[:, self.sl] = 0.0
-            self._parents_rot = dq @ self._l_env
-        return self._parents_rot
+        waist for an arm) move any of its points into each key frame."""
+        dq = self._dq.copy()
+        dq[:, self.sl] = 0.0
+        return dq @ self._l_env
 
     def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
         """How far any of the group's points moves relative to the avatar's own body: by
@@ -516,7 +510,7 @@ class SegmentContext:
             # any of the group's points (the frames above it, and the group's own DOFs)
             depth = np.array([motions[i][0] for i in ask])
             step = np.abs(np.array([motions[i][2] for i in ask]) - np.array([motions[i][1] for i in ask]))
-            reach = (self._step_len_a[depth] + self._parents_rotation()[depth] + step @ self._l_env[self.sl]).tolist()
+            reach = (self._step_len[depth] + self._parents_rotation[depth] + step @ self._l_env[self.sl]).tolist()
             for i, r in zip(ask, reach):
                 depth_i, qa, qb, ca, cb = motions[i]
                 if ca[0] <= 0 or cb[0] <= 0:
@@ -740,16 +734,9 @@ class SegmentContext:
     def _self_kernel_args(self) -> tuple:
         """The arguments of :func:`kernels.certify_self_motions` after max_depth that a
         call does not change (the chain to the arm's base, its body, the avatar's own
-        parts), made once per context."""
+        parts: the checker's, :meth:`CollisionChecker.own_args`), made once per context."""
         if self._self_args is None:
-            checker, group = self.checker, self.group
-            own, own_mask = checker._self_obstacles[group]
-            root, root_mask = checker.root_obstacles, checker._root_mask[group]
-            self._self_args = (
-                int(self.parents.shape[1]), np.arange(self._wsl.start, self._wsl.stop, dtype=np.int64),
-                *self.kin.base_chain(group).kernel_args(), checker.root_frame_inverse(), bool(self._has_root),
-                *checker.bodies[group].kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
-                *root.kernel_args(), np.ascontiguousarray(root_mask), FINE_BELOW)
+            self._self_args = self.checker.own_args(self.group, bool(self._has_root))
         return self._self_args
 
     def _bisect_self(self, motions: list, max_depth: int) -> list[bool]:

@@ -47,13 +47,16 @@ def time_profile(pts, profile, along, lane_yaw, arc, sign, width, start, poses):
         return False
     # the lateral slope along the lane (np.gradient's: central differences inside,
     # one-sided at the ends), by station distance from the start
+    x = np.empty(m)
+    for i in range(m):
+        x[i] = abs(along[i] - along[0])
     slope = np.empty(m)
     for i in range(1, m - 1):
-        h1, h2 = abs(along[i] - along[0]) - abs(along[i - 1] - along[0]), abs(along[i + 1] - along[0]) - abs(along[i] - along[0])
+        h1, h2 = x[i] - x[i - 1], x[i + 1] - x[i]
         slope[i] = (-h2 / (h1 * (h1 + h2)) * profile[i - 1] + (h2 - h1) / (h1 * h2) * profile[i]
                     + h1 / (h2 * (h1 + h2)) * profile[i + 1])
-    slope[0] = (profile[1] - profile[0]) / (abs(along[1] - along[0]))
-    slope[m - 1] = (profile[m - 1] - profile[m - 2]) / (abs(along[m - 1] - along[0]) - abs(along[m - 2] - along[0]))
+    slope[0] = (profile[1] - profile[0]) / (x[1] - x[0])
+    slope[m - 1] = (profile[m - 1] - profile[m - 2]) / (x[m - 1] - x[m - 2])
     # smoothed by a moving average over 2 * width + 1 stations, the ends held
     yaw_path = np.empty(m)
     k = 2 * width + 1
@@ -62,10 +65,10 @@ def time_profile(pts, profile, along, lane_yaw, arc, sign, width, start, poses):
         for j in range(i - width, i + width + 1):
             total += slope[min(max(j, 0), m - 1)]
         yaw_path[i] = lane_yaw[i] + sign * np.arctan(total / k)
-    x, z = pts[:, 0].copy(), pts[:, 1].copy()
+    px, pz = pts[:, 0].copy(), pts[:, 1].copy()
     for i in range(arc.shape[0]):
-        poses[i, 0] = _interp(arc[i], s, x)
-        poses[i, 1] = _interp(arc[i], s, z)
+        poses[i, 0] = _interp(arc[i], s, px)
+        poses[i, 1] = _interp(arc[i], s, pz)
         poses[i, 2] = _interp(arc[i], s, yaw_path)
     poses[0, 0], poses[0, 1], poses[0, 2] = start[0], start[1], start[2]
     return True

@@ -76,7 +76,6 @@ def test_an_arms_clearance_from_its_own_body_agrees_with_the_exact_one(group):
                                       @ kin.group_base(group, frame))
     ref = exact.root(group, shapes_root)
     assert (ref <= 0).any()
-    agree(checker.root_frame_clearance(group, shapes_root), ref, checker.exact_below)
     # the planner's query: both checks in one compiled call, the root joint's frame made
     # there from the waist's values
     own, pelvis = checker.own_clearance(group, values, q[:, waist])
@@ -114,7 +113,7 @@ def test_an_arm_the_guard_finds_in_a_drawn_leg_is_one_the_planner_refuses():
     safe only if every arm pose the guard finds inside a leg, at any phase of the walk,
     is one the planner's root-frame clearance calls a collision."""
     world = World.build(scene_of([]))
-    sk, checker, kin = world.skeleton, world.checker, world.checker.kin
+    sk, checker = world.skeleton, world.checker
     rng = np.random.default_rng(0)
     n = 3000
     q = np.zeros((n, len(sk.dof_index)))
@@ -129,11 +128,9 @@ def test_an_arm_the_guard_finds_in_a_drawn_leg_is_one_the_planner_refuses():
                 continue
             in_a_leg += 1
             group = "hl" if c.shape.startswith("l_") else "hr"
-            frame = np.zeros((1, q.shape[1]))
-            frame[:, sk.group_slice("waist")] = q[i, sk.group_slice("waist")]
-            base = np.linalg.inv(kin.group_base("waist", frame)) @ kin.group_base(group, frame)
-            shapes_root = checker.group_world(group, q[i:i + 1, sk.group_slice(group)], base)
-            assert checker.root_frame_clearance(group, shapes_root)[0] <= 0, (c, q[i])
+            arm, waist = q[i:i + 1, sk.group_slice(group)], q[i:i + 1, sk.group_slice("waist")]
+            _, pelvis = checker.own_clearance(group, arm, waist)
+            assert pelvis[0] <= 0, (c, q[i])
     assert in_a_leg >= 5        # the sample reaches the legs
 
 
