@@ -555,108 +555,6 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
         gapped[i] = gaps
 
 
-@njit(**_INLINE)
-def _masked_min(pair, mask):
-    best = np.inf
-    for s in range(pair.shape[1]):
-        for o in range(pair.shape[2]):
-            if mask[s, o] and pair[0, s, o] < best:
-                best = pair[0, s, o]
-    return best
-
-
-@njit(**_OPTS)
-def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
-                         c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-                         has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                         b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-                         shape_box, box_half,
-                         s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-                         s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                         r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, status, midpoints):
-    """The motion check of an arm against the avatar's own body, bisection and all
-    (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
-    bounds at the midpoints. The chain, body and obstacle arguments are those of
-    :func:`certify_motions` (sph_inner and sph_shape unused here).
-
-    Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
-    ends' clearances ca, cb; `bound` (M,) how far any of the arm's points moves relative
-    to the body over the whole motion. An interval is certified when its ends'
-    clearances add up to more than its share of the bound; else it is halved, down to
-    `max_depth` levels. A midpoint's clearance: the arm (from its base, b_*) against the
-    torso, shoulders, neck and head in that frame (s_*, pairs s_mask), and, with
-    has_root, in the root joint's frame (inv_root times the arm's base, c_* the chain to
-    it with the waist's values in columns waist_cols of a configuration of n_full DOFs,
-    the root's own at zero) against the pelvis and the legs' boxes (r_*, r_mask).
-
-    status (M,): CERTIFIED, or UNDECIDED where a midpoint's bound is <= 0 or an interval
-    is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
-    configurations bounded."""
-    m = qa.shape[0]
-    ns = b_shape_joint.shape[0]
-    cap = max_depth + 3
-    st_s0, st_s1 = np.empty(cap), np.empty(cap)
-    st_c0, st_c1 = np.empty(cap), np.empty(cap)
-    st_lv = np.empty(cap, np.int64)
-    pq = np.zeros((1, n_full))
-    gq = np.empty((1, qa.shape[1]))
-    ident = np.empty((1, 4, 4))
-    base = np.empty((1, 4, 4))
-    chain_out = np.empty((1, 1, 4, 4))
-    world = np.empty((1, ns, 4, 4))
-    s_pair = np.empty((1, ns, s_kind.shape[0]))
-    r_pair = np.empty((1, ns, r_kind.shape[0]))
-    e_d = np.empty((0, 0, 0))
-    e_n = np.empty((0, 0, 0, 3))
-    for a in range(4):
-        for b in range(4):
-            ident[0, a, b] = 1.0 if a == b else 0.0
-    for i in range(m):
-        st_s0[0], st_s1[0], st_c0[0], st_c1[0], st_lv[0] = 0.0, 1.0, ca[i], cb[i], 0
-        top = 1
-        verdict = CERTIFIED
-        count = 0
-        while top > 0:
-            top -= 1
-            s0, s1, c0, c1, lv = st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top]
-            if c0 > 0.0 and c1 > 0.0 and c0 + c1 > bound[i] * (s1 - s0):
-                continue
-            if lv == max_depth:
-                verdict = UNDECIDED
-                break
-            sm = 0.5 * (s0 + s1)
-            for j in range(qa.shape[1]):
-                gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
-            fk_shapes(gq, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                      b_shape_local, world)
-            _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                    s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
-                    s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask)
-            cm = _masked_min(s_pair, s_mask)
-            if has_root:
-                for j in range(waist_cols.shape[0]):
-                    pq[0, waist_cols[j]] = (1.0 - sm) * wa[i, j] + sm * wb[i, j]
-                fk_shapes(pq, ident, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
-                          chain_out)
-                _mul(inv_root, chain_out[0, 0], base[0])
-                fk_shapes(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                          b_shape_local, world)
-                _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                        r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
-                        r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask)
-                cm = min(cm, _masked_min(r_pair, r_mask))
-            count += 1
-            if cm <= 0.0:
-                verdict = UNDECIDED
-                break
-            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = sm, s1, cm, c1, lv + 1
-            top += 1
-            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = s0, sm, c0, cm, lv + 1
-            top += 1
-        status[i] = verdict
-        midpoints[i] = count
-
-
 @njit(**_OPTS)
 def own_bounds(q, w, n_full, waist_cols,
                c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
@@ -666,8 +564,8 @@ def own_bounds(q, w, n_full, waist_cols,
                s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
                r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, local, root, s_pair, r_pair):
-    """An arm's N configurations against the avatar's own body, both checks of a
-    midpoint of :func:`certify_self_motions` in one call: the arm's shapes in its base's
+    """An arm's N configurations against the avatar's own body, both checks in one call
+    (a clearance query's, and each midpoint's of :func:`certify_self_motions`): the arm's shapes in its base's
     frame (local (N, S, 4, 4)) bounded against the torso, shoulders, neck and head
     (s_pair (N, S, Os), inf where s_mask leaves a pair out) and, with has_root, in the
     root joint's frame for the waist's values w (N, len(waist_cols)) (root (N, S, 4, 4))
@@ -703,3 +601,91 @@ def own_bounds(q, w, n_full, waist_cols,
     _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
             r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
             r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask)
+
+
+@njit(**_INLINE)
+def _least(pair):
+    """The least of row 0 of pair (1, S, O) (inf when there are none)."""
+    best = np.inf
+    for s in range(pair.shape[1]):
+        for o in range(pair.shape[2]):
+            best = min(best, pair[0, s, o])
+    return best
+
+
+@njit(**_OPTS)
+def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
+                         c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+                         has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                         b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+                         shape_box, box_half,
+                         s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+                         s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+                         r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, status, midpoints):
+    """The motion check of an arm against the avatar's own body, bisection and all
+    (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
+    bounds at the midpoints (:func:`own_bounds`). The chain, body and obstacle arguments
+    are those of :func:`certify_motions` (sph_inner and sph_shape unused here).
+
+    Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
+    ends' clearances ca, cb; `bound` (M,) how far any of the arm's points moves relative
+    to the body over the whole motion. An interval is certified when its ends'
+    clearances add up to more than its share of the bound; else it is halved, down to
+    `max_depth` levels. A midpoint's clearance: the arm (from its base, b_*) against the
+    torso, shoulders, neck and head in that frame (s_*, pairs s_mask), and, with
+    has_root, in the root joint's frame (inv_root times the arm's base, c_* the chain to
+    it with the waist's values in columns waist_cols of a configuration of n_full DOFs,
+    the root's own at zero) against the pelvis and the legs' boxes (r_*, r_mask).
+
+    status (M,): CERTIFIED, or UNDECIDED where a midpoint's bound is <= 0 or an interval
+    is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
+    configurations bounded."""
+    m = qa.shape[0]
+    ns = b_shape_joint.shape[0]
+    cap = max_depth + 3
+    st_s0, st_s1 = np.empty(cap), np.empty(cap)
+    st_c0, st_c1 = np.empty(cap), np.empty(cap)
+    st_lv = np.empty(cap, np.int64)
+    gq = np.empty((1, qa.shape[1]))
+    wq = np.empty((1, waist_cols.shape[0]))
+    local = np.empty((1, ns, 4, 4))
+    root = np.empty((1, ns, 4, 4))
+    s_pair = np.empty((1, ns, s_kind.shape[0]))
+    r_pair = np.empty((1, ns, r_kind.shape[0]))
+    for i in range(m):
+        st_s0[0], st_s1[0], st_c0[0], st_c1[0], st_lv[0] = 0.0, 1.0, ca[i], cb[i], 0
+        top = 1
+        verdict = CERTIFIED
+        count = 0
+        while top > 0:
+            top -= 1
+            s0, s1, c0, c1, lv = st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top]
+            if c0 > 0.0 and c1 > 0.0 and c0 + c1 > bound[i] * (s1 - s0):
+                continue
+            if lv == max_depth:
+                verdict = UNDECIDED
+                break
+            sm = 0.5 * (s0 + s1)
+            for j in range(qa.shape[1]):
+                gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
+            for j in range(waist_cols.shape[0]):
+                wq[0, j] = (1.0 - sm) * wa[i, j] + sm * wb[i, j]
+            # the midpoint against the own body: both checks, as a clearance query makes them
+            own_bounds(gq, wq, n_full, waist_cols, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col,
+                       c_out, c_local, inv_root, has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind,
+                       b_col, b_shape_joint, b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r,
+                       sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
+                       s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
+                       r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
+                       fine_below, local, root, s_pair, r_pair)
+            cm = min(_least(s_pair), _least(r_pair)) if has_root else _least(s_pair)
+            count += 1
+            if cm <= 0.0:
+                verdict = UNDECIDED
+                break
+            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = sm, s1, cm, c1, lv + 1
+            top += 1
+            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = s0, sm, c0, cm, lv + 1
+            top += 1
+        status[i] = verdict
+        midpoints[i] = count

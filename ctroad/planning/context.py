@@ -475,16 +475,6 @@ class SegmentContext:
         its own DOFs, and (against the pelvis) by the waist's between the key frames."""
         return float(np.abs(qb - qa) @ self._l_self[self.sl]) + float(self._waist_step[depth])
 
-    def bound_matrix(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The bounds of :meth:`motion_bounds` for every motion from a configuration of
-        qa (k1, dof) at key frame depth-1 to one of qb (k2, dof) at depth: (k1, k2) each."""
-        step = np.abs(qb[None, :, :] - qa[:, None, :])                   # (k1, k2, dof)
-        dq = self._dq[depth].copy()
-        dq[self.sl] = 0.0
-        dx, dz = self._translation[depth, [0, 2]]
-        fixed = float(np.hypot(dx, dz) + dq @ self._l_env)
-        return fixed + step @ self._l_env[self.sl], step @ self._l_self[self.sl] + self._waist_step[depth]
-
     def motion_free(self, depth: int, qa: np.ndarray, qb: np.ndarray, ca: tuple[float, float],
                     cb: tuple[float, float], max_depth: int) -> bool:
         """Is the interpolated motion from qa (key frame depth-1, clearances ca) to qb
@@ -496,14 +486,10 @@ class SegmentContext:
         """Several motions (depth, qa, qb, ca, cb) at once: against the scene and against
         the avatar's own body, every level of bisection of all of them is one batch."""
         cache = self._cache
-        out: list[bool | None] = [None] * len(motions)
         todo = []
         keys = [(self._base_key[m[0] - 1], self._base_key[m[0]], m[1].tobytes(), m[2].tobytes()) for m in motions]
-        if cache.memoize_env:
-            known = [cache.env_edges.get(k) for k in keys]
-        else:
-            known = [None] * len(motions)
-        ask = [i for i, ok in enumerate(known) if ok is None]
+        out: list[bool | None] = [cache.env_edges.get(k) for k in keys] if cache.memoize_env else [None] * len(motions)
+        ask = [i for i, ok in enumerate(out) if ok is None]
         cache.hits += len(motions) - len(ask)
         if ask:
             # the motions not known yet, bounded all at once: how far the rotations move
@@ -514,13 +500,11 @@ class SegmentContext:
             for i, r in zip(ask, reach):
                 depth_i, qa, qb, ca, cb = motions[i]
                 if ca[0] <= 0 or cb[0] <= 0:
-                    known[i] = False
+                    out[i] = False
                 elif ca[0] + cb[0] > r:
-                    known[i] = True   # the two ends' clearances cover the whole motion
+                    out[i] = True   # the two ends' clearances cover the whole motion
                 else:
                     todo.append((i, keys[i], depth_i, qa, qb, self._translation[depth_i]))
-        for i, ok in enumerate(known):
-            out[i] = ok
         if todo:
             for (i, key, *_), ok in zip(todo, self._certify_env(todo, max_depth)):
                 out[i] = ok
