@@ -313,11 +313,15 @@ class Obstacles:
 class Bounds:
     """Lower bounds for N configurations of a body against O obstacles.
 
-    pair (N, S, O): per shape and obstacle. With units: sphere_d (N, K, O),
-    sphere_n (N, K, O, 3) per cover sphere; box_d (N, B, O), box_n (N, B, O, 3) per
-    body box. Directions point from the obstacle to the body part; zero: none known."""
+    pair (N, S, O): per shape and obstacle; least (N,): each configuration's smallest
+    (inf without obstacles); near: how many pairs are below the `exact_below` asked for.
+    With units: sphere_d (N, K, O), sphere_n (N, K, O, 3) per cover sphere; box_d
+    (N, B, O), box_n (N, B, O, 3) per body box. Directions point from the obstacle to
+    the body part; zero: none known."""
 
     pair: np.ndarray
+    least: np.ndarray
+    near: int
     sphere_d: np.ndarray | None = None
     sphere_n: np.ndarray | None = None
     box_d: np.ndarray | None = None
@@ -325,9 +329,7 @@ class Bounds:
 
     def clearance(self) -> np.ndarray:
         """(N,) the smallest bound of each configuration (inf without obstacles)."""
-        if self.pair.shape[1] == 0 or self.pair.shape[2] == 0:
-            return np.full(self.pair.shape[0], np.inf)
-        return self.pair.min(axis=(1, 2))
+        return self.least
 
 
 #: Pairs whose enclosing-sphere bound is at least this far are not bounded more finely (m).
@@ -335,10 +337,11 @@ FINE_BELOW = 0.1
 
 
 def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False,
-           fine_below: float = FINE_BELOW) -> Bounds:
+           fine_below: float = FINE_BELOW, exact_below: float = 0.0) -> Bounds:
     """Lower bounds of the distances of N configurations' shapes (world: (N, S, 4, 4),
     :attr:`Body.names` order) from each obstacle. A pair whose shape's enclosing sphere
-    is `fine_below` or more from the obstacle keeps that (looser) bound."""
+    is `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
+    `exact_below` are counted (those the caller will ask coal for)."""
     n, o = world.shape[0], len(obs)
     k, b = len(body.sphere_shape), len(body.box_shape)
     pair = np.empty((n, body.n_shapes, o))
@@ -346,8 +349,10 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
     shape_b = (n, b, o) if units else (0, 0, 0)
     sd, sn = np.empty(shape_u), np.empty(shape_u + (3,))
     bd, bn = np.empty(shape_b), np.empty(shape_b + (3,))
-    kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
-                         body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind, obs.centre,
-                         obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start, obs.chain_len, obs.chain_centre,
-                         obs.chain_r, float(fine_below), units, pair, sd, sn, bd, bn)
-    return Bounds(pair, sd, sn, bd, bn) if units else Bounds(pair)
+    least = np.empty(n)
+    near = kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
+                                body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind,
+                                obs.centre, obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start, obs.chain_len,
+                                obs.chain_centre, obs.chain_r, float(fine_below), units, pair, sd, sn, bd, bn, least,
+                                float(exact_below))
+    return Bounds(pair, least, near, sd, sn, bd, bn) if units else Bounds(pair, least, near)

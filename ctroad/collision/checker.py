@@ -404,7 +404,7 @@ class CollisionChecker:
         collision checks for the group."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs)
+        b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below)
         return self._refined(group, shapes_world, obstacles, b)[0]
 
     def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
@@ -413,7 +413,7 @@ class CollisionChecker:
         self.checks[group] += shapes_world.shape[0]
         body = self.bodies[group]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(body, shapes_world, obs, units=True)
+        b = bounds(body, shapes_world, obs, units=True, exact_below=self.exact_below)
         clearance, exact = self._refined(group, shapes_world, obstacles, b)
         o, n = len(obs), shapes_world.shape[0]
         pair = body.unit_pairs(o)
@@ -431,8 +431,10 @@ class CollisionChecker:
         """The clearances with coal's exact distance for every pair nearer than
         `exact_below`, and those exact pairs per configuration: {i: {(s, o): (d, n)}}
         (o: position in `obstacles`; n zero for a mesh, which has no separating plane)."""
-        pair = b.pair
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
+        if not b.near:   # no pair for coal: the kernel's least are the clearances
+            return np.minimum(b.least, self.cap), exact
+        pair = b.pair
         near = _near_pairs(pair, self.exact_below)
         if near:
             names = self._group_shapes[group]
@@ -478,7 +480,12 @@ class CollisionChecker:
         root = np.empty((n if with_root else 0, n_shapes, 4, 4))
         s_pair = np.empty((n, n_shapes, len(obs)))
         r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
-        kernels.own_bounds(values, w, *args, local, root, s_pair, r_pair)
+        s_least, r_least = np.empty(n), np.empty(n)
+        near = kernels.own_bounds(values, w, *args, self.exact_below, local, root, s_pair, r_pair, s_least, r_least)
+        if not near:   # no pair for coal: the kernel's least are the clearances
+            self.self_checks[group] += n * (bool(len(obs)) + with_root)
+            own = np.minimum(s_least, self.cap)
+            return own, (np.minimum(r_least, self.cap) if with_root else None)
         own = np.full(n, self.cap)
         if len(obs):
             self.self_checks[group] += n
@@ -600,8 +607,8 @@ class CollisionChecker:
         if not len(self.obstacles):
             return np.ones(poses.shape[0], bool)
         world = self._footprint.world(q)
-        pair = bounds(self._footprint, world, self.obstacles).pair
-        clear = pair.min(axis=(1, 2)) > margin
+        b = bounds(self._footprint, world, self.obstacles)
+        pair, clear = b.pair, b.least > margin
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names
         for i in np.nonzero(~clear)[0]:

@@ -253,14 +253,16 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
 @njit(**_INLINE)
 def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
             kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-            fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, masked, mask):
+            fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, masked, mask, least, exact_below):
     """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
     (the others are inf, their units left as they are)."""
     n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
     nrm = np.empty(3)
     cm = np.empty((3, 3))
     t = np.empty(3)
+    near = 0
     for c in range(n):
+        low = np.inf
         for s in range(ns):
             m = world[c, s]
             b = shape_box[s]
@@ -311,12 +313,20 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                         box_d[c, b, o] = d
                         box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
                 pair[c, s, o] = best
+        for s in range(ns):
+            for o in range(no):
+                p = pair[c, s, o]
+                low = min(low, p)
+                if p < exact_below:
+                    near += 1
+        least[c] = low
+    return near
 
 
 @njit(**_OPTS)
 def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                  kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n):
+                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, least, exact_below):
     """Lower bounds of the distances of N configurations' shapes from O obstacles.
 
     world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
@@ -331,10 +341,12 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
     Writes pair (N, S, O) and, with want_units, per cover sphere and body box their
     bounds and directions (N, K, O), (N, K, O, 3), (N, B, O), (N, B, O, 3) (a pair left
     at its coarse bound gives that bound to each of its units: the enclosing sphere's
-    plane separates every part of the shape)."""
-    _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre, axes,
-            half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair, sphere_d,
-            sphere_n, box_d, box_n, False, _NO_MASK)
+    plane separates every part of the shape). least (N,): each configuration's least
+    pair. Returns how many pairs are below `exact_below` (those a caller asks coal for):
+    none, and the least are the clearances, with no pass over the pairs in numpy."""
+    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
+                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair,
+                   sphere_d, sphere_n, box_d, box_n, False, _NO_MASK, least, exact_below)
 
 
 @njit(**_INLINE)
@@ -451,6 +463,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     sn = np.empty((1, nk, no, 3))
     bd = np.empty((1, nb_, no))
     bn = np.empty((1, nb_, no, 3))
+    low = np.empty(1)
     nrm = np.empty(3)
     for a in range(4):
         for b in range(4):
@@ -491,12 +504,9 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                       b_shape_local, world)
             group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                          kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                         fine_below, True, pair, sd, sn, bd, bn)
+                         fine_below, True, pair, sd, sn, bd, bn, low, 0.0)
             count += 1
-            lowest = np.inf
-            for s in range(ns):
-                for o in range(no):
-                    lowest = min(lowest, pair[0, s, o])
+            lowest = low[0]
             if lowest <= 0.0:
                 # A capsule's cover spheres reach past it: a pair they bound at <= 0 may
                 # still be apart. Its exact gap (capsule_gap) then bounds all its units,
@@ -563,15 +573,18 @@ def own_bounds(q, w, n_full, waist_cols,
                shape_box, box_half,
                s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, local, root, s_pair, r_pair):
+               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
+               s_least, r_least):
     """An arm's N configurations against the avatar's own body, both checks in one call
     (a clearance query's, and each midpoint's of :func:`certify_self_motions`): the arm's shapes in its base's
     frame (local (N, S, 4, 4)) bounded against the torso, shoulders, neck and head
     (s_pair (N, S, Os), inf where s_mask leaves a pair out) and, with has_root, in the
     root joint's frame for the waist's values w (N, len(waist_cols)) (root (N, S, 4, 4))
     against the pelvis and the legs' boxes (r_pair (N, S, Or), r_mask). The arguments
-    between are those of :func:`certify_self_motions`. In numpy and Python, the two
-    checks and the frames between cost ~0.1 ms of fixed cost a query."""
+    between are those of :func:`certify_self_motions`. s_least, r_least (N,): each
+    configuration's least pair of each. Returns how many pairs of both are below
+    `exact_below` (see :func:`group_bounds`). In numpy and Python, the two checks and
+    the frames between cost ~0.1 ms of fixed cost a query."""
     n = q.shape[0]
     ident = np.empty((n, 4, 4))
     for c in range(n):
@@ -582,11 +595,12 @@ def own_bounds(q, w, n_full, waist_cols,
     e_n = np.empty((0, 0, 0, 3))
     fk_shapes(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
               local)
-    _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-            s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
-            s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask)
+    near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                   s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
+                   s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask, s_least,
+                   exact_below)
     if not has_root:
-        return
+        return near
     pq = np.zeros((1, n_full))
     chain_out = np.empty((1, 1, 4, 4))
     base = np.empty((n, 4, 4))
@@ -598,19 +612,10 @@ def own_bounds(q, w, n_full, waist_cols,
         _mul(inv_root, chain_out[0, 0], base[c])
     fk_shapes(q, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
               root)
-    _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-            r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
-            r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask)
-
-
-@njit(**_INLINE)
-def _least(pair):
-    """The least of row 0 of pair (1, S, O) (inf when there are none)."""
-    best = np.inf
-    for s in range(pair.shape[1]):
-        for o in range(pair.shape[2]):
-            best = min(best, pair[0, s, o])
-    return best
+    return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+                          r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
+                          r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask,
+                          r_least, exact_below)
 
 
 @njit(**_OPTS)
@@ -652,6 +657,8 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     root = np.empty((1, ns, 4, 4))
     s_pair = np.empty((1, ns, s_kind.shape[0]))
     r_pair = np.empty((1, ns, r_kind.shape[0]))
+    s_least = np.empty(1)
+    r_least = np.empty(1)
     for i in range(m):
         st_s0[0], st_s1[0], st_c0[0], st_c1[0], st_lv[0] = 0.0, 1.0, ca[i], cb[i], 0
         top = 1
@@ -677,8 +684,8 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                        sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
                        s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
                        r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
-                       fine_below, local, root, s_pair, r_pair)
-            cm = min(_least(s_pair), _least(r_pair)) if has_root else _least(s_pair)
+                       fine_below, 0.0, local, root, s_pair, r_pair, s_least, r_least)
+            cm = min(s_least[0], r_least[0]) if has_root else s_least[0]
             count += 1
             if cm <= 0.0:
                 verdict = UNDECIDED
