@@ -320,10 +320,15 @@ class _Search:
         depths = np.array([d for _, d in todo], np.int64)
         env, own = self.p.context.clearance_many(depths, qs)
         for i, ((v, d), e, o) in enumerate(zip(todo, env.tolist(), own.tolist())):
-            if min(e, o) > self.p.margin and not self._is_forbidden(qs[i], d):
-                self._free[d][v] = (e, o)
-            else:
-                self._colliding[d].add(v)
+            self._record(v, d, qs[i], e, o)
+
+    def _record(self, v: Vertex, d: int, q: np.ndarray, env: float, own: float) -> None:
+        """Keep what a check found of vertex v (configuration q) at key frame d: free
+        (with its clearances) or colliding (also where the conflict forbids it)."""
+        if min(env, own) > self.p.margin and not self._is_forbidden(q, d):
+            self._free[d][v] = (env, own)
+        else:
+            self._colliding[d].add(v)
 
     def _is_forbidden(self, q: np.ndarray, d: int) -> bool:
         if d not in self._forbidden:
@@ -409,8 +414,16 @@ class _Search:
         ids = [Extra(kind, d) for d in range(1, p.n + 1)]
         for v, g in zip(ids, configs):
             self._extra[v] = g
-        start_c = self.check([self.start], 0)[0]
-        env, own = p.context.clearance_many(np.arange(1, p.n + 1), configs)
+        # the start (where not known yet) in the same batch: a query's fixed cost is most
+        # of what one configuration costs
+        if self.start in self._free[0] or self.start in self._colliding[0]:
+            env, own = p.context.clearance_many(np.arange(1, p.n + 1), configs)
+        else:
+            q0 = self.cfg(self.start)
+            env, own = p.context.clearance_many(np.arange(p.n + 1), np.vstack([q0[None, :], configs]))
+            self._record(self.start, 0, q0, float(env[0]), float(own[0]))
+            env, own = env[1:], own[1:]
+        start_c = self._free[0].get(self.start)
         if start_c is None or self._forbidden or not np.all(np.minimum(env, own) > p.margin):
             if remember:
                 for d, e, o in zip(range(1, p.n + 1), env.tolist(), own.tolist()):
