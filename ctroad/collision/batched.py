@@ -171,6 +171,23 @@ class Body:
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
         return out
 
+    def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float,
+                  fine_below: float | None = None) -> tuple[np.ndarray, "Bounds"]:
+        """:meth:`world` and :func:`bounds` (no units) in one compiled call, for (N, dof)
+        values on (N, 4, 4) base frames: (the shapes' transforms, their bounds)."""
+        values = kernel_input(values)
+        n, o = values.shape[0], len(obs)
+        world = np.empty((n, self.n_shapes, 4, 4))
+        pair = np.empty((n, self.n_shapes, o))
+        least = np.empty(n)
+        near = kernels.env_bounds(
+            values, kernel_input(base), self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
+            self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, self.shape_reach,
+            self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.shape_box, self.box_half,
+            *obs.kernel_args(), FINE_BELOW if fine_below is None else float(fine_below), world, pair, least,
+            float(exact_below))
+        return world, Bounds(pair, least, near)
+
     def reach(self) -> np.ndarray:
         """(S,) how far any point of each shape's cover is from the shape's origin (m)."""
         out = np.zeros(self.n_shapes)

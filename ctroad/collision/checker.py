@@ -354,6 +354,7 @@ class CollisionChecker:
         for group in ("waist", "hl"):
             world = self.group_world(group, np.zeros((1, len(self.skeleton.groups[group]))))
             self.env_units(group, world)
+            self.env_clearance_of(group, np.zeros((1, len(self.skeleton.groups[group]))), np.eye(4)[None, :, :].copy())
             self.self_clearance(group, np.zeros((1, len(self.skeleton.groups[group]))))
         self.contacts(q[0])
         from ctroad.collision import kernels
@@ -406,6 +407,15 @@ class CollisionChecker:
         obs = self.obstacles if obstacles is None else obstacles.obstacles
         b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below)
         return self._refined(group, shapes_world, obstacles, b)[0]
+
+    def env_clearance_of(self, group: str, values: np.ndarray, base: np.ndarray,
+                         obstacles: ObstacleSubset | None = None) -> np.ndarray:
+        """:meth:`env_clearance` of N configurations ((N, dof) values on (N, 4, 4) base
+        frames), their shapes posed and bounded in one compiled call. Counts N checks."""
+        self.checks[group] += len(values)
+        obs = self.obstacles if obstacles is None else obstacles.obstacles
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below)
+        return self._refined(group, world, obstacles, b)[0]
 
     def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
         """Like :meth:`env_clearance`, with the configurations' units for the exact

@@ -349,6 +349,24 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
                    sphere_d, sphere_n, box_d, box_n, False, _NO_MASK, least, exact_below)
 
 
+@njit(**_OPTS)
+def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
+               shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+               kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+               fine_below, world, pair, least, exact_below):
+    """:func:`fk_shapes` then :func:`group_bounds` (no units) in one call, the clearance
+    query's: N configurations q (N, D) on base frames (N, 4, 4) -> their shapes'
+    transforms world (N, S, 4, 4), the pairs' bounds pair (N, S, O) and each
+    configuration's least (N,). Returns how many pairs are below `exact_below`."""
+    fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
+              shape_local, world)
+    e_d = np.empty((0, 0, 0))
+    e_n = np.empty((0, 0, 0, 3))
+    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
+                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, False, pair,
+                   e_d, e_n, e_d, e_n, False, _NO_MASK, least, exact_below)
+
+
 @njit(**_INLINE)
 def _interval_safe(da, na, db, nb, tx, ty, tz, rot, scale, unit_pair, fa, fb):
     """One interval of :func:`intervals_safe`: rows da, db (U,) and na, nb (U, 3) of

@@ -386,8 +386,12 @@ class SegmentContext:
         self._cache.hits += len(keys) - len(todo)
         if todo:
             idx = np.array(todo)
-            world = self.checker.group_world(self.group, configs[idx], self._base[depths[idx]])
-            for i, v in zip(todo, self._env_clearance(depths[idx], world).tolist()):
+            if self._moving:
+                world = self.checker.group_world(self.group, configs[idx], self._base[depths[idx]])
+                found = self._env_clearance(depths[idx], world)
+            else:   # posed and bounded in one compiled call
+                found = self.checker.env_clearance_of(self.group, configs[idx], self._base[depths[idx]], self.obstacles)
+            for i, v in zip(todo, found.tolist()):
                 table[keys[i]] = env[i] = v
             self._cache.trim()
         waist = self._waist[depths] if self._has_root else None
