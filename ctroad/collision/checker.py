@@ -406,7 +406,7 @@ class CollisionChecker:
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
         b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below)
-        return self._refined(group, shapes_world, obstacles, b)[0]
+        return self._refined(group, shapes_world, obstacles, b, exact_pairs=False)[0]
 
     def env_clearance_of(self, group: str, values: np.ndarray, base: np.ndarray,
                          obstacles: ObstacleSubset | None = None) -> np.ndarray:
@@ -415,7 +415,7 @@ class CollisionChecker:
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
         world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below)
-        return self._refined(group, world, obstacles, b)[0]
+        return self._refined(group, world, obstacles, b, exact_pairs=False)[0]
 
     def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
         """Like :meth:`env_clearance`, with the configurations' units for the exact
@@ -436,11 +436,12 @@ class CollisionChecker:
                 nrm[i, mask] = ne
         return Units(d, nrm, pair, clearance, body.n_shapes * o)
 
-    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds
-                 ) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
+    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds, *,
+                 exact_pairs: bool = True) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
         """The clearances with coal's exact distance for every pair nearer than
-        `exact_below`, and those exact pairs per configuration: {i: {(s, o): (d, n)}}
-        (o: position in `obstacles`; n zero for a mesh, which has no separating plane)."""
+        `exact_below`, and (with `exact_pairs`; else none) those exact pairs per
+        configuration: {i: {(s, o): (d, n)}} (o: position in `obstacles`; n zero for a
+        mesh, which has no separating plane)."""
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
         if not b.near:   # no pair for coal: the kernel's least are the clearances
             return np.minimum(b.least, self.cap), exact
@@ -456,9 +457,10 @@ class CollisionChecker:
                 transform(shapes_world[i, s], tf)
                 res.clear()
                 d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
-                normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
                 pair[i, s, o] = max(d, pair[i, s, o])
-                exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
+                if exact_pairs:
+                    normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                    exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
         if pair.shape[1] == 0 or pair.shape[2] == 0:
             return np.full(pair.shape[0], self.cap), exact
         return np.minimum(pair.min(axis=(1, 2)), self.cap), exact

@@ -35,8 +35,9 @@ def obstacle_geometry(ob: Obstacle) -> coal.CollisionGeometry:
 
 
 def transform(m: np.ndarray, out: coal.Transform3s | None = None) -> coal.Transform3s:
-    """(4, 4) homogeneous matrix -> coal transform (reusing `out` when given)."""
+    """(4, 4) homogeneous matrix -> coal transform (reusing `out` when given). The
+    binding copies strided views as they are (half the cost of contiguous copies first)."""
     tf = out if out is not None else coal.Transform3s()
-    tf.setRotation(np.ascontiguousarray(m[:3, :3]))
-    tf.setTranslation(np.ascontiguousarray(m[:3, 3]))
+    tf.setRotation(m[:3, :3])
+    tf.setTranslation(m[:3, 3])
     return tf
