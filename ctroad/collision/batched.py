@@ -171,22 +171,23 @@ class Body:
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
         return out
 
-    def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float,
-                  fine_below: float | None = None) -> tuple[np.ndarray, "Bounds"]:
-        """:meth:`world` and :func:`bounds` (no units) in one compiled call, for (N, dof)
-        values on (N, 4, 4) base frames: (the shapes' transforms, their bounds)."""
+    def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float, *,
+                  units: bool = False) -> tuple[np.ndarray, "Bounds"]:
+        """:meth:`world` and :func:`bounds` in one compiled call, for (N, dof) values on
+        (N, 4, 4) base frames: (the shapes' transforms, their bounds)."""
         values = kernel_input(values)
         n, o = values.shape[0], len(obs)
         world = np.empty((n, self.n_shapes, 4, 4))
         pair = np.empty((n, self.n_shapes, o))
+        shape_u = (n, (len(self.sphere_shape) + len(self.box_shape)) * o) if units else (0, 0)
+        ud, un = np.empty(shape_u), np.empty(shape_u + (3,))
         least = np.empty(n)
         near = kernels.env_bounds(
             values, kernel_input(base), self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
             self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, self.shape_reach,
             self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.shape_box, self.box_half,
-            *obs.kernel_args(), FINE_BELOW if fine_below is None else float(fine_below), world, pair, least,
-            float(exact_below))
-        return world, Bounds(pair, least, near)
+            *obs.kernel_args(), FINE_BELOW, units, world, pair, ud, un, least, float(exact_below))
+        return world, (Bounds(pair, least, near, ud, un) if units else Bounds(pair, least, near))
 
     def reach(self) -> np.ndarray:
         """(S,) how far any point of each shape's cover is from the shape's origin (m)."""
@@ -332,17 +333,15 @@ class Bounds:
 
     pair (N, S, O): per shape and obstacle; least (N,): each configuration's smallest
     (inf without obstacles); near: how many pairs are below the `exact_below` asked for.
-    With units: sphere_d (N, K, O), sphere_n (N, K, O, 3) per cover sphere; box_d
-    (N, B, O), box_n (N, B, O, 3) per body box. Directions point from the obstacle to
+    With units: unit_d (N, U), unit_n (N, U, 3) per unit, the cover spheres' then the
+    body boxes' (:meth:`Body.unit_pairs`' order). Directions point from the obstacle to
     the body part; zero: none known."""
 
     pair: np.ndarray
     least: np.ndarray
     near: int
-    sphere_d: np.ndarray | None = None
-    sphere_n: np.ndarray | None = None
-    box_d: np.ndarray | None = None
-    box_n: np.ndarray | None = None
+    unit_d: np.ndarray | None = None
+    unit_n: np.ndarray | None = None
 
     def clearance(self) -> np.ndarray:
         """(N,) the smallest bound of each configuration (inf without obstacles)."""
@@ -360,16 +359,13 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
     is `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
     `exact_below` are counted (those the caller will ask coal for)."""
     n, o = world.shape[0], len(obs)
-    k, b = len(body.sphere_shape), len(body.box_shape)
     pair = np.empty((n, body.n_shapes, o))
-    shape_u = (n, k, o) if units else (0, 0, 0)
-    shape_b = (n, b, o) if units else (0, 0, 0)
-    sd, sn = np.empty(shape_u), np.empty(shape_u + (3,))
-    bd, bn = np.empty(shape_b), np.empty(shape_b + (3,))
+    shape_u = (n, (len(body.sphere_shape) + len(body.box_shape)) * o) if units else (0, 0)
+    ud, un = np.empty(shape_u), np.empty(shape_u + (3,))
     least = np.empty(n)
     near = kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
                                 body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind,
                                 obs.centre, obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start, obs.chain_len,
-                                obs.chain_centre, obs.chain_r, float(fine_below), units, pair, sd, sn, bd, bn, least,
+                                obs.chain_centre, obs.chain_r, float(fine_below), units, pair, ud, un, least,
                                 float(exact_below))
-    return Bounds(pair, least, near, sd, sn, bd, bn) if units else Bounds(pair, least, near)
+    return Bounds(pair, least, near, ud, un) if units else Bounds(pair, least, near)

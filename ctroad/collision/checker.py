@@ -354,7 +354,9 @@ class CollisionChecker:
         for group in ("waist", "hl"):
             world = self.group_world(group, np.zeros((1, len(self.skeleton.groups[group]))))
             self.env_units(group, world)
-            self.env_clearance_of(group, np.zeros((1, len(self.skeleton.groups[group]))), np.eye(4)[None, :, :].copy())
+            values, base = np.zeros((1, len(self.skeleton.groups[group]))), np.eye(4)[None, :, :].copy()
+            self.env_clearance_of(group, values, base)
+            self.env_units_of(group, values, base)
             self.self_clearance(group, np.zeros((1, len(self.skeleton.groups[group]))))
         self.contacts(q[0])
         from ctroad.collision import kernels
@@ -421,14 +423,27 @@ class CollisionChecker:
         """Like :meth:`env_clearance`, with the configurations' units for the exact
         motion check. Counts N checks."""
         self.checks[group] += shapes_world.shape[0]
-        body = self.bodies[group]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(body, shapes_world, obs, units=True, exact_below=self.exact_below)
+        b = bounds(self.bodies[group], shapes_world, obs, units=True, exact_below=self.exact_below)
+        return self._units(group, shapes_world, obstacles, b)
+
+    def env_units_of(self, group: str, values: np.ndarray, base: np.ndarray,
+                     obstacles: ObstacleSubset | None = None) -> Units:
+        """:meth:`env_units` of N configurations ((N, dof) values on (N, 4, 4) base
+        frames), posed and bounded in one compiled call. Counts N checks."""
+        self.checks[group] += len(values)
+        obs = self.obstacles if obstacles is None else obstacles.obstacles
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, units=True)
+        return self._units(group, world, obstacles, b)
+
+    def _units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds) -> Units:
+        """The units of bounds `b` (with units) of the shapes `shapes_world`, coal's exact
+        distance and direction given to every unit of a pair near contact."""
+        body = self.bodies[group]
         clearance, exact = self._refined(group, shapes_world, obstacles, b)
-        o, n = len(obs), shapes_world.shape[0]
+        o = b.pair.shape[2]
         pair = body.unit_pairs(o)
-        d = np.concatenate([b.sphere_d.reshape(n, -1), b.box_d.reshape(n, -1)], axis=1)
-        nrm = np.concatenate([b.sphere_n.reshape(n, -1, 3), b.box_n.reshape(n, -1, 3)], axis=1)
+        d, nrm = b.unit_d, b.unit_n
         for i, pairs in exact.items():
             for (s, k), (de, ne) in pairs.items():
                 mask = pair == s * o + k

@@ -253,10 +253,12 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
 @njit(**_INLINE)
 def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
             kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-            fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, masked, mask, least, exact_below):
+            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below):
     """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
     (the others are inf, their units left as they are)."""
     n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
+    nko = sph_local.shape[0] * no   # the boxes' units follow the spheres'
+
     nrm = np.empty(3)
     cm = np.empty((3, 3))
     t = np.empty(3)
@@ -276,11 +278,13 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                     pair[c, s, o] = coarse
                     if want_units:
                         for k in range(sph_start[s], sph_start[s] + sph_count[s]):
-                            sphere_d[c, k, o] = coarse
-                            sphere_n[c, k, o, 0], sphere_n[c, k, o, 1], sphere_n[c, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                            u = k * no + o
+                            unit_d[c, u] = coarse
+                            unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                         if b >= 0:
-                            box_d[c, b, o] = coarse
-                            box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
+                            u = nko + b * no + o
+                            unit_d[c, u] = coarse
+                            unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                     continue
                 best = np.inf
                 for k in range(sph_start[s], sph_start[s] + sph_count[s]):
@@ -291,11 +295,12 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                     d = _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, nrm) - sph_r[k]
                     best = min(best, d)
                     if want_units:
-                        sphere_d[c, k, o] = d
+                        u = k * no + o
+                        unit_d[c, u] = d
                         if d > 0.0:
-                            sphere_n[c, k, o, 0], sphere_n[c, k, o, 1], sphere_n[c, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                            unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                         else:
-                            sphere_n[c, k, o, 0] = sphere_n[c, k, o, 1] = sphere_n[c, k, o, 2] = 0.0
+                            unit_n[c, u, 0] = unit_n[c, u, 1] = unit_n[c, u, 2] = 0.0
                 if b >= 0:
                     hax, hay, haz = box_half[b, 0], box_half[b, 1], box_half[b, 2]
                     if kind[o] == CAPSULE or kind[o] == SPHERE:
@@ -310,8 +315,9 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                         d = _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, nrm)
                     best = min(best, d)
                     if want_units:
-                        box_d[c, b, o] = d
-                        box_n[c, b, o, 0], box_n[c, b, o, 1], box_n[c, b, o, 2] = nrm[0], nrm[1], nrm[2]
+                        u = nko + b * no + o
+                        unit_d[c, u] = d
+                        unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                 pair[c, s, o] = best
         for s in range(ns):
             for o in range(no):
@@ -326,7 +332,7 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
 @njit(**_OPTS)
 def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                  kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, sphere_d, sphere_n, box_d, box_n, least, exact_below):
+                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below):
     """Lower bounds of the distances of N configurations' shapes from O obstacles.
 
     world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
@@ -338,33 +344,33 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
 
     Each pair is first bounded with the shape's enclosing sphere; only a pair nearer
     than `fine_below` is bounded with the cover (or the separating-axis test of a box).
-    Writes pair (N, S, O) and, with want_units, per cover sphere and body box their
-    bounds and directions (N, K, O), (N, K, O, 3), (N, B, O), (N, B, O, 3) (a pair left
-    at its coarse bound gives that bound to each of its units: the enclosing sphere's
-    plane separates every part of the shape). least (N,): each configuration's least
+    Writes pair (N, S, O) and, with want_units, each unit's bound and direction, unit_d
+    (N, U) and unit_n (N, U, 3), U = (K + B) O: cover sphere k against obstacle o at
+    k O + o, then body box b at K O + b O + o (:meth:`Body.unit_pairs`' order; a pair
+    left at its coarse bound gives that bound to each of its units: the enclosing
+    sphere's plane separates every part of the shape). least (N,): each configuration's least
     pair. Returns how many pairs are below `exact_below` (those a caller asks coal for):
     none, and the least are the clearances, with no pass over the pairs in numpy."""
     return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
                    axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair,
-                   sphere_d, sphere_n, box_d, box_n, False, _NO_MASK, least, exact_below)
+                   unit_d, unit_n, False, _NO_MASK, least, exact_below)
 
 
 @njit(**_OPTS)
 def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
                shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-               fine_below, world, pair, least, exact_below):
-    """:func:`fk_shapes` then :func:`group_bounds` (no units) in one call, the clearance
-    query's: N configurations q (N, D) on base frames (N, 4, 4) -> their shapes'
-    transforms world (N, S, 4, 4), the pairs' bounds pair (N, S, O) and each
-    configuration's least (N,). Returns how many pairs are below `exact_below`."""
+               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below):
+    """:func:`fk_shapes` then :func:`group_bounds` in one call, a query's: N
+    configurations q (N, D) on base frames (N, 4, 4) -> their shapes' transforms world
+    (N, S, 4, 4), the pairs' bounds pair (N, S, O), with want_units the units' (unit_d,
+    unit_n as group_bounds writes them), and each configuration's least (N,). Returns
+    how many pairs are below `exact_below`."""
     fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
               shape_local, world)
-    e_d = np.empty((0, 0, 0))
-    e_n = np.empty((0, 0, 0, 3))
     return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
-                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, False, pair,
-                   e_d, e_n, e_d, e_n, False, _NO_MASK, least, exact_below)
+                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair,
+                   unit_d, unit_n, False, _NO_MASK, least, exact_below)
 
 
 @njit(**_INLINE)
@@ -477,10 +483,8 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     chain_out = np.empty((1, 1, 4, 4))
     world = np.empty((1, ns, 4, 4))
     pair = np.empty((1, ns, no))
-    sd = np.empty((1, nk, no))
-    sn = np.empty((1, nk, no, 3))
-    bd = np.empty((1, nb_, no))
-    bn = np.empty((1, nb_, no, 3))
+    ud = np.empty((1, u))
+    un = np.empty((1, u, 3))
     low = np.empty(1)
     nrm = np.empty(3)
     for a in range(4):
@@ -522,7 +526,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                       b_shape_local, world)
             group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                          kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                         fine_below, True, pair, sd, sn, bd, bn, low, 0.0)
+                         fine_below, True, pair, ud, un, low, 0.0)
             count += 1
             lowest = low[0]
             if lowest <= 0.0:
@@ -541,8 +545,9 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                                 p = pair[0, s, o] = gap
                                 gaps += 1
                                 for k in range(k0, k1 + 1):
-                                    sd[0, k, o] = gap
-                                    sn[0, k, o, 0], sn[0, k, o, 1], sn[0, k, o, 2] = nrm[0], nrm[1], nrm[2]
+                                    c = k * no + o
+                                    ud[0, c] = gap
+                                    un[0, c, 0], un[0, c, 1], un[0, c, 2] = nrm[0], nrm[1], nrm[2]
                         lowest = min(lowest, p)
             if lowest <= 0.0:
                 verdict = UNDECIDED
@@ -558,20 +563,12 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                             verdict = COLLIDES
                 for b in range(nb_):
                     for o in range(no):
-                        if kind[o] == BOX and bd[0, b, o] <= 0.0:
+                        if kind[o] == BOX and ud[0, nk * no + b * no + o] <= 0.0:
                             verdict = COLLIDES
                 break
             r = 2 + lv
-            for k in range(nk):
-                for o in range(no):
-                    c = k * no + o
-                    rows_d[r, c] = sd[0, k, o]
-                    rows_n[r, c, 0], rows_n[r, c, 1], rows_n[r, c, 2] = sn[0, k, o, 0], sn[0, k, o, 1], sn[0, k, o, 2]
-            for b in range(nb_):
-                for o in range(no):
-                    c = nk * no + b * no + o
-                    rows_d[r, c] = bd[0, b, o]
-                    rows_n[r, c, 0], rows_n[r, c, 1], rows_n[r, c, 2] = bn[0, b, o, 0], bn[0, b, o, 1], bn[0, b, o, 2]
+            rows_d[r] = ud[0]
+            rows_n[r] = un[0]
             # both halves (the right one first, so the left is taken first: the order the
             # motion goes)
             st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top] = sm, s1, lv + 1, r, ib
@@ -609,13 +606,13 @@ def own_bounds(q, w, n_full, waist_cols,
         for a in range(4):
             for b in range(4):
                 ident[c, a, b] = 1.0 if a == b else 0.0
-    e_d = np.empty((0, 0, 0))
-    e_n = np.empty((0, 0, 0, 3))
+    e_d = np.empty((0, 0))
+    e_n = np.empty((0, 0, 3))
     fk_shapes(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
               local)
     near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                    s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
-                   s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, e_d, e_n, True, s_mask, s_least,
+                   s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, True, s_mask, s_least,
                    exact_below)
     if not has_root:
         return near
@@ -632,7 +629,7 @@ def own_bounds(q, w, n_full, waist_cols,
               root)
     return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
                           r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
-                          r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, e_d, e_n, True, r_mask,
+                          r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, True, r_mask,
                           r_least, exact_below)
 
 

@@ -550,8 +550,11 @@ class SegmentContext:
                 todo.append(i)
         if todo:
             idx = np.array(todo)
-            world = self.checker.group_world(self.group, qs[idx], self._base[np.asarray(depths)[idx]])
-            u = self._env_units(np.asarray(depths)[idx], world)
+            base = self._base[np.asarray(depths)[idx]]
+            if self._moving:
+                u = self._env_units(np.asarray(depths)[idx], self.checker.group_world(self.group, qs[idx], base))
+            else:   # posed and bounded in one compiled call
+                u = self.checker.env_units_of(self.group, qs[idx], base, self.obstacles)
             for j, i in enumerate(todo):
                 self._units[keys[i]] = (u.d[j], u.n[j], float(u.clearance[j]))
             self._unit_pair = u.pair
