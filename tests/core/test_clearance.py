@@ -160,6 +160,34 @@ def test_the_boxes_the_arms_are_planned_against_hold_the_legs_at_every_phase():
     assert np.isclose(half[:, 0].max(), 0.09 + 0.06)
 
 
+@pytest.mark.parametrize("scene", ["B", "D", FIELD], ids=["B", "D", "field"])
+@pytest.mark.parametrize("group", ["waist", "hr"])
+def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(scene, group):
+    """The planner's queries pose and bound a group's shapes in one compiled call, and
+    take a configuration's clearance from the kernel's least pair when no pair is near
+    enough for coal: the same numbers as posing first, bounding every pair, and taking
+    the least of the matrix after coal."""
+    from ctroad.collision.batched import bounds
+
+    world = World.build(scene)
+    checker = world.checker
+    values, q = random_configs(world, group, np.random.default_rng(11))
+    base = np.ascontiguousarray(checker.kin.group_base(group, q))
+    shapes = checker.group_world(group, values, base)
+    b = bounds(checker.bodies[group], shapes, checker.obstacles, exact_below=checker.exact_below)
+    np.testing.assert_array_equal(b.least, b.pair.min(axis=(1, 2)))
+    assert b.near == int((b.pair < checker.exact_below).sum()) > 0
+    clear = checker.env_clearance_of(group, values, base)
+    np.testing.assert_array_equal(clear, checker.env_clearance(group, shapes))
+    # a configuration's clearance is its least pair, coal's where its bound was near
+    far = (b.pair >= checker.exact_below).all(axis=(1, 2))
+    assert far.any() and (~far).any()
+    np.testing.assert_array_equal(clear[far], np.minimum(b.least[far], checker.cap))
+    fused, two_step = checker.env_units_of(group, values, base), checker.env_units(group, shapes)
+    for name in ("d", "n", "pair", "clearance"):
+        np.testing.assert_array_equal(getattr(fused, name), getattr(two_step, name))
+
+
 def test_the_warm_up_compiles_every_kernel_the_planners_call():
     """After `warm_up`, planning a segment of every group, from arrays as a message
     decodes them (read-only), compiles nothing: a kernel specialised anew in a planner's
@@ -173,7 +201,8 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
 
     world = World.build("C")
     world.checker.warm_up()
-    names = ("fk_shapes", "group_bounds", "intervals_safe", "certify_motions", "certify_self_motions")
+    names = ("fk_shapes", "group_bounds", "env_bounds", "own_bounds", "intervals_safe", "certify_motions",
+             "certify_self_motions")
     compiled = {name: len(getattr(kernels, name).signatures) for name in names}
     start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.library))
     start.setflags(write=False)
