@@ -343,10 +343,6 @@ class Bounds:
     unit_d: np.ndarray | None = None
     unit_n: np.ndarray | None = None
 
-    def clearance(self) -> np.ndarray:
-        """(N,) the smallest bound of each configuration (inf without obstacles)."""
-        return self.least
-
 
 #: Pairs whose enclosing-sphere bound is at least this far are not bounded more finely (m).
 FINE_BELOW = 0.1
