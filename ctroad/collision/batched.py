@@ -171,6 +171,12 @@ class Body:
                           self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
         return out
 
+    def unit_arrays(self, n: int, n_obstacles: int, units: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Room for the units' bounds and directions of n configurations ((n, U), (n, U, 3);
+        empty without units), as the kernels write them."""
+        shape = (n, (len(self.sphere_shape) + len(self.box_shape)) * n_obstacles) if units else (0, 0)
+        return np.empty(shape), np.empty(shape + (3,))
+
     def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float, *,
                   units: bool = False) -> tuple[np.ndarray, "Bounds"]:
         """:meth:`world` and :func:`bounds` in one compiled call, for (N, dof) values on
@@ -179,8 +185,7 @@ class Body:
         n, o = values.shape[0], len(obs)
         world = np.empty((n, self.n_shapes, 4, 4))
         pair = np.empty((n, self.n_shapes, o))
-        shape_u = (n, (len(self.sphere_shape) + len(self.box_shape)) * o) if units else (0, 0)
-        ud, un = np.empty(shape_u), np.empty(shape_u + (3,))
+        ud, un = self.unit_arrays(n, o, units)
         least = np.empty(n)
         near = kernels.env_bounds(
             values, kernel_input(base), self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
@@ -356,8 +361,7 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
     `exact_below` are counted (those the caller will ask coal for)."""
     n, o = world.shape[0], len(obs)
     pair = np.empty((n, body.n_shapes, o))
-    shape_u = (n, (len(body.sphere_shape) + len(body.box_shape)) * o) if units else (0, 0)
-    ud, un = np.empty(shape_u), np.empty(shape_u + (3,))
+    ud, un = body.unit_arrays(n, o, units)
     least = np.empty(n)
     near = kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
                                 body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind,

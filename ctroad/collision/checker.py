@@ -460,24 +460,20 @@ class CollisionChecker:
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
         if not b.near:   # no pair for coal: the kernel's least are the clearances
             return np.minimum(b.least, self.cap), exact
-        pair = b.pair
-        near = _near_pairs(pair, self.exact_below)
-        if near:
-            names = self._group_shapes[group]
-            ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
-            pair = pair.copy()
-            res, req, tf = self._res, self._req, self._tf_a
-            for i, s, o in near:
-                k = int(ob_index[o])
-                transform(shapes_world[i, s], tf)
-                res.clear()
-                d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
-                pair[i, s, o] = max(d, pair[i, s, o])
-                if exact_pairs:
-                    normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
-                    exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
-        if pair.shape[1] == 0 or pair.shape[2] == 0:
-            return np.full(pair.shape[0], self.cap), exact
+        # some pairs are near (the kernel counted them), so there are pairs at all
+        names = self._group_shapes[group]
+        ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
+        pair = b.pair.copy()
+        res, req, tf = self._res, self._req, self._tf_a
+        for i, s, o in zip(*(a.tolist() for a in np.nonzero(pair < self.exact_below))):
+            k = int(ob_index[o])
+            transform(shapes_world[i, s], tf)
+            res.clear()
+            d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
+            pair[i, s, o] = max(d, pair[i, s, o])
+            if exact_pairs:
+                normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
         return np.minimum(pair.min(axis=(1, 2)), self.cap), exact
 
     def self_clearance(self, group: str, values: np.ndarray) -> np.ndarray:
