@@ -133,6 +133,31 @@ def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
 
 
 @njit(**_INLINE)
+def _point_distance(px, py, pz, o, kind, centre, axes, half, radius, hh):
+    """:func:`_point_obstacle`'s distance alone, bit for bit (the same operations in the
+    same order; a sign flip leaves a square as it is), for the queries that keep no
+    direction: most of a clearance query's work is these distances, and the direction's
+    square root, division and rotation back were a third of each."""
+    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
+    lx = dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]
+    ly = dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]
+    lz = dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]
+    k = kind[o]
+    if k == BOX or k == MESH:
+        qx, qy, qz = abs(lx) - half[o, 0], abs(ly) - half[o, 1], abs(lz) - half[o, 2]
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+    if k == CYLINDER:
+        radial = np.sqrt(lx * lx + ly * ly)
+        qr, qz = radial - radius[o], abs(lz) - hh[o]
+        orr, oz = max(qr, 0.0), max(qz, 0.0)
+        return np.sqrt(orr * orr + oz * oz) + min(max(qr, qz), 0.0)
+    t = min(max(lz, -hh[o]), hh[o])
+    oz = lz - t
+    return np.sqrt(lx * lx + ly * ly + oz * oz) - radius[o]
+
+
+@njit(**_INLINE)
 def _point_box_frame(px, py, pz, m, hx, hy, hz):
     """Distance from a point to the box of half extents h in frame m (4, 4)."""
     dx, dy, dz = px - m[0, 3], py - m[1, 3], pz - m[2, 3]
@@ -272,8 +297,12 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                 if masked and not mask[s, o]:
                     pair[c, s, o] = np.inf   # a pair never checked
                     continue
-                coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
-                                         nrm) - shape_reach[s]
+                if want_units:
+                    coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
+                                             nrm) - shape_reach[s]
+                else:
+                    coarse = _point_distance(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius,
+                                             hh) - shape_reach[s]
                 if coarse >= fine_below:
                     pair[c, s, o] = coarse
                     if want_units:
@@ -292,15 +321,18 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                     px = m[0, 0] * lx + m[0, 1] * ly + m[0, 2] * lz + m[0, 3]
                     py = m[1, 0] * lx + m[1, 1] * ly + m[1, 2] * lz + m[1, 3]
                     pz = m[2, 0] * lx + m[2, 1] * ly + m[2, 2] * lz + m[2, 3]
+                    if not want_units:
+                        best = min(best, _point_distance(px, py, pz, o, kind, centre, axes, half, radius, hh)
+                                   - sph_r[k])
+                        continue
                     d = _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, nrm) - sph_r[k]
                     best = min(best, d)
-                    if want_units:
-                        u = k * no + o
-                        unit_d[c, u] = d
-                        if d > 0.0:
-                            unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
-                        else:
-                            unit_n[c, u, 0] = unit_n[c, u, 1] = unit_n[c, u, 2] = 0.0
+                    u = k * no + o
+                    unit_d[c, u] = d
+                    if d > 0.0:
+                        unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
+                    else:
+                        unit_n[c, u, 0] = unit_n[c, u, 1] = unit_n[c, u, 2] = 0.0
                 if b >= 0:
                     hax, hay, haz = box_half[b, 0], box_half[b, 1], box_half[b, 2]
                     if kind[o] == CAPSULE or kind[o] == SPHERE:
