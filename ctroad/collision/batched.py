@@ -187,12 +187,14 @@ class Body:
         pair = np.empty((n, self.n_shapes, o))
         ud, un = self.unit_arrays(n, o, units)
         least = np.empty(n)
+        coal = np.empty(pair.shape, np.bool_)
         near = kernels.env_bounds(
             values, kernel_input(base), self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
             self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, self.shape_reach,
-            self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.shape_box, self.box_half,
-            *obs.kernel_args(), FINE_BELOW, units, world, pair, ud, un, least, float(exact_below))
-        return world, (Bounds(pair, least, near, ud, un) if units else Bounds(pair, least, near))
+            self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner,
+            self.shape_box, self.box_half, *obs.kernel_args(), FINE_BELOW, units, world, pair, ud, un, least,
+            float(exact_below), coal)
+        return world, Bounds(pair, least, near, coal, *((ud, un) if units else ()))
 
     def reach(self) -> np.ndarray:
         """(S,) how far any point of each shape's cover is from the shape's origin (m)."""
@@ -337,7 +339,9 @@ class Bounds:
     """Lower bounds for N configurations of a body against O obstacles.
 
     pair (N, S, O): per shape and obstacle; least (N,): each configuration's smallest
-    (inf without obstacles); near: how many pairs are below the `exact_below` asked for.
+    (inf without obstacles); coal (N, S, O): the pairs below the `exact_below` asked for
+    that the kernel could not make exact (a capsule's or sphere's it makes exact by its
+    gap where no units are asked for), those a caller asks coal for; near: how many.
     With units: unit_d (N, U), unit_n (N, U, 3) per unit, the cover spheres' then the
     body boxes' (:meth:`Body.unit_pairs`' order). Directions point from the obstacle to
     the body part; zero: none known."""
@@ -345,6 +349,7 @@ class Bounds:
     pair: np.ndarray
     least: np.ndarray
     near: int
+    coal: np.ndarray
     unit_d: np.ndarray | None = None
     unit_n: np.ndarray | None = None
 
@@ -358,14 +363,15 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
     """Lower bounds of the distances of N configurations' shapes (world: (N, S, 4, 4),
     :attr:`Body.names` order) from each obstacle. A pair whose shape's enclosing sphere
     is `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
-    `exact_below` are counted (those the caller will ask coal for)."""
+    `exact_below` are made exact, or marked for coal (see :class:`Bounds`)."""
     n, o = world.shape[0], len(obs)
     pair = np.empty((n, body.n_shapes, o))
     ud, un = body.unit_arrays(n, o, units)
     least = np.empty(n)
+    coal = np.empty(pair.shape, np.bool_)
     near = kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
-                                body.sphere_local, body.sphere_radius, body.shape_box, body.box_half, obs.kind,
-                                obs.centre, obs.axes, obs.half, obs.radius, obs.hh, obs.chain_start, obs.chain_len,
-                                obs.chain_centre, obs.chain_r, float(fine_below), units, pair, ud, un, least,
-                                float(exact_below))
-    return Bounds(pair, least, near, ud, un) if units else Bounds(pair, least, near)
+                                body.sphere_local, body.sphere_radius, body.sphere_inner, body.shape_box,
+                                body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
+                                obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, float(fine_below),
+                                units, pair, ud, un, least, float(exact_below), coal)
+    return Bounds(pair, least, near, coal, *((ud, un) if units else ()))

@@ -8,9 +8,10 @@ group, however many configurations one call holds.
 Every query returns a *clearance*: a lower bound of the distance (m) between the
 group's shapes and the obstacles. Configurations are checked in batches by the
 compiled kernels of :mod:`ctroad.collision.batched` (sphere covers and box bounds);
-every (shape, obstacle) pair whose bound is below ``exact_below`` gets coal's exact
-distance instead, so a clearance is exact wherever it is near the planner's margin
-and a conservative bound elsewhere. A clearance <= 0 is a collision.
+every (shape, obstacle) pair whose bound is below ``exact_below`` gets its exact
+distance instead (a capsule's or sphere's gap, worked out by the kernels; coal's for a
+box, a mesh, or where directions are kept), so a clearance is exact wherever it is
+near the planner's margin and a conservative bound elsewhere. A clearance <= 0 is a collision.
 """
 from __future__ import annotations
 
@@ -40,18 +41,9 @@ from ctroad.scene.model import Obstacle, Scene
 SELF_TARGET_GROUPS = ("waist",)
 ROOT_TARGETS = ("pelvis",)
 NOT_A_BODY_PART = frozenset({"stride"})
-#: Pairs nearer than this by their bound get coal's exact distance (m); at least the
+#: Pairs nearer than this by their bound get their exact distance (m); at least the
 #: planner's margin, so a free / colliding verdict is the exact one.
 EXACT_BELOW = 0.03
-
-
-def _near_pairs(pair: np.ndarray, below: float) -> list[tuple[int, int, int]]:
-    """The (configuration, shape, other) indices of the bounds in `pair` (N, S, O) below
-    `below`, in C order (as np.argwhere lists them). Many queries have none, and
-    argwhere costs ~20 us even then: a query's fixed cost, paid at every expansion."""
-    if not pair.size or pair.min() >= below:
-        return []
-    return list(zip(*(i.tolist() for i in np.nonzero(pair < below))))
 
 
 @dataclass(frozen=True)
@@ -453,19 +445,19 @@ class CollisionChecker:
 
     def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds, *,
                  exact_pairs: bool = True) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
-        """The clearances with coal's exact distance for every pair nearer than
-        `exact_below`, and (with `exact_pairs`; else none) those exact pairs per
+        """The clearances with coal's exact distance for every pair the kernel left
+        for coal (`b.coal`), and (with `exact_pairs`; else none) those exact pairs per
         configuration: {i: {(s, o): (d, n)}} (o: position in `obstacles`; n zero for a
         mesh, which has no separating plane)."""
         exact: dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]] = {}
         if not b.near:   # no pair for coal: the kernel's least are the clearances
             return np.minimum(b.least, self.cap), exact
-        # some pairs are near (the kernel counted them), so there are pairs at all
+        # some pairs are for coal (the kernel counted them), so there are pairs at all
         names = self._group_shapes[group]
         ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
         pair = b.pair.copy()
         res, req, tf = self._res, self._req, self._tf_a
-        for i, s, o in zip(*(a.tolist() for a in np.nonzero(pair < self.exact_below))):
+        for i, s, o in zip(*(a.tolist() for a in np.nonzero(b.coal))):
             k = int(ob_index[o])
             transform(shapes_world[i, s], tf)
             res.clear()
@@ -488,8 +480,9 @@ class CollisionChecker:
         their clearances (m) from the torso, shoulders, neck and head (:meth:`self_clearance`)
         and, with the waist's values (N, 2), from the pelvis and the legs' boxes in the
         root joint's frame (where the arm moves by the waist's DOFs and its own; else
-        None), both bounded in one compiled call (:func:`kernels.own_bounds`), coal's exact distance
-        for the pairs near contact. Counts N self checks for each."""
+        None), both bounded in one compiled call (:func:`kernels.own_bounds`), the pairs near
+        contact exact (coal's distance for those the kernel leaves). Counts N self checks
+        for each."""
         values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
         obs, mask = self._self_obstacles[group]
@@ -504,7 +497,9 @@ class CollisionChecker:
         s_pair = np.empty((n, n_shapes, len(obs)))
         r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
         s_least, r_least = np.empty(n), np.empty(n)
-        near = kernels.own_bounds(values, w, *args, self.exact_below, local, root, s_pair, r_pair, s_least, r_least)
+        s_coal, r_coal = np.empty(s_pair.shape, np.bool_), np.empty(r_pair.shape, np.bool_)
+        near = kernels.own_bounds(values, w, *args, self.exact_below, local, root, s_pair, r_pair, s_least, r_least,
+                                  s_coal, r_coal)
         if not near:   # no pair for coal: the kernel's least are the clearances
             self.self_checks[group] += n * (bool(len(obs)) + with_root)
             own = np.minimum(s_least, self.cap)
@@ -512,26 +507,23 @@ class CollisionChecker:
         own = np.full(n, self.cap)
         if len(obs):
             self.self_checks[group] += n
-            self._exact_near(group, s_pair, local, self._self_targets, obs)
+            self._exact_near(group, s_pair, s_coal, local, self._self_targets, obs)
             own = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
         if not with_root:
             return own, None
         self.self_checks[group] += n
-        self._exact_near(group, r_pair, root, self._root_targets, self.root_obstacles)
+        self._exact_near(group, r_pair, r_coal, root, self._root_targets, self.root_obstacles)
         pelvis = np.minimum(r_pair.min(axis=(1, 2)), self.cap) if r_pair.size else np.full(n, self.cap)
         return own, pelvis
 
-    def _exact_near(self, group: str, pair: np.ndarray, shapes: np.ndarray, targets: dict[str, np.ndarray],
-                    obs: Obstacles) -> None:
-        """coal's exact distance, in place, for every pair of `pair` (N, S, T) nearer than
-        `exact_below`: the group's shapes (N, S, 4, 4) against the avatar's own `targets`
-        (T, in `obs`' order, each posed in the same frame)."""
-        near = _near_pairs(pair, self.exact_below)
-        if not near:
-            return
+    def _exact_near(self, group: str, pair: np.ndarray, for_coal: np.ndarray, shapes: np.ndarray,
+                    targets: dict[str, np.ndarray], obs: Obstacles) -> None:
+        """coal's exact distance, in place, for every pair of `pair` (N, S, T) the kernel
+        left for coal (for_coal, as pair): the group's shapes (N, S, 4, 4) against the
+        avatar's own `targets` (T, in `obs`' order, each posed in the same frame)."""
         names = self._group_shapes[group]
         res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-        for i, s, t in near:
+        for i, s, t in zip(*(a.tolist() for a in np.nonzero(for_coal))):
             transform(shapes[i, s], ta)
             transform(targets[obs.names[t]], tb)
             res.clear()

@@ -223,7 +223,7 @@ def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
 @njit(**_OPTS)
 def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     """A lower bound of the distance between a capsule (the segment z0..z1 on the z axis
-    of frame m (4, 4), radius r) and obstacle o, exact to ~1e-9 m where the two are apart:
+    of frame m (4, 4), radius r) and obstacle o, exact to ~1e-8 m where the two are apart:
     the gap between them along one direction, written to n_out (from the obstacle to the
     capsule). The direction is the one from the obstacle to the capsule's axis where the
     axis is nearest it (the distance to a convex set is convex along a segment: a golden
@@ -254,6 +254,35 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     nx, ny, nz = n_out[0], n_out[1], n_out[2]
     if nx == 0.0 and ny == 0.0 and nz == 0.0:   # the axis is inside the obstacle there
         return -np.inf
+    gap = _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh)
+    k = kind[o]
+    if k == BOX or k == MESH:
+        # Where the axis runs along a face (an arm hanging by the torso), the search may
+        # stop by the face's edge, where the direction leans off the face's normal by a
+        # hair and the gap falls short by up to ~1e-9 m: at a clearance designed to be the
+        # margin, that is a collision. The face's normal, where the direction is that
+        # within 1e-6 of it, is another lower bound, exact there: the larger is kept.
+        l0 = axes[o, 0, 0] * nx + axes[o, 1, 0] * ny + axes[o, 2, 0] * nz
+        l1 = axes[o, 0, 1] * nx + axes[o, 1, 1] * ny + axes[o, 2, 1] * nz
+        l2 = axes[o, 0, 2] * nx + axes[o, 1, 2] * ny + axes[o, 2, 2] * nz
+        i = 0 if abs(l0) >= abs(l1) and abs(l0) >= abs(l2) else (1 if abs(l1) >= abs(l2) else 2)
+        li = l0 if i == 0 else (l1 if i == 1 else l2)
+        if 1.0 - abs(li) < 1e-12:   # cos of ~1e-6 rad
+            sx, sy, sz = axes[o, 0, i], axes[o, 1, i], axes[o, 2, i]
+            if li < 0:
+                sx, sy, sz = -sx, -sy, -sz
+            face = _gap_along(sx, sy, sz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh)
+            if face > gap:
+                gap = face
+                n_out[0], n_out[1], n_out[2] = sx, sy, sz
+    return gap
+
+
+@njit(**_INLINE)
+def _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh):
+    """The gap along unit direction n between the capsule of :func:`capsule_gap` (its axis
+    from a, e its extent, radius r) and obstacle o: the capsule's least extent along n
+    less the obstacle's greatest. A lower bound of their distance, whatever n."""
     pa = ax * nx + ay * ny + az * nz
     pb = pa + ex * nx + ey * ny + ez * nz
     body = min(pa, pb) - r
@@ -276,9 +305,9 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
 # -- a group against obstacles ----------------------------------------------------------------
 
 @njit(**_INLINE)
-def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
             kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below):
+            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below, coal):
     """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
     (the others are inf, their units left as they are)."""
     n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
@@ -296,6 +325,7 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
             for o in range(no):
                 if masked and not mask[s, o]:
                     pair[c, s, o] = np.inf   # a pair never checked
+                    coal[c, s, o] = False
                     continue
                 if want_units:
                     coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
@@ -305,6 +335,10 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                                              hh) - shape_reach[s]
                 if coarse >= fine_below:
                     pair[c, s, o] = coarse
+                    low = min(low, coarse)
+                    ask = coarse < exact_below
+                    coal[c, s, o] = ask
+                    near += ask
                     if want_units:
                         for k in range(sph_start[s], sph_start[s] + sph_count[s]):
                             u = k * no + o
@@ -350,26 +384,35 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_bo
                         u = nko + b * no + o
                         unit_d[c, u] = d
                         unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
+                ask = best < exact_below
+                if ask and b < 0 and not want_units and kind[o] != MESH:
+                    # A capsule (or sphere) near contact: its gap, exact to ~1e-8 m where
+                    # the two are apart, is its distance, so coal is not asked (a query
+                    # that keeps directions takes coal's, with its normal).
+                    k0 = sph_start[s]
+                    gap = capsule_gap(m, sph_local[k0, 2], sph_local[k0 + sph_count[s] - 1, 2], sph_inner[k0], o,
+                                      kind, centre, axes, half, radius, hh, nrm)
+                    if gap > 0.0:
+                        best = max(best, gap)
+                        ask = False
                 pair[c, s, o] = best
-        for s in range(ns):
-            for o in range(no):
-                p = pair[c, s, o]
-                low = min(low, p)
-                if p < exact_below:
-                    near += 1
+                low = min(low, best)
+                coal[c, s, o] = ask
+                near += ask
         least[c] = low
     return near
 
 
 @njit(**_OPTS)
-def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                  kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below):
+                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal):
     """Lower bounds of the distances of N configurations' shapes from O obstacles.
 
     world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
     shape's origin that contains it; its cover spheres sph_start / sph_count (S,) into
-    sph_local (K, 3), sph_r (K,); shape_box (S,) the index into box_half (B, 3) of a
+    sph_local (K, 3), sph_r (K,) (sph_inner (K,): the radius of the capsule or sphere a
+    cover sphere is part of); shape_box (S,) the index into box_half (B, 3) of a
     box shape, else -1. Obstacles: kind (O,), box forms centre (O, 3), axes (O, 3, 3),
     half (O, 3), radius (O,), hh (O,), and for capsules and spheres their own sphere
     chains (chain_start, chain_len (O,) into chain_centre (M, 3), chain_r (M,)).
@@ -381,28 +424,30 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sha
     k O + o, then body box b at K O + b O + o (:meth:`Body.unit_pairs`' order; a pair
     left at its coarse bound gives that bound to each of its units: the enclosing
     sphere's plane separates every part of the shape). least (N,): each configuration's least
-    pair. Returns how many pairs are below `exact_below` (those a caller asks coal for):
-    none, and the least are the clearances, with no pass over the pairs in numpy."""
-    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
-                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair,
-                   unit_d, unit_n, False, _NO_MASK, least, exact_below)
+    pair. A pair below `exact_below` is made exact: a capsule's or sphere's by its gap
+    (:func:`capsule_gap`, where apart and no units are asked for), the others by coal:
+    coal (N, S, O) holds those a caller asks coal for. Returns how many they are: none,
+    and the least are the clearances, with no pass over the pairs in numpy."""
+    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
+                   centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
+                   want_units, pair, unit_d, unit_n, False, _NO_MASK, least, exact_below, coal)
 
 
 @njit(**_OPTS)
 def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-               shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+               shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below):
+               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below, coal):
     """:func:`fk_shapes` then :func:`group_bounds` in one call, a query's: N
     configurations q (N, D) on base frames (N, 4, 4) -> their shapes' transforms world
     (N, S, 4, 4), the pairs' bounds pair (N, S, O), with want_units the units' (unit_d,
     unit_n as group_bounds writes them), and each configuration's least (N,). Returns
-    how many pairs are below `exact_below`."""
+    how many pairs coal is asked for (marked in coal (N, S, O))."""
     fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
               shape_local, world)
-    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half, kind, centre,
-                   axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, want_units, pair,
-                   unit_d, unit_n, False, _NO_MASK, least, exact_below)
+    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
+                   centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
+                   want_units, pair, unit_d, unit_n, False, _NO_MASK, least, exact_below, coal)
 
 
 @njit(**_INLINE)
@@ -515,6 +560,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     chain_out = np.empty((1, 1, 4, 4))
     world = np.empty((1, ns, 4, 4))
     pair = np.empty((1, ns, no))
+    no_coal = np.empty((1, ns, no), np.bool_)
     ud = np.empty((1, u))
     un = np.empty((1, u, 3))
     low = np.empty(1)
@@ -556,9 +602,9 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                 base[0] = ident[0]
             fk_shapes(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
                       b_shape_local, world)
-            group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+            group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                          kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                         fine_below, True, pair, ud, un, low, 0.0)
+                         fine_below, True, pair, ud, un, low, 0.0, no_coal)
             count += 1
             lowest = low[0]
             if lowest <= 0.0:
@@ -621,7 +667,7 @@ def own_bounds(q, w, n_full, waist_cols,
                s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
                r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
-               s_least, r_least):
+               s_least, r_least, s_coal, r_coal):
     """An arm's N configurations against the avatar's own body, both checks in one call
     (a clearance query's, and each midpoint's of :func:`certify_self_motions`): the arm's shapes in its base's
     frame (local (N, S, 4, 4)) bounded against the torso, shoulders, neck and head
@@ -629,8 +675,8 @@ def own_bounds(q, w, n_full, waist_cols,
     root joint's frame for the waist's values w (N, len(waist_cols)) (root (N, S, 4, 4))
     against the pelvis and the legs' boxes (r_pair (N, S, Or), r_mask). The arguments
     between are those of :func:`certify_self_motions`. s_least, r_least (N,): each
-    configuration's least pair of each. Returns how many pairs of both are below
-    `exact_below` (see :func:`group_bounds`). In numpy and Python, the two checks and
+    configuration's least pair of each; s_coal, r_coal (as s_pair, r_pair): the pairs
+    for coal (see :func:`group_bounds`). Returns how many they are. In numpy and Python, the two checks and
     the frames between cost ~0.1 ms of fixed cost a query."""
     n = q.shape[0]
     ident = np.empty((n, 4, 4))
@@ -642,10 +688,10 @@ def own_bounds(q, w, n_full, waist_cols,
     e_n = np.empty((0, 0, 3))
     fk_shapes(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
               local)
-    near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
+    near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                    s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
                    s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, True, s_mask, s_least,
-                   exact_below)
+                   exact_below, s_coal)
     if not has_root:
         return near
     pq = np.zeros((1, n_full))
@@ -659,10 +705,10 @@ def own_bounds(q, w, n_full, waist_cols,
         _mul(inv_root, chain_out[0, 0], base[c])
     fk_shapes(q, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
               root)
-    return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, shape_box, box_half,
-                          r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
+    return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box,
+                          box_half, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
                           r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, True, r_mask,
-                          r_least, exact_below)
+                          r_least, exact_below, r_coal)
 
 
 @njit(**_OPTS)
@@ -677,7 +723,7 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     """The motion check of an arm against the avatar's own body, bisection and all
     (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
     bounds at the midpoints (:func:`own_bounds`). The chain, body and obstacle arguments
-    are those of :func:`certify_motions` (sph_inner and sph_shape unused here).
+    are those of :func:`certify_motions` (sph_shape unused here).
 
     Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
     ends' clearances ca, cb; `bound` (M,) how far any of the arm's points moves relative
@@ -706,6 +752,8 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     r_pair = np.empty((1, ns, r_kind.shape[0]))
     s_least = np.empty(1)
     r_least = np.empty(1)
+    s_coal = np.empty((1, ns, s_kind.shape[0]), np.bool_)
+    r_coal = np.empty((1, ns, r_kind.shape[0]), np.bool_)
     for i in range(m):
         st_s0[0], st_s1[0], st_c0[0], st_c1[0], st_lv[0] = 0.0, 1.0, ca[i], cb[i], 0
         top = 1
@@ -731,7 +779,7 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                        sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
                        s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
                        r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
-                       fine_below, 0.0, local, root, s_pair, r_pair, s_least, r_least)
+                       fine_below, 0.0, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
             cm = min(s_least[0], r_least[0]) if has_root else s_least[0]
             count += 1
             if cm <= 0.0:

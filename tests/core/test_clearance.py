@@ -35,6 +35,19 @@ def random_configs(world: World, group: str, rng: np.random.Generator):
     return q[:, sk.group_slice(group)], q
 
 
+def coal_distance(world: World, group: str, shape_world: np.ndarray, shape: int, obstacle: int) -> float:
+    """coal's distance between one of a group's shapes (posed at shape_world (4, 4)) and
+    one of the scene's obstacles."""
+    import coal
+
+    from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
+
+    sk, ob = world.skeleton, world.scene.obstacles[obstacle]
+    name = world.checker.kin.group_shape_names(group)[shape]
+    return coal.distance(shape_geometry(sk.shapes[name]), transform(shape_world), obstacle_geometry(ob),
+                         transform(ob.pose), coal.DistanceRequest(), coal.DistanceResult())
+
+
 def agree(fast: np.ndarray, ref: np.ndarray, exact_below: float) -> None:
     """(Where both say "collides", how deep is not compared: the two estimate depth
     differently.)"""
@@ -176,11 +189,22 @@ def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(s
     shapes = checker.group_world(group, values, base)
     b = bounds(checker.bodies[group], shapes, checker.obstacles, exact_below=checker.exact_below)
     np.testing.assert_array_equal(b.least, b.pair.min(axis=(1, 2)))
-    assert b.near == int((b.pair < checker.exact_below).sum()) > 0
+    assert b.near == int(b.coal.sum()) > 0
+    # coal is asked for near pairs only, and for every one the kernel did not make exact
+    near = b.pair < checker.exact_below
+    assert not (b.coal & ~near).any()
+    body = checker.bodies[group]
+    made_exact = near & ~b.coal
+    i, s, o = np.nonzero(made_exact)
+    assert len(i) and (body.shape_box[s] < 0).all() and (b.pair[i, s, o] > 0).all()
+    # ... to coal's distance: a lower bound of it, as near to it as the other queries are
+    exact = np.array([coal_distance(world, group, shapes[a, c], c, k) for a, c, k in zip(i, s, o)])
+    assert np.all(b.pair[i, s, o] <= exact + 1e-12)
+    np.testing.assert_allclose(b.pair[i, s, o], exact, rtol=0, atol=1e-7)
     clear = checker.env_clearance_of(group, values, base)
     np.testing.assert_array_equal(clear, checker.env_clearance(group, shapes))
-    # a configuration's clearance is its least pair, coal's where its bound was near
-    far = (b.pair >= checker.exact_below).all(axis=(1, 2))
+    # a configuration's clearance is its least pair, coal's where it asked coal
+    far = ~b.coal.any(axis=(1, 2))
     assert far.any() and (~far).any()
     np.testing.assert_array_equal(clear[far], np.minimum(b.least[far], checker.cap))
     fused, two_step = checker.env_units_of(group, values, base), checker.env_units(group, shapes)
