@@ -220,6 +220,95 @@ def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
     return best
 
 
+@njit(**_INLINE)
+def _point_box(px, py, pz, o, centre, axes, half):
+    """Distance from a point to obstacle o's box form."""
+    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
+    qx = abs(dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]) - half[o, 0]
+    qy = abs(dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]) - half[o, 1]
+    qz = abs(dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]) - half[o, 2]
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@njit(**_INLINE)
+def _segment_distance(p1x, p1y, p1z, d1x, d1y, d1z, p2x, p2y, p2z, d2x, d2y, d2z):
+    """Distance between the segments p1 + s d1 and p2 + t d2, s, t in [0, 1] (the
+    closest points' parameters found in closed form, then clamped: Ericson, Real-Time
+    Collision Detection, 5.1.9). Both extents nonzero."""
+    rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
+    a = d1x * d1x + d1y * d1y + d1z * d1z
+    e = d2x * d2x + d2y * d2y + d2z * d2z
+    f = d2x * rx + d2y * ry + d2z * rz
+    c = d1x * rx + d1y * ry + d1z * rz
+    b = d1x * d2x + d1y * d2y + d1z * d2z
+    denom = a * e - b * b
+    s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > 0.0 else 0.0
+    t = (b * s + f) / e
+    if t < 0.0:
+        t = 0.0
+        s = min(max(-c / a, 0.0), 1.0)
+    elif t > 1.0:
+        t = 1.0
+        s = min(max((b - c) / a, 0.0), 1.0)
+    x = rx + d1x * s - d2x * t
+    y = ry + d1y * s - d2y * t
+    z = rz + d1z * s - d2z * t
+    return np.sqrt(x * x + y * y + z * z)
+
+
+@njit(**_OPTS)
+def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
+    """The distance between a body box (frame m (4, 4), half extents ha) and obstacle o's
+    box, which the separating-axis test found `apart` (> 0, a lower bound of it): two
+    disjoint polytopes are nearest at a vertex of one or at an edge of each, so it is the
+    least of each box's corners' distances from the other box (where that meets `apart`,
+    a corner against a face, it is the distance) and of the edges' pairwise distances.
+    Exact to rounding; never less than `apart`."""
+    ha = (hax, hay, haz)
+    hb = (half[o, 0], half[o, 1], half[o, 2])
+    least = np.inf
+    for k in range(8):
+        sx = ha[0] if k & 1 else -ha[0]
+        sy = ha[1] if k & 2 else -ha[1]
+        sz = ha[2] if k & 4 else -ha[2]
+        px = m[0, 0] * sx + m[0, 1] * sy + m[0, 2] * sz + m[0, 3]
+        py = m[1, 0] * sx + m[1, 1] * sy + m[1, 2] * sz + m[1, 3]
+        pz = m[2, 0] * sx + m[2, 1] * sy + m[2, 2] * sz + m[2, 3]
+        least = min(least, _point_box(px, py, pz, o, centre, axes, half))
+        sx = hb[0] if k & 1 else -hb[0]
+        sy = hb[1] if k & 2 else -hb[1]
+        sz = hb[2] if k & 4 else -hb[2]
+        px = axes[o, 0, 0] * sx + axes[o, 0, 1] * sy + axes[o, 0, 2] * sz + centre[o, 0]
+        py = axes[o, 1, 0] * sx + axes[o, 1, 1] * sy + axes[o, 1, 2] * sz + centre[o, 1]
+        pz = axes[o, 2, 0] * sx + axes[o, 2, 1] * sy + axes[o, 2, 2] * sz + centre[o, 2]
+        least = min(least, _point_box_frame(px, py, pz, m, hax, hay, haz))
+    if least - apart <= 1e-12:
+        return max(least, apart)
+    # the edges: along each axis of each box, four of them (their start, their extent)
+    for i in range(3):
+        j, k2 = (i + 1) % 3, (i + 2) % 3
+        for ea in range(4):
+            cj = ha[j] if ea & 1 else -ha[j]
+            ck = ha[k2] if ea & 2 else -ha[k2]
+            p1x = m[0, 3] - m[0, i] * ha[i] + m[0, j] * cj + m[0, k2] * ck
+            p1y = m[1, 3] - m[1, i] * ha[i] + m[1, j] * cj + m[1, k2] * ck
+            p1z = m[2, 3] - m[2, i] * ha[i] + m[2, j] * cj + m[2, k2] * ck
+            d1x, d1y, d1z = 2.0 * ha[i] * m[0, i], 2.0 * ha[i] * m[1, i], 2.0 * ha[i] * m[2, i]
+            for u in range(3):
+                v, w = (u + 1) % 3, (u + 2) % 3
+                for eb in range(4):
+                    cv = hb[v] if eb & 1 else -hb[v]
+                    cw = hb[w] if eb & 2 else -hb[w]
+                    p2x = centre[o, 0] - axes[o, 0, u] * hb[u] + axes[o, 0, v] * cv + axes[o, 0, w] * cw
+                    p2y = centre[o, 1] - axes[o, 1, u] * hb[u] + axes[o, 1, v] * cv + axes[o, 1, w] * cw
+                    p2z = centre[o, 2] - axes[o, 2, u] * hb[u] + axes[o, 2, v] * cv + axes[o, 2, w] * cw
+                    least = min(least, _segment_distance(
+                        p1x, p1y, p1z, d1x, d1y, d1z, p2x, p2y, p2z,
+                        2.0 * hb[u] * axes[o, 0, u], 2.0 * hb[u] * axes[o, 1, u], 2.0 * hb[u] * axes[o, 2, u]))
+    return max(least, apart)
+
+
 @njit(**_OPTS)
 def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     """A lower bound of the distance between a capsule (the segment z0..z1 on the z axis
@@ -350,6 +439,7 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                             unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                     continue
                 best = np.inf
+                exact = False   # a box's distance made exact below
                 for k in range(sph_start[s], sph_start[s] + sph_count[s]):
                     lx, ly, lz = sph_local[k, 0], sph_local[k, 1], sph_local[k, 2]
                     px = m[0, 0] * lx + m[0, 1] * ly + m[0, 2] * lz + m[0, 3]
@@ -379,12 +469,16 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                         nrm[0] = nrm[1] = nrm[2] = 0.0
                     else:
                         d = _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, nrm)
+                        if not want_units and kind[o] == BOX and 0.0 < d < exact_below:
+                            # near contact and apart: the exact distance, so coal is not asked
+                            d = box_distance(m, hax, hay, haz, o, centre, axes, half, d)
+                            exact = True
                     best = min(best, d)
                     if want_units:
                         u = nko + b * no + o
                         unit_d[c, u] = d
                         unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
-                ask = best < exact_below
+                ask = best < exact_below and not exact
                 if ask and b < 0 and not want_units and kind[o] != MESH:
                     # A capsule (or sphere) near contact: its gap, exact to ~1e-8 m where
                     # the two are apart, is its distance, so coal is not asked (a query

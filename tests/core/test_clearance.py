@@ -196,7 +196,11 @@ def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(s
     body = checker.bodies[group]
     made_exact = near & ~b.coal
     i, s, o = np.nonzero(made_exact)
-    assert len(i) and (body.shape_box[s] < 0).all() and (b.pair[i, s, o] > 0).all()
+    box_pair = body.shape_box[s] >= 0
+    obstacle_kind = np.array([world.scene.obstacles[k].kind for k in o.tolist()])
+    assert len(i) and (b.pair[i, s, o] > 0).all()
+    assert (obstacle_kind[box_pair] == "box").all()   # a box near a box; else a capsule's or sphere's
+    assert box_pair.any() and (~box_pair).any()
     # ... to coal's distance: a lower bound of it, as near to it as the other queries are
     exact = np.array([coal_distance(world, group, shapes[a, c], c, k) for a, c, k in zip(i, s, o)])
     assert np.all(b.pair[i, s, o] <= exact + 1e-12)
