@@ -469,9 +469,12 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                         nrm[0] = nrm[1] = nrm[2] = 0.0
                     else:
                         d = _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, nrm)
-                        if not want_units and kind[o] == BOX and 0.0 < d < exact_below:
-                            # near contact and apart: the exact distance, so coal is not asked
-                            d = box_distance(m, hax, hay, haz, o, centre, axes, half, d)
+                        if not want_units and kind[o] == BOX and d < exact_below:
+                            # Near contact: apart, the exact distance; else the two overlap
+                            # (the test is exact for two boxes), a collision however deep.
+                            # Either way coal is not asked.
+                            if d > 0.0:
+                                d = box_distance(m, hax, hay, haz, o, centre, axes, half, d)
                             exact = True
                     best = min(best, d)
                     if want_units:
@@ -481,14 +484,15 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                 ask = best < exact_below and not exact
                 if ask and b < 0 and not want_units and kind[o] != MESH:
                     # A capsule (or sphere) near contact: its gap, exact to ~1e-8 m where
-                    # the two are apart, is its distance, so coal is not asked (a query
-                    # that keeps directions takes coal's, with its normal).
+                    # the two are apart, is its distance; where it finds them not apart,
+                    # they touch or overlap, a collision however deep. Either way coal is
+                    # not asked (a query that keeps directions takes coal's, with its
+                    # normal).
                     k0 = sph_start[s]
                     gap = capsule_gap(m, sph_local[k0, 2], sph_local[k0 + sph_count[s] - 1, 2], sph_inner[k0], o,
                                       kind, centre, axes, half, radius, hh, nrm)
-                    if gap > 0.0:
-                        best = max(best, gap)
-                        ask = False
+                    best = max(best, gap)
+                    ask = False
                 pair[c, s, o] = best
                 low = min(low, best)
                 coal[c, s, o] = ask

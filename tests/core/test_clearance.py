@@ -173,13 +173,9 @@ def test_the_boxes_the_arms_are_planned_against_hold_the_legs_at_every_phase():
     assert np.isclose(half[:, 0].max(), 0.09 + 0.06)
 
 
-@pytest.mark.parametrize("scene", ["B", "D", FIELD], ids=["B", "D", "field"])
-@pytest.mark.parametrize("group", ["waist", "hr"])
-def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(scene, group):
-    """The planner's queries pose and bound a group's shapes in one compiled call, and
-    take a configuration's clearance from the kernel's least pair when no pair is near
-    enough for coal: the same numbers as posing first, bounding every pair, and taking
-    the least of the matrix after coal."""
+def bounded(scene: str, group: str):
+    """A group's random configurations in a scene, their shapes posed, and their bounds
+    as a clearance query asks for them: (world, values, base, shapes, bounds)."""
     from ctroad.collision.batched import bounds
 
     world = World.build(scene)
@@ -187,29 +183,53 @@ def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(s
     values, q = random_configs(world, group, np.random.default_rng(11))
     base = np.ascontiguousarray(checker.kin.group_base(group, q))
     shapes = checker.group_world(group, values, base)
-    b = bounds(checker.bodies[group], shapes, checker.obstacles, exact_below=checker.exact_below)
+    return world, values, base, shapes, bounds(checker.bodies[group], shapes, checker.obstacles,
+                                               exact_below=checker.exact_below)
+
+
+@pytest.mark.parametrize("scene", ["B", "D", FIELD], ids=["B", "D", "field"])
+@pytest.mark.parametrize("group", ["waist", "hr"])
+def test_the_kernels_make_a_pair_near_contact_exact_where_they_can_and_leave_coal_the_rest(scene, group):
+    """A pair near contact gets its exact distance: from the kernel for a box against a
+    box and for a capsule or sphere against anything but a mesh, from coal for the rest.
+    Where the two are apart the kernel's is a lower bound of coal's, within 1e-7 m;
+    where they touch or overlap it says so."""
+    world, _, _, shapes, b = bounded(scene, group)
+    checker = world.checker
     np.testing.assert_array_equal(b.least, b.pair.min(axis=(1, 2)))
-    assert b.near == int(b.coal.sum()) > 0
-    # coal is asked for near pairs only, and for every one the kernel did not make exact
+    assert b.near == int(b.coal.sum())
     near = b.pair < checker.exact_below
     assert not (b.coal & ~near).any()
     body = checker.bodies[group]
-    made_exact = near & ~b.coal
-    i, s, o = np.nonzero(made_exact)
+    kinds = np.array([ob.kind for ob in world.scene.obstacles])
+    i, s, o = np.nonzero(near & ~b.coal)
     box_pair = body.shape_box[s] >= 0
-    obstacle_kind = np.array([world.scene.obstacles[k].kind for k in o.tolist()])
-    assert len(i) and (b.pair[i, s, o] > 0).all()
-    assert (obstacle_kind[box_pair] == "box").all()   # a box near a box; else a capsule's or sphere's
+    assert (kinds[o[box_pair]] == "box").all() and (kinds[o[~box_pair]] != "mesh").all()
     assert box_pair.any() and (~box_pair).any()
-    # ... to coal's distance: a lower bound of it, as near to it as the other queries are
+    _, cs, co = np.nonzero(b.coal)
+    assert ((kinds[co] == "mesh") | ((body.shape_box[cs] >= 0) & (kinds[co] != "box"))).all()
     exact = np.array([coal_distance(world, group, shapes[a, c], c, k) for a, c, k in zip(i, s, o)])
-    assert np.all(b.pair[i, s, o] <= exact + 1e-12)
-    np.testing.assert_allclose(b.pair[i, s, o], exact, rtol=0, atol=1e-7)
+    found, apart = b.pair[i, s, o], exact > 1e-7
+    assert apart.any() and (~apart).any()
+    assert np.all(found[apart] <= exact[apart] + 1e-12)
+    np.testing.assert_allclose(found[apart], exact[apart], rtol=0, atol=1e-7)
+    assert np.all(found[~apart] <= 1e-7)
+
+
+@pytest.mark.parametrize("scene", ["B", "D", FIELD], ids=["B", "D", "field"])
+@pytest.mark.parametrize("group", ["waist", "hr"])
+def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(scene, group):
+    """The planner's queries pose and bound a group's shapes in one compiled call, and
+    take a configuration's clearance from the kernel's least pair when no pair is left
+    for coal: the same numbers as posing first, bounding every pair, and taking the
+    least of the matrix after coal."""
+    world, values, base, shapes, b = bounded(scene, group)
+    checker = world.checker
     clear = checker.env_clearance_of(group, values, base)
     np.testing.assert_array_equal(clear, checker.env_clearance(group, shapes))
     # a configuration's clearance is its least pair, coal's where it asked coal
     far = ~b.coal.any(axis=(1, 2))
-    assert far.any() and (~far).any()
+    assert far.any()
     np.testing.assert_array_equal(clear[far], np.minimum(b.least[far], checker.cap))
     fused, two_step = checker.env_units_of(group, values, base), checker.env_units(group, shapes)
     for name in ("d", "n", "pair", "clearance"):
