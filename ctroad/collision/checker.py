@@ -369,8 +369,9 @@ class CollisionChecker:
         waist = self.skeleton.group_slice("waist")
         kernels.certify_self_motions(
             np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
-            np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01), np.ones(1), 1,
-            *self.own_args("hl", True), np.zeros(1, np.int64), np.zeros(1, np.int64))
+            np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01),
+            np.ones((1, 2, len(self._group_shapes["hl"]))), 1, *self.own_args("hl", True), self.exact_below,
+            np.zeros(1, np.int64), np.zeros(1, np.int64))
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)

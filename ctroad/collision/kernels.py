@@ -809,6 +809,23 @@ def own_bounds(q, w, n_full, waist_cols,
                           r_least, exact_below, r_coal)
 
 
+@njit(**_INLINE)
+def _own_least(s_pair, r_pair, has_root, out):
+    """Per shape of one configuration's own-body bounds (s_pair, r_pair (1, S, O)): its
+    least against the torso, shoulders, neck and head into out[0], against the pelvis
+    and legs into out[1] (inf without)."""
+    for s in range(s_pair.shape[1]):
+        low = np.inf
+        for o in range(s_pair.shape[2]):
+            low = min(low, s_pair[0, s, o])
+        out[0, s] = low
+        low = np.inf
+        if has_root:
+            for o in range(r_pair.shape[2]):
+                low = min(low, r_pair[0, s, o])
+        out[1, s] = low
+
+
 @njit(**_OPTS)
 def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
@@ -817,21 +834,28 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                          shape_box, box_half,
                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                         r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, status, midpoints):
+                         r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints):
     """The motion check of an arm against the avatar's own body, bisection and all
     (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
     bounds at the midpoints (:func:`own_bounds`). The chain, body and obstacle arguments
     are those of :func:`certify_motions` (sph_shape unused here).
 
     Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
-    ends' clearances ca, cb; `bound` (M,) how far any of the arm's points moves relative
-    to the body over the whole motion. An interval is certified when its ends'
-    clearances add up to more than its share of the bound; else it is halved, down to
-    `max_depth` levels. A midpoint's clearance: the arm (from its base, b_*) against the
-    torso, shoulders, neck and head in that frame (s_*, pairs s_mask), and, with
-    has_root, in the root joint's frame (inv_root times the arm's base, c_* the chain to
-    it with the waist's values in columns waist_cols of a configuration of n_full DOFs,
-    the root's own at zero) against the pelvis and the legs' boxes (r_*, r_mask).
+    ends' clearances ca, cb (the least of all pairs). bound (M, 2, S): how far each of
+    the arm's shapes moves over the whole motion relative to the torso, shoulders, neck
+    and head ([i, 0]: by the arm's own DOFs) and relative to the pelvis and legs ([i, 1]:
+    by the waist's too). Each shape is certified on its own, by its own clearances and
+    its own bound: an upper arm by the torso moves a third as far as the hand, and the
+    torso not at all when the waist turns. An interval is certified when, for every
+    shape and both parts of the body, its ends' clearances add up to more than the
+    interval's share of the bound (at the motion's ends, the end's clearance stands for
+    every shape's); else it is halved, down to `max_depth` levels. A midpoint's
+    clearances: the arm (from its base, b_*) against the torso, shoulders, neck and head
+    in that frame (s_*, pairs s_mask), and, with has_root, in the root joint's frame
+    (inv_root times the arm's base, c_* the chain to it with the waist's values in
+    columns waist_cols of a configuration of n_full DOFs, the root's own at zero)
+    against the pelvis and the legs' boxes (r_*, r_mask); pairs below `exact_below`
+    exact where the kernels make them so.
 
     status (M,): CERTIFIED, or UNDECIDED where a midpoint's bound is <= 0 or an interval
     is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
@@ -840,8 +864,10 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     ns = b_shape_joint.shape[0]
     cap = max_depth + 3
     st_s0, st_s1 = np.empty(cap), np.empty(cap)
-    st_c0, st_c1 = np.empty(cap), np.empty(cap)
+    # per stacked interval: its two ends' clearances, per part of the body and shape
+    st_c = np.empty((cap, 2, 2, ns))
     st_lv = np.empty(cap, np.int64)
+    mid = np.empty((2, ns))
     gq = np.empty((1, qa.shape[1]))
     wq = np.empty((1, waist_cols.shape[0]))
     local = np.empty((1, ns, 4, 4))
@@ -853,14 +879,25 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     s_coal = np.empty((1, ns, s_kind.shape[0]), np.bool_)
     r_coal = np.empty((1, ns, r_kind.shape[0]), np.bool_)
     for i in range(m):
-        st_s0[0], st_s1[0], st_c0[0], st_c1[0], st_lv[0] = 0.0, 1.0, ca[i], cb[i], 0
+        # the ends: their clearances (the least of all pairs, exact) hold for every shape
+        for part in range(2):
+            for s in range(ns):
+                st_c[0, 0, part, s], st_c[0, 1, part, s] = ca[i], cb[i]
+        st_s0[0], st_s1[0], st_lv[0] = 0.0, 1.0, 0
         top = 1
         verdict = CERTIFIED
         count = 0
         while top > 0:
             top -= 1
-            s0, s1, c0, c1, lv = st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top]
-            if c0 > 0.0 and c1 > 0.0 and c0 + c1 > bound[i] * (s1 - s0):
+            s0, s1, lv = st_s0[top], st_s1[top], st_lv[top]
+            share = s1 - s0
+            open_ = False
+            for part in range(2 if has_root else 1):
+                for s in range(ns):
+                    c0, c1 = st_c[top, 0, part, s], st_c[top, 1, part, s]
+                    if not (c0 > 0.0 and c1 > 0.0 and c0 + c1 > bound[i, part, s] * share):
+                        open_ = True
+            if not open_:
                 continue
             if lv == max_depth:
                 verdict = UNDECIDED
@@ -877,15 +914,22 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                        sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
                        s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
                        r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
-                       fine_below, 0.0, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
+                       fine_below, exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
             cm = min(s_least[0], r_least[0]) if has_root else s_least[0]
             count += 1
             if cm <= 0.0:
                 verdict = UNDECIDED
                 break
-            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = sm, s1, cm, c1, lv + 1
-            top += 1
-            st_s0[top], st_s1[top], st_c0[top], st_c1[top], st_lv[top] = s0, sm, c0, cm, lv + 1
-            top += 1
+            _own_least(s_pair, r_pair, has_root, mid)
+            # both halves, the left one popped first; the stacked ends are copied before
+            # this slot (the popped interval's) is written over
+            for part in range(2):
+                for s in range(ns):
+                    a, b = st_c[top, 0, part, s], st_c[top, 1, part, s]
+                    st_c[top + 1, 0, part, s], st_c[top + 1, 1, part, s] = a, mid[part, s]
+                    st_c[top, 0, part, s], st_c[top, 1, part, s] = mid[part, s], b
+            st_s0[top], st_s1[top], st_lv[top] = sm, s1, lv + 1
+            st_s0[top + 1], st_s1[top + 1], st_lv[top + 1] = s0, sm, lv + 1
+            top += 2
         status[i] = verdict
         midpoints[i] = count

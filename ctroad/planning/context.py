@@ -467,6 +467,16 @@ class SegmentContext:
         return self._translation[depth], float(dq @ self._l_env)
 
     @cached_property
+    def _l_shapes(self) -> np.ndarray:
+        """(S, D): how far any point of each of the group's shapes moves per unit of each
+        DOF (the most of its primitives' :func:`lipschitz_units`)."""
+        body = self.checker.bodies[self.group]
+        prim = np.concatenate([body.sphere_shape, body.box_shape])
+        out = np.zeros((body.n_shapes, self._l_units.shape[1]))
+        np.maximum.at(out, prim, self._l_units)
+        return out
+
+    @cached_property
     def _parents_rotation(self) -> np.ndarray:
         """(n+1,): how far the rotations of the frames above the group (root yaw, the
         waist for an arm) move any of its points into each key frame."""
@@ -691,10 +701,12 @@ class SegmentContext:
 
     def _certify_self(self, motions: list, max_depth: int) -> list[bool]:
         """The motions (depth, qa, qb, ca, cb: the ends' own-body clearances) against the
-        avatar's own body, with the Lipschitz bound of the arm's own DOFs (the torso does
-        not move relative to the arm's base) and of the waist's (the pelvis does): all in
-        one compiled call (:func:`kernels.certify_self_motions`), the motions it cannot
-        certify with its bounds bisected by :meth:`_bisect_self` with coal."""
+        avatar's own body, each of the arm's shapes with its own Lipschitz bound: of the
+        arm's own DOFs against the torso (it does not move relative to the arm's base),
+        and of the waist's too against the pelvis (it does): all in one compiled call
+        (:func:`kernels.certify_self_motions`), the motions it cannot certify with its
+        bounds bisected by :meth:`_bisect_self` with coal (with the arm's bound, the
+        hand's)."""
         status = self.compiled_self_status(motions, max_depth)
         out = status == kernels.CERTIFIED
         undecided = np.nonzero(~out)[0]
@@ -711,13 +723,18 @@ class SegmentContext:
         qb = np.array([m[4] for m in motions], float)
         ca = np.array([m[5] for m in motions], float)
         cb = np.array([m[6] for m in motions], float)
-        bound = np.abs(qb - qa) @ self._l_self[self.sl] + self._waist_step[depth]
+        # how far each shape moves: relative to the torso by the arm's DOFs, relative to
+        # the pelvis by the waist's too
+        lever = self._l_shapes
+        bound = np.empty((len(motions), 2, lever.shape[0]))
+        bound[:, 0] = np.abs(qb - qa) @ lever[:, self.sl].T
+        bound[:, 1] = bound[:, 0] + self._dq[depth][:, self._wsl] @ lever[:, self._wsl].T
         status = np.empty(len(motions), np.int64)
         midpoints = np.zeros(len(motions), np.int64)
         f = kernel_input
         kernels.certify_self_motions(
-            f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), f(bound), int(max_depth),
-            *self._self_kernel_args(), status, midpoints)
+            f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), bound, int(max_depth),
+            *self._self_kernel_args(), float(checker.exact_below), status, midpoints)
         own = checker._self_obstacles[group][0]
         checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
         return status

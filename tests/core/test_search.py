@@ -442,6 +442,33 @@ def test_the_compiled_bisection_agrees_with_the_exact_one(scene):
     assert stricter <= max(1, sum(seen.values()) // 10)
 
 
+def test_each_of_an_arm_s_shapes_is_certified_against_the_body_by_its_own_bound():
+    """The own-body motion check bounds how far each of the arm's shapes moves by its own
+    lever arms (an upper arm by the shoulder moves a third as far as the hand), and the
+    torso's pairs without the waist's motion: on random arm motions it bounds fewer
+    midpoints than with the hand's bound for every shape, never more on any one, and
+    certifies every motion that bound certifies."""
+    from ctroad.collision import kernels
+
+    checker = CollisionChecker(SKELETON, scene_of([]))
+    own, hand, asked = 0, 0, 0
+    for group, _, ctx, qa, qb in _random_motions(checker, ("hl", "hr"), 40, seed=5):
+        ca, cb = ctx.clearance(0, qa[None])[1][0], ctx.clearance(1, qb[None])[1][0]
+        if ca <= 0 or cb <= 0:
+            continue
+        motion = [(0, None, 1, qa, qb, ca, cb)]
+        counts = []
+        for lever in (ctx._l_shapes, np.broadcast_to(ctx._l_shapes.max(axis=0), ctx._l_shapes.shape)):
+            ctx.__dict__["_l_shapes"] = lever
+            before = checker.self_checks[group]
+            counts.append((int(ctx.compiled_self_status(motion, 6)[0]), checker.self_checks[group] - before))
+        (by_own, n_own), (by_hand, n_hand) = counts
+        assert n_own <= n_hand
+        assert by_hand != kernels.CERTIFIED or by_own == kernels.CERTIFIED
+        own, hand, asked = own + n_own, hand + n_hand, asked + 1
+    assert asked > 20 and own < 0.8 * hand, (asked, own, hand)
+
+
 def test_a_motion_whose_midpoints_a_capsule_s_gap_bounds_is_judged_no_more_leniently_than_by_coal(monkeypatch):
     """Where a capsule's cover spheres reach into an obstacle at a midpoint, the compiled
     bisection bounds the capsule by its gap from it instead of leaving the motion to coal
