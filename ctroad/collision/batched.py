@@ -340,8 +340,8 @@ class Bounds:
 
     pair (N, S, O): per shape and obstacle; least (N,): each configuration's smallest
     (inf without obstacles); coal (N, S, O): the pairs below the `exact_below` asked for
-    that the kernel could not make exact (a capsule's or sphere's it makes exact by its
-    gap where no units are asked for), those a caller asks coal for; near: how many.
+    that the kernel could not make exact (:func:`kernels.group_bounds`), those a caller
+    asks coal for; near: how many.
     With units: unit_d (N, U), unit_n (N, U, 3) per unit, the cover spheres' then the
     body boxes' (:meth:`Body.unit_pairs`' order). Directions point from the obstacle to
     the body part; zero: none known."""

@@ -9,9 +9,10 @@ Every query returns a *clearance*: a lower bound of the distance (m) between the
 group's shapes and the obstacles. Configurations are checked in batches by the
 compiled kernels of :mod:`ctroad.collision.batched` (sphere covers and box bounds);
 every (shape, obstacle) pair whose bound is below ``exact_below`` gets its exact
-distance instead (a capsule's or sphere's gap, worked out by the kernels; coal's for a
-box, a mesh, or where directions are kept), so a clearance is exact wherever it is
-near the planner's margin and a conservative bound elsewhere. A clearance <= 0 is a collision.
+distance instead (worked out by the kernels for a capsule or sphere and for two boxes;
+coal's for the rest, and where directions are kept), so a clearance is exact wherever
+it is near the planner's margin and a conservative bound elsewhere. A clearance <= 0 is
+a collision.
 """
 from __future__ import annotations
 

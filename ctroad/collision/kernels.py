@@ -133,20 +133,29 @@ def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
 
 
 @njit(**_INLINE)
+def _point_box(px, py, pz, o, centre, axes, half):
+    """Distance from a point to obstacle o's box form."""
+    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
+    qx = abs(dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]) - half[o, 0]
+    qy = abs(dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]) - half[o, 1]
+    qz = abs(dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]) - half[o, 2]
+    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+    return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+
+
+@njit(**_INLINE)
 def _point_distance(px, py, pz, o, kind, centre, axes, half, radius, hh):
     """:func:`_point_obstacle`'s distance alone, bit for bit (the same operations in the
     same order; a sign flip leaves a square as it is), for the queries that keep no
     direction: most of a clearance query's work is these distances, and the direction's
     square root, division and rotation back were a third of each."""
+    k = kind[o]
+    if k == BOX or k == MESH:
+        return _point_box(px, py, pz, o, centre, axes, half)
     dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
     lx = dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]
     ly = dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]
     lz = dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]
-    k = kind[o]
-    if k == BOX or k == MESH:
-        qx, qy, qz = abs(lx) - half[o, 0], abs(ly) - half[o, 1], abs(lz) - half[o, 2]
-        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
-        return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
     if k == CYLINDER:
         radial = np.sqrt(lx * lx + ly * ly)
         qr, qz = radial - radius[o], abs(lz) - hh[o]
@@ -218,17 +227,6 @@ def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
     else:
         n_out[0] = n_out[1] = n_out[2] = 0.0
     return best
-
-
-@njit(**_INLINE)
-def _point_box(px, py, pz, o, centre, axes, half):
-    """Distance from a point to obstacle o's box form."""
-    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
-    qx = abs(dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]) - half[o, 0]
-    qy = abs(dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]) - half[o, 1]
-    qz = abs(dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]) - half[o, 2]
-    ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
-    return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
 
 
 @njit(**_INLINE)
@@ -522,10 +520,13 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph
     k O + o, then body box b at K O + b O + o (:meth:`Body.unit_pairs`' order; a pair
     left at its coarse bound gives that bound to each of its units: the enclosing
     sphere's plane separates every part of the shape). least (N,): each configuration's least
-    pair. A pair below `exact_below` is made exact: a capsule's or sphere's by its gap
-    (:func:`capsule_gap`, where apart and no units are asked for), the others by coal:
-    coal (N, S, O) holds those a caller asks coal for. Returns how many they are: none,
-    and the least are the clearances, with no pass over the pairs in numpy."""
+    pair. Without units, a pair below `exact_below` is made exact here where it can be:
+    a capsule's or sphere's by its gap (:func:`capsule_gap`), a box's against a box by
+    :func:`box_distance`; where these find the two touching or overlapping, it is a
+    collision, whatever its depth. The others (a box against a cylinder or capsule, a
+    mesh, and every near pair where units are asked for) are coal's: coal (N, S, O)
+    holds those a caller asks coal for. Returns how many they are: none, and the least
+    are the clearances, with no pass over the pairs in numpy."""
     return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
                    centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
                    want_units, pair, unit_d, unit_n, False, _NO_MASK, least, exact_below, coal)
