@@ -116,27 +116,30 @@ def group_reach(skeleton: Skeleton, group: str) -> float:
 
 
 def _translation_free(lipschitz_env: np.ndarray, per_unit: np.ndarray | None, xz: list[int], body: Body
-                      ) -> tuple[np.ndarray, np.ndarray]:
-    """The group's bound (D,) and each primitive's ((K + B, D); default: the group's for
-    all) with the root's translation DOFs at zero (a motion's translation is bounded by
-    its Euclidean length instead). Kept per pair of arrays: a planner passes the same
-    ones to every call, and making them anew was a tenth of a context's cost."""
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The group's bound (D,), each primitive's ((K + B, D); default: the group's for
+    all) and each shape's ((S, D): the most of its primitives') with the root's
+    translation DOFs at zero (a motion's translation is bounded by its Euclidean length
+    instead). Kept per pair of arrays: a planner passes the same ones to every call, and
+    making them anew was a tenth of a context's cost."""
     key = (id(lipschitz_env), id(per_unit), id(body))
     got = _TRANSLATION_FREE.get(key)
     if got is not None and got[0] is lipschitz_env and got[1] is per_unit and got[2] is body:
-        return got[3], got[4]
+        return got[3], got[4], got[5]
     l_env = np.array(lipschitz_env, float)
     l_env[xz] = 0.0
     n_prims = len(body.sphere_shape) + len(body.box_shape)
     l_units = (np.broadcast_to(lipschitz_env, (n_prims, len(lipschitz_env))) if per_unit is None
                else np.asarray(per_unit, float)).copy()
     l_units[:, xz] = 0.0
-    l_env.setflags(write=False)   # shared by every context of the planner
-    l_units.setflags(write=False)
+    l_shapes = np.zeros((body.n_shapes, len(lipschitz_env)))
+    np.maximum.at(l_shapes, np.concatenate([body.sphere_shape, body.box_shape]), l_units)
+    for a in (l_env, l_units, l_shapes):
+        a.setflags(write=False)   # shared by every context of the planner
     if len(_TRANSLATION_FREE) > 64:
         _TRANSLATION_FREE.clear()
-    _TRANSLATION_FREE[key] = (lipschitz_env, per_unit, body, l_env, l_units)
-    return l_env, l_units
+    _TRANSLATION_FREE[key] = (lipschitz_env, per_unit, body, l_env, l_units, l_shapes)
+    return l_env, l_units, l_shapes
 
 
 #: _translation_free's results, with the arrays they were made from (so an id is never
@@ -235,8 +238,8 @@ class SegmentContext:
         self._l_self = lipschitz_self
         # Root translation is bounded by its Euclidean length, not per axis.
         self._xz = [checker.skeleton.dof_index["x"], checker.skeleton.dof_index["z"]]
-        self._l_env, self._l_units = _translation_free(lipschitz_env, lipschitz_per_unit, self._xz,
-                                                       checker.bodies[group])
+        self._l_env, self._l_units, self._l_shapes = _translation_free(lipschitz_env, lipschitz_per_unit,
+                                                                       self._xz, checker.bodies[group])
         self._reach = group_reach(checker.skeleton, group) if reach is None else reach
         self._moving = bool(checker.moving) and times_s is not None
         self._times = None if times_s is None else np.asarray(times_s, float)
@@ -465,16 +468,6 @@ class SegmentContext:
         dq = self._dq[depth].copy()
         dq[self.sl] = np.abs(qb - qa)
         return self._translation[depth], float(dq @ self._l_env)
-
-    @cached_property
-    def _l_shapes(self) -> np.ndarray:
-        """(S, D): how far any point of each of the group's shapes moves per unit of each
-        DOF (the most of its primitives' :func:`lipschitz_units`)."""
-        body = self.checker.bodies[self.group]
-        prim = np.concatenate([body.sphere_shape, body.box_shape])
-        out = np.zeros((body.n_shapes, self._l_units.shape[1]))
-        np.maximum.at(out, prim, self._l_units)
-        return out
 
     @cached_property
     def _parents_rotation(self) -> np.ndarray:
