@@ -178,7 +178,7 @@ class Body:
         return np.empty(shape), np.empty(shape + (3,))
 
     def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float, *,
-                  units: bool = False) -> tuple[np.ndarray, "Bounds"]:
+                  units: bool = False, far: float = np.inf) -> tuple[np.ndarray, "Bounds"]:
         """:meth:`world` and :func:`bounds` in one compiled call, for (N, dof) values on
         (N, 4, 4) base frames: (the shapes' transforms, their bounds)."""
         values = kernel_input(values)
@@ -193,7 +193,7 @@ class Body:
             self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, self.shape_reach,
             self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner,
             self.shape_box, self.box_half, *obs.kernel_args(), FINE_BELOW, units, world, pair, ud, un, least,
-            float(exact_below), coal)
+            float(exact_below), coal, float(far))
         return world, Bounds(pair, least, near, coal, *((ud, un) if units else ()))
 
     def reach(self) -> np.ndarray:
@@ -359,11 +359,14 @@ FINE_BELOW = 0.1
 
 
 def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False,
-           fine_below: float = FINE_BELOW, exact_below: float = 0.0) -> Bounds:
+           fine_below: float = FINE_BELOW, exact_below: float = 0.0, far: float = np.inf) -> Bounds:
     """Lower bounds of the distances of N configurations' shapes (world: (N, S, 4, 4),
     :attr:`Body.names` order) from each obstacle. A pair whose shape's enclosing sphere
     is `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
-    `exact_below` are made exact, or marked for coal (see :class:`Bounds`)."""
+    `exact_below` are made exact, or marked for coal (see :class:`Bounds`). Without
+    units, a pair whose obstacle is `far` or more from all the configuration's shapes
+    is bounded by `far` (:func:`kernels.group_bounds`): for a caller that reads no
+    bound beyond it."""
     n, o = world.shape[0], len(obs)
     pair = np.empty((n, body.n_shapes, o))
     ud, un = body.unit_arrays(n, o, units)
@@ -373,5 +376,5 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
                                 body.sphere_local, body.sphere_radius, body.sphere_inner, body.shape_box,
                                 body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
                                 obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, float(fine_below),
-                                units, pair, ud, un, least, float(exact_below), coal)
+                                units, pair, ud, un, least, float(exact_below), coal, float(far))
     return Bounds(pair, least, near, coal, *((ud, un) if units else ()))

@@ -401,7 +401,7 @@ class CollisionChecker:
         collision checks for the group."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below)
+        b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below, far=self.cap)
         return self._refined(group, shapes_world, obstacles, b, exact_pairs=False)[0]
 
     def env_clearance_of(self, group: str, values: np.ndarray, base: np.ndarray,
@@ -410,7 +410,7 @@ class CollisionChecker:
         frames), their shapes posed and bounded in one compiled call. Counts N checks."""
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below)
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, far=self.cap)
         return self._refined(group, world, obstacles, b, exact_pairs=False)[0]
 
     def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
@@ -624,7 +624,8 @@ class CollisionChecker:
         if not len(self.obstacles):
             return np.ones(poses.shape[0], bool)
         world = self._footprint.world(q)
-        b = bounds(self._footprint, world, self.obstacles)
+        # pairs beyond the margin are all this test reads: the far ones are bounded so
+        b = bounds(self._footprint, world, self.obstacles, far=float(np.nextafter(margin, np.inf)))
         pair, clear = b.pair, b.least > margin
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names

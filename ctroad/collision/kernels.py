@@ -5,9 +5,10 @@ Why compiled: on the 2-core machine ctroad is measured on, a numpy ufunc call co
 ~5 µs and ~10 ns per element, so the same branch-free formulas written with numpy
 arrays took 2.6 ms for 15 waist configurations against 2 obstacles (slower than the
 exact coal path they were to replace); as loops compiled by numba they take a few
-µs. The formulas are the branch-free ones of VAMP (per axis
-``max(|dot(axis, p - c)| - half, 0)``, squared and summed), with the separating
-direction kept for the exact motion check.
+µs. Their loops are compiled without numba's reference counting (see ``_CORE``),
+which had cost two thirds of their time. The formulas are the branch-free ones of
+VAMP (per axis ``max(|dot(axis, p - c)| - half, 0)``, squared and summed), with the
+separating direction kept for the exact motion check.
 
 Conventions: a box's axes are the columns of its (3, 3) rotation; a cylinder's and
 a capsule's axis is their frame's z; every direction points from the obstacle to the
@@ -25,63 +26,114 @@ ROTATION, TRANSLATION = 0, 1
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_OPTS, inline="always")
-#: group_bounds' mask when it bounds every pair.
-_NO_MASK = np.zeros((0, 0), np.bool_)
+#: The kernels' cores: compiled without numba's reference counting. With it, every array
+#: an inlined helper is given, and every view taken in a loop, is counted up and down
+#: with atomic operations where numba cannot prove the pair useless (a branch between
+#: them is enough): ~70 ns a call of the point query with a direction, ~20 of the ~25 ns
+#: a pair cost in :func:`group_bounds`. A core allocates nothing (without the counts it
+#: cannot): the public kernel around it makes its scratch arrays and passes them in.
+_CORE = dict(_OPTS, _nrt=False)
 
 
 # -- forward kinematics ---------------------------------------------------------------------
 
 @njit(**_INLINE)
 def _mul(a, b, out):
+    """out = a b, full (4, 4) products."""
     for i in range(4):
         for j in range(4):
             out[i, j] = a[i, 0] * b[0, j] + a[i, 1] * b[1, j] + a[i, 2] * b[2, j] + a[i, 3] * b[3, j]
 
 
+@njit(**_INLINE)
+def _mul_rigid(a, b, out):
+    """out = a b for rigid transforms (4, 4) whose last rows are 0 0 0 1. The products
+    of those rows' zeros are left out: each is a signed zero, and adding one changes no
+    sum, so this is a full 4 x 4 product bit for bit at under half the work."""
+    for i in range(3):
+        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
+        for j in range(3):
+            out[i, j] = a0 * b[0, j] + a1 * b[1, j] + a2 * b[2, j]
+        out[i, 3] = a0 * b[0, 3] + a1 * b[1, 3] + a2 * b[2, 3] + a[i, 3]
+    out[3, 0] = out[3, 1] = out[3, 2] = 0.0
+    out[3, 3] = 1.0
+
+
 @njit(**_OPTS)
 def fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col,
               shape_joint, shape_local, out):
+    """World transforms of a group's shapes for N configurations (:func:`_fk`, its
+    scratch made here)."""
+    _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
+        shape_local, out, _fk_scratch(joint_parent.shape[0]))
+
+
+@njit(**_INLINE)
+def _fk_scratch(nj):
+    """:func:`_fk`'s scratch for a body of nj joints: their frames, a local transform."""
+    return np.empty((nj, 4, 4)), np.empty((4, 4))
+
+
+@njit(**_CORE)
+def _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col,
+        shape_joint, shape_local, out, scratch):
     """World transforms of a group's shapes for N configurations.
 
     q (N, D) the group's values; base (N, 4, 4) the frame the group hangs from; joints
     in topological order: joint_parent (J,) (-1: the base), joint_offset (J, 3),
     dof_start / dof_count (J,) into the DOF arrays dof_axis (M, 3), dof_kind (M,),
     dof_col (M,) (column of q); shape_joint (S,), shape_local (S, 4, 4).
-    out: (N, S, 4, 4)."""
+    out: (N, S, 4, 4).
+
+    A joint's frame is its parent's (or the base) times translate(offset) times each
+    DOF's rotation or translation in turn. The local part is kept as a rotation (r..)
+    and a translation (t.): a rotation DOF turns the first and leaves the second (the
+    full product would add signed zeros to it), a translation DOF moves the second along
+    the first's axes and leaves the first (it adds zeros and multiplies by ones). So the
+    result is the product of full 4 x 4 matrices bit for bit, with far fewer operations
+    (600 arm configurations: 280 -> 180 us)."""
     n, nj, ns = q.shape[0], joint_parent.shape[0], shape_joint.shape[0]
-    frames = np.empty((nj, 4, 4))
-    m = np.empty((4, 4))
-    tmp = np.empty((4, 4))
+    frames, m = scratch
+    m[3, 0] = m[3, 1] = m[3, 2] = 0.0
+    m[3, 3] = 1.0
     for c in range(n):
         for j in range(nj):
-            # parent (or base) * translate(offset) * each DOF in turn
-            p = joint_parent[j]
-            for a in range(4):
-                for b in range(4):
-                    m[a, b] = 1.0 if a == b else 0.0
-            m[0, 3], m[1, 3], m[2, 3] = joint_offset[j, 0], joint_offset[j, 1], joint_offset[j, 2]
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+            tx, ty, tz = joint_offset[j, 0], joint_offset[j, 1], joint_offset[j, 2]
+            first = True   # the rotation is still the identity: a product with it is exact
             for k in range(dof_start[j], dof_start[j] + dof_count[j]):
                 v = q[c, dof_col[k]]
                 x, y, z = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
-                for a in range(4):
-                    for b in range(4):
-                        tmp[a, b] = 1.0 if a == b else 0.0
                 if dof_kind[k] == ROTATION:
                     s, co = np.sin(v), np.cos(v)
                     t = 1.0 - co
-                    tmp[0, 0], tmp[0, 1], tmp[0, 2] = co + t * x * x, t * x * y - s * z, t * x * z + s * y
-                    tmp[1, 0], tmp[1, 1], tmp[1, 2] = t * x * y + s * z, co + t * y * y, t * y * z - s * x
-                    tmp[2, 0], tmp[2, 1], tmp[2, 2] = t * x * z - s * y, t * y * z + s * x, co + t * z * z
+                    a00, a01, a02 = co + t * x * x, t * x * y - s * z, t * x * z + s * y
+                    a10, a11, a12 = t * x * y + s * z, co + t * y * y, t * y * z - s * x
+                    a20, a21, a22 = t * x * z - s * y, t * y * z + s * x, co + t * z * z
+                    if first:
+                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = a00, a01, a02, a10, a11, a12, a20, a21, a22
+                        first = False
+                        continue
+                    r00, r01, r02 = (r00 * a00 + r01 * a10 + r02 * a20, r00 * a01 + r01 * a11 + r02 * a21,
+                                     r00 * a02 + r01 * a12 + r02 * a22)
+                    r10, r11, r12 = (r10 * a00 + r11 * a10 + r12 * a20, r10 * a01 + r11 * a11 + r12 * a21,
+                                     r10 * a02 + r11 * a12 + r12 * a22)
+                    r20, r21, r22 = (r20 * a00 + r21 * a10 + r22 * a20, r20 * a01 + r21 * a11 + r22 * a21,
+                                     r20 * a02 + r21 * a12 + r22 * a22)
                 else:
-                    tmp[0, 3], tmp[1, 3], tmp[2, 3] = v * x, v * y, v * z
-                _mul(m, tmp, frames[j])
-                m[:, :] = frames[j]
+                    vx, vy, vz = v * x, v * y, v * z
+                    tx, ty, tz = (r00 * vx + r01 * vy + r02 * vz + tx, r10 * vx + r11 * vy + r12 * vz + ty,
+                                  r20 * vx + r21 * vy + r22 * vz + tz)
+            m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
+            m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
+            m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
+            p = joint_parent[j]
             if p < 0:
-                _mul(base[c], m, frames[j])
+                _mul_rigid(base[c], m, frames[j])
             else:
-                _mul(frames[p], m, frames[j])
+                _mul_rigid(frames[p], m, frames[j])
         for s_ in range(ns):
-            _mul(frames[shape_joint[s_]], shape_local[s_], out[c, s_])
+            _mul_rigid(frames[shape_joint[s_]], shape_local[s_], out[c, s_])
 
 
 # -- point queries ----------------------------------------------------------------------------
@@ -255,7 +307,7 @@ def _segment_distance(p1x, p1y, p1z, d1x, d1y, d1z, p2x, p2y, p2z, d2x, d2y, d2z
     return np.sqrt(x * x + y * y + z * z)
 
 
-@njit(**_OPTS)
+@njit(**_CORE)
 def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
     """The distance between a body box (frame m (4, 4), half extents ha) and obstacle o's
     box, which the separating-axis test found `apart` (> 0, a lower bound of it): two
@@ -307,7 +359,7 @@ def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
     return max(least, apart)
 
 
-@njit(**_OPTS)
+@njit(**_CORE)
 def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     """A lower bound of the distance between a capsule (the segment z0..z1 on the z axis
     of frame m (4, 4), radius r) and obstacle o, exact to ~1e-8 m where the two are apart:
@@ -323,19 +375,18 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     lo, hi = 0.0, 1.0
     g = 0.6180339887498949
     c, d = hi - g * (hi - lo), lo + g * (hi - lo)
-    fc = _point_obstacle(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh, n_out)
-    fd = _point_obstacle(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh, n_out)
+    # the search needs distances alone (_point_distance's are _point_obstacle's, bit for bit)
+    fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh)
+    fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh)
     for _ in range(40):
         if fc < fd:
             hi, d, fd = d, c, fc
             c = hi - g * (hi - lo)
-            fc = _point_obstacle(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh,
-                                 n_out)
+            fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh)
         else:
             lo, c, fc = c, d, fd
             d = lo + g * (hi - lo)
-            fd = _point_obstacle(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh,
-                                 n_out)
+            fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh)
     t = 0.5 * (lo + hi)
     _point_obstacle(ax + t * ex, ay + t * ey, az + t * ez, o, kind, centre, axes, half, radius, hh, n_out)
     nx, ny, nz = n_out[0], n_out[1], n_out[2]
@@ -392,26 +443,67 @@ def _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, hal
 # -- a group against obstacles ----------------------------------------------------------------
 
 @njit(**_INLINE)
+def _beyond(shapes, shape_reach, centre, ob_reach, far, out):
+    """Which obstacles one configuration's shapes (S, 4, 4) are all `far` or more from
+    (out (O,)): those whose spheres (about each centre (O, 3), ob_reach (O,)) are that
+    far from a sphere holding the shapes' covers, about the middle of their origins'
+    box. One distance per obstacle instead of one per shape, and the bound `far` is a
+    true lower bound of each of their pairs."""
+    ns = shapes.shape[0]
+    lx = hx = shapes[0, 0, 3]
+    ly = hy = shapes[0, 1, 3]
+    lz = hz = shapes[0, 2, 3]
+    for s in range(1, ns):
+        x, y, z = shapes[s, 0, 3], shapes[s, 1, 3], shapes[s, 2, 3]
+        lx, hx, ly, hy, lz, hz = min(lx, x), max(hx, x), min(ly, y), max(hy, y), min(lz, z), max(hz, z)
+    gx, gy, gz = 0.5 * (lx + hx), 0.5 * (ly + hy), 0.5 * (lz + hz)
+    reach = 0.0
+    for s in range(ns):
+        dx, dy, dz = shapes[s, 0, 3] - gx, shapes[s, 1, 3] - gy, shapes[s, 2, 3] - gz
+        reach = max(reach, np.sqrt(dx * dx + dy * dy + dz * dz) + shape_reach[s])
+    for o in range(centre.shape[0]):
+        dx, dy, dz = gx - centre[o, 0], gy - centre[o, 1], gz - centre[o, 2]
+        lim = far + reach + ob_reach[o]
+        out[o] = dx * dx + dy * dy + dz * dz >= lim * lim
+
+
+@njit(**_INLINE)
+def _bounds_scratch(no):
+    """:func:`_bounds`' scratch against no obstacles: a direction, a box test's rotation and
+    translation, each obstacle's reach, which obstacles are beyond `far`; a mask of none."""
+    return np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(no), np.zeros(no, np.bool_), np.zeros((0, 0), np.bool_)
+
+
+@njit(**_CORE)
 def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
             kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below, coal):
+            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below, coal, far, scratch):
     """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
-    (the others are inf, their units left as they are)."""
+    (the others are inf, their units left as they are). scratch: :func:`_bounds_scratch`."""
     n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
     nko = sph_local.shape[0] * no   # the boxes' units follow the spheres'
 
-    nrm = np.empty(3)
-    cm = np.empty((3, 3))
-    t = np.empty(3)
+    nrm, cm, t, ob_reach, beyond, _ = scratch   # ob_reach: each box form within it of its centre
     near = 0
+    cull = far < np.inf and not want_units and not masked
+    if cull:
+        for o in range(no):
+            ob_reach[o] = np.sqrt(half[o, 0] * half[o, 0] + half[o, 1] * half[o, 1] + half[o, 2] * half[o, 2])
     for c in range(n):
         low = np.inf
+        if cull:
+            _beyond(world[c], shape_reach, centre, ob_reach, far, beyond)
         for s in range(ns):
             m = world[c, s]
             b = shape_box[s]
             for o in range(no):
                 if masked and not mask[s, o]:
                     pair[c, s, o] = np.inf   # a pair never checked
+                    coal[c, s, o] = False
+                    continue
+                if cull and beyond[o]:
+                    pair[c, s, o] = far
+                    low = min(low, far)
                     coal[c, s, o] = False
                     continue
                 if want_units:
@@ -502,7 +594,7 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
 @njit(**_OPTS)
 def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                  kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal):
+                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal, far):
     """Lower bounds of the distances of N configurations' shapes from O obstacles.
 
     world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
@@ -526,27 +618,35 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph
     collision, whatever its depth. The others (a box against a cylinder or capsule, a
     mesh, and every near pair where units are asked for) are coal's: coal (N, S, O)
     holds those a caller asks coal for. Returns how many they are: none, and the least
-    are the clearances, with no pass over the pairs in numpy."""
+    are the clearances, with no pass over the pairs in numpy.
+
+    far (inf: none): without units, a bound the caller reads no further than (the
+    checker's cap). Every pair with an obstacle whose enclosing sphere is `far` or more
+    from a sphere holding all of a configuration's shapes is bounded by `far` alone, one
+    distance for all the shapes (:func:`_beyond`): a query over a whole scene bounds
+    most pairs so."""
+    scratch = _bounds_scratch(kind.shape[0])
     return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
                    centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
-                   want_units, pair, unit_d, unit_n, False, _NO_MASK, least, exact_below, coal)
+                   want_units, pair, unit_d, unit_n, False, scratch[5], least, exact_below, coal, far, scratch)
 
 
 @njit(**_OPTS)
 def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
                shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below, coal):
+               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below, coal, far):
     """:func:`fk_shapes` then :func:`group_bounds` in one call, a query's: N
     configurations q (N, D) on base frames (N, 4, 4) -> their shapes' transforms world
     (N, S, 4, 4), the pairs' bounds pair (N, S, O), with want_units the units' (unit_d,
     unit_n as group_bounds writes them), and each configuration's least (N,). Returns
     how many pairs coal is asked for (marked in coal (N, S, O))."""
-    fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-              shape_local, world)
+    _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
+        shape_local, world, _fk_scratch(joint_parent.shape[0]))
+    scratch = _bounds_scratch(kind.shape[0])
     return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
                    centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
-                   want_units, pair, unit_d, unit_n, False, _NO_MASK, least, exact_below, coal)
+                   want_units, pair, unit_d, unit_n, False, scratch[5], least, exact_below, coal, far, scratch)
 
 
 @njit(**_INLINE)
@@ -596,8 +696,12 @@ def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
     is certainly apart for the fraction min over its units of d / k of the motion,
     k = rot - t·n (rot + |t| without a direction); from end b, k = rot + t·n; the two
     fractions must add up to more than 1. out (M,) bool."""
-    fa = np.empty(n_pairs)
-    fb = np.empty(n_pairs)
+    _intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, out, np.empty(n_pairs), np.empty(n_pairs))
+
+
+@njit(**_CORE)
+def _intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, out, fa, fb):
+    """:func:`intervals_safe` (fa, fb (n_pairs,) scratch)."""
     for i in range(da.shape[0]):
         out[i] = _interval_safe(da[i], na[i], db[i], nb[i], tx[i], ty[i], tz[i], rot[i], 1.0, unit_pair, fa, fb)
 
@@ -605,6 +709,24 @@ def intervals_safe(da, na, db, nb, tx, ty, tz, rot, unit_pair, n_pairs, out):
 # -- the motion check's bisection, whole ------------------------------------------------------
 
 CERTIFIED, REFUSED, UNDECIDED, COLLIDES = 1, 0, 2, 3
+
+
+@njit(**_INLINE)
+def _copy_units(d, n, d_out, n_out):
+    """A row of units' bounds d (U,) and directions n (U, 3) into d_out, n_out, element by
+    element (an array assigned whole is copied through a temporary, which a core cannot
+    allocate)."""
+    for k in range(d.shape[0]):
+        d_out[k] = d[k]
+        n_out[k, 0], n_out[k, 1], n_out[k, 2] = n[k, 0], n[k, 1], n[k, 2]
+
+
+@njit(**_INLINE)
+def _copy_frame(a, out):
+    """A (4, 4) transform into out, element by element (as :func:`_copy_units`)."""
+    for i in range(4):
+        for j in range(4):
+            out[i, j] = a[i, j]
 
 
 @njit(**_OPTS)
@@ -637,42 +759,44 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     obstacle is first bounded by its gap from it, :func:`capsule_gap`).
     midpoints (M,): the configurations bounded (collision checks); gapped (M,): the
     (midpoint, shape, obstacle) pairs so bounded."""
+    ns, no, u = b_shape_joint.shape[0], kind.shape[0], da.shape[1]
+    cap = max_depth + 3
+    scratch = (np.empty((cap, u)), np.empty((cap, u, 3)), np.empty(cap), np.empty(cap), np.empty(cap, np.int64),
+               np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(n_pairs), np.empty(n_pairs),
+               np.empty((1, parents.shape[1])), np.empty((1, qa.shape[1])), np.empty((1, 4, 4)), np.empty((1, 4, 4)),
+               np.empty((1, 1, 4, 4)), np.empty((1, ns, 4, 4)), np.empty((1, ns, no)), np.empty((1, ns, no), np.bool_),
+               np.empty((1, u)), np.empty((1, u, 3)), np.empty(1), np.empty(3), _fk_scratch(c_parent.shape[0]),
+               _fk_scratch(b_parent.shape[0]), _bounds_scratch(no))
+    _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth, c_parent,
+                     c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain, b_parent, b_offset,
+                     b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local, shape_reach, sph_start,
+                     sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half, kind, centre, axes, half,
+                     radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, status, midpoints, gapped,
+                     scratch)
+
+
+@njit(**_CORE)
+def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth,
+                     c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain,
+                     b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+                     shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half,
+                     kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                     fine_below, status, midpoints, gapped, scratch):
+    """:func:`certify_motions`, its scratch arrays made there."""
     m, u = da.shape[0], da.shape[1]
     ns, no, nk, nb_ = b_shape_joint.shape[0], kind.shape[0], sph_local.shape[0], box_half.shape[0]
     # Units rows: the motion's two ends, then one midpoint per level. Depth first, an
     # interval's right half is taken only once its left half's whole subtree is done, so
     # a new midpoint of level l may take the row of the last one of that level.
-    cap = max_depth + 3
-    rows_d = np.empty((cap, u))
-    rows_n = np.empty((cap, u, 3))
-    st_s0 = np.empty(cap)
-    st_s1 = np.empty(cap)
-    st_lv = np.empty(cap, np.int64)
-    st_a = np.empty(cap, np.int64)
-    st_b = np.empty(cap, np.int64)
-    fa = np.empty(n_pairs)
-    fb = np.empty(n_pairs)
-    pq = np.empty((1, parents.shape[1]))
-    gq = np.empty((1, qa.shape[1]))
-    ident = np.empty((1, 4, 4))
-    base = np.empty((1, 4, 4))
-    chain_out = np.empty((1, 1, 4, 4))
-    world = np.empty((1, ns, 4, 4))
-    pair = np.empty((1, ns, no))
-    no_coal = np.empty((1, ns, no), np.bool_)
-    ud = np.empty((1, u))
-    un = np.empty((1, u, 3))
-    low = np.empty(1)
-    nrm = np.empty(3)
+    (rows_d, rows_n, st_s0, st_s1, st_lv, st_a, st_b, fa, fb, pq, gq, ident, base, chain_out, world, pair, no_coal, ud,
+     un, low, nrm, c_fk, b_fk, b_scratch) = scratch
     for a in range(4):
         for b in range(4):
             ident[0, a, b] = 1.0 if a == b else 0.0
     for i in range(m):
         d = depth[i]
-        rows_d[0] = da[i]
-        rows_n[0] = na[i]
-        rows_d[1] = db[i]
-        rows_n[1] = nb[i]
+        _copy_units(da[i], na[i], rows_d[0], rows_n[0])
+        _copy_units(db[i], nb[i], rows_d[1], rows_n[1])
         st_s0[0], st_s1[0], st_lv[0], st_a[0], st_b[0] = 0.0, 1.0, 0, 0, 1
         top = 1
         verdict = CERTIFIED
@@ -694,16 +818,16 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
             for j in range(qa.shape[1]):
                 gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
             if has_chain:
-                fk_shapes(pq, ident, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
-                          chain_out)
-                base[0] = chain_out[0, 0]
+                _fk(pq, ident, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
+                    chain_out, c_fk)
+                _copy_frame(chain_out[0, 0], base[0])
             else:
-                base[0] = ident[0]
-            fk_shapes(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                      b_shape_local, world)
-            group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-                         kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                         fine_below, True, pair, ud, un, low, 0.0, no_coal)
+                _copy_frame(ident[0], base[0])
+            _fk(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                b_shape_local, world, b_fk)
+            _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
+                    kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                    fine_below, True, pair, ud, un, False, b_scratch[5], low, 0.0, no_coal, np.inf, b_scratch)
             count += 1
             lowest = low[0]
             if lowest <= 0.0:
@@ -744,8 +868,7 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
                             verdict = COLLIDES
                 break
             r = 2 + lv
-            rows_d[r] = ud[0]
-            rows_n[r] = un[0]
+            _copy_units(ud[0], un[0], rows_d[r], rows_n[r])
             # both halves (the right one first, so the left is taken first: the order the
             # motion goes)
             st_s0[top], st_s1[top], st_lv[top], st_a[top], st_b[top] = sm, s1, lv + 1, r, ib
@@ -777,37 +900,68 @@ def own_bounds(q, w, n_full, waist_cols,
     configuration's least pair of each; s_coal, r_coal (as s_pair, r_pair): the pairs
     for coal (see :func:`group_bounds`). Returns how many they are. In numpy and Python, the two checks and
     the frames between cost ~0.1 ms of fixed cost a query."""
+    return _own_bounds(q, w, n_full, waist_cols,
+                       c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+                       has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                       b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+                       shape_box, box_half,
+                       s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+                       s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+                       r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
+                       s_least, r_least, s_coal, r_coal,
+                       _own_scratch(q.shape[0], n_full, c_parent.shape[0], b_parent.shape[0], s_kind.shape[0],
+                                    r_kind.shape[0]))
+
+
+@njit(**_INLINE)
+def _own_scratch(n, n_full, n_chain, n_body, n_self, n_root):
+    """:func:`_own_bounds`' scratch for n configurations: identities and base frames (n,
+    4, 4), no units, a full configuration of zeros, the chain's frame, fk's for the
+    chain and the arm, the bounds' against the own body's and the root's shapes."""
+    return (np.empty((n, 4, 4)), np.empty((n, 4, 4)), np.empty((0, 0)), np.empty((0, 0, 3)), np.empty((1, n_full)),
+            np.empty((1, 1, 4, 4)), _fk_scratch(n_chain), _fk_scratch(n_body), _bounds_scratch(n_self),
+            _bounds_scratch(n_root))
+
+
+@njit(**_CORE)
+def _own_bounds(q, w, n_full, waist_cols,
+               c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+               has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+               b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+               shape_box, box_half,
+               s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+               s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
+               s_least, r_least, s_coal, r_coal, scratch):
+    """:func:`own_bounds` (scratch: :func:`_own_scratch` for at least q's configurations)."""
     n = q.shape[0]
-    ident = np.empty((n, 4, 4))
+    ident, base, e_d, e_n, pq, chain_out, c_fk, b_fk, s_scratch, r_scratch = scratch
     for c in range(n):
         for a in range(4):
             for b in range(4):
                 ident[c, a, b] = 1.0 if a == b else 0.0
-    e_d = np.empty((0, 0))
-    e_n = np.empty((0, 0, 3))
-    fk_shapes(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-              local)
+    _fk(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+        local, b_fk)
     near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
                    s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
                    s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, True, s_mask, s_least,
-                   exact_below, s_coal)
+                   exact_below, s_coal, np.inf, s_scratch)
     if not has_root:
         return near
-    pq = np.zeros((1, n_full))
-    chain_out = np.empty((1, 1, 4, 4))
-    base = np.empty((n, 4, 4))
+    for j in range(n_full):
+        pq[0, j] = 0.0   # the root's own DOFs and the arms' at zero
     for c in range(n):
         for j in range(waist_cols.shape[0]):
             pq[0, waist_cols[j]] = w[c, j]
-        fk_shapes(pq, ident[:1], c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
-                  chain_out)
+        _fk(pq, ident[:1], c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
+            chain_out, c_fk)
         _mul(inv_root, chain_out[0, 0], base[c])
-    fk_shapes(q, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-              root)
+    _fk(q, base[:n], b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
+        root, b_fk)
     return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box,
                           box_half, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
                           r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, True, r_mask,
-                          r_least, exact_below, r_coal)
+                          r_least, exact_below, r_coal, np.inf, r_scratch)
 
 
 @njit(**_INLINE)
@@ -861,24 +1015,38 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     status (M,): CERTIFIED, or UNDECIDED where a midpoint's bound is <= 0 or an interval
     is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
     configurations bounded."""
+    ns, cap = b_shape_joint.shape[0], max_depth + 3
+    # per stacked interval: its two ends' clearances (st_c), per part of the body and shape
+    scratch = (np.empty(cap), np.empty(cap), np.empty((cap, 2, 2, ns)), np.empty(cap, np.int64), np.empty((2, ns)),
+               np.empty((1, qa.shape[1])), np.empty((1, waist_cols.shape[0])), np.empty((1, ns, 4, 4)),
+               np.empty((1, ns, 4, 4)), np.empty((1, ns, s_kind.shape[0])), np.empty((1, ns, r_kind.shape[0])),
+               np.empty(1), np.empty(1), np.empty((1, ns, s_kind.shape[0]), np.bool_),
+               np.empty((1, ns, r_kind.shape[0]), np.bool_),
+               _own_scratch(1, n_full, c_parent.shape[0], b_parent.shape[0], s_kind.shape[0], r_kind.shape[0]))
+    _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
+                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+                          has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                          b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+                          shape_box, box_half,
+                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints, scratch)
+
+
+@njit(**_CORE)
+def _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
+                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
+                          has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
+                          b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
+                          shape_box, box_half,
+                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
+                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
+                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints, scratch):
+    """:func:`certify_self_motions`, its scratch arrays made there."""
     m = qa.shape[0]
     ns = b_shape_joint.shape[0]
-    cap = max_depth + 3
-    st_s0, st_s1 = np.empty(cap), np.empty(cap)
-    # per stacked interval: its two ends' clearances, per part of the body and shape
-    st_c = np.empty((cap, 2, 2, ns))
-    st_lv = np.empty(cap, np.int64)
-    mid = np.empty((2, ns))
-    gq = np.empty((1, qa.shape[1]))
-    wq = np.empty((1, waist_cols.shape[0]))
-    local = np.empty((1, ns, 4, 4))
-    root = np.empty((1, ns, 4, 4))
-    s_pair = np.empty((1, ns, s_kind.shape[0]))
-    r_pair = np.empty((1, ns, r_kind.shape[0]))
-    s_least = np.empty(1)
-    r_least = np.empty(1)
-    s_coal = np.empty((1, ns, s_kind.shape[0]), np.bool_)
-    r_coal = np.empty((1, ns, r_kind.shape[0]), np.bool_)
+    (st_s0, st_s1, st_c, st_lv, mid, gq, wq, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal,
+     own_scratch) = scratch
     for i in range(m):
         # the ends: their clearances (the least of all pairs, exact) hold for every shape
         for part in range(2):
@@ -909,13 +1077,14 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
             for j in range(waist_cols.shape[0]):
                 wq[0, j] = (1.0 - sm) * wa[i, j] + sm * wb[i, j]
             # the midpoint against the own body: both checks, as a clearance query makes them
-            own_bounds(gq, wq, n_full, waist_cols, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col,
-                       c_out, c_local, inv_root, has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind,
-                       b_col, b_shape_joint, b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r,
-                       sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
-                       s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
-                       r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
-                       fine_below, exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
+            _own_bounds(gq, wq, n_full, waist_cols, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col,
+                        c_out, c_local, inv_root, has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind,
+                        b_col, b_shape_joint, b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r,
+                        sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
+                        s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
+                        r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
+                        fine_below, exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal,
+                        own_scratch)
             cm = min(s_least[0], r_least[0]) if has_root else s_least[0]
             count += 1
             if cm <= 0.0:

@@ -236,6 +236,57 @@ def test_a_query_posed_and_bounded_in_one_call_is_the_two_step_one_bit_for_bit(s
         np.testing.assert_array_equal(getattr(fused, name), getattr(two_step, name))
 
 
+def test_the_compiled_forward_kinematics_pose_every_shape_as_the_skeleton_does():
+    """The kernels' forward kinematics (rotations and translations kept apart, products
+    of rigid transforms without their last rows) against the skeleton's own, in numpy:
+    each group on its base frame, and the whole avatar, the root's translations too."""
+    from ctroad.collision.batched import Body
+
+    world = World.build("B")
+    checker, sk = world.checker, world.skeleton
+    rng = np.random.default_rng(5)
+    q = np.zeros((200, len(sk.dof_index)))
+    for group in sk.groups:
+        lo, hi = sk.group_limits(group)
+        q[:, sk.group_slice(group)] = rng.uniform(np.maximum(lo, -3.0), np.minimum(hi, 3.0), (200, len(lo)))
+    expected = checker.kin.shapes_world(q)
+    for group in ("waist", "hl", "hr"):
+        names = checker.kin.group_shape_names(group)
+        posed = checker.group_world(group, q[:, sk.group_slice(group)], checker.kin.group_base(group, q))
+        for i, name in enumerate(names):
+            np.testing.assert_allclose(posed[:, i], expected[name], rtol=0, atol=1e-12)
+    names = tuple(sk.shapes)
+    posed = Body.whole(sk, names).world(q)
+    assert np.ptp(q[:, sk.dof_index["z"]]) > 1.0           # the translations moved
+    for i, name in enumerate(names):
+        np.testing.assert_allclose(posed[:, i], expected[name], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("scene", ["B", "D", FIELD], ids=["B", "D", "field"])
+@pytest.mark.parametrize("group", ["waist", "hr"])
+def test_a_query_bounds_an_obstacle_beyond_the_cap_by_the_cap_alone_and_clears_the_same(scene, group):
+    """A clearance query reads no bound beyond the checker's cap, so the kernel bounds
+    each pair with an obstacle that is that far from all of a configuration's shapes by
+    the cap, with one distance for all of them: a true lower bound of every such pair,
+    and the same clearances and pairs for coal as bounding every pair."""
+    from ctroad.collision.batched import bounds
+
+    world, values, base, shapes, b = bounded(scene, group)
+    checker = world.checker
+    cut = bounds(checker.bodies[group], shapes, checker.obstacles, exact_below=checker.exact_below, far=checker.cap)
+    beyond = cut.pair != b.pair
+    assert beyond.any() and (~beyond).any()
+    assert (cut.pair[beyond] == checker.cap).all() and (b.pair[beyond] >= checker.cap).all()
+    # a whole obstacle at once: beyond for one shape, beyond for all of them
+    assert (beyond.all(axis=1) == beyond.any(axis=1)).all()
+    i, s, o = np.nonzero(beyond)
+    pick = np.random.default_rng(0).choice(len(i), size=min(60, len(i)), replace=False)
+    assert all(coal_distance(world, group, shapes[i[k], s[k]], s[k], o[k]) >= checker.cap for k in pick)
+    np.testing.assert_array_equal(cut.coal, b.coal)
+    np.testing.assert_array_equal(np.minimum(cut.least, checker.cap), np.minimum(b.least, checker.cap))
+    np.testing.assert_array_equal(checker.env_clearance(group, shapes), checker.env_clearance_of(group, values, base))
+
+
 def test_the_warm_up_compiles_every_kernel_the_planners_call():
     """After `warm_up`, planning a segment of every group, from arrays as a message
     decodes them (read-only), compiles nothing: a kernel specialised anew in a planner's
@@ -250,7 +301,8 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     world = World.build("C")
     world.checker.warm_up()
     names = ("fk_shapes", "group_bounds", "env_bounds", "own_bounds", "intervals_safe", "certify_motions",
-             "certify_self_motions")
+             "certify_self_motions", "_fk", "_bounds", "_intervals_safe", "_certify_motions", "_own_bounds",
+             "_certify_self_motions", "capsule_gap", "box_distance")
     compiled = {name: len(getattr(kernels, name).signatures) for name in names}
     start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.library))
     start.setflags(write=False)
