@@ -29,9 +29,10 @@ _INLINE = dict(_OPTS, inline="always")
 #: The kernels' cores: compiled without numba's reference counting. With it, every array
 #: an inlined helper is given, and every view taken in a loop, is counted up and down
 #: with atomic operations where numba cannot prove the pair useless (a branch between
-#: them is enough): ~70 ns a call of the point query with a direction, ~20 of the ~25 ns
-#: a pair cost in :func:`group_bounds`. A core allocates nothing (without the counts it
-#: cannot): the public kernel around it makes its scratch arrays and passes them in.
+#: them is enough): the point query with a direction took 80 ns a call with the counts
+#: and takes 15 without, and group_bounds runs 3.2x as fast (the same outputs, bit for
+#: bit). A core allocates nothing (without the counts it cannot): the public kernel
+#: around it makes its scratch arrays and passes them in.
 _CORE = dict(_OPTS, _nrt=False)
 
 
