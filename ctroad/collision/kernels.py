@@ -642,12 +642,11 @@ def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_ax
     (N, S, 4, 4), the pairs' bounds pair (N, S, O), with want_units the units' (unit_d,
     unit_n as group_bounds writes them), and each configuration's least (N,). Returns
     how many pairs coal is asked for (marked in coal (N, S, O))."""
-    _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-        shape_local, world, _fk_scratch(joint_parent.shape[0]))
-    scratch = _bounds_scratch(kind.shape[0])
-    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
-                   centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
-                   want_units, pair, unit_d, unit_n, False, scratch[5], least, exact_below, coal, far, scratch)
+    fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
+              shape_local, world)
+    return group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
+                        kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
+                        fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal, far)
 
 
 @njit(**_INLINE)
@@ -908,8 +907,8 @@ def own_bounds(q, w, n_full, waist_cols,
                        shape_box, box_half,
                        s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                        s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                       r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
-                       s_least, r_least, s_coal, r_coal,
+                       r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair,
+                       r_pair, s_least, r_least, s_coal, r_coal,
                        _own_scratch(q.shape[0], n_full, c_parent.shape[0], b_parent.shape[0], s_kind.shape[0],
                                     r_kind.shape[0]))
 
@@ -1031,7 +1030,8 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
                           shape_box, box_half,
                           s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                           s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints, scratch)
+                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints,
+                          scratch)
 
 
 @njit(**_CORE)
@@ -1042,7 +1042,8 @@ def _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, wais
                           shape_box, box_half,
                           s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
                           s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints, scratch):
+                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints,
+                          scratch):
     """:func:`certify_self_motions`, its scratch arrays made there."""
     m = qa.shape[0]
     ns = b_shape_joint.shape[0]
