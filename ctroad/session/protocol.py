@@ -177,35 +177,36 @@ def decide(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]
     arms succeeded; an arm's failure waits for the waist's next answer, unless it was
     the last allowed. A prefix answer (anytime) shortens the segment to the shortest
     group's key frames. The statistics count every attempt."""
-    plan = SegmentPlan(segment, False, root_checks=root.checks, root_elapsed_s=root.elapsed_s,
-                       attempts=sum("waist" in a for a in attempts))
-    plan.stats = {g: _summed([a[g] for a in attempts if g in a]) for g in LOCAL_ORDER
-                  if any(g in a for a in attempts)}
     if not root.success:
-        plan.failed_group, plan.reason = "root", root.reason
-        return plan
+        return _decided(segment, root, attempts, failed_group="root", reason=root.reason)
     for k, answers in enumerate(attempts):
         waist = answers.get("waist")
         if waist is None:
             return None
         if not waist.success:
-            plan.failed_group, plan.reason = "waist", waist.reason
-            return plan
+            return _decided(segment, root, attempts, failed_group="waist", reason=waist.reason)
         if any(g not in answers for g in ARMS):
             return None
         failed = [g for g in ARMS if not answers[g].success]
         if not failed:
             m = min(len(answers[g].keyframes) for g in LOCAL_ORDER)
-            plan.success = True
-            plan.partial = m < len(root.poses) - 1
-            plan.distances = np.asarray(root.distances, float)[:m + 1]
-            plan.frames = {"root": np.asarray(root.poses, float)[1:m + 1],
-                           **{g: np.asarray(answers[g].keyframes, float)[:m] for g in LOCAL_ORDER}}
-            return plan
+            return _decided(segment, root, attempts, success=True, partial=m < len(root.poses) - 1,
+                            distances=np.asarray(root.distances, float)[:m + 1],
+                            frames={"root": np.asarray(root.poses, float)[1:m + 1],
+                                    **{g: np.asarray(answers[g].keyframes, float)[:m] for g in LOCAL_ORDER}})
         if k == WAIST_ATTEMPTS - 1:
-            plan.failed_group, plan.reason = failed[0], answers[failed[0]].reason
-            return plan
+            return _decided(segment, root, attempts, failed_group=failed[0], reason=answers[failed[0]].reason)
     return None
+
+
+def _decided(segment: int, root: RootPlan, attempts: list[Mapping[str, PlanResult]], **outcome) -> SegmentPlan:
+    """The plan :func:`decide` decided on, its statistics summed over every attempt (made
+    only once the segment is decided: it is asked after every answer)."""
+    plan = SegmentPlan(segment, outcome.pop("success", False), root_checks=root.checks,
+                       root_elapsed_s=root.elapsed_s, attempts=sum("waist" in a for a in attempts), **outcome)
+    plan.stats = {g: _summed([a[g] for a in attempts if g in a]) for g in LOCAL_ORDER
+                  if any(g in a for a in attempts)}
+    return plan
 
 
 def latency_split(plan: SegmentPlan, latency_s: float, sent_ns: int = 0, received_ns: int = 0
