@@ -32,6 +32,9 @@ from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Obstacle, Scene
 
+#: The world frame, which the footprint test poses the whole avatar from.
+_EYE = np.eye(4)
+
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
 # their relative pose depends on the arm's own DOFs only; and, in the root's frame
 # (where they move by the waist's DOFs and their own), against the pelvis and the
@@ -623,9 +626,11 @@ class CollisionChecker:
         self.checks["root"] += poses.shape[0]
         if not len(self.obstacles):
             return np.ones(poses.shape[0], bool)
-        world = self._footprint.world(q)
-        # pairs beyond the margin are all this test reads: the far ones are bounded so
-        b = bounds(self._footprint, world, self.obstacles, far=float(np.nextafter(margin, np.inf)))
+        frames = np.empty((len(q), 4, 4))
+        frames[:] = _EYE
+        # posed and bounded in one compiled call; pairs beyond the margin are all this
+        # test reads: the far ones are bounded so
+        world, b = self._footprint.bounds_of(q, frames, self.obstacles, 0.0, far=float(np.nextafter(margin, np.inf)))
         pair, clear = b.pair, b.least > margin
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names

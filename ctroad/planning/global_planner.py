@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -81,16 +82,18 @@ class Lane:
         """The lane a pass test starts on: the scene's route, or straight ahead."""
         return cls(scene.start[:2].copy(), float(scene.start[2]), scene.route)
 
-    @property
+    # Made once per lane (a frozen dataclass's cached properties go straight into its
+    # __dict__): the global planner asks for them several times a call.
+    @cached_property
     def ahead(self) -> np.ndarray:
         return np.array([np.sin(self.yaw), np.cos(self.yaw)])
 
-    @property
+    @cached_property
     def left(self) -> np.ndarray:
         u = self.ahead
         return np.array([u[1], -u[0]])
 
-    @property
+    @cached_property
     def key(self) -> tuple:
         """Identifies the lane's geometry (for caching lattice cells)."""
         base = (round(self.origin[0], 6), round(self.origin[1], 6), round(self.yaw, 6))
