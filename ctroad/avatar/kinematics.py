@@ -11,6 +11,9 @@ import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
 
+#: The identity, made once (a chain's frames start from it at every call).
+_EYE = np.eye(4)
+
 
 def _skew(axis: np.ndarray) -> np.ndarray:
     x, y, z = axis
@@ -212,7 +215,7 @@ class _Chain:
             q = q.copy()
         n = q.shape[0]
         base = np.empty((n, 4, 4))
-        base[:] = np.eye(4)
+        base[:] = _EYE
         out = np.empty((n, len(self.outputs), 4, 4))
         self._fk(q, base, *self.kernel_args(), out)
         return out

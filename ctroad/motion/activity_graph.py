@@ -41,6 +41,11 @@ class ActivityGraph:
         self._pending_free: list[int] = []
         self.total_added = 0
         self.total_forgotten = 0
+        # The live vertices by value: a call's start is most often one of them (the last
+        # answer's key frame), found so without a distance to every vertex.
+        self._by_value: dict[bytes, set[int]] = {}
+        for i, q in enumerate(self._v):
+            self._by_value.setdefault(_value_key(q), set()).add(i)
 
     @classmethod
     def from_clips(cls, clips: list[Clip], k: int, r: float, **kw) -> "ActivityGraph":
@@ -85,6 +90,10 @@ class ActivityGraph:
         return idx[np.argsort(d[idx], kind="stable")]
 
     def nearest(self, q: np.ndarray) -> tuple[int, float]:
+        """The live vertex nearest q and its distance (the first of those as near)."""
+        same = self._by_value.get(_value_key(np.asarray(q, dtype=float)))
+        if same:   # at distance 0, and the lowest index of those is the one argmin finds
+            return min(same), 0.0
         d = np.linalg.norm(self._v - q, axis=1)
         d[~self._alive] = np.inf
         i = int(np.argmin(d))
@@ -112,6 +121,7 @@ class ActivityGraph:
             self._alive = np.append(self._alive, True)
             self._adj.append(set())
         self._adj[i] = set(links.tolist())
+        self._by_value.setdefault(_value_key(q), set()).add(i)
         self._sorted.pop(i, None)
         for j in links.tolist():
             self._adj[j].add(i)
@@ -126,6 +136,16 @@ class ActivityGraph:
             self._sorted.pop(j, None)
         self._adj[i] = set()
         self._sorted.pop(i, None)
+        key = _value_key(self._v[i])
+        self._by_value[key].discard(i)
+        if not self._by_value[key]:
+            del self._by_value[key]
         self._alive[i] = False
         self._pending_free.append(i)
         self.total_forgotten += 1
+
+
+def _value_key(q: np.ndarray) -> bytes:
+    """A configuration's key by value: its bytes with -0.0 made 0.0, so that two
+    configurations at distance 0 have the same key."""
+    return (q + 0.0).tobytes()

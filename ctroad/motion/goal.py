@@ -35,6 +35,9 @@ class FixedGoal:
 #: them) is found again instead of checked again.
 PHASE_STEPS = 1 << 16
 
+#: How many steps' configurations a periodic goal keeps (some 4 strides' key frames).
+_STEPS_KEPT = 4096
+
 
 class PeriodicGoal:
     """clip(distance / stride_length + phase_offset), the phase on a grid of
@@ -46,7 +49,23 @@ class PeriodicGoal:
         self.clip = clip
         self.stride_length = float(stride_length)
         self.phase_offset = float(phase_offset)
+        # The configuration at each step of the grid, once sampled: a call samples the
+        # key frames the last one did again, and the clip's interpolation cost ~20 us of
+        # an arm call's set-up. A step k's phase k / PHASE_STEPS is exact, and so is the
+        # clip's wrap of it, so step k and k + PHASE_STEPS sample the same: one entry a step.
+        self._at_step: dict[int, np.ndarray] = {}
 
     def sample(self, times_s, distances_m):
         phase = np.atleast_1d(np.asarray(distances_m, dtype=float)) / self.stride_length + self.phase_offset
-        return self.clip.sample(np.round(phase * PHASE_STEPS) / PHASE_STEPS)
+        steps = np.round(phase * PHASE_STEPS)
+        if not len(steps):
+            return self.clip.sample(steps)
+        at = self._at_step
+        if len(at) > _STEPS_KEPT:   # bounded over a long walk
+            at.clear()
+        keys = [int(k) % PHASE_STEPS for k in steps.tolist()]
+        todo = [i for i, k in enumerate(keys) if k not in at]
+        if todo:
+            for i, row in zip(todo, self.clip.sample(steps[todo] / PHASE_STEPS)):
+                at[keys[i]] = row
+        return np.array([at[k] for k in keys])

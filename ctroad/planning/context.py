@@ -264,7 +264,7 @@ class SegmentContext:
     def _dq(self) -> np.ndarray:
         """Per key frame d >= 1: how far the DOFs above the group move into it (|parents[d]
         - parents[d-1]|, row 0 zero); every motion check into d starts from it."""
-        dq = np.zeros_like(self.parents)
+        dq = np.zeros(self.parents.shape)   # (zeros_like costs three times as much here)
         np.abs(self.parents[1:] - self.parents[:-1], out=dq[1:])
         return dq
 
@@ -297,7 +297,7 @@ class SegmentContext:
         of key frame 0's view; each key frame's own are in ``_subsets``)."""
         centres = self._base[:, :3, 3]
         pad = self._reach + _REACH_SLACK
-        lo, hi = np.minimum.reduce(centres) - pad, np.maximum.reduce(centres) + pad
+        lo, hi = centres.min(axis=0) - pad, centres.max(axis=0) + pad
         if not self._moving:
             return self.checker.near_obstacles(lo, hi)
         t, n = self._times, len(self.parents) - 1
@@ -383,17 +383,22 @@ class SegmentContext:
         at = depths.tolist()
         table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
         rows = row_bytes(configs)   # each configuration's key, made once for all three tables
-        keys = list(zip([self._base_key[d] for d in at], rows))
-        env = [table.get(k) for k in keys]
+        base_key = self._base_key
+        keys = [(base_key[d], r) for d, r in zip(at, rows)]
+        get = table.get
+        env = [get(k) for k in keys]
         todo = [i for i, v in enumerate(env) if v is None]
         self._cache.hits += len(keys) - len(todo)
         if todo:
-            idx = np.array(todo)
+            if len(todo) == len(keys):   # all new: the arrays as they are, not copies
+                q, d = configs, depths
+            else:
+                idx = np.array(todo)
+                q, d = configs[idx], depths[idx]
             if self._moving:
-                world = self.checker.group_world(self.group, configs[idx], self._base[depths[idx]])
-                found = self._env_clearance(depths[idx], world)
+                found = self._env_clearance(d, self.checker.group_world(self.group, q, self._base[d]))
             else:   # posed and bounded in one compiled call
-                found = self.checker.env_clearance_of(self.group, configs[idx], self._base[depths[idx]], self.obstacles)
+                found = self.checker.env_clearance_of(self.group, q, self._base[d], self.obstacles)
             for i, v in zip(todo, found.tolist()):
                 table[keys[i]] = env[i] = v
             self._cache.trim()
@@ -436,7 +441,8 @@ class SegmentContext:
             return np.full(len(configs), self.checker.cap)
         nodes = self._cache.self_nodes
         keys = row_bytes(configs) if rows is None else rows
-        out = [nodes.get(k) for k in keys]
+        get = nodes.get
+        out = [get(k) for k in keys]
         if not self._has_root:
             todo = [i for i, v in enumerate(out) if v is None]
             if todo:
@@ -445,7 +451,8 @@ class SegmentContext:
             return np.array(out)
         pelvis_nodes = self._cache.pelvis_nodes
         pelvis_keys = list(zip(row_bytes(waist) if waist_rows is None else waist_rows, keys))
-        pelvis = [pelvis_nodes.get(k) for k in pelvis_keys]
+        get = pelvis_nodes.get
+        pelvis = [get(k) for k in pelvis_keys]
         todo = [i for i, (v, p) in enumerate(zip(out, pelvis)) if v is None or p is None]
         if todo:
             own, low = self.checker.own_clearance(self.group, configs[todo], waist[todo])
@@ -473,9 +480,9 @@ class SegmentContext:
     def _parents_rotation(self) -> np.ndarray:
         """(n+1,): how far the rotations of the frames above the group (root yaw, the
         waist for an arm) move any of its points into each key frame."""
-        dq = self._dq.copy()
-        dq[:, self.sl] = 0.0
-        return dq @ self._l_env
+        lever = self._l_env.copy()
+        lever[self.sl] = 0.0   # the same products as zeroing the group's columns of dq, without copying dq
+        return self._dq @ lever
 
     def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
         """How far any of the group's points moves relative to the avatar's own body: by
@@ -613,7 +620,7 @@ class SegmentContext:
         midpoints = np.zeros(len(motions), np.int64)
         gaps = np.zeros(len(motions), np.int64)
         f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
-        tx, ty, tz = f(t[:, 0]), f(t[:, 1]), f(t[:, 2])
+        tx, ty, tz = np.ascontiguousarray(t.T)   # its columns as contiguous rows, one copy
         if not self._moving:   # one static scene: every motion in one call, nothing to gather
             kernels.certify_motions(
                 qa, qb, depth, parents, tx, ty, tz, rot, f(da), f(na), f(db), f(nb),

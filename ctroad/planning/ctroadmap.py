@@ -407,9 +407,9 @@ class _Search:
         reused path's are not, and a free node it never expands would keep
         :meth:`_all_dead` from seeing a dead end)."""
         p = self.p
-        prev = np.vstack([self.cfg(self.start)[None, :], configs[:-1]])
+        prev = np.concatenate((self.cfg(self.start)[None, :], configs[:-1]))
         step = configs - prev
-        if np.any((step * step).sum(axis=1) >= self._r2):
+        if (step * step).sum(axis=1).max() >= self._r2:
             return None
         ids = [Extra(kind, d) for d in range(1, p.n + 1)]
         for v, g in zip(ids, configs):
@@ -424,7 +424,7 @@ class _Search:
             self._record(self.start, 0, q0, float(env[0]), float(own[0]))
             env, own = env[1:], own[1:]
         start_c = self._free[0].get(self.start)
-        if start_c is None or self._forbidden or not np.all(np.minimum(env, own) > p.margin):
+        if start_c is None or self._forbidden or not (np.minimum(env, own) > p.margin).all():
             if remember:
                 for d, e, o in zip(range(1, p.n + 1), env.tolist(), own.tolist()):
                     if min(e, o) > p.margin:

@@ -60,3 +60,29 @@ def test_bad_clip_file(tmp_path):
                                            "keys": [[0.0, 0, 0], [1.0, 1, 0]]})
     with pytest.raises(DataFileError, match="periodic clip's last key to equal its first"):
         load_clip(path)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**31), st.integers(1, 60))
+def test_the_nearest_vertex_is_found_by_value_as_by_distance_while_vertices_come_and_go(seed, steps):
+    """nearest() finds a query equal to a live vertex by its value (a call's start is
+    most often the last answer's key frame): the same vertex and distance as the
+    distance to every vertex finds, the first of equal ones, -0.0 as 0.0, and never a
+    vertex Enhance forgot."""
+    rng = np.random.default_rng(seed)
+    base = np.round(rng.uniform(-1, 1, (12, 3)), 1)
+    base[0] = 0.0
+    g = ActivityGraph(base, 0.6, max_added=5)
+    for _ in range(steps):
+        if rng.random() < 0.5:
+            # a vertex's value again (duplicates among added ones), or a new one
+            q = g.vertex(int(rng.integers(len(g._v)))).copy() if rng.random() < 0.4 else rng.uniform(-1, 1, 3)
+            g.add(q)
+            g.settle()
+        idx, verts = g.vertices()
+        live = idx.tolist()
+        for q in [verts[rng.integers(len(verts))], -np.zeros(3), rng.uniform(-1, 1, 3),
+                  g._v[int(rng.integers(len(g._v)))]]:
+            i, dist = g.nearest(q)
+            d = np.linalg.norm(verts - q, axis=1)
+            assert i in live and i == int(idx[np.argmin(d)]) and dist == float(d.min())

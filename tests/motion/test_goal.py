@@ -39,3 +39,28 @@ def test_the_swing_is_the_clip_within_a_step_of_its_phase():
     grid = clip.sample(np.linspace(0.0, 1.0, PHASE_STEPS + 1))
     step = np.abs(np.diff(grid, axis=0)).max()
     assert np.abs(goal.sample(np.zeros(len(distance)), distance) - exact).max() <= step
+
+
+def test_the_swing_sampled_again_is_the_clip_sampled_afresh_bit_for_bit():
+    """A periodic goal keeps the configuration of each step of its phase grid once it has
+    sampled it (a call samples again the key frames the call before it did): whatever it
+    kept and in whatever order it is asked, forward, backward, across strides and below
+    zero, it answers the clip's own interpolation of that phase, bit for bit, and keeps a
+    bounded number of steps."""
+    library = bundled_library(Params().arm_clips, Params().waist_clips)
+    clip, phase = library.swing["hl"]
+    stride = 1.2
+    kept, fresh = PeriodicGoal(clip, stride, phase), PeriodicGoal(clip, stride, phase)
+    rng = np.random.default_rng(3)
+    walk = np.cumsum(np.full(60, 0.26)) - 2.0
+    asks = [walk[i:i + 9] for i in range(50)] + [walk[::-1][:9], rng.uniform(-5, 40, 30), walk[:0]]
+    for distances in asks:
+        got = kept.sample(np.zeros(len(distances)), distances)
+        fresh._at_step.clear()                                 # nothing kept: the clip's interpolation
+        want = fresh.sample(np.zeros(len(distances)), distances)
+        direct = clip.sample(np.round((distances / stride + phase) * PHASE_STEPS) / PHASE_STEPS)
+        assert got.shape == want.shape == direct.shape == (len(distances), clip.values.shape[1])
+        assert got.tobytes() == want.tobytes() == direct.tobytes()
+    for _ in range(3):                                         # a long walk keeps a bounded table
+        kept.sample(None, rng.uniform(0, 1e4, 3000))
+    assert len(kept._at_step) <= 4096 + 3000
