@@ -11,8 +11,12 @@ checked three ways, timed in the same run:
   per call, as the depth-first search used to ask;
 * ``exact, batch``: the exact path with the whole batch in one call;
 * ``batched``: the checker's path (forward kinematics and sphere / box bounds in one
-  compiled call, coal only for pairs nearer than ``exact_below``), at the batch sizes
-  the search uses (one expansion's successors, ~16) and larger.
+  compiled call, coal only for pairs nearer than ``exact_below``: the planner's
+  :meth:`CollisionChecker.env_clearance_of`), at the batch sizes the search uses (one
+  expansion's successors, ~16) and larger;
+* ``pose, bound 16/call``: the same 16 at a time as two calls, the shapes posed
+  (:meth:`CollisionChecker.group_world`) then bounded (:meth:`env_clearance`), as this
+  benchmark timed the batched path before the planner's queries became one call.
 
 Verdicts on every configuration: *free* (clearance above the planner's margin) and
 *collides* (clearance <= 0) by both paths; a disagreement is counted as more
@@ -95,10 +99,12 @@ def main() -> int:
     margin = Params().margin_m
     scenes: list = list("ABCD") + [random_field(rng, k) for k in range(args.fields)]
     per = max(1, args.configs // (len(scenes) * len(GROUPS)))
-    rates = {g: {"exact, 1/call": [], "exact, batch": [], "batched, 16/call": [], "batched, batch": []}
-             for g in GROUPS}
+    rates = {g: {"exact, 1/call": [], "exact, batch": [], "pose, bound 16/call": [], "batched, 16/call": [],
+                 "batched, batch": []} for g in GROUPS}
     verdicts = {"configs": 0, "agree: free": 0, "agree: in the margin": 0, "agree: collides": 0,
                 "differ, batched more conservative": 0, "differ, batched less conservative": 0}
+
+    split_differ = 0   # clearances of the one call that differ from posing, then bounding
 
     def verdict(c: float) -> str:
         return "free" if c > margin else "collides" if c <= 0 else "in the margin"
@@ -112,7 +118,8 @@ def main() -> int:
         for g in GROUPS:
             values, base = configurations(w, g, per, rng)
             world = w.checker.group_world(g, values, base)
-            fast = w.checker.env_clearance(g, world)
+            fast = w.checker.env_clearance_of(g, values, base)   # the planner's query
+            split_differ += int(np.count_nonzero(fast != w.checker.env_clearance(g, world)))
             ref = exact.env(g, world)
             if g != "waist":                             # the arms against the avatar's own body too
                 fast = np.minimum(fast, w.checker.self_clearance(g, values))
@@ -130,23 +137,26 @@ def main() -> int:
             r = rates[g]
             r["exact, 1/call"].append(m / timed(lambda: [exact.env(g, full[i:i + 1]) for i in range(m)]))
             r["exact, batch"].append(m / timed(lambda: exact.env(g, full)))
-            r["batched, 16/call"].append(m / timed(lambda: [w.checker.env_clearance(
+            r["pose, bound 16/call"].append(m / timed(lambda: [w.checker.env_clearance(
                 g, w.checker.group_world(g, v[i:i + 16], bs[i:i + 16])) for i in range(0, m, 16)]))
-            r["batched, batch"].append(m / timed(lambda: w.checker.env_clearance(g, w.checker.group_world(g, v, bs))))
+            r["batched, 16/call"].append(m / timed(lambda: [w.checker.env_clearance_of(
+                g, v[i:i + 16], bs[i:i + 16]) for i in range(0, m, 16)]))
+            r["batched, batch"].append(m / timed(lambda: w.checker.env_clearance_of(g, v, bs)))
     print(f"{verdicts['configs']} configurations over {len(scenes)} scenes (A-D and {args.fields} random fields), "
           f"{time.perf_counter() - t_all:.0f} s")
     print("\nconfigurations checked per second against the scene (median over scenes; batched includes "
           "forward kinematics, exact does not)")
     cols = list(next(iter(rates.values())))
-    print(f"{'group':<7}" + "".join(f"{c:>19}" for c in cols) + f"{'batched/exact 1':>17}{'batched/exact b':>17}")
+    print(f"{'group':<7}" + "".join(f"{c:>21}" for c in cols) + f"{'batched/exact 1':>17}{'batched/exact b':>17}")
     for g in GROUPS:
         med = {c: statistics.median(rates[g][c]) for c in cols}
-        print(f"{g:<7}" + "".join(f"{med[c]:>19,.0f}" for c in cols)
+        print(f"{g:<7}" + "".join(f"{med[c]:>21,.0f}" for c in cols)
               + f"{med['batched, 16/call'] / med['exact, 1/call']:>16.1f}x"
               + f"{med['batched, batch'] / med['exact, batch']:>16.1f}x")
     print(f"\nverdicts (free: clearance > {margin} m; collides: <= 0; in between: in the margin):")
     for k, v in verdicts.items():
         print(f"  {k:<36} {v}")
+    print(f"  {'one call differs from pose, bound':<36} {split_differ} (clearances, bit for bit)")
     return 0
 
 
