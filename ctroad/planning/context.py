@@ -360,8 +360,11 @@ class SegmentContext:
     def frame_key(self, depth: int) -> bytes:
         """What a configuration's clearance at key frame `depth` depends on beside its own
         values: the frame the group hangs from (with the time window and the other
-        avatars, where things move) and the waist's values (the pelvis)."""
-        return self._base_key[depth] + self._waist_key[depth]
+        avatars, where things move). For an arm, the DOFs that decide that frame include
+        the waist's, so the pelvis is in it too. (The waist's own parents carry the call's
+        start in its columns, which its clearance does not depend on: keyed by them, the
+        waist's anticipated targets were found again only when the waist stood still.)"""
+        return self._base_key[depth]
 
     @property
     def checks_self(self) -> bool:
