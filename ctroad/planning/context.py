@@ -260,27 +260,57 @@ class SegmentContext:
         """The frames the group hangs from at each key frame (n+1, 4, 4)."""
         return np.ascontiguousarray(self.kin.group_base(self.group, self.parents))
 
+    def _frame_steps(self) -> None:
+        """The steps into each key frame, made together (every motion check needs them,
+        and made one by one they were a tenth of a median call's own cost): ``_dq``,
+        ``_translation``, ``_step_len``, ``_parents_rotation`` and ``_frame_reach``."""
+        p = self.parents
+        diff = p[1:] - p[:-1]
+        dq = np.zeros(p.shape)   # (a quarter of zeros_like's cost, 0.3 against 1.1 us)
+        np.abs(diff, out=dq[1:])
+        t = np.zeros((len(p), 3))
+        t[1:, 0] = diff[:, self._xz[0]]
+        t[1:, 2] = diff[:, self._xz[1]]
+        step_len = np.sqrt(t[:, 0] * t[:, 0] + t[:, 2] * t[:, 2])
+        lever = self._l_env.copy()
+        lever[self.sl] = 0.0   # the same products as zeroing the group's columns of dq, without copying dq
+        rotation = dq @ lever
+        d = self.__dict__
+        d["_dq"], d["_translation"], d["_step_len"], d["_parents_rotation"] = dq, t, step_len, rotation
+        d["_frame_reach"] = step_len + rotation
+
     @cached_property
     def _dq(self) -> np.ndarray:
         """Per key frame d >= 1: how far the DOFs above the group move into it (|parents[d]
         - parents[d-1]|, row 0 zero); every motion check into d starts from it."""
-        dq = np.zeros(self.parents.shape)   # (a quarter of zeros_like's cost, 0.3 against 1.1 us)
-        np.abs(self.parents[1:] - self.parents[:-1], out=dq[1:])
-        return dq
+        self._frame_steps()
+        return self.__dict__["_dq"]
 
     @cached_property
     def _translation(self) -> np.ndarray:
         """The root's translation into each key frame (n+1, 3), row 0 zero."""
-        out = np.zeros((len(self.parents), 3))
-        out[1:, 0] = self.parents[1:, self._xz[0]] - self.parents[:-1, self._xz[0]]
-        out[1:, 2] = self.parents[1:, self._xz[1]] - self.parents[:-1, self._xz[1]]
-        return out
+        self._frame_steps()
+        return self.__dict__["_translation"]
 
     @cached_property
     def _step_len(self) -> np.ndarray:
         """Its length (n+1,)."""
-        t = self._translation
-        return np.sqrt(t[:, 0] * t[:, 0] + t[:, 2] * t[:, 2])
+        self._frame_steps()
+        return self.__dict__["_step_len"]
+
+    @cached_property
+    def _parents_rotation(self) -> np.ndarray:
+        """(n+1,): how far the rotations of the frames above the group (root yaw, the
+        waist for an arm) move any of its points into each key frame."""
+        self._frame_steps()
+        return self.__dict__["_parents_rotation"]
+
+    @cached_property
+    def _frame_reach(self) -> np.ndarray:
+        """(n+1,): the root's translation into each key frame and the rotations'
+        (``_step_len`` + ``_parents_rotation``): a motion's bound before its own DOFs."""
+        self._frame_steps()
+        return self.__dict__["_frame_reach"]
 
     @cached_property
     def _waist_step(self) -> np.ndarray:
@@ -380,17 +410,24 @@ class SegmentContext:
 
     def clearance_many(self, depths: np.ndarray, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Configurations (m, dof) each at its own key frame depths (m,) -> (env, self),
-        in one batch. Counts one collision check per configuration not known yet."""
+        in one batch. Counts one collision check per configuration not known yet.
+
+        A configuration's key (the frame its group hangs from, and its values) decides
+        both clearances: for an arm the frame's DOFs include the waist's, which with
+        the arm's decide its clearance from its own body. So the table keeps both, and a
+        configuration known already is one lookup (its own-body clearance from the
+        tables of :meth:`_self_clearance` only when it is new here: those are shared by
+        every frame, and were looked up for every configuration, known or not)."""
         configs = np.ascontiguousarray(np.atleast_2d(configs), dtype=float)
         depths = np.asarray(depths)
         at = depths.tolist()
         table = self._cache.env_nodes if self._cache.memoize_env else self._local_nodes
-        rows = row_bytes(configs)   # each configuration's key, made once for all three tables
+        rows = row_bytes(configs)   # each configuration's key, made once for every table
         base_key = self._base_key
         keys = [(base_key[d], r) for d, r in zip(at, rows)]
         get = table.get
-        env = [get(k) for k in keys]
-        todo = [i for i, v in enumerate(env) if v is None]
+        got = [get(k) for k in keys]
+        todo = [i for i, v in enumerate(got) if v is None]
         self._cache.hits += len(keys) - len(todo)
         if todo:
             if len(todo) == len(keys):   # all new: the arrays as they are, not copies
@@ -402,11 +439,18 @@ class SegmentContext:
                 found = self._env_clearance(d, self.checker.group_world(self.group, q, self._base[d]))
             else:   # posed and bounded in one compiled call
                 found = self.checker.env_clearance_of(self.group, q, self._base[d], self.obstacles)
-            for i, v in zip(todo, found.tolist()):
-                table[keys[i]] = env[i] = v
+            if self._has_self:
+                waist = self._waist[d] if self._has_root else None
+                own = self._self_clearance(q, waist, [rows[i] for i in todo], [self._waist_key[at[i]] for i in todo])
+                for i, e, o in zip(todo, found.tolist(), own.tolist()):
+                    table[keys[i]] = got[i] = (e, o)
+            else:
+                for i, v in zip(todo, found.tolist()):
+                    table[keys[i]] = got[i] = v
             self._cache.trim()
-        waist = self._waist[depths] if self._has_root else None
-        return np.array(env), self._self_clearance(configs, waist, rows, [self._waist_key[d] for d in at])
+        if self._has_self:
+            return np.array([v[0] for v in got]), np.array([v[1] for v in got])
+        return np.array(got), np.full(len(configs), self.checker.cap)
 
     def clearance_at(self, s: float, configs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(m, dof) group configurations at fractional key-frame position `s` in [0, n]
@@ -479,14 +523,6 @@ class SegmentContext:
         dq[self.sl] = np.abs(qb - qa)
         return self._translation[depth], float(dq @ self._l_env)
 
-    @cached_property
-    def _parents_rotation(self) -> np.ndarray:
-        """(n+1,): how far the rotations of the frames above the group (root yaw, the
-        waist for an arm) move any of its points into each key frame."""
-        lever = self._l_env.copy()
-        lever[self.sl] = 0.0   # the same products as zeroing the group's columns of dq, without copying dq
-        return self._dq @ lever
-
     def _self_bound(self, depth: int, qa: np.ndarray, qb: np.ndarray) -> float:
         """How far any of the group's points moves relative to the avatar's own body: by
         its own DOFs, and (against the pelvis) by the waist's between the key frames."""
@@ -513,7 +549,7 @@ class SegmentContext:
             # any of the group's points (the frames above it, and the group's own DOFs)
             depth = np.array([motions[i][0] for i in ask])
             step = np.abs(np.array([motions[i][2] for i in ask]) - np.array([motions[i][1] for i in ask]))
-            reach = (self._step_len[depth] + self._parents_rotation[depth] + step @ self._l_env[self.sl]).tolist()
+            reach = (self._frame_reach[depth] + step @ self._l_env[self.sl]).tolist()
             for i, r in zip(ask, reach):
                 depth_i, qa, qb, ca, cb = motions[i]
                 if ca[0] <= 0 or cb[0] <= 0:
