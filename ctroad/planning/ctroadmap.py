@@ -78,6 +78,7 @@ what the pseudocode lacks, each independently:
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import NamedTuple, Union
@@ -319,8 +320,16 @@ class _Search:
         qs = self.cfgs([v for v, _ in todo])
         depths = np.array([d for _, d in todo], np.int64)
         env, own = self.p.context.clearance_many(depths, qs)
-        for i, ((v, d), e, o) in enumerate(zip(todo, env.tolist(), own.tolist())):
-            self._record(v, d, qs[i], e, o)
+        if self._forbidden:
+            for i, ((v, d), e, o) in enumerate(zip(todo, env.tolist(), own.tolist())):
+                self._record(v, d, qs[i], e, o)
+            return
+        margin, free, colliding = self.p.margin, self._free, self._colliding   # _record, inlined
+        for (v, d), e, o in zip(todo, env.tolist(), own.tolist()):
+            if min(e, o) > margin:
+                free[d][v] = (e, o)
+            else:
+                colliding[d].add(v)
 
     def _record(self, v: Vertex, d: int, q: np.ndarray, env: float, own: float) -> None:
         """Keep what a check found of vertex v (configuration q) at key frame d: free
@@ -395,7 +404,7 @@ class _Search:
         """q moved toward target by at most 0.9 r (all the way when nearer)."""
         step_max = _REUSE_STEP * self.graph.r
         toward = target - q
-        length = float(np.linalg.norm(toward))
+        length = math.sqrt(toward.dot(toward))   # np.linalg.norm's own sum, without its 3 us of dispatch
         return target if length <= step_max else np.clip(q + toward * (step_max / length), self.p.lower, self.p.upper)
 
     def _whole_path(self, kind: str, configs: np.ndarray, *, remember: bool) -> PlanResult | None:
@@ -649,7 +658,8 @@ class _Search:
         that earlier ones win where the frames they need overlap."""
         desire = self.p.goals.copy()
         for d in sorted(targets, reverse=True):
-            frames = int(np.ceil(np.linalg.norm(targets[d] - self.p.goals[d]) / self.graph.r)) + lead
+            gap = targets[d] - self.p.goals[d]
+            frames = math.ceil(math.sqrt(gap.dot(gap)) / self.graph.r) + lead
             desire[max(1, d - frames):d + 1] = targets[d]
         return desire
 
