@@ -206,6 +206,10 @@ class Body:
         return out
 
 
+#: Up to this many obstacles, :meth:`Obstacles.near` compares Python floats.
+_NEAR_IN_PYTHON = 32
+
+
 @dataclass(frozen=True)
 class Obstacles:
     """Obstacles as primitive arrays. Every obstacle has a box form (centre, axes,
@@ -323,15 +327,37 @@ class Obstacles:
             bounds = self.__dict__["_lo_hi"] = (self.centre - extent, self.centre + extent)
         return bounds
 
-    def near(self, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-        """Indices of the obstacles whose bounds meet the box lo..hi (3,): lo <= hi and
-        -hi <= -lo per obstacle, as one comparison of (O, 6) (every planning call asks,
-        and two reductions over axes cost twice as much)."""
-        bounds = self.__dict__.get("_lo_neg_hi")
-        if bounds is None:
+    def near(self, lo, hi) -> tuple[int, ...]:
+        """Indices (ascending) of the obstacles whose bounds meet the box lo..hi (3
+        floats each). Every planning call asks, of a scene of a few obstacles: compared
+        as Python floats (a numpy comparison of so few is a dozen calls of fixed cost,
+        some 40 us of a median call); of many, as one comparison of (O, 6)."""
+        if len(self.names) > _NEAR_IN_PYTHON:
+            bounds = self.__dict__.get("_lo_neg_hi")
+            if bounds is None:
+                olo, ohi = self.lo_hi()
+                bounds = self.__dict__["_lo_neg_hi"] = np.hstack([olo, -ohi])
+            box = np.array([*hi, *(-float(v) for v in lo)])
+            return tuple(np.flatnonzero((bounds <= box).all(axis=1)).tolist())
+        rows = self.__dict__.get("_bound_rows")
+        if rows is None:
             olo, ohi = self.lo_hi()
-            bounds = self.__dict__["_lo_neg_hi"] = np.hstack([olo, -ohi])
-        return np.flatnonzero((bounds <= np.concatenate([hi, -np.asarray(lo)])).all(axis=1))
+            rows = self.__dict__["_bound_rows"] = [(*a, *b) for a, b in zip(olo.tolist(), ohi.tolist())]
+        l0, l1, l2 = lo
+        h0, h1, h2 = hi
+        return tuple(i for i, (a0, a1, a2, b0, b1, b2) in enumerate(rows)
+                     if a0 <= h0 and a1 <= h1 and a2 <= h2 and b0 >= l0 and b1 >= l1 and b2 >= l2)
+
+    def kept(self, key, make):
+        """``make()``, made once per `key` for these obstacles (bounded over a long walk):
+        what a caller derives from a subset of them, e.g. the subset near a region."""
+        table = self.__dict__.setdefault("_kept", {})
+        got = table.get(key)
+        if got is None:
+            if len(table) > 256:
+                table.clear()
+            got = table[key] = make()
+        return got
 
 
 @dataclass

@@ -389,11 +389,13 @@ class CollisionChecker:
         (N, 4, 4) base frames (:meth:`Kinematics.group_base`; default the world)."""
         return self.bodies[group].world(values, base)
 
-    def near_obstacles(self, lo: np.ndarray, hi: np.ndarray) -> "ObstacleSubset":
-        """The obstacles within `cap` of the box lo..hi (3,): the only ones a body inside
-        that box can come within `cap` of."""
-        index = self.obstacles.near(np.asarray(lo) - self.cap, np.asarray(hi) + self.cap)
-        return ObstacleSubset(index, self.obstacles.take(index))
+    def near_obstacles(self, lo, hi) -> "ObstacleSubset":
+        """The obstacles within `cap` of the box lo..hi (3 floats each): the only ones a
+        body inside that box can come within `cap` of. The same subset object for the same
+        obstacles, call after call (never written)."""
+        cap, obs = self.cap, self.obstacles
+        index = obs.near([float(v) - cap for v in lo], [float(v) + cap for v in hi])
+        return obs.kept(("near", index), lambda: ObstacleSubset(np.array(index, np.int64), obs.take(index)))
 
     # -- the planner's queries ------------------------------------------------------------------
     def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None

@@ -328,9 +328,11 @@ class SegmentContext:
     def obstacles(self) -> ObstacleSubset:
         """The obstacles the group can reach during the segment (where things move, those
         of key frame 0's view; each key frame's own are in ``_subsets``)."""
-        centres = self._base[:, :3, 3]
+        # as Python floats: the frames are a handful, and numpy's reductions of so few
+        # cost more than the loop
         pad = self._reach + _REACH_SLACK
-        lo, hi = centres.min(axis=0) - pad, centres.max(axis=0) + pad
+        axes = self._base[:, :3, 3].T.tolist()
+        lo, hi = [min(a) - pad for a in axes], [max(a) + pad for a in axes]
         if not self._moving:
             return self.checker.near_obstacles(lo, hi)
         t, n = self._times, len(self.parents) - 1
