@@ -128,14 +128,20 @@ class PreviousAnswer:
 
     def at(self, times_s: np.ndarray) -> list[np.ndarray | None]:
         """Its key frame at each of `times_s` (None where it has none)."""
-        index = {int(t): i for i, t in enumerate(self.times_ns.tolist())}
-        return [self.keyframes[index[t]] if t in index else None for t in _grid_ns(times_s).tolist()]
+        index = {t: i for i, t in enumerate(self.times_ns.tolist())}
+        return [self.keyframes[index[t]] if t in index else None for t in _grid_ns_list(times_s)]
 
 
 def _grid_ns(times_s) -> np.ndarray:
     """Key-frame times (s) as the integer ns they were made from (one spelling for
     both sides of the equality :class:`PreviousAnswer` matches by)."""
-    return np.round(np.asarray(times_s, float) * NS).astype(np.int64)
+    return np.array(_grid_ns_list(times_s), np.int64)
+
+
+def _grid_ns_list(times_s) -> list[int]:
+    """The same as Python ints: a segment's few times rounded one by one (round() rounds
+    half to even, as np.round does), not in four numpy calls of fixed cost."""
+    return [round(t * NS) for t in np.asarray(times_s, float).tolist()]
 
 
 @dataclass

@@ -226,8 +226,6 @@ class SegmentContext:
         # waist's DOFs and its own; the waist's values at each key frame key the cache.
         self._has_root = checker.has_root_pairs(group)
         self._wsl = checker.skeleton.group_slice("waist")
-        self._waist = np.ascontiguousarray(self.parents[:, self._wsl])
-        self._waist_key = row_bytes(self._waist)
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         # the motion check's unit bounds of configurations met in this call: each one's row in
@@ -258,6 +256,17 @@ class SegmentContext:
 
     # What a context works out only when a query needs it (a call its caches answer
     # needs none of it).
+    @cached_property
+    def _waist(self) -> np.ndarray:
+        """The waist's values at each key frame (n+1, 2): an arm's clearance from its own
+        pelvis depends on them."""
+        return np.ascontiguousarray(self.parents[:, self._wsl])
+
+    @cached_property
+    def _waist_key(self) -> list[bytes]:
+        """Their keys (row_bytes), which key an arm's own-body tables."""
+        return row_bytes(self._waist)
+
     @cached_property
     def _base(self) -> np.ndarray:
         """The frames the group hangs from at each key frame (n+1, 4, 4)."""

@@ -81,6 +81,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from functools import cached_property
 from typing import NamedTuple, Union
 
 import numpy as np
@@ -177,6 +178,18 @@ class Extra(NamedTuple):
 Vertex = Union[int, Extra]
 
 
+#: _path_ids' answers (a call's whole-path nodes are the same few every call).
+_PATH_IDS: dict[tuple[str, int], tuple[Extra, ...]] = {}
+
+
+def _path_ids(kind: str, n: int) -> tuple[Extra, ...]:
+    """The nodes Extra(kind, 1..n) of a whole path's key frames (immutable, so shared)."""
+    got = _PATH_IDS.get((kind, n))
+    if got is None:
+        got = _PATH_IDS[(kind, n)] = tuple(Extra(kind, d) for d in range(1, n + 1))
+    return got
+
+
 @dataclass(slots=True)
 class Family:
     """The free successors of one expanded node, pushed together.
@@ -242,28 +255,50 @@ class _Search:
         else:
             self.start = Extra("start", 0)
             self._extra[self.start] = np.asarray(p.start, dtype=float)
-        self.path: list[Step | None] = [None] * (p.n + 1)
         self.best: list[Step] = []   # the deepest path reached, for an anytime answer
         # The deepest key frame a path of full depth was free up to, its motions checked:
         # where the group got stuck when every such path had a colliding motion.
         self.certified = 0
-        self.stack: list[Candidate] = []
-        self.expanded: list[set[Vertex]] = [set() for _ in range(p.n + 1)]   # per key frame
-        # Nodes whose whole subtree was searched and failed: dead for the rest of the call,
-        # whatever path reaches them (a subtree's motions depend on its own nodes only).
-        # `expanded` also holds nodes whose subtree was cut off when a motion above them
-        # was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
-        # end beyond the queue (one free vertex at a key frame, every motion out of it
-        # refused) was searched again through every path that reached it.
-        self.dead: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
-        self.open: list[Vertex | None] = [None] * (p.n + 1)   # the path's expanded nodes still searched
-        self.mark = [0] * (p.n + 1)  # stack length when path[d]'s successors were pushed
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Motions are checked when a path reaches full depth, all in one batch; once one
         # into key frame k was refused, motions into frames up to k are checked as the
         # search steps into them, so it no longer builds whole subtrees under a motion
         # it is about to refuse again (each refusal let the nodes below be re-expanded).
         self._check_upto = 0
+
+    # -- the depth-first search's own state, made when it starts (most calls end before) --
+    @cached_property
+    def path(self) -> list[Step | None]:
+        return [None] * (self.p.n + 1)
+
+    @cached_property
+    def stack(self) -> list[Candidate]:
+        return []
+
+    @cached_property
+    def expanded(self) -> list[set[Vertex]]:
+        """Per key frame: the nodes expanded."""
+        return [set() for _ in range(self.p.n + 1)]
+
+    @cached_property
+    def dead(self) -> list[set[Vertex]]:
+        """Nodes whose whole subtree was searched and failed: dead for the rest of the call,
+        whatever path reaches them (a subtree's motions depend on its own nodes only).
+        `expanded` also holds nodes whose subtree was cut off when a motion above them
+        was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
+        end beyond the queue (one free vertex at a key frame, every motion out of it
+        refused) was searched again through every path that reached it."""
+        return [set() for _ in range(self.p.n + 1)]
+
+    @cached_property
+    def open(self) -> list[Vertex | None]:
+        """The path's expanded nodes still searched."""
+        return [None] * (self.p.n + 1)
+
+    @cached_property
+    def mark(self) -> list[int]:
+        """The stack's length when path[d]'s successors were pushed."""
+        return [0] * (self.p.n + 1)
 
     # -- helpers -------------------------------------------------------------------------
     def used(self) -> int:
@@ -420,7 +455,7 @@ class _Search:
         step = configs - prev
         if (step * step).sum(axis=1).max() >= self._r2:
             return None
-        ids = [Extra(kind, d) for d in range(1, p.n + 1)]
+        ids = _path_ids(kind, p.n)
         for v, g in zip(ids, configs):
             self._extra[v] = g
         # the start (where not known yet) in the same batch: a query's fixed cost is most
