@@ -118,6 +118,14 @@ class Lane:
         return pts, left_of(yaw), yaw, curv
 
 
+
+def _on_grid(x: float, step: float) -> float:
+    """``np.round(x / step) * step`` for one float: round() rounds half to even as
+    np.round does, and a value that rounds to zero keeps its sign, as np.round's does."""
+    q = x / step
+    r = round(q)
+    return r * step if r else math.copysign(0.0, q) * step
+
 @dataclass
 class RootPlan:
     success: bool
@@ -284,9 +292,12 @@ class GlobalPlanner:
         """The lateral profile that heads back onto the lane (or to the side it keeps
         to) as fast as allowed and then keeps to it, if every cell of it is free (the
         common case: no DP needed)."""
-        k = np.arange(1, len(grid_a) + 1)
-        profile = keep + np.sign(l0 - keep) * np.maximum(abs(l0 - keep) - k * self.max_slope * self.ds, 0.0)
-        profile = np.round(profile / self.dl) * self.dl
+        # in Python floats, the same operations in the same order (a few stations: numpy's
+        # per-call cost was most of it)
+        gap, dl = abs(l0 - keep), self.dl
+        side = 0.0 if l0 == keep else math.copysign(1.0, l0 - keep)
+        profile = np.array([_on_grid(keep + side * max(gap - k * self.max_slope * self.ds, 0.0), dl)
+                            for k in range(1, len(grid_a) + 1)])
         return profile if self._all_free(lane, grid_a, profile) else None
 
     def _all_free(self, lane: Lane, a: np.ndarray, lateral: np.ndarray) -> bool:
@@ -297,8 +308,8 @@ class GlobalPlanner:
             # each station is checked at its own time (:meth:`_free_row`)
             return all(self._free_row(lane, s, np.array([l]))[0] for s, l in zip(a, lateral))
         base = lane.key
-        keys = [base + (s, l) for s, l in zip(np.rint(a / self.ds).astype(int).tolist(),
-                                              np.rint(lateral / self.dl).astype(int).tolist())]
+        ds, dl = self.ds, self.dl   # round() rounds half to even, as np.rint does
+        keys = [base + (round(s / ds), round(l / dl)) for s, l in zip(a.tolist(), lateral.tolist())]
         known = [self._cells.get(k) for k in keys]
         if False in known:
             return False
