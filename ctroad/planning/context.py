@@ -228,10 +228,7 @@ class SegmentContext:
         self._wsl = checker.skeleton.group_slice("waist")
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
-        # the motion check's unit bounds of configurations met in this call: each one's row in
-        # _unit_rows (d (k, U), n (k, U, 3), clearance (k,)), by its key
-        self._units: dict[tuple[bytes, bytes], int] = {}
-        self._unit_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
         self._kernel_args: tuple | None = None     # certify_motions' fixed arguments (_motion_kernel_args)
         self._self_args: tuple | None = None       # certify_self_motions' (_self_kernel_args)
         self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
@@ -604,37 +601,25 @@ class SegmentContext:
     def units(self, depths: np.ndarray, qs: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The unit bounds of configurations qs (m, dof) at key frames `depths` (m,):
         (d (m, U), n (m, U, 3), clearance (m,)); kept for the call, counted as checks
-        the first time. Kept as rows of three arrays, so that an answer is three takes
-        (gathered row by row from a table of tuples, they were a quarter of its cost)."""
-        depths = np.asarray(depths)
-        keys = list(zip([self._base_key[d] for d in depths.tolist()], row_bytes(qs)))
-        known = self._units
-        rows = self._unit_rows
-        first = 0 if rows is None else len(rows[2])
-        new: dict[tuple[bytes, bytes], int] = {}   # each configuration once (a path's motions share their ends)
-        todo = []
+        the first time."""
+        keys = list(zip([self._base_key[d] for d in np.asarray(depths).tolist()], row_bytes(qs)))
+        todo, asked = [], set()   # each configuration once (a path's motions share their ends)
         for i, k in enumerate(keys):
-            if k not in known and k not in new:
-                new[k] = first + len(todo)
+            if k not in self._units and k not in asked:
+                asked.add(k)
                 todo.append(i)
-        if not keys:
-            body = self.checker.bodies[self.group]
-            width = (len(body.sphere_shape) + len(body.box_shape)) * len(self.obstacles)
-            return np.zeros((0, width)), np.zeros((0, width, 3)), np.zeros(0)
         if todo:
             idx = np.array(todo)
-            base = self._base[depths[idx]]
+            base = self._base[np.asarray(depths)[idx]]
             if self._moving:
-                u = self._env_units(depths[idx], self.checker.group_world(self.group, qs[idx], base))
+                u = self._env_units(np.asarray(depths)[idx], self.checker.group_world(self.group, qs[idx], base))
             else:   # posed and bounded in one compiled call
                 u = self.checker.env_units_of(self.group, qs[idx], base, self.obstacles)
-            rows = self._unit_rows = ((u.d, u.n, u.clearance) if rows is None else
-                                      (np.concatenate([rows[0], u.d]), np.concatenate([rows[1], u.n]),
-                                       np.concatenate([rows[2], u.clearance])))
-            known.update(new)
+            for j, i in enumerate(todo):
+                self._units[keys[i]] = (u.d[j], u.n[j], float(u.clearance[j]))
             self._unit_pair = u.pair
-        at = np.array([known[k] for k in keys], np.int64)
-        return rows[0][at], rows[1][at], rows[2][at]
+        rows = [self._units[k] for k in keys]
+        return (np.array([r[0] for r in rows]), np.array([r[1] for r in rows]), np.array([r[2] for r in rows]))
 
     def _end_units(self, depth: np.ndarray, qa: np.ndarray, qb: np.ndarray) -> tuple[np.ndarray, ...]:
         """The units of motions' two ends, qa (m, dof) at key frames depth-1 and qb at
