@@ -363,3 +363,31 @@ def test_a_capsule_s_gap_from_an_obstacle_is_a_lower_bound_and_exact_where_they_
             assert gap > -np.inf
             assert abs(np.linalg.norm(nrm) - 1.0) < 1e-9
     assert apart > 200 and close == apart
+
+
+@pytest.mark.parametrize("count", [6, 80], ids=["few, as floats", "many, in numpy"])
+def test_the_obstacles_near_a_region_are_those_whose_bounds_meet_it_and_one_subset_per_set(count):
+    """A planning call takes the obstacles within the cap of the region its group can
+    reach: a few are tested as Python floats, many in one numpy comparison. Either way
+    they are exactly those whose bounds meet the region (edges touching included), in
+    scene order, and the same set of obstacles is the same subset object every call."""
+    from ctroad.collision.checker import CollisionChecker
+
+    rng = np.random.default_rng(count)
+    field = scene_of([box(f"b{i}", rng.uniform([-3, 0, -1], [3, 2, 9]), rng.uniform(0.05, 1.2, 3),
+                          rng.uniform(-np.pi, np.pi)) for i in range(count)])
+    checker = CollisionChecker(World.build("A").skeleton, field)
+    olo, ohi = checker.obstacles.lo_hi()
+    cap = checker.cap
+    for trial in range(300):
+        centre = rng.uniform([-3, 0, -1], [3, 2, 9])
+        half = rng.uniform(0.0, 1.5, 3)
+        lo, hi = centre - half, centre + half
+        if trial % 10 == 0:   # a region whose edge touches an obstacle's bounds exactly
+            k = rng.integers(count)
+            lo[0] = ohi[k, 0] + cap
+        got = checker.near_obstacles(lo, hi)
+        want = np.flatnonzero(np.all(olo <= hi + cap, axis=1) & np.all(ohi >= lo - cap, axis=1))
+        assert got.index.tolist() == want.tolist()
+        assert got.obstacles.names == tuple(field.obstacles[i].name for i in want)
+        assert checker.near_obstacles(lo.tolist(), hi.tolist()) is got

@@ -94,3 +94,17 @@ def test_the_compiled_timing_is_numpys(values, step, uniform, sign, seed):
     # a path shorter than the walk is no plan
     assert not time_profile(pts, profile, along, lane_yaw, np.append(arc, length + 0.01), float(sign), width, start,
                             np.empty((len(arc) + 1, 3)))
+
+
+@given(st.one_of(st.floats(-2.0, 2.0), st.integers(-80, 80).map(lambda k: k * 0.025), st.just(-0.0),
+                 st.floats(-0.03, 0.03)),
+       st.sampled_from([0.025, 0.05, 0.1]))
+def test_a_lateral_offset_goes_onto_the_grid_as_numpy_rounds_it(x, step):
+    """The straight profile's offsets are rounded onto the lateral grid one float at a
+    time: the value numpy's rounding gives, half to even and with the sign of a zero,
+    so that the cells, and the poses made from them, are the same."""
+    from ctroad.planning.global_planner import _on_grid
+
+    want = float(np.round(x / step) * step)
+    got = _on_grid(x, step)
+    assert got == want and np.copysign(1.0, got) == np.copysign(1.0, want)

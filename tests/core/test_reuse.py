@@ -100,3 +100,13 @@ def test_a_run_carries_answers_on_and_shows_no_collision(monkeypatch):
     summary = run_pass_test("C", 5, 0, "ctroadmap").summary
     assert summary["passed"] and summary["straight"] and summary["collisions_shown"] == 0
     assert len(carried) >= 5 and {"hl", "hr"} <= set(carried), carried
+
+
+def test_key_frame_times_go_onto_the_ns_grid_as_numpy_rounds_them():
+    """A last answer is matched to a call's key frames by their times on the ns grid:
+    rounded one by one, they are numpy's rounding of them, halves to even included."""
+    from ctroad.planning.base import _grid_ns
+
+    rng = np.random.default_rng(3)
+    times = np.concatenate([rng.uniform(0, 600, 500), np.arange(0, 60, 0.2), np.array([0.5e-9, 1.5e-9, 2.5e-9, 1e4])])
+    np.testing.assert_array_equal(_grid_ns(times), np.round(times * 1e9).astype(np.int64))

@@ -530,3 +530,51 @@ def test_targets_kept_across_calls_are_the_ones_found_anew(monkeypatch):
         anew = run_pass_test("B", 5, 0, "ctroadmap", skeleton=SKELETON).summary
     assert any(kept), "no call took a kept target: the test no longer sees the cache"
     assert with_kept["passed"] and with_kept["keyframes_sha256"] == anew["keyframes_sha256"]
+
+
+@pytest.mark.parametrize("group", ["waist", "hl", "hr"])
+def test_clearances_kept_across_calls_are_the_ones_worked_out_afresh(group):
+    """A group's clearances at a key frame are kept across its calls under what decides
+    them (the frame it hangs from, and its values; an arm's own-body clearance with its
+    scene clearance). Asked again, in other orders, with repeats, mixed with new
+    configurations and from a later call that shares key frames, they are bit for bit
+    those a context with nothing kept works out, and only the new ones are checked."""
+    from ctroad.planning.context import ClearanceCache
+
+    checker = CollisionChecker(SKELETON, scene_of([box("post", [0.3, 0.9, 1.0], [0.08, 1.8, 0.08]),
+                                                   box("slab", [-0.4, 0.7, 1.4], [0.4, 0.3, 0.6], 0.4)]))
+    rng = np.random.default_rng(7)
+    lo, hi = SKELETON.group_limits(group)
+    lip = lipschitz(SKELETON, group)
+    frames = np.zeros((6, len(SKELETON.dof_index)))
+    frames[:, SKELETON.dof_index["z"]] = np.linspace(0.6, 1.6, 6)
+    frames[:, SKELETON.dof_index["yaw"]] = rng.uniform(-0.2, 0.2, 6)
+    frames[:, SKELETON.group_slice("waist")] = rng.uniform(*SKELETON.group_limits("waist"), (6, 2))
+    pool = rng.uniform(lo, hi, (12, len(lo)))
+    kept = ClearanceCache()
+
+    def ask(first: int, cache):
+        ctx = SegmentContext(checker, group, frames[first:first + 4], lipschitz_env=lip, lipschitz_self=lip,
+                             cache=cache)
+        depths = rng.integers(0, 4, 30)
+        configs = pool[rng.integers(0, len(pool), 30)]
+        return ctx, depths, configs
+
+    for first in (0, 0, 1, 2, 1):   # calls that share key frames with the ones before
+        ctx, depths, configs = ask(first, kept)
+        keys = [(ctx.frame_key(d), q.tobytes()) for d, q in zip(depths.tolist(), configs)]
+        new = sum(k not in kept.env_nodes for k in keys)   # (a batch checks a repeat of a new one again)
+        before = checker.checks[group]
+        env, own = ctx.clearance_many(depths, configs)
+        checked = checker.checks[group] - before
+        fresh = SegmentContext(checker, group, frames[first:first + 4], lipschitz_env=lip, lipschitz_self=lip,
+                               cache=ClearanceCache(memoize_env=False))
+        env0, own0 = fresh.clearance_many(depths, configs)
+        np.testing.assert_array_equal(env, env0)
+        np.testing.assert_array_equal(own, own0)
+        before = checker.checks[group]
+        again_env, again_own = ctx.clearance_many(depths[::-1], configs[::-1])
+        np.testing.assert_array_equal(again_env, env[::-1])
+        np.testing.assert_array_equal(again_own, own[::-1])
+        assert checked == new and checker.checks[group] == before   # asked again: nothing checked
+    assert 0 < len(kept.env_nodes) < 6 * len(pool)
