@@ -7,7 +7,14 @@ from the paper's Table 1). Also: collision checks per planning call over the
 lower bound (n per local group per call), the improved/faithful ratio of checks
 per call measured in the same run, and planning-call latency.
 
-    python benchmarks/paper_grid.py [--jobs 2] [--seeds 0,1,2] [--out bench_out] [--param clip_library=deepmimic]
+The improved search's runs, whose planning-call latency is the figure held against
+the real-time aims, run one at a time (``--timed-jobs``) after the paper-faithful
+ones (``--jobs`` at a time; no aim is held against their latency): beside another run, a
+timed call shared the two cores' cache and memory with a search it had nothing to do
+with, and whichever run the pool put beside it moved its tail.
+
+    python benchmarks/paper_grid.py [--jobs 2] [--timed-jobs 1] [--seeds 0,1,2] [--out bench_out]
+                                    [--param clip_library=deepmimic]
 """
 from __future__ import annotations
 
@@ -61,7 +68,9 @@ def fmt(v, digits=2):
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2, help="paper-faithful runs at a time")
+    ap.add_argument("--timed-jobs", type=int, default=1,
+                    help="improved runs at a time (their call latency is the reported figure)")
     ap.add_argument("--seeds", default="0,1,2")
     ap.add_argument("--scenes", default="ABCD")
     ap.add_argument("--queues", default="3,4,5,6,7")
@@ -75,11 +84,14 @@ def main() -> int:
     jobs = [(sc, q, seed, pl, overrides) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
     t0 = time.perf_counter()
     results = []
-    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-        for i, s in enumerate(pool.map(one, jobs), 1):
-            results.append(s)
-            print(f"\r[{i}/{len(jobs)}] {s['planner']} {s['scene']} |Q|={s['queue_size']} seed={s['seed']}",
-                  end="", file=sys.stderr, flush=True)
+    untimed = [j for j in jobs if j[3] != "ctroadmap"]
+    timed = [j for j in jobs if j[3] == "ctroadmap"]
+    for batch, workers in ((untimed, args.jobs), (timed, args.timed_jobs)):
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for s in pool.map(one, batch):
+                results.append(s)
+                print(f"\r[{len(results)}/{len(jobs)}] {s['planner']} {s['scene']} |Q|={s['queue_size']} "
+                      f"seed={s['seed']}", end="", file=sys.stderr, flush=True)
     print(f"\n{len(jobs)} runs in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
 
     table1 = paper_rows()
