@@ -829,10 +829,11 @@ class _Search:
         tries = []
         for _ in range(self.opts.expand_tries):
             direction = p.rng.normal(size=q0.shape)
-            direction /= np.linalg.norm(direction) or 1.0
+            direction /= math.sqrt(direction.dot(direction)) or 1.0   # (np.linalg.norm's sum, undispatched)
             radius = self.graph.r * p.rng.uniform() ** (1.0 / q0.size)
             q = np.clip(q0 + radius * direction, p.lower, p.upper)
-            if np.linalg.norm(q - q0) < self.graph.r:
+            step = q - q0
+            if math.sqrt(step.dot(step)) < self.graph.r:
                 tries.append(q)
         if not tries:
             return
@@ -840,7 +841,8 @@ class _Search:
         best, best_c, best_dist = None, None, np.inf
         for q, e, o in zip(tries, env.tolist(), own.tolist()):
             if self.node_free((e, o)):
-                dist = float(np.linalg.norm(q - self.desire[d + 1]))
+                gap = q - self.desire[d + 1]
+                dist = math.sqrt(gap.dot(gap))
                 if dist < best_dist:
                     best, best_c, best_dist = q, (e, o), dist
         if best is None:
