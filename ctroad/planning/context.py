@@ -196,9 +196,13 @@ class ClearanceCache:
         return (self.self_nodes, self.pelvis_nodes, self.self_edges, self.env_nodes, self.env_edges, self.targets)
 
     def size(self) -> int:
-        return sum(len(t) for t in self._tables())
+        """Entries in all of :meth:`_tables`."""
+        return (len(self.self_nodes) + len(self.pelvis_nodes) + len(self.self_edges) + len(self.env_nodes)
+                + len(self.env_edges) + len(self.targets))
 
     def trim(self) -> None:
+        """Past the limit, forget the older half of every table (asked after every batch
+        a call adds, so the sum is spelled out: a generator over the tables cost more)."""
         if self.size() > self.limit:
             for table in self._tables():
                 for key in list(itertools.islice(table, len(table) - len(table) // 2)):
@@ -226,6 +230,9 @@ class SegmentContext:
         # waist's DOFs and its own; the waist's values at each key frame key the cache.
         self._has_root = checker.has_root_pairs(group)
         self._wsl = checker.skeleton.group_slice("waist")
+        if self._has_self:   # an arm: the waist's values (its pelvis clearance depends on them) and their keys
+            self._waist = np.ascontiguousarray(self.parents[:, self._wsl])
+            self._waist_key = row_bytes(self._waist)
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
@@ -253,17 +260,6 @@ class SegmentContext:
 
     # What a context works out only when a query needs it (a call its caches answer
     # needs none of it).
-    @cached_property
-    def _waist(self) -> np.ndarray:
-        """The waist's values at each key frame (n+1, 2): an arm's clearance from its own
-        pelvis depends on them."""
-        return np.ascontiguousarray(self.parents[:, self._wsl])
-
-    @cached_property
-    def _waist_key(self) -> list[bytes]:
-        """Their keys (row_bytes), which key an arm's own-body tables."""
-        return row_bytes(self._waist)
-
     @cached_property
     def _base(self) -> np.ndarray:
         """The frames the group hangs from at each key frame (n+1, 4, 4)."""

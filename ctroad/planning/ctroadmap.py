@@ -81,7 +81,6 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
-from functools import cached_property
 from typing import NamedTuple, Union
 
 import numpy as np
@@ -259,6 +258,7 @@ class _Search:
         # The deepest key frame a path of full depth was free up to, its motions checked:
         # where the group got stuck when every such path had a colliding motion.
         self.certified = 0
+        self._searching = False   # the depth-first search's state made (_begin_search)
         self._edges: dict[tuple[Vertex, Vertex, int], bool] = {}
         # Motions are checked when a path reaches full depth, all in one batch; once one
         # into key frame k was refused, motions into frames up to k are checked as the
@@ -266,39 +266,24 @@ class _Search:
         # it is about to refuse again (each refusal let the nodes below be re-expanded).
         self._check_upto = 0
 
-    # -- the depth-first search's own state, made when it starts (most calls end before) --
-    @cached_property
-    def path(self) -> list[Step | None]:
-        return [None] * (self.p.n + 1)
-
-    @cached_property
-    def stack(self) -> list[Candidate]:
-        return []
-
-    @cached_property
-    def expanded(self) -> list[set[Vertex]]:
-        """Per key frame: the nodes expanded."""
-        return [set() for _ in range(self.p.n + 1)]
-
-    @cached_property
-    def dead(self) -> list[set[Vertex]]:
-        """Nodes whose whole subtree was searched and failed: dead for the rest of the call,
-        whatever path reaches them (a subtree's motions depend on its own nodes only).
-        `expanded` also holds nodes whose subtree was cut off when a motion above them
-        was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
-        end beyond the queue (one free vertex at a key frame, every motion out of it
-        refused) was searched again through every path that reached it."""
-        return [set() for _ in range(self.p.n + 1)]
-
-    @cached_property
-    def open(self) -> list[Vertex | None]:
-        """The path's expanded nodes still searched."""
-        return [None] * (self.p.n + 1)
-
-    @cached_property
-    def mark(self) -> list[int]:
-        """The stack's length when path[d]'s successors were pushed."""
-        return [0] * (self.p.n + 1)
+    def _begin_search(self) -> None:
+        """The depth-first search's own state, made when it first starts (most calls end
+        on a whole path before it). Plain attributes: the search reads them at every
+        step, and a cached property's value is found more slowly than an attribute's."""
+        n = self.p.n
+        self.path: list[Step | None] = [None] * (n + 1)
+        self.stack: list[Candidate] = []
+        self.expanded: list[set[Vertex]] = [set() for _ in range(n + 1)]   # per key frame
+        # Nodes whose whole subtree was searched and failed: dead for the rest of the call,
+        # whatever path reaches them (a subtree's motions depend on its own nodes only).
+        # `expanded` also holds nodes whose subtree was cut off when a motion above them
+        # was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
+        # end beyond the queue (one free vertex at a key frame, every motion out of it
+        # refused) was searched again through every path that reached it.
+        self.dead: list[set[Vertex]] = [set() for _ in range(n + 1)]
+        self.open: list[Vertex | None] = [None] * (n + 1)   # the path's expanded nodes still searched
+        self.mark = [0] * (n + 1)  # stack length when path[d]'s successors were pushed
+        self._searching = True
 
     # -- helpers -------------------------------------------------------------------------
     def used(self) -> int:
@@ -532,6 +517,8 @@ class _Search:
         """The depth-first search from the start (clearances start_c); None when it has
         expanded `limit` nodes in all without an answer."""
         p, opts = self.p, self.opts
+        if not self._searching:
+            self._begin_search()
         self.path[0] = Step(self.start, self.cfg(self.start), start_c, None)
         self._expand(self.start, 0)
         while self.stack:

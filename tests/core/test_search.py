@@ -578,3 +578,4 @@ def test_clearances_kept_across_calls_are_the_ones_worked_out_afresh(group):
         np.testing.assert_array_equal(again_own, own[::-1])
         assert checked == new and checker.checks[group] == before   # asked again: nothing checked
     assert 0 < len(kept.env_nodes) < 6 * len(pool)
+    assert kept.size() == sum(len(t) for t in kept._tables())   # every table counts towards the bound
