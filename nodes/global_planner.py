@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from ctroad.messages.avatar import PLAN_REQUEST, PLAN_ROOT, PlanRequest
 from ctroad.planning.global_planner import GlobalPlanner
+from ctroad.runtime.collector import collection_deferred
 from ctroad.runtime.node import Node, run_node
 from ctroad.runtime.parameters import Parameters
 from ctroad.session import parameters as run_params
@@ -25,8 +26,9 @@ class GlobalPlannerNode(Node):
         self.subscribe(PLAN_REQUEST, self.on_request)
 
     def on_request(self, msg: PlanRequest) -> None:
-        plan = plan_root(self.planner, self.world.skeleton, request_from_message(msg, self.world.skeleton))
-        self.out.publish(root_message(msg, plan))
+        with collection_deferred:   # the collector's passes after the answer is out (ctroad.runtime.collector)
+            plan = plan_root(self.planner, self.world.skeleton, request_from_message(msg, self.world.skeleton))
+            self.out.publish(root_message(msg, plan))
 
 
 def main() -> None:

@@ -16,6 +16,7 @@ from __future__ import annotations
 from ctroad.messages.avatar import GROUP_TOPICS, PLAN_HL, PLAN_HR, PLAN_ROOT, PLAN_WAIST, GroupPlan, RootPlan
 from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
+from ctroad.runtime.collector import collection_deferred
 from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
 from ctroad.session import parameters as run_params
@@ -66,11 +67,12 @@ class LocalPlannerNode(Node):
         if call.n > len(call.root.times_s) - 1:
             raise MessageRefused("waist key frames beyond the root's",
                                  f"{call.n} key frames on a root of {len(call.root.times_s) - 1}")
-        result = plan_group(self.core, call)
-        if self.retry is not None:
-            self.retry.add_own(call, result)
-        self.out.publish(group_message(call.segment, self.group, self.planner_name, result, self.dof,
-                                       call.attempt))
+        with collection_deferred:   # the collector's passes after the answer is out (ctroad.runtime.collector)
+            result = plan_group(self.core, call)
+            if self.retry is not None:
+                self.retry.add_own(call, result)
+            self.out.publish(group_message(call.segment, self.group, self.planner_name, result, self.dof,
+                                           call.attempt))
 
 
 def main() -> None:

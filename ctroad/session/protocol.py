@@ -38,6 +38,7 @@ from ctroad.avatar.skeleton import Skeleton
 from ctroad.planning.base import PlanResult, PlanStats
 from ctroad.planning.global_planner import GlobalPlanner, RootPlan
 from ctroad.planning.segment import GroupPlanner, SegmentPlan, SegmentRequest
+from ctroad.runtime.collector import collection_deferred
 from ctroad.units import NS
 
 #: The local groups in planning order; the arms hang from the waist.
@@ -384,6 +385,10 @@ class SegmentPlanner:
                        for g in LOCAL_ORDER}
 
     def plan(self, req: SegmentRequest) -> SegmentPlan:
+        with collection_deferred:   # a full collection would be most of the call (ctroad.runtime.collector)
+            return self._plan(req)
+
+    def _plan(self, req: SegmentRequest) -> SegmentPlan:
         seg = req.segment_id
         root = plan_root(self.global_planner, self.skeleton, req)
         answer = RootAnswer(seg, req.start, req.times_s, root, others=req.others)

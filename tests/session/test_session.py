@@ -246,3 +246,48 @@ def test_the_pass_test_user_backs_off_one_window_after_the_avatar_stopped(jitter
         t += 1 / p.frame_rate + rng.uniform(-jitter_ms, jitter_ms) / 1e3
     assert backed_at is not None and driver.stuck_times == 1
     assert abs(backed_at - stopped_at - p.stuck_window_s) <= 2 / p.frame_rate
+
+
+def test_the_garbage_collector_runs_between_planning_calls_not_inside_them():
+    """A full collection of a planner's heap is longer than a call may take, so a
+    segment's planning runs with the collector off: even set to collect at every
+    allocation, it makes no pass inside the call, makes them again after (nothing goes
+    uncollected), and a collector the caller had turned off stays off."""
+    import gc
+
+    s = session()
+    s.tick(0, Command(1.0))
+    req = s.playback.outstanding
+    planner = SegmentPlanner(World.build("C"), lambda: registry.create("ctroadmap"), seed=0)
+    inside, passes = [False], {"inside": 0, "after": 0}
+
+    def seen(phase, info):
+        if phase == "start":
+            passes["inside" if inside[0] else "after"] += 1
+
+    body = planner._plan   # what runs inside the deferral
+
+    def marked(r):
+        inside[0] = True
+        try:
+            return body(r)
+        finally:
+            inside[0] = False
+
+    planner._plan = marked
+    timed = planner.plan
+
+    threshold = gc.get_threshold()
+    gc.callbacks.append(seen)
+    try:
+        gc.set_threshold(1)
+        assert timed(req).success
+        [object() for _ in range(3)], [[] for _ in range(3)]
+        assert passes == {"inside": 0, "after": passes["after"]} and passes["after"] > 0
+        gc.disable()
+        timed(req)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+        gc.set_threshold(*threshold)
+        gc.callbacks.remove(seen)
