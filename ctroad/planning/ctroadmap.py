@@ -340,24 +340,18 @@ class _Search:
         qs = self.cfgs([v for v, _ in todo])
         depths = np.array([d for _, d in todo], np.int64)
         env, own = self.p.context.clearance_many(depths, qs)
-        if self._forbidden:
-            for i, ((v, d), e, o) in enumerate(zip(todo, env.tolist(), own.tolist())):
-                self._record(v, d, qs[i], e, o)
-            return
-        margin, free, colliding = self.p.margin, self._free, self._colliding   # _record, inlined
-        for (v, d), e, o in zip(todo, env.tolist(), own.tolist()):
-            if min(e, o) > margin:
+        self._record(todo, env.tolist(), own.tolist(), qs)
+
+    def _record(self, pairs: list[tuple[Vertex, int]], env: list[float], own: list[float], qs) -> None:
+        """Keep what checks found of vertices at key frames, (v, d) pairs with their
+        clearances and configurations qs: free (with its clearances) or colliding (also
+        where the conflict forbids it), a batch in one loop."""
+        margin, free, colliding, forbidden = self.p.margin, self._free, self._colliding, self._forbidden
+        for i, ((v, d), e, o) in enumerate(zip(pairs, env, own)):
+            if min(e, o) > margin and not (forbidden and self._is_forbidden(qs[i], d)):
                 free[d][v] = (e, o)
             else:
                 colliding[d].add(v)
-
-    def _record(self, v: Vertex, d: int, q: np.ndarray, env: float, own: float) -> None:
-        """Keep what a check found of vertex v (configuration q) at key frame d: free
-        (with its clearances) or colliding (also where the conflict forbids it)."""
-        if min(env, own) > self.p.margin and not self._is_forbidden(q, d):
-            self._free[d][v] = (env, own)
-        else:
-            self._colliding[d].add(v)
 
     def _is_forbidden(self, q: np.ndarray, d: int) -> bool:
         if d not in self._forbidden:
@@ -450,7 +444,7 @@ class _Search:
         else:
             q0 = self.cfg(self.start)
             env, own = p.context.clearance_many(np.arange(p.n + 1), np.vstack([q0[None, :], configs]))
-            self._record(self.start, 0, q0, float(env[0]), float(own[0]))
+            self._record([(self.start, 0)], [float(env[0])], [float(own[0])], [q0])
             env, own = env[1:], own[1:]
         start_c = self._free[0].get(self.start)
         if start_c is None or self._forbidden or not (np.minimum(env, own) > p.margin).all():
