@@ -267,8 +267,8 @@ class SegmentContext:
 
     def _frame_steps(self) -> None:
         """The steps into each key frame, made together (every motion check needs them,
-        and made one by one they were a tenth of a median call's own cost): ``_dq``,
-        ``_translation``, ``_step_len``, ``_parents_rotation`` and ``_frame_reach``."""
+        and made one by one they were some 35 us of a 500-650 us median call): ``_dq``,
+        ``_translation`` and ``_frame_reach``."""
         p = self.parents
         diff = p[1:] - p[:-1]
         dq = np.zeros(p.shape)   # (a quarter of zeros_like's cost, 0.3 against 1.1 us)
@@ -281,8 +281,7 @@ class SegmentContext:
         lever[self.sl] = 0.0   # the same products as zeroing the group's columns of dq, without copying dq
         rotation = dq @ lever
         d = self.__dict__
-        d["_dq"], d["_translation"], d["_step_len"], d["_parents_rotation"] = dq, t, step_len, rotation
-        d["_frame_reach"] = step_len + rotation
+        d["_dq"], d["_translation"], d["_frame_reach"] = dq, t, step_len + rotation
 
     @cached_property
     def _dq(self) -> np.ndarray:
@@ -298,22 +297,10 @@ class SegmentContext:
         return self.__dict__["_translation"]
 
     @cached_property
-    def _step_len(self) -> np.ndarray:
-        """Its length (n+1,)."""
-        self._frame_steps()
-        return self.__dict__["_step_len"]
-
-    @cached_property
-    def _parents_rotation(self) -> np.ndarray:
-        """(n+1,): how far the rotations of the frames above the group (root yaw, the
-        waist for an arm) move any of its points into each key frame."""
-        self._frame_steps()
-        return self.__dict__["_parents_rotation"]
-
-    @cached_property
     def _frame_reach(self) -> np.ndarray:
-        """(n+1,): the root's translation into each key frame and the rotations'
-        (``_step_len`` + ``_parents_rotation``): a motion's bound before its own DOFs."""
+        """(n+1,): how far any of the group's points moves into each key frame by the
+        frames above it: the root's translation's length, and how far the rotations
+        (root yaw, the waist for an arm) move it; a motion's bound before its own DOFs."""
         self._frame_steps()
         return self.__dict__["_frame_reach"]
 

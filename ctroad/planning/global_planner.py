@@ -118,13 +118,13 @@ class Lane:
         return pts, left_of(yaw), yaw, curv
 
 
-
 def _on_grid(x: float, step: float) -> float:
     """``np.round(x / step) * step`` for one float: round() rounds half to even as
     np.round does, and a value that rounds to zero keeps its sign, as np.round's does."""
     q = x / step
     r = round(q)
     return r * step if r else math.copysign(0.0, q) * step
+
 
 @dataclass
 class RootPlan:
