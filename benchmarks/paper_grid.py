@@ -11,7 +11,11 @@ The improved search's runs, whose planning-call latency is the figure held again
 the real-time aims, run one at a time (``--timed-jobs``) after the paper-faithful
 ones (``--jobs`` at a time; no aim is held against their latency): beside another run, a
 timed call shared the two cores' cache and memory with a search it had nothing to do
-with, and whichever run the pool put beside it moved its tail.
+with, and whichever run the pool put beside it moved its tail. After each timed call
+(outside its latency) a fixed workload is timed (:mod:`ctroad.bench.host_speed`): the
+last column is how much slower than its fastest the host ran just after each cell's
+slowest call, so a slow spell of the machine (the same work taking up to twice as long
+for a second or so) reads apart from a slow call.
 
     python benchmarks/paper_grid.py [--jobs 2] [--timed-jobs 1] [--seeds 0,1,2] [--out bench_out]
                                     [--param clip_library=deepmimic]
@@ -29,6 +33,8 @@ from pathlib import Path
 import numpy as np
 
 PLANNERS = ("ctroadmap-paper", "ctroadmap")
+TIMED = "ctroadmap"   # the improved search: its call latency is held against the aims
+CALL_P99_AIM_MS = 20.0
 SCENES = ("A", "B", "C", "D")
 QUEUES = (3, 4, 5, 6, 7)
 
@@ -38,10 +44,16 @@ def one(job):
     from ctroad.params import Params
     from ctroad.sim.runner import run_pass_test
 
-    rec = run_pass_test(scene, q, seed, planner, params=Params().with_overrides(overrides))
+    from ctroad.bench.host_speed import reference_s
+
+    host: list[float] = []
+    # after each timed call (outside its latency), how fast the host runs a fixed workload
+    on_call = (lambda t_s, plan, latency_s: host.append(reference_s())) if planner == TIMED else None
+    rec = run_pass_test(scene, q, seed, planner, params=Params().with_overrides(overrides), on_call=on_call)
     s = rec.summary
     s["call_ms"] = [x * 1e3 for x in rec.call_latencies_s]
     s["call_checks"] = rec.call_checks
+    s["host_ref_s"] = host
     return s
 
 
@@ -51,6 +63,10 @@ def paper_rows() -> dict:
     path = Path(ctroad.__file__).parent / "data" / "paper_table1.csv"
     with open(path) as fh:
         return {(r["scene"], int(r["queue_size"])): r for r in csv.DictReader(fh)}
+
+
+def runs_of(results, planner, scene, q):
+    return [r for r in results if r["planner"] == planner and r["scene"] == scene and r["queue_size"] == q]
 
 
 def mean(values):
@@ -84,8 +100,8 @@ def main() -> int:
     jobs = [(sc, q, seed, pl, overrides) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
     t0 = time.perf_counter()
     results = []
-    untimed = [j for j in jobs if j[3] != "ctroadmap"]
-    timed = [j for j in jobs if j[3] == "ctroadmap"]
+    untimed = [j for j in jobs if j[3] != TIMED]
+    timed = [j for j in jobs if j[3] == TIMED]
     for batch, workers in ((untimed, args.jobs), (timed, args.timed_jobs)):
         with ProcessPoolExecutor(max_workers=workers) as pool:
             for s in pool.map(one, batch):
@@ -97,6 +113,8 @@ def main() -> int:
     table1 = paper_rows()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    refs = [x for r in results for x in r["host_ref_s"]]
+    fastest = min(refs) if refs else None
     rows = []
     for sc in args.scenes:
         for q in queues:
@@ -108,7 +126,7 @@ def main() -> int:
             per_call = {}
             for pl in PLANNERS:
                 tag = "faithful" if pl == "ctroadmap-paper" else "improved"
-                runs = [r for r in results if r["planner"] == pl and r["scene"] == sc and r["queue_size"] == q]
+                runs = runs_of(results, pl, sc, q)
                 ok = [r for r in runs if r["passed"]]
                 row[f"{tag}_pass"] = len(ok) / len(runs)
                 row[f"{tag}_straight"] = sum(r["straight"] for r in runs) / len(runs)
@@ -124,6 +142,9 @@ def main() -> int:
                 ms = [m for r in runs for m in r["call_ms"]]
                 row[f"{tag}_call_ms_p50"] = float(np.percentile(ms, 50)) if ms else None
                 row[f"{tag}_call_ms_p99"] = float(np.percentile(ms, 99)) if ms else None
+            timed = [(m, h) for r in runs_of(results, TIMED, sc, q) for m, h in zip(r["call_ms"], r["host_ref_s"])]
+            # how slow the host ran just after the cell's slowest call: a slow spell or the call
+            row["improved_host_slowness_at_max"] = max(timed)[1] / fastest if timed else None
             row["improved_over_faithful_checks_per_call"] = (
                 per_call["improved"] / per_call["faithful"] if per_call.get("faithful") else None)
             rows.append(row)
@@ -136,8 +157,9 @@ def main() -> int:
         "| cell | Table 1 (paper): pass / straight / stuck / checks / real time "
         "| faithful: pass / straight / stuck / checks / shown "
         "| improved: pass / straight / stuck / time s / calls / success / checks / shown "
-        "| checks per call over lower bound: faithful / improved | improved/faithful | improved call ms p50 / p99 |",
-        "|" + "---|" * 6,
+        "| checks per call over lower bound: faithful / improved | improved/faithful | improved call ms p50 / p99 "
+        "| host slowness at the slowest call |",
+        "|" + "---|" * 7,
     ]
     for r in rows:
         lines.append(
@@ -151,7 +173,8 @@ def main() -> int:
             f"{fmt(r['improved_checks'], 0)} / {r['improved_collisions_shown']} "
             f"| {fmt(r['faithful_checks_per_call_over_lb'], 1)} / {fmt(r['improved_checks_per_call_over_lb'], 1)} "
             f"| {fmt(r['improved_over_faithful_checks_per_call'])} "
-            f"| {fmt(r['improved_call_ms_p50'], 1)} / {fmt(r['improved_call_ms_p99'], 1)} |"
+            f"| {fmt(r['improved_call_ms_p50'], 1)} / {fmt(r['improved_call_ms_p99'], 1)} "
+            f"| {fmt(r['improved_host_slowness_at_max'])} |"
         )
     d7 = [m for r in results if r["planner"] == "ctroadmap" and r["scene"] == "D" and r["queue_size"] == 7
           for m in r["call_ms"]]
@@ -163,6 +186,15 @@ def main() -> int:
 
         print(f"\nplanning call (all groups), improved, scene D |Q|=7: p50 {np.percentile(d7, 50):.1f} ms, "
               f"p99 {np.percentile(d7, 99):.1f} ms, beside T_interval = {Params().t_interval_s * 1e3:.0f} ms")
+    if refs:
+        slow = np.array(refs) / fastest
+        print(f"\nhost slowness after each timed call (a fixed {fastest * 1e3:.2f} ms workload over its fastest): "
+              f"p50 {np.percentile(slow, 50):.2f}, p90 {np.percentile(slow, 90):.2f}, p99 {np.percentile(slow, 99):.2f}, "
+              f"max {slow.max():.2f}")
+        over = sorted(((m, h / fastest, r["scene"], r["queue_size"]) for r in results if r["planner"] == TIMED
+                       for m, h in zip(r["call_ms"], r["host_ref_s"]) if m > CALL_P99_AIM_MS), reverse=True)
+        print(f"timed calls over {CALL_P99_AIM_MS:.0f} ms: {len(over)}"
+              + "".join(f"; {sc},{q} {m:.1f} ms (host {h:.2f})" for m, h, sc, q in over[:10]))
     print(f"\nwrote {out / 'paper_grid.md'} and {out / 'paper_grid.csv'}")
     return 0
 
