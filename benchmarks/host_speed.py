@@ -6,8 +6,8 @@ Times :func:`ctroad.bench.host_speed.reference_s` (a fixed ~0.15 ms of the Pytho
 small numpy work a planning call is made of, the median of three runs) for as long as
 asked, and prints its median, p90, p99 and max over the fastest, each second's median
 over the fastest, and the slow spells (seconds whose median is 1.3 times the fastest or
-more). On a shared virtual machine the same work can take twice as long for a second or
-so: a planning call's p99 over a grid is in effect its slowest few calls, so read it
+more). On a shared virtual machine the same work can take twice as long for seconds
+at a time: a planning call's p99 over a grid is in effect its slowest few calls, so read it
 beside this (``benchmarks/paper_grid.py`` prints the host's speed after each timed call).
 """
 from __future__ import annotations

@@ -15,7 +15,7 @@ with, and whichever run the pool put beside it moved its tail. After each timed 
 (outside its latency) a fixed workload is timed (:mod:`ctroad.bench.host_speed`): the
 last column is how much slower than its fastest the host ran just after each cell's
 slowest call, so a slow spell of the machine (the same work taking up to twice as long
-for a second or so) reads apart from a slow call.
+for seconds at a time) reads apart from a slow call.
 
     python benchmarks/paper_grid.py [--jobs 2] [--timed-jobs 1] [--seeds 0,1,2] [--out bench_out]
                                     [--param clip_library=deepmimic]
@@ -41,10 +41,9 @@ QUEUES = (3, 4, 5, 6, 7)
 
 def one(job):
     scene, q, seed, planner, overrides = job
+    from ctroad.bench.host_speed import reference_s
     from ctroad.params import Params
     from ctroad.sim.runner import run_pass_test
-
-    from ctroad.bench.host_speed import reference_s
 
     host: list[float] = []
     # after each timed call (outside its latency), how fast the host runs a fixed workload
@@ -176,7 +175,7 @@ def main() -> int:
             f"| {fmt(r['improved_call_ms_p50'], 1)} / {fmt(r['improved_call_ms_p99'], 1)} "
             f"| {fmt(r['improved_host_slowness_at_max'])} |"
         )
-    d7 = [m for r in results if r["planner"] == "ctroadmap" and r["scene"] == "D" and r["queue_size"] == 7
+    d7 = [m for r in results if r["planner"] == TIMED and r["scene"] == "D" and r["queue_size"] == 7
           for m in r["call_ms"]]
     table = "\n".join(lines)
     (out / "paper_grid.md").write_text(table + "\n")
@@ -187,7 +186,9 @@ def main() -> int:
         print(f"\nplanning call (all groups), improved, scene D |Q|=7: p50 {np.percentile(d7, 50):.1f} ms, "
               f"p99 {np.percentile(d7, 99):.1f} ms, beside T_interval = {Params().t_interval_s * 1e3:.0f} ms")
     if refs:
-        slow = np.array(refs) / fastest
+        from ctroad.bench.host_speed import slowness
+
+        slow = np.array(slowness(refs))
         print(f"\nhost slowness after each timed call (a fixed {fastest * 1e3:.2f} ms workload over its fastest): "
               f"p50 {np.percentile(slow, 50):.2f}, p90 {np.percentile(slow, 90):.2f}, p99 {np.percentile(slow, 99):.2f}, "
               f"max {slow.max():.2f}")

@@ -2,7 +2,7 @@
 slow spell of the machine from a slow call.
 
 On a shared virtual machine the same planning call, the same work bit for bit, can take
-twice as long for a second or so: its CPU time grows with its wall time (no preemption,
+twice as long for seconds at a time: its CPU time grows with its wall time (no preemption,
 no page faults to see), so nothing inside the process shows why. :func:`reference_s`
 times a fixed workload of the kind a planning call is made of (Python loops over dicts
 and tuples, and small numpy operations), ~0.15 ms (the median of three); timed right after a
