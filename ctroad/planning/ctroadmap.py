@@ -270,19 +270,14 @@ class _Search:
         """The depth-first search's own state, made when it first starts (most calls end
         on a whole path before it). Plain attributes: the search reads them at every
         step, and a cached property's value is found more slowly than an attribute's."""
-        n = self.p.n
-        self.path: list[Step | None] = [None] * (n + 1)
-        self.stack: list[Candidate] = []
-        self.expanded: list[set[Vertex]] = [set() for _ in range(n + 1)]   # per key frame
         # Nodes whose whole subtree was searched and failed: dead for the rest of the call,
         # whatever path reaches them (a subtree's motions depend on its own nodes only).
         # `expanded` also holds nodes whose subtree was cut off when a motion above them
         # was refused, so a refusal clears it below; `dead` it keeps. Without it, a dead
         # end beyond the queue (one free vertex at a key frame, every motion out of it
         # refused) was searched again through every path that reached it.
-        self.dead: list[set[Vertex]] = [set() for _ in range(n + 1)]
-        self.open: list[Vertex | None] = [None] * (n + 1)   # the path's expanded nodes still searched
-        self.mark = [0] * (n + 1)  # stack length when path[d]'s successors were pushed
+        self.dead: list[set[Vertex]] = [set() for _ in range(self.p.n + 1)]
+        self._forget_the_search()   # the stack, the path, what was expanded: made as a restart makes them
         self._searching = True
 
     # -- helpers -------------------------------------------------------------------------
@@ -497,15 +492,15 @@ class _Search:
         return self._depth_first(start_c)
 
     def _forget_the_search(self) -> None:
-        """Before a restart: the stack, the path and what was expanded go; what was
-        checked (configurations, motions), the nodes proved dead, the deepest path found
-        and the graph's new vertices stay."""
+        """The search's stack, path and what it expanded, made anew (at its start, and
+        before a restart); what was checked (configurations, motions), the nodes proved
+        dead, the deepest path found and the graph's new vertices stay."""
         n = self.p.n
-        self.stack = []
-        self.path = [None] * (n + 1)
-        self.expanded = [set() for _ in range(n + 1)]
-        self.open = [None] * (n + 1)
-        self.mark = [0] * (n + 1)
+        self.stack: list[Candidate] = []
+        self.path: list[Step | None] = [None] * (n + 1)
+        self.expanded: list[set[Vertex]] = [set() for _ in range(n + 1)]   # per key frame
+        self.open: list[Vertex | None] = [None] * (n + 1)   # the path's expanded nodes still searched
+        self.mark = [0] * (n + 1)  # stack length when path[d]'s successors were pushed
 
     def _depth_first(self, start_c: tuple[float, float], limit: int | None = None) -> PlanResult | None:
         """The depth-first search from the start (clearances start_c); None when it has
