@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ctroad.avatar.chain import Chain
 from ctroad.avatar.skeleton import Skeleton
-
-#: The identity, made once (a chain's frames start from it at every call).
-_EYE = np.eye(4)
-
 
 def _skew(axis: np.ndarray) -> np.ndarray:
     x, y, z = axis
@@ -75,9 +72,9 @@ class Kinematics:
             self._group_parent[group] = tops.pop()
         self._group_shapes = {g: skeleton.group_shapes(g) for g in skeleton.groups}
         self._closures: dict[frozenset[str], frozenset[str]] = {}
-        self._chains: dict[str, _Chain] = {}
+        self._chains: dict[str, Chain] = {}
         self._base_dofs: dict[str, np.ndarray] = {}
-        self._trees: dict[frozenset[str], _Chain] = {}
+        self._trees: dict[frozenset[str], Chain] = {}
 
     # -- whole body ---------------------------------------------------------------------
     def world(self, q: np.ndarray, joints: frozenset[str] | None = None) -> dict[str, np.ndarray]:
@@ -89,7 +86,7 @@ class Kinematics:
         if key not in self._trees:
             needed = self._closure(joints) if joints is not None else None
             names = [n for n in self.skeleton.joints if needed is None or n in needed]
-            self._trees[key] = _Chain(self.skeleton, names, names)
+            self._trees[key] = Chain(self.skeleton, names, names)
         tree = self._trees[key]
         frames = tree.frames(q)
         return {name: np.ascontiguousarray(frames[:, i]) for i, name in enumerate(tree.outputs)}
@@ -125,7 +122,7 @@ class Kinematics:
             return np.broadcast_to(np.eye(4), (q.shape[0], 4, 4)).copy()
         return self._chain(group).frame(q)
 
-    def base_chain(self, group: str) -> "_Chain | None":
+    def base_chain(self, group: str) -> "Chain | None":
         """The compiled chain of joints from the world to the frame `group` hangs from
         (None: it hangs from the world), for kernels that need the base frame of
         configurations they make themselves."""
@@ -140,14 +137,14 @@ class Kinematics:
             got = self._base_dofs[group] = np.unique(chain.col) if chain is not None else np.zeros(0, np.int64)
         return got
 
-    def _chain(self, group: str) -> "_Chain":
+    def _chain(self, group: str) -> "Chain":
         if group not in self._chains:
             chain = []
             j = self._group_parent[group]
             while j is not None:
                 chain.append(j)
                 j = self.skeleton.joints[j].parent
-            self._chains[group] = _Chain(self.skeleton, chain[::-1], chain[:1])
+            self._chains[group] = Chain(self.skeleton, chain[::-1], chain[:1])
         return self._chains[group]
 
     def group_shapes_local(self, group: str, q_group: np.ndarray) -> np.ndarray:
@@ -180,46 +177,3 @@ class Kinematics:
         for op in ops[1:]:
             m = m @ op.matrices(q[:, op.index])
         return m
-
-
-class _Chain:
-    """Some joints (topological, each one's parent among them or none), for the compiled
-    forward kinematics (:func:`ctroad.collision.kernels.fk_shapes`): a planner asks for
-    a group's base frame thousands of times a call, and the other avatars' bodies for
-    whole-body frames, a few configurations at a time, where numpy's per-call cost
-    (~5 us an operation, a dozen operations a joint) was most of it. `outputs`: the
-    joints whose world frames are wanted."""
-
-    def __init__(self, skeleton: Skeleton, joints: list[str], outputs: list[str]):
-        from ctroad.collision import kernels
-        from ctroad.collision.batched import joint_arrays
-
-        self._fk = kernels.fk_shapes
-        self.outputs = list(outputs)
-        (self.parent, self.offset, self.start, self.count, self.axis, self.kind,
-         self.col) = joint_arrays(skeleton, joints, skeleton.dof_index)
-        index = {j: i for i, j in enumerate(joints)}
-        self.out_joint = np.array([index[j] for j in outputs], np.int64)
-        self.local = np.repeat(np.eye(4)[None], len(outputs), axis=0)
-
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """The chain's arguments of :func:`kernels.fk_shapes` after the values and base
-        (its outputs as shapes with no offset), as the motion kernels take them."""
-        return (self.parent, self.offset, self.start, self.count, self.axis, self.kind, self.col, self.out_joint,
-                self.local)
-
-    def frames(self, q: np.ndarray) -> np.ndarray:
-        """(n, D) full configurations -> the outputs' world transforms (n, K, 4, 4)."""
-        q = np.ascontiguousarray(q, dtype=np.float64)
-        if not q.flags.writeable:
-            q = q.copy()
-        n = q.shape[0]
-        base = np.empty((n, 4, 4))
-        base[:] = _EYE
-        out = np.empty((n, len(self.outputs), 4, 4))
-        self._fk(q, base, *self.kernel_args(), out)
-        return out
-
-    def frame(self, q: np.ndarray) -> np.ndarray:
-        """(n, D) -> the first output's world transform (n, 4, 4)."""
-        return self.frames(q)[:, 0]

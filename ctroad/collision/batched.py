@@ -21,8 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ctroad.avatar.chain import FkArrays, fk_frames, joint_arrays
 from ctroad.avatar.skeleton import Shape, Skeleton
 from ctroad.collision import kernels
+from ctroad.collision.structs import BodyArrays, ObstacleArrays, ObstacleRows
 
 #: Default reach of a sphere cover beyond the capsule it covers (m).
 COVER_TOLERANCE = 0.003
@@ -52,27 +54,6 @@ def kernel_input(a: np.ndarray) -> np.ndarray:
     if a.dtype == np.float64 and a.flags.c_contiguous and a.flags.writeable:
         return a
     return np.array(a, dtype=np.float64, order="C")
-
-
-def joint_arrays(skeleton: Skeleton, joints: list[str], columns: dict[str, int]) -> tuple[np.ndarray, ...]:
-    """The forward-kinematics arguments of :func:`kernels.fk_shapes` for `joints`
-    (topological; a joint whose parent is not among them hangs from the base):
-    (joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col), the
-    DOF columns from `columns` (DOF name -> column of the values)."""
-    index = {j: i for i, j in enumerate(joints)}
-    parent = np.array([index.get(skeleton.joints[j].parent, -1) for j in joints], np.int64)
-    offset = np.array([skeleton.joints[j].offset for j in joints], float).reshape(-1, 3)
-    starts, counts, axis, kind, col = [], [], [], [], []
-    for j in joints:
-        starts.append(len(axis))
-        counts.append(len(skeleton.joints[j].dofs))
-        for d in skeleton.joints[j].dofs:
-            dof = skeleton.dofs[d]
-            axis.append(dof.axis)
-            kind.append(kernels.ROTATION if dof.kind == "rotation" else kernels.TRANSLATION)
-            col.append(columns[d])
-    return (parent, offset, np.array(starts, np.int64), np.array(counts, np.int64),
-            np.array(axis, float).reshape(-1, 3), np.array(kind, np.int64), np.array(col, np.int64))
 
 
 class Body:
@@ -120,6 +101,13 @@ class Body:
         self.shape_box[self.box_shape] = np.arange(len(self.box_shape))
         self.shape_reach = self.reach()
         self._unit_pairs: dict[int, np.ndarray] = {}
+        fk = (self.joint_parent, self.joint_offset, self.dof_start, self.dof_count, self.dof_axis, self.dof_kind,
+              self.dof_col, self.shape_joint, self.shape_local)
+        #: the body as the kernels take it: its forward kinematics, then its cover
+        self.struct = BodyArrays(*fk, self.shape_reach, self.sphere_start, self.sphere_count, self.sphere_local,
+                                 self.sphere_radius, self.sphere_inner, self.sphere_shape, self.shape_box,
+                                 self.box_half)
+        self._fk = FkArrays(*fk)
 
     @classmethod
     def of_group(cls, skeleton: Skeleton, group: str, shapes: tuple[str, ...] | None = None,
@@ -137,14 +125,6 @@ class Body:
     @property
     def n_shapes(self) -> int:
         return len(self.names)
-
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """The body's arguments of the motion kernels (:func:`kernels.certify_motions`):
-        its forward kinematics, then its cover."""
-        return (self.joint_parent, self.joint_offset, self.dof_start, self.dof_count, self.dof_axis, self.dof_kind,
-                self.dof_col, self.shape_joint, self.shape_local, self.shape_reach, self.sphere_start,
-                self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner, self.sphere_shape,
-                self.shape_box, self.box_half)
 
     def unit_pairs(self, n_obstacles: int) -> np.ndarray:
         """The (shape, obstacle) pair of each unit against `n_obstacles` obstacles (U,):
@@ -167,8 +147,7 @@ class Body:
         # a broadcast view is read-only (a copy); base frames given whole are passed as they are
         base = kernel_input(base if base.shape == (n, 4, 4) else np.broadcast_to(base, (n, 4, 4)))
         out = np.empty((n, self.n_shapes, 4, 4))
-        kernels.fk_shapes(values, base, self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
-                          self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, out)
+        fk_frames(values, base, self._fk, out)
         return out
 
     def unit_arrays(self, n: int, n_obstacles: int, units: bool) -> tuple[np.ndarray, np.ndarray]:
@@ -178,9 +157,11 @@ class Body:
         return np.empty(shape), np.empty(shape + (3,))
 
     def bounds_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float, *,
-                  units: bool = False, far: float = np.inf) -> tuple[np.ndarray, "Bounds"]:
+                  window: np.ndarray | None = None, units: bool = False, far: float = np.inf
+                  ) -> tuple[np.ndarray, "Bounds"]:
         """:meth:`world` and :func:`bounds` in one compiled call, for (N, dof) values on
-        (N, 4, 4) base frames: (the shapes' transforms, their bounds)."""
+        (N, 4, 4) base frames, configuration i against window window[i] of `obs` (None:
+        the first): (the shapes' transforms, their bounds)."""
         values = kernel_input(values)
         n, o = values.shape[0], len(obs)
         world = np.empty((n, self.n_shapes, 4, 4))
@@ -188,12 +169,8 @@ class Body:
         ud, un = self.unit_arrays(n, o, units)
         least = np.empty(n)
         coal = np.empty(pair.shape, np.bool_)
-        near = kernels.env_bounds(
-            values, kernel_input(base), self.joint_parent, self.joint_offset, self.dof_start, self.dof_count,
-            self.dof_axis, self.dof_kind, self.dof_col, self.shape_joint, self.shape_local, self.shape_reach,
-            self.sphere_start, self.sphere_count, self.sphere_local, self.sphere_radius, self.sphere_inner,
-            self.shape_box, self.box_half, *obs.kernel_args(), FINE_BELOW, units, world, pair, ud, un, least,
-            float(exact_below), coal, float(far))
+        near = kernels.env_bounds(values, kernel_input(base), self.struct, obs.struct, kernel_windows(window),
+                                  FINE_BELOW, units, world, pair, ud, un, least, float(exact_below), coal, float(far))
         return world, Bounds(pair, least, near, coal, *((ud, un) if units else ()))
 
     def reach(self) -> np.ndarray:
@@ -216,7 +193,11 @@ class Obstacles:
     half: its oriented bounding box, exact for a box); radius (O,) for cylinders,
     capsules and spheres; hh (O,) the half height of a cylinder or the half length of
     a capsule's segment (along the frame's z); capsules and spheres also as chains of
-    spheres (chain_start, chain_len into chain_centre, chain_r)."""
+    spheres (chain_start, chain_len into chain_centre, chain_r).
+
+    With ``windows`` > 1 the arrays hold that many windows of the same obstacles (the
+    scene over several intervals of time, :meth:`stack`): row ``w * len(self) + o`` is
+    obstacle o (named ``names[o]``) in window w."""
 
     names: tuple[str, ...]
     kind: np.ndarray
@@ -229,14 +210,41 @@ class Obstacles:
     chain_len: np.ndarray
     chain_centre: np.ndarray
     chain_r: np.ndarray
+    windows: int = 1
 
     def __len__(self) -> int:
         return len(self.names)
 
-    def kernel_args(self) -> tuple[np.ndarray, ...]:
-        """The arrays, in the order the kernels take them."""
-        return (self.kind, self.centre, self.axes, self.half, self.radius, self.hh, self.chain_start, self.chain_len,
-                self.chain_centre, self.chain_r)
+    @property
+    def struct(self) -> ObstacleArrays:
+        """The arrays as the kernels take them (made once: the arrays are never written)."""
+        got = self.__dict__.get("_struct")
+        if got is None:
+            got = self.__dict__["_struct"] = ObstacleArrays(*self.rows)
+        return got
+
+    @property
+    def rows(self) -> ObstacleRows:
+        """The arrays as the kernels' loops read them (:data:`ObstacleRows`)."""
+        h = self.half
+        # each box form's enclosing radius, in the kernels' order of operations
+        reach = np.sqrt(h[:, 0] * h[:, 0] + h[:, 1] * h[:, 1] + h[:, 2] * h[:, 2])
+        return ObstacleRows(self.kind, self.centre, self.axes, self.half, self.radius, self.hh, self.chain_start,
+                            self.chain_len, self.chain_centre, self.chain_r, reach, len(self.names))
+
+    @classmethod
+    def stack(cls, sets: "list[Obstacles]") -> "Obstacles":
+        """Windows of the same obstacles (each set one window, their names alike) as one
+        set, in that order."""
+        first = sets[0]
+        if len(sets) == 1:
+            return first
+        offsets = np.cumsum([0] + [len(s.chain_r) for s in sets[:-1]])
+        return cls(first.names, *(np.concatenate([getattr(s, f) for s in sets]) for f in
+                                   ("kind", "centre", "axes", "half", "radius", "hh")),
+                   np.concatenate([s.chain_start + k for s, k in zip(sets, offsets)]),
+                   np.concatenate([s.chain_len for s in sets]), np.concatenate([s.chain_centre for s in sets]),
+                   np.concatenate([s.chain_r for s in sets]), windows=len(sets))
 
     @classmethod
     def of_scene(cls, obstacles) -> "Obstacles":
@@ -384,11 +392,21 @@ class Bounds:
 FINE_BELOW = 0.1
 
 
-def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False,
+def kernel_windows(window: np.ndarray | None) -> np.ndarray:
+    """A query's windows as the kernels take them (None: every configuration in the first)."""
+    return _FIRST_WINDOW if window is None else np.ascontiguousarray(window, np.int64)
+
+
+#: Every configuration against the first window (the kernels read an empty list so).
+_FIRST_WINDOW = np.zeros(0, np.int64)
+
+
+def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, window: np.ndarray | None = None, units: bool = False,
            fine_below: float = FINE_BELOW, exact_below: float = 0.0, far: float = np.inf) -> Bounds:
     """Lower bounds of the distances of N configurations' shapes (world: (N, S, 4, 4),
-    :attr:`Body.names` order) from each obstacle. A pair whose shape's enclosing sphere
-    is `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
+    :attr:`Body.names` order) from each obstacle, configuration i against window
+    window[i] of `obs` (None: the first). A pair whose shape's enclosing sphere is
+    `fine_below` or more from the obstacle keeps that (looser) bound. The pairs below
     `exact_below` are made exact, or marked for coal (see :class:`Bounds`). Without
     units, a pair whose obstacle is `far` or more from all the configuration's shapes
     is bounded by `far` (:func:`kernels.group_bounds`): for a caller that reads no
@@ -398,9 +416,6 @@ def bounds(body: Body, world: np.ndarray, obs: Obstacles, *, units: bool = False
     ud, un = body.unit_arrays(n, o, units)
     least = np.empty(n)
     coal = np.empty(pair.shape, np.bool_)
-    near = kernels.group_bounds(np.ascontiguousarray(world), body.shape_reach, body.sphere_start, body.sphere_count,
-                                body.sphere_local, body.sphere_radius, body.sphere_inner, body.shape_box,
-                                body.box_half, obs.kind, obs.centre, obs.axes, obs.half, obs.radius, obs.hh,
-                                obs.chain_start, obs.chain_len, obs.chain_centre, obs.chain_r, float(fine_below),
-                                units, pair, ud, un, least, float(exact_below), coal, float(far))
+    near = kernels.group_bounds(np.ascontiguousarray(world), body.struct, obs.struct, kernel_windows(window),
+                                float(fine_below), units, pair, ud, un, least, float(exact_below), coal, float(far))
     return Bounds(pair, least, near, coal, *((ud, un) if units else ()))

@@ -23,17 +23,24 @@ from dataclasses import dataclass, replace
 import coal
 import numpy as np
 
+from ctroad.avatar.chain import FkArrays
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision import kernels
-from ctroad.collision.batched import FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input
+from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input,
+                                     kernel_windows)
+from ctroad.collision.structs import OwnArrays
 from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Obstacle, Scene
 
 #: The world frame, which the footprint test poses the whole avatar from.
 _EYE = np.eye(4)
+#: The chain of a group that hangs from the world: none (its one output unused).
+_NO_CHAIN = FkArrays(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                     np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
+                     np.zeros((1, 4, 4)))
 
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
 # their relative pose depends on the arm's own DOFs only; and, in the root's frame
@@ -59,10 +66,13 @@ class Contact:
 
 @dataclass(frozen=True)
 class ObstacleSubset:
-    """Some of the scene's obstacles: their indices in the scene, and their arrays."""
+    """Some of the scene's obstacles: their indices in the scene, and their arrays (one
+    window, or several: `views`, each window's view of the scene, :meth:`CollisionChecker.at`,
+    whose swept obstacles a pair near contact is measured against)."""
 
     index: np.ndarray
     obstacles: Obstacles
+    views: tuple = ()
 
     def __len__(self) -> int:
         return len(self.index)
@@ -144,7 +154,8 @@ class CollisionChecker:
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
         self._inv_root: np.ndarray | None = None     # root_frame_inverse(), made when first asked
-        self._own: dict[str, tuple] = {}              # own_args, per group
+        self._own: dict[str, tuple] = {}              # own_body, per group
+        self._chains: dict[str, tuple] = {}           # base_chain, per group
         self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
@@ -355,27 +366,21 @@ class CollisionChecker:
             self.env_units_of(group, values, base)
             self.self_clearance(group, np.zeros((1, len(self.skeleton.groups[group]))))
         self.contacts(q[0])
-        from ctroad.collision import kernels
         one = np.zeros((1, 1))
-        kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
-                               np.zeros(1), np.zeros((1, 1)), np.zeros(1, np.int64), 1, np.zeros(1, bool))
+        self.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros((1, 3)), np.zeros((1, 1)),
+                            np.zeros(1, np.int64), 1)
         # the motion check's whole bisection: one motion that stands still, no units
-        body, chain, obs = self.bodies["hl"], self.kin.base_chain("hl"), self.obstacles
         dof = len(self.skeleton.groups["hl"])
-        kernels.certify_motions(
-            np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64), np.zeros((2, len(self.skeleton.dof_index))),
-            np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 0)), np.zeros((1, 0)), np.zeros((1, 0, 3)),
-            np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1, *chain.kernel_args(), True,
-            *body.kernel_args(), *obs.kernel_args(), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64),
-            np.zeros(1, np.int64))
+        self.certify_motions("hl", np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64),
+                             np.zeros((2, len(self.skeleton.dof_index))), np.zeros((1, 3)), np.zeros((1, 0)),
+                             (np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros((1, 0)), np.zeros((1, 0, 3))),
+                             np.zeros(0, np.int64), 0, 1, self.obstacles)
         # and against the avatar's own body: one motion whose ends are far apart enough
         # to need one midpoint
         waist = self.skeleton.group_slice("waist")
-        kernels.certify_self_motions(
-            np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
-            np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01),
-            np.ones((1, 2, len(self._group_shapes["hl"]))), 1, *self.own_args("hl", True), self.exact_below,
-            np.zeros(1, np.int64), np.zeros(1, np.int64))
+        self.certify_self_motions("hl", np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
+                                  np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01),
+                                  np.ones((1, 2, len(self._group_shapes["hl"]))), 1, True)
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)
@@ -398,48 +403,52 @@ class CollisionChecker:
         return obs.kept(("near", index), lambda: ObstacleSubset(np.array(index, np.int64), obs.take(index)))
 
     # -- the planner's queries ------------------------------------------------------------------
-    def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None
-                      ) -> np.ndarray:
+    # Each takes the obstacles that can matter (an ObstacleSubset: default all) and, where
+    # the subset holds several windows of time (:meth:`ObstacleSubset.windows`), each
+    # configuration's window (window (N,) int64; None: the first).
+    def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None,
+                      window: np.ndarray | None = None) -> np.ndarray:
         """Clearances (m) of N configurations of one group from the scene: (N, S, 4, 4)
         world transforms of the group's shapes (:meth:`Kinematics.group_shape_names`
-        order) -> (N,); `obstacles`: those that can matter (default all). Counts N
-        collision checks for the group."""
+        order) -> (N,). Counts N collision checks for the group."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below, far=self.cap)
-        return self._refined(group, shapes_world, obstacles, b, exact_pairs=False)[0]
+        b = bounds(self.bodies[group], shapes_world, obs, window=window, exact_below=self.exact_below, far=self.cap)
+        return self._refined(group, shapes_world, obstacles, b, window, exact_pairs=False)[0]
 
     def env_clearance_of(self, group: str, values: np.ndarray, base: np.ndarray,
-                         obstacles: ObstacleSubset | None = None) -> np.ndarray:
+                         obstacles: ObstacleSubset | None = None, window: np.ndarray | None = None) -> np.ndarray:
         """:meth:`env_clearance` of N configurations ((N, dof) values on (N, 4, 4) base
         frames), their shapes posed and bounded in one compiled call. Counts N checks."""
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, far=self.cap)
-        return self._refined(group, world, obstacles, b, exact_pairs=False)[0]
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, window=window, far=self.cap)
+        return self._refined(group, world, obstacles, b, window, exact_pairs=False)[0]
 
-    def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
+    def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None,
+                  window: np.ndarray | None = None) -> Units:
         """Like :meth:`env_clearance`, with the configurations' units for the exact
         motion check. Counts N checks."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs, units=True, exact_below=self.exact_below)
-        return self._units(group, shapes_world, obstacles, b)
+        b = bounds(self.bodies[group], shapes_world, obs, window=window, units=True, exact_below=self.exact_below)
+        return self._units(group, shapes_world, obstacles, b, window)
 
     def env_units_of(self, group: str, values: np.ndarray, base: np.ndarray,
-                     obstacles: ObstacleSubset | None = None) -> Units:
+                     obstacles: ObstacleSubset | None = None, window: np.ndarray | None = None) -> Units:
         """:meth:`env_units` of N configurations ((N, dof) values on (N, 4, 4) base
         frames), posed and bounded in one compiled call. Counts N checks."""
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, units=True)
-        return self._units(group, world, obstacles, b)
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, window=window, units=True)
+        return self._units(group, world, obstacles, b, window)
 
-    def _units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds) -> Units:
+    def _units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds,
+               window: np.ndarray | None) -> Units:
         """The units of bounds `b` (with units) of the shapes `shapes_world`, coal's exact
         distance and direction given to every unit of a pair near contact."""
         body = self.bodies[group]
-        clearance, exact = self._refined(group, shapes_world, obstacles, b)
+        clearance, exact = self._refined(group, shapes_world, obstacles, b, window)
         o = b.pair.shape[2]
         pair = body.unit_pairs(o)
         d, nrm = b.unit_d, b.unit_n
@@ -450,8 +459,9 @@ class CollisionChecker:
                 nrm[i, mask] = ne
         return Units(d, nrm, pair, clearance, body.n_shapes * o)
 
-    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds, *,
-                 exact_pairs: bool = True) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
+    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds,
+                 window: np.ndarray | None, *, exact_pairs: bool = True
+                 ) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
         """The clearances with coal's exact distance for every pair the kernel left
         for coal (`b.coal`), and (with `exact_pairs`; else none) those exact pairs per
         configuration: {i: {(s, o): (d, n)}} (o: position in `obstacles`; n zero for a
@@ -462,13 +472,16 @@ class CollisionChecker:
         # some pairs are for coal (the kernel counted them), so there are pairs at all
         names = self._group_shapes[group]
         ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
+        views = obstacles.views if obstacles is not None and obstacles.views else None
         pair = b.pair.copy()
         res, req, tf = self._res, self._req, self._tf_a
         for i, s, o in zip(*(a.tolist() for a in np.nonzero(b.coal))):
             k = int(ob_index[o])
+            # the obstacle as the configuration's window has it (swept, where it moves)
+            where = self if views is None else views[int(window[i]) if window is not None else 0]
             transform(shapes_world[i, s], tf)
             res.clear()
-            d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
+            d = coal.distance(self._geom[names[s]], tf, where._ob_geom[k], where._ob_tf[k], req, res)
             pair[i, s, o] = max(d, pair[i, s, o])
             if exact_pairs:
                 normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
@@ -492,36 +505,37 @@ class CollisionChecker:
         for each."""
         values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
-        obs, mask = self._self_obstacles[group]
+        obs, _ = self._self_obstacles[group]
         with_root = waist is not None and self.has_root_pairs(group)
         if not len(obs) and not with_root:
             return np.full(n, self.cap), None
-        args = self.own_args(group, with_root)
+        chain, own = self.own_body(group)
         n_shapes = len(self._group_shapes[group])
-        w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, len(args[1])))
+        waist_cols = len(self.skeleton.groups["waist"])
+        w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, waist_cols))
         local = np.empty((n, n_shapes, 4, 4))
         root = np.empty((n if with_root else 0, n_shapes, 4, 4))
         s_pair = np.empty((n, n_shapes, len(obs)))
         r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
         s_least, r_least = np.empty(n), np.empty(n)
         s_coal, r_coal = np.empty(s_pair.shape, np.bool_), np.empty(r_pair.shape, np.bool_)
-        near = kernels.own_bounds(values, w, *args, self.exact_below, local, root, s_pair, r_pair, s_least, r_least,
-                                  s_coal, r_coal)
+        near = kernels.own_bounds(values, w, chain, self.bodies[group].struct, own, with_root, FINE_BELOW,
+                                  self.exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
         if not near:   # no pair for coal: the kernel's least are the clearances
             self.self_checks[group] += n * (bool(len(obs)) + with_root)
-            own = np.minimum(s_least, self.cap)
-            return own, (np.minimum(r_least, self.cap) if with_root else None)
-        own = np.full(n, self.cap)
+            own_c = np.minimum(s_least, self.cap)
+            return own_c, (np.minimum(r_least, self.cap) if with_root else None)
+        own_c = np.full(n, self.cap)
         if len(obs):
             self.self_checks[group] += n
             self._exact_near(group, s_pair, s_coal, local, self._self_targets, obs)
-            own = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
+            own_c = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
         if not with_root:
-            return own, None
+            return own_c, None
         self.self_checks[group] += n
         self._exact_near(group, r_pair, r_coal, root, self._root_targets, self.root_obstacles)
         pelvis = np.minimum(r_pair.min(axis=(1, 2)), self.cap) if r_pair.size else np.full(n, self.cap)
-        return own, pelvis
+        return own_c, pelvis
 
     def _exact_near(self, group: str, pair: np.ndarray, for_coal: np.ndarray, shapes: np.ndarray,
                     targets: dict[str, np.ndarray], obs: Obstacles) -> None:
@@ -537,22 +551,84 @@ class CollisionChecker:
             d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
             pair[i, s, t] = max(d, pair[i, s, t])
 
-    def own_args(self, group: str, with_root: bool) -> tuple:
-        """The arguments of the own-body kernels (:func:`kernels.own_bounds`,
-        :func:`kernels.certify_self_motions`) after their motions or configurations: the
-        chain to the arm's base, the root joint's frame inverted, whether the pelvis is
-        checked, the arm's body, the avatar's own parts and their masks. Made once per
-        group (the flag aside)."""
+    def base_chain(self, group: str) -> tuple[FkArrays, bool]:
+        """The compiled chain of joints to the frame `group` hangs from and whether there
+        is one (a group that hangs from the world has none: an empty chain stands in)."""
+        got = self._chains.get(group)
+        if got is None:
+            chain = self.kin.base_chain(group)
+            got = self._chains[group] = (chain.struct, True) if chain is not None else (_NO_CHAIN, False)
+        return got
+
+    def own_body(self, group: str) -> tuple[FkArrays, OwnArrays]:
+        """An arm's records for the own-body kernels (:func:`kernels.own_bounds`,
+        :func:`kernels.certify_self_motions`): the chain to its base, and the avatar's
+        own parts (:class:`~ctroad.collision.structs.OwnArrays`). Made once per group."""
         got = self._own.get(group)
         if got is None:
             own, own_mask = self._self_obstacles[group]
             waist = self.skeleton.group_slice("waist")
-            got = self._own[group] = (
-                (int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
-                 *self.kin.base_chain(group).kernel_args(), self.root_frame_inverse()),
-                (*self.bodies[group].kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
-                 *self.root_obstacles.kernel_args(), np.ascontiguousarray(self._root_mask[group]), FINE_BELOW))
-        return (*got[0], bool(with_root), *got[1])
+            got = self._own[group] = (self.base_chain(group)[0], OwnArrays(
+                int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
+                self.root_frame_inverse(), own.struct, np.ascontiguousarray(own_mask), self.root_obstacles.struct,
+                np.ascontiguousarray(self._root_mask[group])))
+        return got
+
+    # -- the motion checks ----------------------------------------------------------------------
+    def intervals_safe(self, da: np.ndarray, na: np.ndarray, db: np.ndarray, nb: np.ndarray, translation: np.ndarray,
+                       rot: np.ndarray, unit_pair: np.ndarray, n_pairs: int) -> np.ndarray:
+        """For M motions between two ends a and b, whether no (shape, obstacle) pair can
+        meet (:func:`kernels.intervals_safe`): each end's unit bounds da, db (M, U) and
+        directions na, nb (M, U, 3), the root's translation (M, 3), each unit's rotation
+        bound rot (M, U), each unit's pair unit_pair (U,) in 0..n_pairs. -> (M,) bool."""
+        out = np.empty(len(da), bool)
+        t = np.ascontiguousarray(np.asarray(translation, float).T)
+        kernels.intervals_safe(da, na, db, nb, t[0].copy(), t[1].copy(), t[2].copy(), rot,
+                               np.ascontiguousarray(unit_pair, np.int64), int(n_pairs), out)
+        return out
+
+    def certify_motions(self, group: str, qa: np.ndarray, qb: np.ndarray, depth: np.ndarray, parents: np.ndarray,
+                        translation: np.ndarray, rot: np.ndarray, ends: tuple[np.ndarray, ...], unit_pair: np.ndarray,
+                        n_pairs: int, max_depth: int, obstacles: ObstacleSubset | Obstacles,
+                        window: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The exact motion check of M motions of `group` against `obstacles`, bisection
+        and all, with the kernels' bounds at the midpoints (:func:`kernels.certify_motions`):
+        motion i from values qa[i] at key frame depth[i]-1 to qb[i] at depth[i], the groups
+        above it moving as `parents` (n+1, D) interpolated; the root's translation (M, 3)
+        and each unit's rotation bound rot (M, U); the ends' units ends = (da, na, db, nb);
+        motion i's midpoints against window window[i] (None: the first). -> (status (M,),
+        midpoints bounded (M,), pairs bounded by a capsule's gap (M,)); a midpoint is not
+        counted here (the caller counts its checks)."""
+        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
+        obs = obstacles.obstacles if isinstance(obstacles, ObstacleSubset) else obstacles
+        m = len(qa)
+        status, midpoints, gapped = np.empty(m, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64)
+        tx, ty, tz = np.ascontiguousarray(np.asarray(translation, float).T)
+        chain, has_chain = self.base_chain(group)
+        da, na, db, nb = ends
+        kernels.certify_motions(f(qa), f(qb), np.ascontiguousarray(depth, np.int64), kernel_windows(window),
+                                f(parents), tx, ty, tz, f(rot), f(da), f(na), f(db), f(nb),
+                                np.ascontiguousarray(unit_pair, np.int64), int(n_pairs), int(max_depth), chain,
+                                has_chain, self.bodies[group].struct, obs.struct, FINE_BELOW, status, midpoints, gapped)
+        return status, midpoints, gapped
+
+    def certify_self_motions(self, group: str, qa: np.ndarray, qb: np.ndarray, wa: np.ndarray, wb: np.ndarray,
+                             ca: np.ndarray, cb: np.ndarray, bound: np.ndarray, max_depth: int, with_root: bool
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The motion check of an arm against the avatar's own body, bisection and all
+        (:func:`kernels.certify_self_motions`): the arm from qa[i] to qb[i] while the waist
+        goes from wa[i] to wb[i], the ends' own-body clearances ca, cb, each shape's motion
+        bound (M, 2, S) (relative to the torso, and to the pelvis); `with_root`: the
+        pelvis and the legs checked too. -> (status (M,), midpoints bounded (M,)); counts
+        nothing (the caller does)."""
+        f = kernel_input
+        m = len(qa)
+        status, midpoints = np.empty(m, np.int64), np.zeros(m, np.int64)
+        chain, own = self.own_body(group)
+        kernels.certify_self_motions(f(qa), f(qb), f(wa), f(wb), f(ca), f(cb), f(bound), int(max_depth), chain,
+                                     self.bodies[group].struct, own, bool(with_root), FINE_BELOW, self.exact_below,
+                                     status, midpoints)
+        return status, midpoints
 
     # -- the playback guard's query ------------------------------------------------------------
     def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:

@@ -1,42 +1,49 @@
-"""The batched collision kernels, compiled: forward kinematics of a body group and
-distance lower bounds of its primitives against obstacles, for N configurations.
+"""The batched collision kernels, compiled: distance lower bounds of a body's
+primitives against obstacles for N configurations, and the motion checks built on
+them.
 
 Why compiled: on the 2-core machine ctroad is measured on, a numpy ufunc call costs
-~5 µs and ~10 ns per element, so the same branch-free formulas written with numpy
-arrays took 2.6 ms for 15 waist configurations against 2 obstacles (slower than the
-exact coal path they were to replace); as loops compiled by numba they take a few
-µs. Their loops are compiled without numba's reference counting (see ``_CORE``),
-which had cost two thirds of their time. The formulas are the branch-free ones of
-VAMP (per axis ``max(|dot(axis, p - c)| - half, 0)``, squared and summed), with the
-separating direction kept for the exact motion check.
+~5 us and ~10 ns per element, so the same branch-free formulas written with numpy
+arrays took longer than the exact coal path they were to replace; as loops compiled by
+numba they take a few us. Their loops are compiled without numba's reference counting
+(see ``_CORE``). The formulas are the branch-free ones of VAMP (per axis
+``max(|dot(axis, p - c)| - half, 0)``, squared and summed), with the separating
+direction kept for the exact motion check.
+
+A kernel takes a few records (:mod:`ctroad.collision.structs`: a body, an obstacle set,
+an arm's own body; :class:`ctroad.avatar.chain.FkArrays`: a chain of joints) and the
+arrays of the query itself; nothing outside ``ctroad.collision`` calls one (the
+collision checker does, :class:`ctroad.collision.checker.CollisionChecker`).
 
 Conventions: a box's axes are the columns of its (3, 3) rotation; a cylinder's and
 a capsule's axis is their frame's z; every direction points from the obstacle to the
 body part and is zero where none is known (a bound <= 0, or a pair without a plane).
 Obstacle kinds: :data:`BOX`, :data:`CYLINDER`, :data:`CAPSULE`, :data:`SPHERE`,
-:data:`MESH` (bounded by its box form; the exact distance is coal's).
+:data:`MESH` (bounded by its box form; the exact distance is coal's). Obstacle ``o``
+of a query is row ``w * n + o`` of its set, ``w`` the configuration's window
+(``window``, (N,) int64; empty: every configuration in window 0).
 """
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
 
+from ctroad.avatar.chain import fk_core, fk_of, fk_scratch
+from ctroad.collision.structs import body_of, obstacles_of, own_of
+
 BOX, CYLINDER, CAPSULE, SPHERE, MESH = 0, 1, 2, 3, 4
-ROTATION, TRANSLATION = 0, 1
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
 _INLINE = dict(_OPTS, inline="always")
 #: The kernels' cores: compiled without numba's reference counting. With it, every array
 #: an inlined helper is given, and every view taken in a loop, is counted up and down
 #: with atomic operations where numba cannot prove the pair useless (a branch between
-#: them is enough): the point query with a direction took 80 ns a call with the counts
-#: and takes 15 without, and group_bounds runs 3.2x as fast (the same outputs, bit for
-#: bit). A core allocates nothing (without the counts it cannot): the public kernel
-#: around it makes its scratch arrays and passes them in.
+#: them is enough): the point query with a direction takes a fifth of the time without
+#: the counts, and the bounds three times less (the same outputs, bit for bit). A core
+#: allocates nothing (without the counts it cannot): the public kernel around it makes
+#: its scratch arrays and passes them in, and reads the records' fields into tuples.
 _CORE = dict(_OPTS, _nrt=False)
 
-
-# -- forward kinematics ---------------------------------------------------------------------
 
 @njit(**_INLINE)
 def _mul(a, b, out):
@@ -47,110 +54,25 @@ def _mul(a, b, out):
 
 
 @njit(**_INLINE)
-def _mul_rigid(a, b, out):
-    """out = a b for rigid transforms (4, 4) whose last rows are 0 0 0 1. The products
-    of those rows' zeros are left out: each is a signed zero, and adding one changes no
-    sum, so this is a full 4 x 4 product bit for bit at under half the work."""
-    for i in range(3):
-        a0, a1, a2 = a[i, 0], a[i, 1], a[i, 2]
-        for j in range(3):
-            out[i, j] = a0 * b[0, j] + a1 * b[1, j] + a2 * b[2, j]
-        out[i, 3] = a0 * b[0, 3] + a1 * b[1, 3] + a2 * b[2, 3] + a[i, 3]
-    out[3, 0] = out[3, 1] = out[3, 2] = 0.0
-    out[3, 3] = 1.0
-
-
-@njit(**_OPTS)
-def fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col,
-              shape_joint, shape_local, out):
-    """World transforms of a group's shapes for N configurations (:func:`_fk`, its
-    scratch made here)."""
-    _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-        shape_local, out, _fk_scratch(joint_parent.shape[0]))
-
-
-@njit(**_INLINE)
-def _fk_scratch(nj):
-    """:func:`_fk`'s scratch for a body of nj joints: their frames, a local transform."""
-    return np.empty((nj, 4, 4)), np.empty((4, 4))
-
-
-@njit(**_CORE)
-def _fk(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col,
-        shape_joint, shape_local, out, scratch):
-    """World transforms of a group's shapes for N configurations.
-
-    q (N, D) the group's values; base (N, 4, 4) the frame the group hangs from; joints
-    in topological order: joint_parent (J,) (-1: the base), joint_offset (J, 3),
-    dof_start / dof_count (J,) into the DOF arrays dof_axis (M, 3), dof_kind (M,),
-    dof_col (M,) (column of q); shape_joint (S,), shape_local (S, 4, 4).
-    out: (N, S, 4, 4).
-
-    A joint's frame is its parent's (or the base) times translate(offset) times each
-    DOF's rotation or translation in turn. The local part is kept as a rotation (r..)
-    and a translation (t.): a rotation DOF turns the first and leaves the second (the
-    full product would add signed zeros to it), a translation DOF moves the second along
-    the first's axes and leaves the first (it adds zeros and multiplies by ones). So the
-    result is the product of full 4 x 4 matrices bit for bit, with far fewer operations
-    (600 arm configurations: 280 -> 180 us)."""
-    n, nj, ns = q.shape[0], joint_parent.shape[0], shape_joint.shape[0]
-    frames, m = scratch
-    m[3, 0] = m[3, 1] = m[3, 2] = 0.0
-    m[3, 3] = 1.0
-    for c in range(n):
-        for j in range(nj):
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-            tx, ty, tz = joint_offset[j, 0], joint_offset[j, 1], joint_offset[j, 2]
-            first = True   # the rotation is still the identity: a product with it is exact
-            for k in range(dof_start[j], dof_start[j] + dof_count[j]):
-                v = q[c, dof_col[k]]
-                x, y, z = dof_axis[k, 0], dof_axis[k, 1], dof_axis[k, 2]
-                if dof_kind[k] == ROTATION:
-                    s, co = np.sin(v), np.cos(v)
-                    t = 1.0 - co
-                    a00, a01, a02 = co + t * x * x, t * x * y - s * z, t * x * z + s * y
-                    a10, a11, a12 = t * x * y + s * z, co + t * y * y, t * y * z - s * x
-                    a20, a21, a22 = t * x * z - s * y, t * y * z + s * x, co + t * z * z
-                    if first:
-                        r00, r01, r02, r10, r11, r12, r20, r21, r22 = a00, a01, a02, a10, a11, a12, a20, a21, a22
-                        first = False
-                        continue
-                    r00, r01, r02 = (r00 * a00 + r01 * a10 + r02 * a20, r00 * a01 + r01 * a11 + r02 * a21,
-                                     r00 * a02 + r01 * a12 + r02 * a22)
-                    r10, r11, r12 = (r10 * a00 + r11 * a10 + r12 * a20, r10 * a01 + r11 * a11 + r12 * a21,
-                                     r10 * a02 + r11 * a12 + r12 * a22)
-                    r20, r21, r22 = (r20 * a00 + r21 * a10 + r22 * a20, r20 * a01 + r21 * a11 + r22 * a21,
-                                     r20 * a02 + r21 * a12 + r22 * a22)
-                else:
-                    vx, vy, vz = v * x, v * y, v * z
-                    tx, ty, tz = (r00 * vx + r01 * vy + r02 * vz + tx, r10 * vx + r11 * vy + r12 * vz + ty,
-                                  r20 * vx + r21 * vy + r22 * vz + tz)
-            m[0, 0], m[0, 1], m[0, 2], m[0, 3] = r00, r01, r02, tx
-            m[1, 0], m[1, 1], m[1, 2], m[1, 3] = r10, r11, r12, ty
-            m[2, 0], m[2, 1], m[2, 2], m[2, 3] = r20, r21, r22, tz
-            p = joint_parent[j]
-            if p < 0:
-                _mul_rigid(base[c], m, frames[j])
-            else:
-                _mul_rigid(frames[p], m, frames[j])
-        for s_ in range(ns):
-            _mul_rigid(frames[shape_joint[s_]], shape_local[s_], out[c, s_])
+def _row0(window, c, n):
+    """The first row of configuration c's window in a set of n obstacles a window."""
+    return window[c] * n if window.shape[0] else 0
 
 
 # -- point queries ----------------------------------------------------------------------------
 
 @njit(**_INLINE)
-def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
+def _point_obstacle(px, py, pz, o, ob, n_out):
     """Distance from a point to obstacle o (signed: minus the depth inside), and the
     unit direction from the obstacle to the point in n_out (zero inside)."""
-    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
-    lx = dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]
-    ly = dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]
-    lz = dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]
-    k = kind[o]
+    dx, dy, dz = px - ob.centre[o, 0], py - ob.centre[o, 1], pz - ob.centre[o, 2]
+    lx = dx * ob.axes[o, 0, 0] + dy * ob.axes[o, 1, 0] + dz * ob.axes[o, 2, 0]
+    ly = dx * ob.axes[o, 0, 1] + dy * ob.axes[o, 1, 1] + dz * ob.axes[o, 2, 1]
+    lz = dx * ob.axes[o, 0, 2] + dy * ob.axes[o, 1, 2] + dz * ob.axes[o, 2, 2]
+    k = ob.kind[o]
     ox = oy = oz = 0.0
     if k == BOX or k == MESH:
-        qx, qy, qz = abs(lx) - half[o, 0], abs(ly) - half[o, 1], abs(lz) - half[o, 2]
+        qx, qy, qz = abs(lx) - ob.half[o, 0], abs(ly) - ob.half[o, 1], abs(lz) - ob.half[o, 2]
         ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
         if lx < 0:
             ox = -ox
@@ -162,7 +84,7 @@ def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
         dist = length + min(max(qx, max(qy, qz)), 0.0)
     elif k == CYLINDER:
         radial = np.sqrt(lx * lx + ly * ly)
-        qr, qz = radial - radius[o], abs(lz) - hh[o]
+        qr, qz = radial - ob.radius[o], abs(lz) - ob.hh[o]
         orr, oz = max(qr, 0.0), max(qz, 0.0)
         if lz < 0:
             oz = -oz
@@ -171,52 +93,52 @@ def _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, n_out):
         if radial > 1e-12:
             ox, oy = lx / radial * orr, ly / radial * orr
     else:  # CAPSULE (a segment on the local z axis) or SPHERE (hh = 0)
-        t = min(max(lz, -hh[o]), hh[o])
+        t = min(max(lz, -ob.hh[o]), ob.hh[o])
         ox, oy, oz = lx, ly, lz - t
         length = np.sqrt(ox * ox + oy * oy + oz * oz)
-        dist = length - radius[o]
+        dist = length - ob.radius[o]
     if length > 1e-12 and dist > 0.0:
         ox, oy, oz = ox / length, oy / length, oz / length
-        n_out[0] = axes[o, 0, 0] * ox + axes[o, 0, 1] * oy + axes[o, 0, 2] * oz
-        n_out[1] = axes[o, 1, 0] * ox + axes[o, 1, 1] * oy + axes[o, 1, 2] * oz
-        n_out[2] = axes[o, 2, 0] * ox + axes[o, 2, 1] * oy + axes[o, 2, 2] * oz
+        n_out[0] = ob.axes[o, 0, 0] * ox + ob.axes[o, 0, 1] * oy + ob.axes[o, 0, 2] * oz
+        n_out[1] = ob.axes[o, 1, 0] * ox + ob.axes[o, 1, 1] * oy + ob.axes[o, 1, 2] * oz
+        n_out[2] = ob.axes[o, 2, 0] * ox + ob.axes[o, 2, 1] * oy + ob.axes[o, 2, 2] * oz
     else:
         n_out[0] = n_out[1] = n_out[2] = 0.0
     return dist
 
 
 @njit(**_INLINE)
-def _point_box(px, py, pz, o, centre, axes, half):
+def _point_box(px, py, pz, o, ob):
     """Distance from a point to obstacle o's box form."""
-    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
-    qx = abs(dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]) - half[o, 0]
-    qy = abs(dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]) - half[o, 1]
-    qz = abs(dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]) - half[o, 2]
+    dx, dy, dz = px - ob.centre[o, 0], py - ob.centre[o, 1], pz - ob.centre[o, 2]
+    qx = abs(dx * ob.axes[o, 0, 0] + dy * ob.axes[o, 1, 0] + dz * ob.axes[o, 2, 0]) - ob.half[o, 0]
+    qy = abs(dx * ob.axes[o, 0, 1] + dy * ob.axes[o, 1, 1] + dz * ob.axes[o, 2, 1]) - ob.half[o, 1]
+    qz = abs(dx * ob.axes[o, 0, 2] + dy * ob.axes[o, 1, 2] + dz * ob.axes[o, 2, 2]) - ob.half[o, 2]
     ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
     return np.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
 
 
 @njit(**_INLINE)
-def _point_distance(px, py, pz, o, kind, centre, axes, half, radius, hh):
+def _point_distance(px, py, pz, o, ob):
     """:func:`_point_obstacle`'s distance alone, bit for bit (the same operations in the
     same order; a sign flip leaves a square as it is), for the queries that keep no
     direction: most of a clearance query's work is these distances, and the direction's
     square root, division and rotation back were a third of each."""
-    k = kind[o]
+    k = ob.kind[o]
     if k == BOX or k == MESH:
-        return _point_box(px, py, pz, o, centre, axes, half)
-    dx, dy, dz = px - centre[o, 0], py - centre[o, 1], pz - centre[o, 2]
-    lx = dx * axes[o, 0, 0] + dy * axes[o, 1, 0] + dz * axes[o, 2, 0]
-    ly = dx * axes[o, 0, 1] + dy * axes[o, 1, 1] + dz * axes[o, 2, 1]
-    lz = dx * axes[o, 0, 2] + dy * axes[o, 1, 2] + dz * axes[o, 2, 2]
+        return _point_box(px, py, pz, o, ob)
+    dx, dy, dz = px - ob.centre[o, 0], py - ob.centre[o, 1], pz - ob.centre[o, 2]
+    lx = dx * ob.axes[o, 0, 0] + dy * ob.axes[o, 1, 0] + dz * ob.axes[o, 2, 0]
+    ly = dx * ob.axes[o, 0, 1] + dy * ob.axes[o, 1, 1] + dz * ob.axes[o, 2, 1]
+    lz = dx * ob.axes[o, 0, 2] + dy * ob.axes[o, 1, 2] + dz * ob.axes[o, 2, 2]
     if k == CYLINDER:
         radial = np.sqrt(lx * lx + ly * ly)
-        qr, qz = radial - radius[o], abs(lz) - hh[o]
+        qr, qz = radial - ob.radius[o], abs(lz) - ob.hh[o]
         orr, oz = max(qr, 0.0), max(qz, 0.0)
         return np.sqrt(orr * orr + oz * oz) + min(max(qr, qz), 0.0)
-    t = min(max(lz, -hh[o]), hh[o])
+    t = min(max(lz, -ob.hh[o]), ob.hh[o])
     oz = lz - t
-    return np.sqrt(lx * lx + ly * ly + oz * oz) - radius[o]
+    return np.sqrt(lx * lx + ly * ly + oz * oz) - ob.radius[o]
 
 
 @njit(**_INLINE)
@@ -231,7 +153,7 @@ def _point_box_frame(px, py, pz, m, hx, hy, hz):
 
 
 @njit(**_INLINE)
-def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
+def _box_box(m, hax, hay, haz, o, ob, cm, t, n_out):
     """Separation of a body box (transform m (4, 4), half extents ha) and obstacle o's
     box form along their best of 15 separating axes (a lower bound of their distance),
     with that axis pointing from the obstacle to the body box in n_out. cm (3, 3) and
@@ -239,11 +161,11 @@ def _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, n_out):
     # the obstacle's axes (columns of cm) and the centre offset, in the body box's frame
     for i in range(3):
         for j in range(3):
-            cm[i, j] = m[0, i] * axes[o, 0, j] + m[1, i] * axes[o, 1, j] + m[2, i] * axes[o, 2, j]
-    tx, ty, tz = m[0, 3] - centre[o, 0], m[1, 3] - centre[o, 1], m[2, 3] - centre[o, 2]
+            cm[i, j] = m[0, i] * ob.axes[o, 0, j] + m[1, i] * ob.axes[o, 1, j] + m[2, i] * ob.axes[o, 2, j]
+    tx, ty, tz = m[0, 3] - ob.centre[o, 0], m[1, 3] - ob.centre[o, 1], m[2, 3] - ob.centre[o, 2]
     for i in range(3):
         t[i] = m[0, i] * tx + m[1, i] * ty + m[2, i] * tz
-    hb0, hb1, hb2 = half[o, 0], half[o, 1], half[o, 2]
+    hb0, hb1, hb2 = ob.half[o, 0], ob.half[o, 1], ob.half[o, 2]
     best, bx, by, bz = -np.inf, 0.0, 0.0, 0.0
     for k in range(15):
         if k < 3:
@@ -309,7 +231,7 @@ def _segment_distance(p1x, p1y, p1z, d1x, d1y, d1z, p2x, p2y, p2z, d2x, d2y, d2z
 
 
 @njit(**_CORE)
-def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
+def box_distance(m, hax, hay, haz, o, ob, apart):
     """The distance between a body box (frame m (4, 4), half extents ha) and obstacle o's
     box, which the separating-axis test found `apart` (> 0, a lower bound of it): two
     disjoint polytopes are nearest at a vertex of one or at an edge of each, so it is the
@@ -317,7 +239,7 @@ def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
     a corner against a face, it is the distance) and of the edges' pairwise distances.
     Exact to rounding; never less than `apart`."""
     ha = (hax, hay, haz)
-    hb = (half[o, 0], half[o, 1], half[o, 2])
+    hb = (ob.half[o, 0], ob.half[o, 1], ob.half[o, 2])
     least = np.inf
     for k in range(8):
         sx = ha[0] if k & 1 else -ha[0]
@@ -326,13 +248,13 @@ def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
         px = m[0, 0] * sx + m[0, 1] * sy + m[0, 2] * sz + m[0, 3]
         py = m[1, 0] * sx + m[1, 1] * sy + m[1, 2] * sz + m[1, 3]
         pz = m[2, 0] * sx + m[2, 1] * sy + m[2, 2] * sz + m[2, 3]
-        least = min(least, _point_box(px, py, pz, o, centre, axes, half))
+        least = min(least, _point_box(px, py, pz, o, ob))
         sx = hb[0] if k & 1 else -hb[0]
         sy = hb[1] if k & 2 else -hb[1]
         sz = hb[2] if k & 4 else -hb[2]
-        px = axes[o, 0, 0] * sx + axes[o, 0, 1] * sy + axes[o, 0, 2] * sz + centre[o, 0]
-        py = axes[o, 1, 0] * sx + axes[o, 1, 1] * sy + axes[o, 1, 2] * sz + centre[o, 1]
-        pz = axes[o, 2, 0] * sx + axes[o, 2, 1] * sy + axes[o, 2, 2] * sz + centre[o, 2]
+        px = ob.axes[o, 0, 0] * sx + ob.axes[o, 0, 1] * sy + ob.axes[o, 0, 2] * sz + ob.centre[o, 0]
+        py = ob.axes[o, 1, 0] * sx + ob.axes[o, 1, 1] * sy + ob.axes[o, 1, 2] * sz + ob.centre[o, 1]
+        pz = ob.axes[o, 2, 0] * sx + ob.axes[o, 2, 1] * sy + ob.axes[o, 2, 2] * sz + ob.centre[o, 2]
         least = min(least, _point_box_frame(px, py, pz, m, hax, hay, haz))
     if least - apart <= 1e-12:
         return max(least, apart)
@@ -351,17 +273,17 @@ def box_distance(m, hax, hay, haz, o, centre, axes, half, apart):
                 for eb in range(4):
                     cv = hb[v] if eb & 1 else -hb[v]
                     cw = hb[w] if eb & 2 else -hb[w]
-                    p2x = centre[o, 0] - axes[o, 0, u] * hb[u] + axes[o, 0, v] * cv + axes[o, 0, w] * cw
-                    p2y = centre[o, 1] - axes[o, 1, u] * hb[u] + axes[o, 1, v] * cv + axes[o, 1, w] * cw
-                    p2z = centre[o, 2] - axes[o, 2, u] * hb[u] + axes[o, 2, v] * cv + axes[o, 2, w] * cw
+                    p2x = ob.centre[o, 0] - ob.axes[o, 0, u] * hb[u] + ob.axes[o, 0, v] * cv + ob.axes[o, 0, w] * cw
+                    p2y = ob.centre[o, 1] - ob.axes[o, 1, u] * hb[u] + ob.axes[o, 1, v] * cv + ob.axes[o, 1, w] * cw
+                    p2z = ob.centre[o, 2] - ob.axes[o, 2, u] * hb[u] + ob.axes[o, 2, v] * cv + ob.axes[o, 2, w] * cw
                     least = min(least, _segment_distance(
                         p1x, p1y, p1z, d1x, d1y, d1z, p2x, p2y, p2z,
-                        2.0 * hb[u] * axes[o, 0, u], 2.0 * hb[u] * axes[o, 1, u], 2.0 * hb[u] * axes[o, 2, u]))
+                        2.0 * hb[u] * ob.axes[o, 0, u], 2.0 * hb[u] * ob.axes[o, 1, u], 2.0 * hb[u] * ob.axes[o, 2, u]))
     return max(least, apart)
 
 
 @njit(**_CORE)
-def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
+def capsule_gap(m, z0, z1, r, o, ob, n_out):
     """A lower bound of the distance between a capsule (the segment z0..z1 on the z axis
     of frame m (4, 4), radius r) and obstacle o, exact to ~1e-8 m where the two are apart:
     the gap between them along one direction, written to n_out (from the obstacle to the
@@ -377,40 +299,40 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
     g = 0.6180339887498949
     c, d = hi - g * (hi - lo), lo + g * (hi - lo)
     # the search needs distances alone (_point_distance's are _point_obstacle's, bit for bit)
-    fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh)
-    fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh)
+    fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, ob)
+    fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, ob)
     for _ in range(40):
         if fc < fd:
             hi, d, fd = d, c, fc
             c = hi - g * (hi - lo)
-            fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, kind, centre, axes, half, radius, hh)
+            fc = _point_distance(ax + c * ex, ay + c * ey, az + c * ez, o, ob)
         else:
             lo, c, fc = c, d, fd
             d = lo + g * (hi - lo)
-            fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, kind, centre, axes, half, radius, hh)
+            fd = _point_distance(ax + d * ex, ay + d * ey, az + d * ez, o, ob)
     t = 0.5 * (lo + hi)
-    _point_obstacle(ax + t * ex, ay + t * ey, az + t * ez, o, kind, centre, axes, half, radius, hh, n_out)
+    _point_obstacle(ax + t * ex, ay + t * ey, az + t * ez, o, ob, n_out)
     nx, ny, nz = n_out[0], n_out[1], n_out[2]
     if nx == 0.0 and ny == 0.0 and nz == 0.0:   # the axis is inside the obstacle there
         return -np.inf
-    gap = _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh)
-    k = kind[o]
+    gap = _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, ob)
+    k = ob.kind[o]
     if k == BOX or k == MESH:
         # Where the axis runs along a face (an arm hanging by the torso), the search may
         # stop by the face's edge, where the direction leans off the face's normal by a
         # hair and the gap falls short by up to ~1e-9 m: at a clearance designed to be the
         # margin, that is a collision. The face's normal, where the direction is that
         # within 1e-6 of it, is another lower bound, exact there: the larger is kept.
-        l0 = axes[o, 0, 0] * nx + axes[o, 1, 0] * ny + axes[o, 2, 0] * nz
-        l1 = axes[o, 0, 1] * nx + axes[o, 1, 1] * ny + axes[o, 2, 1] * nz
-        l2 = axes[o, 0, 2] * nx + axes[o, 1, 2] * ny + axes[o, 2, 2] * nz
+        l0 = ob.axes[o, 0, 0] * nx + ob.axes[o, 1, 0] * ny + ob.axes[o, 2, 0] * nz
+        l1 = ob.axes[o, 0, 1] * nx + ob.axes[o, 1, 1] * ny + ob.axes[o, 2, 1] * nz
+        l2 = ob.axes[o, 0, 2] * nx + ob.axes[o, 1, 2] * ny + ob.axes[o, 2, 2] * nz
         i = 0 if abs(l0) >= abs(l1) and abs(l0) >= abs(l2) else (1 if abs(l1) >= abs(l2) else 2)
         li = l0 if i == 0 else (l1 if i == 1 else l2)
         if 1.0 - abs(li) < 1e-12:   # cos of ~1e-6 rad
-            sx, sy, sz = axes[o, 0, i], axes[o, 1, i], axes[o, 2, i]
+            sx, sy, sz = ob.axes[o, 0, i], ob.axes[o, 1, i], ob.axes[o, 2, i]
             if li < 0:
                 sx, sy, sz = -sx, -sy, -sz
-            face = _gap_along(sx, sy, sz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh)
+            face = _gap_along(sx, sy, sz, ax, ay, az, ex, ey, ez, r, o, ob)
             if face > gap:
                 gap = face
                 n_out[0], n_out[1], n_out[2] = sx, sy, sz
@@ -418,7 +340,7 @@ def capsule_gap(m, z0, z1, r, o, kind, centre, axes, half, radius, hh, n_out):
 
 
 @njit(**_INLINE)
-def _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, half, radius, hh):
+def _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, ob):
     """The gap along unit direction n between the capsule of :func:`capsule_gap` (its axis
     from a, e its extent, radius r) and obstacle o: the capsule's least extent along n
     less the obstacle's greatest. A lower bound of their distance, whatever n."""
@@ -426,30 +348,30 @@ def _gap_along(nx, ny, nz, ax, ay, az, ex, ey, ez, r, o, kind, centre, axes, hal
     pb = pa + ex * nx + ey * ny + ez * nz
     body = min(pa, pb) - r
     # the obstacle's greatest extent along n
-    top = centre[o, 0] * nx + centre[o, 1] * ny + centre[o, 2] * nz
-    k = kind[o]
+    top = ob.centre[o, 0] * nx + ob.centre[o, 1] * ny + ob.centre[o, 2] * nz
+    k = ob.kind[o]
     if k == BOX or k == MESH:
         for i in range(3):
-            top += half[o, i] * abs(axes[o, 0, i] * nx + axes[o, 1, i] * ny + axes[o, 2, i] * nz)
+            top += ob.half[o, i] * abs(ob.axes[o, 0, i] * nx + ob.axes[o, 1, i] * ny + ob.axes[o, 2, i] * nz)
     else:
-        zn = axes[o, 0, 2] * nx + axes[o, 1, 2] * ny + axes[o, 2, 2] * nz
-        top += hh[o] * abs(zn)
+        zn = ob.axes[o, 0, 2] * nx + ob.axes[o, 1, 2] * ny + ob.axes[o, 2, 2] * nz
+        top += ob.hh[o] * abs(zn)
         if k == CYLINDER:
-            top += radius[o] * np.sqrt(max(0.0, 1.0 - zn * zn))
+            top += ob.radius[o] * np.sqrt(max(0.0, 1.0 - zn * zn))
         else:   # CAPSULE, SPHERE
-            top += radius[o]
+            top += ob.radius[o]
     return body - top
 
 
 # -- a group against obstacles ----------------------------------------------------------------
 
 @njit(**_INLINE)
-def _beyond(shapes, shape_reach, centre, ob_reach, far, out):
-    """Which obstacles one configuration's shapes (S, 4, 4) are all `far` or more from
-    (out (O,)): those whose spheres (about each centre (O, 3), ob_reach (O,)) are that
-    far from a sphere holding the shapes' covers, about the middle of their origins'
-    box. One distance per obstacle instead of one per shape, and the bound `far` is a
-    true lower bound of each of their pairs."""
+def _beyond(shapes, shape_reach, ob, row0, far, out):
+    """Which obstacles of a window (its rows from row0) one configuration's shapes
+    (S, 4, 4) are all `far` or more from (out (n,)): those whose spheres (about each
+    centre, ob.reach) are that far from a sphere holding the shapes' covers, about the
+    middle of their origins' box. One distance per obstacle instead of one per shape,
+    and the bound `far` is a true lower bound of each of their pairs."""
     ns = shapes.shape[0]
     lx = hx = shapes[0, 0, 3]
     ly = hy = shapes[0, 1, 3]
@@ -462,38 +384,39 @@ def _beyond(shapes, shape_reach, centre, ob_reach, far, out):
     for s in range(ns):
         dx, dy, dz = shapes[s, 0, 3] - gx, shapes[s, 1, 3] - gy, shapes[s, 2, 3] - gz
         reach = max(reach, np.sqrt(dx * dx + dy * dy + dz * dz) + shape_reach[s])
-    for o in range(centre.shape[0]):
-        dx, dy, dz = gx - centre[o, 0], gy - centre[o, 1], gz - centre[o, 2]
-        lim = far + reach + ob_reach[o]
+    for o in range(ob.n):
+        r = row0 + o
+        dx, dy, dz = gx - ob.centre[r, 0], gy - ob.centre[r, 1], gz - ob.centre[r, 2]
+        lim = far + reach + ob.reach[r]
         out[o] = dx * dx + dy * dy + dz * dz >= lim * lim
 
 
 @njit(**_INLINE)
 def _bounds_scratch(no):
-    """:func:`_bounds`' scratch against no obstacles: a direction, a box test's rotation and
-    translation, each obstacle's reach, which obstacles are beyond `far`; a mask of none."""
-    return np.empty(3), np.empty((3, 3)), np.empty(3), np.empty(no), np.zeros(no, np.bool_), np.zeros((0, 0), np.bool_)
+    """:func:`_bounds`' scratch against no obstacles a window: a direction, a box test's
+    rotation and translation, which obstacles are beyond `far`; a mask of none."""
+    return np.empty(3), np.empty((3, 3)), np.empty(3), np.zeros(no, np.bool_), np.zeros((0, 0), np.bool_)
 
 
 @njit(**_CORE)
-def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-            kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-            fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below, coal, far, scratch):
-    """:func:`group_bounds`; with `masked`, only the pairs mask (S, O) holds are bounded
+def _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below,
+            coal, far, scratch):
+    """:func:`group_bounds` (cover: the body's :data:`~ctroad.collision.structs.Cover`,
+    ob: the obstacles' rows); with `masked`, only the pairs mask (S, n) holds are bounded
     (the others are inf, their units left as they are). scratch: :func:`_bounds_scratch`."""
-    n, ns, no = world.shape[0], world.shape[1], kind.shape[0]
+    n, ns, no = world.shape[0], world.shape[1], ob.n
+    shape_reach, sph_start, sph_count, sph_local = cover.shape_reach, cover.sph_start, cover.sph_count, cover.sph_local
+    sph_r, shape_box, box_half = cover.sph_r, cover.shape_box, cover.box_half
     nko = sph_local.shape[0] * no   # the boxes' units follow the spheres'
 
-    nrm, cm, t, ob_reach, beyond, _ = scratch   # ob_reach: each box form within it of its centre
+    nrm, cm, t, beyond, _ = scratch
     near = 0
     cull = far < np.inf and not want_units and not masked
-    if cull:
-        for o in range(no):
-            ob_reach[o] = np.sqrt(half[o, 0] * half[o, 0] + half[o, 1] * half[o, 1] + half[o, 2] * half[o, 2])
     for c in range(n):
+        row0 = _row0(window, c, no)
         low = np.inf
         if cull:
-            _beyond(world[c], shape_reach, centre, ob_reach, far, beyond)
+            _beyond(world[c], shape_reach, ob, row0, far, beyond)
         for s in range(ns):
             m = world[c, s]
             b = shape_box[s]
@@ -507,12 +430,11 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                     low = min(low, far)
                     coal[c, s, o] = False
                     continue
+                r = row0 + o
                 if want_units:
-                    coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius, hh,
-                                             nrm) - shape_reach[s]
+                    coarse = _point_obstacle(m[0, 3], m[1, 3], m[2, 3], r, ob, nrm) - shape_reach[s]
                 else:
-                    coarse = _point_distance(m[0, 3], m[1, 3], m[2, 3], o, kind, centre, axes, half, radius,
-                                             hh) - shape_reach[s]
+                    coarse = _point_distance(m[0, 3], m[1, 3], m[2, 3], r, ob) - shape_reach[s]
                 if coarse >= fine_below:
                     pair[c, s, o] = coarse
                     low = min(low, coarse)
@@ -537,10 +459,9 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                     py = m[1, 0] * lx + m[1, 1] * ly + m[1, 2] * lz + m[1, 3]
                     pz = m[2, 0] * lx + m[2, 1] * ly + m[2, 2] * lz + m[2, 3]
                     if not want_units:
-                        best = min(best, _point_distance(px, py, pz, o, kind, centre, axes, half, radius, hh)
-                                   - sph_r[k])
+                        best = min(best, _point_distance(px, py, pz, r, ob) - sph_r[k])
                         continue
-                    d = _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh, nrm) - sph_r[k]
+                    d = _point_obstacle(px, py, pz, r, ob, nrm) - sph_r[k]
                     best = min(best, d)
                     u = k * no + o
                     unit_d[c, u] = d
@@ -550,22 +471,22 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                         unit_n[c, u, 0] = unit_n[c, u, 1] = unit_n[c, u, 2] = 0.0
                 if b >= 0:
                     hax, hay, haz = box_half[b, 0], box_half[b, 1], box_half[b, 2]
-                    if kind[o] == CAPSULE or kind[o] == SPHERE:
+                    if ob.kind[r] == CAPSULE or ob.kind[r] == SPHERE:
                         # the obstacle's chain of spheres against the box, roles reversed;
                         # one sphere's plane does not separate the others: no direction
                         d = np.inf
-                        for e in range(chain_start[o], chain_start[o] + chain_len[o]):
-                            d = min(d, _point_box_frame(chain_centre[e, 0], chain_centre[e, 1], chain_centre[e, 2],
-                                                        m, hax, hay, haz) - chain_r[e])
+                        for e in range(ob.chain_start[r], ob.chain_start[r] + ob.chain_len[r]):
+                            d = min(d, _point_box_frame(ob.chain_centre[e, 0], ob.chain_centre[e, 1],
+                                                        ob.chain_centre[e, 2], m, hax, hay, haz) - ob.chain_r[e])
                         nrm[0] = nrm[1] = nrm[2] = 0.0
                     else:
-                        d = _box_box(m, hax, hay, haz, o, centre, axes, half, cm, t, nrm)
-                        if not want_units and kind[o] == BOX and d < exact_below:
+                        d = _box_box(m, hax, hay, haz, r, ob, cm, t, nrm)
+                        if not want_units and ob.kind[r] == BOX and d < exact_below:
                             # Near contact: apart, the exact distance; else the two overlap
                             # (the test is exact for two boxes), a collision however deep.
                             # Either way coal is not asked.
                             if d > 0.0:
-                                d = box_distance(m, hax, hay, haz, o, centre, axes, half, d)
+                                d = box_distance(m, hax, hay, haz, r, ob, d)
                             exact = True
                     best = min(best, d)
                     if want_units:
@@ -573,15 +494,15 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
                         unit_d[c, u] = d
                         unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                 ask = best < exact_below and not exact
-                if ask and b < 0 and not want_units and kind[o] != MESH:
+                if ask and b < 0 and not want_units and ob.kind[r] != MESH:
                     # A capsule (or sphere) near contact: its gap, exact to ~1e-8 m where
                     # the two are apart, is its distance; where it finds them not apart,
                     # they touch or overlap, a collision however deep. Either way coal is
                     # not asked (a query that keeps directions takes coal's, with its
                     # normal).
                     k0 = sph_start[s]
-                    gap = capsule_gap(m, sph_local[k0, 2], sph_local[k0 + sph_count[s] - 1, 2], sph_inner[k0], o,
-                                      kind, centre, axes, half, radius, hh, nrm)
+                    gap = capsule_gap(m, sph_local[k0, 2], sph_local[k0 + sph_count[s] - 1, 2], cover.sph_inner[k0],
+                                      r, ob, nrm)
                     best = max(best, gap)
                     ask = False
                 pair[c, s, o] = best
@@ -593,31 +514,27 @@ def _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inne
 
 
 @njit(**_OPTS)
-def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-                 kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                 fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal, far):
-    """Lower bounds of the distances of N configurations' shapes from O obstacles.
+def group_bounds(world, body, obstacles, window, fine_below, want_units, pair, unit_d, unit_n, least, exact_below,
+                 coal, far):
+    """Lower bounds of the distances of N configurations' shapes from n obstacles.
 
-    world (N, S, 4, 4). The body: shape_reach (S,) the radius of a sphere about each
-    shape's origin that contains it; its cover spheres sph_start / sph_count (S,) into
-    sph_local (K, 3), sph_r (K,) (sph_inner (K,): the radius of the capsule or sphere a
-    cover sphere is part of); shape_box (S,) the index into box_half (B, 3) of a
-    box shape, else -1. Obstacles: kind (O,), box forms centre (O, 3), axes (O, 3, 3),
-    half (O, 3), radius (O,), hh (O,), and for capsules and spheres their own sphere
-    chains (chain_start, chain_len (O,) into chain_centre (M, 3), chain_r (M,)).
+    world (N, S, 4, 4): the shapes of `body` (a
+    :class:`~ctroad.collision.structs.BodyArrays`) posed; `obstacles` an
+    :class:`~ctroad.collision.structs.ObstacleArrays`, configuration c against its
+    window window[c] (empty: window 0).
 
     Each pair is first bounded with the shape's enclosing sphere; only a pair nearer
     than `fine_below` is bounded with the cover (or the separating-axis test of a box).
-    Writes pair (N, S, O) and, with want_units, each unit's bound and direction, unit_d
-    (N, U) and unit_n (N, U, 3), U = (K + B) O: cover sphere k against obstacle o at
-    k O + o, then body box b at K O + b O + o (:meth:`Body.unit_pairs`' order; a pair
+    Writes pair (N, S, n) and, with want_units, each unit's bound and direction, unit_d
+    (N, U) and unit_n (N, U, 3), U = (K + B) n: cover sphere k against obstacle o at
+    k n + o, then body box b at K n + b n + o (:meth:`Body.unit_pairs`' order; a pair
     left at its coarse bound gives that bound to each of its units: the enclosing
     sphere's plane separates every part of the shape). least (N,): each configuration's least
     pair. Without units, a pair below `exact_below` is made exact here where it can be:
     a capsule's or sphere's by its gap (:func:`capsule_gap`), a box's against a box by
     :func:`box_distance`; where these find the two touching or overlapping, it is a
     collision, whatever its depth. The others (a box against a cylinder or capsule, a
-    mesh, and every near pair where units are asked for) are coal's: coal (N, S, O)
+    mesh, and every near pair where units are asked for) are coal's: coal (N, S, n)
     holds those a caller asks coal for. Returns how many they are: none, and the least
     are the clearances, with no pass over the pairs in numpy.
 
@@ -626,27 +543,27 @@ def group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph
     from a sphere holding all of a configuration's shapes is bounded by `far` alone, one
     distance for all the shapes (:func:`_beyond`): a query over a whole scene bounds
     most pairs so."""
-    scratch = _bounds_scratch(kind.shape[0])
-    return _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half, kind,
-                   centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below,
-                   want_units, pair, unit_d, unit_n, False, scratch[5], least, exact_below, coal, far, scratch)
+    ob = obstacles_of(obstacles)
+    scratch = _bounds_scratch(ob.n)
+    return _bounds(world, body_of(body)[1], ob, window, fine_below, want_units, pair, unit_d, unit_n, False,
+                   scratch[4], least, exact_below, coal, far, scratch)
 
 
 @njit(**_OPTS)
-def env_bounds(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-               shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-               kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-               fine_below, want_units, world, pair, unit_d, unit_n, least, exact_below, coal, far):
-    """:func:`fk_shapes` then :func:`group_bounds` in one call, a query's: N
-    configurations q (N, D) on base frames (N, 4, 4) -> their shapes' transforms world
-    (N, S, 4, 4), the pairs' bounds pair (N, S, O), with want_units the units' (unit_d,
-    unit_n as group_bounds writes them), and each configuration's least (N,). Returns
-    how many pairs coal is asked for (marked in coal (N, S, O))."""
-    fk_shapes(q, base, joint_parent, joint_offset, dof_start, dof_count, dof_axis, dof_kind, dof_col, shape_joint,
-              shape_local, world)
-    return group_bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-                        kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                        fine_below, want_units, pair, unit_d, unit_n, least, exact_below, coal, far)
+def env_bounds(q, base, body, obstacles, window, fine_below, want_units, world, pair, unit_d, unit_n, least,
+               exact_below, coal, far):
+    """The body posed (:func:`ctroad.avatar.chain.fk_core`) then :func:`group_bounds` in
+    one call, a query's: N configurations q (N, D) on base frames (N, 4, 4) -> their
+    shapes' transforms world (N, S, 4, 4), the pairs' bounds pair (N, S, n), with
+    want_units the units' (unit_d, unit_n as group_bounds writes them), and each
+    configuration's least (N,). Returns how many pairs coal is asked for (marked in coal
+    (N, S, n))."""
+    fk, cover = body_of(body)
+    fk_core(q, base, fk, world, fk_scratch(fk.parent.shape[0]))
+    ob = obstacles_of(obstacles)
+    scratch = _bounds_scratch(ob.n)
+    return _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit_n, False, scratch[4], least,
+                   exact_below, coal, far, scratch)
 
 
 @njit(**_INLINE)
@@ -730,26 +647,22 @@ def _copy_frame(a, out):
 
 
 @njit(**_OPTS)
-def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, n_pairs, max_depth,
-                    c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain,
-                    b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-                    shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half,
-                    kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                    fine_below, status, midpoints, gapped):
+def certify_motions(qa, qb, depth, window, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, n_pairs, max_depth,
+                    chain, has_chain, body, obstacles, fine_below, status, midpoints, gapped):
     """The exact motion check of :class:`ctroad.planning.context.SegmentContext` for M
-    motions of a group against one static set of obstacles (where obstacles move, the
-    caller's view of the scene for the key frame the motions go into), bisection and
-    all, with the kernels' bounds at the midpoints (no coal).
+    motions of a group, bisection and all, with the kernels' bounds at the midpoints (no
+    coal).
 
     Motion i goes from the group's values qa[i] at key frame depth[i]-1 to qb[i] at
     depth[i], the frames above the group interpolated linearly between rows of
-    `parents` (n+1, D) as playback does; t (the root's translation) and rot (M, U)
-    (each unit's rotation bound) as :func:`intervals_safe` takes them; da, na, db, nb
-    the ends' units. Each interval not certified is halved, its midpoint's units
-    bounded (:func:`group_bounds`), down to `max_depth` levels. c_*: the chain of
-    joints to the group's base (:class:`ctroad.avatar.kinematics._Chain`; has_chain
-    False: the base is the world); b_*: the group's body (:class:`Body`); then the
-    obstacles (:class:`Obstacles`).
+    `parents` (n+1, D) as playback does; its midpoints are bounded against window
+    window[i] of `obstacles` (empty: window 0; where obstacles move, the window of the
+    key frame the motion goes into); t (the root's translation) and rot (M, U) (each
+    unit's rotation bound) as :func:`intervals_safe` takes them; da, na, db, nb the
+    ends' units. Each interval not certified is halved, its midpoint's units bounded
+    (:func:`group_bounds`), down to `max_depth` levels. chain: the joints to the group's
+    base (an :class:`~ctroad.avatar.chain.FkArrays`; has_chain False: the base is the
+    world); body: the group's (:class:`~ctroad.collision.structs.BodyArrays`).
 
     status (M,): CERTIFIED; REFUSED where an interval is still open at `max_depth`;
     COLLIDES where a midpoint certainly collides (the inner sphere of a capsule's cover
@@ -759,42 +672,41 @@ def certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, uni
     obstacle is first bounded by its gap from it, :func:`capsule_gap`).
     midpoints (M,): the configurations bounded (collision checks); gapped (M,): the
     (midpoint, shape, obstacle) pairs so bounded."""
-    ns, no, u = b_shape_joint.shape[0], kind.shape[0], da.shape[1]
+    c_fk = fk_of(chain)
+    b_fk, cover = body_of(body)
+    ob = obstacles_of(obstacles)
+    ns, no, u = b_fk.out_joint.shape[0], ob.n, da.shape[1]
     cap = max_depth + 3
     scratch = (np.empty((cap, u)), np.empty((cap, u, 3)), np.empty(cap), np.empty(cap), np.empty(cap, np.int64),
                np.empty(cap, np.int64), np.empty(cap, np.int64), np.empty(n_pairs), np.empty(n_pairs),
                np.empty((1, parents.shape[1])), np.empty((1, qa.shape[1])), np.empty((1, 4, 4)), np.empty((1, 4, 4)),
                np.empty((1, 1, 4, 4)), np.empty((1, ns, 4, 4)), np.empty((1, ns, no)), np.empty((1, ns, no), np.bool_),
-               np.empty((1, u)), np.empty((1, u, 3)), np.empty(1), np.empty(3), _fk_scratch(c_parent.shape[0]),
-               _fk_scratch(b_parent.shape[0]), _bounds_scratch(no))
-    _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth, c_parent,
-                     c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain, b_parent, b_offset,
-                     b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local, shape_reach, sph_start,
-                     sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half, kind, centre, axes, half,
-                     radius, hh, chain_start, chain_len, chain_centre, chain_r, fine_below, status, midpoints, gapped,
-                     scratch)
+               np.empty((1, u)), np.empty((1, u, 3)), np.empty(1), np.empty(3), fk_scratch(c_fk.parent.shape[0]),
+               fk_scratch(b_fk.parent.shape[0]), _bounds_scratch(no), np.empty(1, np.int64))
+    _certify_motions(qa, qb, depth, window, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth, c_fk,
+                     has_chain, b_fk, cover, ob, fine_below, status, midpoints, gapped, scratch)
 
 
 @njit(**_CORE)
-def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth,
-                     c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, has_chain,
-                     b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-                     shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape, shape_box, box_half,
-                     kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                     fine_below, status, midpoints, gapped, scratch):
-    """:func:`certify_motions`, its scratch arrays made there."""
-    m, u = da.shape[0], da.shape[1]
-    ns, no, nk, nb_ = b_shape_joint.shape[0], kind.shape[0], sph_local.shape[0], box_half.shape[0]
+def _certify_motions(qa, qb, depth, window, parents, tx, ty, tz, rot, da, na, db, nb, unit_pair, max_depth, c_fk,
+                     has_chain, b_fk, cover, ob, fine_below, status, midpoints, gapped, scratch):
+    """:func:`certify_motions`, its records read and its scratch arrays made there."""
+    m = da.shape[0]
+    ns, no = b_fk.out_joint.shape[0], ob.n
+    sph_start, sph_count, sph_local, sph_inner = cover.sph_start, cover.sph_count, cover.sph_local, cover.sph_inner
+    nk, nb_ = sph_local.shape[0], cover.box_half.shape[0]
     # Units rows: the motion's two ends, then one midpoint per level. Depth first, an
     # interval's right half is taken only once its left half's whole subtree is done, so
     # a new midpoint of level l may take the row of the last one of that level.
     (rows_d, rows_n, st_s0, st_s1, st_lv, st_a, st_b, fa, fb, pq, gq, ident, base, chain_out, world, pair, no_coal, ud,
-     un, low, nrm, c_fk, b_fk, b_scratch) = scratch
+     un, low, nrm, c_scratch, b_scratch, o_scratch, one) = scratch
     for a in range(4):
         for b in range(4):
             ident[0, a, b] = 1.0 if a == b else 0.0
     for i in range(m):
         d = depth[i]
+        one[0] = window[i] if window.shape[0] else 0
+        row0 = one[0] * no
         _copy_units(da[i], na[i], rows_d[0], rows_n[0])
         _copy_units(db[i], nb[i], rows_d[1], rows_n[1])
         st_s0[0], st_s1[0], st_lv[0], st_a[0], st_b[0] = 0.0, 1.0, 0, 0, 1
@@ -818,16 +730,13 @@ def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, un
             for j in range(qa.shape[1]):
                 gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
             if has_chain:
-                _fk(pq, ident, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
-                    chain_out, c_fk)
+                fk_core(pq, ident, c_fk, chain_out, c_scratch)
                 _copy_frame(chain_out[0, 0], base[0])
             else:
                 _copy_frame(ident[0], base[0])
-            _fk(gq, base, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                b_shape_local, world, b_fk)
-            _bounds(world, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-                    kind, centre, axes, half, radius, hh, chain_start, chain_len, chain_centre, chain_r,
-                    fine_below, True, pair, ud, un, False, b_scratch[5], low, 0.0, no_coal, np.inf, b_scratch)
+            fk_core(gq, base, b_fk, world, b_scratch)
+            _bounds(world, cover, ob, one, fine_below, True, pair, ud, un, False, o_scratch[4], low, 0.0, no_coal,
+                    np.inf, o_scratch)
             count += 1
             lowest = low[0]
             if lowest <= 0.0:
@@ -838,10 +747,10 @@ def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, un
                 for s in range(ns):
                     for o in range(no):
                         p = pair[0, s, o]
-                        if p <= 0.0 and shape_box[s] < 0 and sph_count[s] > 0:
+                        if p <= 0.0 and cover.shape_box[s] < 0 and sph_count[s] > 0:
                             k0, k1 = sph_start[s], sph_start[s] + sph_count[s] - 1
-                            gap = capsule_gap(world[0, s], sph_local[k0, 2], sph_local[k1, 2], sph_inner[k0], o,
-                                              kind, centre, axes, half, radius, hh, nrm)
+                            gap = capsule_gap(world[0, s], sph_local[k0, 2], sph_local[k1, 2], sph_inner[k0],
+                                              row0 + o, ob, nrm)
                             if gap > 0.0:
                                 p = pair[0, s, o] = gap
                                 gaps += 1
@@ -853,18 +762,18 @@ def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, un
             if lowest <= 0.0:
                 verdict = UNDECIDED
                 for k in range(nk):
-                    w = world[0, sph_shape[k]]
+                    w = world[0, cover.sph_shape[k]]
                     lx, ly, lz = sph_local[k, 0], sph_local[k, 1], sph_local[k, 2]
                     px = w[0, 0] * lx + w[0, 1] * ly + w[0, 2] * lz + w[0, 3]
                     py = w[1, 0] * lx + w[1, 1] * ly + w[1, 2] * lz + w[1, 3]
                     pz = w[2, 0] * lx + w[2, 1] * ly + w[2, 2] * lz + w[2, 3]
                     for o in range(no):
-                        if kind[o] != MESH and _point_obstacle(px, py, pz, o, kind, centre, axes, half, radius, hh,
-                                                               nrm) - sph_inner[k] <= 0.0:
+                        if ob.kind[row0 + o] != MESH and _point_obstacle(px, py, pz, row0 + o, ob,
+                                                                         nrm) - sph_inner[k] <= 0.0:
                             verdict = COLLIDES
                 for b in range(nb_):
                     for o in range(no):
-                        if kind[o] == BOX and ud[0, nk * no + b * no + o] <= 0.0:
+                        if ob.kind[row0 + o] == BOX and ud[0, nk * no + b * no + o] <= 0.0:
                             verdict = COLLIDES
                 break
             r = 2 + lv
@@ -880,37 +789,33 @@ def _certify_motions(qa, qb, depth, parents, tx, ty, tz, rot, da, na, db, nb, un
         gapped[i] = gaps
 
 
+# -- an arm against the avatar's own body -----------------------------------------------------
+
+#: An empty window list: every configuration against window 0.
+_WINDOW_0 = np.zeros(0, np.int64)
+
+
 @njit(**_OPTS)
-def own_bounds(q, w, n_full, waist_cols,
-               c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-               has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-               b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-               shape_box, box_half,
-               s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-               s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
-               s_least, r_least, s_coal, r_coal):
+def own_bounds(q, w, chain, body, own, has_root, fine_below, exact_below, local, root, s_pair, r_pair, s_least,
+               r_least, s_coal, r_coal):
     """An arm's N configurations against the avatar's own body, both checks in one call
-    (a clearance query's, and each midpoint's of :func:`certify_self_motions`): the arm's shapes in its base's
-    frame (local (N, S, 4, 4)) bounded against the torso, shoulders, neck and head
-    (s_pair (N, S, Os), inf where s_mask leaves a pair out) and, with has_root, in the
-    root joint's frame for the waist's values w (N, len(waist_cols)) (root (N, S, 4, 4))
-    against the pelvis and the legs' boxes (r_pair (N, S, Or), r_mask). The arguments
-    between are those of :func:`certify_self_motions`. s_least, r_least (N,): each
-    configuration's least pair of each; s_coal, r_coal (as s_pair, r_pair): the pairs
-    for coal (see :func:`group_bounds`). Returns how many they are. In numpy and Python, the two checks and
-    the frames between cost ~0.1 ms of fixed cost a query."""
-    return _own_bounds(q, w, n_full, waist_cols,
-                       c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-                       has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                       b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-                       shape_box, box_half,
-                       s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-                       s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                       r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair,
-                       r_pair, s_least, r_least, s_coal, r_coal,
-                       _own_scratch(q.shape[0], n_full, c_parent.shape[0], b_parent.shape[0], s_kind.shape[0],
-                                    r_kind.shape[0]))
+    (a clearance query's, and each midpoint's of :func:`certify_self_motions`): the arm's
+    shapes in its base's frame (local (N, S, 4, 4)) bounded against the torso, shoulders,
+    neck and head (s_pair (N, S, T), inf where own.torso_mask leaves a pair out) and,
+    with has_root, in the root joint's frame for the waist's values w (N, len(waist_cols))
+    (root (N, S, 4, 4)) against the pelvis and the legs' boxes (r_pair (N, S, H),
+    own.hips_mask). chain: the joints to the arm's base; body: the arm's; own: an
+    :class:`~ctroad.collision.structs.OwnArrays`. s_least, r_least (N,): each
+    configuration's least pair of each; s_coal, r_coal (as s_pair, r_pair): the pairs for
+    coal (see :func:`group_bounds`). Returns how many they are. In numpy and Python, the
+    two checks and the frames between cost ~0.1 ms of fixed cost a query."""
+    c_fk = fk_of(chain)
+    b_fk, cover = body_of(body)
+    ow = own_of(own)
+    return _own_bounds(q, w, c_fk, b_fk, cover, ow, has_root, fine_below, exact_below, local, root, s_pair, r_pair,
+                       s_least, r_least, s_coal, r_coal,
+                       _own_scratch(q.shape[0], ow.n_full, c_fk.parent.shape[0], b_fk.parent.shape[0], ow.torso.n,
+                                    ow.hips.n))
 
 
 @njit(**_INLINE)
@@ -919,48 +824,35 @@ def _own_scratch(n, n_full, n_chain, n_body, n_self, n_root):
     4, 4), no units, a full configuration of zeros, the chain's frame, fk's for the
     chain and the arm, the bounds' against the own body's and the root's shapes."""
     return (np.empty((n, 4, 4)), np.empty((n, 4, 4)), np.empty((0, 0)), np.empty((0, 0, 3)), np.empty((1, n_full)),
-            np.empty((1, 1, 4, 4)), _fk_scratch(n_chain), _fk_scratch(n_body), _bounds_scratch(n_self),
+            np.empty((1, 1, 4, 4)), fk_scratch(n_chain), fk_scratch(n_body), _bounds_scratch(n_self),
             _bounds_scratch(n_root))
 
 
 @njit(**_CORE)
-def _own_bounds(q, w, n_full, waist_cols,
-               c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-               has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-               b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-               shape_box, box_half,
-               s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-               s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-               r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, local, root, s_pair, r_pair,
-               s_least, r_least, s_coal, r_coal, scratch):
+def _own_bounds(q, w, c_fk, b_fk, cover, own, has_root, fine_below, exact_below, local, root, s_pair, r_pair,
+                s_least, r_least, s_coal, r_coal, scratch):
     """:func:`own_bounds` (scratch: :func:`_own_scratch` for at least q's configurations)."""
     n = q.shape[0]
-    ident, base, e_d, e_n, pq, chain_out, c_fk, b_fk, s_scratch, r_scratch = scratch
+    ident, base, e_d, e_n, pq, chain_out, c_scratch, b_scratch, s_scratch, r_scratch = scratch
     for c in range(n):
         for a in range(4):
             for b in range(4):
                 ident[c, a, b] = 1.0 if a == b else 0.0
-    _fk(q, ident, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-        local, b_fk)
-    near = _bounds(local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box, box_half,
-                   s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len,
-                   s_chain_centre, s_chain_r, fine_below, False, s_pair, e_d, e_n, True, s_mask, s_least,
-                   exact_below, s_coal, np.inf, s_scratch)
+    fk_core(q, ident, b_fk, local, b_scratch)
+    near = _bounds(local, cover, own.torso, _WINDOW_0, fine_below, False, s_pair, e_d, e_n, True, own.torso_mask,
+                   s_least, exact_below, s_coal, np.inf, s_scratch)
     if not has_root:
         return near
-    for j in range(n_full):
+    waist_cols = own.waist_cols
+    for j in range(own.n_full):
         pq[0, j] = 0.0   # the root's own DOFs and the arms' at zero
     for c in range(n):
         for j in range(waist_cols.shape[0]):
             pq[0, waist_cols[j]] = w[c, j]
-        _fk(pq, ident[:1], c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local,
-            chain_out, c_fk)
-        _mul(inv_root, chain_out[0, 0], base[c])
-    _fk(q, base[:n], b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint, b_shape_local,
-        root, b_fk)
-    return near + _bounds(root, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, shape_box,
-                          box_half, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start, r_chain_len,
-                          r_chain_centre, r_chain_r, fine_below, False, r_pair, e_d, e_n, True, r_mask,
+        fk_core(pq, ident[:1], c_fk, chain_out, c_scratch)
+        _mul(own.inv_root, chain_out[0, 0], base[c])
+    fk_core(q, base[:n], b_fk, root, b_scratch)
+    return near + _bounds(root, cover, own.hips, _WINDOW_0, fine_below, False, r_pair, e_d, e_n, True, own.hips_mask,
                           r_least, exact_below, r_coal, np.inf, r_scratch)
 
 
@@ -982,18 +874,11 @@ def _own_least(s_pair, r_pair, has_root, out):
 
 
 @njit(**_OPTS)
-def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
-                         c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-                         has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                         b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-                         shape_box, box_half,
-                         s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-                         s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                         r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints):
+def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, chain, body, own, has_root, fine_below,
+                         exact_below, status, midpoints):
     """The motion check of an arm against the avatar's own body, bisection and all
     (:meth:`ctroad.planning.context.SegmentContext._certify_self`), with the kernels'
-    bounds at the midpoints (:func:`own_bounds`). The chain, body and obstacle arguments
-    are those of :func:`certify_motions` (sph_shape unused here).
+    bounds at the midpoints (:func:`own_bounds`, whose records it takes).
 
     Motion i: the arm from qa[i] to qb[i] while the waist goes from wa[i] to wb[i]; the
     ends' clearances ca, cb (the least of all pairs). bound (M, 2, S): how far each of
@@ -1005,48 +890,34 @@ def certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist
     shape and both parts of the body, its ends' clearances add up to more than the
     interval's share of the bound (at the motion's ends, the end's clearance stands for
     every shape's); else it is halved, down to `max_depth` levels. A midpoint's
-    clearances: the arm (from its base, b_*) against the torso, shoulders, neck and head
-    in that frame (s_*, pairs s_mask), and, with has_root, in the root joint's frame
-    (inv_root times the arm's base, c_* the chain to it with the waist's values in
-    columns waist_cols of a configuration of n_full DOFs, the root's own at zero)
-    against the pelvis and the legs' boxes (r_*, r_mask); pairs below `exact_below`
-    exact where the kernels make them so.
+    clearances: the arm against the torso, shoulders, neck and head in its base's frame,
+    and, with has_root, against the pelvis and the legs' boxes in the root joint's frame;
+    pairs below `exact_below` exact where the kernels make them so.
 
     status (M,): CERTIFIED, or UNDECIDED where a midpoint's bound is <= 0 or an interval
     is open at `max_depth` (the caller decides those with coal). midpoints (M,): the
     configurations bounded."""
-    ns, cap = b_shape_joint.shape[0], max_depth + 3
+    c_fk = fk_of(chain)
+    b_fk, cover = body_of(body)
+    ow = own_of(own)
+    ns, cap = b_fk.out_joint.shape[0], max_depth + 3
+    nt, nh = ow.torso.n, ow.hips.n
     # per stacked interval: its two ends' clearances (st_c), per part of the body and shape
     scratch = (np.empty(cap), np.empty(cap), np.empty((cap, 2, 2, ns)), np.empty(cap, np.int64), np.empty((2, ns)),
-               np.empty((1, qa.shape[1])), np.empty((1, waist_cols.shape[0])), np.empty((1, ns, 4, 4)),
-               np.empty((1, ns, 4, 4)), np.empty((1, ns, s_kind.shape[0])), np.empty((1, ns, r_kind.shape[0])),
-               np.empty(1), np.empty(1), np.empty((1, ns, s_kind.shape[0]), np.bool_),
-               np.empty((1, ns, r_kind.shape[0]), np.bool_),
-               _own_scratch(1, n_full, c_parent.shape[0], b_parent.shape[0], s_kind.shape[0], r_kind.shape[0]))
-    _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
-                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-                          has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                          b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-                          shape_box, box_half,
-                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints,
-                          scratch)
+               np.empty((1, qa.shape[1])), np.empty((1, ow.waist_cols.shape[0])), np.empty((1, ns, 4, 4)),
+               np.empty((1, ns, 4, 4)), np.empty((1, ns, nt)), np.empty((1, ns, nh)), np.empty(1), np.empty(1),
+               np.empty((1, ns, nt), np.bool_), np.empty((1, ns, nh), np.bool_),
+               _own_scratch(1, ow.n_full, c_fk.parent.shape[0], b_fk.parent.shape[0], nt, nh))
+    _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, c_fk, b_fk, cover, ow, has_root, fine_below,
+                          exact_below, status, midpoints, scratch)
 
 
 @njit(**_CORE)
-def _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, waist_cols,
-                          c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col, c_out, c_local, inv_root,
-                          has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind, b_col, b_shape_joint,
-                          b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r, sph_inner, sph_shape,
-                          shape_box, box_half,
-                          s_kind, s_centre, s_axes, s_half, s_radius, s_hh, s_chain_start, s_chain_len, s_chain_centre,
-                          s_chain_r, s_mask, r_kind, r_centre, r_axes, r_half, r_radius, r_hh, r_chain_start,
-                          r_chain_len, r_chain_centre, r_chain_r, r_mask, fine_below, exact_below, status, midpoints,
-                          scratch):
-    """:func:`certify_self_motions`, its scratch arrays made there."""
+def _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, c_fk, b_fk, cover, own, has_root, fine_below,
+                          exact_below, status, midpoints, scratch):
+    """:func:`certify_self_motions`, its records read and its scratch arrays made there."""
     m = qa.shape[0]
-    ns = b_shape_joint.shape[0]
+    ns = b_fk.out_joint.shape[0]
     (st_s0, st_s1, st_c, st_lv, mid, gq, wq, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal,
      own_scratch) = scratch
     for i in range(m):
@@ -1076,17 +947,11 @@ def _certify_self_motions(qa, qb, wa, wb, ca, cb, bound, max_depth, n_full, wais
             sm = 0.5 * (s0 + s1)
             for j in range(qa.shape[1]):
                 gq[0, j] = (1.0 - sm) * qa[i, j] + sm * qb[i, j]
-            for j in range(waist_cols.shape[0]):
+            for j in range(own.waist_cols.shape[0]):
                 wq[0, j] = (1.0 - sm) * wa[i, j] + sm * wb[i, j]
             # the midpoint against the own body: both checks, as a clearance query makes them
-            _own_bounds(gq, wq, n_full, waist_cols, c_parent, c_offset, c_start, c_count, c_axis, c_kind, c_col,
-                        c_out, c_local, inv_root, has_root, b_parent, b_offset, b_start, b_count, b_axis, b_kind,
-                        b_col, b_shape_joint, b_shape_local, shape_reach, sph_start, sph_count, sph_local, sph_r,
-                        sph_inner, sph_shape, shape_box, box_half, s_kind, s_centre, s_axes, s_half, s_radius, s_hh,
-                        s_chain_start, s_chain_len, s_chain_centre, s_chain_r, s_mask, r_kind, r_centre, r_axes,
-                        r_half, r_radius, r_hh, r_chain_start, r_chain_len, r_chain_centre, r_chain_r, r_mask,
-                        fine_below, exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal,
-                        own_scratch)
+            _own_bounds(gq, wq, c_fk, b_fk, cover, own, has_root, fine_below, exact_below, local, root, s_pair,
+                        r_pair, s_least, r_least, s_coal, r_coal, own_scratch)
             cm = min(s_least[0], r_least[0]) if has_root else s_least[0]
             count += 1
             if cm <= 0.0:

@@ -37,7 +37,7 @@ import numpy as np
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.collision import kernels
-from ctroad.collision.batched import FINE_BELOW, Body, kernel_input
+from ctroad.collision.batched import Body, Obstacles
 from ctroad.collision.checker import CollisionChecker, ObstacleSubset, Units
 
 #: Slack (m) added to the region a group can reach over a segment, for the arcs the
@@ -147,11 +147,6 @@ def _translation_free(lipschitz_env: np.ndarray, per_unit: np.ndarray | None, xz
 _TRANSLATION_FREE: dict[tuple[int, int, int], tuple] = {}
 
 
-#: The chain arguments of :func:`kernels.certify_motions` for a group that hangs from the world.
-_NO_CHAIN = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros((0, 3)),
-             np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64), np.zeros((1, 4, 4)))
-
-
 def row_bytes(a: np.ndarray) -> list[bytes]:
     """Each row of `a` as bytes, equal to ``row.tobytes()`` (the caches' keys): sliced
     from one copy of the whole, a third of the cost of a view and a copy per row."""
@@ -236,8 +231,6 @@ class SegmentContext:
         self._cache = cache if cache is not None else ClearanceCache(memoize_env=False)
         self._local_nodes: dict = {}  # this call's results when nothing is kept across calls
         self._units: dict[tuple[bytes, bytes], tuple[np.ndarray, np.ndarray, float]] = {}
-        self._kernel_args: tuple | None = None     # certify_motions' fixed arguments (_motion_kernel_args)
-        self._self_args: tuple | None = None       # certify_self_motions' (_self_kernel_args)
         self._unit_prim: dict[int, np.ndarray] = {}  # per unit count: each unit's primitive
         self._unit_pair = np.zeros(0, np.int64)
         self._l_self = lipschitz_self
@@ -315,8 +308,9 @@ class SegmentContext:
 
     @cached_property
     def obstacles(self) -> ObstacleSubset:
-        """The obstacles the group can reach during the segment (where things move, those
-        of key frame 0's view; each key frame's own are in ``_subsets``)."""
+        """The obstacles the group can reach during the segment; where things move, one
+        window of them for each key frame d, the scene over ``[t_{d-1}, t_{d+1}]``
+        (:meth:`_window`)."""
         # as Python floats: the frames are a handful, and numpy's reductions of so few
         # cost more than the loop
         pad = self._reach + _REACH_SLACK
@@ -325,22 +319,14 @@ class SegmentContext:
         if not self._moving:
             return self.checker.near_obstacles(lo, hi)
         t, n = self._times, len(self.parents) - 1
-        self._views = [self.checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
-        index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in self._views]).astype(np.int64))
-        self._subsets = [ObstacleSubset(index, v.obstacles.take(index)) for v in self._views]
-        return self._subsets[0]
+        views = [self.checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
+        index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in views]).astype(np.int64))
+        return ObstacleSubset(index, Obstacles.stack([v.obstacles.take(index) for v in views]), tuple(views))
 
-    @cached_property
-    def _views(self) -> list[CollisionChecker]:
-        """Where things move: each key frame's view of the scene (made with ``obstacles``)."""
-        self.obstacles
-        return self.__dict__["_views"]
-
-    @cached_property
-    def _subsets(self) -> list[ObstacleSubset]:
-        """Where things move: each key frame's view of the near obstacles."""
-        self.obstacles
-        return self.__dict__["_subsets"]
+    def _window(self, depths) -> np.ndarray | None:
+        """The windows of `obstacles` that configurations at key frames `depths` are
+        checked against: where things move, each its own key frame's (None: the one)."""
+        return np.asarray(depths, np.int64) if self._moving else None
 
     @cached_property
     def _n_pairs(self) -> int:
@@ -349,28 +335,11 @@ class SegmentContext:
     def _env_clearance(self, depths: np.ndarray, world: np.ndarray) -> np.ndarray:
         """Clearances (m,) of the group's shapes `world` (m, S, 4, 4), each at key frame
         `depths` (m,), from the scene as it is around then."""
-        if not self._moving:
-            return self.checker.env_clearance(self.group, world, self.obstacles)
-        depths = np.asarray(depths)
-        out = np.empty(len(world))
-        for d in np.unique(depths):
-            m = depths == d
-            out[m] = self._views[d].env_clearance(self.group, world[m], self._subsets[d])
-        return out
+        return self.checker.env_clearance(self.group, world, self.obstacles, self._window(depths))
 
     def _env_units(self, depths: np.ndarray, world: np.ndarray) -> Units:
         """The same with the units of the exact motion check (:meth:`env_units`)."""
-        if not self._moving:
-            return self.checker.env_units(self.group, world, self.obstacles)
-        depths = np.asarray(depths)
-        parts = [(depths == d, self._views[d].env_units(self.group, world[depths == d], self._subsets[d]))
-                 for d in np.unique(depths)]
-        first = parts[0][1]
-        d_, n_ = np.empty((len(world),) + first.d.shape[1:]), np.empty((len(world),) + first.n.shape[1:])
-        c_ = np.empty(len(world))
-        for m, u in parts:
-            d_[m], n_[m], c_[m] = u.d, u.n, u.clearance
-        return Units(d_, n_, first.pair, c_, first.n_pairs)
+        return self.checker.env_units(self.group, world, self.obstacles, self._window(depths))
 
     @property
     def depth(self) -> int:
@@ -429,10 +398,8 @@ class SegmentContext:
             else:
                 idx = np.array(todo)
                 q, d = configs[idx], depths[idx]
-            if self._moving:
-                found = self._env_clearance(d, self.checker.group_world(self.group, q, self._base[d]))
-            else:   # posed and bounded in one compiled call
-                found = self.checker.env_clearance_of(self.group, q, self._base[d], self.obstacles)
+            # posed and bounded in one compiled call
+            found = self.checker.env_clearance_of(self.group, q, self._base[d], self.obstacles, self._window(d))
             if self._has_self:
                 waist = self._waist[d] if self._has_root else None
                 own = self._self_clearance(q, waist, [rows[i] for i in todo], [self._waist_key[at[i]] for i in todo])
@@ -593,11 +560,9 @@ class SegmentContext:
                 todo.append(i)
         if todo:
             idx = np.array(todo)
-            base = self._base[np.asarray(depths)[idx]]
-            if self._moving:
-                u = self._env_units(np.asarray(depths)[idx], self.checker.group_world(self.group, qs[idx], base))
-            else:   # posed and bounded in one compiled call
-                u = self.checker.env_units_of(self.group, qs[idx], base, self.obstacles)
+            at = np.asarray(depths)[idx]
+            # posed and bounded in one compiled call
+            u = self.checker.env_units_of(self.group, qs[idx], self._base[at], self.obstacles, self._window(at))
             for j, i in enumerate(todo):
                 self._units[keys[i]] = (u.d[j], u.n[j], float(u.clearance[j]))
             self._unit_pair = u.pair
@@ -636,54 +601,25 @@ class SegmentContext:
         return out.tolist()
 
     def compiled_status(self, motions: list, max_depth: int, gapped: np.ndarray | None = None) -> np.ndarray:
-        """:func:`kernels.certify_motions`' status of each motion (its depth, qa, qb
-        and the root's translation at [2:6]; each unit's rotation bound is worked out
+        """:meth:`CollisionChecker.certify_motions`' status of each motion (its depth, qa,
+        qb and the root's translation at [2:6]; each unit's rotation bound is worked out
         here). Where obstacles move, the midpoints of a motion into key frame d see the
-        scene as key frame d does (one call per key frame), as in :meth:`_bisect_env`.
-        Counts a check per midpoint bounded. `gapped` (len(motions),), when given,
-        receives the pairs each motion's midpoints had bounded by a capsule's gap."""
+        scene as key frame d does, as in :meth:`_bisect_env`. Counts a check per midpoint
+        bounded. `gapped` (len(motions),), when given, receives the pairs each motion's
+        midpoints had bounded by a capsule's gap."""
         depth = np.array([m[2] for m in motions], np.int64)
         qa = np.array([m[3] for m in motions], float)
         qb = np.array([m[4] for m in motions], float)
         t = np.array([m[5] for m in motions], float)
-        da, na, db, nb = self._end_units(depth, qa, qb)
-        rot = self._unit_rotation(depth, qa, qb, da.shape[1])
-        parents, fixed, obstacles = self._motion_kernel_args()
-        status = np.empty(len(motions), np.int64)
-        midpoints = np.zeros(len(motions), np.int64)
-        gaps = np.zeros(len(motions), np.int64)
-        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
-        tx, ty, tz = np.ascontiguousarray(t.T)   # its columns as contiguous rows, one copy
-        if not self._moving:   # one static scene: every motion in one call, nothing to gather
-            kernels.certify_motions(
-                qa, qb, depth, parents, tx, ty, tz, rot, f(da), f(na), f(db), f(nb),
-                np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs), int(max_depth), *fixed,
-                *obstacles, FINE_BELOW, status, midpoints, gaps)
-        else:
-            for d in np.unique(depth):
-                i = np.nonzero(depth == d)[0]
-                out, count, gap = np.empty(len(i), np.int64), np.zeros(len(i), np.int64), np.zeros(len(i), np.int64)
-                kernels.certify_motions(
-                    f(qa[i]), f(qb[i]), depth[i], parents, tx[i], ty[i], tz[i], f(rot[i]), f(da[i]),
-                    f(na[i]), f(db[i]), f(nb[i]), np.ascontiguousarray(self._unit_pair, np.int64), int(self._n_pairs),
-                    int(max_depth), *fixed, *self._subsets[d].obstacles.kernel_args(), FINE_BELOW, out, count, gap)
-                status[i], midpoints[i], gaps[i] = out, count, gap
+        ends = self._end_units(depth, qa, qb)
+        rot = self._unit_rotation(depth, qa, qb, ends[0].shape[1])
+        status, midpoints, gaps = self.checker.certify_motions(
+            self.group, qa, qb, depth, self.parents, t, rot, ends, self._unit_pair, self._n_pairs, max_depth,
+            self.obstacles, self._window(depth))
         if gapped is not None:
             gapped[:] = gaps
         self.checker.checks[self.group] += int(midpoints.sum())   # a midpoint is a check, as below
         return status
-
-    def _motion_kernel_args(self) -> tuple[np.ndarray, tuple, tuple | None]:
-        """The arguments of :func:`kernels.certify_motions` that a call does not change,
-        made once per context: the parents as the kernel takes them, the chain to the
-        group's base with the group's body, and the obstacles' arrays (None where they
-        move: a key frame's own then)."""
-        if self._kernel_args is None:
-            chain = self.kin.base_chain(self.group)
-            c = (*chain.kernel_args(), True) if chain is not None else (*_NO_CHAIN, False)
-            self._kernel_args = (kernel_input(self.parents), (*c, *self.checker.bodies[self.group].kernel_args()),
-                                 None if self._moving else self.obstacles.obstacles.kernel_args())
-        return self._kernel_args
 
     def _bisect_env(self, motions: list, max_depth: int) -> list[bool]:
         """Bisect, level by level, the motions whose ends do not certify them; each level's
@@ -701,10 +637,7 @@ class SegmentContext:
         which, s0, s1 = np.arange(n), np.zeros(n), np.ones(n)
         verdict = np.ones(n, bool)
         for level in range(max_depth + 1):
-            safe = np.empty(len(which), bool)
-            kernels.intervals_safe(da, na, db, nb, t[:, 0].copy(), t[:, 1].copy(), t[:, 2].copy(), rot,
-                                   self._unit_pair, self._n_pairs, safe)
-            open_ = ~safe
+            open_ = ~self.checker.intervals_safe(da, na, db, nb, t, rot, self._unit_pair, self._n_pairs)
             if not open_.any():
                 break
             if level == max_depth:
@@ -748,8 +681,8 @@ class SegmentContext:
         return out.tolist()
 
     def compiled_self_status(self, motions: list, max_depth: int) -> np.ndarray:
-        """:func:`kernels.certify_self_motions`' status of each motion. Counts a self check
-        per midpoint and part of the body bounded, as :meth:`_bisect_self` does."""
+        """:meth:`CollisionChecker.certify_self_motions`' status of each motion. Counts a
+        self check per midpoint and part of the body bounded, as :meth:`_bisect_self` does."""
         checker, group = self.checker, self.group
         depth = np.array([m[2] for m in motions], np.int64)
         qa = np.array([m[3] for m in motions], float)
@@ -762,23 +695,11 @@ class SegmentContext:
         bound = np.empty((len(motions), 2, lever.shape[0]))
         bound[:, 0] = np.abs(qb - qa) @ lever[:, self.sl].T
         bound[:, 1] = bound[:, 0] + self._dq[depth][:, self._wsl] @ lever[:, self._wsl].T
-        status = np.empty(len(motions), np.int64)
-        midpoints = np.zeros(len(motions), np.int64)
-        f = kernel_input
-        kernels.certify_self_motions(
-            f(qa), f(qb), f(self._waist[depth - 1]), f(self._waist[depth]), f(ca), f(cb), bound, int(max_depth),
-            *self._self_kernel_args(), float(checker.exact_below), status, midpoints)
+        status, midpoints = checker.certify_self_motions(group, qa, qb, self._waist[depth - 1], self._waist[depth],
+                                                         ca, cb, bound, max_depth, bool(self._has_root))
         own = checker._self_obstacles[group][0]
         checker.self_checks[group] += int(midpoints.sum()) * ((len(own) > 0) + self._has_root)
         return status
-
-    def _self_kernel_args(self) -> tuple:
-        """The arguments of :func:`kernels.certify_self_motions` after max_depth that a
-        call does not change (the chain to the arm's base, its body, the avatar's own
-        parts: the checker's, :meth:`CollisionChecker.own_args`), made once per context."""
-        if self._self_args is None:
-            self._self_args = self.checker.own_args(self.group, bool(self._has_root))
-        return self._self_args
 
     def _bisect_self(self, motions: list, max_depth: int) -> list[bool]:
         """:meth:`_certify_self` level by level, coal's distances near contact."""

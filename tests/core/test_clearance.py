@@ -291,6 +291,7 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     """After `warm_up`, planning a segment of every group, from arrays as a message
     decodes them (read-only), compiles nothing: a kernel specialised anew in a planner's
     first call took 13 s on a fresh machine while the avatar stood."""
+    from ctroad.avatar import chain
     from ctroad.collision import kernels
     from ctroad.planning import registry
     from ctroad.planning.global_planner import Command, Lane
@@ -300,10 +301,11 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
 
     world = World.build("C")
     world.checker.warm_up()
-    names = ("fk_shapes", "group_bounds", "env_bounds", "own_bounds", "intervals_safe", "certify_motions",
-             "certify_self_motions", "_fk", "_bounds", "_intervals_safe", "_certify_motions", "_own_bounds",
+    names = ("group_bounds", "env_bounds", "own_bounds", "intervals_safe", "certify_motions",
+             "certify_self_motions", "_bounds", "_intervals_safe", "_certify_motions", "_own_bounds",
              "_certify_self_motions", "capsule_gap", "box_distance")
-    compiled = {name: len(getattr(kernels, name).signatures) for name in names}
+    kernel = {**{name: getattr(kernels, name) for name in names}, "fk_frames": chain.fk_frames, "fk_core": chain.fk_core}
+    compiled = {name: len(k.signatures) for name, k in kernel.items()}
     start = initial_configuration(world.skeleton, world.scene, goal_functions(world.skeleton, world.library))
     start.setflags(write=False)
     times = 0.2 * np.arange(11)
@@ -311,7 +313,7 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     planners = SegmentPlanner(world, lambda: registry.create("ctroadmap"), seed=0)
     plan = planners.plan(SegmentRequest(1, start, 0.0, times, Command(1.0), Lane(np.zeros(2), 0.0)))
     assert set(plan.stats) == {"waist", "hl", "hr"} and all(s.checks > 0 for s in plan.stats.values())
-    assert {name: len(getattr(kernels, name).signatures) for name in compiled} == compiled
+    assert {name: len(k.signatures) for name, k in kernel.items()} == compiled
 
 
 def _random_frame(rng: np.random.Generator, spread: float) -> np.ndarray:
@@ -353,7 +355,7 @@ def test_a_capsule_s_gap_from_an_obstacle_is_a_lower_bound_and_exact_where_they_
             obs, geom = Obstacles.of_shapes([shape], [pose]), shape_geometry(shape)
         r, length = float(rng.uniform(0.02, 0.08)), float(rng.uniform(0.05, 0.4))
         m = _random_frame(rng, 0.6)
-        gap = kernels.capsule_gap(m, -length / 2, length / 2, r, 0, *obs.kernel_args()[:6], nrm)
+        gap = kernels.capsule_gap(m, -length / 2, length / 2, r, 0, obs.rows, nrm)
         res.clear()
         d = coal.distance(coal.Capsule(r, length), transform(m), geom, transform(pose), req, res)
         assert gap <= d + 1e-7, (kind, gap, d)
