@@ -11,7 +11,9 @@ from typing import Protocol
 
 import numpy as np
 
+from ctroad.avatar.skeleton import Skeleton
 from ctroad.motion.clips import Clip
+from ctroad.motion.library import ClipLibrary
 
 
 class GoalFunction(Protocol):
@@ -69,3 +71,14 @@ class PeriodicGoal:
             for i, row in zip(todo, self.clip.sample(steps[todo] / PHASE_STEPS)):
                 at[keys[i]] = row
         return np.array([at[k] for k in keys])
+
+
+def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:
+    """The paper's goals: the waist upright and untwisted; each arm its natural swing
+    (the library's: the hand-written one with the right arm half a stride behind the
+    left, or a captured walk's), phase-locked to the distance walked."""
+    stride = skeleton.walk_cycle["stride_length"]
+    return {
+        "waist": FixedGoal(np.zeros(len(skeleton.groups["waist"]))),
+        **{arm: PeriodicGoal(clip, stride, phase) for arm, (clip, phase) in library.swing.items()},
+    }

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.avatar.skeleton import LOCAL_GROUPS
 from ctroad.collision.checker import CollisionChecker
 from ctroad.collision.others import planned_around, right_of_way
 from ctroad.motion.activity_graph import ActivityGraph
-from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
+from ctroad.motion.goal import goal_functions
 from ctroad.motion.library import ClipLibrary, bundled_library
 from ctroad.params import Params
 from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats, PreviousAnswer
@@ -56,17 +56,6 @@ class SegmentPlan:
     partial: bool = False   # fewer key frames than asked for (an anytime prefix)
     attempts: int = 1       # the waist's answers it took (more than one: an arm found no path under one)
     root_elapsed_s: float = 0.0   # the global planner's own time on it
-
-
-def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:
-    """The paper's goals: the waist upright and untwisted; each arm its natural swing
-    (the library's: the hand-written one with the right arm half a stride behind the
-    left, or a captured walk's), phase-locked to the distance walked."""
-    stride = skeleton.walk_cycle["stride_length"]
-    return {
-        "waist": FixedGoal(np.zeros(len(skeleton.groups["waist"]))),
-        **{arm: PeriodicGoal(clip, stride, phase) for arm, (clip, phase) in library.swing.items()},
-    }
 
 
 def build_graph(group: str, library: ClipLibrary, params: Params) -> ActivityGraph:

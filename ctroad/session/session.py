@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.motion.goal import GoalFunction
+from ctroad.motion.goal import GoalFunction, goal_functions
 from ctroad.planning.base import PlannerSpecs
 from ctroad.planning.global_planner import Command, Lane
-from ctroad.planning.segment import SegmentPlan, SegmentRequest, goal_functions
+from ctroad.planning.segment import SegmentPlan, SegmentRequest
 from ctroad.playback.loop import Playback, ShownFrame
 from ctroad.session.naturalness import NaturalnessTally
 from ctroad.session.summary import RunTally, summarize

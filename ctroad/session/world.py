@@ -18,9 +18,8 @@ from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.datafile import DataFileError, bundled_or_file
 from ctroad.motion.library import BUNDLED, ClipLibrary, bundled_library, library_path, load_library
-from ctroad.motion.goal import GoalFunction
+from ctroad.motion.goal import GoalFunction, goal_functions
 from ctroad.params import Params, ParamsError
-from ctroad.planning.segment import goal_functions
 from ctroad.scene.model import Scene, load_scene
 
 

@@ -292,9 +292,10 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     decodes them (read-only), compiles nothing: a kernel specialised anew in a planner's
     first call took 13 s on a fresh machine while the avatar stood."""
     from ctroad.collision import kernels
+    from ctroad.motion.goal import goal_functions
     from ctroad.planning import registry
     from ctroad.planning.global_planner import Command, Lane
-    from ctroad.planning.segment import SegmentRequest, goal_functions
+    from ctroad.planning.segment import SegmentRequest
     from ctroad.session.protocol import SegmentPlanner
     from ctroad.session.world import initial_configuration
 

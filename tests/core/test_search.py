@@ -54,7 +54,7 @@ def test_each_group_moves_at_most_one_edge_per_key_frame(scene):
 def test_with_no_obstacles_the_plan_is_the_goal_function():
     run = run_pass_test(scene_of([]), 5, 0, "ctroadmap", keep_frames=True, skeleton=SKELETON, max_time_s=4)
     from ctroad.motion.library import bundled_library
-    from ctroad.planning.segment import goal_functions
+    from ctroad.motion.goal import goal_functions
 
     goals = goal_functions(SKELETON, bundled_library(Params().arm_clips, Params().waist_clips))
     frames = [f for f, kind in run.history if kind == "commit"]

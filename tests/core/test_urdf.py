@@ -105,7 +105,7 @@ def test_the_captured_walk_retargets_onto_the_humanoid_as_onto_ctroads_avatar():
     skeletons hang their limbs down at rest: DeepMimic's captured walk (captured on
     this very humanoid) becomes the same DOF values on either. (A run with it through
     the node graph: tests/session/test_nodes.py.)"""
-    from ctroad.planning.segment import goal_functions
+    from ctroad.motion.goal import goal_functions
 
     humanoid = World.build("A", Params(skeleton="deepmimic_humanoid", clip_library="deepmimic"))
     ours = World.build("A", Params(clip_library="deepmimic"))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from ctroad.avatar.skeleton import LOCAL_GROUPS
+from ctroad.motion.goal import goal_functions
 from ctroad.params import Params, ParamsError
-from ctroad.planning.segment import goal_functions
 from ctroad.session.world import World
 from ctroad.sim.runner import run_pass_test
 

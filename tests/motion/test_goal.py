@@ -3,10 +3,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ctroad.motion.goal import PHASE_STEPS, PeriodicGoal
+from ctroad.motion.goal import PHASE_STEPS, PeriodicGoal, goal_functions
 from ctroad.motion.library import bundled_library
 from ctroad.params import Params
-from ctroad.planning.segment import goal_functions
 from ctroad.session import World
 
 
