@@ -22,21 +22,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ctroad.axes import FORWARD_AXES, basis
 from ctroad.datafile import DataFileError
 from ctroad.motion.capture import CapturedMotion
 from ctroad.motion.rotations import axis_rotations
 
 _AXIS = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
-_FORWARD = {"+x": [1.0, 0, 0], "-x": [-1.0, 0, 0], "+z": [0, 0, 1.0], "-z": [0, 0, -1.0]}
-FORWARD_AXES = tuple(_FORWARD)
-
-
-def basis(forward: str) -> np.ndarray:
-    """The source's axes into ctroad's (rows: ctroad's x, y, z in the source's axes), for
-    a y-up character facing `forward` at rest."""
-    f = np.array(_FORWARD[forward])
-    up = np.array([0.0, 1.0, 0.0])
-    return np.stack([np.cross(up, f), up, f])
 
 
 class _Lines:
@@ -119,8 +110,8 @@ def load_bvh(path: str | Path, name: str | None = None, *, scale: float = 1.0, f
         DataFileError: missing, or malformed (naming the line and what was expected).
     """
     path = Path(path)
-    if forward not in _FORWARD:
-        raise ValueError(f"forward must be one of {', '.join(_FORWARD)}, got {forward!r}")
+    if forward not in FORWARD_AXES:
+        raise ValueError(f"forward must be one of {', '.join(FORWARD_AXES)}, got {forward!r}")
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:

@@ -39,8 +39,9 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
+from ctroad.axes import FORWARD_AXES
 from ctroad.datafile import Document, bundled_or_file
-from ctroad.motion.bvh import FORWARD_AXES, load_bvh
+from ctroad.motion.bvh import load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.retarget import Retargeted, load_joint_map, retarget

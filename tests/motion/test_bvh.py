@@ -12,8 +12,9 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from ctroad.avatar import load_skeleton
+from ctroad.axes import basis
 from ctroad.datafile import DataFileError
-from ctroad.motion.bvh import basis, load_bvh
+from ctroad.motion.bvh import load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.library import library_path, load_library
 from ctroad.motion.retarget import load_joint_map, retarget
