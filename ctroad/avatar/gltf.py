@@ -4,7 +4,7 @@ and the skinned mesh that the renderer deforms by linear blend skinning.
 A glTF skin is a list of joint nodes (each with its rest transform: translation,
 rotation, scale or a matrix) and a mesh whose vertices are bound to up to four joints
 each, with weights. :func:`load_skin_model` reads a ``.glb`` (or a ``.gltf`` beside its
-buffers) into the form a bone map reads a URDF in (:class:`ctroad.avatar.urdf.Urdf`:
+buffers) into the form a bone map reads a URDF in (:class:`ctroad.avatar.urdf_model.Urdf`:
 links with collision geometry, joints with origins), so one bone map format serves
 both (``gltf:`` where a URDF's map says ``urdf:``; the skin's joints have no axes or
 limits, so the map gives every DOF's). Each bone's collision shape is the capsule,
@@ -24,6 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ctroad.avatar.kinematics import Kinematics
+from ctroad.avatar.skeleton import frame_with_z
+from ctroad.avatar.urdf_model import Urdf, UrdfGeometry, UrdfJoint
 from ctroad.datafile import DataFileError
 
 _COMPONENTS = {5120: "i1", 5121: "u1", 5122: "<i2", 5123: "<u2", 5125: "<u4", 5126: "<f4"}
@@ -143,8 +146,6 @@ def load_skin_model(path: str | Path):
     Raises:
         DataFileError: not glTF, no skin, no skinned mesh, a bind pose that is not the
             rest pose."""
-    from ctroad.avatar.urdf import Urdf, UrdfJoint
-
     path = Path(path)
     try:
         doc, buffers = _read(path)
@@ -221,8 +222,6 @@ def bind_skin(mesh: SkinMesh, skeleton, owner: dict[str, str], root_bone: str, b
               scale: float) -> Skin:
     """The mesh in ctroad's axes and metres at rest, each influence on the ctroad joint
     its bone moves with (`owner`: bone -> joint)."""
-    from ctroad.avatar.kinematics import Kinematics
-
     world = Kinematics(skeleton).world(np.zeros((1, len(skeleton.dof_names))))
     joints = tuple(skeleton.joints)
     root = next(iter(skeleton.joints))
@@ -238,9 +237,6 @@ def _fitted_capsule(points: np.ndarray, towards: np.ndarray | None):
     """The capsule along `towards` (else the points' main axis) through their centroid
     line that holds every point: radius the largest distance from the axis, the
     segment as short as that radius allows."""
-    from ctroad.avatar.skeleton import frame_with_z
-    from ctroad.avatar.urdf import UrdfGeometry
-
     centre = points.mean(axis=0)
     if towards is not None and np.linalg.norm(towards) > 1e-9:
         axis = towards / np.linalg.norm(towards)

@@ -36,29 +36,21 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass, replace
 from pathlib import Path
 
+import coal
 import numpy as np
 
+from ctroad.avatar.coal_shapes import shape_geometry, transform
+from ctroad.avatar.gltf import bind_skin, load_skin_model
 from ctroad.avatar.skeleton import (Dof, Joint, Shape, Skeleton, _load_exclude, _load_groups, _load_shapes,
                                     assemble_skeleton, load_walk_cycle)
+from ctroad.avatar.urdf_model import Urdf, UrdfGeometry, UrdfJoint
+from ctroad.axes import FORWARD_AXES, basis
 from ctroad.datafile import DataFileError, Document
-from ctroad.motion.bvh import FORWARD_AXES, basis
 
 #: Shapes the planners treat by name: the global planner's footprint needs the torso.
 REQUIRED_SHAPES = ("torso",)
 #: Neighbouring shapes nearer than this at rest touch by construction (m).
 TOUCHING_M = 0.02
-
-
-@dataclass(frozen=True)
-class UrdfGeometry:
-    kind: str              # box | sphere | capsule | cylinder | mesh
-    origin: np.ndarray     # (4, 4) in the link's frame, the file's units
-    size: np.ndarray | None = None
-    radius: float = 0.0
-    length: float = 0.0
-    mesh: Path | None = None               # a mesh's file
-    mesh_scale: np.ndarray | None = None   # (3,)
-    rgba: tuple | None = None              # a visual's colour
 
 
 @dataclass(frozen=True)
@@ -71,29 +63,6 @@ class Visual(Shape):
     mesh: Path | None = None
     mesh_scale: np.ndarray | None = None
     rgba: tuple | None = None
-
-
-@dataclass(frozen=True)
-class UrdfJoint:
-    name: str
-    kind: str              # revolute | continuous | prismatic | fixed | spherical | floating | planar
-    parent: str
-    child: str
-    origin: np.ndarray     # (4, 4)
-    axis: np.ndarray       # (3,) unit, in the child link's frame
-    lower: float | None
-    upper: float | None
-
-
-@dataclass(frozen=True)
-class Urdf:
-    file: Path
-    links: dict[str, list[UrdfGeometry]]
-    joints: dict[str, UrdfJoint]
-    visuals: dict[str, list[UrdfGeometry]] | None = None    # link -> its <visual> geometry
-
-    def error(self, where: str, message: str) -> DataFileError:
-        return DataFileError(self.file, where, message)
 
 
 def _floats(text: str | None, n: int, default: list[float], where: str, urdf_file: Path) -> np.ndarray:
@@ -258,8 +227,6 @@ def load_bone_map(path: str | Path) -> Skeleton:
     if "urdf" in top:
         urdf = load_urdf(doc.file_field(("urdf",), needs="this humanoid"))
     else:
-        from ctroad.avatar.gltf import load_skin_model
-
         urdf, skin_mesh = load_skin_model(doc.file_field(("gltf",)))
     scale = doc.number(("scale",), positive=True) if "scale" in top else 1.0
     forward = doc.string(("forward",), FORWARD_AXES) if "forward" in top else "+z"
@@ -312,8 +279,6 @@ def load_bone_map(path: str | Path) -> Skeleton:
     if visuals:
         skeleton = replace(skeleton, visuals=visuals)
     if skin_mesh is not None:
-        from ctroad.avatar.gltf import bind_skin
-
         owner = {}
         for bone in skin_mesh.bones:
             if bone in by_link:
@@ -570,10 +535,6 @@ def _standing_height(shapes: list[Shape], joints: dict[str, Joint]) -> float:
 def _touching(shapes: dict[str, Shape], joints: dict[str, Joint]) -> set[frozenset[str]]:
     """Pairs of shapes on one joint or on a joint and its parent that are within
     :data:`TOUCHING_M` at rest: they touch by construction at the joint."""
-    import coal
-
-    from ctroad.collision.geometry import shape_geometry, transform
-
     at = _rest_positions(joints)
     out = set()
     items = list(shapes.values())
