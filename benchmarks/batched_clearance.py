@@ -34,7 +34,8 @@ import numpy as np
 
 from ctroad.collision.exact import ExactClearance
 from ctroad.params import Params
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 from ctroad.session import World
 
 GROUPS = ("waist", "hl", "hr")

@@ -240,7 +240,7 @@ class Obstacles:
 
     @classmethod
     def of_scene(cls, obstacles) -> "Obstacles":
-        """From scene obstacles (:class:`ctroad.scene.model.Obstacle`)."""
+        """From scene obstacles (:class:`ctroad.scene.obstacle.Obstacle`)."""
         rows = []
         for ob in obstacles:
             rot, pos = ob.pose[:3, :3], ob.pose[:3, 3]

@@ -30,7 +30,8 @@ from ctroad.collision import kernels
 from ctroad.collision.batched import FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input
 from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 
 #: The world frame, which the footprint test poses the whole avatar from.
 _EYE = np.eye(4)

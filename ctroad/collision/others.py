@@ -35,7 +35,7 @@ from ctroad.avatar.walk_cycle import leg_angles, leg_segments
 from ctroad.collision.geometry import shape_geometry, transform
 from ctroad.datafile import DataFileError
 from ctroad.motion.rotations import rotation_matrices, rotation_vectors
-from ctroad.scene.model import Obstacle
+from ctroad.scene.obstacle import Obstacle
 
 #: Samples of a track between two of its key frames.
 SAMPLES_PER_INTERVAL = 8
@@ -146,7 +146,7 @@ class PartsMotion:
     """The poses (P, k, 4, 4) of P rigid bodies at the same increasing times (k,): the
     body parts of one avatar's track. Rotation is interpolated along the shortest arc,
     translation linearly; before the first time the first pose, after the last the
-    last. Each part moves an :class:`~ctroad.scene.model.Obstacle` through a
+    last. Each part moves an :class:`~ctroad.scene.obstacle.Obstacle` through a
     :class:`SampledPoses` view; what a query needs is worked out for all parts at once
     (a time view asks for every part over the same window in turn), when first asked.
 
@@ -262,7 +262,7 @@ class PartsMotion:
 
 class SampledPoses:
     """One part of a :class:`PartsMotion`: the motion of an
-    :class:`~ctroad.scene.model.Obstacle` (the obstacle's own pose is unused: the poses
+    :class:`~ctroad.scene.obstacle.Obstacle` (the obstacle's own pose is unused: the poses
     are absolute)."""
 
     kind = "sampled"

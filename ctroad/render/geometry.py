@@ -14,7 +14,8 @@ import trimesh
 from ctroad.avatar.skeleton import Shape, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments
 from ctroad.collision.checker import NOT_A_BODY_PART
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 
 FOOT_SIZE = np.array([0.10, 0.06, 0.24])  # m (x, y, z) box under each ankle
 

@@ -13,7 +13,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Polygon
 
 from ctroad.avatar.skeleton import Skeleton, load_skeleton
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 
 _FILL = {"box": "#6189c7", "cylinder": "#4da88c", "mesh": "#9e99b3"}
 

@@ -22,7 +22,7 @@ import numpy as np
 
 from ctroad.datafile import DataFileError
 from ctroad.motion.rotations import euler_xyz
-from ctroad.scene.model import Obstacle
+from ctroad.scene.obstacle import Obstacle
 
 #: ctroad's cylinders run along their local z; VRML's along y.
 _Y_TO_Z = np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]])

@@ -4,7 +4,8 @@ from __future__ import annotations
 import numpy as np
 from hypothesis import strategies as st
 
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 
 
 def box(name, center, size, yaw=0.0) -> Obstacle:

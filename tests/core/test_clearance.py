@@ -335,7 +335,7 @@ def test_a_capsule_s_gap_from_an_obstacle_is_a_lower_bound_and_exact_where_they_
     from ctroad.collision import kernels
     from ctroad.collision.batched import Obstacles
     from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
-    from ctroad.scene.model import Obstacle
+    from ctroad.scene.obstacle import Obstacle
 
     rng = np.random.default_rng(3)
     req, res = coal.DistanceRequest(), coal.DistanceResult()

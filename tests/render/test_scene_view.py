@@ -9,7 +9,8 @@ import trimesh
 
 from ctroad.render.camera import ChaseCamera
 from ctroad.render.scene_view import Renderer, RendererClosed
-from ctroad.scene.model import Obstacle, load_scene, scenes_dir
+from ctroad.scene.model import load_scene, scenes_dir
+from ctroad.scene.obstacle import Obstacle
 from ctroad.sim.runner import run_avatars
 
 from .conftest import H, W
