@@ -81,12 +81,13 @@ def main(args: argparse.Namespace) -> int:
         load_scene(scene)
     labels = {}
     if families:
+        from ctroad.cli.scene_check import torso_passes
         from ctroad.scene.generate import generate
 
         folder = Path(args.out) / "scenes"
         for family, count in families:
             for seed in range(count):
-                path, _ = generate(family, seed, folder / f"{family}_{seed}.yaml")
+                path, _ = generate(family, seed, folder / f"{family}_{seed}.yaml", check=torso_passes)
                 scenes.append(str(path))
                 labels[str(path)] = family
         print(f"ctroad bench: {sum(c for _, c in families)} generated scenes in {folder}", file=sys.stderr)

@@ -33,6 +33,7 @@ def register(subparsers) -> None:
 
 def generate_handler(args: argparse.Namespace) -> int:
     from ctroad import CtroadError
+    from ctroad.cli.scene_check import torso_passes
     from ctroad.scene.generate import FAMILIES, generate
 
     if args.list:
@@ -43,15 +44,15 @@ def generate_handler(args: argparse.Namespace) -> int:
     if not args.family:
         raise CtroadError("scene generate: name a family (ctroad scene generate --list names them)")
     out = Path(args.out) if args.out else Path(f"{args.family}_{args.seed}.yaml")
-    path, draw = generate(args.family, args.seed, out)
+    path, draw = generate(args.family, args.seed, out, check=torso_passes)
     print(f"{path}: {args.family} seed {args.seed} (draw {draw}), the torso gets through")
     return 0
 
 
 def check_handler(args: argparse.Namespace) -> int:
-    from ctroad.scene.generate import torso_passes
-    from ctroad.scene.model import resolve_scene
+    from ctroad.cli.scene_check import torso_passes
     from ctroad.datafile import DataFileError
+    from ctroad.scene.model import resolve_scene
 
     bad = 0
     for name in args.files:

@@ -8,10 +8,11 @@ frame of the walk (``station`` metres ahead of the start, ``lateral`` metres to 
 left, ``y`` up); :func:`generate` turns that into a scene document in world
 coordinates. The same family and seed always give the same file.
 
-Before a scene is written it is checked to let the torso through
-(:func:`torso_passes`): the global planner walks the root from the start to the finish
-line, each step's root path clear of every obstacle by the footprint margin, as in a
-run. A layout that fails the check is drawn again from the next sub-seed (at most
+Before a scene is written it is checked, by the check the caller gives
+(:func:`ctroad.cli.scene_check.torso_passes`, the one ``ctroad scene`` and ``ctroad bench``
+give: the global planner walks the root from the start to the finish line, each step's
+root path clear of every obstacle by the footprint margin, as in a run; it lives a floor
+up, with the sessions and planners it runs). A layout that fails the check is drawn again from the next sub-seed (at most
 :data:`MAX_DRAWS` times), so every written scene can be walked; what the upper body
 has to do on the way is the planners' business, and the benchmark's.
 
@@ -28,8 +29,10 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+import yaml
 
 from ctroad import CtroadError
+from ctroad.scene.route import Route
 
 #: Layouts drawn for one seed before giving up (each from its own sub-seed).
 MAX_DRAWS = 20
@@ -167,8 +170,6 @@ def turns(rng: np.random.Generator) -> Layout:
     """A course with two turns (an S or a U-bend's half, left or right first), things at
     both corners: a post or a hanging lamp on the inside, a shelf or a crate on the
     outside, within the arms' reach of the rounded path; a few more along the legs."""
-    from ctroad.scene.route import Route
-
     radius = float(rng.uniform(0.9, 1.3))
     legs = [float(rng.uniform(2.2, 3.2)), float(rng.uniform(2.4, 3.2)), float(rng.uniform(2.2, 3.2))]
     first = _side(rng) * float(rng.uniform(60, 90))
@@ -250,8 +251,6 @@ def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
     left = np.array([ahead[1], -ahead[0]])
     route = None
     if layout.route is not None:
-        from ctroad.scene.route import Route
-
         points = [lat * left + st * ahead for lat, st in layout.route]
         route = Route(np.vstack([np.zeros(2), points]), layout.turn_radius_m, start_yaw=yaw)
     def world(station: float, lateral: float) -> tuple[float, float, float]:
@@ -296,59 +295,15 @@ def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
     return doc
 
 
-def torso_passes(path: Path) -> str | None:
-    """Walk the root from the scene's start to its finish line with the global planner,
-    as a run would (forward at walking speed, a second of path at a time). None when
-    it gets there; otherwise why not."""
-    from ctroad.params import Params
-    from ctroad.session.world import World
-    from ctroad.datafile import DataFileError
-
-    from ctroad.scene.model import load_scene
-
-    try:
-        base = load_scene(path)
-        if base.avatars:     # each avatar's course, the others aside
-            for name in base.avatar_names:
-                why = _torso_walks(World.build(base.for_avatar(name), Params()))
-                if why is not None:
-                    return f"avatar {name}: {why}"
-            return None
-        world = World.build(base, Params())
-    except DataFileError as exc:
-        return str(exc)
-    return _torso_walks(world)
-
-
-def _torso_walks(world) -> str | None:
-    from ctroad.planning.global_planner import Command, GlobalPlanner, Lane
-
-    scene = world.scene
-    planner = GlobalPlanner(world.checker, world.params)
-    lane = Lane.of_scene(scene)
-    pose, walked = scene.start.copy(), 0.0
-    step = np.arange(6) * 0.2
-    # Each second of path is planned at its own time, so moving obstacles are where
-    # they will be then; the run's time limit bounds the walk.
-    for k in range(int(scene.time_limit_s / step[-1])):
-        plan = planner.plan(pose, walked, lane, Command(1.0), k * step[-1] + step)
-        if not plan.success:
-            return f"the torso finds no way on at {scene.progress(pose[0], pose[1]):.2f} m ({plan.reason})"
-        pose, walked = plan.poses[-1].copy(), float(plan.distances[-1])
-        if scene.passed(pose[0], pose[1]):
-            return None
-    return f"the torso does not reach the finish line within the time limit ({scene.time_limit_s:g} s)"
-
-
-def generate(family: str, seed: int, out: Path) -> tuple[Path, int]:
-    """Write scene `family` of `seed` to `out`, checked to let the torso through.
-    Returns the path and which draw passed the check.
+def generate(family: str, seed: int, out: Path, *, check: Callable[[Path], str | None]) -> tuple[Path, int]:
+    """Write scene `family` of `seed` to `out`, once `check` passes it: a layout whose
+    file `check` answers with a reason (the torso's way through,
+    :func:`ctroad.cli.scene_check.torso_passes`) is drawn again. Returns the path and
+    which draw passed the check.
 
     Raises:
         CtroadError: an unknown family, a negative seed, or no draw passing the check.
     """
-    import yaml
-
     if family not in FAMILIES:
         raise CtroadError(f"unknown scene family {family!r} (expected one of {', '.join(FAMILIES)})")
     if seed < 0:
@@ -363,7 +318,7 @@ def generate(family: str, seed: int, out: Path) -> tuple[Path, int]:
         header = (f"# Generated by `ctroad scene generate {family} --seed {seed}`: "
                   f"{FAMILIES[family].summary}.\n# Checked to let the torso through before it was written.\n")
         tmp.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
-        why = torso_passes(tmp)
+        why = check(tmp)
         if why is None:
             tmp.replace(out)      # only a checked scene ever appears under its name
             return out, draw

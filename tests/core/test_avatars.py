@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ctroad.cli.scene_check import torso_passes
 from ctroad.collision.others import AvatarContacts, Track, TrackBodies
 from ctroad.datafile import DataFileError
-from ctroad.scene.generate import torso_passes
 from ctroad.scene.model import load_scene, scenes_dir
 from ctroad.sim.runner import run_avatars, run_pass_test
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from ctroad.cli import main
+from ctroad.cli.scene_check import torso_passes
 from ctroad.scene import generate as gen
 from ctroad.scene.model import load_scene
 from ctroad.sim.runner import run_pass_test
@@ -24,7 +25,7 @@ def test_a_generated_scene_loads_and_the_avatar_walks_it_with_nothing_shown_in_c
     assert main(["scene", "generate", family, "--seed", "1", "--out", str(path)]) == 0
     scene = load_scene(path)
     assert scene.name == f"{family}-1" and len(scene.obstacles) >= 3
-    assert gen.torso_passes(path) is None
+    assert torso_passes(path) is None
     s = run_pass_test(str(path), 5, 0, "ctroadmap").summary
     assert s["passed"] and s["collisions_shown"] == 0 and s["self_collisions_shown"] == 0
     if scene.moving:    # the crossing's carts are timed to meet the avatar: it waits for them
@@ -32,9 +33,9 @@ def test_a_generated_scene_loads_and_the_avatar_walks_it_with_nothing_shown_in_c
 
 
 def test_the_same_seed_writes_the_same_file_and_another_seed_another(tmp_path):
-    a, _ = gen.generate("hall", 7, tmp_path / "a.yaml")
-    b, _ = gen.generate("hall", 7, tmp_path / "b.yaml")
-    c, _ = gen.generate("hall", 8, tmp_path / "c.yaml")
+    a, _ = gen.generate("hall", 7, tmp_path / "a.yaml", check=torso_passes)
+    b, _ = gen.generate("hall", 7, tmp_path / "b.yaml", check=torso_passes)
+    c, _ = gen.generate("hall", 8, tmp_path / "c.yaml", check=torso_passes)
     assert a.read_bytes() == b.read_bytes()
     centres = lambda p: np.array([o.pose[:3, 3] for o in load_scene(p).obstacles])  # noqa: E731
     assert centres(a).shape != centres(c).shape or not np.allclose(centres(a), centres(c))
@@ -45,7 +46,7 @@ def test_things_stand_within_the_arms_reach_of_the_walk(tmp_path):
     # every family is within 0.7 m of the line the avatar walks (straight ahead, or
     # the route).
     for family in gen.FAMILIES:
-        scene = load_scene(gen.generate(family, 0, tmp_path / f"{family}.yaml")[0])
+        scene = load_scene(gen.generate(family, 0, tmp_path / f"{family}.yaml", check=torso_passes)[0])
         ahead = scene.heading
         left = np.array([ahead[1], -ahead[0]])
 
