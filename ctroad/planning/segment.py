@@ -18,7 +18,7 @@ from ctroad.collision.others import planned_around, right_of_way
 from ctroad.motion.activity_graph import ActivityGraph
 from ctroad.motion.goal import goal_functions
 from ctroad.motion.library import ClipLibrary, bundled_library
-from ctroad.params import Params
+from ctroad.params import Params, ParamsError
 from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats, PreviousAnswer
 from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz, lipschitz_units
 from ctroad.planning.global_planner import Command, Lane
@@ -62,7 +62,7 @@ def build_graph(group: str, library: ClipLibrary, params: Params) -> ActivityGra
     names = library.waist if group == "waist" else library.arm
     missing = [n for n in names if n not in library.clips]
     if missing:
-        raise ValueError(f"clips not found for group {group}: {missing}")
+        raise ParamsError(f"parameter {'waist_clips' if group == 'waist' else 'arm_clips'}: no clip {', '.join(map(repr, missing))} in clip library {library.name!r} (it has: {', '.join(sorted(library.clips))})")
     r = params.r_waist if group == "waist" else params.r_arm
     return ActivityGraph.from_clips([library.clips[n] for n in names], params.k_per_clip, r,
                                     max_added=params.max_added)

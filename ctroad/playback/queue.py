@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ctroad import CtroadError
 from ctroad.avatar.skeleton import PLANNED_GROUPS, Skeleton
 
 
@@ -24,7 +25,7 @@ class KeyFrame:
     distance: float  # signed distance walked (m)
 
 
-class QueueError(ValueError):
+class QueueError(CtroadError):
     pass
 
 

@@ -12,7 +12,7 @@ import importlib
 _EXPORTS = {
     "Renderer": "scene_view", "RendererClosed": "scene_view", "COLOURS": "scene_view",
     "ChaseCamera": "camera",
-    "RenderUnavailable": "gl",
+    "RenderError": "errors", "RenderUnavailable": "errors", "RenderSettingsError": "errors",
     "draw_overlay": "overlay",
     "VideoWriter": "video", "contact_sheet": "video", "write_contact_sheet": "video",
     "draw_top_view": "top_view",

@@ -47,16 +47,14 @@ if not hasattr(np, "infty"):  # numpy >= 2
 import pyrender  # noqa: E402
 import pyrender.renderer as _pr_renderer  # noqa: E402
 
+from ctroad.render.errors import RenderUnavailable  # noqa: E402
+
 __all__ = ["pyrender", "offscreen", "release", "colour_only", "lambert_shading", "RenderUnavailable", "msaa_samples",
            "SHADINGS"]
 
 #: The shadings a renderer can draw with: pyrender's physically based one, or Lambert's.
 SHADINGS = ("pbr", "lambert")
 _SHADERS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "shaders")
-
-
-class RenderUnavailable(RuntimeError):
-    """No offscreen GL context could be created (EGL missing or broken)."""
 
 
 # Sample count used when pyrender (lazily, on the first render of a size) creates

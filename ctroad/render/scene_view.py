@@ -22,6 +22,7 @@ from ctroad.avatar.skeleton import Skeleton, load_skeleton
 from ctroad.collision.checker import CollisionChecker
 from ctroad.playback.loop import ShownFrame
 from ctroad.render.camera import ChaseCamera, look_at
+from ctroad.render.errors import RenderSettingsError
 from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_frame, obstacle_mesh
 from ctroad.render.gl import SHADINGS, colour_only, lambert_shading, msaa_samples, offscreen, pyrender, release
 from ctroad.render.lean_pass import lean_forward_pass
@@ -125,11 +126,11 @@ class Renderer:
                  camera: ChaseCamera | None = None, checker: CollisionChecker | None = None,
                  others: Sequence[str] = ()):
         if width < 8 or height < 8:
-            raise ValueError(f"expected width and height >= 8 pixels, got {width}x{height}")
+            raise RenderSettingsError(f"expected width and height >= 8 pixels, got {width}x{height}")
         if shading not in SHADINGS:
-            raise ValueError(f"expected shading to be one of {', '.join(SHADINGS)}, got {shading!r}")
+            raise RenderSettingsError(f"expected shading to be one of {', '.join(SHADINGS)}, got {shading!r}")
         if shading == "lambert" and shadows:
-            raise ValueError("shadows need the physically based shading (shading='pbr')")
+            raise RenderSettingsError("shadows need the physically based shading (shading='pbr')")
         self.shading = shading
         self.scene = scene
         self.skeleton = skeleton or load_skeleton()

@@ -20,6 +20,7 @@ import imageio_ffmpeg
 import numpy as np
 from PIL import Image, ImageDraw
 
+from ctroad.render.errors import RenderSettingsError
 from ctroad.render.overlay import _font
 from ctroad.runtime import abort
 
@@ -51,7 +52,7 @@ class VideoWriter:
         self.path = _check_folder(Path(path))
         self.part = temporary_name(self.path)
         if fps <= 0:
-            raise ValueError(f"expected fps > 0, got {fps}")
+            raise RenderSettingsError(f"expected fps > 0, got {fps}")
         self.fps = float(fps)
         self.crf, self.preset = int(crf), preset
         self.frames = 0
@@ -62,11 +63,11 @@ class VideoWriter:
         """Encode one (H, W, 3) uint8 frame."""
         image = np.asarray(image)
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[2] != 3:
-            raise ValueError(f"expected an (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
+            raise RenderSettingsError(f"expected an (H, W, 3) uint8 image, got {image.shape} {image.dtype}")
         h, w = image.shape[:2]
         if self._gen is None:
             if h % 2 or w % 2:
-                raise ValueError(f"expected even width and height for yuv420p, got {w}x{h}")
+                raise RenderSettingsError(f"expected even width and height for yuv420p, got {w}x{h}")
             self._size = (w, h)
             # macro_block_size=1: never rescale behind the caller's back.
             abort.temporary(self.part)
@@ -76,7 +77,7 @@ class VideoWriter:
                 output_params=["-preset", self.preset, "-crf", str(self.crf)])
             self._gen.send(None)
         elif (w, h) != self._size:
-            raise ValueError(f"expected every frame to be {self._size[0]}x{self._size[1]}, got {w}x{h}")
+            raise RenderSettingsError(f"expected every frame to be {self._size[0]}x{self._size[1]}, got {w}x{h}")
         self._gen.send(np.ascontiguousarray(image))
         self.frames += 1
 
@@ -122,12 +123,12 @@ def contact_sheet(images: Sequence[np.ndarray], columns: int, labels: Sequence[s
     with its label centred under it -> (rows * (h + label + gap) + gap,
     columns * (w + gap) + gap, 3) uint8, where label is the label strip's height."""
     if not images:
-        raise ValueError("expected at least one image")
+        raise RenderSettingsError("expected at least one image")
     h, w = images[0].shape[:2]
     if any(im.shape[:2] != (h, w) for im in images):
-        raise ValueError("expected images of one size")
+        raise RenderSettingsError("expected images of one size")
     if labels is not None and len(labels) != len(images):
-        raise ValueError(f"expected {len(images)} labels, got {len(labels)}")
+        raise RenderSettingsError(f"expected {len(images)} labels, got {len(labels)}")
     columns = max(1, min(int(columns), len(images)))
     rows = -(-len(images) // columns)
     label_h = max(12, h // 10) if labels is not None else 0

@@ -16,11 +16,13 @@ import math
 
 import numpy as np
 
+from ctroad import CtroadError
+
 #: Sharpest corner a route may turn at one waypoint (degrees).
 MAX_TURN_DEG = 150.0
 
 
-class RouteError(ValueError):
+class RouteError(CtroadError):
     """The points do not make a route; ``index`` is the point at fault."""
 
     def __init__(self, index: int, message: str):

@@ -49,6 +49,8 @@ def test_bad_inputs_exit_2_with_a_clear_message(tmp_path):
     assert p.returncode == 2 and "known planners" in p.stderr
     p = ctroad("run", "A", "--param", "walk_speed=fast", check=False)
     assert p.returncode == 2 and "walk_speed" in p.stderr
+    p = ctroad("run", "A", "--param", "arm_clips=arm_swing,wave", check=False)
+    assert p.returncode == 2 and "arm_clips" in p.stderr and "'wave'" in p.stderr and "Traceback" not in p.stderr
 
 
 def test_a_start_pose_inside_an_obstacle_is_refused_before_anything_runs(tmp_path):

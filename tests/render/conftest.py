@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from ctroad.render.gl import RenderUnavailable
+from ctroad.render.errors import RenderUnavailable
 from ctroad.render.scene_view import Renderer
 from ctroad.scene.model import load_scene
 from ctroad.sim.runner import run_pass_test
