@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from ctroad import CtroadError
+from ctroad import CtroadError, overrides
 from ctroad.runtime.bus import DEFAULT_HWM
 
 ARG_RE = re.compile(r"\$\(arg ([A-Za-z_][A-Za-z0-9_]*)\)")
@@ -83,17 +83,19 @@ def parse_overrides(items: list[str]) -> dict[str, Any]:
     Raises:
         LaunchError: an item is not ``name:=value``.
     """
-    out = {}
-    for item in items:
-        name, sep, raw = item.partition(":=")
-        if not sep or not NAME_RE.match(name):
-            raise LaunchError(f"argument {item!r}: expected name:=value")
-        try:
-            value = yaml.safe_load(raw) if raw else ""
-        except yaml.YAMLError:
-            value = raw
-        out[name] = value if isinstance(value, (str, int, float, bool)) or value is None else raw
-    return out
+    raw = overrides.parse(list(items), sep=":=", form="name:=value", what="argument", error=LaunchError,
+                          name=NAME_RE)
+    return {name: _scalar(text) for name, text in raw.items()}
+
+
+def _scalar(text: str) -> Any:
+    """A command line's value as YAML reads it (``1`` an int, ``true`` a bool); the text
+    itself where YAML reads no scalar."""
+    try:
+        value = yaml.safe_load(text) if text else ""
+    except yaml.YAMLError:
+        return text
+    return value if isinstance(value, (str, int, float, bool)) or value is None else text
 
 
 class SourceFile:
