@@ -42,8 +42,6 @@ class Params(Options):
     # Search
     margin_m: float = number(0.01, ge=0, le=1)          # key frames keep at least this clearance (m)
     check_budget: int = number(2500, ge=1)              # collision checks one group may spend on one call
-    expand_tries: int = number(4, ge=1, le=1000)        # random new neighbours tried per dead end (improved search)
-    motion_max_depth: int = number(6, ge=0, le=30)      # bisection depth of the motion check between key frames
     # Global planner
     horizon_m: float = number(3.0, gt=0, le=100)        # how far ahead the root path is planned (m)
     lateral_range_m: float = number(1.5, ge=0, le=20)   # how far sideways it may go around an obstacle (m)

@@ -1,9 +1,21 @@
-"""`ctroad run SCENE --queue-size N --seed S [--planner NAME] [--json]`: one pass test."""
+"""`ctroad run SCENE --queue-size N --seed S [--planner NAME] [--json]`: one pass test.
+
+The options' defaults and words are the nodes' parameters
+(:mod:`ctroad.session.parameters`), the ones a launch file's arguments take too. What
+a run needs (the world, the planners, the compiled collision kernels; GL for
+``--video``) is imported when one runs: ``ctroad --help`` reads every verb's options.
+"""
 from __future__ import annotations
 
 import argparse
 import json
 import sys
+from pathlib import Path
+
+from ctroad import CtroadError
+from ctroad.overrides import parse
+from ctroad.params import Params
+from ctroad.session.parameters import PLANNER, QUEUE_SIZE, SEED
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -13,11 +25,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "zero planning latency) and print its summary.",
     )
     p.add_argument("scene", help="A, B, C, D or a scene file path")
-    p.add_argument("--queue-size", "-n", type=int, default=5, help="key-frame queue size |Q| (default 5)")
-    p.add_argument("--seed", "-s", type=int, default=0, help="random seed (default 0)")
-    p.add_argument("--planner", "-p", default="ctroadmap", help="local planner by name (default ctroadmap)")
+    p.add_argument("--queue-size", "-n", type=int, default=QUEUE_SIZE.default,
+                   help=f"{QUEUE_SIZE.doc} (default {QUEUE_SIZE.default})")
+    p.add_argument("--seed", "-s", type=int, default=SEED.default, help=f"{SEED.doc} (default {SEED.default})")
+    p.add_argument("--planner", "-p", default=PLANNER.default, help=f"{PLANNER.doc} (default {PLANNER.default})")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a parameter (repeatable); see README for the list")
+    p.add_argument("--search", action="append", default=[], metavar="NAME=VALUE",
+                   help="override an option of the planner's search (repeatable); ctroadmap's and "
+                        "ctroadmap-paper's are in docs/search.md")
     p.add_argument("--skeleton", metavar="AVATAR",
                    help="the avatar: an imported humanoid in scenes/avatars (deepmimic_humanoid), or a skeleton "
                         "or bone-map file (the same as --param skeleton=AVATAR)")
@@ -28,9 +44,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ctroad import CtroadError
-    from ctroad.params import Params
-    from ctroad.session.parameters import QUEUE_SIZE, SEED
+    from ctroad.planning import registry
+    from ctroad.scene.model import load_scene
     from ctroad.session.summary import format_summary
     from ctroad.sim.runner import run_pass_test
 
@@ -44,43 +59,48 @@ def main(args: argparse.Namespace) -> int:
     params = Params().with_overrides(args.param)
     if args.skeleton:
         params = params.with_overrides({"skeleton": args.skeleton})
-    from ctroad.scene.model import load_scene
-
+    search = parse(args.search, what="--search", error=CtroadError)
     if load_scene(args.scene).avatars:
+        if search:
+            raise CtroadError("--search: a scene with several avatars runs each planner's own options")
         return _run_avatars(args, params)
     record = run_pass_test(args.scene, args.queue_size, args.seed, args.planner, params=params,
-                           keep_frames=bool(args.video))
+                           keep_frames=bool(args.video), planner_options=search)
     summary = record.summary
+    if search:   # what the search ran with, beside the parameters
+        summary["search_options"] = registry.create(args.planner, **search).options.to_dict()
     if args.out:
         write_outputs(args.out, record, args.scene, args.video, params)
-    if args.json:
-        json.dump(summary, sys.stdout, indent=2)
-        sys.stdout.write("\n")
-    else:
-        print(format_summary(summary))
+    _print(summary, args.json, format_summary)
     return 0
 
 
-def _run_avatars(args: argparse.Namespace, params) -> int:
+def _print(summary: dict, as_json: bool, formatted) -> None:
+    if as_json:
+        json.dump(summary, sys.stdout, indent=2)
+        sys.stdout.write("\n")
+    else:
+        print(formatted(summary))
+
+
+def _run_avatars(args: argparse.Namespace, params: Params) -> int:
     """A scene with several avatars: all of them in one world, each summary, and the
     world's (every avatar passed; frames where two touched; how close they came)."""
+    from ctroad.scene.model import load_scene
     from ctroad.session.avatars import format_world_summary
+    from ctroad.session.session import departures
     from ctroad.session.summary import format_summary
+    from ctroad.session.world import avatar_skeleton
     from ctroad.sim.runner import run_avatars
 
     record = run_avatars(args.scene, args.queue_size, args.seed, args.planner, params=params,
                          keep_frames=bool(args.video))
     summary = record.summary
     if args.out:
-        from pathlib import Path
-
         Path(args.out).mkdir(parents=True, exist_ok=True)
         (Path(args.out) / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     if args.video:   # one video per avatar, its chase camera, the others drawn beside it
-        from ctroad.render.offline import render_run
-        from ctroad.scene.model import load_scene
-        from ctroad.session.session import departures
-        from ctroad.session.world import avatar_skeleton
+        from ctroad.render.offline import render_run   # GL: only for a video
 
         base = load_scene(args.scene)
         for name, one in record.avatars.items():
@@ -90,8 +110,7 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
                        others={n: r.frames for n, r in record.avatars.items() if n != name},
                        skeleton=avatar_skeleton(params))
     if args.json:
-        json.dump(summary, sys.stdout, indent=2)
-        sys.stdout.write("\n")
+        _print(summary, True, None)
         return 0
     for name, one in summary["per_avatar"].items():
         print(f"avatar {name}: " + format_summary(one))
@@ -100,17 +119,13 @@ def _run_avatars(args: argparse.Namespace, params) -> int:
     return 0
 
 
-def write_outputs(out: str, record, scene: str, video: bool, params=None) -> None:
-    from pathlib import Path
-
+def write_outputs(out: str, record, scene: str, video: bool, params: Params | None = None) -> None:
     folder = Path(out)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "summary.json").write_text(json.dumps(record.summary, indent=2) + "\n")
     if video:
-        from ctroad.render.offline import render_run
+        from ctroad.render.offline import render_run   # GL: only for a video
         from ctroad.scene.model import load_scene
-
-        from ctroad.params import Params
         from ctroad.session.session import departures
         from ctroad.session.world import avatar_skeleton
 

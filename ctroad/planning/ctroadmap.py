@@ -1,80 +1,11 @@
 """The C-T space roadmap search of the paper's figure 6, and its improvements.
 
-The search runs depth-first over the DAG whose nodes are (activity-graph vertex,
-key-frame depth): from (q, d) the successors are q itself and q's neighbours in
-the graph (the CTN rule: a group moves at most one edge per key frame), tried
-nearest-to-the-goal first; a successor must be collision-free at its key-frame
-time. When every successor of a node collides, one random configuration within
-``r`` of it is tried and, if free, pushed and added to the graph (Enhance). A
-path to depth n is a success.
-
-All the successors of an expansion are checked in one batched query, as the
-pseudocode checks them (every one, before pushing the free ones); the batch costs
-about what one configuration did before batching.
-
-``paper_faithful()`` is that pseudocode as written, plus the work budget (so it
-always ends; a call that exhausts it is a failure). ``improved()`` switches on
-what the pseudocode lacks, each independently:
-
-* ``visited``: a (vertex, depth) is expanded at most once per call (without it
-  DFS re-expands the same node through every path that reaches it); and once every
-  configuration free at some key frame has failed, the call ends there (no path gets
-  past that frame), instead of searching every node before it to prove so;
-* ``motion_check``: the motion between two key frames must be free at every
-  instant (see :mod:`ctroad.planning.context`), not only at the key frames; checked
-  on whole candidate paths, all their motions in one batched query (LazyPRM-style:
-  most edges are never on a candidate path);
-* ``expand_tries``: several random neighbours per dead end (checked in one batch),
-  keeping the free one nearest the goal;
-* ``lookahead_frames``: the search goes this many key frames deeper than the
-  queue's size, and only what fits in the queue is committed. The paper's depth
-  is n = |Q|, so a segment committed when an obstacle was just beyond the
-  horizon can leave the limb no time to get out of its way (a dead end the next
-  call cannot repair); looking further ahead removes most of those. Five key
-  frames (1 m at walking speed) cover the ~0.8 m the waist needs to bend under a
-  head-high beam; with three, a wall-clock call that committed a whole queue from a
-  standstill just before the beam came into view left the waist no way on, and the
-  avatar stuck there again after every back-off;
-* ``hold_targets``: the target that ``anticipate`` gives the frames before a collision
-  is a configuration free at that key frame that the limb can also hold through the
-  frames beside it, the motions in and out free. The one nearest the goal that is only
-  free at the key frame can lie where the limb sweeps through the obstacle on its way in
-  or out (a thin post between two key frames): the search aimed at it, and every motion
-  into it was refused, sibling after sibling (110-340 refusals in the slowest calls);
-* ``anticipated_path``: before the search, steps of at most 0.9 r from the start toward
-  what ``anticipate`` aims each key frame at are tried as a whole path, checked as the
-  goal is (two batches). Where it is free, that is the answer: the limb moves out of the
-  obstacle's way as fast as one edge a key frame allows, and holds there; the search
-  found such paths node by node (over A-D x |Q| 3,5,7, 43 % of the expansions);
-* ``restart_after``: a search that has not reached full depth after this many
-  expansions, where anticipation gave targets, starts over with each target given to
-  one key frame more before it (the memo tables kept). How early a limb must start is
-  a guess (a step of r a key frame, and one more); where its way out is narrower (an
-  obstacle that sweeps across the configurations it passes through, as the beam in
-  scene A across the waist's bends), the depth-first search searched every way that
-  starts too late before it tried one that starts earlier: 130-143 expansions, where
-  a restart after 40 finds it in 8-12 more (with ``waist_lead`` the waist starts early
-  enough there; over A-D x |Q| 3..7 x 3 seeds one arm's call restarts);
-* ``waist_lead``: the waist's targets are given to this many key frames more before
-  their own (the arms' to one). The waist carries the head, the torso and both arms,
-  and what it bends under (a beam across the way) sweeps across the bends it passes
-  through on the way down: bent one frame later than steps of r say, it met the beam
-  halfway, and the search tried every late start before the restart (48-52 expansions
-  in scene A's worst call, 12 with two frames). The arms pass posts, which they clear
-  in the frames around them: more lead there made D's arm calls search more;
-* ``anytime``: when the budget (checks, or the deadline of a wall-clock run) runs
-  out, the answer is the longest prefix of the deepest path found whose motions are
-  free (one more batched motion check), instead of a failure;
-* ``reuse``: when the goal function itself is no path, the group's last answer is
-  tried next, as a whole path checked in two batches: its key frames that fall at this
-  call's times (the ones it planned beyond what was committed), then steps of 0.9 r
-  toward the goal for the frames it did not reach. A call asks again for key frames the
-  last one already planned (it searched |Q| + lookahead, and only what fit in the queue
-  was committed), so where that plan still holds it is carried on instead of searched
-  anew: searching rebuilt it expansion by expansion, about one per key frame, and
-  that was most of a call's time beside an obstacle. The steps toward the goal bring
-  the limb back as a search towards its goal does (at most one edge's length a key
-  frame); anything that collides or breaks the one-edge rule leaves it to the search.
+Depth-first over (activity-graph vertex, key-frame depth): the successors of (q, d) are
+q and its graph neighbours, nearest-to-the-goal first, each free at its key frame's
+time; when all collide, one random neighbour within ``r`` is tried and added (Enhance);
+a path to depth n is a success. :func:`paper_faithful` is that pseudocode as written
+(with the work budget); :func:`improved` switches on what it lacks, each a field of
+:class:`SearchOptions`. docs/search.md says what each does and why it is there.
 """
 from __future__ import annotations
 
@@ -85,6 +16,8 @@ from typing import NamedTuple, Union
 
 import numpy as np
 
+from ctroad import CtroadError
+from ctroad.overrides import Options, flag, number
 from ctroad.planning.base import Budget, LocalProblem, PlannerSpecs, PlanResult, PlanStats
 
 
@@ -100,59 +33,72 @@ _ROUND = 8
 _REUSE_STEP = 0.9
 
 
-class CTRoadmapSearch:
-    def __init__(self, *, name: str = "ctroadmap", visited: bool = True, motion_check: bool = True,
-                 expand_tries: int = 4, motion_max_depth: int = 6, lookahead_frames: int = 5,
-                 adaptive_lookahead: int = 6, anticipate: bool = True, hold_targets: bool = True,
-                 anticipated_path: bool = True, restart_after: int = 40, waist_lead: int = 2, goal_node: bool = True,
-                 memoize: bool = True, min_spacing: float = 0.25, max_expansions: int = 2000, anytime: bool = True,
-                 reuse: bool = True):
-        self.name = name
-        self.min_spacing = float(min_spacing)
-        # With memoized results a call can expand many nodes without a new check; the
-        # work budget counts both.
-        self.max_expansions = int(max_expansions)
-        self.anticipate = anticipate
-        self.hold_targets = bool(hold_targets)
-        self.anticipated_path = bool(anticipated_path)
-        self.restart_after = max(0, int(restart_after))
-        self.waist_lead = max(1, int(waist_lead))
-        self.goal_node = goal_node
-        # Key frames searched beyond the queue's free slots (committed: only what fits),
-        # and how many more after a failed call, until the avatar is past the failure;
-        # collision results kept across calls or not; a prefix when the budget runs out.
-        self.specs = PlannerSpecs(lookahead_frames=int(lookahead_frames),
-                                  adaptive_lookahead=int(adaptive_lookahead), memoize=bool(memoize),
-                                  anytime=bool(anytime), exact_motions=bool(motion_check))
-        self.visited = visited
-        self.motion_check = motion_check
-        self.expand_tries = max(1, int(expand_tries))
-        self.motion_max_depth = int(motion_max_depth)
-        self.reuse = bool(reuse)
+class SearchOptionsError(CtroadError, ValueError):
+    """A search option that is not one, or a value out of its range."""
 
-    def options(self) -> dict:
-        return dict(visited=self.visited, motion_check=self.motion_check, expand_tries=self.expand_tries,
-                    motion_max_depth=self.motion_max_depth, lookahead_frames=self.specs.lookahead_frames,
-                    adaptive_lookahead=self.specs.adaptive_lookahead, anticipate=self.anticipate,
-                    hold_targets=self.hold_targets, anticipated_path=self.anticipated_path,
-                    restart_after=self.restart_after, waist_lead=self.waist_lead,
-                    goal_node=self.goal_node, memoize=self.specs.memoize, min_spacing=self.min_spacing,
-                    max_expansions=self.max_expansions, anytime=self.specs.anytime, reuse=self.reuse)
+
+@dataclass(frozen=True)
+class SearchOptions(Options):
+    """What the search switches on beyond the paper's pseudocode (docs/search.md: each
+    option, what it does and why). The defaults are ``ctroadmap``'s; :meth:`paper` gives
+    ``ctroadmap-paper``'s."""
+
+    visited: bool = flag(True)                         # a (vertex, depth) expanded once per call
+    motion_check: bool = flag(True)                    # motions between key frames free at every instant
+    expand_tries: int = number(4, ge=1, le=1000)       # random new neighbours tried per dead end
+    motion_max_depth: int = number(6, ge=0, le=30)     # bisection depth of the motion check
+    lookahead_frames: int = number(5, ge=0, le=1000)   # key frames searched beyond the queue's free slots
+    adaptive_lookahead: int = number(6, ge=0, le=1000)  # and added after a failed call
+    anticipate: bool = flag(True)                      # successors ordered towards where a coming obstacle needs the limb
+    hold_targets: bool = flag(True)                    # targets the limb can hold through the frames beside the collision
+    anticipated_path: bool = flag(True)                # the path towards the targets tried whole first
+    restart_after: int = number(40, ge=0)              # expansions before starting over with earlier targets (0: never)
+    waist_lead: int = number(2, ge=1, le=1000)         # key frames of lead for the waist's targets
+    goal_node: bool = flag(True)                       # the goal configuration a successor when within r
+    memoize: bool = flag(True)                         # collision results kept across calls
+    min_spacing: float = number(0.25, ge=0, le=1)      # share of r within which a new neighbour is not added
+    max_expansions: int = number(2000, ge=1)           # expansions per call (memoised checks cost none)
+    anytime: bool = flag(True)                         # the longest free prefix answers when the budget ends
+    reuse: bool = flag(True)                           # the last answer carried on before any search
+
+    WHAT = "search option"
+    ERROR = SearchOptionsError
+
+    @classmethod
+    def paper(cls) -> "SearchOptions":
+        """The paper's figure 6 as written: every improvement off."""
+        return cls(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
+                   anticipate=False, hold_targets=False, anticipated_path=False, restart_after=0, waist_lead=1,
+                   goal_node=False, memoize=False, min_spacing=0.0, anytime=False, reuse=False)
+
+    def specs(self) -> PlannerSpecs:
+        """What a search with these options declares to playback and the group planner."""
+        return PlannerSpecs(lookahead_frames=self.lookahead_frames, adaptive_lookahead=self.adaptive_lookahead,
+                            memoize=self.memoize, anytime=self.anytime, exact_motions=self.motion_check)
+
+
+class CTRoadmapSearch:
+    """The search with its options (a planner: ``solve`` one group's segment)."""
+
+    def __init__(self, options: SearchOptions = SearchOptions(), *, name: str = "ctroadmap"):
+        self.name = name
+        self.options = options
+        self.specs = options.specs()
 
     def solve(self, p: LocalProblem, budget: Budget | int) -> PlanResult:
-        return _Search(self, p, Budget.of(budget)).run()
+        return _Search(self.options, p, Budget.of(budget)).run()
 
 
 def improved(**options) -> CTRoadmapSearch:
-    return CTRoadmapSearch(name="ctroadmap", **options)
+    """``ctroadmap``: the defaults of :class:`SearchOptions`, with `options` (values or
+    their text) over them. Raises SearchOptionsError."""
+    return CTRoadmapSearch(SearchOptions().with_overrides(options), name="ctroadmap")
 
 
 def paper_faithful(**options) -> CTRoadmapSearch:
-    defaults = dict(visited=False, motion_check=False, expand_tries=1, lookahead_frames=0, adaptive_lookahead=0,
-                    anticipate=False, hold_targets=False, anticipated_path=False, restart_after=0, waist_lead=1,
-                    goal_node=False, memoize=False, min_spacing=0.0, anytime=False, reuse=False)
-    defaults.update(options)
-    return CTRoadmapSearch(name="ctroadmap-paper", **defaults)
+    """``ctroadmap-paper``: :meth:`SearchOptions.paper`, with `options` over it. Raises
+    SearchOptionsError."""
+    return CTRoadmapSearch(SearchOptions.paper().with_overrides(options), name="ctroadmap-paper")
 
 
 # -- the search's state, named -------------------------------------------------------------
@@ -227,8 +173,8 @@ class Step(NamedTuple):
 class _Search:
     """One call's state."""
 
-    def __init__(self, planner: CTRoadmapSearch, p: LocalProblem, budget: Budget):
-        self.opts = planner
+    def __init__(self, options: SearchOptions, p: LocalProblem, budget: Budget):
+        self.opts = options
         self.p = p
         self.budget = budget
         self.graph = p.graph
@@ -238,7 +184,7 @@ class _Search:
         self._checks0 = self.checker.checks[p.group]
         # Results of this call, kept when nodes are visited once (the improved search);
         # the paper's pseudocode tests every successor anew at every expansion.
-        self._memo = planner.visited
+        self._memo = options.visited
         # per key frame: vertices found free there (with their clearances), found colliding
         self._free: list[dict[Vertex, tuple[float, float]]] = [{} for _ in range(p.n + 1)]
         self._colliding: list[set[Vertex]] = [set() for _ in range(p.n + 1)]
@@ -374,7 +320,7 @@ class _Search:
         its work budget runs out first)."""
         if self.used() >= self.budget.checks or self.stats.expanded >= self.opts.max_expansions:
             return True
-        return self.budget.out_of_time() and (len(self.best) >= 2 or not self.opts.specs.anytime)
+        return self.budget.out_of_time() and (len(self.best) >= 2 or not self.opts.anytime)
 
     def _goal_path(self) -> PlanResult | None:
         """The goal function itself, when it is a path the search would take first: every
@@ -549,7 +495,7 @@ class _Search:
 
     def _anytime(self, reason: str) -> PlanResult:
         """The longest free prefix of the deepest path found (anytime), else a failure."""
-        if not self.opts.specs.anytime or len(self.best) < 2:
+        if not self.opts.anytime or len(self.best) < 2:
             return PlanResult(False, None, reason=reason)
         path = self.best
         bad = self._first_bad_edge(path) if self.opts.motion_check else None

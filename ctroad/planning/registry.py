@@ -15,6 +15,7 @@ from importlib import metadata
 from typing import Callable
 
 from ctroad import CtroadError
+from ctroad.planning.base import PlannerSpecs
 
 ENTRY_POINT_GROUP = "ctroad.planners"
 
@@ -29,6 +30,10 @@ class PlannerUnavailableError(CtroadError):
 
 class PlannerSpecsError(CtroadError):
     """A planner does not declare what it can do (no PlannerSpecs)."""
+
+
+class PlannerOptionsError(CtroadError):
+    """A planner was given an option it does not take."""
 
 
 _BUILTIN: dict[str, str] = {
@@ -73,10 +78,10 @@ def usable() -> list[str]:
 def create(name: str, **options):
     """A new planner instance (constructors do no work: a planner is set up by its
     options alone). Raises UnknownPlannerError listing the known names,
-    PlannerUnavailableError with the install command, or PlannerSpecsError when the
-    planner declares no :class:`~ctroad.planning.base.PlannerSpecs`."""
-    from ctroad.planning.base import PlannerSpecs
-
+    PlannerUnavailableError with the install command, PlannerOptionsError for an
+    option the planner does not take (a planner that checks its options raises its
+    own CtroadError), or PlannerSpecsError when the planner declares no
+    :class:`~ctroad.planning.base.PlannerSpecs`."""
     known = available()
     if name not in known:
         raise UnknownPlannerError(f"unknown planner {name!r}; known planners: {', '.join(sorted(known))}")
@@ -84,7 +89,11 @@ def create(name: str, **options):
     if name in missing:
         raise PlannerUnavailableError(f"planner {name!r} is not available: its dependency "
                                       f"{_REQUIRES[name][0]!r} is not installed; install it with: {missing[name]}")
-    planner = _load(known[name])(**options)
+    factory = _load(known[name])
+    try:
+        planner = factory(**options)
+    except TypeError as exc:   # constructors do no work: a keyword it does not take
+        raise PlannerOptionsError(f"planner {name!r} ({known[name]}): {exc}") from None
     if not isinstance(getattr(planner, "specs", None), PlannerSpecs):
         raise PlannerSpecsError(f"planner {name!r} ({known[name]}) declares no specs: give it an attribute "
                                 "`specs` holding a ctroad.planning.base.PlannerSpecs")

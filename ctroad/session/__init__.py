@@ -9,7 +9,17 @@
 Drivers: ``ctroad run`` (:mod:`ctroad.sim.runner`), the playback, global-planner and
 local-planner nodes, and ``ctroad bag rerun``.
 """
-from ctroad.session.session import Session, departure, initial_configuration
-from ctroad.session.world import World
+from __future__ import annotations
 
-__all__ = ["Session", "World", "departure", "initial_configuration"]
+import importlib
+
+# Loaded on first use: ctroad.session.parameters, which every node module and
+# `ctroad run --help` read, must not load the worlds and the collision kernels.
+_EXPORTS = {"Session": "session", "departure": "session", "initial_configuration": "session", "World": "world"}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"ctroad.session.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module 'ctroad.session' has no attribute {name!r}")

@@ -51,6 +51,15 @@ def test_bad_inputs_exit_2_with_a_clear_message(tmp_path):
     assert p.returncode == 2 and "walk_speed" in p.stderr
     p = ctroad("run", "A", "--param", "arm_clips=arm_swing,wave", check=False)
     assert p.returncode == 2 and "arm_clips" in p.stderr and "'wave'" in p.stderr and "Traceback" not in p.stderr
+    p = ctroad("run", "A", "--search", "lookahed=3", check=False)
+    assert p.returncode == 2 and "unknown search option 'lookahed'" in p.stderr
+
+
+def test_search_options_change_the_run_and_are_in_its_summary():
+    s = json.loads(ctroad("run", "C", "-n", "3", "--search", "lookahead_frames=2", "--json").stdout)
+    assert s["search_options"]["lookahead_frames"] == 2 and s["search_options"]["reuse"] is True
+    plain = json.loads(ctroad("run", "C", "-n", "3", "--json").stdout)
+    assert "search_options" not in plain and plain["keyframes_sha256"] != s["keyframes_sha256"]
 
 
 def test_a_start_pose_inside_an_obstacle_is_refused_before_anything_runs(tmp_path):
