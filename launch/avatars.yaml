@@ -12,7 +12,7 @@
 args:
   scene: {default: scenes/avatars_corridor.yaml, doc: "a scene with avatars"}
   avatars: {default: "a0 a1", doc: "the scene's avatars, by name: one pipeline each, in namespace /<name>"}
-  out: ""
+  out: {default_from: ctroad.nodes.playback}
   record: {default: true, doc: "write every avatar's messages into <out>/run.mcap"}
 include:
   - file: scene.yaml

@@ -7,8 +7,8 @@ args:
   count: 0
   payload_bytes: 16
   seed: 0
-  compression: zstd
-  flush_period_s: 0.25
+  compression: {default_from: ctroad.nodes.recorder}
+  flush_period_s: {default_from: ctroad.nodes.recorder}
 nodes:
   - name: recorder
     module: ctroad.nodes.recorder

@@ -2,7 +2,7 @@
 #   ctroad launch launch/record_only.yaml bag:=/tmp/replayed.mcap
 args:
   bag: {doc: "the .mcap file the recorder writes"}
-  compression: zstd
+  compression: {default_from: ctroad.nodes.recorder}
 
 nodes:
   - name: recorder

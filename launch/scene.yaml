@@ -3,35 +3,37 @@
 # recorder (into <out>/run.mcap). Stops by itself at the finish line or the time limit and
 # leaves summary.json, video.mp4, contact_sheet.png and run.mcap in `out` (default
 # runs/<timestamp>, chosen by playback).
-#   ctroad launch launch/scene.yaml scene:=C [queue_size:=5] [seed:=0] [planner:=ctroadmap]
+#   ctroad launch launch/scene.yaml scene:=C [queue_size:=N] [seed:=S] [planner:=NAME]
 #       [clock:=wall|lockstep] [out:=DIR] [record:=false] [input:=none await_cmd:=false]
 #       [skeleton:=deepmimic_humanoid]
+# (`ctroad launch launch/scene.yaml --show-args` lists every argument with its default.)
+# An argument passed to a node as it is takes that node's declared default (default_from).
 # scene_a.yaml ... scene_d.yaml are this file with the scene chosen; interactive.yaml is
 # this file with the browser viewer driving; avatars.yaml runs it once per avatar of a scene
 # with several, each in its namespace ($(ns): the avatar's name).
 args:
   scene: {doc: "A, B, C, D or a scene file"}
-  queue_size: 5
-  seed: 0
-  planner: ctroadmap
-  params: {default: "", doc: "parameter overrides, NAME=VALUE items separated by spaces or ';'"}
-  skeleton: {default: "", doc: "the avatar: bundled, an imported humanoid in scenes/avatars (deepmimic_humanoid) or a skeleton / bone-map file (default: params' skeleton, bundled)"}
-  out: ""
+  queue_size: {default_from: ctroad.nodes.playback}
+  seed: {default_from: ctroad.nodes.playback}
+  planner: {default_from: ctroad.nodes.playback}
+  params: {default_from: ctroad.nodes.playback}
+  skeleton: {default_from: ctroad.nodes.playback}
+  out: {default_from: ctroad.nodes.playback}
   clock: {default: wall, doc: "wall | lockstep (deterministic: commits what `ctroad run` commits)"}
-  input: {default: pass_test, doc: "pass_test | script (with script:=FILE) | none (ctroad teleop drives)"}
-  script: ""
-  await_cmd: {default: true, doc: "lockstep: hold each frame until the input node answered it"}
-  live_fps: 15.0
-  live_shading: {default: lambert, doc: "the live pictures' shading: lambert (half the cost) or pbr (as the video)"}
-  video: true
+  input: {default_from: "ctroad.nodes.input:mode", doc: "pass_test | script (with script:=FILE) | none (ctroad teleop drives)"}
+  script: {default_from: ctroad.nodes.input}
+  await_cmd: {default_from: ctroad.nodes.playback}
+  live_fps: {default_from: ctroad.nodes.renderer}
+  live_shading: {default_from: ctroad.nodes.renderer}
+  video: {default_from: ctroad.nodes.renderer}
   renderer: {default: true, doc: "start the renderer (false: no video, no live pictures, one process less)"}
-  width: 640
-  height: 480
+  width: {default_from: ctroad.nodes.renderer}
+  height: {default_from: ctroad.nodes.renderer}
   record: {default: true, doc: "write every message into <out>/run.mcap"}
   viewer: {default: false, doc: "the browser viewer drives instead of the input node"}
-  port: {default: 8765, doc: "the viewer's HTTP port (0 picks a free one)"}
-  endless: {default: false, doc: "no finish line and no time limit (interactive use)"}
-  avatars: {default: "", doc: "a scene with several avatars (avatars.yaml): every avatar the launch runs"}
+  port: {default_from: ctroad.nodes.viewer}
+  endless: {default_from: ctroad.nodes.playback}
+  avatars: {default_from: ctroad.nodes.playback}
 clock: {mode: $(arg clock), tick_ns: 33333333}
 shutdown: {sigint_timeout_s: 180, sigterm_timeout_s: 5}
 nodes:

@@ -62,7 +62,7 @@ class PlaybackNode(Node):
         run_params.SCENE, run_params.AVATAR, run_params.AVATARS, run_params.QUEUE_SIZE, run_params.SEED,
         run_params.PLANNER, run_params.PARAMS, run_params.SKELETON,
         Param("out", "", doc="the run's folder (default runs/<timestamp>)"),
-        Param("await_cmd", False, doc="lockstep: hold each frame until the input node answered it"),
+        run_params.AWAIT_CMD,
         Param("answer_timeout_s", 2.0, gt=0, doc="wall clock: a request unanswered this long (a planner died) "
                                                  "is abandoned and retried"),
         Param("endless", False, doc="interactive use: no finish line and no time limit"),

@@ -13,13 +13,19 @@ def register(subparsers) -> None:
     p.add_argument("file", help="launch file (YAML)")
     p.add_argument("overrides", nargs="*", metavar="name:=value", help="argument overrides")
     p.add_argument("--check", action="store_true", help="validate only, start nothing")
+    p.add_argument("--show-args", action="store_true",
+                   help="list the file's arguments, each with its default and what it is, and start nothing")
     p.set_defaults(func=handler)
 
 
 def handler(args: argparse.Namespace) -> int:
-    from ctroad.runtime.launch_file import load_launch, parse_overrides
+    # The launcher (zmq, the nodes' modules) loads only when a graph is launched.
+    from ctroad.runtime.launch_file import format_arguments, launch_arguments, load_launch, parse_overrides
     from ctroad.runtime.launcher import Launcher
 
+    if args.show_args:
+        print(f"{args.file}: arguments (name:=value)\n{format_arguments(launch_arguments(args.file))}")
+        return 0
     spec = load_launch(args.file, parse_overrides(args.overrides))
     if args.check:
         print(f"{spec.file}: valid, {len(spec.nodes)} nodes: "

@@ -5,7 +5,10 @@ column, the field, and what was expected. Format::
 
     args:                      # declared arguments; override with name:=value
       rate_hz: 1000            # a default ...
-      out: {doc: "sink file"}  # ... or none: then the argument is required
+      out: {doc: "sink file"}  # ... or none: then the argument is required ...
+      queue_size: {default_from: ctroad.nodes.playback}   # ... or a node's declared one
+                               # (module:parameter when the names differ;
+                               # ctroad.runtime.launch_args)
     include:
       - file: other.yaml       # relative to this file
         args: {rate_hz: $(arg rate_hz)}
@@ -53,11 +56,14 @@ from typing import Any
 import yaml
 
 from ctroad.messages.topics import TopicError, check_name
+from ctroad.runtime.bus_auth import SecretError, read_token
+from ctroad.runtime.launch_args import Argument, Bound, bind, format_arguments, read_arguments
 from ctroad.runtime.launch_nodes import check_node_parameters, condition, read_node
-from ctroad.runtime.launch_spec import (NAME_RE, REQUIRED, LaunchError, LaunchSpec, NodeSpec,
-                                        RespawnSpec, SourceFile, parse_overrides)
+from ctroad.runtime.launch_spec import (NAME_RE, LaunchError, LaunchSpec, NodeSpec, RespawnSpec, SourceFile,
+                                        parse_overrides)
 
-__all__ = ["LaunchError", "LaunchSpec", "NodeSpec", "RespawnSpec", "load_launch", "parse_overrides"]
+__all__ = ["Argument", "LaunchError", "LaunchSpec", "NodeSpec", "RespawnSpec", "format_arguments",
+           "launch_arguments", "load_launch", "parse_overrides"]
 
 _TOP = ("args", "include", "nodes", "bus", "clock", "shutdown", "ready_timeout_s")
 
@@ -65,22 +71,57 @@ _TOP = ("args", "include", "nodes", "bus", "clock", "shutdown", "ready_timeout_s
 @dataclass
 class _Read:
     """What reading one file gave: its nodes; the arguments it accepts (its own and,
-    through forwarding includes, theirs); and every argument value of the file and
-    the files it forwards to (what a run was launched with)."""
+    through forwarding includes, theirs) and those of them a forwarding include sets
+    itself (argument -> why it cannot be given); and every argument value of the file
+    and the files it forwards to (what a run was launched with)."""
 
     nodes: list[NodeSpec]
-    accepts: set
+    accepts: dict[str, Argument]
+    fixed: dict[str, str]
     effective: dict
 
 
-def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[str, tuple[Any, str | None]],
-          stack: tuple[Path, ...], top: LaunchSpec, origin: tuple[SourceFile, yaml.Node] | None,
-          namespace: str = "") -> _Read:
+def _read(path: Path, given: dict[str, Bound], forwarded: dict[str, Bound], stack: tuple[Path, ...],
+          top: LaunchSpec, origin: tuple[SourceFile, yaml.Node] | None, namespace: str = "",
+          listing: bool = False) -> _Read:
     """Read one file. `given`: arguments passed to it by name (value, top-level
     argument it came from); `forwarded`: arguments a forwarding include passes on,
-    used where this file declares them; `namespace`: the one its nodes run in."""
+    used where this file declares them; `namespace`: the one its nodes run in;
+    `listing`: only its arguments are wanted (a required one may be missing)."""
     def fail(what: str) -> LaunchError:
         return origin[0].err(origin[1], "include", what) if origin else LaunchError(what)
+    f, m = _open(path, namespace, fail)
+    # Arguments first: every other field may use them.
+    declared = read_arguments(f, m)
+    bind(f, declared, given, forwarded, fail, top_level=origin is None, listing=listing)
+    if "bus" in m and origin is not None:
+        raise f.err(m["bus"], "bus", "allowed only in the top-level launch file")
+    read = _Read([], dict(declared), {}, dict(f.args))
+    # What a forwarding include gets: this file's arguments and whatever it was given
+    # (or forwarded) without declaring it.
+    passing = {**forwarded, **given, **{n: (f.args[n], f.origins[n]) for n in declared}}
+    if "include" in m:
+        inc = m["include"]
+        if not isinstance(inc, yaml.SequenceNode):
+            raise f.err(inc, "include", "expected a list of files")
+        for i, item in enumerate(inc.value):
+            _include(f, item, f"include[{i}]", path, stack, top, passing, read, listing)
+    _check_given(path, given, declared, read, fail)
+    # The file's own settings, after its includes': the including file's win.
+    _globals(f, m, top)
+    if "nodes" in m:
+        nl = m["nodes"]
+        if not isinstance(nl, yaml.SequenceNode):
+            raise f.err(nl, "nodes", "expected a list of nodes")
+        for i, n in enumerate(nl.value):
+            spec = read_node(f, n, f"nodes[{i}]", top.skipped)
+            if spec is not None:
+                read.nodes.append(spec)
+    return read
+
+
+def _open(path: Path, namespace: str, fail) -> tuple[SourceFile, dict[str, yaml.Node]]:
+    """The file, parsed: its reader and its top-level mapping."""
     try:
         text = path.read_text()
     except OSError as exc:
@@ -94,107 +135,65 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
         raise LaunchError(f"{path}{at}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
     if root is None:
         raise LaunchError(f"{path}: empty launch file (expected a mapping with 'nodes')")
-    m = f.mapping(root, "top level", _TOP)
-    # Arguments first: every other field may use them.
-    declared: dict[str, Any] = {}
-    if "args" in m:
-        am = m["args"]
-        if not isinstance(am, yaml.MappingNode):
-            raise f.err(am, "args", "expected a mapping name: default")
-        for k, v in am.value:
-            name = k.value
-            if not NAME_RE.match(str(name)):
-                raise f.err(k, "args", f"bad argument name {name!r}")
-            if name in declared:
-                raise f.err(k, "args", f"argument {name!r} declared twice")
-            if isinstance(v, yaml.MappingNode):
-                vm = f.mapping(v, f"args.{name}", ("default", "doc"))
-                declared[name] = f.loader.construct_object(vm["default"]) if "default" in vm else REQUIRED
-            else:
-                declared[name] = f.loader.construct_object(v)
-    for name, default in declared.items():
-        if name in given:
-            value, arg = given[name]
-        elif name in forwarded:
-            value, arg = forwarded[name]
-        else:
-            value, arg = default, (name if origin is None else None)  # a top-level default is the user's too
-        if value is REQUIRED:
-            raise fail(f"{path}: argument {name!r} is required (give {name}:=VALUE)")
-        f.args[name], f.origins[name] = value, arg
-    if "bus" in m and origin is not None:
-        raise f.err(m["bus"], "bus", "allowed only in the top-level launch file")
-    nodes: list[NodeSpec] = []
-    accepts = set(declared)
-    fixed: dict[str, str] = {}   # argument -> the forwarding include that sets it itself
-    effective = dict(f.args)
-    # What a forwarding include gets: this file's arguments and whatever it was given
-    # (or forwarded) without declaring it.
-    passing = {**forwarded, **given, **{n: (f.args[n], f.origins[n]) for n in declared}}
-    if "include" in m:
-        inc = m["include"]
-        if not isinstance(inc, yaml.SequenceNode):
-            raise f.err(inc, "include", "expected a list of files")
-        for i, item in enumerate(inc.value):
-            fld = f"include[{i}]"
-            sub_args: dict[str, tuple[Any, str | None]] = {}
-            forward = False
-            spaces = [namespace]
-            if isinstance(item, yaml.MappingNode):
-                im = f.mapping(item, fld, ("file", "args", "forward", "if", "unless", "ns"))
-                if "file" not in im:
-                    raise f.err(item, fld, "missing key 'file'")
-                rel = f.typed(im["file"], f"{fld}.file", str, "a file path")
-                if "args" in im:
-                    if not isinstance(im["args"], yaml.MappingNode):
-                        raise f.err(im["args"], f"{fld}.args", "expected a mapping")
-                    for k, v in im["args"].value:
-                        if str(k.value) in sub_args:
-                            raise f.err(k, f"{fld}.args", f"argument {k.value!r} given twice")
-                        sub_args[str(k.value)] = (f.value(v, f"{fld}.args.{k.value}"), f.origin(v))
-                if "forward" in im:
-                    forward = f.typed(im["forward"], f"{fld}.forward", bool, "true or false")
-                why = condition(f, im, fld)
-                if why is not None:
-                    top.skipped.append(f"{rel} ({why})")
-                    continue
-                if "ns" in im:
-                    spaces = [f"{namespace}/{w}" if namespace else w for w in _namespaces(f, im["ns"], f"{fld}.ns")]
-            else:
-                rel = f.typed(item, fld, str, "a file path or {file, args, forward, if, unless}")
-            target = (path.parent / rel).resolve()
-            if target in stack or target == path:
-                chain = " → ".join(p.name for p in (*stack, path, target))
-                raise f.err(item, fld, f"include cycle: {chain}")
-            sub_forwarded = {n: v for n, v in passing.items() if n not in sub_args} if forward else {}
-            for space in spaces:
-                sub = _read(target, sub_args, sub_forwarded, (*stack, path), top, (f, item), space)
-                nodes += sub.nodes
-                if forward:
-                    accepts |= sub.accepts
-                    fixed.update({n: f"{fld} sets {n}: {v[0]!r}" for n, v in sub_args.items()})
-                    for n, v in sub.effective.items():
-                        effective.setdefault(n, v)
+    return f, f.mapping(root, "top level", _TOP)
+
+
+def _include(f: SourceFile, item: yaml.Node, fld: str, path: Path, stack: tuple[Path, ...], top: LaunchSpec,
+             passing: dict[str, Bound], read: _Read, listing: bool) -> None:
+    """One entry of ``include``: its file read (once per namespace) into `read`."""
+    sub_args: dict[str, Bound] = {}
+    forward = False
+    spaces = [f.namespace]
+    if isinstance(item, yaml.MappingNode):
+        im = f.mapping(item, fld, ("file", "args", "forward", "if", "unless", "ns"))
+        if "file" not in im:
+            raise f.err(item, fld, "missing key 'file'")
+        rel = f.typed(im["file"], f"{fld}.file", str, "a file path")
+        if "args" in im:
+            if not isinstance(im["args"], yaml.MappingNode):
+                raise f.err(im["args"], f"{fld}.args", "expected a mapping")
+            for k, v in im["args"].value:
+                if str(k.value) in sub_args:
+                    raise f.err(k, f"{fld}.args", f"argument {k.value!r} given twice")
+                sub_args[str(k.value)] = (f.value(v, f"{fld}.args.{k.value}"), f.origin(v))
+        if "forward" in im:
+            forward = f.typed(im["forward"], f"{fld}.forward", bool, "true or false")
+        why = condition(f, im, fld)
+        if why is not None:
+            top.skipped.append(f"{rel} ({why})")
+            return
+        if "ns" in im:
+            spaces = [f"{f.namespace}/{w}" if f.namespace else w for w in _namespaces(f, im["ns"], f"{fld}.ns")]
+    else:
+        rel = f.typed(item, fld, str, "a file path or {file, args, forward, if, unless}")
+    target = (path.parent / rel).resolve()
+    if target in stack or target == path:
+        chain = " → ".join(p.name for p in (*stack, path, target))
+        raise f.err(item, fld, f"include cycle: {chain}")
+    sub_forwarded = {n: v for n, v in passing.items() if n not in sub_args} if forward else {}
+    for space in spaces:
+        sub = _read(target, sub_args, sub_forwarded, (*stack, path), top, (f, item), space, listing)
+        read.nodes += sub.nodes
+        if forward:
+            for n, a in sub.accepts.items():
+                read.accepts.setdefault(n, a)
+            read.fixed.update(sub.fixed)
+            read.fixed.update({n: f"{fld} sets {n}: {v[0]!r}" for n, v in sub_args.items()})
+            for n, v in sub.effective.items():
+                read.effective.setdefault(n, v)
+
+
+def _check_given(path: Path, given: dict[str, Bound], declared: dict[str, Argument], read: _Read, fail) -> None:
+    """Every argument given to a file is declared there or taken by a forwarding include."""
     for name in given:
         if name in declared:
             continue
-        if name in fixed:
-            raise fail(f"{path}: argument {name!r} cannot be given here: {fixed[name]}")
-        if name not in accepts:
-            passed_on = sorted(accepts - set(declared))
+        if name in read.fixed:
+            raise fail(f"{path}: argument {name!r} cannot be given here: {read.fixed[name]}")
+        if name not in read.accepts:
+            passed_on = sorted(set(read.accepts) - set(declared))
             raise fail(f"{path}: unknown argument {name!r} (declared: {', '.join(declared) or 'none'}"
                        + (f"; taken by its includes: {', '.join(passed_on)}" if passed_on else "") + ")")
-    # The file's own settings, after its includes': the including file's win.
-    _globals(f, m, top)
-    if "nodes" in m:
-        nl = m["nodes"]
-        if not isinstance(nl, yaml.SequenceNode):
-            raise f.err(nl, "nodes", "expected a list of nodes")
-        for i, n in enumerate(nl.value):
-            spec = read_node(f, n, f"nodes[{i}]", top.skipped)
-            if spec is not None:
-                nodes.append(spec)
-    return _Read(nodes, accepts, effective)
 
 
 def _namespaces(f: SourceFile, node: yaml.Node, fld: str) -> list[str]:
@@ -229,7 +228,6 @@ def _globals(f: SourceFile, m: dict, spec: LaunchSpec) -> None:
             rel = f.typed(bm["secret_file"], "bus.secret_file", str, "a file path")
             spec.secret_file = str((f.path.parent / Path(rel).expanduser()).resolve()) if rel else ""
             if spec.secret_file:
-                from ctroad.runtime.bus_auth import SecretError, read_token
                 try:
                     read_token(spec.secret_file)
                 except SecretError as exc:
@@ -311,3 +309,15 @@ def load_launch(path: str | Path, overrides: dict[str, Any] | None = None, *,
             check_node_parameters(n)
         spec.checked = True
     return spec
+
+
+def launch_arguments(path: str | Path) -> dict[str, Argument]:
+    """The arguments a launch file takes, its own and those its forwarding includes
+    take (but not those an include sets itself), each with its default and doc.
+
+    Raises:
+        LaunchError: the file, or one it includes, is invalid.
+    """
+    p = Path(path).resolve()
+    read = _read(p, {}, {}, (), LaunchSpec(file=str(p), nodes=[], args={}), None, listing=True)
+    return {n: a for n, a in read.accepts.items() if n not in read.fixed}

@@ -7,7 +7,16 @@ so the launcher checks them before it starts anything.
 """
 from __future__ import annotations
 
+from pathlib import Path
+
+from ctroad import CtroadError
+from ctroad.params import Params
 from ctroad.runtime.parameters import Param, ParameterError
+
+# The checks below build scenes, worlds and planners (numpy, trimesh, the compiled
+# collision kernels: seconds): those modules load when a check runs, because these
+# declarations are read by every node module and by `ctroad --help` (`ctroad run`'s
+# options' defaults).
 
 
 #: Scenes whose check passed in this process (by file and modification time): a launch
@@ -17,8 +26,6 @@ _CHECKED: set = set()
 
 
 def _scene(value: str) -> None:
-    from pathlib import Path
-
     from ctroad.scene.model import load_scene
     from ctroad.session.world import World, avatar_worlds
 
@@ -41,14 +48,11 @@ def _scene(value: str) -> None:
 
 
 def _overrides(value: str) -> None:
-    from ctroad.params import Params
-
     Params().with_overrides(value)
 
 
 def _skeleton(value: str) -> None:
     if value:
-        from ctroad.params import Params
         from ctroad.session.world import avatar_skeleton
 
         avatar_skeleton(Params(skeleton=value))   # ParamsError / DataFileError name what is wrong
@@ -56,10 +60,6 @@ def _skeleton(value: str) -> None:
 
 def run_overrides(params: str, skeleton: str):
     """The run's Params: the `params` overrides, and `skeleton` over them when given."""
-    from pathlib import Path
-
-    from ctroad.params import Params
-
     merged = Params().with_overrides(params)
     if not skeleton:
         return merged
@@ -81,7 +81,6 @@ def skeleton_in_scene(values: dict) -> None:
     scene starts it (the scene's check builds the world with the bundled one)."""
     if not values.get("skeleton"):
         return
-    from ctroad import CtroadError
     from ctroad.scene.model import load_scene
     from ctroad.session.world import World, avatar_worlds
 
@@ -114,6 +113,8 @@ SKELETON = Param("skeleton", "", doc="the avatar: bundled, an imported humanoid 
                  check=_skeleton)
 SEED = Param("seed", 0, ge=0, doc="random seed")
 QUEUE_SIZE = Param("queue_size", 5, ge=1, le=1000, doc="key-frame queue size |Q|")
+AWAIT_CMD = Param("await_cmd", True, doc="lockstep: hold each frame until the input node answered it (false: "
+                                          "nothing answers /cmd, e.g. input:=none with ctroad teleop)")
 AVATAR = Param("avatar", "", doc="which avatar of a scene with several (launch/avatar.yaml gives $(ns)); "
                                   "empty for a scene with one")
 

@@ -6,7 +6,8 @@ import textwrap
 
 import pytest
 
-from ctroad.runtime.launch_file import LaunchError, load_launch, parse_overrides
+from ctroad.runtime.launch_file import LaunchError, launch_arguments, load_launch, parse_overrides
+from ctroad.runtime.parameters import declared_parameters
 from .support import LAUNCH_DIR, ctroad
 
 SINK = "  - name: sink\n    module: ctroad.nodes.demo_sink\n"
@@ -228,6 +229,30 @@ def test_a_node_parameter_is_checked_against_its_declaration(tmp_path):
                                         "    params: {widht: 3}\n")
     with pytest.raises(LaunchError, match=r"node renderer: unknown parameter 'widht' \(declared: width, height"):
         load_launch(typo)
+
+
+def test_the_pipeline_arguments_take_the_defaults_the_nodes_declare(tmp_path):
+    """scene.yaml declares no default a node declares too: the launch, the node run on its
+    own and `ctroad run` cannot disagree."""
+    args = launch_arguments(LAUNCH_DIR / "scene_c.yaml")
+    assert "scene" not in args                     # scene_c.yaml's include sets it
+    for name, module, param in (("queue_size", "playback", "queue_size"), ("await_cmd", "playback", "await_cmd"),
+                                ("input", "input", "mode"), ("width", "renderer", "width"), ("port", "viewer", "port")):
+        declared = declared_parameters(f"ctroad.nodes.{module}")[param]
+        assert args[name].default == declared.default and args[name].default_from == f"ctroad.nodes.{module}:{param}"
+    assert args["await_cmd"].default is True       # lockstep waits for the input node's answer to each frame
+    assert load_launch(LAUNCH_DIR / "scene_c.yaml", check_parameters=False).args["queue_size"] == \
+        declared_parameters("ctroad.nodes.playback")["queue_size"].default
+    listed = ctroad("launch", str(LAUNCH_DIR / "scene_c.yaml"), "--show-args")
+    assert listed.returncode == 0 and re.search(r"queue_size +:=5 +\[default of ctroad.nodes.playback:queue_size\]",
+                                                listed.stdout), listed.stdout
+    for body, expected in (("{default_from: ctroad.nodes.playback:queue}", r"declares no parameter 'queue'"),
+                           ("{default_from: ctroad.nodes.playback:scene}", r"'scene' of ctroad.nodes.playback has no"),
+                           ("{default_from: ctroad.nodes.nope}", r"module 'ctroad.nodes.nope' cannot be imported"),
+                           ("{default: 3, default_from: ctroad.nodes.playback}", r"not both")):
+        bad = write(tmp_path, "bad.yaml", f"args:\n  queue_size: {body}\nnodes:\n" + SINK)
+        with pytest.raises(LaunchError, match=r"bad\.yaml:2:\d+: args\.queue_size.*" + expected):
+            load_launch(bad)
 
 
 def test_an_include_in_namespaces_makes_one_copy_per_name(tmp_path):
