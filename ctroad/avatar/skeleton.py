@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+import ctroad.scenes
 from ctroad.datafile import DataFileError, Document
 
 # The paper's groups, in planning order (root first, then waist, then the arms).
@@ -111,8 +112,6 @@ class Skeleton:
 
 
 def default_skeleton_path() -> Path:
-    import ctroad.scenes
-
     return Path(ctroad.scenes.__file__).parent / "avatar.yaml"
 
 

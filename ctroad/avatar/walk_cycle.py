@@ -12,6 +12,7 @@ import weakref
 
 import numpy as np
 
+from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Shape, Skeleton, frame_with_z
 
 #: The legs' thickness as drawn and as the playback guard checks them (m).
@@ -101,7 +102,6 @@ def fit_leg_sweep(skeleton: Skeleton) -> list[Shape]:
 
     The boxes are fitted to samples (phases, points along each leg's axis) and grown by
     how far the legs can be from the nearest sample, so they contain the legs."""
-    from ctroad.avatar.kinematics import Kinematics
 
     segments = leg_segments(skeleton)
     if not segments:

@@ -26,6 +26,7 @@ from mcap.stream_reader import breakup_chunk
 
 from ctroad.bag import MSGPACK, BagError
 from ctroad.messages.codec import DecodeError, Message, decode, message_types
+from ctroad.runtime.introspect import load_all_message_types
 
 MAGIC = bytes([137, 77, 67, 65, 80, 48, 13, 10])
 _HEAD = struct.Struct("<BQ")
@@ -119,7 +120,6 @@ class BagMessage:
             if enc == MSGPACK:
                 cls = message_types().get(self.channel.type_name)
                 if cls is None:  # not imported yet: load every messages module once
-                    from ctroad.runtime.introspect import load_all_message_types
                     load_all_message_types()
                     cls = message_types().get(self.channel.type_name)
                 return decode(self.data, self.topic, cls)

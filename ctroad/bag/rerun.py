@@ -36,7 +36,7 @@ import numpy as np
 
 from ctroad.bag import BagError
 from ctroad.bag.reader import BagReader
-from ctroad.bag.runlog import scene_file
+from ctroad.bag.runlog import scene_file, scene_info
 from ctroad.messages.avatar import GROUP_TOPICS, PLAN_ROOT, PLAN_WAIST, SCENE, GroupPlan, SceneInfo
 from ctroad.messages.runtime import PARAMS, NodeParams
 from ctroad.planning import registry
@@ -114,7 +114,6 @@ def read_run(path: str | Path, avatar: str = "") -> RecordedRun:
                     again = retry.add_arm(msg.segment, group, msg.attempt, result)
                     made([again] if again is not None else [])
     if info is None:
-        from ctroad.bag.runlog import scene_info
 
         scene_info(path, avatar)     # raises, naming the avatars a log of several holds
         raise BagError(f"{path}: no {scene_topic} message (not a pipeline run, or recorded without it)")

@@ -19,6 +19,7 @@ from ctroad.bag import PROFILE, BagError
 from ctroad.bag.reader import BagMessage, BagReader, Tail
 from ctroad.bag.schema import schema_bytes, to_jsonable
 from ctroad.messages.codec import Message, message_types
+from ctroad.runtime.introspect import load_all_message_types
 
 
 @dataclass
@@ -136,6 +137,5 @@ def export_json(src: str | Path, dst: str | Path) -> RewriteReport:
     Raises:
         BagError: `src` is not an MCAP file, or `dst` is `src`.
     """
-    from ctroad.runtime.introspect import load_all_message_types
     load_all_message_types()
     return _rewrite(src, dst, "json", _json_body, _json_schema, note={"exported_from": str(src)})

@@ -3,12 +3,15 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 
 from ctroad.cli.graph_option import add_graph_option as _graph_option
 
 #: `bag info`'s exit status for a file with damaged records (what is intact is reported).
 DAMAGED = 3
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
 
 def register(subparsers) -> None:
@@ -134,8 +137,6 @@ def export_handler(args: argparse.Namespace) -> int:
 
 
 def rerun_handler(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from ctroad.bag.rerun import rerun, write_report
     rep = rerun(args.file, args.planner, None if args.quiet else sys.stderr, avatar=args.avatar)
     out = Path(args.out) if args.out else Path(args.file).parent / f"rerun_{rep.planner.replace(', ', '+')}.md"

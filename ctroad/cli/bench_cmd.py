@@ -3,6 +3,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from ctroad import CtroadError
+from ctroad.params import Params
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -32,8 +38,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _ints(text: str, what: str) -> list[int]:
-    from ctroad import CtroadError
-
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -44,7 +48,6 @@ def _ints(text: str, what: str) -> list[int]:
 
 
 def _families(text: str) -> list[tuple[str, int]]:
-    from ctroad import CtroadError
     from ctroad.scene.generate import FAMILIES
 
     out = []
@@ -63,9 +66,6 @@ def _families(text: str) -> list[tuple[str, int]]:
 
 
 def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
-    from ctroad import CtroadError
     from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
     from ctroad.bench.journal import Journal
     from ctroad.bench.report import markdown, paper_rows, write_all
@@ -106,7 +106,6 @@ def main(args: argparse.Namespace) -> int:
             registry.create(name)  # unknown or unavailable: the error says which and why
     overrides = " ".join(args.param)
     if overrides:   # checked here: a bad override is one line and exit 2, not a crash per worker
-        from ctroad.params import Params
         from ctroad.session.world import avatar_skeleton, clip_library
 
         params = Params().with_overrides(overrides)

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from ctroad.params import Params
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -19,7 +23,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from ctroad.params import Params
     from ctroad.session.world import avatar_skeleton, clip_library
 
     params = Params().with_overrides({"clip_library": args.library, "skeleton": args.skeleton})

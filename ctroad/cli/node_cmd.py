@@ -6,6 +6,8 @@ import sys
 
 from ctroad.cli.graph_option import add_graph_option, graph_bus
 
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("node", help="inspect the nodes of a running graph",

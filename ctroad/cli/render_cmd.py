@@ -10,7 +10,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from ctroad import CtroadError
+from ctroad.params import Params
 from ctroad.units import NS
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
 
 def register(subparsers) -> None:
@@ -33,7 +37,6 @@ def register(subparsers) -> None:
 def render_handler(args: argparse.Namespace) -> int:
     import tempfile
 
-    from ctroad import CtroadError
     from ctroad.bag.runlog import scene_file, scene_info, shown_frames
     from ctroad.scene.model import load_scene
 
@@ -61,7 +64,6 @@ def render_handler(args: argparse.Namespace) -> int:
     span_s = (frames[-1].time_ns - frames[0].time_ns) / NS
     print(f"rendering {len(frames)} states ({span_s:.2f} s of scene {info.name}) at {args.width}x{args.height}, "
           f"{args.fps:g} fps", file=sys.stderr)
-    from ctroad.params import Params
     from ctroad.session.session import departures
     from ctroad.session.world import avatar_skeleton
 

@@ -9,6 +9,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from ctroad import CtroadError
+from ctroad.datafile import DataFileError
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("scene", help="generate scene files from seeded families; check scene files",
@@ -32,7 +37,6 @@ def register(subparsers) -> None:
 
 
 def generate_handler(args: argparse.Namespace) -> int:
-    from ctroad import CtroadError
     from ctroad.cli.scene_check import torso_passes
     from ctroad.scene.generate import FAMILIES, generate
 
@@ -51,7 +55,6 @@ def generate_handler(args: argparse.Namespace) -> int:
 
 def check_handler(args: argparse.Namespace) -> int:
     from ctroad.cli.scene_check import torso_passes
-    from ctroad.datafile import DataFileError
     from ctroad.scene.model import resolve_scene
 
     bad = 0

@@ -16,12 +16,15 @@ import select
 import sys
 import time
 
+from ctroad import CtroadError
 from ctroad.cli.graph_option import add_graph_option
 
 # key -> (speed or None to keep it, turn rad/s)
 KEYS = {"\x1b[A": (1.0, 0.0), "w": (1.0, 0.0), "\x1b[B": (-1.0, 0.0), "s": (-1.0, 0.0),
         "\x1b[D": (None, 0.8), "a": (None, 0.8), "\x1b[C": (None, -0.8), "d": (None, -0.8), " ": (0.0, 0.0)}
 TOKEN = re.compile(r"\x1b\[[A-D]|.", re.S)
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,7 +69,6 @@ def main(args: argparse.Namespace) -> int:
     import termios
     import tty
 
-    from ctroad import CtroadError
     from ctroad.bag.play import join_bus
     from ctroad.messages.avatar import CMD, Cmd
     from ctroad.messages.codec import encode

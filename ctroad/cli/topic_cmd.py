@@ -5,6 +5,8 @@ import argparse
 
 from ctroad.cli.graph_option import add_graph_option, graph_bus
 
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
+
 
 def register(subparsers) -> None:
     p = subparsers.add_parser("topic", help="inspect the topics of a running graph",

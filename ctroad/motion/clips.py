@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+import ctroad.scenes
 from ctroad.datafile import Document
 
 CLIP_GROUPS = {"waist": ("waist",), "arm": ("hl", "hr")}
@@ -40,8 +41,6 @@ class Clip:
 
 
 def clips_dir() -> Path:
-    import ctroad.scenes
-
     return Path(ctroad.scenes.__file__).parent / "clips"
 
 

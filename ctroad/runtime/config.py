@@ -16,6 +16,7 @@ from typing import Mapping
 from ctroad import CtroadError
 from ctroad.runtime.bus import DEFAULT_HWM, BusAddress
 from ctroad.runtime.clock import MODES, WALL
+from ctroad.runtime.graphs import find_graph
 
 ENV_NAME = "CTROAD_NODE_NAME"
 ENV_PARAMS = "CTROAD_PARAMS"
@@ -106,7 +107,6 @@ class NodeConfig:
         if ENV_BUS in env:
             bus = BusAddress.from_env(env[ENV_BUS])
         else:
-            from ctroad.runtime.graphs import find_graph
             bus = find_graph().bus
         return cls(name=name, params=params, remap=remap, bus=bus,
                    clock_mode=env.get(ENV_CLOCK, WALL),

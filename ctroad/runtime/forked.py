@@ -34,6 +34,8 @@ import sys
 import threading
 import traceback
 
+from ctroad.runtime import bootstrap
+
 #: ``CTROAD_FORK=0`` starts every node in a fresh interpreter.
 ENV_FORK = "CTROAD_FORK"
 #: How the launcher starts a Python program (its arguments follow): what a fork runs
@@ -101,8 +103,6 @@ def _run_child(name: str, out_fd: int, bootstrap_args: list[str], env: dict[str,
         os.environ.clear()
         os.environ.update(env)
         atexit._clear()    # the launcher's exit handlers are not this program's
-        from ctroad.runtime import bootstrap
-
         # The program runs as __main__, as `python -m` runs it: the launcher's own copy
         # of its module (imported to read its parameters) is not it.
         if bootstrap_args[:1] == ["--module"] and len(bootstrap_args) > 1:

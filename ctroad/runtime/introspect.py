@@ -11,6 +11,7 @@ from typing import Iterator, TextIO
 import numpy as np
 import zmq
 
+import ctroad.messages
 from ctroad.messages import DecodeError, Message, decode
 from ctroad.messages.runtime import HEARTBEAT, Heartbeat
 from ctroad.messages.topics import check_name
@@ -19,8 +20,7 @@ from ctroad.runtime.bus import BusAddress, BusClient, FramingError, SeqTracker, 
 
 def load_all_message_types() -> None:
     """Import every module of ctroad.messages, so any registered type can be decoded."""
-    import ctroad.messages as pkg
-    for info in pkgutil.iter_modules(pkg.__path__):
+    for info in pkgutil.iter_modules(ctroad.messages.__path__):
         importlib.import_module(f"ctroad.messages.{info.name}")
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+import ctroad.scenes
 from ctroad.datafile import DataFileError, Document
 from ctroad.motion.rotations import euler_xyz
 from ctroad.scene.motion import MODES, Motion
@@ -105,8 +106,6 @@ class Scene:
 
 
 def scenes_dir() -> Path:
-    import ctroad.scenes
-
     return Path(ctroad.scenes.__file__).parent
 
 
