@@ -3,8 +3,6 @@ from __future__ import annotations
 
 import argparse
 
-from ctroad.runtime.graphs import find_graph
-
 
 def add_graph_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--graph", type=int, metavar="PID",
@@ -13,4 +11,6 @@ def add_graph_option(p: argparse.ArgumentParser) -> None:
 
 def graph_bus(args: argparse.Namespace):
     """The bus of the graph chosen by --graph (or the only one running)."""
+    from ctroad.runtime.graphs import find_graph   # zmq: loaded by the verbs that reach a graph
+
     return find_graph(args.graph).bus

@@ -10,7 +10,6 @@ import argparse
 from pathlib import Path
 
 from ctroad import CtroadError
-from ctroad.datafile import DataFileError
 
 # What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
@@ -55,6 +54,7 @@ def generate_handler(args: argparse.Namespace) -> int:
 
 def check_handler(args: argparse.Namespace) -> int:
     from ctroad.cli.scene_check import torso_passes
+    from ctroad.datafile import DataFileError
     from ctroad.scene.model import resolve_scene
 
     bad = 0
