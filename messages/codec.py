@@ -48,7 +48,7 @@ _EXT_MESSAGE = 2
 _ARRAY_KEYS = frozenset(("dtype", "shape", "data"))
 
 _TYPES: dict[str, type["Message"]] = {}
-_DTYPES: dict[str, np.dtype] = {}   # parsed dtype strings: np.dtype() costs ~1 µs
+_DTYPES: dict[str, np.dtype] = {}   # parsed dtype strings: np.dtype() parses anew each call
 
 
 class DecodeError(CtroadError):

@@ -52,8 +52,8 @@ class PeriodicGoal:
         self.stride_length = float(stride_length)
         self.phase_offset = float(phase_offset)
         # The configuration at each step of the grid, once sampled: a call samples the
-        # key frames the last one did again, and the clip's interpolation cost ~20 us of
-        # an arm call's set-up. A step k's phase k / PHASE_STEPS is exact, and so is the
+        # key frames the last one did again, and the clip's interpolation is a good part
+        # of an arm call's set-up. A step k's phase k / PHASE_STEPS is exact, and so is the
         # clip's wrap of it, so step k and k + PHASE_STEPS sample the same: one entry a step.
         self._at_step: dict[int, np.ndarray] = {}
 

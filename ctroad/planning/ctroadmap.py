@@ -359,7 +359,7 @@ class _Search:
         """q moved toward target by at most 0.9 r (all the way when nearer)."""
         step_max = _REUSE_STEP * self.graph.r
         toward = target - q
-        length = math.sqrt(toward.dot(toward))   # np.linalg.norm's own sum, without its 3 us of dispatch
+        length = math.sqrt(toward.dot(toward))   # np.linalg.norm's sum, without its dispatch (a call makes many)
         return target if length <= step_max else np.clip(q + toward * (step_max / length), self.p.lower, self.p.upper)
 
     def _whole_path(self, kind: str, configs: np.ndarray, *, remember: bool) -> PlanResult | None:
@@ -534,7 +534,7 @@ class _Search:
         # hold through the frames beside it (failing that, the nearest free one). Looked
         # for in rounds, each the next 8 nearest at every such frame in one batch, the
         # free ones at the frames beside in another, and the hold motions of one
-        # candidate a frame in a third (frame by frame, each was a call).
+        # candidate a frame in a third (one call for all the frames, not one a frame).
         nearest: dict[int, Vertex] = {}
         held: dict[int, Vertex] = {}
         start = 1

@@ -45,8 +45,8 @@ def arm_parent_death(expected_ppid: int) -> None:
         while os.getppid() == expected_ppid:
             time.sleep(WATCH_PERIOD_S)
         # The backstop that needs neither the GIL nor any lock: SIGALRM's default action
-        # ends the process. A node seen alive 20 s after its launcher's kill -9 (rarely,
-        # under load) was blocked where this thread could not reach its own hard exit.
+        # ends the process, even one blocked where this thread cannot reach its own hard
+        # exit (under load, rarely, a node outlived its killed launcher so).
         signal.alarm(int(GRACE_S) + 3)
         abort.request("the launcher is gone")
         os.kill(os.getpid(), signal.SIGTERM)

@@ -41,8 +41,8 @@ def _scene(value: str) -> None:
     # The launcher checks parameters in its own process before it starts any node: the
     # compiled collision kernels go into numba's on-disk cache here, once, and the
     # planners started next load them. Left to the nodes, five processes would each
-    # compile them at once on a fresh machine (~15 s alone on 2 cores, past the ready
-    # timeout together); with a warm cache this costs milliseconds.
+    # compile them at once on a fresh machine, together past the ready timeout; with a
+    # warm cache this costs milliseconds.
     world.checker.warm_up()
     _CHECKED.add(key)
 
