@@ -273,108 +273,142 @@ def _checker(tp: Any) -> Check:
     if tp is Any:
         return lambda v, path: v
     if typing.get_origin(tp) is typing.Annotated:
-        base = _checker(typing.get_args(tp)[0])
-        cons: list[Constraint] = constraints_of(tp.__metadata__)
-
-        def check_annotated(v: Any, path: str) -> Any:
-            v = base(v, path)
-            for c in cons:
-                c.check(v, path)
-            return v
-        return check_annotated
+        return _annotated_checker(tp)
     if tp is type(None):
-        def check_none(v: Any, path: str) -> Any:
-            if v is not None:
-                raise _wrong(path, "None", v)
-            return v
-        return check_none
+        return _check_none
     if tp is float:
-        def check_float(v: Any, path: str) -> Any:
-            if type(v) is float:
-                return v
-            if type(v) is int:  # msgpack packs 1.0 written as 1 by a peer as int
-                return float(v)
-            raise _wrong(path, "float", v)
-        return check_float
+        return _check_float
     if tp in (int, bool, str, bytes):
-        def check_exact(v: Any, path: str) -> Any:
-            if type(v) is not tp:  # exact: bool is not an int here
-                raise _wrong(path, tp.__name__, v)
-            return v
-        return check_exact
+        return _exact_checker(tp)
     if tp is np.ndarray:
-        def check_array(v: Any, path: str) -> Any:
-            if isinstance(v, dict):
-                try:
-                    return _array_from_map(v)
-                except _Invalid as exc:
-                    raise invalid(path, exc.kind, exc.detail) from None
-            if isinstance(v, np.ndarray):   # an older build's extension type
-                return v
-            raise _wrong(path, "numpy array", v)
-        return check_array
+        return _check_array
     if isinstance(tp, type) and issubclass(tp, Message):
-        def check_msg(v: Any, path: str) -> Any:
-            if isinstance(v, list):
-                try:
-                    return _build(v, tp)
-                except _Invalid as exc:
-                    raise invalid(path, exc.kind, exc.detail) from None
-            if isinstance(v, tp):           # an older build's extension type
-                return v
-            raise _wrong(path, tp.TYPE_NAME, v)
-        return check_msg
+        return _message_checker(tp)
     if tp in (list, dict, tuple):  # bare containers: any items
         tp = {list: list[Any], dict: dict[Any, Any], tuple: tuple[Any, ...]}[tp]
     origin, args = typing.get_origin(tp), typing.get_args(tp)
     if origin in (typing.Union, types.UnionType):
-        options = [_checker(a) for a in args]
-        label = " | ".join(_type_label(a) for a in args)
-
-        def check_union(v: Any, path: str) -> Any:
-            first: Invalid | None = None
-            for opt in options:
-                try:
-                    return opt(v, path)
-                except _Invalid as exc:
-                    # The right type with a bad value says more than "wrong type".
-                    if first is None and not exc.kind.endswith("wrong type"):
-                        first = exc
-            raise first or _wrong(path, label, v)
-        return check_union
+        return _union_checker(args)
     if origin is list:
-        item = _checker(args[0]) if args else _checker(Any)
-
-        def check_list(v: Any, path: str) -> Any:
-            if not isinstance(v, list):
-                raise _wrong(path, "list", v)
-            return [item(x, f"{path}[{i}]") for i, x in enumerate(v)]
-        return check_list
+        return _list_checker(args)
     if origin is tuple:
-        if len(args) == 2 and args[1] is Ellipsis:
-            each = _checker(args[0])
-
-            def check_tuple_var(v: Any, path: str) -> Any:
-                if not isinstance(v, (list, tuple)):
-                    raise _wrong(path, "tuple", v)
-                return tuple(each(x, f"{path}[{i}]") for i, x in enumerate(v))
-            return check_tuple_var
-        items = [_checker(a) for a in args]
-
-        def check_tuple(v: Any, path: str) -> Any:
-            if not isinstance(v, (list, tuple)) or len(v) != len(items):
-                raise invalid(path, "wrong type", f"expected a tuple of {len(items)}, got {v!r:.60}")
-            return tuple(c(x, f"{path}[{i}]") for i, (c, x) in enumerate(zip(items, v)))
-        return check_tuple
+        return _tuple_checker(args)
     if origin is dict:
-        kc, vc = (_checker(args[0]), _checker(args[1])) if args else (_checker(Any), _checker(Any))
-
-        def check_dict(v: Any, path: str) -> Any:
-            if not isinstance(v, dict):
-                raise _wrong(path, "dict", v)
-            return {kc(k, f"{path} key"): vc(x, f"{path}[{k!r}]") for k, x in v.items()}
-        return check_dict
+        return _dict_checker(args)
     raise TypeError(f"message field type {tp!r} is not supported by the codec")
+
+
+def _annotated_checker(tp: Any) -> Check:
+    base = _checker(typing.get_args(tp)[0])
+    cons: list[Constraint] = constraints_of(tp.__metadata__)
+
+    def check_annotated(v: Any, path: str) -> Any:
+        v = base(v, path)
+        for c in cons:
+            c.check(v, path)
+        return v
+    return check_annotated
+
+
+def _check_none(v: Any, path: str) -> Any:
+    if v is not None:
+        raise _wrong(path, "None", v)
+    return v
+
+
+def _check_float(v: Any, path: str) -> Any:
+    if type(v) is float:
+        return v
+    if type(v) is int:  # msgpack packs 1.0 written as 1 by a peer as int
+        return float(v)
+    raise _wrong(path, "float", v)
+
+
+def _exact_checker(tp: type) -> Check:
+    def check_exact(v: Any, path: str) -> Any:
+        if type(v) is not tp:  # exact: bool is not an int here
+            raise _wrong(path, tp.__name__, v)
+        return v
+    return check_exact
+
+
+def _check_array(v: Any, path: str) -> Any:
+    if isinstance(v, dict):
+        try:
+            return _array_from_map(v)
+        except _Invalid as exc:
+            raise invalid(path, exc.kind, exc.detail) from None
+    if isinstance(v, np.ndarray):   # an older build's extension type
+        return v
+    raise _wrong(path, "numpy array", v)
+
+
+def _message_checker(tp: type) -> Check:
+    def check_msg(v: Any, path: str) -> Any:
+        if isinstance(v, list):
+            try:
+                return _build(v, tp)
+            except _Invalid as exc:
+                raise invalid(path, exc.kind, exc.detail) from None
+        if isinstance(v, tp):           # an older build's extension type
+            return v
+        raise _wrong(path, tp.TYPE_NAME, v)
+    return check_msg
+
+
+def _union_checker(args: tuple) -> Check:
+    options = [_checker(a) for a in args]
+    label = " | ".join(_type_label(a) for a in args)
+
+    def check_union(v: Any, path: str) -> Any:
+        first: Invalid | None = None
+        for opt in options:
+            try:
+                return opt(v, path)
+            except _Invalid as exc:
+                # The right type with a bad value says more than "wrong type".
+                if first is None and not exc.kind.endswith("wrong type"):
+                    first = exc
+        raise first or _wrong(path, label, v)
+    return check_union
+
+
+def _list_checker(args: tuple) -> Check:
+    item = _checker(args[0]) if args else _checker(Any)
+
+    def check_list(v: Any, path: str) -> Any:
+        if not isinstance(v, list):
+            raise _wrong(path, "list", v)
+        return [item(x, f"{path}[{i}]") for i, x in enumerate(v)]
+    return check_list
+
+
+def _tuple_checker(args: tuple) -> Check:
+    if len(args) == 2 and args[1] is Ellipsis:
+        each = _checker(args[0])
+
+        def check_tuple_var(v: Any, path: str) -> Any:
+            if not isinstance(v, (list, tuple)):
+                raise _wrong(path, "tuple", v)
+            return tuple(each(x, f"{path}[{i}]") for i, x in enumerate(v))
+        return check_tuple_var
+    items = [_checker(a) for a in args]
+
+    def check_tuple(v: Any, path: str) -> Any:
+        if not isinstance(v, (list, tuple)) or len(v) != len(items):
+            raise invalid(path, "wrong type", f"expected a tuple of {len(items)}, got {v!r:.60}")
+        return tuple(c(x, f"{path}[{i}]") for i, (c, x) in enumerate(zip(items, v)))
+    return check_tuple
+
+
+def _dict_checker(args: tuple) -> Check:
+    kc, vc = (_checker(args[0]), _checker(args[1])) if args else (_checker(Any), _checker(Any))
+
+    def check_dict(v: Any, path: str) -> Any:
+        if not isinstance(v, dict):
+            raise _wrong(path, "dict", v)
+        return {kc(k, f"{path} key"): vc(x, f"{path}[{k!r}]") for k, x in v.items()}
+    return check_dict
 
 
 class _Schema:
