@@ -48,6 +48,12 @@ from pathlib import Path
 
 import zmq
 
+from ctroad.messages import DecodeError, decode, encode, message_types
+from ctroad.messages.avatar import AvatarState, Cmd
+from ctroad.messages.runtime import Heartbeat
+from ctroad.messages.samples import bad_values, valid_message
+from ctroad.runtime.introspect import load_all_message_types
+from ctroad.scene.model import load_scene
 from procs import rss_kib   # benchmarks/ is on the path when run as a script
 
 REPO = Path(__file__).resolve().parents[1]
@@ -159,10 +165,6 @@ class Client:
 
     def pump(self, budget: int = 2000) -> None:
         """Drive (the /cmd at 30 Hz) and read what the graph publishes."""
-        from ctroad.messages import DecodeError, decode
-        from ctroad.messages.avatar import AvatarState, Cmd
-        from ctroad.messages.codec import encode
-        from ctroad.messages.runtime import Heartbeat
         now = time.monotonic()
         if now >= self.next_cmd:
             self.seq += 1
@@ -215,7 +217,7 @@ def paced(client: Client, n: int, rate: float, make) -> float:
     return time.monotonic() - t0
 
 
-def main() -> int:
+def _arguments() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", default="C")
     ap.add_argument("--random", type=int, default=100_000, help="random frames")
@@ -228,15 +230,12 @@ def main() -> int:
                          "back within 10 %% of its start")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="bench_out/fuzz")
-    a = ap.parse_args()
-    from ctroad.messages import encode, message_types
-    from ctroad.messages.samples import bad_values, valid_message
-    from ctroad.runtime.introspect import load_all_message_types
-    from ctroad.scene.model import load_scene
-    load_all_message_types()
-    import ctroad.messages.avatar  # noqa: F401
-    import ctroad.messages.viewer  # noqa: F401
+    return ap.parse_args()
 
+
+def main() -> int:
+    a = _arguments()
+    load_all_message_types()
     rng = random.Random(a.seed)
     out = Path(a.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
@@ -255,47 +254,8 @@ def main() -> int:
         c.wait(3.0)                                  # heartbeats, real senders, a settled graph
         pids = g.pids()
         rss0 = {n: rss_kib(p) for n, p in pids.items()}
-        subscribed = sorted({t for hb in c.beats.values() for t in hb.subscribes if t != "/rt/probe"})
-        types = {t: message_types()[hb.subscribes[t]] for hb in c.beats.values() for t in hb.subscribes
-                 if t in subscribed}
+        subscribed, forge_topics, phases = _phases(c, rng, a)
         print(f"{len(pids)} processes, {len(subscribed)} subscribed topics: {', '.join(subscribed)}")
-
-        def random_frame(i: int) -> bytes:
-            if rng.random() < 0.1:
-                return rng.randbytes(rng.randint(1, 300))
-            return (rng.choice(subscribed).encode() + b"\0\0" + rng.randbytes(HEADER.size) + rng.randbytes(8)
-                    + rng.randbytes(rng.randint(0, 300)))
-
-        pool: list[tuple[str, bytes]] = []
-        for t in subscribed:
-            bads = bad_values(types[t])
-            for _ in range(max(1, 4000 // len(subscribed))):
-                if bads:
-                    bad = rng.choice(bads)
-                    pool.append((t, encode(bad.apply(valid_message(types[t], rng), rng))))
-
-        def extreme_frame(i: int) -> bytes:
-            t, body = pool[i % len(pool)]
-            return frame(t, i + 1, b"fuzz-extreme/1", body)
-
-        # The real senders of each topic: the nodes whose heartbeat says they publish
-        # it (identity name/pid), and this client for /cmd (it is the user).
-        real = {t: sorted({f"{hb.node}/{hb.pid}".encode() for hb in c.beats.values() if t in hb.publishes})
-                for t in subscribed}
-        real["/cmd"] = [c.me]
-        c.last.setdefault("/cmd", (c.me, encode(ctroad.messages.avatar.Cmd(time.time_ns(), 0.0, 0.0, "fuzz"))))
-        forge_topics = [t for t in subscribed if real.get(t)]
-        refused_body = {t: next((b for tt, b in pool if tt == t), b"\x93bad") for t in subscribed}
-
-        def forged_frame(i: int) -> bytes:
-            t = forge_topics[i % len(forge_topics)]
-            sender = rng.choice(real[t])
-            seq = 2**63 if rng.random() < 0.3 else rng.getrandbits(64)
-            copy = c.last.get(t, (None, None))[1]
-            return frame(t, seq, sender, copy if t in CHEAP and copy is not None else refused_body[t])
-
-        phases = [("random", a.random, random_frame), ("extreme", a.extreme, extreme_frame),
-                  ("forged", a.forged * len(forge_topics), forged_frame)]
         for name, n, make in phases:
             sent0 = c.sent
             wall = paced(c, n, a.rate, make)
@@ -312,21 +272,7 @@ def main() -> int:
               + (f"{back_s:.0f} s after the fuzz" if back_s is not None else f"NOT within {a.settle_s:g} s"))
         report["rss_back_s"] = back_s
         beats = dict(c.beats)
-
-        # The avatar must still pass: walk to the finish line within the time limit.
-        c.speed = 1.0
-        t0 = time.monotonic()
-        passed = False
-        while time.monotonic() - t0 < scene.time_limit_s:
-            c.wait(0.2)
-            if c.state is not None and c.state.progress >= scene.finish_distance:
-                passed = True
-                break
-        t_pass = time.monotonic() - t0
-        shown = c.state.collisions_shown if c.state is not None else None
-        c.speed = 0.0
-        c.wait(0.5)
-        c.close()
+        passed, t_pass, shown = _walk_to_the_finish(c, scene)
         log_before_stop = g.output()
         code = g.stop()
         log = g.output()
@@ -336,29 +282,7 @@ def main() -> int:
         crashes = len(re.findall(r"crashed|Traceback", log_before_stop))
         respawns = len(re.findall(r"respawning", log_before_stop))
         print(f"crashes {crashes}, respawns {respawns}, launch exit code {code}")
-        print(f"\n{'node':<16} {'refused':>8} {'kinds':>6} {'log lines':>9} {'seq jumps':>9} "
-              f"{'RSS MiB start':>13} {'after':>6} {'change':>7}")
-        ok_lines = True
-        rows = {}
-        for name in sorted(pids):
-            hb = beats.get(name)
-            kinds = sum(len(k) for k in hb.refused.values()) if hb else 0
-            lines = len(re.findall(rf"^\[{name}\] warning: refused a message on ", log, re.M))
-            ok_lines &= lines == kinds
-            r0, r1 = rss0.get(name), rss1.get(name)
-            change = (r1 - r0) / r0 * 100 if r0 and r1 else float("nan")
-            rows[name] = {"refused": hb.decode_errors if hb else None, "kinds": kinds, "log_lines": lines,
-                          "seq_jumps": hb.seq_jumps if hb else None, "rss_start_kib": r0, "rss_after_kib": r1,
-                          "rss_change_pct": round(change, 1)}
-            print(f"{name:<16} {hb.decode_errors if hb else '-':>8} {kinds:>6} {lines:>9} "
-                  f"{hb.seq_jumps if hb else '-':>9} {(r0 or 0) / 1024:>13.1f} {(r1 or 0) / 1024:>6.1f} "
-                  f"{change:>+6.1f}%")
-        launch_lines = len(re.findall(r"^\[launch\] refused a message", log, re.M))
-        print(f"[launch] refused-message lines: {launch_lines}; total output lines {log.count(chr(10))}")
-        print(f"one log line per (topic, kind) in every node: {'yes' if ok_lines else 'NO'}")
-        worst = max((abs(r["rss_change_pct"]) for r in rows.values() if r["rss_change_pct"] == r["rss_change_pct"]),
-                    default=0.0)
-        print(f"largest RSS change: {worst:.1f} % (aim: within 10 %)")
+        rows, ok_lines = _node_table(pids, beats, log, rss0, rss1)
         report.update(nodes=rows, passed=passed, t_pass_s=round(t_pass, 2), collisions_shown=shown,
                       crashes=crashes, respawns=respawns, exit_code=code, one_line_per_kind=ok_lines)
         report["log_validates"] = validate_log(run / "run.mcap")
@@ -368,6 +292,100 @@ def main() -> int:
     finally:
         g.kill()
         shutil.rmtree(g.rt, ignore_errors=True)
+
+
+def _phases(c: Client, rng: random.Random, a: argparse.Namespace) -> tuple[list, list, list]:
+    """The topics the graph subscribes, those with real senders to forge, and the three
+    floods as (name, frames, make(i) -> frame): random frames, well-typed messages with
+    refused values, and frames in the names of the topics' real senders."""
+    subscribed = sorted({t for hb in c.beats.values() for t in hb.subscribes if t != "/rt/probe"})
+    types = {t: message_types()[hb.subscribes[t]] for hb in c.beats.values() for t in hb.subscribes
+             if t in subscribed}
+
+    def random_frame(i: int) -> bytes:
+        if rng.random() < 0.1:
+            return rng.randbytes(rng.randint(1, 300))
+        return (rng.choice(subscribed).encode() + b"\0\0" + rng.randbytes(HEADER.size) + rng.randbytes(8)
+                + rng.randbytes(rng.randint(0, 300)))
+
+    pool: list[tuple[str, bytes]] = []
+    for t in subscribed:
+        bads = bad_values(types[t])
+        for _ in range(max(1, 4000 // len(subscribed))):
+            if bads:
+                bad = rng.choice(bads)
+                pool.append((t, encode(bad.apply(valid_message(types[t], rng), rng))))
+
+    def extreme_frame(i: int) -> bytes:
+        t, body = pool[i % len(pool)]
+        return frame(t, i + 1, b"fuzz-extreme/1", body)
+
+    # The real senders of each topic: the nodes whose heartbeat says they publish
+    # it (identity name/pid), and this client for /cmd (it is the user).
+    real = {t: sorted({f"{hb.node}/{hb.pid}".encode() for hb in c.beats.values() if t in hb.publishes})
+            for t in subscribed}
+    real["/cmd"] = [c.me]
+    c.last.setdefault("/cmd", (c.me, encode(Cmd(time.time_ns(), 0.0, 0.0, "fuzz"))))
+    forge_topics = [t for t in subscribed if real.get(t)]
+    refused_body = {t: next((b for tt, b in pool if tt == t), b"\x93bad") for t in subscribed}
+
+    def forged_frame(i: int) -> bytes:
+        t = forge_topics[i % len(forge_topics)]
+        sender = rng.choice(real[t])
+        seq = 2**63 if rng.random() < 0.3 else rng.getrandbits(64)
+        copy = c.last.get(t, (None, None))[1]
+        return frame(t, seq, sender, copy if t in CHEAP and copy is not None else refused_body[t])
+
+    return subscribed, forge_topics, [("random", a.random, random_frame), ("extreme", a.extreme, extreme_frame),
+                                      ("forged", a.forged * len(forge_topics), forged_frame)]
+
+
+def _walk_to_the_finish(c: Client, scene) -> tuple[bool, float, int | None]:
+    """The avatar must still pass: walk to the finish line within the time limit.
+    Returns whether it did, in how long (s), and the collisions it showed."""
+    c.speed = 1.0
+    t0 = time.monotonic()
+    passed = False
+    while time.monotonic() - t0 < scene.time_limit_s:
+        c.wait(0.2)
+        if c.state is not None and c.state.progress >= scene.finish_distance:
+            passed = True
+            break
+    t_pass = time.monotonic() - t0
+    shown = c.state.collisions_shown if c.state is not None else None
+    c.speed = 0.0
+    c.wait(0.5)
+    c.close()
+    return passed, t_pass, shown
+
+
+def _node_table(pids: dict, beats: dict, log: str, rss0: dict, rss1: dict) -> tuple[dict, bool]:
+    """Each node's refusals, log lines and RSS change, printed; and whether every node
+    logged one line per (topic, kind) it refused."""
+    print(f"\n{'node':<16} {'refused':>8} {'kinds':>6} {'log lines':>9} {'seq jumps':>9} "
+          f"{'RSS MiB start':>13} {'after':>6} {'change':>7}")
+    ok_lines = True
+    rows = {}
+    for name in sorted(pids):
+        hb = beats.get(name)
+        kinds = sum(len(k) for k in hb.refused.values()) if hb else 0
+        lines = len(re.findall(rf"^\[{name}\] warning: refused a message on ", log, re.M))
+        ok_lines &= lines == kinds
+        r0, r1 = rss0.get(name), rss1.get(name)
+        change = (r1 - r0) / r0 * 100 if r0 and r1 else float("nan")
+        rows[name] = {"refused": hb.decode_errors if hb else None, "kinds": kinds, "log_lines": lines,
+                      "seq_jumps": hb.seq_jumps if hb else None, "rss_start_kib": r0, "rss_after_kib": r1,
+                      "rss_change_pct": round(change, 1)}
+        print(f"{name:<16} {hb.decode_errors if hb else '-':>8} {kinds:>6} {lines:>9} "
+              f"{hb.seq_jumps if hb else '-':>9} {(r0 or 0) / 1024:>13.1f} {(r1 or 0) / 1024:>6.1f} "
+              f"{change:>+6.1f}%")
+    launch_lines = len(re.findall(r"^\[launch\] refused a message", log, re.M))
+    print(f"[launch] refused-message lines: {launch_lines}; total output lines {log.count(chr(10))}")
+    print(f"one log line per (topic, kind) in every node: {'yes' if ok_lines else 'NO'}")
+    worst = max((abs(r["rss_change_pct"]) for r in rows.values() if r["rss_change_pct"] == r["rss_change_pct"]),
+                default=0.0)
+    print(f"largest RSS change: {worst:.1f} % (aim: within 10 %)")
+    return rows, ok_lines
 
 
 def settle(c: Client, pids: dict, rss0: dict, limit_s: float) -> tuple[dict, float | None, dict]:

@@ -32,6 +32,11 @@ from pathlib import Path
 
 import numpy as np
 
+import ctroad
+from ctroad.bench.host_speed import reference_s, slowness
+from ctroad.params import Params
+from ctroad.sim.runner import run_pass_test
+
 PLANNERS = ("ctroadmap-paper", "ctroadmap")
 TIMED = "ctroadmap"   # the improved search: its call latency is held against the aims
 CALL_P99_AIM_MS = 20.0
@@ -41,10 +46,6 @@ QUEUES = (3, 4, 5, 6, 7)
 
 def one(job):
     scene, q, seed, planner, overrides = job
-    from ctroad.bench.host_speed import reference_s
-    from ctroad.params import Params
-    from ctroad.sim.runner import run_pass_test
-
     host: list[float] = []
     # after each timed call (outside its latency), how fast the host runs a fixed workload
     on_call = (lambda t_s, plan, latency_s: host.append(reference_s())) if planner == TIMED else None
@@ -57,8 +58,6 @@ def one(job):
 
 
 def paper_rows() -> dict:
-    import ctroad
-
     path = Path(ctroad.__file__).parent / "data" / "paper_table1.csv"
     with open(path) as fh:
         return {(r["scene"], int(r["queue_size"])): r for r in csv.DictReader(fh)}
@@ -97,61 +96,77 @@ def main() -> int:
     queues = [int(q) for q in args.queues.split(",")]
     overrides = " ".join(args.param)
     jobs = [(sc, q, seed, pl, overrides) for pl in PLANNERS for sc in args.scenes for q in queues for seed in seeds]
+    results = run_jobs(jobs, args.jobs, args.timed_jobs)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    refs = [x for r in results for x in r["host_ref_s"]]
+    fastest = min(refs) if refs else None
+    table1 = paper_rows()
+    rows = [cell_row(results, table1, sc, q, fastest) for sc in args.scenes for q in queues]
+    with open(out / "paper_grid.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    table = markdown(rows)
+    (out / "paper_grid.md").write_text(table + "\n")
+    print(table)
+    print_latency(results, refs, fastest)
+    print(f"\nwrote {out / 'paper_grid.md'} and {out / 'paper_grid.csv'}")
+    return 0
+
+
+def run_jobs(jobs: list, workers: int, timed_workers: int) -> list[dict]:
+    """Every run's summary: the untimed ones `workers` at a time, then the timed ones
+    `timed_workers` at a time."""
     t0 = time.perf_counter()
     results = []
     untimed = [j for j in jobs if j[3] != TIMED]
     timed = [j for j in jobs if j[3] == TIMED]
-    for batch, workers in ((untimed, args.jobs), (timed, args.timed_jobs)):
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+    for batch, n in ((untimed, workers), (timed, timed_workers)):
+        with ProcessPoolExecutor(max_workers=n) as pool:
             for s in pool.map(one, batch):
                 results.append(s)
                 print(f"\r[{len(results)}/{len(jobs)}] {s['planner']} {s['scene']} |Q|={s['queue_size']} "
                       f"seed={s['seed']}", end="", file=sys.stderr, flush=True)
     print(f"\n{len(jobs)} runs in {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+    return results
 
-    table1 = paper_rows()
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    refs = [x for r in results for x in r["host_ref_s"]]
-    fastest = min(refs) if refs else None
-    rows = []
-    for sc in args.scenes:
-        for q in queues:
-            row = {"scene": sc, "queue_size": q}
-            t = table1.get((sc, q), {})
-            for key in ("pass_within_30s_rate", "straight_rate", "stuck_times", "passed_time_s",
-                        "planner_calls_total", "planner_success_rate", "collision_checks_total", "real_time"):
-                row[f"table1_{key}"] = t.get(key, "")
-            per_call = {}
-            for pl in PLANNERS:
-                tag = "faithful" if pl == "ctroadmap-paper" else "improved"
-                runs = runs_of(results, pl, sc, q)
-                ok = [r for r in runs if r["passed"]]
-                row[f"{tag}_pass"] = len(ok) / len(runs)
-                row[f"{tag}_straight"] = sum(r["straight"] for r in runs) / len(runs)
-                row[f"{tag}_stuck"] = mean([r["stuck_times"] for r in ok])
-                row[f"{tag}_time_s"] = mean([r["passed_time_s"] for r in ok])
-                row[f"{tag}_calls"] = mean([r["planner_calls_total"] for r in ok])
-                row[f"{tag}_success"] = mean([r["planner_success_rate"] for r in ok])
-                row[f"{tag}_checks"] = mean([r["collision_checks_total"] for r in runs])
-                row[f"{tag}_collisions_shown"] = sum(r["collisions_shown"] for r in runs)
-                calls = [c for r in runs for c in r["call_checks"]]
-                per_call[tag] = statistics.median(calls) if calls else None
-                row[f"{tag}_checks_per_call_over_lb"] = per_call[tag] / (3 * q) if calls else None
-                ms = [m for r in runs for m in r["call_ms"]]
-                row[f"{tag}_call_ms_p50"] = float(np.percentile(ms, 50)) if ms else None
-                row[f"{tag}_call_ms_p99"] = float(np.percentile(ms, 99)) if ms else None
-            timed = [(m, h) for r in runs_of(results, TIMED, sc, q) for m, h in zip(r["call_ms"], r["host_ref_s"])]
-            # how slow the host ran just after the cell's slowest call: a slow spell or the call
-            row["improved_host_slowness_at_max"] = max(timed)[1] / fastest if timed else None
-            row["improved_over_faithful_checks_per_call"] = (
-                per_call["improved"] / per_call["faithful"] if per_call.get("faithful") else None)
-            rows.append(row)
-    with open(out / "paper_grid.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
 
+def cell_row(results: list[dict], table1: dict, sc: str, q: int, fastest: float | None) -> dict:
+    """One cell's row: the paper's figures, each variant's averages, their ratio."""
+    row = {"scene": sc, "queue_size": q}
+    t = table1.get((sc, q), {})
+    for key in ("pass_within_30s_rate", "straight_rate", "stuck_times", "passed_time_s",
+                "planner_calls_total", "planner_success_rate", "collision_checks_total", "real_time"):
+        row[f"table1_{key}"] = t.get(key, "")
+    per_call = {}
+    for pl in PLANNERS:
+        tag = "faithful" if pl == "ctroadmap-paper" else "improved"
+        runs = runs_of(results, pl, sc, q)
+        ok = [r for r in runs if r["passed"]]
+        row[f"{tag}_pass"] = len(ok) / len(runs)
+        row[f"{tag}_straight"] = sum(r["straight"] for r in runs) / len(runs)
+        row[f"{tag}_stuck"] = mean([r["stuck_times"] for r in ok])
+        row[f"{tag}_time_s"] = mean([r["passed_time_s"] for r in ok])
+        row[f"{tag}_calls"] = mean([r["planner_calls_total"] for r in ok])
+        row[f"{tag}_success"] = mean([r["planner_success_rate"] for r in ok])
+        row[f"{tag}_checks"] = mean([r["collision_checks_total"] for r in runs])
+        row[f"{tag}_collisions_shown"] = sum(r["collisions_shown"] for r in runs)
+        calls = [c for r in runs for c in r["call_checks"]]
+        per_call[tag] = statistics.median(calls) if calls else None
+        row[f"{tag}_checks_per_call_over_lb"] = per_call[tag] / (3 * q) if calls else None
+        ms = [m for r in runs for m in r["call_ms"]]
+        row[f"{tag}_call_ms_p50"] = float(np.percentile(ms, 50)) if ms else None
+        row[f"{tag}_call_ms_p99"] = float(np.percentile(ms, 99)) if ms else None
+    timed = [(m, h) for r in runs_of(results, TIMED, sc, q) for m, h in zip(r["call_ms"], r["host_ref_s"])]
+    # how slow the host ran just after the cell's slowest call: a slow spell or the call
+    row["improved_host_slowness_at_max"] = max(timed)[1] / fastest if timed else None
+    row["improved_over_faithful_checks_per_call"] = (
+        per_call["improved"] / per_call["faithful"] if per_call.get("faithful") else None)
+    return row
+
+
+def markdown(rows: list[dict]) -> str:
     lines = [
         "| cell | Table 1 (paper): pass / straight / stuck / checks / real time "
         "| faithful: pass / straight / stuck / checks / shown "
@@ -175,19 +190,18 @@ def main() -> int:
             f"| {fmt(r['improved_call_ms_p50'], 1)} / {fmt(r['improved_call_ms_p99'], 1)} "
             f"| {fmt(r['improved_host_slowness_at_max'])} |"
         )
+    return "\n".join(lines)
+
+
+def print_latency(results: list[dict], refs: list[float], fastest: float | None) -> None:
+    """The timed calls of scene D |Q|=7, the host's slowness after every timed call, and
+    the calls over the aim."""
     d7 = [m for r in results if r["planner"] == TIMED and r["scene"] == "D" and r["queue_size"] == 7
           for m in r["call_ms"]]
-    table = "\n".join(lines)
-    (out / "paper_grid.md").write_text(table + "\n")
-    print(table)
     if d7:
-        from ctroad.params import Params
-
         print(f"\nplanning call (all groups), improved, scene D |Q|=7: p50 {np.percentile(d7, 50):.1f} ms, "
               f"p99 {np.percentile(d7, 99):.1f} ms, beside T_interval = {Params().t_interval_s * 1e3:.0f} ms")
     if refs:
-        from ctroad.bench.host_speed import slowness
-
         slow = np.array(slowness(refs))
         print(f"\nhost slowness after each timed call (a fixed {fastest * 1e3:.2f} ms workload over its fastest): "
               f"p50 {np.percentile(slow, 50):.2f}, p90 {np.percentile(slow, 90):.2f}, p99 {np.percentile(slow, 99):.2f}, "
@@ -196,8 +210,6 @@ def main() -> int:
                        for m, h in zip(r["call_ms"], r["host_ref_s"]) if m > CALL_P99_AIM_MS), reverse=True)
         print(f"timed calls over {CALL_P99_AIM_MS:.0f} ms: {len(over)}"
               + "".join(f"; {sc},{q} {m:.1f} ms (host {h:.2f})" for m, h, sc, q in over[:10]))
-    print(f"\nwrote {out / 'paper_grid.md'} and {out / 'paper_grid.csv'}")
-    return 0
 
 
 if __name__ == "__main__":
