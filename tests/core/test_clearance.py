@@ -293,9 +293,10 @@ def test_the_warm_up_compiles_every_kernel_the_planners_call():
     first call took 13 s on a fresh machine while the avatar stood."""
     from ctroad.avatar import chain
     from ctroad.collision import kernels
+    from ctroad.motion.goal import goal_functions
     from ctroad.planning import registry
     from ctroad.planning.global_planner import Command, Lane
-    from ctroad.planning.segment import SegmentRequest, goal_functions
+    from ctroad.planning.segment import SegmentRequest
     from ctroad.session.protocol import SegmentPlanner
     from ctroad.session.world import initial_configuration
 
@@ -336,7 +337,7 @@ def test_a_capsule_s_gap_from_an_obstacle_is_a_lower_bound_and_exact_where_they_
     from ctroad.collision import kernels
     from ctroad.collision.batched import Obstacles
     from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
-    from ctroad.scene.model import Obstacle
+    from ctroad.scene.obstacle import Obstacle
 
     rng = np.random.default_rng(3)
     req, res = coal.DistanceRequest(), coal.DistanceResult()
