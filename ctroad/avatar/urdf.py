@@ -234,12 +234,12 @@ def load_urdf(path: str | Path) -> Urdf:
 # -- the bone map --------------------------------------------------------------------------------
 
 def is_bone_map(path: str | Path) -> bool:
-    """Whether a YAML file is a bone map (it names a `urdf` or a `gltf`), not a skeleton file."""
+    """Whether a YAML file is a bone map (it names a `urdf`, a `gltf` or an `mjcf`), not a skeleton file."""
     try:
         doc = Document.load(path)
     except DataFileError:
         return False
-    return isinstance(doc.data, dict) and ("urdf" in doc.data or "gltf" in doc.data)
+    return isinstance(doc.data, dict) and ("urdf" in doc.data or "gltf" in doc.data or "mjcf" in doc.data)
 
 
 def load_bone_map(path: str | Path) -> Skeleton:
@@ -249,6 +249,11 @@ def load_bone_map(path: str | Path) -> Skeleton:
         DataFileError: the bone map's or the URDF's file, the field and what was expected
             (a joint the URDF lacks, a group the map leaves empty, an unsupported shape...)."""
     doc = Document.load(path)
+    if isinstance(doc.data, dict) and "mjcf" in doc.data:
+        # MJCF maps name bodies and MuJoCo's joints: their own importer (which uses this module's helpers).
+        from ctroad.avatar.mjcf import load_mjcf_bone_map
+
+        return load_mjcf_bone_map(path)
     top = doc.mapping((), ["name", "urdf", "gltf", "scale", "forward", "height", "joints", "dofs", "groups",
                            "shapes", "walk_cycle", "self_collision_exclude"],
                       required=["joints", "dofs", "groups"])

@@ -39,10 +39,11 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.datafile import Document, bundled_or_file
+from ctroad.datafile import DataFileError, Document, bundled_or_file
 from ctroad.motion.bvh import FORWARD_AXES, load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
+from ctroad.motion.fit_clips import clips_for
 from ctroad.motion.retarget import Retargeted, load_joint_map, retarget
 
 MOTION_FORMATS = {"deepmimic": load_deepmimic, "bvh": load_bvh}
@@ -72,10 +73,25 @@ class ClipLibrary:
         return "\n".join(lines)
 
 
-def bundled_library(arm: tuple[str, ...], waist: tuple[str, ...]) -> ClipLibrary:
-    clips = load_clips()
+def bundled_library(arm: tuple[str, ...], waist: tuple[str, ...], skeleton: Skeleton | None = None) -> ClipLibrary:
+    """The bundled clips, as `skeleton` plays them (:mod:`ctroad.motion.fit_clips`;
+    none: ctroad's avatar)."""
+    clips, notes = _bundled_clips(skeleton)
     swing = clips["arm_swing"]
-    return ClipLibrary(BUNDLED, clips, tuple(arm), tuple(waist), {"hl": (swing, 0.0), "hr": (swing, 0.5)})
+    return ClipLibrary(BUNDLED, clips, tuple(arm), tuple(waist), {"hl": (swing, 0.0), "hr": (swing, 0.5)},
+                       notes=notes)
+
+
+def _bundled_clips(skeleton: Skeleton | None) -> tuple[dict[str, Clip], tuple[str, ...]]:
+    """Raises DataFileError naming the skeleton's file: a right arm that does not mirror the left."""
+    clips = load_clips()
+    if skeleton is None:
+        return clips, ()
+    try:
+        clips, fits = clips_for(skeleton, clips)
+    except ValueError as exc:
+        raise DataFileError(skeleton.source or skeleton.name, "groups", str(exc)) from None
+    return clips, tuple(f.report(skeleton.name) for f in fits)
 
 
 def library_path(name: str) -> Path:
@@ -107,9 +123,9 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
                                    _boolean(doc, at + (option,)) if kind == "bool" else doc.string(at + (option,), kind))
         file = doc.file_field(at + ("file",), needs="DeepMimic's captured clips")
         motions[motion] = retarget(MOTION_FORMATS[fmt](file, motion, **options), skeleton, joint_map)
-    bundled = load_clips()
+    bundled, fitted = _bundled_clips(skeleton)
     clips: dict[str, Clip] = dict(bundled)
-    notes: list[str] = []
+    notes: list[str] = list(fitted)
     groups: dict[str, list[str]] = {}
     for group, sides in (("arm", ("hl", "hr")), ("waist", ("waist",))):
         names = doc.sequence((group,), min_length=1)

@@ -74,7 +74,7 @@ def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
         DataFileError: a bad library, joint map or motion file.
     """
     if params.clip_library == BUNDLED:
-        return bundled_library(params.arm_clips, params.waist_clips)
+        return bundled_library(params.arm_clips, params.waist_clips, skeleton)
     default = Params()
     changed = [n for n in ("arm_clips", "waist_clips") if getattr(params, n) != getattr(default, n)]
     if changed:
