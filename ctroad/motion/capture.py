@@ -122,3 +122,13 @@ def load_deepmimic(path: str | Path, name: str | None = None) -> CapturedMotion:
             rotations[joint] = b @ axis_rotations(np.array([0.0, 0.0, 1.0]), block[:, 0]) @ b.T
         column += width
     return CapturedMotion(name or Path(path).stem, str(path), times, position, rotations, loop == "wrap")
+
+
+def cut(motion: CapturedMotion, first: int, last: int, *, loop: bool = False) -> CapturedMotion:
+    """Frames `first`..`last` (inclusive) of a motion, its times from 0; `loop`: the cut's
+    last frame leads back into its first (a stride cut a cycle long)."""
+    if not 0 <= first < last < motion.n_frames:
+        raise ValueError(f"expected 0 <= first < last < {motion.n_frames}, got {first}, {last}")
+    keep = slice(first, last + 1)
+    return CapturedMotion(motion.name, motion.source, motion.times_s[keep] - motion.times_s[first],
+                          motion.root_position[keep], {j: r[keep] for j, r in motion.rotations.items()}, loop)

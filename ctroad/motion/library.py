@@ -30,6 +30,15 @@ unit in metres: 0.01 for centimetres), ``forward`` (the character's facing at re
 +z, -z, +x or -x, y up) and ``loop`` (a walk must loop; BVH does not say)::
 
       walk: {file: walk.bvh, format: bvh, scale: 0.01, forward: +z, loop: true}
+
+Any motion takes a part of its file, ``frames: [first, last]`` (inclusive) or
+``seconds: [a, b]`` (the nearest frames), and ``stride: auto``: one cycle cut from a
+walk that does not loop (:mod:`ctroad.motion.stride`; the seam's residual is in the
+report), so a capture that starts walking and stops gives the walk::
+
+      walk: {file: session.bvh, format: bvh, scale: 0.01, seconds: [2, 9], stride: auto}
+
+Bundled clips play as the skeleton plays them (:mod:`ctroad.motion.fit_clips`).
 """
 from __future__ import annotations
 
@@ -41,14 +50,17 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.datafile import DataFileError, Document, bundled_or_file
 from ctroad.motion.bvh import FORWARD_AXES, load_bvh
-from ctroad.motion.capture import load_deepmimic
+from ctroad.motion.capture import CapturedMotion, cut, load_deepmimic
 from ctroad.motion.clips import Clip, load_clips
 from ctroad.motion.fit_clips import clips_for
 from ctroad.motion.retarget import Retargeted, load_joint_map, retarget
+from ctroad.motion.stride import find_stride
 
 MOTION_FORMATS = {"deepmimic": load_deepmimic, "bvh": load_bvh}
 #: What each format takes besides its file: option -> how it is read from the entry.
 _OPTIONS = {"deepmimic": {}, "bvh": {"scale": "number", "forward": FORWARD_AXES, "loop": "bool"}}
+#: What any format takes: a frame range and a stride cut from it.
+_CUTS = ("frames", "seconds", "stride")
 BUNDLED = "bundled"
 #: The bundled convention: at this phase of the cycle the left arm is furthest forward.
 LEFT_ARM_FORWARD_PHASE = 0.25
@@ -109,23 +121,26 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
                 required=["joint_map", "motions", "arm", "waist"])
     name = doc.string(("name",)) if "name" in doc.data else path.stem
     joint_map = load_joint_map(_relative(path, doc.string(("joint_map",))), skeleton)
+    bundled, fitted = _bundled_clips(skeleton)
+    notes: list[str] = list(fitted)
     motions: dict[str, Retargeted] = {}
     doc.mapping(("motions",), list(doc.data["motions"] or {}))
     for motion, spec in (doc.data["motions"] or {}).items():
         at = ("motions", motion)
         fmt = doc.string(at + ("format",), tuple(MOTION_FORMATS)) if isinstance(spec, dict) and "format" in spec \
             else None
-        doc.mapping(at, ["file", "format", *_OPTIONS.get(fmt, {})], required=["file", "format"])
+        doc.mapping(at, ["file", "format", *_OPTIONS.get(fmt, {}), *_CUTS], required=["file", "format"])
         options = {}
         for option, kind in _OPTIONS[fmt].items():
             if option in spec:
                 options[option] = (doc.number(at + (option,), positive=True) if kind == "number" else
                                    _boolean(doc, at + (option,)) if kind == "bool" else doc.string(at + (option,), kind))
         file = doc.file_field(at + ("file",), needs="DeepMimic's captured clips")
-        motions[motion] = retarget(MOTION_FORMATS[fmt](file, motion, **options), skeleton, joint_map)
-    bundled, fitted = _bundled_clips(skeleton)
+        captured, note = _cut(doc, at, MOTION_FORMATS[fmt](file, motion, **options))
+        if note:
+            notes.append(f"{motion}: {note}")
+        motions[motion] = retarget(captured, skeleton, joint_map)
     clips: dict[str, Clip] = dict(bundled)
-    notes: list[str] = list(fitted)
     groups: dict[str, list[str]] = {}
     for group, sides in (("arm", ("hl", "hr")), ("waist", ("waist",))):
         names = doc.sequence((group,), min_length=1)
@@ -150,7 +165,8 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
         walk_name = doc.string(("walk",), tuple(motions))
         walk = motions[walk_name]
         if not walk.motion.loop:
-            raise doc.error(("walk",), f"expected a motion that loops (DeepMimic's Loop: wrap; a BVH's loop: true); "
+            raise doc.error(("walk",), f"expected a motion that loops (DeepMimic's Loop: wrap; a BVH's loop: true; "
+                                       f"stride: auto cuts one cycle from a walk that does not); "
                                        f"{walk_name!r} does not")
         cycle = {side: _clip_of(doc, ("walk",), walk, side, periodic=True) for side in ("hl", "hr", "legs")}
         shift = _peak_phase(cycle["hl"], dof=0)
@@ -164,6 +180,45 @@ def load_library(path: str | Path, skeleton: Skeleton) -> ClipLibrary:
                      f"{skeleton.walk_cycle['stride_length']:.2f} m")
     return ClipLibrary(name, clips, tuple(groups["arm"]), tuple(groups["waist"]), swing, legs,
                        tuple(motions.values()), tuple(notes + _closures(motions)), str(path))
+
+
+def _cut(doc: Document, at: tuple, motion: CapturedMotion) -> tuple[CapturedMotion, str | None]:
+    """A motion entry's frame range (``frames: [first, last]``, or ``seconds: [a, b]``: the
+    frames nearest those times; inclusive) and ``stride: auto`` (one cycle of it, looping: :mod:`ctroad.motion.stride`),
+    and what the cut took, for the report."""
+    spec = doc.get(at)
+    if "frames" in spec and "seconds" in spec:
+        raise doc.error(at + ("seconds",), "expected frames or seconds, not both")
+    n = motion.n_frames
+    first, last = 0, n - 1
+    if "frames" in spec:
+        values = doc.vector(at + ("frames",), 2)
+        if not all(float(v).is_integer() for v in values) or not 0 <= values[0] < values[1] <= n - 1:
+            raise doc.error(at + ("frames",), f"expected [first, last], frame numbers with 0 <= first < last <= "
+                                              f"{n - 1} ({motion.source} has {n} frames), got {values}")
+        first, last = int(values[0]), int(values[1])
+    elif "seconds" in spec:
+        a, b = doc.vector(at + ("seconds",), 2)
+        if not 0 <= a < b <= motion.duration_s:
+            raise doc.error(at + ("seconds",), f"expected [start, end] with 0 <= start < end <= "
+                                               f"{motion.duration_s:.3f} (the length of {motion.source}), got [{a}, {b}]")
+        first, last = (int(np.argmin(np.abs(motion.times_s - v))) for v in (a, b))    # the nearest frames
+        if last <= first:
+            raise doc.error(at + ("seconds",), f"expected a span holding two frames or more, got [{a}, {b}]")
+    ranged = (first, last) != (0, n - 1)
+    out = cut(motion, first, last, loop=motion.loop and not ranged) if ranged else motion
+    note = f"frames {first}..{last} of {n} ({motion.times_s[first]:.2f}..{motion.times_s[last]:.2f} s)" \
+        if ranged else None
+    if "stride" in spec:
+        doc.string(at + ("stride",), ("auto",))
+        try:
+            stride = find_stride(out)
+        except ValueError as exc:
+            raise doc.error(at + ("stride",), str(exc)) from None
+        report = stride.report(out)
+        out = cut(out, stride.first, stride.last, loop=True)
+        note = f"{note}; {report}" if note else report
+    return out, note
 
 
 def _boolean(doc: Document, where: tuple) -> bool:
