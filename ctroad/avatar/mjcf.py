@@ -52,7 +52,7 @@ import numpy as np
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import (Dof, Joint, Shape, Skeleton, _load_exclude, _load_groups, _load_shapes,
                                     assemble_skeleton, frame_with_z, load_walk_cycle)
-from ctroad.avatar.urdf import REQUIRED_SHAPES, _standing_height, _touching
+from ctroad.avatar.urdf import REQUIRED_SHAPES, _standing_height, _topological, _touching
 from ctroad.datafile import DataFileError, Document
 from ctroad.motion.rotations import axis_rotations, rotation_vectors
 
@@ -523,15 +523,6 @@ def _frame(model: _Model, body: int, b: np.ndarray, scale: float, joint_origin: 
     f[:3, :3] = b @ model.d.xmat[body].reshape(3, 3)
     f[:3, 3] = scale * (b @ model.d.xpos[body]) - joint_origin
     return f
-
-
-def _topological(joints: dict[str, Joint]) -> dict[str, Joint]:
-    out: dict[str, Joint] = {}
-    pending = dict(joints)
-    while pending:
-        for n in [n for n, j in pending.items() if j.parent is None or j.parent in out]:
-            out[n] = pending.pop(n)
-    return out
 
 
 def _shapes(doc: Document, model: _Model, tree: _Tree, owner: dict[int, int], by_body: dict[int, str],

@@ -39,6 +39,34 @@ def basis(forward: str) -> np.ndarray:
     return np.stack([np.cross(up, f), up, f])
 
 
+def format_bvh(joints: list[tuple[str, str | None, tuple]], frames: np.ndarray, frame_time_s: float,
+               end_offset: tuple = (0, -5, 0), digits: int = 10) -> str:
+    """A BVH file's text: `joints` (name, parent name or None, offset), parents before
+    children, the first the root (position channels, then Zrotation Xrotation Yrotation;
+    the others the rotations); `frames` (n, channels) their values in that order."""
+    lines = ["HIERARCHY"]
+
+    def block(i: int, depth: int) -> None:
+        name, _, offset = joints[i]
+        pad = "  " * depth
+        lines.extend([f"{pad}{'ROOT' if i == 0 else 'JOINT'} {name}", f"{pad}{{",
+                      f"{pad}  OFFSET {' '.join(f'{float(v):g}' for v in offset)}",
+                      f"{pad}  CHANNELS {6 if i == 0 else 3} " + ("Xposition Yposition Zposition " if i == 0 else "")
+                      + "Zrotation Xrotation Yrotation"])
+        children = [k for k, j in enumerate(joints) if j[1] == name]
+        for k in children:
+            block(k, depth + 1)
+        if not children:
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {' '.join(f'{v:g}' for v in end_offset)}",
+                          f"{pad}  }}"])
+        lines.append(f"{pad}}}")
+
+    block(0, 0)
+    lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time_s:.10f}"]
+    lines += [" ".join(f"{v:.{digits}f}" for v in row) for row in frames]
+    return "\n".join(lines) + "\n"
+
+
 class _Lines:
     def __init__(self, path: Path, text: str):
         self.path = path

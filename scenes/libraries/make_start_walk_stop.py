@@ -19,6 +19,7 @@ import numpy as np
 import pybullet_data
 from scipy.spatial.transform import Rotation, Slerp
 
+from ctroad.motion.bvh import format_bvh
 from ctroad.motion.capture import load_deepmimic
 
 RATE_HZ = 60
@@ -58,28 +59,8 @@ def build() -> str:
     for name, _, _ in JOINTS:
         captured = Slerp(walk.times_s, Rotation.from_matrix(walk.rotations[name]))(at).as_rotvec()
         channels.append(Rotation.from_rotvec(captured * w[:, None]).as_euler("ZXY", degrees=True))
-    lines = ["HIERARCHY"]
-
-    def block(i: int, depth: int) -> None:
-        name, _, offset = JOINTS[i]
-        pad = "  " * depth
-        lines.extend([f"{pad}{'ROOT' if i == 0 else 'JOINT'} {name}", f"{pad}{{",
-                      f"{pad}  OFFSET {offset[0]:g} {offset[1]:g} {offset[2]:g}",
-                      f"{pad}  CHANNELS {6 if i == 0 else 3} " + ("Xposition Yposition Zposition " if i == 0 else "")
-                      + "Zrotation Xrotation Yrotation"])
-        children = [k for k, j in enumerate(JOINTS) if j[1] == name]
-        for k in children:
-            block(k, depth + 1)
-        if not children:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0 -8 0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
-
-    block(0, 0)
-    lines += ["MOTION", f"Frames: {len(t)}", f"Frame Time: {1 / RATE_HZ:.10f}"]
-    for k in range(len(t)):
-        values = [*position[k], *(v for c in channels for v in c[k])]
-        lines.append(" ".join(f"{v:.4f}" for v in values))
-    return "\n".join(lines) + "\n"
+    frames = np.column_stack([position, *channels])
+    return format_bvh(JOINTS, frames, 1 / RATE_HZ, end_offset=(0, -8, 0), digits=4)
 
 
 if __name__ == "__main__":

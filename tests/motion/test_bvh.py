@@ -13,7 +13,7 @@ from scipy.spatial.transform import Rotation
 
 from ctroad.avatar import load_skeleton
 from ctroad.datafile import DataFileError
-from ctroad.motion.bvh import basis, load_bvh
+from ctroad.motion.bvh import basis, format_bvh, load_bvh
 from ctroad.motion.capture import load_deepmimic
 from ctroad.motion.library import library_path, load_library
 from ctroad.motion.retarget import load_joint_map, retarget
@@ -55,29 +55,9 @@ def write_bvh(path: Path, forward: str) -> None:
         local = c_parent @ r @ c_joint.T           # what a T-pose skeleton's joint turns by
         rows.append(Rotation.from_matrix(b.T @ local @ b).as_euler("ZXY", degrees=True))
     position = dm.root_position @ b * 100.0        # centimetres, in the file's axes
-    lines = ["HIERARCHY"]
-
-    def block(i: int, depth: int) -> None:
-        name, _, _, offset = JOINTS[i]
-        pad = "  " * depth
-        lines.append(f"{pad}{'ROOT' if i == 0 else 'JOINT'} {name}")
-        lines.append(f"{pad}{{")
-        lines.append(f"{pad}  OFFSET {' '.join(str(v) for v in np.array(offset, float) @ b)}")
-        lines.append(f"{pad}  CHANNELS {6 if i == 0 else 3} " + ("Xposition Yposition Zposition " if i == 0 else "")
-                     + "Zrotation Xrotation Yrotation")
-        children = [k for k, j in enumerate(JOINTS) if j[2] == name]
-        for k in children:
-            block(k, depth + 1)
-        if not children:
-            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET 0 -5 0", f"{pad}  }}"])
-        lines.append(f"{pad}}}")
-
-    block(0, 0)
-    lines += ["MOTION", f"Frames: {dm.n_frames}", f"Frame Time: {dm.times_s[1] - dm.times_s[0]:.10f}"]
-    for k in range(dm.n_frames):
-        values = list(position[k]) + [v for row in rows for v in row[k]]
-        lines.append(" ".join(f"{v:.10f}" for v in values))
-    path.write_text("\n".join(lines) + "\n")
+    hierarchy = [(name, parent, np.array(offset, float) @ b) for name, _, parent, offset in JOINTS]
+    frames = np.column_stack([position, *rows])
+    path.write_text(format_bvh(hierarchy, frames, dm.times_s[1] - dm.times_s[0]))
 
 
 def write_map(path: Path, **changes) -> Path:
