@@ -34,7 +34,7 @@ from ctroad.avatar.skeleton import Shape, Skeleton
 from ctroad.avatar.walk_cycle import leg_angles, leg_segments
 from ctroad.collision.geometry import shape_geometry, transform
 from ctroad.datafile import DataFileError
-from ctroad.motion.rotations import rotation_matrices, rotation_vectors
+from ctroad.rotations import rotation_matrices, rotation_vectors
 from ctroad.scene.obstacle import Obstacle
 
 #: Samples of a track between two of its key frames.

@@ -20,7 +20,7 @@ import numpy as np
 
 import ctroad.scenes
 from ctroad.datafile import DataFileError, Document
-from ctroad.motion.rotations import euler_xyz
+from ctroad.rotations import euler_xyz
 from ctroad.scene.motion import MODES, Motion
 from ctroad.scene.obstacle import Obstacle
 from ctroad.scene.route import Route, RouteError

@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from ctroad.datafile import DataFileError
-from ctroad.motion.rotations import euler_xyz
+from ctroad.rotations import euler_xyz
 from ctroad.scene.obstacle import Obstacle
 
 #: ctroad's cylinders run along their local z; VRML's along y.

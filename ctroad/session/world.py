@@ -39,14 +39,14 @@ _SKELETONS: dict[tuple, Skeleton] = {}
 def avatar_skeleton(params: Params) -> Skeleton:
     """The skeleton `params.skeleton` names: 'bundled' (scenes/avatar.yaml), an imported
     humanoid's bone map in scenes/avatars (``deepmimic_humanoid``), or a file (a skeleton
-    file, or a bone map: :mod:`ctroad.avatar.urdf`). Kept per process, by file and time.
+    file, or a bone map: :mod:`ctroad.avatar.bone_map`). Kept per process, by file and time.
 
     Raises:
         ParamsError: a name that is no file.
         DataFileError: a bad skeleton, bone map or URDF file.
     """
     from ctroad.avatar.skeleton import default_skeleton_path
-    from ctroad.avatar.urdf import is_bone_map, load_bone_map
+    from ctroad.avatar.bone_map import is_bone_map, load_bone_map
 
     path = default_skeleton_path() if params.skeleton == BUNDLED else avatar_path(params.skeleton)
     if not path.is_file():
@@ -73,7 +73,7 @@ def clip_library(params: Params, skeleton: Skeleton) -> ClipLibrary:
         DataFileError: a bad library, joint map or motion file.
     """
     if params.clip_library == BUNDLED:
-        return bundled_library(params.arm_clips, params.waist_clips)
+        return bundled_library(params.arm_clips, params.waist_clips, skeleton)
     default = Params()
     changed = [n for n in ("arm_clips", "waist_clips") if getattr(params, n) != getattr(default, n)]
     if changed:

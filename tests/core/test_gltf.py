@@ -11,7 +11,7 @@ import pytest
 
 from ctroad.avatar.gltf import load_skin_model
 from ctroad.avatar.kinematics import Kinematics
-from ctroad.avatar.urdf import load_bone_map
+from ctroad.avatar.bone_map import load_bone_map
 from ctroad.datafile import DataFileError
 from ctroad.params import Params
 from ctroad.scene.model import scenes_dir

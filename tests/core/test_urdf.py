@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from ctroad.avatar.kinematics import Kinematics
-from ctroad.avatar.urdf import load_bone_map, load_urdf
+from ctroad.avatar.bone_map import load_bone_map
+from ctroad.avatar.urdf import load_urdf
 from ctroad.datafile import DataFileError
 from ctroad.params import Params, ParamsError
 from ctroad.session.world import World, avatar_path, avatar_skeleton

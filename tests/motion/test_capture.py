@@ -16,7 +16,7 @@ from ctroad.datafile import DataFileError
 from ctroad.motion.capture import CapturedMotion, load_deepmimic
 from ctroad.motion.library import LEFT_ARM_FORWARD_PHASE, library_path, load_library
 from ctroad.motion.retarget import compose, load_joint_map, retarget
-from ctroad.motion.rotations import rotation_angles
+from ctroad.rotations import rotation_angles
 
 pybullet_data = pytest.importorskip("pybullet_data")
 MOTIONS = Path(pybullet_data.getDataPath()) / "data" / "motions"

@@ -209,7 +209,7 @@ def test_a_urdf_humanoid_with_visual_geometry_is_drawn_as_that(open_renderer, sc
     """Its visuals (a mesh head, the suit's colour) are what shows; its collision
     shapes only turn red over them where they touch something."""
     pytest.importorskip("pybullet_data")
-    from ctroad.avatar.urdf import load_bone_map
+    from ctroad.avatar.bone_map import load_bone_map
     from ctroad.params import Params
     from ctroad.session.world import avatar_skeleton
     from ctroad.sim.runner import run_pass_test
