@@ -16,8 +16,6 @@ Beside ctroad's departure from the goal (rad), three figures of the field:
 """
 from __future__ import annotations
 
-from collections import deque
-
 import numpy as np
 
 from ctroad.avatar.kinematics import Kinematics
@@ -40,7 +38,17 @@ def foot_joints(skeleton: Skeleton) -> tuple[str, ...]:
     return tuple(n for n in skeleton.joints if n in below and n not in parents)
 
 
+#: Frames a tally holds before working them out together (one batch of numpy calls
+#: instead of a dozen calls a frame; a crowd shows thousands of frames a second).
+BATCH = 256
+
+
 class NaturalnessTally:
+    """The figures of a run's shown frames (:meth:`add` each; :meth:`summary`), and each
+    frame's departure from the goal functions (rad, summed over the groups: what the
+    summary's ``naturalness_rad`` averages). Frames are held and worked out a batch at a
+    time."""
+
     def __init__(self, skeleton: Skeleton, goals: dict[str, GoalFunction]):
         self.skeleton = skeleton
         self.goals = goals
@@ -52,38 +60,62 @@ class NaturalnessTally:
         self._feet = foot_joints(skeleton)
         standing = self._kin.world(np.zeros((1, len(skeleton.dof_index))), frozenset(self._feet))
         self._ground = np.array([standing[f][0, 1, 3] for f in self._feet])
-        self._recent: deque = deque(maxlen=4)      # (t, upper-body values)
+        self._held: list[tuple[float, np.ndarray, float]] = []   # frames not worked out yet
+        self._recent: list[tuple[float, np.ndarray]] = []      # the last three: (t, upper-body values)
         self._last_feet: tuple[float, np.ndarray] | None = None
         self.jerk: list[float] = []
+        self.departure: list[float] = []
         self._sq = {g: 0.0 for g in self._groups}
         self._count = 0
         self.skating = 0
         self.pairs = 0
 
     def add(self, t_s: float, q: np.ndarray, distance: float) -> None:
-        t = np.array([t_s])
-        d = np.array([distance])
+        """One shown frame: its time (s), configuration (D,) and distance walked (m)."""
+        self._held.append((float(t_s), q, float(distance)))
+        if len(self._held) >= BATCH:
+            self._work_out()
+
+    def _work_out(self) -> None:
+        """The held frames' departures, errors, jerk and feet, in one batch."""
+        if not self._held:
+            return
+        t = np.array([f[0] for f in self._held])
+        q = np.stack([f[1] for f in self._held])
+        d = np.array([f[2] for f in self._held])
+        self._held = []
+        away = np.zeros(len(t))
         for g in self._groups:
-            err = q[self._slices[g]] - self.goals[g].sample(t, d)[0]
-            self._sq[g] += float(err @ err) / len(err)
-        self._count += 1
-        if self._recent and t_s <= self._recent[-1][0]:
-            self._recent.clear()       # a repeated or earlier time: differences start again
-        self._recent.append((t_s, q[self._upper].copy()))
-        if len(self._recent) == 4:
-            self.jerk.append(_jerk(self._recent))
+            err = q[:, self._slices[g]] - self.goals[g].sample(t, d)
+            away += np.sqrt(np.einsum("ij,ij->i", err, err))
+            self._sq[g] += float(np.einsum("ij,ij->", err, err)) / err.shape[1]
+        self.departure.extend(away.tolist())
+        self._count += len(t)
+        upper = q[:, self._upper]
+        for i, ti in enumerate(t.tolist()):
+            recent = self._recent
+            if recent and ti <= recent[-1][0]:
+                recent.clear()       # a repeated or earlier time: differences start again
+            recent.append((ti, upper[i]))
+            if len(recent) == 4:
+                self.jerk.append(_jerk(recent))
+                recent.pop(0)
         if self._feet:
-            world = self._kin.world(q[None], frozenset(self._feet))
-            feet = np.array([world[f][0, :3, 3] for f in self._feet])
-            if self._last_feet is not None and t_s > self._last_feet[0]:
-                t0, before = self._last_feet
-                low = (before[:, 1] - self._ground < CONTACT_M) & (feet[:, 1] - self._ground < CONTACT_M)
-                speed = np.linalg.norm((feet - before)[:, [0, 2]], axis=1) / (t_s - t0)
-                self.pairs += 1
-                self.skating += int(np.any(low & (speed > SKATE_SPEED)))
-            self._last_feet = (t_s, feet)
+            world = self._kin.world(q, frozenset(self._feet))
+            feet = np.stack([world[f][:, :3, 3] for f in self._feet], axis=1)   # (n, feet, 3)
+            if self._last_feet is not None:
+                t = np.concatenate([[self._last_feet[0]], t])
+                feet = np.concatenate([self._last_feet[1][None], feet])
+            step = np.diff(t)
+            ok = step > 0
+            low = (feet[:-1, :, 1] - self._ground < CONTACT_M) & (feet[1:, :, 1] - self._ground < CONTACT_M)
+            speed = np.linalg.norm((feet[1:] - feet[:-1])[:, :, [0, 2]], axis=2) / np.where(ok, step, 1.0)[:, None]
+            self.pairs += int(ok.sum())
+            self.skating += int(np.sum(ok & np.any(low & (speed > SKATE_SPEED), axis=1)))
+            self._last_feet = (float(t[-1]), feet[-1])
 
     def summary(self) -> dict:
+        self._work_out()
         jerk = np.array(self.jerk) if self.jerk else None
         out = {
             "upper_jerk_mean_rad_s3": round(float(jerk.mean()), 3) if jerk is not None else None,
@@ -94,6 +126,11 @@ class NaturalnessTally:
         for g in self._groups:
             out[f"rms_from_reference_{g}_rad"] = round(float(np.sqrt(self._sq[g] / self._count)), 5) if self._count else None
         return out
+
+    def mean_departure(self) -> float | None:
+        """The mean departure over the frames shown so far (rad; None before any)."""
+        self._work_out()
+        return float(np.mean(self.departure)) if self.departure else None
 
 
 def _jerk(recent) -> float:

@@ -121,7 +121,6 @@ class Session:
         frame = pb.show(now_ns)
         if pb.stats.starvations > dry and waiting:
             self.tally.latency_starvations += 1   # ran dry while its plan was still being computed
-        self.tally.departure.append(departure(self.world.skeleton, self.goals, frame))
         self.naturalness.add(frame.time_ns / NS, frame.q, frame.distance)
         root = frame.q[self._root]
         self.progress = scene.progress(root[0], root[1])
@@ -168,6 +167,6 @@ class Session:
         return summarize(scene=self.world.scene.name, queue_size=self.queue_size, seed=self.seed,
                          planner=self.planner, guard=self.guard, params=self.world.params, pb=self.playback,
                          tally=self.tally, passed_at=self.passed_at, stuck_times=stuck_times,
-                         sim_time_s=sim_time_s, wall_time_s=wall_time_s,
+                         sim_time_s=sim_time_s, wall_time_s=wall_time_s, departure=self.naturalness.mean_departure(),
                          extra={**self.naturalness.summary(), "clip_library": self.world.library.name,
                                 "skeleton": self.world.skeleton.name, **(extra or {})})

@@ -35,14 +35,14 @@ class RunTally:
     call_latencies_s: list[float] = field(default_factory=list)
     call_checks: list[int] = field(default_factory=list)      # local planners' checks per call
     root_checks: int = 0
-    departure: list[float] = field(default_factory=list)      # per shown frame (rad)
     slack_s: list[float] = field(default_factory=list)        # per call: time the queue had left
     latency_starvations: int = 0                              # ran dry while a plan was outstanding
 
 
 def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bool, params: Params,
               pb: Playback, tally: RunTally, passed_at: float | None, stuck_times: int, sim_time_s: float,
-              wall_time_s: float, extra: dict | None = None) -> dict:
+              wall_time_s: float, departure: float | None = None, extra: dict | None = None) -> dict:
+    """`departure`: the shown frames' mean departure from the goal functions (rad)."""
     stats = pb.stats
     calls = stats.answers
     lat = np.array(tally.call_latencies_s) * 1e3 if tally.call_latencies_s else np.zeros(1)
@@ -65,7 +65,7 @@ def summarize(*, scene: str, queue_size: int, seed: int, planner: str, guard: bo
         "collisions_shown": stats.collisions_shown,
         "self_collisions_shown": stats.self_collisions_shown,
         "avatar_collisions_shown": stats.avatar_collisions_shown,
-        "naturalness_rad": round(float(np.mean(tally.departure)), 5) if tally.departure else None,
+        "naturalness_rad": round(departure, 5) if departure is not None else None,
         "keyframes_sha256": pb.queue.fingerprint(),
         "keyframes_committed": stats.keyframes_committed,
         "root_checks_total": tally.root_checks,
