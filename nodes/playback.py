@@ -28,7 +28,7 @@ import time
 from collections import namedtuple
 from pathlib import Path
 
-from ctroad.collision.others import AvatarContacts
+from ctroad.collision.meter import AvatarContacts
 from ctroad.messages.avatar import (AVATAR_STATE, AVATAR_SUMMARIES, AVATAR_TRACKS, CMD, GROUP_TOPICS,
                                     OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE, AvatarState,
                                     AvatarTrack, Cmd, GroupPlan, ObstaclePose, ObstaclePoses, RootPlan, RunSummary,

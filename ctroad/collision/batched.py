@@ -246,6 +246,57 @@ class Obstacles:
                    np.concatenate([s.chain_len for s in sets]), np.concatenate([s.chain_centre for s in sets]),
                    np.concatenate([s.chain_r for s in sets]), windows=len(sets))
 
+    def window(self, w: int) -> "Obstacles":
+        """The obstacles of window w alone."""
+        if self.windows == 1:
+            return self
+        n = len(self.names)
+        rows = slice(w * n, (w + 1) * n)
+        first = int(self.chain_start[w * n]) if n else 0
+        end = int(self.chain_start[(w + 1) * n - 1] + self.chain_len[(w + 1) * n - 1]) if n else 0
+        return Obstacles(self.names, self.kind[rows], self.centre[rows], self.axes[rows], self.half[rows],
+                         self.radius[rows], self.hh[rows], self.chain_start[rows] - first, self.chain_len[rows],
+                         self.chain_centre[first:end], self.chain_r[first:end])
+
+    @classmethod
+    def side_by_side(cls, a: "Obstacles", b: "Obstacles") -> "Obstacles":
+        """Window by window, `a`'s obstacles then `b`'s (both with the same windows, or
+        `a` with one: the same obstacles in every window)."""
+        w = b.windows
+        if a.windows == 1 and w > 1:
+            if len(a.chain_r) == 0:
+                a = cls(a.names, *(np.tile(getattr(a, f), (w,) + (1,) * (getattr(a, f).ndim - 1)) for f in
+                                   ("kind", "centre", "axes", "half", "radius", "hh", "chain_start", "chain_len")),
+                        a.chain_centre, a.chain_r, windows=w)
+            else:
+                a = cls.stack([a] * w)
+        if len(a.chain_r) or len(b.chain_r):   # chains renumbered window by window
+            return cls.stack([cls.join(a.window(k), b.window(k)) for k in range(w)])
+        na, nb = len(a), len(b)
+
+        def side(f: str) -> np.ndarray:
+            x, y = getattr(a, f), getattr(b, f)
+            return np.concatenate([x.reshape((w, na) + x.shape[1:]), y.reshape((w, nb) + y.shape[1:])],
+                                  axis=1).reshape((w * (na + nb),) + x.shape[1:])
+
+        return cls(a.names + b.names, *(side(f) for f in ("kind", "centre", "axes", "half", "radius", "hh")),
+                   np.zeros(w * (na + nb), np.int64), np.zeros(w * (na + nb), np.int64), np.zeros((0, 3)),
+                   np.zeros(0), windows=w)
+
+    @classmethod
+    def join(cls, a: "Obstacles", b: "Obstacles") -> "Obstacles":
+        """`a`'s obstacles then `b`'s, one window of each."""
+        if not len(b):
+            return a
+        if not len(a):
+            return b
+        return cls(a.names + b.names, np.concatenate([a.kind, b.kind]), np.concatenate([a.centre, b.centre]),
+                   np.concatenate([a.axes, b.axes]), np.concatenate([a.half, b.half]),
+                   np.concatenate([a.radius, b.radius]), np.concatenate([a.hh, b.hh]),
+                   np.concatenate([a.chain_start, b.chain_start + len(a.chain_r)]),
+                   np.concatenate([a.chain_len, b.chain_len]), np.concatenate([a.chain_centre, b.chain_centre]),
+                   np.concatenate([a.chain_r, b.chain_r]))
+
     @classmethod
     def of_scene(cls, obstacles) -> "Obstacles":
         """From scene obstacles (:class:`ctroad.scene.obstacle.Obstacle`)."""

@@ -31,7 +31,8 @@ from ctroad.collision import kernels
 from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input,
                                      kernel_windows)
 from ctroad.collision.structs import OwnArrays
-from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
+from ctroad.collision.others import PAD_M
+from ctroad.collision.swept import MovingBodies
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
 from ctroad.scene.model import Scene
 from ctroad.scene.obstacle import Obstacle
@@ -67,16 +68,36 @@ class Contact:
 
 @dataclass(frozen=True)
 class ObstacleSubset:
-    """Some of the scene's obstacles: their indices in the scene, and their arrays (one
-    window, or several: `views`, each window's view of the scene, :meth:`CollisionChecker.at`,
-    whose swept obstacles a pair near contact is measured against)."""
+    """Some of the scene's obstacles, as a query takes them: their indices in the scene
+    (`index`: obstacles 0..len(index)-1 of the arrays), and the arrays, which may hold
+    several windows of time (:meth:`CollisionChecker.window_obstacles`: each window the
+    scene over an interval, its moving obstacles swept over it; `views`, each window's
+    view of the scene, whose swept obstacles a pair near contact is measured against)
+    and, after the scene's, other avatars' parts (boxes). `keys`: per window, what a
+    clearance against it depends on beside the configuration (b"": nothing that changes)."""
 
     index: np.ndarray
     obstacles: Obstacles
     views: tuple = ()
+    keys: tuple = ()
 
     def __len__(self) -> int:
-        return len(self.index)
+        return len(self.obstacles)
+
+    def geometry(self, checker: "CollisionChecker", window: int, o: int) -> tuple:
+        """Obstacle o of window `window` for coal: (geometry, transform, is it a mesh)."""
+        if o < len(self.index):
+            k = int(self.index[o])
+            where = self.views[window] if self.views else checker
+            return where._ob_geom[k], where._ob_tf[k], bool(checker._ob_mesh[k])
+        made = self.__dict__.setdefault("_boxes", {})
+        got = made.get((window, o))
+        if got is None:   # another avatar's part: a box
+            row = window * len(self.obstacles) + o
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = self.obstacles.axes[row], self.obstacles.centre[row]
+            got = made[(window, o)] = (coal.Box(*(2 * self.obstacles.half[row])), transform(pose), False)
+        return got
 
 
 @dataclass
@@ -148,7 +169,16 @@ class CollisionChecker:
         sweep = {name: box for name, box in self.root_shapes.items() if name not in ROOT_TARGETS}
         walking = replace(skeleton, shapes={**skeleton.shapes, **sweep})
         root_names = tuple(s for s in self._group_shapes["root"] if s not in NOT_A_BODY_PART) + tuple(sweep) + ("torso",)
-        self._footprint = Body.whole(walking, root_names)
+        # posed by the joints that carry those shapes alone (a lattice's thousand cells a
+        # call: the arms' and the legs' joints would be most of their forward kinematics)
+        carrying = set()
+        for name in root_names:
+            j = walking.shapes[name].joint
+            while j is not None and j not in carrying:
+                carrying.add(j)
+                j = walking.joints[j].parent
+        self._footprint = Body(walking, [j for j in walking.joints if j in carrying], root_names,
+                               dict(walking.dof_index))
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()
@@ -161,9 +191,9 @@ class CollisionChecker:
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
         self._moving_only: CollisionChecker | None = None
-        self.others_key = b""                         # which other avatars' tracks are in the scene
-        self._with_others: dict[bytes, CollisionChecker] = {}
-        self._track_bodies: dict[float, TrackBodies] = {}   # by pad
+        #: whether queries leave out the other avatars that come nowhere near (the
+        #: verdicts are the same either way: tested)
+        self.cull_others = True
 
     @property
     def scene(self) -> Scene:
@@ -185,7 +215,6 @@ class CollisionChecker:
         if base._moving_only is None:
             base._moving_only = base._with_obstacles([base.scene.obstacles[i] for i in base.moving], [
                 (base._ob_geom[i], base._ob_tf[i]) for i in base.moving])
-            base._moving_only.others_key = base.others_key
         return base._moving_only
 
     def _with_obstacles(self, obstacles, geometry=None) -> "CollisionChecker":
@@ -201,7 +230,7 @@ class CollisionChecker:
         out._ob_tf = [tf for _, tf in geometry]
         out._ob_mesh = np.array([o.kind == "mesh" for o in obstacles], bool)
         out.moving = out.scene.moving
-        out._views, out._moving_only, out._with_others = {}, None, {}
+        out._views, out._moving_only = {}, None
         return out
 
     def at(self, t0: float, t1: float | None = None) -> "CollisionChecker":
@@ -225,27 +254,15 @@ class CollisionChecker:
 
     def _swept_view(self, t0: float, t1: float) -> "CollisionChecker":
         """The view of :meth:`at`. The moving obstacles' swept poses and growths are
-        worked out at once (an other avatar's body parts share one motion: one call for
-        all of them) and written into the batched arrays directly; the swept obstacles
-        as objects, and their coal geometry, are made only when a query asks for one
-        (a pair the batched bound cannot settle, a contact's name)."""
+        written into the batched arrays directly; the swept obstacles as objects, and
+        their coal geometry, are made only when a query asks for one (a pair the batched
+        bound cannot settle, a contact's name)."""
         base = self
         view = copy.copy(base)
         view._base = base
         obstacles = base.scene.obstacles
-        moving = [i for i in base.moving if obstacles[i].kind != "mesh"]
-        sweeps: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        shared: dict[int, tuple[object, list[int]]] = {}
-        for i in moving:
-            motion = obstacles[i].motion
-            if isinstance(motion, SampledPoses):
-                shared.setdefault(id(motion.parts), (motion.parts, []))[1].append(i)
-            else:
-                sweeps[i] = motion.sweep(obstacles[i].pose, obstacles[i].corners_local(), t0, t1)
-        for parts, members in shared.values():
-            pose, grow = parts.sweeps(t0, t1)
-            for i in members:
-                sweeps[i] = (pose[obstacles[i].motion.index], grow[obstacles[i].motion.index])
+        sweeps = {i: obstacles[i].motion.sweep(obstacles[i].pose, obstacles[i].corners_local(), t0, t1)
+                  for i in base.moving if obstacles[i].kind != "mesh"}
         index = np.array(sorted(sweeps), np.int64)
         arrays = base.obstacles
         if len(index):
@@ -277,32 +294,38 @@ class CollisionChecker:
         view._ob_tf = _Lazy(base._ob_tf, view._swept.transform, sweeps)
         return view
 
-    def with_others(self, tracks, *, pad: float = PAD_M) -> "CollisionChecker":
-        """This checker with other avatars in the scene: each track's body parts as
-        moving obstacles after the scene's own (:mod:`ctroad.collision.others`). Itself
-        when there are none. A checker of its own (its own time views), sharing the
-        counters; the last few are kept, keyed by the tracks."""
+    # -- other avatars --------------------------------------------------------------------------
+    def movers(self, tracks, *, pad: float = PAD_M) -> MovingBodies:
+        """Other avatars' tracks as moving bodies for this checker's queries, each body
+        part grown by `pad` (:mod:`ctroad.collision.swept`)."""
+        return MovingBodies(self.skeleton, tracks, pad, cull=self.cull_others)
+
+    def window_obstacles(self, lo, hi, spans, movers: MovingBodies | None = None, *, with_keys: bool = True
+                         ) -> ObstacleSubset:
+        """The obstacles that can come within `cap` of the box lo..hi (3 floats each) over
+        each of W windows of time (spans (W, 2) s, [a, b] each): the scene's (the moving
+        ones swept over each window, :meth:`at`; one window's worth where nothing moves and
+        no other avatar is given) and, after them, the parts of the other avatars among
+        `movers` that come near in some window (their boxes over each window). `with_keys`:
+        what a clearance against each window depends on (:attr:`ObstacleSubset.keys`), for
+        a caller that keeps clearances."""
+        spans = np.asarray(spans, float).reshape(-1, 2)
         base = self._base or self
-        if base.others_key:
-            raise ValueError("with_others() of a checker that has others already")
-        tracks = tuple(tracks)
-        if not tracks:
-            return base
-        key = track_key(tracks, pad)
-        found = base._with_others.get(key)
-        if found is not None:
-            return found
-        if len(base._with_others) >= 8:      # the tracks of the last few ticks
-            base._with_others.pop(next(iter(base._with_others)))
-        bodies = base._track_bodies.get(pad)
-        if bodies is None:
-            bodies = base._track_bodies[pad] = TrackBodies(base.skeleton, pad=pad)
-        extra = [ob for track in tracks for ob in bodies.obstacles(track)]
-        geometry = list(zip(base._ob_geom, base._ob_tf)) + [(obstacle_geometry(o), transform(o.pose)) for o in extra]
-        out = base._with_obstacles(tuple(base.scene.obstacles) + tuple(extra), geometry)
-        out.others_key = key
-        base._with_others[key] = out
-        return out
+        if base.moving:
+            views = tuple(base.at(float(a), float(b)) for a, b in spans)
+            index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in views]).astype(np.int64))
+            scene = Obstacles.stack([v.obstacles.take(index) for v in views])
+            keys = [span.tobytes() for span in spans] if with_keys else []
+        else:
+            near = base.near_obstacles(lo, hi)
+            views, index, scene, keys = (), near.index, near.obstacles, [b""] * len(spans) if with_keys else []
+        rows = movers.rows(spans, lo, hi, self.cap, with_keys=with_keys) if movers else None
+        if rows is None or not len(rows.obstacles):
+            if not base.moving:
+                return near
+            return ObstacleSubset(index, scene, views, tuple(keys))
+        return ObstacleSubset(index, Obstacles.side_by_side(scene, rows.obstacles), views,
+                              tuple(k + m for k, m in zip(keys, rows.keys)))
 
     # -- set-up -------------------------------------------------------------------------------
     def _pairs_for(self, group: str) -> list[tuple[int, str]]:
@@ -472,20 +495,20 @@ class CollisionChecker:
             return np.minimum(b.least, self.cap), exact
         # some pairs are for coal (the kernel counted them), so there are pairs at all
         names = self._group_shapes[group]
-        ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
-        views = obstacles.views if obstacles is not None and obstacles.views else None
         pair = b.pair.copy()
         res, req, tf = self._res, self._req, self._tf_a
         for i, s, o in zip(*(a.tolist() for a in np.nonzero(b.coal))):
-            k = int(ob_index[o])
             # the obstacle as the configuration's window has it (swept, where it moves)
-            where = self if views is None else views[int(window[i]) if window is not None else 0]
+            if obstacles is None:
+                geom, ob_tf, mesh = self._ob_geom[o], self._ob_tf[o], bool(self._ob_mesh[o])
+            else:
+                geom, ob_tf, mesh = obstacles.geometry(self, int(window[i]) if window is not None else 0, o)
             transform(shapes_world[i, s], tf)
             res.clear()
-            d = coal.distance(self._geom[names[s]], tf, where._ob_geom[k], where._ob_tf[k], req, res)
+            d = coal.distance(self._geom[names[s]], tf, geom, ob_tf, req, res)
             pair[i, s, o] = max(d, pair[i, s, o])
             if exact_pairs:
-                normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                normal = np.zeros(3) if mesh or d <= 0 else -np.array(res.normal, dtype=float)
                 exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
         return np.minimum(pair.min(axis=(1, 2)), self.cap), exact
 
@@ -632,24 +655,30 @@ class CollisionChecker:
         return status, midpoints
 
     # -- the playback guard's query ------------------------------------------------------------
-    def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:
+    def contacts(self, q_full: np.ndarray, *, margin: float = 0.0, span: tuple[float, float] | None = None,
+                 movers: MovingBodies | None = None) -> list[Contact]:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
-        configuration (D,). Exact for every pair that is near by its bound; counts one
-        guard check."""
+        configuration (D,): against the scene (over `span` (s) where things move: what
+        may be anywhere then), against the avatar's own body, and against `movers`'
+        parts over `span` (named ``<avatar>:<part>``). Exact for every pair that is near by
+        its bound; counts one guard check."""
         self._counts.guard_checks += 1
         q = np.atleast_2d(np.asarray(q_full, dtype=float))
         world = self._whole.world(q)                                   # (1, S, 4, 4)
         names = self._whole.names
         found: list[Contact] = []
         res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-        if len(self.obstacles):
-            pair = bounds(self._whole, world, self.obstacles).pair[0]
+        scene = self.at(*span) if span is not None and self.moving else self
+        if len(scene.obstacles):
+            pair = bounds(self._whole, world, scene.obstacles).pair[0]
             for s, k in np.argwhere(pair <= margin):
                 transform(world[0, s], ta)
                 res.clear()
-                d = coal.distance(self._geom[names[s]], ta, self._ob_geom[k], self._ob_tf[k], req, res)
+                d = coal.distance(self._geom[names[s]], ta, scene._ob_geom[k], scene._ob_tf[k], req, res)
                 if d <= margin:
-                    found.append(Contact(names[s], self.scene.obstacles[k].name, float(d)))
+                    found.append(Contact(names[s], scene.scene.obstacles[k].name, float(d)))
+        if movers:
+            found += self._mover_contacts(world, margin, span, movers)
         # The arms against the legs as drawn at this frame's phase of the walk.
         legs = []
         if self._legs:
@@ -675,6 +704,32 @@ class CollisionChecker:
                     found.append(Contact(names[a], f"self:{other_name}", float(d)))
         return found
 
+    def _mover_contacts(self, world: np.ndarray, margin: float, span, movers: MovingBodies) -> list[Contact]:
+        """The pairs of the whole body (world (1, S, 4, 4)) and `movers`' parts over
+        `span` closer than `margin`: every pair's bound at once (the kernels make a near
+        pair's exact against a box, which every part is), coal for what they leave."""
+        reach = self._whole.shape_reach
+        centre = world[0, :, :3, 3]
+        lo, hi = (centre - reach[:, None]).min(axis=0), (centre + reach[:, None]).max(axis=0)
+        rows = movers.rows(np.array([span if span is not None else (0.0, 0.0)], float), lo, hi, max(margin, 0.0))
+        if not len(rows.obstacles):
+            return []
+        names = self._whole.names
+        b = bounds(self._whole, world, rows.obstacles, exact_below=max(margin, 0.0) + self.exact_below)
+        found = []
+        sub = ObstacleSubset(np.zeros(0, np.int64), rows.obstacles)
+        res, req, ta = self._res, self._req, self._tf_a
+        for s, o in np.argwhere(b.pair[0] <= margin).tolist():
+            d = float(b.pair[0, s, o])
+            if b.coal[0, s, o]:
+                geom, tf, _ = sub.geometry(self, 0, o)
+                transform(world[0, s], ta)
+                res.clear()
+                d = coal.distance(self._geom[names[s]], ta, geom, tf, req, res)
+            if d <= margin:
+                found.append(Contact(names[s], rows.obstacles.names[o], d))
+        return found
+
     def _guard_pairs(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]]:
         """Per local group, the guard's own-body pairs as indices into the whole body's
         shapes: (own (P,), other (P,), the two bounding radii added (P,), the group's
@@ -695,35 +750,75 @@ class CollisionChecker:
                 self._guard.append((a, b, self._shape_bounds[a] + self._shape_bounds[b], with_legs))
         return self._guard
 
-    def root_clear(self, poses: np.ndarray, *, margin: float) -> np.ndarray:
+    def root_clear(self, poses: np.ndarray, *, margin: float, spans: np.ndarray | None = None,
+                   window: np.ndarray | None = None, movers: MovingBodies | None = None) -> np.ndarray:
         """Footprint test for the global planner: (n, 3) root (x, z, yaw) with the waist
         upright -> (n,) bool, True where the root's shapes and the upright torso are
-        farther than `margin` from every obstacle. Counts n root checks."""
+        farther than `margin` from every obstacle. With `spans` (W, 2) s, pose i is tested
+        against the scene over window window[i] (None: the first), its moving obstacles
+        swept over it, and against `movers`' parts then: every pose of a lattice's rows,
+        each at its own time, in one call. Counts n root checks."""
         poses = np.atleast_2d(poses)
-        q = np.zeros((poses.shape[0], len(self.skeleton.dof_index)))
+        n = poses.shape[0]
+        q = np.zeros((n, len(self.skeleton.dof_index)))
         q[:, self.skeleton.group_slice("root")] = poses
-        self.checks["root"] += poses.shape[0]
-        if not len(self.obstacles):
-            return np.ones(poses.shape[0], bool)
-        frames = np.empty((len(q), 4, 4))
+        self.checks["root"] += n
+        if spans is None:
+            subset, window = None, None
+            obs = self.obstacles
+        else:
+            # the region the footprints can reach: about the roots, as far as the footprint
+            radius, low, high = self._footprint_extent
+            lo = [float(poses[:, 0].min()) - radius, low, float(poses[:, 1].min()) - radius]
+            hi = [float(poses[:, 0].max()) + radius, high, float(poses[:, 1].max()) + radius]
+            subset = self.window_obstacles(lo, hi, spans, movers, with_keys=False)
+            obs = subset.obstacles
+            window = window if obs.windows > 1 else None
+        if not len(obs):
+            return np.ones(n, bool)
+        frames = np.empty((n, 4, 4))
         frames[:] = _EYE
         # posed and bounded in one compiled call; pairs beyond the margin are all this
-        # test reads: the far ones are bounded so
-        world, b = self._footprint.bounds_of(q, frames, self.obstacles, 0.0, far=float(np.nextafter(margin, np.inf)))
+        # test reads: the far ones are bounded so, and the near ones made exact where the
+        # kernel can (the footprint's shapes are boxes: against a box, exactly)
+        beyond = float(np.nextafter(margin, np.inf))
+        world, b = self._footprint.bounds_of(q, frames, obs, beyond, window=window, far=beyond)
         pair, clear = b.pair, b.least > margin
+        if not b.near:
+            return clear
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names
-        for i in np.nonzero(~clear)[0]:
-            # only pairs whose bound says "maybe": coal decides
+        for i in np.nonzero(~clear & b.coal.any(axis=(1, 2)))[0]:
+            # the pairs within the margin: exact ones decide, coal for those left to it
+            if (pair[i] <= margin)[~b.coal[i]].any():
+                continue
             ok = True
-            for s, k in np.argwhere(pair[i] <= margin):
+            for s, k in np.argwhere(b.coal[i]):
+                if subset is None:
+                    geom, ob_tf = self._ob_geom[k], self._ob_tf[k]
+                else:
+                    geom, ob_tf, _ = subset.geometry(self, int(window[i]) if window is not None else 0, int(k))
                 transform(world[i, s], tf)
                 res.clear()
-                if coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res) <= margin:
+                if coal.distance(self._geom[names[s]], tf, geom, ob_tf, req, res) <= margin:
                     ok = False
                     break
             clear[i] = ok
         return clear
+
+    @property
+    def _footprint_extent(self) -> tuple[float, float, float]:
+        """How far (m) the footprint reaches from the root across the ground, and how low
+        and high: (radius, lowest, highest), whatever the yaw."""
+        got = self.__dict__.get("_footprint_reach")
+        if got is None:
+            zero = np.zeros((1, len(self.skeleton.dof_index)))
+            centre = self._footprint.world(zero)[0, :, :3, 3]
+            reach = self._footprint.shape_reach
+            got = self.__dict__["_footprint_reach"] = (
+                float((np.hypot(centre[:, 0], centre[:, 2]) + reach).max()),
+                float((centre[:, 1] - reach).min()), float((centre[:, 1] + reach).max()))
+        return got
 
 
 class _SweptObstacles:

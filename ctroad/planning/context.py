@@ -39,6 +39,7 @@ from ctroad.avatar.skeleton import Skeleton
 from ctroad.collision import kernels
 from ctroad.collision.batched import Body, Obstacles
 from ctroad.collision.checker import CollisionChecker, ObstacleSubset, Units
+from ctroad.collision.swept import MovingBodies
 
 #: Slack (m) added to the region a group can reach over a segment, for the arcs the
 #: base frame follows between key frames when the root turns.
@@ -214,7 +215,7 @@ class SegmentContext:
     def __init__(self, checker: CollisionChecker, group: str, parents: np.ndarray, *,
                  lipschitz_env: np.ndarray, lipschitz_self: np.ndarray, reach: float | None = None,
                  cache: ClearanceCache | None = None, times_s: np.ndarray | None = None,
-                 lipschitz_per_unit: np.ndarray | None = None):
+                 lipschitz_per_unit: np.ndarray | None = None, movers: MovingBodies | None = None):
         self.checker = checker
         self.kin: Kinematics = checker.kin
         self.group = group
@@ -239,17 +240,19 @@ class SegmentContext:
         self._l_env, self._l_units, self._l_shapes = _translation_free(lipschitz_env, lipschitz_per_unit,
                                                                        self._xz, checker.bodies[group])
         self._reach = group_reach(checker.skeleton, group) if reach is None else reach
-        self._moving = bool(checker.moving) and times_s is not None
+        self._movers = movers if movers else None   # other avatars, as moving bodies
+        self._moving = (bool(checker.moving) or self._movers is not None) and times_s is not None
         self._times = None if times_s is None else np.asarray(times_s, float)
         # A key frame's clearances depend on the frame the group hangs from, which the
         # values of the DOFs above it decide: those values key the caches, so that a call
         # the caches answer never works the frames out (a third of a context's cost).
-        self._base_key = row_bytes(self.parents[:, self.kin.base_dofs(group)])
+        base_key = row_bytes(self.parents[:, self.kin.base_dofs(group)])
         if self._moving:
-            # What a key frame's clearance is depends on its time window too.
-            t, n = self._times, len(self.parents) - 1
-            self._base_key = [k + np.array([t[max(d - 1, 0)], t[min(d + 1, n)]]).tobytes() + checker.others_key
-                              for d, k in enumerate(self._base_key)]
+            # ... and on what moves near it during its window (the scene's moving
+            # obstacles, other avatars that come within reach): the keys of the windows
+            keys = self.obstacles.keys
+            base_key = [k + keys[d] for d, k in enumerate(base_key)] if keys else base_key
+        self._base_key = base_key
 
     # What a context works out only when a query needs it (a call its caches answer
     # needs none of it).
@@ -308,9 +311,9 @@ class SegmentContext:
 
     @cached_property
     def obstacles(self) -> ObstacleSubset:
-        """The obstacles the group can reach during the segment; where things move, one
-        window of them for each key frame d, the scene over ``[t_{d-1}, t_{d+1}]``
-        (:meth:`_window`)."""
+        """The obstacles the group can reach during the segment; where things move (or
+        other avatars are about), one window of them for each key frame d, the scene over
+        ``[t_{d-1}, t_{d+1}]`` (:meth:`CollisionChecker.window_obstacles`)."""
         # as Python floats: the frames are a handful, and numpy's reductions of so few
         # cost more than the loop
         pad = self._reach + _REACH_SLACK
@@ -319,14 +322,13 @@ class SegmentContext:
         if not self._moving:
             return self.checker.near_obstacles(lo, hi)
         t, n = self._times, len(self.parents) - 1
-        views = [self.checker.at(t[max(d - 1, 0)], t[min(d + 1, n)]) for d in range(n + 1)]
-        index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in views]).astype(np.int64))
-        return ObstacleSubset(index, Obstacles.stack([v.obstacles.take(index) for v in views]), tuple(views))
+        spans = np.array([[t[max(d - 1, 0)], t[min(d + 1, n)]] for d in range(n + 1)])
+        return self.checker.window_obstacles(lo, hi, spans, self._movers)
 
     def _window(self, depths) -> np.ndarray | None:
         """The windows of `obstacles` that configurations at key frames `depths` are
-        checked against: where things move, each its own key frame's (None: the one)."""
-        return np.asarray(depths, np.int64) if self._moving else None
+        checked against: where there are several, each its own key frame's (None: the one)."""
+        return np.asarray(depths, np.int64) if self.obstacles.obstacles.windows > 1 else None
 
     @cached_property
     def _n_pairs(self) -> int:

@@ -139,7 +139,7 @@ class RootPlan:
 class GlobalPlanner:
     def __init__(self, checker: CollisionChecker, params: Params, *, ds: float = 0.1, dl: float = 0.05,
                  max_slope: float = 0.5, yields_to: tuple[str, ...] = ()):
-        self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
+        self.checker = checker
         self.params = params
         self.yields_to = right_of_way(yields_to, params)
         self.ds = ds
@@ -147,7 +147,10 @@ class GlobalPlanner:
         self.max_slope = max_slope  # lateral m per forward m
         self._cells: dict[tuple, bool] = {}
         self._t0, self._v, self._a0 = 0.0, 0.0, 0.0   # the segment's clock: when the root is where
-        self._coming = checker   # this call's checker against what may come at the root (_safe_to_stand)
+        # this call's other avatars: planned around (with room for two upper bodies), and
+        # what may come at the root (_safe_to_stand); whether anything moves at all
+        self._movers = self._coming = checker.movers(())
+        self._moving = bool(checker.moving)
         self._keep = 0.0   # the lateral offset the lane's cost is least at: 0, or KEEP_SIDE_M to the right
         # the compiled timing loads now, not in the first call
         time_profile(np.array([[0.0, 0.0], [0.0, 1.0]]), np.zeros(2), np.array([0.0, 1.0]), np.zeros(2), np.zeros(1),
@@ -159,20 +162,20 @@ class GlobalPlanner:
         others: the other avatars' tracks (moving obstacles to plan around). Where
         obstacles move and the way on is blocked, the root walks slower or waits where
         it is (:meth:`_yield`)."""
-        # Other avatars: where they are expected to go, or standing where their tracks end
-        # (planned_around), with room for two upper bodies. Whether the segment's end is
-        # safe to stand at asks only what may come there: one standing comes nowhere.
-        predicted = [t.predicted() for t in others]
-        self.checker = self.scene_checker.with_others(planned_around(others, self.yields_to), pad=PAD_M + ROOT_ROOM_M)
-        self._coming = self.scene_checker.with_others(predicted, pad=PAD_M + ROOT_ROOM_M)
-        self._keep = self._keep_side(start, lane, command, predicted)
+        # Other avatars: walking on (those with the right of way) or as committed, then
+        # standing (those that give way: planned_around), with room for two upper bodies;
+        # the same is what may come where the segment ends.
+        around = planned_around(others, self.yields_to)
+        self._movers = self._coming = self.checker.movers(around, pad=PAD_M + ROOT_ROOM_M)
+        self._moving = bool(self.checker.moving) or bool(others)
+        self._keep = self._keep_side(start, lane, command, others)
         checks0 = self.checker.checks["root"]
         times_s = np.asarray(times_s, dtype=float)
         if command.direction == 0:
             poses = np.repeat(np.asarray(start, float)[None, :], len(times_s), axis=0)
             return RootPlan(True, poses, np.full(len(times_s), start_distance))
         plan = self._walk(start, start_distance, lane, command, times_s)
-        if self.checker.moving:
+        if self._moving:
             if plan.success and not self._safe_to_stand(plan.poses[-1], float(times_s[-1])):
                 plan = RootPlan(False, reason="the segment ends where something moving will come")
             if not plan.success:
@@ -209,9 +212,9 @@ class GlobalPlanner:
                 plan.reason = f"{WAITED}: slowed to {fraction:g} of the speed"
                 return plan
         here = np.asarray(start, float)[None, :]
-        windows = zip(times_s[:-1], times_s[1:])
-        if all(self.checker.at(float(a), float(b)).root_clear(here, margin=self.params.footprint_margin_m)[0]
-               for a, b in windows) and self._safe_to_stand(here[0], float(times_s[-1])):
+        spans = np.column_stack([times_s[:-1], times_s[1:]])
+        if self._clear_over(np.repeat(here, len(spans), axis=0), spans, self.params.footprint_margin_m) \
+                and self._safe_to_stand(here[0], float(times_s[-1])):
             return RootPlan(True, np.repeat(here, len(times_s), axis=0), np.full(len(times_s), start_distance),
                             reason=f"{WAITED}: standing")
         return blocked
@@ -252,9 +255,18 @@ class GlobalPlanner:
         inf = np.inf
         cost = np.where(np.abs(lateral - l0) <= self.max_slope * self.ds + 1e-9, 0.0, inf)
         back = np.zeros((stations, len(lateral)), dtype=int)
+        rows = None
+        if self._moving and self._v > 0:
+            # every station's row at its own time, in one batch: the cells the lattice can
+            # reach from l0 by then (one slope's step a station), the others not free
+            reach = np.abs(lateral[None, :] - l0) <= (np.arange(1, stations + 1) * self.max_slope * self.ds
+                                                       + 1e-9)[:, None]
+            k, j = np.nonzero(reach)
+            rows = np.zeros((stations, len(lateral)), bool)
+            rows[k, j] = self._free_cells(lane, grid_a[k], lateral[j])
         for k in range(1, stations + 1):
             a = grid_a[k - 1]
-            free = self._free_row(lane, a, lateral)
+            free = rows[k - 1] if rows is not None else self._free_row(lane, a, lateral)
             if k == 1:
                 new = np.where(free, cost + np.abs(lateral - keep) * self.ds + np.abs(lateral - l0), inf)
                 back[0] = -1
@@ -304,9 +316,9 @@ class GlobalPlanner:
         """Whether the cells (a[i], lateral[i]), one per station, are all free: the
         cached ones looked up and the rest checked in one batch (the straight path is
         asked for on every call, and a call finds a few new stations ahead of the last)."""
-        if self.checker.moving and self._v > 0:
-            # each station is checked at its own time (:meth:`_free_row`)
-            return all(self._free_row(lane, s, np.array([l]))[0] for s, l in zip(a, lateral))
+        if self._moving and self._v > 0:
+            # each station is checked at its own time (:meth:`_free_cells`)
+            return bool(self._free_cells(lane, a, lateral).all())
         base = lane.key
         ds, dl = self.ds, self.dl   # round() rounds half to even, as np.rint does
         keys = [base + (round(s / ds), round(l / dl)) for s, l in zip(a.tolist(), lateral.tolist())]
@@ -316,16 +328,22 @@ class GlobalPlanner:
         todo = [i for i, hit in enumerate(known) if hit is None]
         if not todo:
             return True
-        return bool(self._check_cells(self.checker, lane, a[todo], lateral[todo], [keys[i] for i in todo]).all())
+        return bool(self._check_cells(lane, a[todo], lateral[todo], [keys[i] for i in todo]).all())
 
-    def _check_cells(self, view: CollisionChecker, lane: Lane, a: np.ndarray, offsets: np.ndarray,
-                     keys: list[tuple]) -> np.ndarray:
-        """Whether the cells (a[i], offsets[i]) are free in `view` (the torso's footprint
-        there, and not too near a corner's centre on its inside): (m,) bool, remembered
-        under `keys`."""
+    def _check_cells(self, lane: Lane, a: np.ndarray, offsets: np.ndarray, keys: list[tuple],
+                     spans: np.ndarray | None = None, window: np.ndarray | None = None) -> np.ndarray:
+        """Whether the cells (a[i], offsets[i]) are free (the torso's footprint there, and
+        not too near a corner's centre on its inside): (m,) bool, remembered under `keys`.
+        Where things move, cell i is tested over the window spans[window[i]], the other
+        avatars in it."""
         centre, left, yaw, curv = lane.frame(a)
         pts = centre + offsets[:, None] * left
-        free = view.root_clear(np.column_stack([pts, yaw]), margin=self.params.footprint_margin_m)
+        poses = np.column_stack([pts, yaw])
+        margin = self.params.footprint_margin_m
+        if spans is None:
+            free = self.checker.root_clear(poses, margin=margin)
+        else:
+            free = self.checker.root_clear(poses, margin=margin, spans=spans, window=window, movers=self._movers)
         free &= curv * offsets < INSIDE_CORNER
         if len(self._cells) > 200_000:  # bounded memory over a long walk
             self._cells.clear()
@@ -350,16 +368,7 @@ class GlobalPlanner:
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
         """Which lateral cells at station `a` along the lane are free (cached per lane)."""
-        view, key0 = self.checker, lane.key + (round(a / self.ds),)
-        if self.checker.moving and self._v > 0:
-            # The root is at station `a` about |a - a0| / v after the segment starts;
-            # the cell must be free around then as the local planners will see it: a
-            # key frame is checked against the scene over a key-frame interval either
-            # side of it (:class:`SegmentContext`), and the upright torso must fit there.
-            t = self._t0 + abs(a - self._a0) / self._v
-            half = self.params.t_interval_s
-            view = self.checker.at(t - half, t + half)
-            key0 += (round(t * 1000), self.checker.others_key)
+        key0 = lane.key + (round(a / self.ds),)
         out = np.empty(len(lateral), dtype=bool)
         todo = []
         for idx, l in enumerate(lateral):
@@ -371,8 +380,33 @@ class GlobalPlanner:
                 out[idx] = hit
         if todo:
             offsets = np.array([lateral[idx] for idx, _ in todo])
-            free = self._check_cells(view, lane, np.full(len(todo), a), offsets, [key for _, key in todo])
+            free = self._check_cells(lane, np.full(len(todo), a), offsets, [key for _, key in todo])
             out[[idx for idx, _ in todo]] = free
+        return out
+
+    def _free_cells(self, lane: Lane, a: np.ndarray, lateral: np.ndarray) -> np.ndarray:
+        """Where things move: which cells (a[i], lateral[i]) are free, each at the time the
+        root is at its station, in one batch. The root is at station a about |a - a0| / v
+        after the segment starts; a cell must be free around then as the local planners
+        will see it (a key frame is checked against the scene over a key-frame interval
+        either side of it, :class:`SegmentContext`), and the upright torso must fit there."""
+        a, lateral = np.asarray(a, float), np.asarray(lateral, float)
+        t = self._t0 + np.abs(a - self._a0) / self._v
+        half = self.params.t_interval_s
+        if self._movers:
+            # the other avatars' tracks change every call: nothing kept would be found again
+            times, window = np.unique(t, return_inverse=True)
+            return self._check_cells(lane, a, lateral, [], np.column_stack([times - half, times + half]), window)
+        ms = [round(x * 1000) for x in t.tolist()]
+        keys = [lane.key + (round(s / self.ds), m, round(l / self.dl))
+                for s, m, l in zip(a.tolist(), ms, lateral.tolist())]
+        known = [self._cells.get(k) for k in keys]
+        todo = [i for i, hit in enumerate(known) if hit is None]
+        out = np.array([bool(k) for k in known])
+        if todo:
+            times, window = np.unique(t[todo], return_inverse=True)
+            spans = np.column_stack([times - half, times + half])
+            out[todo] = self._check_cells(lane, a[todo], lateral[todo], [keys[i] for i in todo], spans, window)
         return out
 
     # -- turning --------------------------------------------------------------------------
@@ -391,20 +425,27 @@ class GlobalPlanner:
         without anything moving coming within an arm's reach of its torso: a segment
         ends where the next one may not come in time, and playback then holds the last
         frame."""
-        moving = self._coming.moving_only()
         step = self.params.t_interval_s
-        return all(moving.at(t + k * step, t + (k + 1) * step).root_clear(pose[None], margin=ARM_REACH_M)[0]
-                   for k in range(int(round(STAND_S / step))))
+        k = np.arange(int(round(STAND_S / step)))
+        spans = np.column_stack([t + k * step, t + (k + 1) * step])
+        clear = self.checker.moving_only().root_clear(np.repeat(pose[None], len(k), axis=0), margin=ARM_REACH_M,
+                                                      spans=spans, window=k, movers=self._coming)
+        return bool(clear.all())
+
+    def _clear_over(self, poses: np.ndarray, spans: np.ndarray, margin: float) -> bool:
+        """Whether the root clears the scene and the other avatars at each pose (m, 3)
+        over its window spans[i] (m, 2), in one batch."""
+        return bool(self.checker.root_clear(poses, margin=margin, spans=spans, window=np.arange(len(poses)),
+                                            movers=self._movers).all())
 
     def _clear_on_time(self, poses: np.ndarray, times: np.ndarray) -> bool:
         """Whether the root clears the scene at each of these poses (m, 3), each at its
         time (m,) (give or take half a step, where things move)."""
         margin = self.params.footprint_margin_m
-        if not self.checker.moving:
+        if not self._moving:
             return bool(self.checker.root_clear(poses, margin=margin).all())
         half = float(np.max(np.diff(times))) / 2 if len(times) > 1 else 0.0
-        return all(self.checker.at(t - half, t + half).root_clear(p[None], margin=margin)[0]
-                   for p, t in zip(poses, times))
+        return self._clear_over(poses, np.column_stack([times - half, times + half]), margin)
 
     def _turning(self, start, command: Command, times_s, arc, turn: float) -> np.ndarray | None:
         """Root poses at the key-frame times on the arc of rate `turn`, or None where

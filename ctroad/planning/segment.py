@@ -76,7 +76,7 @@ class GroupPlanner:
         if group not in LOCAL_GROUPS:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
-        self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
+        self.checker = checker
         self.skeleton = checker.skeleton
         self.params = params
         self.planner = planner
@@ -101,10 +101,10 @@ class GroupPlanner:
         otherwise the work budget alone ends the call, so runs are deterministic);
         conflict: configurations not to take, per key frame (see LocalProblem);
         others: the other avatars' tracks to plan around."""
-        self.checker = self.scene_checker.with_others(planned_around(others, self.yields_to))
+        movers = self.checker.movers(planned_around(others, self.yields_to))
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
                                  reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float),
-                                 lipschitz_per_unit=self._lip_units)
+                                 lipschitz_per_unit=self._lip_units, movers=movers)
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,

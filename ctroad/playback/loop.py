@@ -293,14 +293,15 @@ class Playback:
         q, distance = self.queue.sample(now_ns)
         q[self.skeleton.group_slice("legs")] = leg_angles(self.skeleton, distance)[0]
         colliding = False
-        checker = self.checker.with_others(self.others)
         # Where things move, a frame that shows the same pose may still be hit.
-        if checker.moving or not np.array_equal(q, self._shown_q):
+        if self.checker.moving or self.others or not np.array_equal(q, self._shown_q):
             self.stats.guard_checks += 1
             # Another avatar shows, by now, where its track is now or (if it stopped)
             # where it was when it sent the track: checked over the time in between.
-            since = min((float(t.times_s[0]) for t in self.others), default=now_ns / NS)
-            contacts = checker.at(min(since, now_ns / NS), now_ns / NS).contacts(q)
+            now = now_ns / NS
+            since = min((float(t.times_s[0]) for t in self.others), default=now)
+            contacts = self.checker.contacts(q, span=(min(since, now), now),
+                                             movers=self.checker.movers(self.others) if self.others else None)
             colliding = bool(contacts)
             if colliding:
                 self.stats.collisions_shown += 1

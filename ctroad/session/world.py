@@ -168,7 +168,8 @@ def avatar_worlds(scene: str | Scene, params: Params | None = None) -> dict[str,
         DataFileError: a bad scene, a scene without avatars, an avatar whose start puts
             it in an obstacle, or two avatars that touch where they start.
     """
-    from ctroad.collision.others import AvatarContacts, Track
+    from ctroad.collision.meter import AvatarContacts
+    from ctroad.collision.others import Track
 
     base = scene if isinstance(scene, Scene) else load_scene(scene)
     if not base.avatars:

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 from ctroad import CtroadError
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.collision.others import AvatarContacts
+from ctroad.collision.meter import AvatarContacts
 from ctroad.params import Params
 from ctroad.planning import registry
 from ctroad.planning.global_planner import Command

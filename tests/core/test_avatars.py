@@ -8,7 +8,11 @@ import numpy as np
 import pytest
 
 from ctroad.cli.scene_check import torso_passes
-from ctroad.collision.others import AvatarContacts, Track, TrackBodies
+from hypothesis import given, settings, strategies as st
+
+from ctroad.collision.meter import AvatarContacts
+from ctroad.collision.others import Track
+from ctroad.collision.swept import TrackSweeper
 from ctroad.datafile import DataFileError
 from ctroad.scene.model import load_scene, scenes_dir
 from ctroad.sim.runner import run_avatars, run_pass_test
@@ -40,37 +44,85 @@ def walked_track(skeleton):
                  np.array([f.distance for f in keys]))
 
 
-def _surface_points(bodies: TrackBodies, poses: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
-    """Points on each body part's surface, in the world (m, 3)."""
-    out = {}
-    for s in bodies.shapes:
-        m = poses[s.name][0]
-        if s.kind == "box":
-            g = np.array(np.meshgrid(*[np.linspace(-h, h, 3) for h in np.asarray(s.size) / 2])).reshape(3, -1).T
-        else:
-            half = s.length / 2 if s.kind == "capsule" else 0.0
-            ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
-            ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], 1) * s.radius
-            g = np.concatenate([ring + [0, 0, z] for z in np.linspace(-half, half, 5)]
-                               + [np.array([[0, 0, half + s.radius], [0, 0, -half - s.radius]])])
-        out[s.name] = g @ m[:3, :3].T + m[:3, 3]
-    return out
+def _surface_points(shape, pose: np.ndarray) -> np.ndarray:
+    """Points on a body part's surface at `pose`, in the world (m, 3)."""
+    if shape.kind == "box":
+        g = np.array(np.meshgrid(*[np.linspace(-h, h, 3) for h in np.asarray(shape.size) / 2])).reshape(3, -1).T
+    else:
+        half = shape.length / 2 if shape.kind == "capsule" else 0.0
+        ang = np.linspace(0, 2 * np.pi, 8, endpoint=False)
+        ring = np.stack([np.cos(ang), np.sin(ang), np.zeros_like(ang)], 1) * shape.radius
+        g = np.concatenate([ring + [0, 0, z] for z in np.linspace(-half, half, 5)]
+                           + [np.array([[0, 0, half + shape.radius], [0, 0, -half - shape.radius]])])
+    return g @ pose[:3, :3].T + pose[:3, 3]
 
 
-def test_a_tracks_moving_bodies_hold_the_avatar_as_drawn_at_every_instant(skeleton, walked_track):
-    track = walked_track
-    bodies = TrackBodies(skeleton)
-    exact = TrackBodies(skeleton, pad=0.0)
-    obstacles = {ob.name.split(":", 1)[1]: ob for ob in bodies.obstacles(track)}
-    rng = np.random.default_rng(0)
-    t0, t1 = track.times_s[0], track.times_s[-1]
-    for t in rng.uniform(t0, t1, 40):
-        points = _surface_points(exact, exact.poses(track, np.array([t])))
-        for width in (0.0, 0.05, 0.4):          # an instant, a guard's frame, a planner's window
-            a = t - rng.uniform(0, width)
-            for name, ob in obstacles.items():
-                held = ob.swept(a, a + width)
-                assert held.contains(points[name]).all(), (name, t, width)
+@pytest.fixture(scope="module")
+def swept_parts(skeleton, walked_track):
+    """The walked track swept as the planners take it (1 cm pad), and the parts posed
+    exactly (no pad)."""
+    return TrackSweeper(skeleton).sweep(walked_track), TrackSweeper(skeleton, 0.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(at=st.floats(-0.1, 1.1), width=st.sampled_from([0.0, 0.02, 0.1, 0.4, 0.9]), back=st.floats(0.0, 1.0))
+def test_a_swept_track_holds_the_avatar_as_drawn_at_every_instant_of_a_window(swept_parts, walked_track, at, width,
+                                                                               back):
+    """A window's box of each part (what the kernels bound distances to) holds the part as
+    drawn at any instant of the window, before the track's first time and after its last
+    too: no bound against it can exceed the exact distance."""
+    swept, exact = swept_parts
+    t0, t1 = walked_track.times_s[0], walked_track.times_s[-1]
+    t = t0 - 0.5 + at * (t1 - t0 + 1.0)         # from half a second before to half after
+    a = t - back * width
+    centre, axes, half, lohi = swept.windows(np.array([[a, a + width]]))
+    q, d = walked_track.sample(np.array([t]))
+    poses = exact.poses(q, d)[0]
+    for p, shape in enumerate(exact.shapes):
+        points = _surface_points(shape, poses[p])
+        local = (points - centre[0, p]) @ axes[0, p]
+        assert np.all(np.abs(local) <= half[0, p] + 1e-9), (shape.name, t, a, width)
+        assert np.all(points >= lohi[0, 0] - 1e-9) and np.all(points <= lohi[0, 1] + 1e-9)
+
+
+def test_a_swept_track_bounds_another_body_no_closer_than_the_exact_distance(skeleton, walked_track):
+    """The bounds kernels' clearance of another body (a hand, anywhere near) from a swept
+    track over a window is never more than coal's exact distance between that body and
+    the track's parts as posed at an instant of the window."""
+    import coal
+    from scipy.spatial.transform import Rotation
+
+    from ctroad.collision.batched import Body, bounds
+    from ctroad.collision.geometry import shape_geometry, transform
+    from ctroad.session.world import World
+
+    movers = World.build("C").checker.movers([walked_track])
+    exact = TrackSweeper(skeleton, 0.0)
+    hand = Body.whole(skeleton, ("l_hand",))
+    geom = shape_geometry(skeleton.shapes["l_hand"])
+    parts = [shape_geometry(s) for s in exact.shapes]
+    rng = np.random.default_rng(4)
+    req, res = coal.DistanceRequest(), coal.DistanceResult()
+    t0, t1 = walked_track.times_s[0], walked_track.times_s[-1]
+    near = 0
+    for _ in range(60):
+        a, width = rng.uniform(t0, t1), float(rng.choice([0.0, 0.1, 0.4]))
+        t = a + rng.uniform(0, 1) * width
+        q, d = walked_track.sample(np.array([t]))
+        poses = exact.poses(q, d)[0]
+        probe = np.eye(4)
+        probe[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+        probe[:3, 3] = poses[rng.integers(len(poses)), :3, 3] + rng.normal(0, 0.25, 3)
+        rows = movers.rows(np.array([[a, a + width]]), probe[:3, 3] - 0.2, probe[:3, 3] + 0.2, 0.5)
+        least = float(bounds(hand, probe[None, None], rows.obstacles, exact_below=0.03).least[0]) \
+            if len(rows.obstacles) else np.inf
+        true = np.inf
+        for g, m in zip(parts, poses):
+            res.clear()
+            true = min(true, coal.distance(geom, transform(probe), g, transform(m), req, res))
+        assert least <= true + 1e-9, (least, true)
+        near += true < 0.5
+    assert near > 30
 
 
 def test_a_track_past_its_key_frames_stands_and_its_prediction_walks_on(walked_track):

@@ -239,7 +239,8 @@ def test_the_right_of_way_is_off_at_zero_and_then_planners_see_the_predicted_tra
     assert pb.on_plan(plan_for(req), 0) and pb.queue.pending(0) == 3 and pb.stats.yields == 0
     a0, a2 = _walking("a0", 0.8, [0.0, 0.2]), _walking("a2", -0.8, [0.0, 0.2])
     assert [t.name for t in planned_around((a0, a2), None)] == ["a0", "a2"]
-    # a2 yields to this avatar: it may stand where its track ends, waiting; a0 it yields to
+    # a0, which this avatar yields to, walks on; a2 yields to this avatar: as committed,
+    # standing where its track ends (it waits for this one)
     both = planned_around((a0, a2), frozenset({"a0"}))
-    assert [t.name for t in both] == ["a0", "a2", "a2"] and both[2] is a2
-    assert both[0].times_s[-1] > a0.times_s[-1]          # the predicted ones walk on past the track
+    assert [t.name for t in both] == ["a0", "a2"] and both[1] is a2
+    assert both[0].times_s[-1] > a0.times_s[-1]          # the predicted one walks on past the track
