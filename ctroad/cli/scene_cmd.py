@@ -2,6 +2,7 @@
 
     ctroad scene generate --list
     ctroad scene generate room --seed 4 --out room_4.yaml
+    ctroad scene generate crowd-plaza --avatars 16 --seed 2 --out plaza.yaml
     ctroad scene check room_4.yaml
 """
 from __future__ import annotations
@@ -24,7 +25,10 @@ def register(subparsers) -> None:
                                      "through before it is written. The same family and seed give the same file.")
     g.add_argument("family", nargs="?", help="the family (see --list)")
     g.add_argument("--seed", type=int, default=0, help="the seed (an integer >= 0; default 0)")
-    g.add_argument("--out", default=None, metavar="FILE", help="the scene file to write (default FAMILY_SEED.yaml)")
+    g.add_argument("--avatars", default=None, metavar="N",
+                   help="a crowd family's avatars: an integer from 1 to 64 (default 8)")
+    g.add_argument("--out", default=None, metavar="FILE",
+                   help="the scene file to write (default FAMILY_SEED.yaml; a crowd's FAMILY_SEED_nN.yaml)")
     g.add_argument("--list", action="store_true", help="name the families and stop")
     g.set_defaults(func=generate_handler)
     c = verbs.add_parser("check", help="check scene files: fields, start pose, the torso's way through",
@@ -37,6 +41,7 @@ def register(subparsers) -> None:
 
 def generate_handler(args: argparse.Namespace) -> int:
     from ctroad.cli.scene_check import torso_passes
+    from ctroad.scene.crowd import DEFAULT_AVATARS, check_avatars, kind_of
     from ctroad.scene.generate import FAMILIES, generate
 
     if args.list:
@@ -46,9 +51,17 @@ def generate_handler(args: argparse.Namespace) -> int:
         return 0
     if not args.family:
         raise CtroadError("scene generate: name a family (ctroad scene generate --list names them)")
-    out = Path(args.out) if args.out else Path(f"{args.family}_{args.seed}.yaml")
-    path, draw = generate(args.family, args.seed, out, check=torso_passes)
-    print(f"{path}: {args.family} seed {args.seed} (draw {draw}), the torso gets through")
+    avatars = None if args.avatars is None else check_avatars(args.avatars)
+    crowd = args.family in FAMILIES and FAMILIES[args.family].crowd
+    n = avatars or DEFAULT_AVATARS
+    out = Path(args.out) if args.out else Path(f"{args.family}_{args.seed}{f'_n{n}' if crowd else ''}.yaml")
+    path, draw = generate(args.family, args.seed, out, check=torso_passes, avatars=avatars)
+    if crowd:
+        kind = f" (crowd-{kind_of(args.seed)})" if args.family == "crowd" else ""
+        print(f"{path}: {args.family}{kind} seed {args.seed}, {n} avatars (draw {draw}), every avatar's torso gets "
+              f"through")
+    else:
+        print(f"{path}: {args.family} seed {args.seed} (draw {draw}), the torso gets through")
     return 0
 
 

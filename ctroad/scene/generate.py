@@ -6,7 +6,8 @@
 A family is a function of a ``numpy.random.Generator`` that lays out obstacles in the
 frame of the walk (``station`` metres ahead of the start, ``lateral`` metres to the
 left, ``y`` up); :func:`generate` turns that into a scene document in world
-coordinates. The same family and seed always give the same file.
+coordinates. The same family and seed always give the same file. The crowd families
+(:mod:`ctroad.scene.crowd`) lay out several avatars' courses too, ``--avatars`` of them.
 
 Before a scene is written it is checked, by the check the caller gives
 (:func:`ctroad.cli.scene_check.torso_passes`, the one ``ctroad scene`` and ``ctroad bench``
@@ -32,6 +33,8 @@ import numpy as np
 import yaml
 
 from ctroad import CtroadError
+from ctroad.scene import crowd
+from ctroad.scene.layout import Layout, box as _box, post as _post
 from ctroad.scene.route import Route
 
 #: Layouts drawn for one seed before giving up (each from its own sub-seed).
@@ -39,35 +42,11 @@ MAX_DRAWS = 20
 
 
 @dataclass(frozen=True)
-class Layout:
-    """What a family lays out, in the frame of the walk. With a `route` (points after
-    the start, in the walk's frame), stations and laterals are along the route and an
-    obstacle's yaw is relative to the route's heading there; `finish_distance` is then
-    unused (the route ends at its last point)."""
-
-    description: str
-    yaw_deg: float
-    finish_distance: float
-    obstacles: list[dict]      # each: name, type, station, lateral, y, (size | radius, height), yaw_deg
-    route: list | None = None  # [(lateral, station)] waypoints in the walk's frame
-    turn_radius_m: float = 1.0
-
-
-@dataclass(frozen=True)
 class Family:
     name: str
     summary: str
-    make: Callable[[np.random.Generator], Layout]
-
-
-def _box(name: str, station: float, lateral: float, y: float, size, yaw_deg: float = 0.0) -> dict:
-    return {"name": name, "type": "box", "station": station, "lateral": lateral, "y": y,
-            "size": [float(v) for v in size], "yaw_deg": yaw_deg}
-
-
-def _post(name: str, station: float, lateral: float, y: float, radius: float, height: float) -> dict:
-    return {"name": name, "type": "cylinder", "station": station, "lateral": lateral, "y": y,
-            "radius": radius, "height": height}
+    make: Callable[..., Layout]   # make(rng); a crowd's make(rng, avatars, seed)
+    crowd: bool = False
 
 
 def _side(rng: np.random.Generator) -> float:
@@ -234,6 +213,10 @@ def crossing(rng: np.random.Generator) -> Layout:
     return Layout("carts crossing the walk, and posts", 0.0, round(station, 2), obstacles)
 
 
+def _crowd(kind: str) -> Callable[..., Layout]:
+    return lambda rng, avatars, seed: crowd.layout(kind, rng, avatars, seed)
+
+
 FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("room", "a furnished room crossed diagonally (tables, chairs, shelves, lamps)", furnished_room),
     Family("hall", "a hall with posts and lamps hanging at head and shoulder height", hall),
@@ -241,6 +224,14 @@ FAMILIES: dict[str, Family] = {f.name: f for f in (
     Family("corridor", "a corridor with shelves, radiators and crates on its walls", corridor),
     Family("turns", "a course with two turns, posts, lamps, shelves and crates at the corners", turns),
     Family("crossing", "carts crossing the walk in front of the avatar, posts beside it", crossing),
+    Family("crowd-plaza", "a crowd crossing a plaza north, south and diagonally between tables and posts "
+                          "(--avatars N)", _crowd("plaza"), crowd=True),
+    Family("crowd-corridor", "a crowd walking both ways along corridors side by side (--avatars N)",
+           _crowd("corridor"), crowd=True),
+    Family("crowd-junction", "a crowd crossing squares where four streets meet, from all four sides (--avatars N)",
+           _crowd("junction"), crowd=True),
+    Family("crowd", "a crowd-plaza, crowd-corridor or crowd-junction, in turn by the seed (--avatars N)",
+           _crowd("crowd"), crowd=True),
 )}
 
 
@@ -283,39 +274,57 @@ def scene_document(family: str, seed: int, layout: Layout, draw: int) -> dict:
             entry["radius"] = round(float(ob["radius"]), 4)
             entry["height"] = round(float(ob["height"]), 4)
         obstacles.append(entry)
-    doc = {"name": f"{family}-{seed}", "description": f"{layout.description} (generated: {family}, seed {seed}, "
-                                                       f"draw {draw})",
-           "start": {"x": 0.0, "z": 0.0, "yaw_deg": layout.yaw_deg}}
-    if route is None:
-        doc["finish_distance"] = layout.finish_distance
+    name = f"{family}-{seed}" if layout.avatars is None else f"{family}-{seed}-n{len(layout.avatars)}"
+    doc = {"name": name, "description": f"{layout.description} (generated: {family}, seed {seed}, draw {draw})"}
+    if layout.avatars is not None:
+        doc["avatars"] = []
+        for a in layout.avatars:
+            x, z, heading = world(a["station"], a["lateral"])
+            doc["avatars"].append({"name": a["name"], "start": {"x": round(x, 4), "z": round(z, 4),
+                                                                "yaw_deg": round(heading + a["yaw_deg"], 3)},
+                                   "finish_distance": round(a["finish_distance"], 4)})
     else:
-        doc["route"] = {"turn_radius_m": layout.turn_radius_m,
-                        "points": [{"x": round(float(p[0]), 4), "z": round(float(p[1]), 4)} for p in points]}
+        doc["start"] = {"x": 0.0, "z": 0.0, "yaw_deg": layout.yaw_deg}
+        if route is None:
+            doc["finish_distance"] = layout.finish_distance
+        else:
+            doc["route"] = {"turn_radius_m": layout.turn_radius_m,
+                            "points": [{"x": round(float(p[0]), 4), "z": round(float(p[1]), 4)} for p in points]}
     doc.update({"time_limit_s": 30, "obstacles": obstacles})
     return doc
 
 
-def generate(family: str, seed: int, out: Path, *, check: Callable[[Path], str | None]) -> tuple[Path, int]:
+def generate(family: str, seed: int, out: Path, *, check: Callable[[Path], str | None],
+             avatars: int | None = None) -> tuple[Path, int]:
     """Write scene `family` of `seed` to `out`, once `check` passes it: a layout whose
-    file `check` answers with a reason (the torso's way through,
-    :func:`ctroad.cli.scene_check.torso_passes`) is drawn again. Returns the path and
-    which draw passed the check.
+    file `check` answers with a reason (the torso's way through, every avatar's for a
+    crowd, :func:`ctroad.cli.scene_check.torso_passes`) is drawn again. `avatars`: a
+    crowd family's avatar count (default :data:`ctroad.scene.crowd.DEFAULT_AVATARS`).
+    Returns the path and which draw passed the check.
 
     Raises:
-        CtroadError: an unknown family, a negative seed, or no draw passing the check.
+        CtroadError: an unknown family, a negative seed, an avatar count out of range
+            or given to a family of one avatar, or no draw passing the check.
     """
     if family not in FAMILIES:
         raise CtroadError(f"unknown scene family {family!r} (expected one of {', '.join(FAMILIES)})")
     if seed < 0:
         raise CtroadError(f"--seed: expected an integer >= 0, got {seed}")
+    make, option = FAMILIES[family].make, ""
+    if FAMILIES[family].crowd:
+        n = crowd.check_avatars(crowd.DEFAULT_AVATARS if avatars is None else avatars)
+        make, option = (lambda rng: FAMILIES[family].make(rng, n, seed)), f" --avatars {n}"
+    elif avatars is not None:
+        crowds = ", ".join(f.name for f in FAMILIES.values() if f.crowd)
+        raise CtroadError(f"--avatars: {family} is a scene of one avatar (the crowd families take it: {crowds})")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     why = ""
     for draw in range(MAX_DRAWS):
         rng = np.random.default_rng([seed, draw])
-        doc = scene_document(family, seed, FAMILIES[family].make(rng), draw)
+        doc = scene_document(family, seed, make(rng), draw)
         tmp = out.with_name(out.name + ".part")
-        header = (f"# Generated by `ctroad scene generate {family} --seed {seed}`: "
+        header = (f"# Generated by `ctroad scene generate {family} --seed {seed}{option}`: "
                   f"{FAMILIES[family].summary}.\n# Checked to let the torso through before it was written.\n")
         tmp.write_text(header + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=110))
         why = check(tmp)

@@ -11,6 +11,9 @@ from ctroad.scene import generate as gen
 from ctroad.scene.model import load_scene
 from ctroad.sim.runner import run_pass_test
 
+# The families of one avatar (the crowds': test_crowd_scenes).
+SINGLE = [name for name, f in gen.FAMILIES.items() if not f.crowd]
+
 
 def test_list_names_every_family(capsys):
     assert main(["scene", "generate", "--list"]) == 0
@@ -19,7 +22,7 @@ def test_list_names_every_family(capsys):
         assert name in out
 
 
-@pytest.mark.parametrize("family", list(gen.FAMILIES))
+@pytest.mark.parametrize("family", SINGLE)
 def test_a_generated_scene_loads_and_the_avatar_walks_it_with_nothing_shown_in_collision(family, tmp_path):
     path = tmp_path / f"{family}.yaml"
     assert main(["scene", "generate", family, "--seed", "1", "--out", str(path)]) == 0
@@ -45,7 +48,7 @@ def test_things_stand_within_the_arms_reach_of_the_walk(tmp_path):
     # A family that put everything out of reach would test nothing: some obstacle of
     # every family is within 0.7 m of the line the avatar walks (straight ahead, or
     # the route).
-    for family in gen.FAMILIES:
+    for family in SINGLE:
         scene = load_scene(gen.generate(family, 0, tmp_path / f"{family}.yaml", check=torso_passes)[0])
         ahead = scene.heading
         left = np.array([ahead[1], -ahead[0]])
