@@ -40,16 +40,20 @@ def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
 
 
 def run_one(job: Job) -> dict:
-    """One pass test -> its summary, plus the latency (ms) of each planning call."""
+    """One pass test (every avatar's in one world, for a scene with several) -> its
+    row (:mod:`ctroad.bench.rows`), with the latency (ms) of each planning call."""
+    from ctroad.bench.rows import pass_test_row, world_row
     from ctroad.params import Params
-    from ctroad.sim.runner import run_pass_test
+    from ctroad.scene.model import load_scene
+    from ctroad.sim.runner import run_avatars, run_pass_test
 
-    record = run_pass_test(job.scene, job.queue_size, job.seed, job.planner,
-                           params=Params().with_overrides(job.params))
-    row = {k: v for k, v in record.summary.items() if not isinstance(v, (dict, list))}
+    params = Params().with_overrides(job.params)
+    if load_scene(job.scene).avatars:
+        row = world_row(run_avatars(job.scene, job.queue_size, job.seed, job.planner, params=params))
+    else:
+        row = pass_test_row(run_pass_test(job.scene, job.queue_size, job.seed, job.planner, params=params))
     # the paper's rows are keyed by A..D; a generated scene's by its family
     row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
-    row["call_ms"] = [x * 1e3 for x in record.call_latencies_s]
     return row
 
 
@@ -126,22 +130,32 @@ AVERAGED = {
     "rms_from_reference_hl_rad": ("rms_from_reference_hl_rad", False),
     "rms_from_reference_hr_rad": ("rms_from_reference_hr_rad", False),
     "foot_skating_ratio": ("foot_skating_ratio", False),
+    "avatar_contacts_shown": ("avatar_contacts_shown", False),
+    "wall_per_sim": ("wall_per_sim", False),
 }
 
 
 def aggregate(rows: list[dict]) -> list[dict]:
-    """One dict per (scene, queue_size, planner), in first-seen order."""
+    """One dict per (scene, avatars, queue_size, planner), in first-seen order. A
+    crowd's cell also has the share of its avatars that passed and went straight
+    and the closest two came in any run."""
     cells: dict[tuple, list[dict]] = {}
     for r in rows:
-        cells.setdefault((r["scene"], r["queue_size"], r["planner"]), []).append(r)
+        cells.setdefault((r["scene"], r.get("avatars", 1), r["queue_size"], r["planner"]), []).append(r)
     out = []
-    for (scene, q, planner), runs in cells.items():
+    for (scene, avatars, q, planner), runs in cells.items():
         passing = [r for r in runs if r["passed"]]
-        cell = {"scene": scene, "queue_size": q, "planner": planner, "runs": len(runs),
+        cell = {"scene": scene, "avatars": avatars, "queue_size": q, "planner": planner, "runs": len(runs),
                 "pass_rate": _mean(r["passed"] for r in runs),
                 "straight_rate": _mean(r["straight"] for r in runs)}
         for col, (key, only_passing) in AVERAGED.items():
-            cell[col] = _mean(r[key] for r in (passing if only_passing else runs))
+            # .get: a journal written before a column was added lacks it
+            cell[col] = _mean(r.get(key) for r in (passing if only_passing else runs))
+        for col, key, alone in (("avatars_passed_rate", "avatars_passed", "passed"),
+                                ("avatars_straight_rate", "avatars_straight", "straight")):
+            cell[col] = sum(int(r.get(key, r[alone])) for r in runs) / (avatars * len(runs))
+        closest = [r["closest_avatars_m"] for r in runs if r.get("closest_avatars_m") is not None]
+        cell["closest_avatars_m"] = min(closest) if closest else None
         lat = np.concatenate([np.asarray(r["call_ms"], float) for r in runs]) if runs else np.zeros(0)
         cell["plan_call_ms_p50"] = float(np.percentile(lat, 50)) if lat.size else None
         cell["plan_call_ms_p99"] = float(np.percentile(lat, 99)) if lat.size else None

@@ -1,6 +1,6 @@
 """Writing a benchmark: ``runs.csv`` (one row per run), ``cells.csv`` and ``table.md``
-(one row per scene × |Q| × planner, the paper's Table 1 figures beside ours where it
-has them) and one PNG per metric plus ``overview.png`` (matplotlib, Agg backend).
+(one row per scene × avatars × |Q| × planner, the paper's Table 1 figures beside ours
+where it has them) and one PNG per metric plus ``overview.png`` (matplotlib, Agg backend).
 """
 from __future__ import annotations
 
@@ -24,10 +24,31 @@ METRICS = {
     "self_collisions_shown": ("of which with its own body (frames)", None),
     "naturalness_rad": ("naturalness: departure from the goal (rad)", None),
 }
+# A crowd's, in the table and the plots when a cell has several avatars (ctroad.bench.rows).
+CROWD_METRICS = {
+    "avatars_passed_rate": ("avatars passed (share)", None),
+    "avatars_straight_rate": ("avatars straight (share)", None),
+    "avatar_contacts_shown": ("frames where avatars touch", None),
+    "closest_avatars_m": ("closest two avatars came (m)", None),
+    "wall_per_sim": ("wall time / simulated time", None),
+}
 # Naturalness as character animation measures it: in runs.csv and cells.csv, not in the
 # table or the plots (benchmarks/naturalness.py tabulates them per planner).
 NATURALNESS = ("upper_jerk_mean_rad_s3", "upper_jerk_p98_rad_s3", "rms_from_reference_waist_rad",
                "rms_from_reference_hl_rad", "rms_from_reference_hr_rad", "foot_skating_ratio")
+
+
+def _crowded(cells: list[dict]) -> bool:
+    return any(c.get("avatars", 1) > 1 for c in cells)
+
+
+def _metrics(cells: list[dict]) -> dict:
+    """The columns the table and the plots show of these cells."""
+    return {**METRICS, **CROWD_METRICS} if _crowded(cells) else METRICS
+
+
+def _key_label(scene: str, avatars: int, q: int) -> str:
+    return f"{scene} n{avatars}|{q}" if avatars > 1 else f"{scene}|{q}"
 
 
 def paper_rows() -> dict[tuple[str, int], dict]:
@@ -61,16 +82,19 @@ def _fmt(v) -> str:
 
 
 def markdown(cells: list[dict], paper: dict) -> str:
-    """The cells as one Markdown table; a paper column follows each metric it reports."""
-    head = ["scene", "\\|Q\\|", "planner", "runs"]
-    for col, (title, pcol) in METRICS.items():
+    """The cells as one Markdown table; a paper column follows each metric it reports.
+    With a crowd among them, an ``avatars`` column and the crowd's columns."""
+    crowded, metrics = _crowded(cells), _metrics(cells)
+    head = ["scene", *(["avatars"] if crowded else []), "\\|Q\\|", "planner", "runs"]
+    for col, (title, pcol) in metrics.items():
         head.append(col)
         if pcol:
             head.append("paper")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for c in cells:
-        vals = [c["scene"], str(c["queue_size"]), c["planner"], str(c["runs"])]
-        for col, (title, pcol) in METRICS.items():
+        vals = [c["scene"], *([str(c.get("avatars", 1))] if crowded else []), str(c["queue_size"]), c["planner"],
+                str(c["runs"])]
+        for col, (title, pcol) in metrics.items():
             vals.append(_fmt(c.get(col)))
             if pcol:
                 vals.append(_fmt(_paper_value(paper, c, pcol)))
@@ -87,27 +111,28 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
     import matplotlib.pyplot as plt
     import numpy as np
 
-    keys = sorted({(c["scene"], c["queue_size"]) for c in cells})
+    metrics = _metrics(cells)
+    keys = sorted({(c["scene"], c.get("avatars", 1), c["queue_size"]) for c in cells})
     planners = list(dict.fromkeys(c["planner"] for c in cells))
-    by = {(c["scene"], c["queue_size"], c["planner"]): c for c in cells}
+    by = {(c["scene"], c.get("avatars", 1), c["queue_size"], c["planner"]): c for c in cells}
     x = np.arange(len(keys))
     width = 0.8 / max(len(planners), 1)
 
     def draw(ax, col, title, pcol):
         for k, pl in enumerate(planners):
-            ys = [by.get((sc, q, pl), {}).get(col) for sc, q in keys]
+            ys = [by.get((sc, n, q, pl), {}).get(col) for sc, n, q in keys]
             ax.bar(x + (k - (len(planners) - 1) / 2) * width, [np.nan if y is None else y for y in ys], width,
                    label=pl)
         if pcol:
-            ys = [_paper_value(paper, {"scene": sc, "queue_size": q}, pcol) for sc, q in keys]
+            ys = [_paper_value(paper, {"scene": sc, "queue_size": q}, pcol) for sc, n, q in keys]
             if any(y is not None for y in ys):
                 ax.plot(x, [np.nan if y is None else y for y in ys], "k_", markersize=18, mew=2, label="paper")
         ax.set_title(title, fontsize=9)
-        ax.set_xticks(x, [f"{sc}|{q}" for sc, q in keys], fontsize=7)
+        ax.set_xticks(x, [_key_label(sc, n, q) for sc, n, q in keys], fontsize=7)
         ax.tick_params(axis="y", labelsize=7)
 
     written = []
-    for col, (title, pcol) in METRICS.items():
+    for col, (title, pcol) in metrics.items():
         fig, ax = plt.subplots(figsize=(max(4, 0.6 * len(keys) * max(1, len(planners)) / 2), 3))
         draw(ax, col, title, pcol)
         ax.legend(fontsize=7)
@@ -117,11 +142,11 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
         plt.close(fig)
         written.append(path)
     cols = 4
-    rows = -(-len(METRICS) // cols)
+    rows = -(-len(metrics) // cols)
     fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 2.8 * rows))
-    for ax, (col, (title, pcol)) in zip(axes.flat, METRICS.items()):
+    for ax, (col, (title, pcol)) in zip(axes.flat, metrics.items()):
         draw(ax, col, title, pcol)
-    for ax in list(axes.flat)[len(METRICS):]:
+    for ax in list(axes.flat)[len(metrics):]:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower right", fontsize=8)
@@ -134,10 +159,11 @@ def plot(cells: list[dict], paper: dict, out: Path) -> list[Path]:
 
 
 # scene: the cell (A..D, or a generated scene's family); scene_name: the scene file's own name
-RUN_COLUMNS = ["scene", "scene_name", "queue_size", "seed", "planner", "passed", "straight", "stuck_times",
+RUN_COLUMNS = ["scene", "scene_name", "avatars", "queue_size", "seed", "planner", "passed", "straight", "stuck_times",
                "passed_time_s", "planner_calls_total", "planner_success_rate", "planner_failed_rate", "collision_checks_total",
                "collisions_shown", "self_collisions_shown", "naturalness_rad", *NATURALNESS, "plan_call_ms_p50",
-               "plan_call_ms_p99", "wall_time_s", "keyframes_sha256"]
+               "plan_call_ms_p99", "avatars_passed", "avatars_straight", "avatar_contacts_shown", "closest_avatars_m",
+               "sim_time_s", "wall_time_s", "wall_per_sim", "keyframes_sha256"]
 
 
 def write_all(out: Path, rows: list[dict], cells: list[dict], *, plots: bool = True) -> list[Path]:
@@ -146,7 +172,7 @@ def write_all(out: Path, rows: list[dict], cells: list[dict], *, plots: bool = T
     out.mkdir(parents=True, exist_ok=True)
     paper = paper_rows()
     write_csv(out / "runs.csv", rows, RUN_COLUMNS)
-    cell_cols = ["scene", "queue_size", "planner", "runs", *METRICS, *NATURALNESS]
+    cell_cols = ["scene", "avatars", "queue_size", "planner", "runs", *METRICS, *CROWD_METRICS, *NATURALNESS]
     with_paper = []
     for c in cells:
         c = dict(c)

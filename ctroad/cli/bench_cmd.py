@@ -22,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--families", default="", metavar="FAMILY:COUNT,...",
                    help="also generated scenes: COUNT of each FAMILY (seeds 0..COUNT-1, written to OUT/scenes), "
                         "reported per family (ctroad scene generate --list names them)")
+    p.add_argument("--avatars", default="", metavar="N,...",
+                   help="comma-separated avatar counts (1 to 64) of the crowd families in --families: COUNT scenes "
+                        "of each count, a cell per count (default 8)")
     p.add_argument("--queues", default="5", help="comma-separated |Q| values (default 5)")
     p.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     p.add_argument("--planners", default="all",
@@ -65,6 +68,23 @@ def _families(text: str) -> list[tuple[str, int]]:
     return out
 
 
+def _avatar_counts(text: str, families: list[tuple[str, int]]) -> list[int]:
+    """The crowd families' avatar counts (--avatars), each checked."""
+    from ctroad.scene.crowd import DEFAULT_AVATARS, check_avatars
+    from ctroad.scene.generate import FAMILIES
+
+    crowds = [f for f, _ in families if FAMILIES[f].crowd]
+    if text.strip() and not crowds:
+        raise CtroadError("--avatars: counts the avatars of crowd families, and --families names none "
+                          f"(e.g. --families crowd:10; they are {', '.join(f for f in FAMILIES if FAMILIES[f].crowd)})")
+    if not text.strip():
+        return [DEFAULT_AVATARS]
+    counts = [check_avatars(v) for v in text.split(",") if v.strip()]
+    if not counts:
+        raise CtroadError(f"--avatars expects comma-separated integers from 1 to 64, got {text!r}")
+    return list(dict.fromkeys(counts))
+
+
 def main(args: argparse.Namespace) -> int:
     from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
     from ctroad.bench.journal import Journal
@@ -79,18 +99,22 @@ def main(args: argparse.Namespace) -> int:
         raise CtroadError("--scenes is empty")
     for scene in scenes:   # here, not in a worker: a usage error is one line and exit 2
         load_scene(scene)
+    counts = _avatar_counts(args.avatars, families)
     labels = {}
     if families:
         from ctroad.cli.scene_check import torso_passes
-        from ctroad.scene.generate import generate
+        from ctroad.scene.generate import FAMILIES, generate
 
         folder = Path(args.out) / "scenes"
         for family, count in families:
-            for seed in range(count):
-                path, _ = generate(family, seed, folder / f"{family}_{seed}.yaml", check=torso_passes)
-                scenes.append(str(path))
-                labels[str(path)] = family
-        print(f"ctroad bench: {sum(c for _, c in families)} generated scenes in {folder}", file=sys.stderr)
+            # A crowd family's scenes for each avatar count: its cells are per count.
+            for n in counts if FAMILIES[family].crowd else [None]:
+                for seed in range(count):
+                    name = f"{family}_{seed}.yaml" if n is None else f"{family}_{seed}_n{n}.yaml"
+                    path, _ = generate(family, seed, folder / name, check=torso_passes, avatars=n)
+                    scenes.append(str(path))
+                    labels[str(path)] = family
+        print(f"ctroad bench: {len(labels)} generated scenes in {folder}", file=sys.stderr)
     queues = _ints(args.queues, "queues")
     seeds = _ints(args.seeds, "seeds")
     if min(queues) < 1:
@@ -120,7 +144,8 @@ def main(args: argparse.Namespace) -> int:
 
         def done(job, row):
             journal.add(job, row)
-            bar.step(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}")
+            crowd = f" n{row['avatars']}" if row.get("avatars", 1) > 1 else ""
+            bar.step(f"{row['planner']} {row['scene']}{crowd} |Q|={row['queue_size']} s{row['seed']}")
 
         try:
             fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))

@@ -134,3 +134,55 @@ def test_ctrl_c_stops_a_grid_with_one_line_no_worker_left_and_the_runs_kept(tmp_
     time.sleep(0.5)
     ps = subprocess.run(["pgrep", "-g", str(proc.pid)], capture_output=True, text=True)
     assert ps.stdout.strip() == "", ps.stdout                                  # no worker left
+
+
+def test_bench_reports_a_cell_per_crowd_size_from_the_world_and_resumes(tmp_path, capsys):
+    """Crowd scenes of 1 and 2 avatars: a cell per count, each run's row its world's
+    (every avatar through run_avatars); a torn journal goes on with --resume."""
+    import json
+
+    from ctroad.sim.runner import run_avatars
+
+    out = tmp_path / "b"
+    argv = ["bench", "--scenes", "", "--families", "crowd-corridor:1", "--avatars", "1,2", "--seeds", "0",
+            "--queues", "3", "--planners", "ctroadmap", "--jobs", "1", "--out", str(out), "--no-plots"]
+    assert main(argv) == 0
+    assert "n2 |Q|=3" in capsys.readouterr().err                     # the progress bar names the count
+    assert sorted(p.name for p in (out / "scenes").iterdir()) == ["crowd-corridor_0_n1.yaml", "crowd-corridor_0_n2.yaml"]
+    cells = {r["avatars"]: r for r in csv.DictReader(open(out / "cells.csv"))}
+    assert set(cells) == {"1", "2"} and {c["scene"] for c in cells.values()} == {"crowd-corridor"}
+    assert "| crowd-corridor | 2 | 3 | ctroadmap | 1 |" in (out / "table.md").read_text()
+    runs = {r["avatars"]: r for r in csv.DictReader(open(out / "runs.csv"))}
+    world = run_avatars(out / "scenes" / "crowd-corridor_0_n2.yaml", 3, 0).summary
+    two = runs["2"]
+    assert two["scene_name"] == "crowd-corridor-0-n2" and two["passed"] == str(world["passed"])
+    assert int(two["avatars_passed"]) == sum(a["passed"] for a in world["per_avatar"].values())
+    assert int(two["planner_calls_total"]) == sum(a["planner_calls_total"] for a in world["per_avatar"].values())
+    assert int(two["avatar_contacts_shown"]) == world["avatar_contacts_shown"]
+    assert float(two["closest_avatars_m"]) == world["closest_avatars_m"] > 0
+    assert float(two["wall_per_sim"]) > 0 and float(cells["2"]["closest_avatars_m"]) == world["closest_avatars_m"]
+    assert runs["1"]["closest_avatars_m"] == "" and runs["1"]["avatars_passed"] in ("0", "1")
+    # Torn after the first run: --resume runs the one-avatar scene again, keeps the other.
+    journal = (out / "runs.jsonl").read_text().splitlines()
+    assert [json.loads(line)["row"]["avatars"] for line in journal] == [1, 2]
+    (out / "runs.jsonl").write_text(journal[1] + "\n" + journal[0][: len(journal[0]) // 2])
+    capsys.readouterr()
+    assert main([*argv, "--resume"]) == 0
+    assert "1 of 2 runs kept" in capsys.readouterr().err
+    again = {r["avatars"]: r for r in csv.DictReader(open(out / "runs.csv"))}
+    assert again["2"] == runs["2"]                      # kept as it was
+    timed = {"wall_time_s", "wall_per_sim", "plan_call_ms_p50", "plan_call_ms_p99"}
+    assert {k: v for k, v in again["1"].items() if k not in timed} == \
+        {k: v for k, v in runs["1"].items() if k not in timed}     # run again, the same run
+
+
+def test_bench_refuses_a_bad_avatar_count_before_running_anything(tmp_path, capsys):
+    out = tmp_path / "b"
+    for value in ("0", "65", "two"):
+        assert main(["bench", "--families", "crowd:1", "--avatars", value, "--jobs", "1", "--out", str(out)]) == 2
+        assert f"expected an integer from 1 to 64, got '{value}'" in capsys.readouterr().err
+    assert main(["bench", "--families", "crowd:1", "--avatars", ",", "--jobs", "1", "--out", str(out)]) == 2
+    assert "comma-separated integers from 1 to 64" in capsys.readouterr().err
+    assert main(["bench", "--families", "hall:1", "--avatars", "4", "--jobs", "1", "--out", str(out)]) == 2
+    assert "--families names none" in capsys.readouterr().err
+    assert not out.exists()
