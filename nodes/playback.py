@@ -25,10 +25,8 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections import namedtuple
 from pathlib import Path
 
-from ctroad.collision.meter import AvatarContacts
 from ctroad.messages.avatar import (AVATAR_STATE, AVATAR_SUMMARIES, AVATAR_TRACKS, CMD, GROUP_TOPICS,
                                     OBSTACLE_POSES, PLAN_REQUEST, PLAN_ROOT, RUN_SUMMARY, SCENE, AvatarState,
                                     AvatarTrack, Cmd, GroupPlan, ObstaclePose, ObstaclePoses, RootPlan, RunSummary,
@@ -42,15 +40,13 @@ from ctroad.runtime.parameters import Param, Parameters
 from ctroad.scene.model import load_scene
 from ctroad.session import Session
 from ctroad.session import parameters as run_params
-from ctroad.session.avatars import BEFORE_FIRST, TrackExchange, format_world_summary, standing, world_summary
+from ctroad.session.avatars import BEFORE_FIRST, format_world_summary
 from ctroad.session.protocol import SegmentAnswers, latency_split
 from ctroad.session.summary import format_summary
 from ctroad.session.wire import (group_from_message, request_message, root_from_message, track_from_message,
                                  track_message)
+from ctroad.session.world_session import WorldSession
 from ctroad.units import NS
-
-#: What the world's meter reads of a frame.
-_Shown = namedtuple("_Shown", "q distance")
 
 
 #: Late answers whose latency is split and logged (the rest are counted).
@@ -118,7 +114,6 @@ class PlaybackNode(Node):
         self.subscribe(PLAN_ROOT, self.on_root)
         for t in GROUP_TOPICS.values():
             self.subscribe(t, self.on_group)
-        self.exchange: TrackExchange | None = None
         if w.avatar:
             self._setup_world()
         self.create_timer(int(round(NS / w.params.frame_rate)), self.step)
@@ -154,7 +149,7 @@ class PlaybackNode(Node):
         committed = self.session.answer(plan, now, latency_s)
         self.failures_in_row = 0 if committed else self.failures_in_row + 1
         if self.exchange is not None:
-            self._publish_track(self.now)   # this frame's plan is in: what the others plan around next
+            self._frame_done(self.now)   # this frame's plan is in: what the others plan around next
         self.release(("plan", segment))
 
     def _late(self, segment: int, plan, latency_s: float, budget_s: float, sent_ns: int, received_ns: int) -> None:
@@ -179,25 +174,31 @@ class PlaybackNode(Node):
 
     # -- several avatars ---------------------------------------------------------------
     def _setup_world(self) -> None:
-        """A scene with several avatars: hear the others' tracks, publish ours; the
-        first avatar of the scene keeps the world's report."""
+        """A scene with several avatars: this avatar's part of the world (the world
+        session, :mod:`ctroad.session.world_session`): hear the others' tracks, publish
+        ours; the first avatar of the scene keeps the world's meter and report."""
         names = load_scene(self.param("scene")).avatar_names
         me = self.world.avatar
-        self.exchange = TrackExchange(me, names, exact=self.clock.mode == "lockstep")
         self.keeper = names[0] == me
-        self.meter = AvatarContacts(self.world.skeleton) if self.keeper else None
-        self.measured_ns = BEFORE_FIRST       # the keeper measured the frames up to this one
-        self.shown: dict[int, tuple] = {}     # the keeper's own last frames: time -> (q, distance)
-        start = self.session.track(me, 0)
-        self.last_shown = (start.q[0].copy(), float(start.distances[0]))
+        self.world_session = WorldSession({me: self.session}, names, exact=self.clock.mode == "lockstep",
+                                          measure=self.keeper)
         self.summaries: dict[str, dict] = {}
         self.world_written = False
         self.pending_ns: int | None = None    # a lockstep frame waiting for the others' tracks
-        self.prev_ns = BEFORE_FIRST           # the last frame shown
         self.track_pub = self.publisher(AVATAR_TRACKS)
         self.summaries_pub = self.publisher(AVATAR_SUMMARIES)
         self.subscribe(AVATAR_TRACKS, self.on_track)
         self.subscribe(AVATAR_SUMMARIES, self.on_summary)
+
+    @property
+    def exchange(self):
+        """This avatar's view of the others (None: a world of one)."""
+        ws = getattr(self, "world_session", None)
+        return None if ws is None else ws.avatars[self.world.avatar].exchange
+
+    @property
+    def prev_ns(self) -> int:
+        return self.world_session.avatars[self.world.avatar].prev_ns
 
     def on_start(self) -> None:
         if self.exchange is not None:   # where we stand, for the others' first frame
@@ -206,14 +207,14 @@ class PlaybackNode(Node):
     def on_track(self, msg: AvatarTrack) -> None:
         if msg.name == self.world.avatar:
             return
-        if not self.exchange.add(track_from_message(msg, self.world.skeleton), msg.after_ns, msg.final):
+        if not self.world_session.heard(track_from_message(msg, self.world.skeleton), msg.after_ns, msg.final):
             raise MessageRefused("a track of an avatar not in the scene",
-                                 f"{msg.name!r}; the scene's: {', '.join(self.exchange.names)}")
+                                 f"{msg.name!r}; the scene's: {', '.join(self.world_session.names)}")
         if self.pending_ns is not None:
-            others = self.exchange.for_frame(self.prev_ns)
+            others = self.world_session.others(self.world.avatar)
             if others is not None:
                 now, self.pending_ns = self.pending_ns, None
-                self._frame(now, others)
+                self._frame(now)
                 self.release(("tracks", now))
         self._try_end()
 
@@ -223,57 +224,37 @@ class PlaybackNode(Node):
             name = summary["avatar"]
         except (ValueError, KeyError, TypeError):
             raise MessageRefused("a summary that names no avatar", msg.json[:80]) from None
-        if name in self.exchange.names:
+        if name in self.world_session.names:
             self.summaries.setdefault(name, summary)
         self._try_end()
 
     def _publish_track(self, after_ns: int) -> None:
         """Our track after the frame at `after_ns`: the shown frame and the committed key
         frames; once our run has ended, where we stand (final)."""
-        if self.done:
-            q, d = self.last_shown
-            track, final = standing(self.world.avatar, after_ns, q, d), True
-        else:
-            track, final = self.session.track(self.world.avatar, after_ns), False
+        track, final = self.world_session.track_after(self.world.avatar, after_ns)
         self.track_pub.publish(track_message(track, after_ns, final))
-
-    def _measure(self, after_ns: int, others: tuple) -> None:
-        """The keeper: how close the avatars came at the frame at `after_ns` (ours, and
-        the others' shown then: the first row of their tracks after it)."""
-        if self.meter is None or after_ns <= self.measured_ns:
-            return
-        own = self.last_shown if self.done else self.shown.get(after_ns)
-        if own is None:
-            return
-        shown = {self.world.avatar: own, **{t.name: (t.q[0], float(t.distances[0])) for t in others}}
-        self.meter.check(after_ns, {n: _Shown(*shown[n]) for n in self.exchange.names if n in shown})
-        self.measured_ns = after_ns
 
     def _try_end(self) -> None:
         """The keeper, once every avatar has finished and said so: the last frame
         measured, the world's summary written; then the graph stops."""
-        ex = self.exchange
+        ws = self.world_session
         if not self.keeper or not self.done or self.world_written:
             return
-        if not ex.all_standing or not all(n in self.summaries for n in ex.names):
+        if not self.exchange.all_standing or not all(n in self.summaries for n in ws.names):
             return
-        last = max(ex.last_after_ns, self.prev_ns)
-        others = ex.for_frame(last)
-        if others is not None:
-            self._measure(last, others)
+        ws.measure()
         self._write_world(interrupted=False)
         self.stop("run finished")
 
     def _write_world(self, interrupted: bool) -> None:
         self.world_written = True
-        per_avatar = {n: self.summaries[n] for n in self.exchange.names if n in self.summaries}
-        w = self.world
-        summary = world_summary(per_avatar, scene=w.scene.name, queue_size=self.queue_size, seed=self.seed,
-                                planner=self.planner, contacts=self.meter,
-                                sim_time_s=max((s["sim_time_s"] for s in per_avatar.values()), default=0.0),
-                                wall_time_s=time.perf_counter() - self.wall0,
-                                extra={"clock": self.clock.mode, "interrupted": interrupted,
-                                       "out": str(self.run_dir)})
+        ws = self.world_session
+        per_avatar = {n: self.summaries[n] for n in ws.names if n in self.summaries}
+        summary = ws.summary(per_avatar, scene=self.world.scene.name, queue_size=self.queue_size, seed=self.seed,
+                             planner=self.planner,
+                             sim_time_s=max((s["sim_time_s"] for s in per_avatar.values()), default=0.0),
+                             wall_time_s=time.perf_counter() - self.wall0,
+                             extra={"clock": self.clock.mode, "interrupted": interrupted, "out": str(self.run_dir)})
         (self.run_dir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         print(format_world_summary(summary), flush=True)
 
@@ -291,23 +272,18 @@ class PlaybackNode(Node):
         if self.done and (self.exchange is None or not self.keeper or self.world_written):
             return
         self.now = now = now_abs - self.t0
-        others = ()
-        if self.exchange is not None:
-            others = self.exchange.for_frame(self.prev_ns)
-            if others is None:             # lockstep: the frame waits for the others' tracks
-                self.pending_ns = now
-                self.hold(("tracks", now))
-                return
-        self._frame(now, others)
+        if self.exchange is not None and self.world_session.others(self.world.avatar) is None:
+            self.pending_ns = now              # lockstep: the frame waits for the others' tracks
+            self.hold(("tracks", now))
+            return
+        self._frame(now)
 
-    def _frame(self, now: int, others: tuple) -> None:
-        """The frame at `now` (ns since the start), the other avatars at `others`."""
+    def _frame(self, now: int) -> None:
+        """The frame at `now` (ns since the start)."""
         session = self.session
-        if self.exchange is not None:
-            self._measure(self.prev_ns, others)   # the keeper: the frame before, every avatar's now known
-            if self.done:                         # the keeper stands; the others walk on
-                self.prev_ns = now
-                return self._try_end()
+        if self.exchange is not None and self.done:   # the keeper stands; the others walk on
+            self.world_session.measure()
+            return self._try_end()
         if session.over(now):
             return self.finish(now / NS)
         if self.clock.mode != "lockstep":
@@ -317,7 +293,10 @@ class PlaybackNode(Node):
                 self.answers.drop(dropped)
                 for per_call in (self.sent_at, self.slack_at, self.budget_at):
                     per_call.pop(dropped, None)
-        frame, request = session.tick(now, self.cmd, others)
+        if self.exchange is not None:
+            frame, request = self.world_session.tick(self.world.avatar, now, self.cmd)
+        else:
+            frame, request = session.tick(now, self.cmd)
         if self.await_cmd and self.clock.mode == "lockstep":
             self.hold(("cmd", now))
         pb = session.playback
@@ -330,17 +309,10 @@ class PlaybackNode(Node):
             self.poses_pub.publish(ObstaclePoses(now, [ObstaclePose(scene.obstacles[i].name,
                                                                     scene.obstacles[i].pose_at(t))
                                                        for i in scene.moving]))
-        if self.exchange is not None:
-            self.prev_ns = now
-            self.last_shown = (frame.q.copy(), frame.distance)
-            if self.keeper:
-                self.shown[now] = self.last_shown
-                while len(self.shown) > 4:
-                    self.shown.pop(min(self.shown))
         if session.finished:
             return self.finish(now / NS)
         if request is None and self.exchange is not None:
-            self._publish_track(now)
+            self._frame_done(now)
         if request is not None:
             segment = request.segment_id
             slack = session.tally.slack_s[-1]
@@ -354,6 +326,13 @@ class PlaybackNode(Node):
                 self.budget_at[segment] = budget_s
             deadline_ns = 0 if budget_s is None else time.time_ns() + int(budget_s * NS)
             self.request_pub.publish(request_message(request, now, deadline_ns))
+
+    def _frame_done(self, after_ns: int) -> None:
+        """Our frame at `after_ns` is shown and its plan (if any) in: our track after it,
+        for the others to plan around next; the keeper measures what it can."""
+        track, final = self.world_session.frame_done(after_ns).get(self.world.avatar) or \
+            self.world_session.track_after(self.world.avatar, after_ns)
+        self.track_pub.publish(track_message(track, after_ns, final))
 
     def _budget_s(self, slack_s: float) -> float | None:
         """Wall clock: the answer is needed before the queue runs dry, less the time to
@@ -389,6 +368,7 @@ class PlaybackNode(Node):
         print(f"avatar {self.world.avatar}: " * bool(self.world.avatar) + format_summary(summary), flush=True)
         if self.exchange is not None:
             # Where we stand from now on, then what we did: the keeper ends the run.
+            self.world_session.finish(self.world.avatar)
             self._publish_track(self.prev_ns)
             self.summaries_pub.publish(RunSummary(self.now, text))
             self.summaries.setdefault(self.world.avatar, summary)

@@ -191,6 +191,7 @@ class CollisionChecker:
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
         self._moving_only: CollisionChecker | None = None
+        self._static_only: CollisionChecker | None = None
         #: whether queries leave out the other avatars that come nowhere near (the
         #: verdicts are the same either way: tested)
         self.cull_others = True
@@ -217,6 +218,18 @@ class CollisionChecker:
                 (base._ob_geom[i], base._ob_tf[i]) for i in base.moving])
         return base._moving_only
 
+    def static_only(self) -> "CollisionChecker":
+        """A checker against the obstacles that stand still alone (itself where none
+        moves)."""
+        base = self._base or self
+        if not base.moving:
+            return base
+        if base._static_only is None:
+            keep = [i for i in range(len(base.scene.obstacles)) if i not in set(base.moving)]
+            base._static_only = base._with_obstacles([base.scene.obstacles[i] for i in keep], [
+                (base._ob_geom[i], base._ob_tf[i]) for i in keep])
+        return base._static_only
+
     def _with_obstacles(self, obstacles, geometry=None) -> "CollisionChecker":
         """A checker of its own (its own time views) against `obstacles` instead of the
         scene's, sharing everything about the avatar and the counters. geometry: their
@@ -230,7 +243,7 @@ class CollisionChecker:
         out._ob_tf = [tf for _, tf in geometry]
         out._ob_mesh = np.array([o.kind == "mesh" for o in obstacles], bool)
         out.moving = out.scene.moving
-        out._views, out._moving_only = {}, None
+        out._views, out._moving_only, out._static_only = {}, None, None
         return out
 
     def at(self, t0: float, t1: float | None = None) -> "CollisionChecker":
@@ -805,6 +818,28 @@ class CollisionChecker:
                     break
             clear[i] = ok
         return clear
+
+    def overhang(self) -> float:
+        """How far (m) the upper body standing upright reaches sideways beyond the torso
+        the footprint holds: the shoulders beside it, what a root path beside a wall must
+        leave room for when it need not (the global planner's keeping to a side)."""
+        got = self.__dict__.get("_overhang")
+        if got is None:
+            names = tuple(n for n in self._group_shapes["waist"] if n not in NOT_A_BODY_PART)
+            body = Body.whole(self.skeleton, names)
+            world = body.world(np.zeros((1, len(self.skeleton.dof_index))))[0]
+
+            def side(name: str, m: np.ndarray) -> float:
+                shape = self.skeleton.shapes[name]
+                if shape.kind == "box":
+                    reach = float(np.abs(m[0, :3]) @ (np.asarray(shape.size) / 2))
+                else:
+                    reach = shape.radius + (abs(m[0, 2]) * shape.length / 2 if shape.kind == "capsule" else 0.0)
+                return abs(float(m[0, 3])) + reach
+
+            widths = {n: side(n, m) for n, m in zip(names, world)}
+            got = self.__dict__["_overhang"] = max(0.0, max(widths.values()) - widths.get("torso", 0.0))
+        return got
 
     @property
     def _footprint_extent(self) -> tuple[float, float, float]:

@@ -150,6 +150,10 @@ class TrackSweeper:
         got = self._swept.get(track.key)
         if got is not None:
             return got
+        for table in (self._kept, self._holds):   # bounded: the older half forgotten
+            if len(table) > KEEP_INTERVALS:
+                for key in list(table)[: len(table) // 2]:
+                    del table[key]
         t, q, d = track.times_s, track.q, track.distances
         k, subs = len(t), self.subs
         blob = np.ascontiguousarray(np.column_stack([t, q, d])).tobytes()
@@ -194,10 +198,6 @@ class TrackSweeper:
         n = len(i) * subs
         centre, axes, half = np.empty((n, p, 3)), np.empty((n, p, 3, 3)), np.empty((n, p, 3))
         sweep_intervals(poses, self.half, subs, centre, axes, half)
-        if len(self._kept) > KEEP_INTERVALS:
-            for table in (self._kept, self._holds):
-                for key in list(table)[: len(table) // 2]:
-                    del table[key]
         for j, key in enumerate(keys):
             rows = slice(j * subs, (j + 1) * subs)
             self._kept[key] = (centre[rows], axes[rows], half[rows])
@@ -264,7 +264,6 @@ class MovingBodies:
         spans = np.asarray(spans, float).reshape(-1, 2)
         lo, hi = np.asarray(lo, float) - reach, np.asarray(hi, float) + reach
         w = len(spans)
-        parts = self.sweeper.parts
         body = self.sweeper.reach
         kept, boxes, near_by_window = [], [], [[] for _ in range(w)]
         first, last = float(spans[:, 0].min()), float(spans[:, 1].max())

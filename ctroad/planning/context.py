@@ -37,7 +37,7 @@ import numpy as np
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.collision import kernels
-from ctroad.collision.batched import Body, Obstacles
+from ctroad.collision.batched import Body
 from ctroad.collision.checker import CollisionChecker, ObstacleSubset, Units
 from ctroad.collision.swept import MovingBodies
 

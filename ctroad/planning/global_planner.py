@@ -233,7 +233,21 @@ class GlobalPlanner:
                 continue
             heading = lane.frame(np.array([a]))[2][0]
             if math.cos(float(track.q[0, 2]) - heading) < -0.5:
-                return -KEEP_SIDE_M
+                return self._room_to_keep(lane, a0, -KEEP_SIDE_M)
+        return 0.0
+
+    def _room_to_keep(self, lane: Lane, a0: float, keep: float) -> float:
+        """`keep`, or less of it (half, then none) where the static scene leaves no room
+        there for the shoulders beside the torso over the horizon ahead: keeping right in
+        a corridor's right half would walk the shoulders into its wall."""
+        a = a0 + self.ds * np.arange(1, int(round(self.params.horizon_m / self.ds)) + 1)
+        centre, left, yaw, _ = lane.frame(a)
+        margin = self.params.footprint_margin_m + self.checker.overhang()
+        static = self.checker.static_only()
+        for side in (keep, keep / 2):
+            poses = np.column_stack([centre + side * left, yaw])
+            if static.root_clear(poses, margin=margin).all():
+                return side
         return 0.0
 
     # -- walking along the lane ---------------------------------------------------------

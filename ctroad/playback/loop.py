@@ -38,6 +38,7 @@ Rules (PAPER.md section 5, made exact):
 from __future__ import annotations
 
 import enum
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -75,6 +76,7 @@ class PlaybackStats:
     self_collisions_shown: int = 0  # of which with the avatar's own body (torso, pelvis, head)
     avatar_collisions_shown: int = 0  # of which with another avatar (as its track has it)
     guard_checks: int = 0
+    guard_s: float = 0.0          # wall time the guard's checks took (s)
     requests: int = 0
     answers: int = 0
     successes: int = 0
@@ -300,8 +302,10 @@ class Playback:
             # where it was when it sent the track: checked over the time in between.
             now = now_ns / NS
             since = min((float(t.times_s[0]) for t in self.others), default=now)
+            t0 = time.perf_counter()
             contacts = self.checker.contacts(q, span=(min(since, now), now),
                                              movers=self.checker.movers(self.others) if self.others else None)
+            self.stats.guard_s += time.perf_counter() - t0
             colliding = bool(contacts)
             if colliding:
                 self.stats.collisions_shown += 1

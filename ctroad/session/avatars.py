@@ -119,11 +119,12 @@ class TrackExchange:
 
 
 def world_summary(per_avatar: dict[str, dict], *, scene: str, queue_size: int, seed: int, planner: str,
-                  contacts, sim_time_s: float, wall_time_s: float, extra: dict | None = None) -> dict:
+                  contacts, standoffs, sim_time_s: float, wall_time_s: float, extra: dict | None = None) -> dict:
     """The summary of a run of several avatars: passed and straight when every avatar
     was, collisions shown summed, the frames where two avatars touched (`contacts`:
-    an :class:`ctroad.collision.others.AvatarContacts` that measured every frame),
-    and each avatar's own summary under ``per_avatar``."""
+    an :class:`ctroad.collision.meter.AvatarContacts` that measured every frame), the
+    standoffs (:class:`ctroad.session.world_session.StandoffMeter`), and each avatar's
+    own summary under ``per_avatar``."""
     sums = list(per_avatar.values())
     return {
         "scene": scene, "queue_size": queue_size, "seed": seed, "planner": planner,
@@ -132,6 +133,7 @@ def world_summary(per_avatar: dict[str, dict], *, scene: str, queue_size: int, s
         "collisions_shown": sum(s["collisions_shown"] for s in sums),
         "avatar_contacts_shown": contacts.frames, "closest_avatars_m": round(contacts.closest, 4),
         "first_avatar_contacts": contacts.first,
+        "standoffs": standoffs.count, "first_standoffs": standoffs.first,
         "sim_time_s": round(sim_time_s, 4), "wall_time_s": round(wall_time_s, 3),
         **(extra or {}),
         "per_avatar": per_avatar,
@@ -141,4 +143,4 @@ def world_summary(per_avatar: dict[str, dict], *, scene: str, queue_size: int, s
 def format_world_summary(summary: dict) -> str:
     """The world's line under the avatars' own summaries."""
     return (f"all passed: {summary['passed']}  frames where avatars touch: {summary['avatar_contacts_shown']}  "
-            f"closest: {summary['closest_avatars_m']} m")
+            f"closest: {summary['closest_avatars_m']} m  standoffs: {summary['standoffs']}")

@@ -18,16 +18,15 @@ from dataclasses import dataclass, field
 
 from ctroad import CtroadError
 from ctroad.avatar.skeleton import Skeleton
-from ctroad.collision.meter import AvatarContacts
 from ctroad.params import Params
 from ctroad.planning import registry
 from ctroad.planning.global_planner import Command
 from ctroad.playback.loop import ShownFrame
 from ctroad.scene.model import Scene, load_scene
-from ctroad.session import Session, World
-from ctroad.session.avatars import standing, world_summary
-from ctroad.session.world import avatar_worlds
 from ctroad.session.protocol import SegmentPlanner
+from ctroad.session.session import Session
+from ctroad.session.world import World, avatar_worlds
+from ctroad.session.world_session import WorldSession
 from ctroad.sim.driver import PassTestDriver
 from ctroad.units import NS
 
@@ -39,6 +38,7 @@ class RunRecord:
     history: list = field(default_factory=list)  # (KeyFrame, "reset" | "commit"), kept when asked
     call_latencies_s: list[float] = field(default_factory=list)
     call_checks: list[int] = field(default_factory=list)
+    timings: dict = field(default_factory=dict)     # where the wall time went (Timings)
 
 
 class Walker:
@@ -63,25 +63,16 @@ class Walker:
         # The command used at a frame answers the previous frame's state, exactly as the
         # input node answers /avatar/state in the process graph.
         self.cmd = Command()
-        self.last: ShownFrame | None = None
 
-    def tick(self, now_ns: int, others: tuple = ()) -> ShownFrame:
-        session = self.session
-        frame, request = session.tick(now_ns, self.cmd, others)
-        self.last = frame
-        if self.keep_frames:
-            self.record.frames.append(frame)
-        if session.finished:
-            return frame
-        if request is not None:
-            t0 = time.perf_counter()
-            plan = self.planners.plan(request)
-            latency_s = time.perf_counter() - t0
-            if self.on_call is not None:
-                self.on_call(now_ns / NS, plan, latency_s)
-            session.answer(plan, now_ns, latency_s)
-        self.cmd = self.driver.command(now_ns / NS, session.progress)
-        return frame
+    def plan(self, world: WorldSession, request, now_ns: int, timings: "Timings") -> None:
+        """Plan `request` at once, in process, and hand the answer to the world."""
+        t0 = time.perf_counter()
+        plan = self.planners.plan(request)
+        latency_s = time.perf_counter() - t0
+        timings.add_call(plan, latency_s)
+        if self.on_call is not None:
+            self.on_call(now_ns / NS, plan, latency_s)
+        world.answer(self.name, plan, now_ns, latency_s)
 
     def finish(self, sim_time_s: float, wall_time_s: float) -> RunRecord:
         session, record, planners = self.session, self.record, self.planners
@@ -95,45 +86,108 @@ class Walker:
         return record
 
 
+@dataclass
+class Timings:
+    """Where an in-process run's wall time went (s): the global planner, the local
+    planners, the rest of the planning calls (the segment protocol), the playback guard,
+    the exchange of tracks and the meter, and everything else (each avatar's frame:
+    flows A, B, C, its tally)."""
+
+    global_planner_s: float = 0.0
+    local_planners_s: float = 0.0
+    protocol_s: float = 0.0
+    guard_s: float = 0.0
+    exchange_s: float = 0.0
+    frames_s: float = 0.0
+
+    def add_call(self, plan, latency_s: float) -> None:
+        local = sum(s.elapsed_s for s in plan.stats.values())
+        self.global_planner_s += plan.root_elapsed_s
+        self.local_planners_s += local
+        self.protocol_s += max(latency_s - local - plan.root_elapsed_s, 0.0)
+
+    def as_dict(self) -> dict:
+        return {k: round(v, 4) for k, v in self.__dict__.items()}
+
+
+def _run_world(world: WorldSession, walkers: dict[str, Walker], dt_ns: int) -> tuple[int, float, Timings]:
+    """Drive `world` frame by frame until every avatar's run has ended: each due
+    avatar in the scene's order shows its frame and plans what it asks for at once;
+    then the tracks are exchanged and the frame measured. Returns the tick at which
+    every run had ended, the wall time and where it went."""
+    timings = Timings()
+    wall0 = time.perf_counter()
+    tick = 0
+    while True:
+        now_ns = tick * dt_ns
+        for name, w in walkers.items():
+            if not world.avatars[name].done and w.session.over(now_ns):
+                world.finish(name)
+        if world.all_done:
+            break
+        for name in world.due(now_ns):
+            w = walkers[name]
+            t0 = time.perf_counter()
+            guard0 = w.session.playback.stats.guard_s
+            frame, request = world.tick(name, now_ns, w.cmd)
+            if w.keep_frames:
+                w.record.frames.append(frame)
+            timings.guard_s += w.session.playback.stats.guard_s - guard0
+            timings.frames_s += time.perf_counter() - t0 - (w.session.playback.stats.guard_s - guard0)
+            if w.session.finished:
+                world.finish(name)
+                continue
+            if request is not None:
+                w.plan(world, request, now_ns, timings)
+            w.cmd = w.driver.command(now_ns / NS, w.session.progress)
+        t0 = time.perf_counter()
+        world.frame_done(now_ns)
+        timings.exchange_s += time.perf_counter() - t0
+        tick += 1
+    return tick, time.perf_counter() - wall0, timings
+
+
 def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
                   params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
                   skeleton: Skeleton | None = None, max_time_s: float | None = None, driver=None,
                   stop_at_finish: bool = True, on_call=None, planner_options: dict | None = None) -> RunRecord:
-    """One run. `driver` defaults to the paper's pass-test user; a ScriptedDriver
-    plays a timeline instead. `on_call(t_s, plan, latency_s)` sees every call.
-    `planner_options`: keyword options of the planner's constructor (e.g.
+    """One run: a world of one avatar. `driver` defaults to the paper's pass-test user;
+    a ScriptedDriver plays a timeline instead. `on_call(t_s, plan, latency_s)` sees every
+    call. `planner_options`: keyword options of the planner's constructor (e.g.
     ``{"reuse": False}`` for ``ctroadmap``)."""
     world = World.build(scene, params or Params(), skeleton=skeleton)   # refuses a scene with several avatars
     walker = Walker("avatar", world, queue_size, seed, planner, guard=guard, driver=driver,
                     stop_at_finish=stop_at_finish, max_time_s=max_time_s, keep_frames=keep_frames, on_call=on_call,
                     planner_options=planner_options)
     dt_ns = int(round(NS / world.params.frame_rate))
-    wall0 = time.perf_counter()
-    tick = 0
-    while not walker.session.over(tick * dt_ns):
-        walker.tick(tick * dt_ns)
-        if walker.session.finished:
-            break
-        tick += 1
-    return walker.finish(tick * dt_ns / NS, time.perf_counter() - wall0)
+    session = WorldSession({"avatar": walker.session}, ("avatar",))
+    tick, wall, timings = _run_world(session, {"avatar": walker}, dt_ns)
+    # the run's time: the frame at the finish line, or the first one past the time limit
+    end_ns = session.avatars["avatar"].prev_ns if walker.session.finished else tick * dt_ns
+    record = walker.finish(end_ns / NS, wall)
+    record.timings = timings.as_dict()
+    return record
 
 
 @dataclass
 class WorldRecord:
-    """A run of several avatars: each one's record (by name), and the world's summary."""
+    """A run of several avatars: each one's record (by name), the world's summary and
+    where its wall time went (:class:`Timings`)."""
 
     summary: dict
     avatars: dict[str, RunRecord]
+    timings: dict = field(default_factory=dict)
 
 
 def run_avatars(scene: str | Scene, queue_size: int, seed: int, planner: str = "ctroadmap", *,
                 params: Params | None = None, keep_frames: bool = False, guard: bool | None = None,
                 max_time_s: float | None = None) -> WorldRecord:
     """The pass test of every avatar of a scene with several, in one world, in one
-    process. Every tick each avatar in the scene's order shows its frame and plans
-    what it asks for against the others' tracks as they were after the tick before
-    (what the process graph's avatars have heard from each other by then); an avatar
-    past its finish line stands there. Deterministic, like :func:`run_pass_test`.
+    process (:class:`~ctroad.session.world_session.WorldSession`). Every tick each
+    avatar in the scene's order shows its frame and plans what it asks for against the
+    others' tracks as they were after the tick before (what the process graph's avatars
+    have heard from each other by then); an avatar past its finish line stands there.
+    Deterministic, like :func:`run_pass_test`.
 
     Raises:
         CtroadError: a scene without avatars, or avatars that touch where they start.
@@ -142,26 +196,14 @@ def run_avatars(scene: str | Scene, queue_size: int, seed: int, planner: str = "
     base = scene if isinstance(scene, Scene) else load_scene(scene)
     if not base.avatars:
         raise CtroadError(f"scene {base.name!r} has no avatars (run it with run_pass_test, ctroad run)")
-    walkers = [Walker(name, world, queue_size, seed, planner, guard=guard, driver=None, stop_at_finish=True,
-                      max_time_s=max_time_s, keep_frames=keep_frames)
-               for name, world in avatar_worlds(base, params).items()]   # checked to stand apart
-    meter = AvatarContacts(walkers[0].session.world.skeleton)
+    walkers = {name: Walker(name, world, queue_size, seed, planner, guard=guard, driver=None, stop_at_finish=True,
+                            max_time_s=max_time_s, keep_frames=keep_frames)
+               for name, world in avatar_worlds(base, params).items()}   # checked to stand apart
+    world = WorldSession({n: w.session for n, w in walkers.items()}, base.avatar_names)
     dt_ns = int(round(NS / params.frame_rate))
-    wall0 = time.perf_counter()
-    tick = 0
-    tracks = {w.name: w.session.track(w.name, 0) for w in walkers}
-    while not all(w.session.finished or w.session.over(tick * dt_ns) for w in walkers):
-        now_ns = tick * dt_ns
-        for w in walkers:
-            if not w.session.finished:
-                w.tick(now_ns, tuple(t for n, t in tracks.items() if n != w.name))
-        tracks = {w.name: w.session.track(w.name, now_ns) if not w.session.finished else
-                  standing(w.name, now_ns, w.last.q, w.last.distance) for w in walkers}
-        meter.check(now_ns, {w.name: w.last for w in walkers})
-        tick += 1
-    wall = time.perf_counter() - wall0
-    records = {w.name: w.finish(tick * dt_ns / NS, wall) for w in walkers}
-    summary = world_summary({n: r.summary for n, r in records.items()}, scene=base.name, queue_size=queue_size,
-                            seed=seed, planner=planner, contacts=meter, sim_time_s=tick * dt_ns / NS,
-                            wall_time_s=wall)
-    return WorldRecord(summary, records)
+    tick, wall, timings = _run_world(world, walkers, dt_ns)
+    sim = tick * dt_ns / NS
+    records = {name: w.finish(sim, wall) for name, w in walkers.items()}
+    summary = world.summary({n: r.summary for n, r in records.items()}, scene=base.name, queue_size=queue_size,
+                            seed=seed, planner=planner, sim_time_s=sim, wall_time_s=wall)
+    return WorldRecord(summary, records, timings.as_dict())
