@@ -10,6 +10,7 @@ may stand (:func:`planned_around`). How close avatars come as shown is measured 
 """
 from __future__ import annotations
 
+import bisect
 import hashlib
 import math
 from dataclasses import dataclass
@@ -87,12 +88,17 @@ class Track:
         """The axis-aligned box (x0, z0, x1, z1) of the root over [t0, t1] (s): with the
         body's reach about the root, where the avatar can be then (the root moves
         linearly between the track's times, and stands before and after them)."""
-        t = self.times_s
-        i0 = max(int(np.searchsorted(t, t0, side="right")) - 1, 0)
-        i1 = min(int(np.searchsorted(t, t1, side="left")), len(t) - 1)
-        xz = self.q[i0:i1 + 1, :2]
-        lo, hi = xz.min(axis=0).tolist(), xz.max(axis=0).tolist()
-        return lo[0], lo[1], hi[0], hi[1]
+        t, x, z = self._roots
+        i0 = max(bisect.bisect_right(t, t0) - 1, 0)
+        i1 = min(bisect.bisect_left(t, t1), len(t) - 1)
+        xs, zs = x[i0:i1 + 1], z[i0:i1 + 1]
+        return min(xs), min(zs), max(xs), max(zs)
+
+    @cached_property
+    def _roots(self) -> tuple[list[float], list[float], list[float]]:
+        """The times and the root's x and z, as Python floats (a query of a crowd's
+        tracks asks each for its extent: a few list operations, not a dozen numpy calls)."""
+        return self.times_s.tolist(), self.q[:, 0].tolist(), self.q[:, 1].tolist()
 
     @cached_property
     def key(self) -> bytes:

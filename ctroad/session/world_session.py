@@ -118,7 +118,7 @@ class WorldSession:
         self.exact = exact
         self.avatars = {n: _Avatar(s, TrackExchange(n, self.names, exact=exact)) for n, s in sessions.items()}
         skeleton = next(iter(sessions.values())).world.skeleton
-        self.contacts = AvatarContacts(skeleton) if measure and len(self.names) > 1 else None
+        self.contacts = AvatarContacts(skeleton) if measure else None
         self.standoffs = StandoffMeter()
         self.measured_ns = BEFORE_FIRST
         for name, a in self.avatars.items():   # where each local one stands, for the others' first frame

@@ -160,7 +160,7 @@ def run_pass_test(scene: str | Scene, queue_size: int, seed: int, planner: str =
                     stop_at_finish=stop_at_finish, max_time_s=max_time_s, keep_frames=keep_frames, on_call=on_call,
                     planner_options=planner_options)
     dt_ns = int(round(NS / world.params.frame_rate))
-    session = WorldSession({"avatar": walker.session}, ("avatar",))
+    session = WorldSession({"avatar": walker.session}, ("avatar",), measure=False)
     tick, wall, timings = _run_world(session, {"avatar": walker}, dt_ns)
     # the run's time: the frame at the finish line, or the first one past the time limit
     end_ns = session.avatars["avatar"].prev_ns if walker.session.finished else tick * dt_ns
