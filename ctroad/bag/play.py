@@ -29,6 +29,7 @@ from ctroad.bag.reader import BagReader
 from ctroad.messages import encode
 from ctroad.messages.runtime import PROBE_NAME, ClockTick
 from ctroad.messages.topics import check_name, topic
+from ctroad.progress import bar as progress_bar
 from ctroad.runtime.bus import BusAddress, BusClient, FramingError, split
 from ctroad.units import NS
 
@@ -135,6 +136,7 @@ class Player:
         self._clock_seq = 0
         self._next_tick = 0
         self._next_show = 0.0
+        self._bar = None
 
     # ------------------------------------------------------------------ run
     def _window(self, bag: BagReader) -> tuple[int, int | None]:
@@ -158,11 +160,14 @@ class Player:
         with BagReader(self.path) as bag:
             w_start, w_end = self._window(bag)
             c = join_bus(self.bus, f"bag_play/{os.getpid()}")
+            self._bar = self._open_bar(w_start, w_end)
             try:
                 first_sent = last_sent = 0
                 n = 0
                 while not self.stop_event.is_set() and (self.opt.loops == 0 or n < self.opt.loops):
                     wall0 = self._next_tick = time.monotonic_ns()
+                    if n and self._bar is not None:
+                        self._bar.reset()
                     last_log = w_start
                     for m in bag.messages(start_ns=w_start, end_ns=w_end):
                         if not self._wanted(m.topic):
@@ -179,7 +184,8 @@ class Player:
                         rep.dropped += not ok
                         rep.by_topic[m.topic] = rep.by_topic.get(m.topic, 0) + 1
                         last_log = m.log_time_ns
-                        self._show(m.log_time_ns - w_start, w_end, w_start, rep, bag)
+                        self._show(m.log_time_ns - w_start, rep)
+                    self._show(last_log - w_start, rep, force=True)
                     n += 1
                     rep.log_span_s = max(rep.log_span_s, (last_log - w_start) / NS)
                 rep.loops = n
@@ -188,12 +194,12 @@ class Player:
                 rep.interrupted = True
             finally:
                 c.close()
+                if self._bar is not None:
+                    self._bar.close()
         rep.interrupted = rep.interrupted or self.stop_event.is_set()
         if late:
             p50, p99 = np.percentile(np.array(late, dtype=np.float64) / 1e3, [50, 99])
             rep.late_us_p50, rep.late_us_p99 = float(p50), float(p99)
-        if self.progress is not None and self._tty():
-            self.progress.write("\n")   # end the \r-updated progress line
         return rep
 
     def _wait(self, c: BusClient, due: int, wall0: int, w_start: int) -> bool:
@@ -219,21 +225,25 @@ class Player:
             if wake > now:
                 time.sleep((wake - now) / NS)
 
-    def _tty(self) -> bool:
-        return bool(getattr(self.progress, "isatty", lambda: False)())
-
-    def _show(self, done_ns: int, w_end: int | None, w_start: int, rep: PlayReport, bag: BagReader) -> None:
+    def _open_bar(self, w_start: int, w_end: int | None):
+        """The bar of log seconds played (its end unknown without a window's end)."""
         if self.progress is None:
+            return None
+        span = None if w_end is None else (w_end - w_start) / NS
+        shape = ("{desc}: {n:.1f}/{total:.1f} s of log time |{bar}| [{elapsed}<{remaining}{postfix}]" if span
+                 else "{desc}: {n:.1f} s of log time [{elapsed}{postfix}]")
+        return progress_bar(span, "play", unit="s", stream=self.progress, log_every_s=1.0, bar_format=shape)
+
+    def _show(self, done_ns: int, rep: PlayReport, force: bool = False) -> None:
+        # At most four times a second: the bar's own bookkeeping must not make sends late.
+        if self._bar is None:
             return
         now = time.monotonic()
-        if now < self._next_show:
+        if now < self._next_show and not force:
             return
-        self._next_show = now + (0.25 if self._tty() else 1.0)
-        total = f" / {(w_end - w_start) / NS:.1f}" if w_end is not None else ""
-        line = (f"[play] {done_ns / NS:.1f}{total} s of log time  {rep.sent} sent  "
-                f"{rep.dropped} dropped")
-        self.progress.write(("\r" + line) if self._tty() else (line + "\n"))
-        self.progress.flush()
+        self._next_show = now + 0.25
+        self._bar.set_postfix_str(f"{rep.sent} sent, {rep.dropped} dropped", refresh=False)
+        self._bar.update(done_ns / NS - self._bar.n)
 
 
 def play(path: str | Path, bus: BusAddress, options: PlayOptions | None = None,

@@ -41,6 +41,7 @@ from ctroad.messages.avatar import GROUP_TOPICS, PLAN_ROOT, PLAN_WAIST, SCENE, G
 from ctroad.messages.runtime import PARAMS, NodeParams
 from ctroad.planning import registry
 from ctroad.planning.segment import GroupPlanner
+from ctroad.progress import bar as progress_bar
 from ctroad.session import World
 from ctroad.session.protocol import LOCAL_ORDER as GROUPS
 from ctroad.session.protocol import GroupCall, GroupInbox, WaistRetry, plan_group
@@ -271,27 +272,6 @@ def _ranges(values: list[int]) -> str:
     return ", ".join(str(v) for v in values[:10]) + (" ..." if len(values) > 10 else "")
 
 
-class _Progress:
-    """`rerun [12/45]` on stderr: redrawn in place on a terminal, every 2 s otherwise."""
-
-    def __init__(self, total: int, stream: TextIO | None) -> None:
-        self.total, self.stream = total, stream
-        self.tty = bool(stream is not None and getattr(stream, "isatty", lambda: False)())
-        self.last = 0.0
-
-    def update(self, done: int) -> None:
-        if self.stream is None:
-            return
-        now = time.monotonic()
-        if done < self.total and now - self.last < (0.1 if self.tty else 2.0):
-            return
-        self.last = now
-        lead = "\r" if self.tty else ""
-        end = "\n" if done == self.total or not self.tty else ""
-        self.stream.write(f"{lead}rerun [{done}/{self.total}] planner calls{end}")
-        self.stream.flush()
-
-
 def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None = sys.stderr,
           avatar: str = "") -> RerunReport:
     """Re-run the recorded inputs of `path` through fresh planners (`planner`: a
@@ -314,7 +294,7 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
                                     str(seeds[g]), avatar], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
                for g in GROUPS}
     per_call = {(c.group, c.segment, c.attempt): i for i, c in enumerate(run.calls)}
-    bar = _Progress(len(run.calls), progress)
+    bar = progress_bar(len(run.calls), "rerun", unit="call", stream=progress, disable=progress is None)
     outcomes: list[Outcome] = []
     try:
         for g, proc in workers.items():
@@ -322,8 +302,9 @@ def rerun(path: str | Path, planner: str | None = None, progress: TextIO | None 
             if proc.returncode != 0:
                 raise BagError(f"re-running {g} failed (exit {proc.returncode}): {err.strip()[-2000:]}")
             outcomes += [Outcome(**o) for o in json.loads(out)]
-            bar.update(len(outcomes))
+            bar.update(len(outcomes) - bar.n)
     finally:
+        bar.close()
         for proc in workers.values():   # on an error, no worker is left running
             if proc.poll() is None:
                 proc.kill()

@@ -11,8 +11,6 @@ from __future__ import annotations
 import multiprocessing
 import signal
 import statistics
-import sys
-import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -51,27 +49,6 @@ def run_one(job: Job) -> dict:
     row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
     row["call_ms"] = [x * 1e3 for x in record.call_latencies_s]
     return row
-
-
-class Progress:
-    """A one-line progress bar on a stream (stderr): done/total, elapsed, ETA."""
-
-    def __init__(self, total: int, stream=None, width: int = 28):
-        self.total, self.width = total, width
-        self.stream = stream if stream is not None else sys.stderr
-        self.done = 0
-        self.t0 = time.perf_counter()
-
-    def step(self, label: str) -> None:
-        self.done += 1
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / self.done * (self.total - self.done)
-        filled = int(self.width * self.done / max(self.total, 1))
-        bar = "#" * filled + "." * (self.width - filled)
-        self.stream.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.0f}s eta {eta:4.0f}s  {label:<40.40}")
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def _worker_ignores_ctrl_c() -> None:

@@ -66,11 +66,11 @@ def main(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from ctroad import CtroadError
-    from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
+    from ctroad.bench.grid import aggregate, jobs_for, run_grid
     from ctroad.bench.journal import Journal
     from ctroad.bench.report import markdown, paper_rows, write_all
     from ctroad.planning import registry
-
+    from ctroad.progress import bar as progress_bar
     from ctroad.scene.model import load_scene
 
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
@@ -116,16 +116,19 @@ def main(args: argparse.Namespace) -> int:
         todo = journal.pending(jobs)
         if args.resume:
             print(f"ctroad bench: {len(kept)} of {len(jobs)} runs kept from {journal.path}", file=sys.stderr)
-        bar = Progress(len(todo))
+        bar = progress_bar(len(todo), "bench", unit="run")
 
         def done(job, row):
             journal.add(job, row)
-            bar.step(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}")
+            bar.set_postfix_str(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}",
+                                refresh=False)
+            bar.update()
 
         try:
-            fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+            with bar:
+                fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
         except KeyboardInterrupt:
-            print(f"\nctroad bench: stopped; {len(kept) + bar.done} of {len(jobs)} runs are in {journal.path} "
+            print(f"ctroad bench: stopped; {len(kept) + bar.n} of {len(jobs)} runs are in {journal.path} "
                   f"(the same command with --resume goes on from there)", file=sys.stderr)
             return 130
     rows = [kept[j] if j in kept else fresh[j] for j in jobs]

@@ -7,15 +7,15 @@ calling process; never fork after it (see :mod:`ctroad.render.gl`).
 """
 from __future__ import annotations
 
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Mapping, Sequence, TextIO
+from typing import Mapping, Sequence
 
 import numpy as np
 
 from ctroad.playback.loop import ShownFrame
+from ctroad.progress import bar as progress_bar
 from ctroad.render.scene_view import Renderer
 from ctroad.render.video import VideoWriter, write_contact_sheet
 from ctroad.runtime import abort
@@ -31,36 +31,6 @@ class RenderResult:
     rendered_frames: int      # distinct frames drawn (a held frame is drawn once)
     render_ms_median: float   # per drawn frame, GL + overlay, encode excluded
     render_ms_p99: float
-
-
-class Progress:
-    """A plain text progress bar on a stream (stderr), redrawn at most ~10 times/s (every 2 s when not a terminal)."""
-
-    def __init__(self, total: int, label: str = "render", stream: TextIO | None = None, width: int = 30):
-        self.total, self.label, self.width = max(1, total), label, width
-        self.stream = stream or sys.stderr
-        self.t0 = time.perf_counter()
-        self._last = 0.0
-        # Redraw often on a terminal, rarely into a log file (each redraw stays there).
-        self._every_s = 0.1 if getattr(self.stream, "isatty", lambda: False)() else 2.0
-        self._shown = -1
-
-    def update(self, done: int, force: bool = False) -> None:
-        now = time.perf_counter()
-        if done == self._shown or (not force and now - self._last < self._every_s and done < self.total):
-            return
-        self._last, self._shown = now, done
-        frac = done / self.total
-        rate = done / max(now - self.t0, 1e-9)
-        eta = (self.total - done) / rate if rate > 0 else 0.0
-        bar = "#" * int(frac * self.width)
-        self.stream.write(f"\r{self.label} [{bar:<{self.width}}] {done}/{self.total} {rate:5.1f} fps  eta {eta:4.0f} s")
-        self.stream.flush()
-
-    def close(self) -> None:
-        self.update(self.total, force=True)
-        self.stream.write("\n")
-        self.stream.flush()
 
 
 def video_ticks(frames: Sequence[ShownFrame], fps: float) -> np.ndarray:
@@ -129,11 +99,11 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
     sheet_at = sheet_ticks(sheet_frames, len(picks), None if sheet_scores is None else np.asarray(sheet_scores)[picks])
     sheet_images, sheet_times = [], []
     ms: list[float] = []
-    bar = Progress(len(picks)) if progress else None
     others = dict(others or {})
     other_times = {n: np.array([f.time_ns for f in fs], dtype=np.int64) for n, fs in others.items()}
     with Renderer(scene, width=width, height=height, others=tuple(others), **renderer_options) as renderer, \
-            VideoWriter(out / "video.mp4", fps=fps) as video:
+            VideoWriter(out / "video.mp4", fps=fps) as video, \
+            progress_bar(len(picks), "render", unit="frame", disable=not progress) as bar:
         last_key, image = None, None
         for k, index in enumerate(picks):
             # A second Ctrl-C (or a launcher that died) while the video is made: give
@@ -151,10 +121,7 @@ def render_run(frames: Sequence[ShownFrame], scene: Scene, out_dir: str | Path, 
             if k in sheet_at:
                 sheet_images.append(image)
                 sheet_times.append(frames[index].time_ns / NS)
-            if bar:
-                bar.update(k + 1)
-    if bar:
-        bar.close()
+            bar.update()
     sheet = write_contact_sheet(out / "contact_sheet.png", sheet_images, sheet_times, columns=sheet_columns)
     return RenderResult(out / "video.mp4", sheet, len(picks), len(ms), float(np.median(ms)),
                         float(np.percentile(ms, 99)))

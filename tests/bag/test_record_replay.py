@@ -123,7 +123,7 @@ def test_play_window_loop_remap_and_default_skips(launch, tmp_path, runtime_env)
         r = ctroad("bag", "play", str(src), "--start", "0.1", "--duration", "0.2", "--loop", "2",
                    "--remap", "/demo/data:=/demo/raw", env=runtime_env)
         assert r.returncode == 0, r.stderr
-        assert "[play]" in r.stderr and "played 40 messages" in r.stdout, r.stdout + r.stderr
+        assert "play: 0.2/0.2 s of log time" in r.stderr and "played 40 messages" in r.stdout, r.stdout + r.stderr
         time.sleep(0.5)
         rec.send_signal(signal.SIGINT)
         rec.wait(20)

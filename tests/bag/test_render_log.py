@@ -40,7 +40,7 @@ def test_video_lasts_the_run(rendered):
     assert meta["fps"] == pytest.approx(FPS)
     assert count == int(np.floor(duration * FPS + 1e-3)) + 1
     assert f"({count} frames" in p.stdout
-    assert "render [" in p.stderr          # progress bar
+    assert "render: 100%" in p.stderr and f"{count}/{count}" in p.stderr   # the progress bar, as lines
 
 
 def test_contact_sheet_shows_the_run(rendered):

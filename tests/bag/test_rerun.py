@@ -114,7 +114,7 @@ def test_other_planner_gives_a_report(recorded, tmp_path):
     p = ctroad("bag", "rerun", str(recorded), "--planner", "ctroadmap-paper", "--out", str(report), timeout=90)
     assert p.returncode == 1, p.stdout + p.stderr    # not identical
     assert "re-run planner:   ctroadmap-paper" in p.stdout
-    assert "rerun [" in p.stderr                     # progress
+    assert "rerun: 100%" in p.stderr                 # progress
     named = re.findall(r"segment +(\d+) (waist|hl|hr) +(differing|failed)", p.stdout)
     assert named, p.stdout
     text = report.read_text()

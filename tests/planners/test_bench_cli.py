@@ -17,7 +17,7 @@ def test_bench_writes_table_csv_and_plots(tmp_path, capsys):
     assert int(float(rows[0]["collisions_shown"])) > 0
     for name in ("overview.png", "pass_rate.png", "naturalness_rad.png", "plan_call_ms_p99.png"):
         assert (out / name).read_bytes()[:4] == b"\x89PNG"
-    assert "[" in capsys.readouterr().err  # the progress bar
+    assert "bench: 100%" in capsys.readouterr().err  # the progress bar
 
 
 def test_bench_refuses_an_unknown_planner(capsys):
