@@ -13,7 +13,7 @@ import sys
 from ctroad import CtroadError, __version__
 
 # Modules that add verbs. Keep this the only list of them.
-VERB_MODULES = ("run", "bench", "launch", "topic", "node", "teleop", "bag", "render", "scene", "clips")
+VERB_MODULES = ("run", "bench", "launch", "topic", "node", "teleop", "bag", "render", "scene", "clips", "doctor")
 
 
 def build_parser() -> argparse.ArgumentParser:

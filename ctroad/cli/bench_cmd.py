@@ -70,6 +70,7 @@ def main(args: argparse.Namespace) -> int:
     from ctroad.bench.journal import Journal
     from ctroad.bench.report import markdown, paper_rows, write_all
     from ctroad.planning import registry
+    from ctroad.precompile import ensure_compiled
     from ctroad.progress import bar as progress_bar
     from ctroad.scene.model import load_scene
 
@@ -111,6 +112,9 @@ def main(args: argparse.Namespace) -> int:
         params = Params().with_overrides(overrides)
         clip_library(params, avatar_skeleton(params))
     jobs = jobs_for(scenes, queues, seeds, planners, labels, overrides)
+    # Here, before the workers fork from this process: on a fresh machine each would
+    # compile the kernels itself, at once, in silence.
+    ensure_compiled(who="ctroad bench")
     with Journal(Path(args.out), resume=args.resume) as journal:
         kept = journal.rows_for(jobs)
         todo = journal.pending(jobs)

@@ -20,9 +20,22 @@ def handler(args: argparse.Namespace) -> int:
     from ctroad.runtime.launch_file import load_launch, parse_overrides
     from ctroad.runtime.launcher import Launcher
 
-    spec = load_launch(args.file, parse_overrides(args.overrides))
+    overrides = parse_overrides(args.overrides)
+    if _builds_worlds(load_launch(args.file, overrides, check_parameters=False)):
+        # Checking the nodes' parameters builds the scene's worlds, which loads the
+        # kernels: on a fresh machine that is where the compile happens. Said here, with
+        # a bar, before the checks; the nodes started after them load the kernels cached.
+        from ctroad.precompile import ensure_compiled
+
+        ensure_compiled(who="ctroad launch")
+    spec = load_launch(args.file, overrides)
     if args.check:
         print(f"{spec.file}: valid, {len(spec.nodes)} nodes: "
               + ", ".join(n.name for n in spec.nodes))
         return 0
     return Launcher(spec).run()
+
+
+def _builds_worlds(spec) -> bool:
+    """Whether a node of the graph plans or guards a scene (it takes a `scene` parameter)."""
+    return any("scene" in n.params for n in spec.nodes)

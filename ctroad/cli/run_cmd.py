@@ -30,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     from ctroad import CtroadError
     from ctroad.params import Params
+    from ctroad.precompile import ensure_compiled
     from ctroad.session.parameters import QUEUE_SIZE, SEED
     from ctroad.session.summary import format_summary
     from ctroad.sim.runner import run_pass_test
@@ -41,6 +42,7 @@ def main(args: argparse.Namespace) -> int:
             raise CtroadError(f"{option} {value}: {exc.detail}") from None
     if args.video and not args.out:
         raise CtroadError("--video needs --out FOLDER")
+    ensure_compiled(who="ctroad run")   # a fresh machine: says so, with a bar, on stderr
     params = Params().with_overrides(args.param)
     if args.skeleton:
         params = params.with_overrides({"skeleton": args.skeleton})
