@@ -2,6 +2,8 @@
 answer or an honest failure; and each planner by name through a whole pass test."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -126,10 +128,23 @@ def test_an_anytime_answer_in_a_random_scene_is_a_free_prefix_or_the_whole(scene
 
 
 @pytest.mark.parametrize("name", ANYTIME)
-def test_a_small_budget_gets_a_prefix_and_a_larger_one_the_whole(name):
+def test_a_passed_deadline_gets_a_free_prefix_at_once(name):
+    """A wall-clock call whose deadline has passed answers what it has once it has a key
+    frame (a prefix, or the whole when that came first), checked like a whole answer."""
     p = build("post-right-hand")
-    cut = registry.create(name).solve(p, Budget(80))
-    assert cut.success and cut.partial and 1 <= len(cut.keyframes) < p.n
+    result = registry.create(name).solve(p, Budget(PARAMS.check_budget, deadline=time.perf_counter()))
+    assert result.success and (result.partial or len(result.keyframes) == p.n), result.reason
+    assert result.stats.checks < PARAMS.check_budget
+    assert violations(p, result) == []
+
+
+@pytest.mark.parametrize("name", ANYTIME)
+def test_a_small_budget_gets_a_prefix_and_a_larger_one_the_whole(name):
     whole = registry.create(name).solve(build("post-right-hand"), Budget(PARAMS.check_budget))
     assert whole.success and not whole.partial
+    p = build("post-right-hand")
+    # The same call cut short (a third of what the whole took: RRT-Connect's shortcuts
+    # after it found a path are a good part of its checks).
+    cut = registry.create(name).solve(p, Budget(whole.stats.checks // 3))
+    assert cut.success and cut.partial and 1 <= len(cut.keyframes) < p.n
     assert violations(p, cut) == []
