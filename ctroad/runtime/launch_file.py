@@ -6,6 +6,7 @@ column, the field, and what was expected. Format::
     args:                      # declared arguments; override with name:=value
       rate_hz: 1000            # a default ...
       out: {doc: "sink file"}  # ... or none: then the argument is required
+      mode: {default: a, choices: [a, b]}   # ... and the values it may take
     include:
       - file: other.yaml       # relative to this file
         args: {rate_hz: $(arg rate_hz)}
@@ -32,7 +33,8 @@ column, the field, and what was expected. Format::
         required: false                     # its exit stops the graph
         joins_bus: true                     # false: a program that never reports ready
         argv: []                            # extra command-line arguments
-        if: $(arg use_source)               # or unless: ... (true or false): start it or not
+        if: $(arg use_source)               # or unless: ... (true or false): start it or not;
+                                            # or a comparison: $(arg mode) == b (or !=)
 
 Only the top-level file may hold bus. clock, shutdown and ready_timeout_s may come
 from an included file; the including file's own setting wins.
@@ -53,7 +55,7 @@ from typing import Any
 import yaml
 
 from ctroad.messages.topics import TopicError, check_name
-from ctroad.runtime.launch_nodes import check_node_parameters, condition, read_node
+from ctroad.runtime.launch_nodes import check_node_parameters, condition, read_node, spelled
 from ctroad.runtime.launch_spec import (NAME_RE, REQUIRED, LaunchError, LaunchSpec, NodeSpec,
                                         RespawnSpec, SourceFile, parse_overrides)
 
@@ -97,6 +99,7 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
     m = f.mapping(root, "top level", _TOP)
     # Arguments first: every other field may use them.
     declared: dict[str, Any] = {}
+    choices: dict[str, list] = {}   # argument -> the values it may take
     if "args" in m:
         am = m["args"]
         if not isinstance(am, yaml.MappingNode):
@@ -108,8 +111,13 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
             if name in declared:
                 raise f.err(k, "args", f"argument {name!r} declared twice")
             if isinstance(v, yaml.MappingNode):
-                vm = f.mapping(v, f"args.{name}", ("default", "doc"))
+                vm = f.mapping(v, f"args.{name}", ("default", "doc", "choices"))
                 declared[name] = f.loader.construct_object(vm["default"]) if "default" in vm else REQUIRED
+                if "choices" in vm:
+                    allowed = f.loader.construct_object(vm["choices"], deep=True)
+                    if not isinstance(allowed, list) or not allowed:
+                        raise f.err(vm["choices"], f"args.{name}.choices", "expected a list of values")
+                    choices[name] = allowed
             else:
                 declared[name] = f.loader.construct_object(v)
     for name, default in declared.items():
@@ -121,6 +129,9 @@ def _read(path: Path, given: dict[str, tuple[Any, str | None]], forwarded: dict[
             value, arg = default, (name if origin is None else None)  # a top-level default is the user's too
         if value is REQUIRED:
             raise fail(f"{path}: argument {name!r} is required (give {name}:=VALUE)")
+        if name in choices and spelled(value) not in {spelled(c) for c in choices[name]}:
+            raise fail(f"{path}: argument {name}:={value!r}: expected one of "
+                       + ", ".join(spelled(c) if isinstance(c, bool) else str(c) for c in choices[name]))
         f.args[name], f.origins[name] = value, arg
     if "bus" in m and origin is not None:
         raise f.err(m["bus"], "bus", "allowed only in the top-level launch file")

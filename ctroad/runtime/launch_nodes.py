@@ -5,6 +5,7 @@ from __future__ import annotations
 import ast
 import importlib.util
 import json
+import re
 from pathlib import Path
 
 import yaml
@@ -29,15 +30,30 @@ def check_module(f: SourceFile, node: yaml.Node, fld: str, module: str, func: st
             raise f.err(node, fld, f"module {module!r} defines no function {func!r}")
 
 
+#: A condition that compares an argument with a word: ``$(arg viewer) == foxglove``.
+_COMPARISON = re.compile(r"(.*?)\s*(==|!=)\s*(.*)")
+
+
+def spelled(value) -> str:
+    """How a condition or a choice compares a value: as written, case aside (an argument
+    given as ``true`` is the YAML boolean, substituted into text as ``True``)."""
+    return str(value).strip().lower()
+
+
 def condition(f: SourceFile, m: dict[str, yaml.Node], fld: str) -> str | None:
-    """Why the entry with `if` / `unless` keys in `m` is left out, or None (it is kept)."""
+    """Why the entry with `if` / `unless` keys in `m` is left out, or None (it is kept).
+    A condition is true or false, or compares two words (``A == B``, ``A != B``)."""
     for key, keep_when in (("if", True), ("unless", False)):
         if key in m:
             value = f.value(m[key], f"{fld}.{key}")
-            if isinstance(value, str) and value.lower() in ("true", "false"):
+            compared = _COMPARISON.fullmatch(value.strip()) if isinstance(value, str) else None
+            if compared:
+                value = (spelled(compared.group(1)) == spelled(compared.group(3))) == (compared.group(2) == "==")
+            elif isinstance(value, str) and value.lower() in ("true", "false"):
                 value = value.lower() == "true"
             if not isinstance(value, bool):
-                raise f.err(m[key], f"{fld}.{key}", f"expected true or false, got {value!r}")
+                raise f.err(m[key], f"{fld}.{key}", f"expected true, false or a comparison (A == B, A != B), "
+                                                    f"got {value!r}")
             if value != keep_when:
                 raw = str(m[key].value).strip()
                 whole = ARG_RE.fullmatch(raw)

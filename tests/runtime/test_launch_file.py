@@ -210,7 +210,34 @@ def test_conditions_and_forwarding_includes(tmp_path):
     with pytest.raises(LaunchError, match=r"unknown argument 'rate' \(declared: none; taken by its includes: rate_hz"):
         load_launch(top, {"rate": 7})
     bad = write(tmp_path, "bad.yaml", "nodes:\n" + SINK + "    unless: maybe\n")
-    with pytest.raises(LaunchError, match=r"nodes\[0\]\.unless: expected true or false, got 'maybe'"):
+    with pytest.raises(LaunchError, match=r"nodes\[0\]\.unless: expected true, false or a comparison .*, got 'maybe'"):
+        load_launch(bad)
+
+
+def test_an_argument_with_choices_and_conditions_that_compare_it(tmp_path):
+    top = write(tmp_path, "top.yaml", """\
+        args:
+          viewer: {default: false, choices: [false, true, foxglove]}
+        nodes:
+          - name: sink
+            unless: $(arg viewer) == true
+            module: ctroad.nodes.demo_sink
+          - name: relay
+            if: $(arg viewer) == foxglove
+            module: ctroad.nodes.demo_relay
+          - name: source
+            if: $(arg viewer) != false
+            module: ctroad.nodes.demo_source
+    """)
+    assert [n.name for n in load_launch(top).nodes] == ["sink"]
+    assert [n.name for n in load_launch(top, {"viewer": "foxglove"}).nodes] == ["sink", "relay", "source"]
+    spec = load_launch(top, parse_overrides(["viewer:=true"]))
+    assert [n.name for n in spec.nodes] == ["source"]
+    assert "sink (unless: $(arg viewer) == true is true)" in spec.skipped
+    with pytest.raises(LaunchError, match=r"argument viewer:='foxglov': expected one of false, true, foxglove"):
+        load_launch(top, {"viewer": "foxglov"})
+    bad = write(tmp_path, "bad.yaml", "args:\n  mode: {default: a, choices: a}\n" + "nodes:\n" + SINK)
+    with pytest.raises(LaunchError, match=r"args\.mode\.choices: expected a list of values"):
         load_launch(bad)
 
 
