@@ -5,7 +5,7 @@
 # runs/<timestamp>, chosen by playback).
 #   ctroad launch launch/scene.yaml scene:=C [queue_size:=5] [seed:=0] [planner:=ctroadmap]
 #       [clock:=wall|lockstep] [out:=DIR] [record:=false] [input:=none await_cmd:=false]
-#       [skeleton:=deepmimic_humanoid]
+#       [skeleton:=deepmimic_humanoid] [viewer:=foxglove port:=8765]
 # scene_a.yaml ... scene_d.yaml are this file with the scene chosen; interactive.yaml is
 # this file with the browser viewer driving; avatars.yaml runs it once per avatar of a scene
 # with several, each in its namespace ($(ns): the avatar's name).
@@ -28,20 +28,25 @@ args:
   width: 640
   height: 480
   record: {default: true, doc: "write every message into <out>/run.mcap"}
-  viewer: {default: false, doc: "the browser viewer drives instead of the input node"}
-  port: {default: 8765, doc: "the viewer's HTTP port (0 picks a free one)"}
+  viewer: {default: false, choices: [false, true, foxglove],
+           doc: "true: the browser viewer drives instead of the input node; foxglove: Foxglove watches live"}
+  port: {default: 8765, doc: "the viewer's port: the browser viewer's HTTP, Foxglove's WebSocket (0 picks a free one)"}
   endless: {default: false, doc: "no finish line and no time limit (interactive use)"}
   avatars: {default: "", doc: "a scene with several avatars (avatars.yaml): every avatar the launch runs"}
 clock: {mode: $(arg clock), tick_ns: 33333333}
 shutdown: {sigint_timeout_s: 180, sigterm_timeout_s: 5}
 nodes:
   - name: input
-    unless: $(arg viewer)
+    unless: $(arg viewer) == true
     module: ctroad.nodes.input
     params: {mode: $(arg input), script: $(arg script), params: $(arg params)}
   - name: viewer
-    if: $(arg viewer)
+    if: $(arg viewer) == true
     module: ctroad.nodes.viewer
+    params: {port: $(arg port)}
+  - name: foxglove
+    if: $(arg viewer) == foxglove
+    module: ctroad.nodes.foxglove
     params: {port: $(arg port)}
   - name: playback
     module: ctroad.nodes.playback

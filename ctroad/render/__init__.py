@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 
 _EXPORTS = {
-    "Renderer": "scene_view", "RendererClosed": "scene_view", "COLOURS": "scene_view",
+    "Renderer": "scene_view", "RendererClosed": "scene_view", "COLOURS": "palette",
     "ChaseCamera": "camera",
     "RenderUnavailable": "gl",
     "draw_overlay": "overlay",

@@ -26,28 +26,9 @@ from ctroad.render.geometry import body_parts, finish_line, ground_tiles, lane_f
 from ctroad.render.gl import SHADINGS, colour_only, lambert_shading, msaa_samples, offscreen, pyrender, release
 from ctroad.render.lean_pass import lean_forward_pass
 from ctroad.render.overlay import draw_overlay
+from ctroad.render.palette import COLOURS, part_colour as _part_colour
 from ctroad.scene.model import Scene
 from ctroad.units import NS
-
-# Linear RGBA colours. Nothing but a collision is saturated red, so "red pixels"
-# means "something collides" (the tests rely on it).
-COLOURS = {
-    "sky": (0.72, 0.82, 0.92, 1.0),
-    "floor_light": (0.60, 0.60, 0.57, 1.0),
-    "floor_dark": (0.46, 0.47, 0.46, 1.0),
-    "finish": (0.98, 0.85, 0.10, 1.0),
-    "box": (0.38, 0.55, 0.78, 1.0),
-    "cylinder": (0.30, 0.66, 0.55, 1.0),
-    "mesh": (0.62, 0.60, 0.70, 1.0),
-    "shirt": (0.16, 0.42, 0.52, 1.0),
-    "skin": (0.93, 0.80, 0.66, 1.0),
-    "trousers": (0.22, 0.24, 0.34, 1.0),
-    "shoes": (0.12, 0.12, 0.12, 1.0),
-    "collision": (0.95, 0.05, 0.04, 1.0),
-    "other_shirt": (0.86, 0.47, 0.12, 1.0),     # the other avatars of a scene with several
-}
-_PART_COLOUR = {"head": "skin", "neck": "skin", "l_hand": "skin", "r_hand": "skin", "pelvis": "trousers"}
-
 
 GHOST_ALPHA = 0.3
 
@@ -72,14 +53,6 @@ def _segment_hits_box(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarr
         if t0 > t1:
             return False
     return True
-
-
-def _part_colour(name: str) -> str:
-    if name.startswith("foot:"):
-        return "shoes"
-    if name.startswith("leg:"):
-        return "trousers"
-    return _PART_COLOUR.get(name, "shirt")
 
 
 def _skin_colours(skeleton: Skeleton) -> np.ndarray:

@@ -23,6 +23,7 @@ from ctroad.messages import encode
 from ctroad.messages.avatar import (AVATAR_STATE, CMD, PLAN_REQUEST, PLAN_ROOT, PLAN_WAIST, SCENE, AvatarState,
                                     Cmd, GroupPlan, PlanRequest, RootPlan, SceneInfo)
 from ctroad.messages.samples import bad_values, valid_message
+from ctroad.nodes.foxglove import FoxgloveNode
 from ctroad.nodes.global_planner import GlobalPlannerNode
 from ctroad.nodes.input import InputNode
 from ctroad.nodes.local_planner import LocalPlannerNode
@@ -50,6 +51,7 @@ def _factories(tmp):
                                                                           "video": False}),
         "viewer": lambda: NodeHarness(ViewerNode, "viewer", params={"port": 0}),
         "recorder": lambda: NodeHarness(Recorder, "recorder", params={"out": str(tmp / "r.mcap")}),
+        "foxglove": lambda: NodeHarness(FoxgloveNode, "foxglove", params={"port": 0}),
     }
 
 
@@ -114,7 +116,7 @@ def test_garbage_frames_and_bodies_are_counted_refusals(harnesses, name, data):
 #: Nodes for which every valid message (values anywhere within their constraints,
 #: extremes included) must be handled without a crash. The others need a check of
 #: the message against their own context first (below).
-ROBUST = ["playback", "input", "viewer", "recorder"]
+ROBUST = ["playback", "input", "viewer", "recorder", "foxglove"]
 
 
 @pytest.mark.parametrize("name", ROBUST)
@@ -221,3 +223,15 @@ def test_a_scene_that_cannot_be_loaded_is_refused_by_the_renderer(tmp_path):
     r = NodeHarness(RendererNode, "renderer", params={"nice": 0, "live_fps": 0.0, "video": False})
     r.feed(SCENE, SceneInfo("x", str(tmp_path / "nope.yaml"), "", 5, 0, "ctroadmap", "{}", str(tmp_path)))
     assert r.bad_messages == {"/scene": 1}
+
+
+def test_a_configuration_of_the_wrong_length_is_refused_by_the_foxglove_node(tmp_path):
+    fg = NodeHarness(FoxgloveNode, "foxglove", params={"port": 0})
+    fg.feed(SCENE, SceneInfo("A", "A", "", 5, 0, "ctroadmap", "{}", str(tmp_path)))
+    d = len(World.build("A").skeleton.dof_names)
+    fg.feed(AVATAR_STATE, AvatarState(0, np.zeros(d + 3), 0.0, 0.0, "play", 0, False, 0, 0))
+    fg.feed(PLAN_REQUEST, request(start=np.zeros(2)))
+    fg.feed(AVATAR_STATE, AvatarState(0, np.zeros(d), 0.0, 0.0, "play", 0, False, 0, 0))
+    assert fg.bad_messages == {"/avatar/state": 1, "/plan/request": 1}
+    assert not fg.stopped
+    fg.stop()
