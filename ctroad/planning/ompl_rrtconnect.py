@@ -34,8 +34,10 @@ call is deterministic (unless the wall-clock safety net ``time_limit_s`` ends it
 
 Anytime: when the work budget or the deadline ends a call without a path to the goal,
 the answer is the start tree's path to its latest key frame (every motion of it was
-checked), a prefix (``PlanResult.partial``); at the deadline the search goes on until
-the start tree has a key frame beyond the start, unless the work budget ends first.
+checked): a prefix (``PlanResult.partial``), or the whole when that key frame is the
+last (any free state there ends a path, not only the goal states); at the deadline the
+search goes on until the start tree has a key frame beyond the start, unless the work
+budget ends first.
 """
 from __future__ import annotations
 
@@ -370,6 +372,8 @@ class _Problem:
         if frames is None or len(frames) < 2 or not call.path_free(np.arange(len(frames)), frames):
             return PlanResult(False, None, reason=reason)
         m = len(frames) - 1
+        if m == call.p.n:   # the start tree got to the last key frame: any free state there ends a path
+            return PlanResult(True, frames[1:])
         return PlanResult(True, frames[1:], reason=f"{reason}: a prefix of {m}", partial=True)
 
 
