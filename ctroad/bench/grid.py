@@ -29,12 +29,14 @@ class Job:
 
 def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
              planners: Iterable[str], labels: dict[str, str] | None = None, params: str = "") -> list[Job]:
-    """Every planner x scene x |Q| x seed; `labels` names the cell a scene's rows go to
-    (a family for generated scenes; the scene itself otherwise); `params`: overrides for
-    every run."""
+    """Every scene x |Q| x seed x planner, the planners of one run side by side (a spell
+    of a shared host then slows them alike, not one planner's whole grid); `labels` names
+    the cell a scene's rows go to (a family for generated scenes; the scene itself
+    otherwise); `params`: overrides for every run."""
     labels = labels or {}
+    planners = list(planners)
     return [Job(sc, q, s, p, labels.get(sc, sc), params)
-            for p in planners for sc in scenes for q in queues for s in seeds]
+            for sc in scenes for q in queues for s in seeds for p in planners]
 
 
 def run_one(job: Job) -> dict:
