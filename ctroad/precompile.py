@@ -1,7 +1,8 @@
 """What a fresh machine does once: compiling ctroad's numba kernels, said and shown.
 
-numba compiles each kernel (:mod:`ctroad.collision.kernels`, the root's timing in
-:mod:`ctroad.planning.root_timing`) on its first call and keeps it in its on-disk cache
+numba compiles each kernel (:mod:`ctroad.collision.kernels` and the records they take,
+the root's timing in :mod:`ctroad.planning.root_timing`, ...) on its first call and
+keeps it in its on-disk cache
 (``__pycache__`` beside the code, or ``NUMBA_CACHE_DIR``); a later process loads it in
 well under a second. The first ``ctroad launch``, ``run`` or ``bench`` on a machine
 would spend a minute or two compiling in silence, which reads as a hang. So they call
@@ -17,6 +18,7 @@ which loads the root's timing), never by calling a kernel with arguments of our 
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import threading
 import time
@@ -26,8 +28,9 @@ from typing import TextIO
 
 from ctroad.progress import bar as progress_bar, is_terminal
 
-#: The modules whose compiled functions numba caches.
-KERNEL_MODULES = ("ctroad.collision.kernels", "ctroad.planning.root_timing")
+#: What a run loads the kernels through: importing these imports every module of
+#: ctroad's with a compiled function (found there, so no list of them is kept here).
+ENTRY_MODULES = ("ctroad.session.world", "ctroad.planning.global_planner")
 #: The scene whose world drives the compile (any scene loads every kernel).
 SCENE = "A"
 #: How often the bar looks at the cache while the compile runs (s).
@@ -70,17 +73,32 @@ class CompileReport:
 
 
 def kernels() -> list[Kernel]:
-    """Every numba function of :data:`KERNEL_MODULES` that numba compiles and caches on
-    its own (an ``inline="always"`` one is compiled into its callers instead)."""
+    """Every numba function of ctroad's that numba compiles and caches on its own (an
+    ``inline="always"`` one is compiled into its callers instead, one without a cache
+    in every process), by module and name."""
+    from numba.core.caching import NullCache
     from numba.core.dispatcher import Dispatcher
 
-    out = []
-    for module_name in KERNEL_MODULES:
-        module = importlib.import_module(module_name)
-        for name, value in vars(module).items():
-            if isinstance(value, Dispatcher) and value.targetoptions.get("inline") != "always":
-                out.append(Kernel(f"{module_name.rsplit('.', 1)[-1]}.{name}", value))
-    return out
+    for name in ENTRY_MODULES:
+        importlib.import_module(name)
+    found: dict[int, Kernel] = {}
+    for module_name, module in sorted(sys.modules.items()):
+        if module is None or not module_name.startswith("ctroad."):
+            continue
+        for value in vars(module).values():
+            if (isinstance(value, Dispatcher) and id(value) not in found
+                    and value.targetoptions.get("inline") != "always"
+                    and not isinstance(getattr(value, "_cache", None), (NullCache, type(None)))):
+                func = value.py_func
+                found[id(value)] = Kernel(f"{func.__module__.rsplit('.', 1)[-1]}.{func.__qualname__}", value)
+    return sorted(found.values(), key=lambda k: k.name)
+
+
+def cache_place(of: list[Kernel]) -> str:
+    """Where numba keeps `of`: the folder that holds all their caches ("" if it keeps
+    none of them)."""
+    dirs = [str(k.cache_dir) for k in of if k.cache_dir is not None]
+    return os.path.commonpath(dirs) if dirs else ""
 
 
 def missing(of: list[Kernel] | None = None) -> list[Kernel]:
@@ -116,9 +134,9 @@ def ensure_compiled(stream: TextIO | None = None, *, who: str = "ctroad") -> Com
     report = CompileReport()
     if not todo:
         return report
-    where = todo[0].cache_dir
+    where = cache_place(todo) or "the cache"
     stream.write(f"{who}: compiling the collision kernels for this machine ({len(todo)} to compile, once: "
-                 f"a minute or two on 2 cores; every later run loads them from {where or 'the cache'}; "
+                 f"a minute or two on 2 cores; every later run loads them from {where}; "
                  f"`ctroad doctor` does this ahead of time)\n")
     stream.flush()
     t0 = time.perf_counter()

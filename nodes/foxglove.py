@@ -71,7 +71,7 @@ class FoxgloveNode(Node):
         # foxglove-sdk is optional (the foxglove extra), and the launcher imports this
         # module to check its parameters: what needs it loads here.
         try:
-            from ctroad.viewer.foxglove_live import AvatarFeed, Live, in_namespace
+            from ctroad.nodes.foxglove_feed import AvatarFeed, Live, in_namespace
         except ImportError as exc:
             raise NodeError(f"the Foxglove viewer needs the foxglove-sdk package ({exc}): {INSTALL_HINT}") from None
         self.live = Live(self.param("rate_hz"))

@@ -38,27 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
+from ctroad.avatar.gltf import bind_skin, load_skin_model
+from ctroad.avatar.imported import REQUIRED_SHAPES, standing_height, topological, touching
 from ctroad.avatar.skeleton import (Dof, Joint, Shape, Skeleton, _load_exclude, _load_groups, _load_shapes,
                                     assemble_skeleton, load_walk_cycle)
+from ctroad.avatar.urdf_model import Urdf, UrdfGeometry, UrdfJoint
+from ctroad.axes import FORWARD_AXES, basis
 from ctroad.datafile import DataFileError, Document
-from ctroad.motion.bvh import FORWARD_AXES, basis
-
-#: Shapes the planners treat by name: the global planner's footprint needs the torso.
-REQUIRED_SHAPES = ("torso",)
-#: Neighbouring shapes nearer than this at rest touch by construction (m).
-TOUCHING_M = 0.02
-
-
-@dataclass(frozen=True)
-class UrdfGeometry:
-    kind: str              # box | sphere | capsule | cylinder | mesh
-    origin: np.ndarray     # (4, 4) in the link's frame, the file's units
-    size: np.ndarray | None = None
-    radius: float = 0.0
-    length: float = 0.0
-    mesh: Path | None = None               # a mesh's file
-    mesh_scale: np.ndarray | None = None   # (3,)
-    rgba: tuple | None = None              # a visual's colour
 
 
 @dataclass(frozen=True)
@@ -71,29 +57,6 @@ class Visual(Shape):
     mesh: Path | None = None
     mesh_scale: np.ndarray | None = None
     rgba: tuple | None = None
-
-
-@dataclass(frozen=True)
-class UrdfJoint:
-    name: str
-    kind: str              # revolute | continuous | prismatic | fixed | spherical | floating | planar
-    parent: str
-    child: str
-    origin: np.ndarray     # (4, 4)
-    axis: np.ndarray       # (3,) unit, in the child link's frame
-    lower: float | None
-    upper: float | None
-
-
-@dataclass(frozen=True)
-class Urdf:
-    file: Path
-    links: dict[str, list[UrdfGeometry]]
-    joints: dict[str, UrdfJoint]
-    visuals: dict[str, list[UrdfGeometry]] | None = None    # link -> its <visual> geometry
-
-    def error(self, where: str, message: str) -> DataFileError:
-        return DataFileError(self.file, where, message)
 
 
 def _floats(text: str | None, n: int, default: list[float], where: str, urdf_file: Path) -> np.ndarray:
@@ -233,22 +196,13 @@ def load_urdf(path: str | Path) -> Urdf:
 
 # -- the bone map --------------------------------------------------------------------------------
 
-def is_bone_map(path: str | Path) -> bool:
-    """Whether a YAML file is a bone map (it names a `urdf` or a `gltf`), not a skeleton file."""
-    try:
-        doc = Document.load(path)
-    except DataFileError:
-        return False
-    return isinstance(doc.data, dict) and ("urdf" in doc.data or "gltf" in doc.data)
-
-
-def load_bone_map(path: str | Path) -> Skeleton:
-    """A ctroad skeleton from a bone map and the URDF file it names (module notes).
+def load_urdf_bone_map(doc: Document) -> Skeleton:
+    """A ctroad skeleton from a bone map (its document) and the URDF or glTF file it
+    names (module notes).
 
     Raises:
         DataFileError: the bone map's or the URDF's file, the field and what was expected
             (a joint the URDF lacks, a group the map leaves empty, an unsupported shape...)."""
-    doc = Document.load(path)
     top = doc.mapping((), ["name", "urdf", "gltf", "scale", "forward", "height", "joints", "dofs", "groups",
                            "shapes", "walk_cycle", "self_collision_exclude"],
                       required=["joints", "dofs", "groups"])
@@ -258,8 +212,6 @@ def load_bone_map(path: str | Path) -> Skeleton:
     if "urdf" in top:
         urdf = load_urdf(doc.file_field(("urdf",), needs="this humanoid"))
     else:
-        from ctroad.avatar.gltf import load_skin_model
-
         urdf, skin_mesh = load_skin_model(doc.file_field(("gltf",)))
     scale = doc.number(("scale",), positive=True) if "scale" in top else 1.0
     forward = doc.string(("forward",), FORWARD_AXES) if "forward" in top else "+z"
@@ -283,7 +235,7 @@ def load_bone_map(path: str | Path) -> Skeleton:
         joints[name] = Joint(name, by_link[parent], rest[link][:3, 3] - rest[parent][:3, 3],
                              tuple(doc.sequence(("joints", name, "dofs"))) if "dofs" in doc.get(("joints", name)) else ())
     joints = {root_name: Joint(root_name, None, np.zeros(3), tuple(doc.sequence(("joints", root_name, "dofs")))),
-              **_topological(joints)}
+              **topological(joints)}
     shapes, leg_shapes = _shapes(doc, urdf, mapped, by_link, rest, joints, legs_dofs, scale)
     if "shapes" in top:     # shapes the map adds (in a skeleton file's form) where the file has none
         for name, shape in _load_shapes(doc, joints).items():
@@ -296,14 +248,14 @@ def load_bone_map(path: str | Path) -> Skeleton:
         g = np.linalg.inv(skin_mesh.frames[root_link[0]])
         height = -float(((skin_mesh.vertices @ g[:3, :3].T + g[:3, 3]) @ b.T)[:, 1].min() * scale)
     else:
-        height = _standing_height([*shapes.values(), *leg_shapes], joints)
+        height = standing_height([*shapes.values(), *leg_shapes], joints)
     joints[root_name] = Joint(root_name, None, np.array([0.0, height, 0.0]), joints[root_name].dofs)
     for required in REQUIRED_SHAPES:
         if required not in shapes:
             raise doc.error(("joints",), f"expected a shape named {required!r} among the joints' shapes (the global "
                                          f"planner's footprint holds it); the map names {sorted(shapes) or 'none'}")
     exclude = set(_load_exclude(doc, shapes)) if "self_collision_exclude" in top else set()
-    exclude |= _touching(shapes, joints)
+    exclude |= touching(shapes, joints)
     walk = load_walk_cycle(doc) if "walk_cycle" in top else {}
     skeleton = assemble_skeleton(name=str(top.get("name", urdf.file.stem)), joints=joints, dofs=dofs,
                                  groups=groups, shapes=shapes, exclude=frozenset(exclude), walk=walk,
@@ -312,8 +264,6 @@ def load_bone_map(path: str | Path) -> Skeleton:
     if visuals:
         skeleton = replace(skeleton, visuals=visuals)
     if skin_mesh is not None:
-        from ctroad.avatar.gltf import bind_skin
-
         owner = {}
         for bone in skin_mesh.bones:
             if bone in by_link:
@@ -390,15 +340,6 @@ def _mapped_ancestor(urdf: Urdf, link: str, by_link: dict[str, str]) -> str | No
         j = _parent_joint(urdf, j.parent)
     return None
 
-
-def _topological(joints: dict[str, Joint]) -> dict[str, Joint]:
-    out: dict[str, Joint] = {}
-    pending = dict(joints)
-    while pending:
-        ready = [n for n, j in pending.items() if j.parent not in pending]
-        for n in ready:
-            out[n] = pending.pop(n)
-    return out
 
 
 def _dofs(doc: Document, urdf: Urdf, mapped: dict, rest: dict) -> dict[str, Dof]:
@@ -538,58 +479,3 @@ def _visuals(urdf: Urdf, by_link: dict, rest: dict, scale: float) -> tuple[Visua
     return tuple(out)
 
 
-def _lowest_point(shape: Shape, frame: np.ndarray) -> float:
-    m = frame @ shape.local
-    if shape.kind == "box":
-        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)]) * shape.size / 2
-        return float((corners @ m[:3, :3].T + m[:3, 3])[:, 1].min())
-    if shape.kind == "capsule":
-        ends = m[:3, 3] + np.outer([-0.5, 0.5], m[:3, 2]) * shape.length
-        return float(ends[:, 1].min() - shape.radius)
-    return float(m[1, 3] - shape.radius)
-
-
-def _rest_positions(joints: dict[str, Joint]) -> dict[str, np.ndarray]:
-    out: dict[str, np.ndarray] = {}
-    for name, j in joints.items():
-        out[name] = j.offset if j.parent is None else out[j.parent] + j.offset
-    return out
-
-
-def _standing_height(shapes: list[Shape], joints: dict[str, Joint]) -> float:
-    """How high the root stands so that the lowest shape at rest touches the floor."""
-    at = _rest_positions(joints)
-    lowest = []
-    for s in shapes:
-        frame = np.eye(4)
-        frame[:3, 3] = at[s.joint]
-        lowest.append(_lowest_point(s, frame))
-    return -min(lowest)
-
-
-def _touching(shapes: dict[str, Shape], joints: dict[str, Joint]) -> set[frozenset[str]]:
-    """Pairs of shapes on one joint or on a joint and its parent that are within
-    :data:`TOUCHING_M` at rest: they touch by construction at the joint."""
-    import coal
-
-    from ctroad.collision.geometry import shape_geometry, transform
-
-    at = _rest_positions(joints)
-    out = set()
-    items = list(shapes.values())
-    req, res = coal.DistanceRequest(), coal.DistanceResult()
-    for i, a in enumerate(items):
-        for b in items[i + 1:]:
-            ja, jb = joints[a.joint], joints[b.joint]
-            if not (a.joint == b.joint or ja.parent == b.joint or jb.parent == a.joint):
-                continue
-            frames = []
-            for s in (a, b):
-                f = np.eye(4)
-                f[:3, 3] = at[s.joint]
-                frames.append(transform(f @ s.local))
-            res.clear()
-            d = coal.distance(shape_geometry(a), frames[0], shape_geometry(b), frames[1], req, res)
-            if d < TOUCHING_M:
-                out.add(frozenset((a.name, b.name)))
-    return out

@@ -62,23 +62,30 @@ def _version(dist: str) -> str:
         return "?"
 
 
+#: How long a fresh process takes to load the kernels from the cache (what every node
+#: and every run pays), measured in one.
+_LOAD_PROBE = "from ctroad.precompile import load_kernels; print(load_kernels())"
+
+
 def _kernels() -> bool:
-    from ctroad.precompile import ensure_compiled, kernels, load_kernels
+    from ctroad.precompile import cache_place, ensure_compiled, kernels
 
     report = ensure_compiled(who="ctroad doctor")
     every = kernels()
-    where = every[0].cache_dir if every else None
-    if where is None:
+    where = cache_place(every)
+    if not where:
         _line("kernels", False, "numba finds no writable folder for its cache: every process compiles the "
                                 "kernels (set NUMBA_CACHE_DIR to a writable folder)")
         return False
     if report.still_missing:
-        _line("kernels", False, f"not cached in {where}: {', '.join(report.still_missing)}")
+        _line("kernels", False, f"not cached under {where}: {', '.join(report.still_missing)}")
         return False
-    seconds = load_kernels()
+    p = subprocess.run([sys.executable, "-c", _LOAD_PROBE], capture_output=True, text=True, timeout=300)
+    load = f"a process loads them in {float(p.stdout.split()[-1]):.1f} s" if p.returncode == 0 else \
+        f"loading them in a fresh process failed: {(p.stderr.strip().splitlines() or ['?'])[-1]}"
     done = f"compiled now ({report.seconds:.0f} s) and cached" if report.compiled else "cached"
-    _line("kernels", True, f"{len(every)} {done} in {where}; a process loads them in {seconds:.1f} s")
-    return True
+    _line("kernels", p.returncode == 0, f"{len(every)} {done} under {where}; {load}")
+    return p.returncode == 0
 
 
 def _rendering() -> bool:

@@ -26,7 +26,7 @@ import numpy as np
 from ctroad.avatar.skeleton import Skeleton
 from ctroad.datafile import DataFileError, Document
 from ctroad.motion.capture import CapturedMotion
-from ctroad.motion.rotations import axis_rotations, euler_xyz, heading_yaw, rotation_angles, rotation_vectors
+from ctroad.rotations import axis_rotations, euler_xyz, heading_yaw, rotation_angles, rotation_vectors
 
 _ITERATIONS = 40
 _STEP = 1e-5      # finite-difference step for the Jacobian (rad)

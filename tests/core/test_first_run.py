@@ -71,11 +71,14 @@ def test_launch_compiles_before_checking_the_graph(tmp_path):
     assert demo.returncode == 0 and "compiling" not in demo.stderr   # no world, no kernels
 
 
-def test_an_empty_cache_lacks_every_kernel(tmp_path):
-    code = "from ctroad.precompile import missing; print(len(missing()))"
+def test_an_empty_cache_lacks_every_kernel_not_compiled_yet(tmp_path):
+    """(A record's constructor is compiled, and cached, when its module is imported.)"""
+    code = ("from ctroad.precompile import kernels, missing; "
+            "print(len(missing()), len([k for k in kernels() if not k.dispatcher.signatures]))")
     env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path)}
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
-    assert int(p.stdout) == len(precompile.kernels()) >= 17
+    lacking, uncompiled = map(int, p.stdout.split())
+    assert lacking == uncompiled >= len(precompile.kernels()) - 3 >= 15
 
 
 def test_doctor_checks_the_machine():

@@ -9,7 +9,8 @@ import trimesh
 
 from ctroad.render.camera import ChaseCamera
 from ctroad.render.scene_view import Renderer, RendererClosed
-from ctroad.scene.model import Obstacle, load_scene, scenes_dir
+from ctroad.scene.model import load_scene, scenes_dir
+from ctroad.scene.obstacle import Obstacle
 from ctroad.sim.runner import run_avatars
 
 from .conftest import H, W
@@ -208,7 +209,7 @@ def test_a_urdf_humanoid_with_visual_geometry_is_drawn_as_that(open_renderer, sc
     """Its visuals (a mesh head, the suit's colour) are what shows; its collision
     shapes only turn red over them where they touch something."""
     pytest.importorskip("pybullet_data")
-    from ctroad.avatar.urdf import load_bone_map
+    from ctroad.avatar.bone_map import load_bone_map
     from ctroad.params import Params
     from ctroad.session.world import avatar_skeleton
     from ctroad.sim.runner import run_pass_test

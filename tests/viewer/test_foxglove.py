@@ -18,7 +18,7 @@ from google.protobuf import json_format  # noqa: E402
 
 from ctroad.session.world import World  # noqa: E402
 from ctroad.viewer.foxglove_client import FoxgloveClient, protobuf_class  # noqa: E402
-from ctroad.viewer.foxglove_scene import TO_Z_UP, AvatarPainter, body_shapes  # noqa: E402
+from ctroad.render.foxglove_scene import TO_Z_UP, AvatarPainter, body_shapes  # noqa: E402
 from runtime.support import CTROAD, REPO, Launch, ctroad  # noqa: E402
 
 URL_RE = re.compile(r"\[foxglove\] info: Foxglove: open connection, Foxglove WebSocket, (ws://127\.0\.0\.1:\d+)")

@@ -1,10 +1,11 @@
-"""Serving a running graph to Foxglove: its channels, what a late client must get, and
-each avatar's topics turned into scene updates (:mod:`ctroad.viewer.foxglove_scene`).
+"""What the foxglove node runs (not a node itself): its Foxglove channels, what a late
+client must get, and each avatar's topics turned into scene updates
+(:mod:`ctroad.render.foxglove_scene`).
 
-The driver is :mod:`ctroad.nodes.foxglove` (its module docstring lists the topics): it
-hands this module's :class:`AvatarFeed` its subscriptions and calls :class:`Live` from its
-one thread; only the SDK's server listener runs in the SDK's own thread, and it only
-marks a topic due (:class:`Latest`).
+:mod:`ctroad.nodes.foxglove` (its docstring lists the topics) loads this module in its
+setup, since it needs foxglove-sdk: it hands :class:`AvatarFeed` its subscriptions and
+calls :class:`Live` from its one thread; only the SDK's server listener runs in the
+SDK's own thread, and it only marks a topic due (:class:`Latest`).
 """
 from __future__ import annotations
 
@@ -33,7 +34,7 @@ from ctroad.session.protocol import SegmentAnswers
 from ctroad.session.wire import group_from_message, root_from_message
 from ctroad.session.world import avatar_skeleton
 from ctroad.units import NS
-from ctroad.viewer.foxglove_scene import AvatarPainter, obstacle_entity, scene_entities
+from ctroad.render.foxglove_scene import AvatarPainter, obstacle_entity, scene_entities
 
 #: Key frames kept per avatar beyond the queue (answers playback did not commit all of).
 KEEP_FRAMES = 2048

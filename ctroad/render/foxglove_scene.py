@@ -1,10 +1,11 @@
 """A run as Foxglove's 3D panel shows it: scene entities from ctroad's scene and states.
 
-Pure translation, no sockets (:mod:`ctroad.nodes.foxglove` serves it): the obstacles,
-an avatar's body at a configuration (its collision shapes and legs as cubes, spheres
-and cylinders, the shapes in contact red), ghost poses, the root's path. Entities are
-in the frame ``world``, z up, as Foxglove (and ROS) draw a scene: ctroad's y-up axes
-are turned so that its up is z and the avatar's start heading (+z in ctroad) is +x.
+Pure translation, with no sockets and no GL (:mod:`ctroad.nodes.foxglove` serves it):
+the obstacles, an avatar's body at a configuration (its collision shapes and legs as
+cubes, spheres and cylinders, the shapes in contact red), ghost poses, the root's path.
+Entities are in the frame ``world`` with ROS's axes, as Foxglove draws a scene (x ahead,
+y left, z up): ctroad's (:mod:`ctroad.axes`: y up, the start heading +z, +x the left)
+turned.
 
     painter = AvatarPainter(skeleton, scene, name="a0")
     entity = painter.body(q, t_s, colliding)        # foxglove.messages.SceneEntity
@@ -29,8 +30,8 @@ from ctroad.render.palette import COLOURS, part_colour
 from ctroad.scene.model import Obstacle, Scene
 
 FRAME = "world"
-#: ctroad's world (x, y up, z the start heading) -> Foxglove's (x ahead, y, z up): a
-#: rotation (det +1), so shapes keep their handedness.
+#: ctroad's world (x left, y up, z the start heading) -> Foxglove's (x ahead, y left,
+#: z up): a rotation (det +1), so shapes keep their handedness.
 TO_Z_UP = np.array([[0.0, 0.0, 1.0, 0.0], [1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 GHOST_ALPHA = 0.25
 PATH_COLOUR = (0.98, 0.85, 0.10, 1.0)
