@@ -32,9 +32,9 @@ release(r)
 print(int((colour.sum(axis=2) > 0).sum()))
 """
 
-#: Optional parts: the package each needs, what it gives, how to install it.
+#: Optional parts beside the planners (the planners' line names theirs): the package
+#: each needs, what it gives, how to install it.
 _EXTRAS = (
-    ("ompl", "the ompl-rrtconnect planner", "pip install -e '.[ompl]'"),
     ("pybullet", "the deepmimic clip library and humanoid (captured motion)", "pip install -e '.[capture]'"),
     ("foxglove", "the Foxglove viewer (viewer:=foxglove)", "pip install -e '.[foxglove]'"),
 )
