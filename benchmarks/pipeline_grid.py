@@ -68,7 +68,7 @@ def _watch_foxglove(lines: list[str], done: threading.Event, facts: dict) -> Non
             time.sleep(0.25)
 
     threading.Thread(target=sample_cpu, daemon=True).start()
-    with FoxgloveClient(url) as fg:
+    with FoxgloveClient(url, decode=False) as fg:   # counted, not decoded: its CPU is not the node's
         fg.wait_for_channels(["/avatar/body", "/scene/entities"])
         fg.subscribe()    # every advertised channel
         t0 = time.monotonic()

@@ -28,6 +28,7 @@ Parameters: see ``PARAMETERS``.
 from __future__ import annotations
 
 import importlib.util
+import os
 import time
 
 from ctroad import CtroadError
@@ -64,6 +65,7 @@ class FoxgloveNode(Node):
                                  "(launch/avatars.yaml gives them); empty: the avatar of this node's namespace"),
         Param("rate_hz", 30.0, gt=0, le=240, doc="an avatar's body is sent at most this often (and at every "
                                                  "colliding frame)"),
+        Param("nice", 10, ge=0, le=19, doc="yield the CPU to the planners on a small machine (as the renderer)"),
         rules=(_serves_where_allowed,),
     )
 
@@ -74,6 +76,8 @@ class FoxgloveNode(Node):
             from ctroad.nodes.foxglove_feed import AvatarFeed, Live, in_namespace
         except ImportError as exc:
             raise NodeError(f"the Foxglove viewer needs the foxglove-sdk package ({exc}): {INSTALL_HINT}") from None
+        if self.param("nice"):
+            os.nice(self.param("nice"))
         self.live = Live(self.param("rate_hz"))
         names = _names(self.param("avatars")) or [""]
         self.feeds = [AvatarFeed(self.live, self.subscribe, name, "shirt" if i == 0 else "other_shirt")

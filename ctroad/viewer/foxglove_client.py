@@ -46,15 +46,17 @@ class Channel:
 class Received:
     topic: str
     log_time_ns: int
-    data: dict               # the message, decoded
+    data: dict | None        # the message, decoded (None: the client does not decode)
     size: int                # its payload's bytes
 
 
 class FoxgloveClient:
-    """One connection to a Foxglove WebSocket server. The constructor does no I/O."""
+    """One connection to a Foxglove WebSocket server. The constructor does no I/O.
+    `decode`: decode each message (False: count it only, as a benchmark does, whose own
+    CPU would otherwise be on the machine's account)."""
 
-    def __init__(self, url: str, open_timeout_s: float = 10.0) -> None:
-        self.url, self.open_timeout_s = url, open_timeout_s
+    def __init__(self, url: str, open_timeout_s: float = 10.0, decode: bool = True) -> None:
+        self.url, self.open_timeout_s, self.decode = url, open_timeout_s, decode
         self.channels: dict[int, Channel] = {}
         self.server_info: dict = {}
         self._ws = None
@@ -122,8 +124,8 @@ class FoxgloveClient:
         channel = self._subscribed.get(sub)
         if channel is not None:
             payload = bytes(frame[_HEADER.size:])
-            self._pending.append(Received(channel.topic, log_time, self._decode(sub, channel, payload),
-                                          len(payload)))
+            data = self._decode(sub, channel, payload) if self.decode else None
+            self._pending.append(Received(channel.topic, log_time, data, len(payload)))
         return True
 
     def wait_for_channels(self, topics: Iterable[str], timeout_s: float = 10.0) -> list[Channel]:

@@ -51,7 +51,7 @@ def _factories(tmp):
                                                                           "video": False}),
         "viewer": lambda: NodeHarness(ViewerNode, "viewer", params={"port": 0}),
         "recorder": lambda: NodeHarness(Recorder, "recorder", params={"out": str(tmp / "r.mcap")}),
-        "foxglove": lambda: NodeHarness(FoxgloveNode, "foxglove", params={"port": 0}),
+        "foxglove": lambda: NodeHarness(FoxgloveNode, "foxglove", params={"port": 0, "nice": 0}),
     }
 
 
@@ -226,7 +226,7 @@ def test_a_scene_that_cannot_be_loaded_is_refused_by_the_renderer(tmp_path):
 
 
 def test_a_configuration_of_the_wrong_length_is_refused_by_the_foxglove_node(tmp_path):
-    fg = NodeHarness(FoxgloveNode, "foxglove", params={"port": 0})
+    fg = NodeHarness(FoxgloveNode, "foxglove", params={"port": 0, "nice": 0})
     fg.feed(SCENE, SceneInfo("A", "A", "", 5, 0, "ctroadmap", "{}", str(tmp_path)))
     d = len(World.build("A").skeleton.dof_names)
     fg.feed(AVATAR_STATE, AvatarState(0, np.zeros(d + 3), 0.0, 0.0, "play", 0, False, 0, 0))
