@@ -141,12 +141,14 @@ def bind(f: SourceFile, declared: dict[str, Argument], given: dict[str, Bound], 
 
 
 def format_arguments(arguments: dict[str, Argument]) -> str:
-    """One line an argument: ``name:=default``, where the default is declared, and
-    what it is."""
+    """One line an argument: ``name:=default``, the values it may take, where the
+    default is declared, and what it is."""
     lines = []
     width = max((len(a.name) for a in arguments.values()), default=0)
     for a in arguments.values():
         default = "(required)" if a.required else f":={_text(a.default)}"
+        if a.choices:
+            default += f"  (one of {', '.join(_text(c) for c in a.choices)})"
         source = f"  [default of {a.default_from}]" if a.default_from else ""
         lines.append(f"  {a.name:<{width}} {default}{source}" + (f"\n  {'':<{width}}   {a.doc}" if a.doc else ""))
     return "\n".join(lines)

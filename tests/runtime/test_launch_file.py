@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-from ctroad.runtime.launch_file import LaunchError, launch_arguments, load_launch, parse_overrides
+from ctroad.runtime.launch_file import LaunchError, format_arguments, launch_arguments, load_launch, parse_overrides
 from ctroad.runtime.parameters import declared_parameters
 from .support import LAUNCH_DIR, ctroad
 
@@ -237,6 +237,7 @@ def test_an_argument_with_choices_and_conditions_that_compare_it(tmp_path):
     assert "sink (unless: $(arg viewer) == true is true)" in spec.skipped
     with pytest.raises(LaunchError, match=r"argument viewer:='foxglov': expected one of false, true, foxglove"):
         load_launch(top, {"viewer": "foxglov"})
+    assert "viewer :=false  (one of false, true, foxglove)" in format_arguments(launch_arguments(top))
     bad = write(tmp_path, "bad.yaml", "args:\n  mode: {default: a, choices: a}\n" + "nodes:\n" + SINK)
     with pytest.raises(LaunchError, match=r"args\.mode\.choices: expected a list of values"):
         load_launch(bad)
