@@ -11,8 +11,6 @@ from __future__ import annotations
 import multiprocessing
 import signal
 import statistics
-import sys
-import time
 from dataclasses import dataclass
 from typing import Callable, Iterable
 
@@ -31,12 +29,14 @@ class Job:
 
 def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
              planners: Iterable[str], labels: dict[str, str] | None = None, params: str = "") -> list[Job]:
-    """Every planner x scene x |Q| x seed; `labels` names the cell a scene's rows go to
-    (a family for generated scenes; the scene itself otherwise); `params`: overrides for
-    every run."""
+    """Every scene x |Q| x seed x planner, the planners of one run side by side (a spell
+    of a shared host then slows them alike, not one planner's whole grid); `labels` names
+    the cell a scene's rows go to (a family for generated scenes; the scene itself
+    otherwise); `params`: overrides for every run."""
     labels = labels or {}
+    planners = list(planners)
     return [Job(sc, q, s, p, labels.get(sc, sc), params)
-            for p in planners for sc in scenes for q in queues for s in seeds]
+            for sc in scenes for q in queues for s in seeds for p in planners]
 
 
 def run_one(job: Job) -> dict:
@@ -55,27 +55,6 @@ def run_one(job: Job) -> dict:
     # the paper's rows are keyed by A..D; a generated scene's by its family
     row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
     return row
-
-
-class Progress:
-    """A one-line progress bar on a stream (stderr): done/total, elapsed, ETA."""
-
-    def __init__(self, total: int, stream=None, width: int = 28):
-        self.total, self.width = total, width
-        self.stream = stream if stream is not None else sys.stderr
-        self.done = 0
-        self.t0 = time.perf_counter()
-
-    def step(self, label: str) -> None:
-        self.done += 1
-        elapsed = time.perf_counter() - self.t0
-        eta = elapsed / self.done * (self.total - self.done)
-        filled = int(self.width * self.done / max(self.total, 1))
-        bar = "#" * filled + "." * (self.width - filled)
-        self.stream.write(f"\r[{bar}] {self.done}/{self.total} {elapsed:5.0f}s eta {eta:4.0f}s  {label:<40.40}")
-        if self.done == self.total:
-            self.stream.write("\n")
-        self.stream.flush()
 
 
 def _worker_ignores_ctrl_c() -> None:
