@@ -173,6 +173,20 @@ class Body:
                                   FINE_BELOW, units, world, pair, ud, un, least, float(exact_below), coal, float(far))
         return world, Bounds(pair, least, near, coal, *((ud, un) if units else ()))
 
+    def least_of(self, values: np.ndarray, base: np.ndarray, obs: "Obstacles", exact_below: float, *,
+                 window: np.ndarray | None = None, far: float = np.inf) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`bounds_of` for a caller that reads each configuration's least bound
+        alone: (the shapes' transforms, the least (N,), how many of each one's pairs are
+        left for coal (N,): ask :meth:`bounds_of` for those configurations' pairs)."""
+        values = kernel_input(values)
+        n = values.shape[0]
+        world = np.empty((n, self.n_shapes, 4, 4))
+        least = np.empty(n)
+        pending = np.empty(n, np.int64)
+        kernels.env_least(values, kernel_input(base), self.struct, obs.struct, kernel_windows(window), FINE_BELOW,
+                          float(exact_below), float(far), world, least, pending)
+        return world, least, pending
+
     def reach(self) -> np.ndarray:
         """(S,) how far any point of each shape's cover is from the shape's origin (m)."""
         out = np.zeros(self.n_shapes)

@@ -25,7 +25,7 @@ import numpy as np
 
 from ctroad.avatar.chain import FkArrays
 from ctroad.avatar.kinematics import Kinematics
-from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.avatar.skeleton import LOCAL_GROUPS, Shape, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision import kernels
 from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input,
@@ -179,6 +179,7 @@ class CollisionChecker:
                 j = walking.joints[j].parent
         self._footprint = Body(walking, [j for j in walking.joints if j in carrying], root_names,
                                dict(walking.dof_index))
+        self._hull = self._footprint_hull(walking, root_names)
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()
@@ -313,15 +314,17 @@ class CollisionChecker:
         part grown by `pad` (:mod:`ctroad.collision.swept`)."""
         return MovingBodies(self.skeleton, tracks, pad, cull=self.cull_others)
 
-    def window_obstacles(self, lo, hi, spans, movers: MovingBodies | None = None, *, with_keys: bool = True
-                         ) -> ObstacleSubset:
+    def window_obstacles(self, lo, hi, spans, movers: MovingBodies | None = None, *, with_keys: bool = True,
+                         window_lo: np.ndarray | None = None, window_hi: np.ndarray | None = None) -> ObstacleSubset:
         """The obstacles that can come within `cap` of the box lo..hi (3 floats each) over
         each of W windows of time (spans (W, 2) s, [a, b] each): the scene's (the moving
         ones swept over each window, :meth:`at`; one window's worth where nothing moves and
         no other avatar is given) and, after them, the parts of the other avatars among
-        `movers` that come near in some window (their boxes over each window). `with_keys`:
-        what a clearance against each window depends on (:attr:`ObstacleSubset.keys`), for
-        a caller that keeps clearances."""
+        `movers` that come near in some window (their boxes over each window; with each
+        window's own region, window_lo, window_hi (W, 3), far away in the windows where they
+        come nowhere near it: :meth:`MovingBodies.rows`). `with_keys`: what a clearance
+        against each window depends on (:attr:`ObstacleSubset.keys`), for a caller that
+        keeps clearances."""
         spans = np.asarray(spans, float).reshape(-1, 2)
         base = self._base or self
         if base.moving:
@@ -332,7 +335,8 @@ class CollisionChecker:
         else:
             near = base.near_obstacles(lo, hi)
             views, index, scene, keys = (), near.index, near.obstacles, [b""] * len(spans) if with_keys else []
-        rows = movers.rows(spans, lo, hi, self.cap, with_keys=with_keys) if movers else None
+        rows = movers.rows(spans, lo, hi, self.cap, with_keys=with_keys, window_lo=window_lo,
+                           window_hi=window_hi) if movers else None
         if rows is None or not len(rows.obstacles):
             if not base.moving:
                 return near
@@ -764,13 +768,15 @@ class CollisionChecker:
         return self._guard
 
     def root_clear(self, poses: np.ndarray, *, margin: float, spans: np.ndarray | None = None,
-                   window: np.ndarray | None = None, movers: MovingBodies | None = None) -> np.ndarray:
+                   window: np.ndarray | None = None, movers: MovingBodies | None = None,
+                   subset: ObstacleSubset | None = None) -> np.ndarray:
         """Footprint test for the global planner: (n, 3) root (x, z, yaw) with the waist
         upright -> (n,) bool, True where the root's shapes and the upright torso are
         farther than `margin` from every obstacle. With `spans` (W, 2) s, pose i is tested
         against the scene over window window[i] (None: the first), its moving obstacles
         swept over it, and against `movers`' parts then: every pose of a lattice's rows,
-        each at its own time, in one call. Counts n root checks."""
+        each at its own time, in one call (`subset`: those windows' obstacles, when the
+        caller made them already: :meth:`window_obstacles`). Counts n root checks."""
         poses = np.atleast_2d(poses)
         n = poses.shape[0]
         q = np.zeros((n, len(self.skeleton.dof_index)))
@@ -779,12 +785,26 @@ class CollisionChecker:
         if spans is None:
             subset, window = None, None
             obs = self.obstacles
+        elif subset is not None:
+            obs = subset.obstacles
+            window = window if obs.windows > 1 else None
         else:
             # the region the footprints can reach: about the roots, as far as the footprint
-            radius, low, high = self._footprint_extent
+            radius, low, high = self.footprint_extent
             lo = [float(poses[:, 0].min()) - radius, low, float(poses[:, 1].min()) - radius]
             hi = [float(poses[:, 0].max()) + radius, high, float(poses[:, 1].max()) + radius]
-            subset = self.window_obstacles(lo, hi, spans, movers, with_keys=False)
+            wlo = whi = None
+            if movers and window is not None:
+                # each window's own region: the footprints of the poses tested in it
+                w = np.asarray(window, np.int64)
+                wlo = np.full((len(spans), 3), np.inf)
+                whi = np.full((len(spans), 3), -np.inf)
+                np.minimum.at(wlo[:, 0], w, poses[:, 0] - radius)
+                np.minimum.at(wlo[:, 2], w, poses[:, 1] - radius)
+                np.maximum.at(whi[:, 0], w, poses[:, 0] + radius)
+                np.maximum.at(whi[:, 2], w, poses[:, 1] + radius)
+                wlo[:, 1], whi[:, 1] = low, high
+            subset = self.window_obstacles(lo, hi, spans, movers, with_keys=False, window_lo=wlo, window_hi=whi)
             obs = subset.obstacles
             window = window if obs.windows > 1 else None
         if not len(obs):
@@ -795,23 +815,34 @@ class CollisionChecker:
         # test reads: the far ones are bounded so, and the near ones made exact where the
         # kernel can (the footprint's shapes are boxes: against a box, exactly)
         beyond = float(np.nextafter(margin, np.inf))
-        world, b = self._footprint.bounds_of(q, frames, obs, beyond, window=window, far=beyond)
-        pair, clear = b.pair, b.least > margin
-        if not b.near:
+        # first the one box around the footprint: the cells it clears are clear
+        _, hull, _ = self._hull.least_of(q, frames, obs, beyond, window=window, far=beyond)
+        clear = hull > margin
+        near = np.nonzero(~clear)[0]
+        if not len(near):
             return clear
+        win = None if window is None else np.asarray(window)[near]
+        _, least, pending = self._footprint.least_of(q[near], frames[near], obs, beyond, window=win, far=beyond)
+        clear[near] = least > margin
+        ask = near[~(least > margin) & (pending > 0)]
+        if not len(ask):
+            return clear
+        # a configuration with pairs left for coal: its pairs, again, and coal for those
+        world, b = self._footprint.bounds_of(q[ask], frames[ask], obs, beyond,
+                                             window=None if window is None else np.asarray(window)[ask], far=beyond)
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names
-        for i in np.nonzero(~clear & b.coal.any(axis=(1, 2)))[0]:
+        for j, i in enumerate(ask.tolist()):
             # the pairs within the margin: exact ones decide, coal for those left to it
-            if (pair[i] <= margin)[~b.coal[i]].any():
+            if (b.pair[j] <= margin)[~b.coal[j]].any():
                 continue
             ok = True
-            for s, k in np.argwhere(b.coal[i]):
+            for s, k in np.argwhere(b.coal[j]):
                 if subset is None:
                     geom, ob_tf = self._ob_geom[k], self._ob_tf[k]
                 else:
                     geom, ob_tf, _ = subset.geometry(self, int(window[i]) if window is not None else 0, int(k))
-                transform(world[i, s], tf)
+                transform(world[j, s], tf)
                 res.clear()
                 if coal.distance(self._geom[names[s]], tf, geom, ob_tf, req, res) <= margin:
                     ok = False
@@ -841,8 +872,36 @@ class CollisionChecker:
             got = self.__dict__["_overhang"] = max(0.0, max(widths.values()) - widths.get("torso", 0.0))
         return got
 
+    @staticmethod
+    def _footprint_hull(walking: Skeleton, names: tuple[str, ...]) -> Body:
+        """One box that holds the whole footprint, in the root joint's frame (the
+        footprint's shapes do not move there: the waist upright, the legs' boxes fixed):
+        a lattice cell whose box clears every obstacle by the margin has a footprint that
+        does, and only the others need the footprint's own shapes."""
+        root = next(j for j, joint in walking.joints.items() if joint.parent is None)
+        kin = Kinematics(walking)
+        frames = kin.world(np.zeros((1, len(walking.dof_index))))
+        inv = np.linalg.inv(frames[root][0])
+        corners = []
+        for name in names:
+            shape = walking.shapes[name]
+            m = inv @ frames[shape.joint][0] @ shape.local
+            if shape.kind == "box":
+                half = np.asarray(shape.size, float) / 2
+            else:
+                half = np.array([shape.radius, shape.radius, shape.length / 2 + shape.radius])
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+            corners.append((signs * half) @ m[:3, :3].T + m[:3, 3])
+        corners = np.concatenate(corners)
+        lo, hi = corners.min(axis=0), corners.max(axis=0)
+        local = np.eye(4)
+        local[:3, 3] = (lo + hi) / 2
+        hull = Shape("footprint", root, "box", local, size=hi - lo)
+        return Body(replace(walking, shapes={**walking.shapes, "footprint": hull}), [root], ("footprint",),
+                    dict(walking.dof_index))
+
     @property
-    def _footprint_extent(self) -> tuple[float, float, float]:
+    def footprint_extent(self) -> tuple[float, float, float]:
         """How far (m) the footprint reaches from the root across the ground, and how low
         and high: (radius, lowest, highest), whatever the yaw."""
         got = self.__dict__.get("_footprint_reach")

@@ -394,40 +394,58 @@ def _beyond(shapes, shape_reach, ob, row0, far, out):
 @njit(**_INLINE)
 def _bounds_scratch(no):
     """:func:`_bounds`' scratch against no obstacles a window: a direction, a box test's
-    rotation and translation, which obstacles are beyond `far`; a mask of none."""
-    return np.empty(3), np.empty((3, 3)), np.empty(3), np.zeros(no, np.bool_), np.zeros((0, 0), np.bool_)
+    rotation and translation, which obstacles are beyond `far`; a mask of none; the
+    obstacles a configuration is bounded against finely; no counts a configuration."""
+    return (np.empty(3), np.empty((3, 3)), np.empty(3), np.zeros(no, np.bool_), np.zeros((0, 0), np.bool_),
+            np.empty(no, np.int64), np.empty(0, np.int64))
 
 
 @njit(**_CORE)
 def _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit_n, masked, mask, least, exact_below,
-            coal, far, scratch):
+            coal, far, keep_pairs, pending, scratch):
     """:func:`group_bounds` (cover: the body's :data:`~ctroad.collision.structs.Cover`,
     ob: the obstacles' rows); with `masked`, only the pairs mask (S, n) holds are bounded
-    (the others are inf, their units left as they are). scratch: :func:`_bounds_scratch`."""
+    (the others are inf, their units left as they are). Without `keep_pairs`, pair and
+    coal are not written (a caller that reads the least alone: an obstacle beyond `far`
+    then costs one distance, not one store a shape); pending (N,) (or empty: not kept)
+    receives how many pairs of each configuration are left for coal. scratch:
+    :func:`_bounds_scratch`."""
     n, ns, no = world.shape[0], world.shape[1], ob.n
     shape_reach, sph_start, sph_count, sph_local = cover.shape_reach, cover.sph_start, cover.sph_count, cover.sph_local
     sph_r, shape_box, box_half = cover.sph_r, cover.shape_box, cover.box_half
     nko = sph_local.shape[0] * no   # the boxes' units follow the spheres'
 
-    nrm, cm, t, beyond, _ = scratch
+    nrm, cm, t, beyond, _, live, _ = scratch
     near = 0
     cull = far < np.inf and not want_units and not masked
     for c in range(n):
         row0 = _row0(window, c, no)
         low = np.inf
+        asked = 0
+        n_live = 0
         if cull:
             _beyond(world[c], shape_reach, ob, row0, far, beyond)
+            for o in range(no):
+                if beyond[o]:
+                    low = min(low, far)
+                    if keep_pairs:
+                        for s in range(ns):
+                            pair[c, s, o] = far
+                            coal[c, s, o] = False
+                else:
+                    live[n_live] = o
+                    n_live += 1
+        else:
+            for o in range(no):
+                live[o] = o
+            n_live = no
         for s in range(ns):
             m = world[c, s]
             b = shape_box[s]
-            for o in range(no):
+            for li in range(n_live):
+                o = live[li]
                 if masked and not mask[s, o]:
                     pair[c, s, o] = np.inf   # a pair never checked
-                    coal[c, s, o] = False
-                    continue
-                if cull and beyond[o]:
-                    pair[c, s, o] = far
-                    low = min(low, far)
                     coal[c, s, o] = False
                     continue
                 r = row0 + o
@@ -436,11 +454,13 @@ def _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit
                 else:
                     coarse = _point_distance(m[0, 3], m[1, 3], m[2, 3], r, ob) - shape_reach[s]
                 if coarse >= fine_below:
-                    pair[c, s, o] = coarse
                     low = min(low, coarse)
                     ask = coarse < exact_below
-                    coal[c, s, o] = ask
+                    if keep_pairs:
+                        pair[c, s, o] = coarse
+                        coal[c, s, o] = ask
                     near += ask
+                    asked += ask
                     if want_units:
                         for k in range(sph_start[s], sph_start[s] + sph_count[s]):
                             u = k * no + o
@@ -451,6 +471,15 @@ def _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit
                             unit_d[c, u] = coarse
                             unit_n[c, u, 0], unit_n[c, u, 1], unit_n[c, u, 2] = nrm[0], nrm[1], nrm[2]
                     continue
+                if not keep_pairs and b >= 0:
+                    # least alone, read no further than `far`: the obstacle's sphere against
+                    # the body box (roles reversed), where the obstacle is small beside the
+                    # box, puts the pair beyond `far` without the separating axes
+                    rev = _point_box_frame(ob.centre[r, 0], ob.centre[r, 1], ob.centre[r, 2], m, box_half[b, 0],
+                                           box_half[b, 1], box_half[b, 2]) - ob.reach[r]
+                    if rev >= far:
+                        low = min(low, far)
+                        continue
                 best = np.inf
                 exact = False   # a box's distance made exact below
                 for k in range(sph_start[s], sph_start[s] + sph_count[s]):
@@ -505,11 +534,15 @@ def _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit
                                       r, ob, nrm)
                     best = max(best, gap)
                     ask = False
-                pair[c, s, o] = best
                 low = min(low, best)
-                coal[c, s, o] = ask
+                if keep_pairs:
+                    pair[c, s, o] = best
+                    coal[c, s, o] = ask
                 near += ask
+                asked += ask
         least[c] = low
+        if pending.shape[0]:
+            pending[c] = asked
     return near
 
 
@@ -546,7 +579,7 @@ def group_bounds(world, body, obstacles, window, fine_below, want_units, pair, u
     ob = obstacles_of(obstacles)
     scratch = _bounds_scratch(ob.n)
     return _bounds(world, body_of(body)[1], ob, window, fine_below, want_units, pair, unit_d, unit_n, False,
-                   scratch[4], least, exact_below, coal, far, scratch)
+                   scratch[4], least, exact_below, coal, far, True, scratch[6], scratch)
 
 
 @njit(**_OPTS)
@@ -563,7 +596,23 @@ def env_bounds(q, base, body, obstacles, window, fine_below, want_units, world, 
     ob = obstacles_of(obstacles)
     scratch = _bounds_scratch(ob.n)
     return _bounds(world, cover, ob, window, fine_below, want_units, pair, unit_d, unit_n, False, scratch[4], least,
-                   exact_below, coal, far, scratch)
+                   exact_below, coal, far, True, scratch[6], scratch)
+
+
+@njit(**_OPTS)
+def env_least(q, base, body, obstacles, window, fine_below, exact_below, far, world, least, pending):
+    """:func:`env_bounds` for a caller that reads each configuration's least bound alone
+    (the global planner's footprint test over a lattice's cells): no pair written, an
+    obstacle beyond `far` costing one distance (not one store a shape), and how many pairs
+    of each configuration are left for coal in pending (N,) (a caller asks again, with
+    the pairs, for those). Returns their total."""
+    fk, cover = body_of(body)
+    fk_core(q, base, fk, world, fk_scratch(fk.parent.shape[0]))
+    ob = obstacles_of(obstacles)
+    scratch = _bounds_scratch(ob.n)
+    none = np.empty((0, 0, 0))
+    return _bounds(world, cover, ob, window, fine_below, False, none, np.empty((0, 0)), np.empty((0, 0, 3)), False,
+                   scratch[4], least, exact_below, np.empty((0, 0, 0), np.bool_), far, False, pending, scratch)
 
 
 @njit(**_INLINE)
@@ -736,7 +785,7 @@ def _certify_motions(qa, qb, depth, window, parents, tx, ty, tz, rot, da, na, db
                 _copy_frame(ident[0], base[0])
             fk_core(gq, base, b_fk, world, b_scratch)
             _bounds(world, cover, ob, one, fine_below, True, pair, ud, un, False, o_scratch[4], low, 0.0, no_coal,
-                    np.inf, o_scratch)
+                    np.inf, True, o_scratch[6], o_scratch)
             count += 1
             lowest = low[0]
             if lowest <= 0.0:
@@ -840,7 +889,7 @@ def _own_bounds(q, w, c_fk, b_fk, cover, own, has_root, fine_below, exact_below,
                 ident[c, a, b] = 1.0 if a == b else 0.0
     fk_core(q, ident, b_fk, local, b_scratch)
     near = _bounds(local, cover, own.torso, _WINDOW_0, fine_below, False, s_pair, e_d, e_n, True, own.torso_mask,
-                   s_least, exact_below, s_coal, np.inf, s_scratch)
+                   s_least, exact_below, s_coal, np.inf, True, s_scratch[6], s_scratch)
     if not has_root:
         return near
     waist_cols = own.waist_cols
@@ -853,7 +902,7 @@ def _own_bounds(q, w, c_fk, b_fk, cover, own, has_root, fine_below, exact_below,
         _mul(own.inv_root, chain_out[0, 0], base[c])
     fk_core(q, base[:n], b_fk, root, b_scratch)
     return near + _bounds(root, cover, own.hips, _WINDOW_0, fine_below, False, r_pair, e_d, e_n, True, own.hips_mask,
-                          r_least, exact_below, r_coal, np.inf, r_scratch)
+                          r_least, exact_below, r_coal, np.inf, True, r_scratch[6], r_scratch)
 
 
 @njit(**_INLINE)

@@ -44,6 +44,9 @@ SAMPLES_PER_INTERVAL = 8
 #: interval, not of a whole one, so what it takes is at most a quarter interval longer
 #: than the window at either end.
 SUBINTERVALS = 8
+#: Where a part that is out of a window's reach is put (m): so far that the kernels
+#: bound every pair with it by its first, coarsest test.
+FAR = 1e6
 #: Swept intervals kept per sweeper (a crowd's tracks of the last frames, a few
 #: hundred intervals; past this the older half is forgotten).
 KEEP_INTERVALS = 4096
@@ -257,12 +260,20 @@ class MovingBodies:
         return hashlib.blake2b(b"".join(t.key for t in self.tracks) + np.float64(self.sweeper.pad).tobytes(),
                                digest_size=16).digest()
 
-    def rows(self, spans: np.ndarray, lo, hi, reach: float, *, with_keys: bool = True) -> MoverRows:
+    def rows(self, spans: np.ndarray, lo, hi, reach: float, *, with_keys: bool = True,
+             window_lo: np.ndarray | None = None, window_hi: np.ndarray | None = None) -> MoverRows:
         """The parts over each window [a, b] of spans (W, 2) of the tracks that come within
         `reach` of the box lo..hi (3 floats each) in some window (all tracks without
-        culling); `with_keys`: each window's key too (else none)."""
+        culling); `with_keys`: each window's key too (else none). With each window's own
+        region (window_lo, window_hi (W, 3): what the query's configurations in that
+        window can reach, inside lo..hi), a kept track's parts in a window where they come
+        nowhere near its region are left far away (:data:`FAR`): a lattice's windows are
+        one station each, and a track near one station need not be bounded at every other."""
         spans = np.asarray(spans, float).reshape(-1, 2)
         lo, hi = np.asarray(lo, float) - reach, np.asarray(hi, float) + reach
+        per_window = window_lo is not None
+        if per_window:
+            wlo, whi = np.asarray(window_lo, float) - reach, np.asarray(window_hi, float) + reach
         w = len(spans)
         body = self.sweeper.reach
         kept, boxes, near_by_window = [], [], [[] for _ in range(w)]
@@ -274,9 +285,15 @@ class MovingBodies:
             if self.cull and (x0 - body > hi[0] or x1 + body < lo[0] or z0 - body > hi[2] or z1 + body < lo[2]):
                 continue
             centre, axes, half, lohi = self.sweeper.sweep(track).windows(spans)
-            near = np.all((lohi[:, 0] <= hi) & (lohi[:, 1] >= lo), axis=1)
+            if per_window:
+                near = np.all((lohi[:, 0] <= whi) & (lohi[:, 1] >= wlo), axis=1)
+            else:
+                near = np.all((lohi[:, 0] <= hi) & (lohi[:, 1] >= lo), axis=1)
             if not near.any() and self.cull:
                 continue
+            if per_window and self.cull and not near.all():
+                centre[~near] = FAR    # out of reach then: bounded at once, by anything
+                half[~near] = 0.0
             kept.append(track.name)
             boxes.append((centre, axes, half))
             for j in np.nonzero(near)[0]:

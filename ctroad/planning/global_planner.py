@@ -29,6 +29,7 @@ import numpy as np
 from ctroad.collision.checker import CollisionChecker
 from ctroad.collision.others import PAD_M, ROOT_ROOM_M, planned_around, right_of_way
 from ctroad.params import Params
+from ctroad.planning.lattice import first_row, next_row, whole_lattice
 from ctroad.planning.root_timing import time_profile
 from ctroad.scene.route import Route, left_of
 
@@ -152,6 +153,7 @@ class GlobalPlanner:
         self._movers = self._coming = checker.movers(())
         self._moving = bool(checker.moving)
         self._keep = 0.0   # the lateral offset the lane's cost is least at: 0, or KEEP_SIDE_M to the right
+        self._lane_windows = None   # where others move: this lane's windows, one a station (_station_windows)
         # the compiled timing loads now, not in the first call
         time_profile(np.array([[0.0, 0.0], [0.0, 1.0]]), np.zeros(2), np.array([0.0, 1.0]), np.zeros(2), np.zeros(1),
                      1.0, 1, np.zeros(3), np.empty((1, 3)))
@@ -261,15 +263,15 @@ class GlobalPlanner:
         first = (np.floor(a0 / self.ds + 1e-9) + 1) if sign > 0 else (np.ceil(a0 / self.ds - 1e-9) - 1)
         grid_a = (first + sign * np.arange(stations)) * self.ds
         keep = self._keep
+        self._lane_windows = self._station_windows(lane, grid_a, l0) if self._movers and self._v > 0 else None
         straight = self._straight(lane, l0, grid_a, keep)
         if straight is not None:
             return self._timed(start, start_distance, lane, sign, a0, l0, grid_a, straight, arc)
         lateral = np.arange(-round(p.lateral_range_m / self.dl), round(p.lateral_range_m / self.dl) + 1) * self.dl
         step = int(np.floor(self.max_slope * self.ds / self.dl + 1e-9))
-        inf = np.inf
-        cost = np.where(np.abs(lateral - l0) <= self.max_slope * self.ds + 1e-9, 0.0, inf)
-        back = np.zeros((stations, len(lateral)), dtype=int)
-        rows = None
+        back = np.zeros((stations, len(lateral)), dtype=np.int64)
+        cost = np.empty(len(lateral))
+        needed = int(np.ceil(arc[-1] / self.ds))
         if self._moving and self._v > 0:
             # every station's row at its own time, in one batch: the cells the lattice can
             # reach from l0 by then (one slope's step a station), the others not free
@@ -278,34 +280,26 @@ class GlobalPlanner:
             k, j = np.nonzero(reach)
             rows = np.zeros((stations, len(lateral)), bool)
             rows[k, j] = self._free_cells(lane, grid_a[k], lateral[j])
-        for k in range(1, stations + 1):
-            a = grid_a[k - 1]
-            free = rows[k - 1] if rows is not None else self._free_row(lane, a, lateral)
-            if k == 1:
-                new = np.where(free, cost + np.abs(lateral - keep) * self.ds + np.abs(lateral - l0), inf)
-                back[0] = -1
-            else:
-                best = np.full(len(lateral), inf)
-                arg = np.zeros(len(lateral), dtype=int)
-                for shift in range(-step, step + 1):
-                    prev = np.roll(cost, shift)
-                    if shift > 0:
-                        prev[:shift] = inf
-                    elif shift < 0:
-                        prev[shift:] = inf
-                    cand = prev + abs(shift) * self.dl
-                    better = cand < best
-                    best[better] = cand[better]
-                    arg[better] = (np.arange(len(lateral)) - shift)[better]
-                new = np.where(free, best + np.abs(lateral - keep) * self.ds, inf)
-                back[k - 1] = arg
-            if not np.isfinite(new).any():
-                needed = int(np.ceil(arc[-1] / self.ds))
-                if k <= needed + 1:
-                    return RootPlan(False, reason=f"no way past {abs(a - a0):.2f} m ahead")
-                stations = k - 1
-                break
-            cost = new
+            reached = whole_lattice(rows, lateral, float(l0), float(keep), self.ds, self.dl, self.max_slope, step,
+                                    back, cost)
+        else:
+            reached, new, arg = stations, np.empty(len(lateral)), np.empty(len(lateral), np.int64)
+            for k in range(stations):
+                free = self._free_row(lane, grid_a[k], lateral)
+                if k == 0:
+                    first_row(free, lateral, float(l0), float(keep), self.ds, self.max_slope, new)
+                    back[0] = -1
+                else:
+                    next_row(cost, free, lateral, float(keep), self.ds, self.dl, step, new, arg)
+                    back[k] = arg
+                if not np.isfinite(new).any():
+                    reached = k
+                    break
+                cost[:] = new
+        if reached < stations:
+            if reached + 1 <= needed + 1:
+                return RootPlan(False, reason=f"no way past {abs(grid_a[reached] - a0):.2f} m ahead")
+            stations = reached
         # Trace back the cheapest lateral profile.
         j = int(np.argmin(cost))
         profile = np.empty(stations)
@@ -344,12 +338,36 @@ class GlobalPlanner:
             return True
         return bool(self._check_cells(lane, a[todo], lateral[todo], [keys[i] for i in todo]).all())
 
+    def _station_windows(self, lane: Lane, grid_a: np.ndarray, l0: float) -> tuple:
+        """Where other avatars move: the lane's windows of time, one a station (the root
+        there about |a - a0| / v after the segment starts, give or take a key-frame
+        interval), each with the region the lattice's cells at that station can reach:
+        (the first station, spans (S, 2), the obstacles over them), made once for the
+        straight path's cells and the lattice's."""
+        p = self.params
+        t = self._t0 + np.abs(grid_a - self._a0) / self._v
+        half = p.t_interval_s
+        spans = np.column_stack([t - half, t + half])
+        band = (np.arange(1, len(grid_a) + 1) * self.max_slope * self.ds) + 1e-9
+        lo_l = np.maximum(l0 - band, -p.lateral_range_m)
+        hi_l = np.minimum(l0 + band, p.lateral_range_m)
+        centre, left, _, _ = lane.frame(grid_a)
+        ends = np.stack([centre + lo_l[:, None] * left, centre + hi_l[:, None] * left])   # (2, S, 2)
+        radius, low, high = self.checker.footprint_extent
+        wlo = np.column_stack([ends[..., 0].min(axis=0) - radius, np.full(len(grid_a), low),
+                               ends[..., 1].min(axis=0) - radius])
+        whi = np.column_stack([ends[..., 0].max(axis=0) + radius, np.full(len(grid_a), high),
+                               ends[..., 1].max(axis=0) + radius])
+        subset = self.checker.window_obstacles(wlo.min(axis=0).tolist(), whi.max(axis=0).tolist(), spans,
+                                               self._movers, with_keys=False, window_lo=wlo, window_hi=whi)
+        return float(grid_a[0]), spans, subset
+
     def _check_cells(self, lane: Lane, a: np.ndarray, offsets: np.ndarray, keys: list[tuple],
-                     spans: np.ndarray | None = None, window: np.ndarray | None = None) -> np.ndarray:
+                     spans: np.ndarray | None = None, window: np.ndarray | None = None, subset=None) -> np.ndarray:
         """Whether the cells (a[i], offsets[i]) are free (the torso's footprint there, and
         not too near a corner's centre on its inside): (m,) bool, remembered under `keys`.
         Where things move, cell i is tested over the window spans[window[i]], the other
-        avatars in it."""
+        avatars in it (`subset`: those windows' obstacles, when made already)."""
         centre, left, yaw, curv = lane.frame(a)
         pts = centre + offsets[:, None] * left
         poses = np.column_stack([pts, yaw])
@@ -357,7 +375,8 @@ class GlobalPlanner:
         if spans is None:
             free = self.checker.root_clear(poses, margin=margin)
         else:
-            free = self.checker.root_clear(poses, margin=margin, spans=spans, window=window, movers=self._movers)
+            free = self.checker.root_clear(poses, margin=margin, spans=spans, window=window, movers=self._movers,
+                                           subset=subset)
         free &= curv * offsets < INSIDE_CORNER
         if len(self._cells) > 200_000:  # bounded memory over a long walk
             self._cells.clear()
@@ -407,10 +426,12 @@ class GlobalPlanner:
         a, lateral = np.asarray(a, float), np.asarray(lateral, float)
         t = self._t0 + np.abs(a - self._a0) / self._v
         half = self.params.t_interval_s
-        if self._movers:
-            # the other avatars' tracks change every call: nothing kept would be found again
-            times, window = np.unique(t, return_inverse=True)
-            return self._check_cells(lane, a, lateral, [], np.column_stack([times - half, times + half]), window)
+        if self._lane_windows is not None:
+            # the other avatars' tracks change every call: nothing kept would be found again;
+            # the lane's windows, one a station, were made once for all its cells
+            first, spans, subset = self._lane_windows
+            station = np.rint(np.abs(a - first) / self.ds).astype(np.int64)
+            return self._check_cells(lane, a, lateral, [], spans, station, subset)
         ms = [round(x * 1000) for x in t.tolist()]
         keys = [lane.key + (round(s / self.ds), m, round(l / self.dl))
                 for s, m, l in zip(a.tolist(), ms, lateral.tolist())]
