@@ -272,7 +272,7 @@ class PlaybackNode(Node):
         if self.done and (self.exchange is None or not self.keeper or self.world_written):
             return
         self.now = now = now_abs - self.t0
-        if self.exchange is not None and self.world_session.others(self.world.avatar) is None:
+        if self.exchange is not None and not self.done and self.world_session.others(self.world.avatar) is None:
             self.pending_ns = now              # lockstep: the frame waits for the others' tracks
             self.hold(("tracks", now))
             return

@@ -122,6 +122,10 @@ class CollisionChecker:
     Attributes ``checks`` and ``self_checks`` (Counters by group) and
     ``guard_checks`` count work."""
 
+    #: Whether queries leave out the other avatars that come nowhere near their region
+    #: (the verdicts are the same either way: tested with it off).
+    cull_others = True
+
     def __init__(self, skeleton: Skeleton, scene: Scene, *, cap: float = 0.5, exact_below: float = EXACT_BELOW):
         self.skeleton = skeleton
         self._swept: _SweptObstacles | None = None    # a time view's moving obstacles, made when asked
@@ -193,9 +197,6 @@ class CollisionChecker:
         self._views: dict[tuple[int, int], CollisionChecker] = {}
         self._moving_only: CollisionChecker | None = None
         self._static_only: CollisionChecker | None = None
-        #: whether queries leave out the other avatars that come nowhere near (the
-        #: verdicts are the same either way: tested)
-        self.cull_others = True
 
     @property
     def scene(self) -> Scene:

@@ -113,6 +113,7 @@ class TrackSweeper:
         self._swept: dict[bytes, SweptTrack] = {}
         self._names: dict[str, tuple[str, ...]] = {}
         self.intervals_swept = 0
+        self.tracks_culled = 0    # tracks a query left out for coming nowhere near it
 
     @cached_property
     def reach(self) -> float:
@@ -283,6 +284,7 @@ class MovingBodies:
             # region all along is not swept at all
             x0, z0, x1, z1 = track.extent(first, last)
             if self.cull and (x0 - body > hi[0] or x1 + body < lo[0] or z0 - body > hi[2] or z1 + body < lo[2]):
+                self.sweeper.tracks_culled += 1
                 continue
             centre, axes, half, lohi = self.sweeper.sweep(track).windows(spans)
             if per_window:
@@ -290,6 +292,7 @@ class MovingBodies:
             else:
                 near = np.all((lohi[:, 0] <= hi) & (lohi[:, 1] >= lo), axis=1)
             if not near.any() and self.cull:
+                self.sweeper.tracks_culled += 1
                 continue
             if per_window and self.cull and not near.all():
                 centre[~near] = FAR    # out of reach then: bounded at once, by anything

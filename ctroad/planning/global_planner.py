@@ -40,7 +40,7 @@ SHORT = "path shorter than the segment"
 
 #: Speeds (fractions of the commanded one) tried when the way on is blocked by
 #: something moving, before standing still to let it pass.
-SLOWER = (0.5, 0.25)
+SLOWER = (0.5, 0.25, 0.1)
 #: How far right of the lane's middle (m) the root keeps while another avatar ahead faces
 #: the other way (:meth:`GlobalPlanner._keep_side`).
 KEEP_SIDE_M = 0.3

@@ -267,8 +267,11 @@ class Playback:
             horizon_ns = _horizon_ns(track)
             if horizon_ns < now_ns:
                 continue
-            where, _ = track.predicted().sample(times)
-            near = np.hypot(*(where[:, :2] - qs[:m, root][:, :2]).T) < self.params.right_of_way_m
+            # past its horizon it may be anywhere it can walk to by then from where its
+            # track ends, not only on the line it was walking (it may turn, or step aside)
+            last = track.q[-1, :2]
+            reach = self.params.walk_speed * np.maximum(times - float(track.times_s[-1]), 0.0)
+            near = np.hypot(*(last - qs[:m, root][:, :2]).T) - reach < self.params.right_of_way_m
             held = np.nonzero(near & (times_ns > horizon_ns))[0]
             if len(held) and held[0] < way:
                 way, waiting = int(held[0]), (track.name, horizon_ns)

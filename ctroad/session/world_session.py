@@ -219,8 +219,18 @@ class WorldSession:
                     return            # not all known yet
                 shown[name] = got
             self.contacts.check(t, shown)
-            self.standoffs.check(t / NS, {n: s.q[:2] for n, s in shown.items()})
+            # an avatar past its finish line stands there by right: no standoff
+            walking = {n: s.q[:2] for n, s in shown.items() if not self._finished(viewer, n, t)}
+            self.standoffs.check(t / NS, walking)
             self.measured_ns = t
+
+    def _finished(self, viewer: _Avatar, name: str, t: int) -> bool:
+        """Whether `name`'s run had ended by its frame at `t`."""
+        a = self.avatars.get(name)
+        if a is not None:
+            return a.done and t >= a.prev_ns
+        stood = viewer.exchange.standing.get(name)
+        return stood is not None and t >= stood.after_ns
 
     # -- the report -----------------------------------------------------------------------------
     @property

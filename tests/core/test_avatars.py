@@ -20,6 +20,7 @@ from ctroad.sim.runner import run_avatars, run_pass_test
 from .conftest import write_yaml
 
 CORRIDOR, CROSSING = scenes_dir() / "avatars_corridor.yaml", scenes_dir() / "avatars_crossing.yaml"
+JUNCTION = scenes_dir() / "avatars_junction.yaml"
 
 
 _RUNS: dict = {}
@@ -222,7 +223,7 @@ def test_the_later_avatar_yields_and_no_frame_is_refused(scene, queue_size):
     assert a0["resets"] == a1["resets"] == 1       # the first frame's, and no back-off
 
 
-def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
+def _avatar_pipeline(name: str, scene: Path, out: Path, avatars: str = "a0 a1") -> list:
     """One avatar's nodes as launch/avatars.yaml starts them: in namespace `name`."""
     from ctroad.nodes.global_planner import GlobalPlannerNode
     from ctroad.nodes.input import InputNode
@@ -232,7 +233,7 @@ def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
 
     common = {"scene": str(scene), "avatar": name}
     nodes = [NodeHarness(PlaybackNode, f"{name}/playback", namespace=name,
-                         params={**common, "avatars": "a0 a1", "queue_size": 5, "seed": 0, "out": str(out),
+                         params={**common, "avatars": avatars, "queue_size": 5, "seed": 0, "out": str(out),
                                  "await_cmd": True}),
              NodeHarness(InputNode, f"{name}/input", namespace=name),
              NodeHarness(GlobalPlannerNode, f"{name}/global_planner", params=common, namespace=name)]
@@ -240,45 +241,46 @@ def _avatar_pipeline(name: str, scene: Path, out: Path) -> list:
                                 params={**common, "group": g, "seed": 0}) for g in ("waist", "hl", "hr")]
 
 
-def test_two_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(tmp_path):
+@pytest.mark.parametrize("scene, names", [(CORRIDOR, ("a0", "a1")), (JUNCTION, ("a0", "a1", "a2"))],
+                         ids=["corridor-2", "junction-3"])
+def test_avatar_pipelines_on_one_bus_commit_what_the_in_process_run_commits(tmp_path, scene, names):
     """The process graph's rule with only the sockets taken away (tests/pipeline launches
-    launch/avatars.yaml itself): each pipeline in its namespace, the tracks on the shared
-    topic, every frame waiting for the tracks it needs. (The right-angle crossing gives
-    equal fingerprints too, `ctroad launch launch/avatars.yaml
-    scene:=scenes/avatars_crossing.yaml clock:=lockstep`; 27 s more here.)"""
-    scene = CORRIDOR
+    launch/avatars.yaml itself): each pipeline in its namespace driving its part of the
+    world session, the tracks on the shared topic, every frame waiting for the tracks it
+    needs: two avatars in the corridor, three at the junction (two of them head-on)."""
     import json
 
     from ctroad.messages.avatar import AVATAR_STATE, AVATAR_TRACKS
     from ctroad.runtime.testing import HarnessGraph
 
-    a0, a1 = _avatar_pipeline("a0", scene, tmp_path), _avatar_pipeline("a1", scene, tmp_path)
-    assert a0[0].subscribes("/a0/plan/root") and not a0[0].subscribes("/plan/root")
-    assert a0[0].subscribes("/avatars/track") and a1[3].subscribes("/a1/plan/root")
-    graph = HarnessGraph(*a0, *a1)
-    keeper = a0[0]
+    pipelines = [_avatar_pipeline(n, scene, tmp_path, " ".join(names)) for n in names]
+    assert pipelines[0][0].subscribes("/a0/plan/root") and not pipelines[0][0].subscribes("/plan/root")
+    assert pipelines[0][0].subscribes("/avatars/track") and pipelines[1][3].subscribes("/a1/plan/root")
+    graph = HarnessGraph(*(node for p in pipelines for node in p))
+    keeper = pipelines[0][0]
     for _ in range(30 * 30):
         graph.tick(33_333_333)
         if keeper.stopped:
             break
-        assert not keeper.holding and not a1[0].holding, (keeper.holding, a1[0].holding)
+        assert not any(p[0].holding for p in pipelines), [p[0].holding for p in pipelines]
     assert keeper.stopped and keeper.stop_reason == "run finished"
     world = json.loads((tmp_path / "summary.json").read_text())
     local = in_process(scene).summary
-    for name in ("a0", "a1"):
+    for name in names:
         mine = json.loads((tmp_path / name / "summary.json").read_text())
         assert mine["avatar"] == name
         assert mine["keyframes_sha256"] == local["per_avatar"][name]["keyframes_sha256"], name
         for key in ("passed", "passed_time_s", "planner_calls_total", "collisions_shown", "avatar_collisions_shown"):
             assert mine[key] == local["per_avatar"][name][key], (name, key)
         assert world["per_avatar"][name]["keyframes_sha256"] == mine["keyframes_sha256"]
-    for key in ("passed", "straight", "collisions_shown", "avatar_contacts_shown", "closest_avatars_m"):
+    for key in ("passed", "straight", "collisions_shown", "avatar_contacts_shown", "closest_avatars_m", "standoffs"):
         assert world[key] == local[key], key
-    assert world["avatars"] == ["a0", "a1"] and world["passed"]
-    # each showed its own frames on its own topic; both tracks went on the shared one
-    assert len(a0[0].sent(AVATAR_STATE)) and len(a1[0].sent(AVATAR_STATE))
-    assert {t.name for t in a0[0].sent(AVATAR_TRACKS)} == {"a0"} and a1[0].sent(AVATAR_TRACKS)[-1].final
-    assert all(not h.bad_messages for h in (*a0, *a1))
+    assert world["avatars"] == list(names) and world["passed"]
+    # each showed its own frames on its own topic; all tracks went on the shared one
+    assert all(len(p[0].sent(AVATAR_STATE)) for p in pipelines)
+    assert {t.name for t in pipelines[0][0].sent(AVATAR_TRACKS)} == {"a0"}
+    assert all(p[0].sent(AVATAR_TRACKS)[-1].final for p in pipelines[1:])
+    assert all(not h.bad_messages for p in pipelines for h in p)
 
 
 def test_a_launch_that_leaves_an_avatar_out_or_names_one_not_in_the_scene_starts_nothing():
