@@ -17,6 +17,11 @@ from ctroad.avatar.skeleton import Shape, Skeleton, frame_with_z
 
 #: The legs' thickness as drawn and as the playback guard checks them (m).
 LEG_RADIUS = 0.06
+#: The box drawn under each ankle, as the guard checks it (m: x across, y up, z forward).
+FOOT_SIZE = np.array([0.10, 0.06, 0.24])
+#: Where the foot box sits in its ankle's frame (m): its sole on the floor when standing
+#: (the ankle is 4 cm up), the toes forward of the ankle.
+FOOT_OFFSET = np.array([0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05])
 
 
 def walk_phase(distance: np.ndarray | float, stride_length: float) -> np.ndarray:
@@ -69,6 +74,29 @@ def leg_segments(skeleton: Skeleton) -> list[Shape]:
     return segments
 
 
+def feet(skeleton: Skeleton) -> list[Shape]:
+    """The feet as drawn: a box of :data:`FOOT_SIZE` under each ankle (a child of a leg
+    joint that has no children of its own), named ``foot:<ankle>``; an imported
+    humanoid's own boxes among its leg shapes."""
+    if skeleton.leg_shapes:
+        return [s for s in skeleton.leg_shapes if s.kind == "box"]
+    leg_joints = {leg.joint for leg in leg_segments(skeleton)}
+    parents = {j.parent for j in skeleton.joints.values()}
+    out = []
+    for ankle in skeleton.joints.values():
+        if ankle.parent in leg_joints and ankle.name not in parents:
+            local = np.eye(4)
+            local[:3, 3] = FOOT_OFFSET
+            out.append(Shape(f"foot:{ankle.name}", ankle.name, "box", local, size=FOOT_SIZE.copy()))
+    return out
+
+
+def drawn_legs(skeleton: Skeleton) -> list[Shape]:
+    """Everything drawn below the pelvis, as the guard checks it against the scene and
+    the other avatars: the legs (:func:`leg_segments`) and the feet (:func:`feet`)."""
+    return leg_segments(skeleton) + feet(skeleton)
+
+
 #: Height of one box of :func:`leg_sweep` near the hips (m), where the arms reach.
 SWEEP_SLICE = 0.05
 #: Below this far under the root joint (m) one box holds the rest of the legs: no arm
@@ -93,18 +121,19 @@ def leg_sweep(skeleton: Skeleton) -> list[Shape]:
 
 
 def fit_leg_sweep(skeleton: Skeleton) -> list[Shape]:
-    """Boxes in the root joint's frame that hold the legs as drawn at every phase of the
-    walk cycle: one per horizontal slice of :data:`SWEEP_SLICE` from the hips down to
+    """Boxes in the root joint's frame that hold the legs and feet as drawn at every
+    phase of the walk cycle: one per horizontal slice of :data:`SWEEP_SLICE` from the hips down to
     :data:`SWEEP_DEEP`, each as wide and deep as the legs ever are within it, and one
     box for everything below. The arms are planned against these (the legs are
     animated, not planned, and checking them at every key frame's phase would need
     their motion between key frames, up to half a metre, in every motion bound).
 
-    The boxes are fitted to samples (phases, points along each leg's axis) and grown by
-    how far the legs can be from the nearest sample, so they contain the legs."""
+    The boxes are fitted to samples (phases, points along each leg's axis, a grid
+    through each foot) and grown by how far the legs and feet can be from the nearest
+    sample, so they contain them."""
 
-    segments = leg_segments(skeleton)
-    if not segments:
+    segments, boxes_drawn = leg_segments(skeleton), feet(skeleton)
+    if not segments and not boxes_drawn:
         return []
     kin = Kinematics(skeleton)
     root = next(name for name, joint in skeleton.joints.items() if joint.parent is None)
@@ -126,15 +155,30 @@ def fit_leg_sweep(skeleton: Skeleton) -> list[Shape]:
         along = np.abs(np.diff(axis, axis=1)).max(axis=(0, 1))
         across = np.abs(np.diff(axis, axis=0)).max(axis=(0, 1))
         slack = np.maximum(slack, seg.radius + 0.5 * (along + across))
-    pts = np.concatenate(points)
-    top = pts[:, 1].max() + slack[1]
-    cuts = list(np.arange(top, -SWEEP_DEEP, -SWEEP_SLICE)) + [-SWEEP_DEEP, pts[:, 1].min() - slack[1]]
+    # each sample with how far the body can be from it, per coordinate: the legs' the
+    # most of theirs, each foot its own
+    samples = [(np.concatenate(points), slack)] if points else []
+    # A foot: a grid of points through its box; per coordinate, every point of the box
+    # is within half a grid cell's extent (its three edges' sum) of a grid point, and
+    # that within half a phase step of its sample.
+    grid = np.stack(np.meshgrid(*[np.linspace(-0.5, 0.5, 5)] * 3, indexing="ij"), axis=-1)
+    for foot in boxes_drawn:
+        frames = to_root @ world[foot.joint] @ foot.local                      # (P, 4, 4)
+        local = grid * np.asarray(foot.size, float)                            # (5, 5, 5, 3)
+        inside = np.einsum("pij,abcj->pabci", frames[:, :3, :3], local) + frames[:, None, None, None, :3, 3]
+        along = sum(np.abs(np.diff(inside, axis=k)).max(axis=(0, 1, 2, 3)) for k in (1, 2, 3))
+        across = np.abs(np.diff(inside, axis=0)).max(axis=(0, 1, 2, 3))
+        samples.append((inside.reshape(-1, 3), 0.5 * (along + across)))
+    pts = np.concatenate([p for p, _ in samples])
+    grow = np.concatenate([np.broadcast_to(g, p.shape) for p, g in samples])
+    top = (pts[:, 1] + grow[:, 1]).max()
+    cuts = list(np.arange(top, -SWEEP_DEEP, -SWEEP_SLICE)) + [-SWEEP_DEEP, (pts[:, 1] - grow[:, 1]).min()]
     boxes = []
     for i, (hi, lo) in enumerate(zip(cuts[:-1], cuts[1:])):
-        near = pts[(pts[:, 1] >= lo - slack[1]) & (pts[:, 1] <= hi + slack[1])]
-        if not len(near):
+        near = (pts[:, 1] >= lo - grow[:, 1]) & (pts[:, 1] <= hi + grow[:, 1])
+        if not near.any():
             continue
-        (x0, _, z0), (x1, _, z1) = near.min(axis=0) - slack, near.max(axis=0) + slack
+        (x0, _, z0), (x1, _, z1) = (pts[near] - grow[near]).min(axis=0), (pts[near] + grow[near]).max(axis=0)
         local = np.eye(4)
         local[:3, 3] = [(x0 + x1) / 2, (lo + hi) / 2, (z0 + z1) / 2]
         boxes.append(Shape(f"legs:{i}", root, "box", local, size=np.array([x1 - x0, hi - lo, z1 - z0])))

@@ -197,6 +197,42 @@ class Body:
         return out
 
 
+class PosedShapes:
+    """Body shapes as obstacles (:meth:`Obstacles.of_shapes`) made again and again at new
+    transforms: their sizes and their sphere chains (in each shape's own frame) worked out
+    once, each posing a few array operations (the playback guard poses the avatar's own
+    body every frame)."""
+
+    def __init__(self, shapes: list[Shape]):
+        at_rest = Obstacles.of_shapes(shapes, [np.eye(4)] * len(shapes))
+        self.rest = at_rest
+        owner = np.repeat(np.arange(len(shapes)), at_rest.chain_len)
+        self._owner = owner
+        self._chain_local = at_rest.chain_centre          # each chain sphere in its shape's frame
+
+    def at(self, transforms: np.ndarray) -> "Obstacles":
+        """The shapes at transforms (T, 4, 4) of their own frames."""
+        r = self.rest
+        rot, pos = transforms[:, :3, :3], transforms[:, :3, 3]
+        chain = (np.einsum("kij,kj->ki", rot[self._owner], self._chain_local) + pos[self._owner]
+                 if len(self._owner) else r.chain_centre)
+        return Obstacles(r.names, r.kind, np.ascontiguousarray(pos), np.ascontiguousarray(rot), r.half, r.radius, r.hh,
+                         r.chain_start, r.chain_len, np.ascontiguousarray(chain), r.chain_r)
+
+
+def masked_bounds(body: Body, world: np.ndarray, obs: "Obstacles", mask: np.ndarray, *,
+                  exact_below: float = 0.0) -> Bounds:
+    """:func:`bounds` of the pairs mask (S, O) holds alone (the others inf), no units:
+    a body against its own parts."""
+    n, o = world.shape[0], len(obs)
+    pair = np.empty((n, body.n_shapes, o))
+    least = np.empty(n)
+    coal = np.empty(pair.shape, np.bool_)
+    near = kernels.masked_bounds(np.ascontiguousarray(world), body.struct, obs.struct, mask, FINE_BELOW, pair, least,
+                                 float(exact_below), coal)
+    return Bounds(pair, least, near, coal)
+
+
 #: Up to this many obstacles, :meth:`Obstacles.near` compares Python floats.
 _NEAR_IN_PYTHON = 32
 

@@ -26,10 +26,10 @@ import numpy as np
 from ctroad.avatar.chain import FkArrays
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Shape, Skeleton
-from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
+from ctroad.avatar.walk_cycle import drawn_legs, leg_sweep
 from ctroad.collision import kernels
-from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input,
-                                     kernel_windows)
+from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, PosedShapes, bounds, kernel_input,
+                                     kernel_windows, masked_bounds)
 from ctroad.collision.structs import OwnArrays
 from ctroad.collision.others import PAD_M
 from ctroad.collision.swept import MovingBodies
@@ -47,10 +47,11 @@ _NO_CHAIN = FkArrays(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
 # their relative pose depends on the arm's own DOFs only; and, in the root's frame
 # (where they move by the waist's DOFs and their own), against the pelvis and the
-# boxes that hold the legs at every phase of the walk (:func:`leg_sweep`). The legs
-# are animated, not planned, and are no collision shapes of their own; the playback
-# guard checks them as drawn (:func:`leg_segments`). The stride box is the global
-# planner's swept volume for the obstacles, not a body part.
+# boxes that hold the legs and feet at every phase of the walk (:func:`leg_sweep`). The
+# legs are animated, not planned, and are no collision shapes of their own: the global
+# planner keeps those boxes clear (its footprint), and the playback guard checks the legs
+# and feet as drawn (:func:`drawn_legs`) against everything, as it checks the rest of the
+# body. The stride box is a hand-set guess at the legs' sweep, not a body part.
 SELF_TARGET_GROUPS = ("waist",)
 ROOT_TARGETS = ("pelvis",)
 NOT_A_BODY_PART = frozenset({"stride"})
@@ -161,12 +162,14 @@ class CollisionChecker:
             for j, t in self._root_pairs[g]:
                 mask[j, names.index(t)] = True
             self._root_mask[g] = mask
-        self._legs = leg_segments(skeleton)
+        # the legs and feet as drawn: the guard's whole body holds them, after the shapes
+        self._legs = drawn_legs(skeleton)
         self._legs_geom = {leg.name: shape_geometry(leg) for leg in self._legs}
-        self._leg_joints = frozenset(leg.joint for leg in self._legs)
-        self._guard = None   # the guard's own-body pairs, made on first use (_guard_pairs)
+        self._geom.update(self._legs_geom)
+        self._guard = None   # the guard's own-body check, made on first use (_own_guard)
         body_shapes = tuple(s for s in skeleton.shapes if s not in NOT_A_BODY_PART)
-        self._whole = Body.whole(skeleton, body_shapes)
+        self._drawn = replace(skeleton, shapes={**skeleton.shapes, **{leg.name: leg for leg in self._legs}})
+        self._whole = Body.whole(self._drawn, body_shapes + tuple(leg.name for leg in self._legs))
         # The global planner's footprint: the pelvis, the boxes that hold the legs as
         # drawn at every phase (whatever their cycle, captured or not) and the upright
         # torso. (The skeleton's own `stride` box is a hand-set guess at the legs' sweep.)
@@ -676,7 +679,7 @@ class CollisionChecker:
     def contacts(self, q_full: np.ndarray, *, margin: float = 0.0, span: tuple[float, float] | None = None,
                  movers: MovingBodies | None = None) -> list[Contact]:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
-        configuration (D,): against the scene (over `span` (s) where things move: what
+        configuration (D,), the legs and feet as drawn among the shapes: against the scene (over `span` (s) where things move: what
         may be anywhere then), against the avatar's own body, and against `movers`'
         parts over `span` (named ``<avatar>:<part>``). Exact for every pair that is near by
         its bound; counts one guard check."""
@@ -697,30 +700,61 @@ class CollisionChecker:
                     found.append(Contact(names[s], scene.scene.obstacles[k].name, float(d)))
         if movers:
             found += self._mover_contacts(world, margin, span, movers)
-        # The arms against the legs as drawn at this frame's phase of the walk.
-        legs = []
-        if self._legs:
-            joints = self.kin.world(q, self._leg_joints)
-            legs = [joints[leg.joint][0] @ leg.local for leg in self._legs]
-        centre = world[0, :, :3, 3]
-        for own, other, reach, with_legs in self._guard_pairs():
-            # the pairs whose bounding spheres meet, in one go; coal for those
-            near = np.nonzero(np.linalg.norm(centre[own] - centre[other], axis=1) - reach <= margin)[0].tolist()
-            pairs = [(own[i], world[0, other[i]], self._geom[names[other[i]]], names[other[i]]) for i in near]
-            if with_legs and legs:
-                leg_centre = np.array([m[:3, 3] for m in legs])
-                gaps = (np.linalg.norm(centre[with_legs][:, None] - leg_centre[None], axis=2)
-                        - self._shape_bounds[with_legs][:, None] - self._leg_bounds[None])
-                pairs += [(with_legs[j], legs[k], self._legs_geom[self._legs[k].name], self._legs[k].name)
-                          for j, k in np.argwhere(gaps <= margin).tolist()]
-            for a, b, geom, other_name in pairs:
-                transform(world[0, a], ta)
-                transform(b, tb)
-                res.clear()
-                d = coal.distance(self._geom[names[a]], ta, geom, tb, req, res)
-                if d <= margin:
-                    found.append(Contact(names[a], f"self:{other_name}", float(d)))
+        found += self._own_contacts(world, margin)
         return found
+
+    def _own_contacts(self, world: np.ndarray, margin: float) -> list[Contact]:
+        """The avatar against its own body: each local group's shapes against the parts
+        they are checked against (an arm against the torso, shoulders, neck, head and
+        pelvis) and, for the arms, against the legs as drawn at this frame's phase of the
+        walk: every pair bounded in one compiled call, exact near contact where the
+        kernels can, coal for the rest."""
+        targets, posed, mask, names = self._own_guard()
+        frames = world[0, targets]
+        obs = posed.at(frames)
+        b = masked_bounds(self._whole, world, obs, mask, exact_below=max(margin, 0.0) + self.exact_below)
+        found: list[Contact] = []
+        if b.least[0] > margin:
+            return found
+        res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
+        for s, t in np.argwhere(b.pair[0] <= margin).tolist():
+            d = float(b.pair[0, s, t])
+            if b.coal[0, s, t]:
+                transform(world[0, s], ta)
+                transform(frames[t], tb)
+                res.clear()
+                d = coal.distance(self._geom[self._whole.names[s]], ta, self._own_geom[t], tb, req, res)
+            if d <= margin:
+                found.append(Contact(self._whole.names[s], f"self:{names[t]}", d))
+        return found
+
+    def _own_guard(self) -> tuple:
+        """The guard's own-body check, made once: the whole body's shapes that are targets
+        (indices: the arms' targets, and the legs and feet as drawn where an arm is checked
+        against the legs), them as posable obstacles, the mask (S, T) of the pairs checked,
+        the targets' names."""
+        if self._guard is None:
+            names = self._whole.names
+            index = {n: i for i, n in enumerate(names)}
+            pairs, with_legs = set(), set()
+            for group in LOCAL_GROUPS:
+                own = self._group_shapes[group]
+                pairs |= {(index[own[j]], index[other]) for j, other in self._self_pairs[group] + self._root_pairs[group]
+                          if other in index}
+                if self._root_pairs[group]:
+                    with_legs |= {index[n] for n in own}
+            targets = sorted({t for _, t in pairs})
+            legs = [index[leg.name] for leg in self._legs] if with_legs else []
+            mask = np.zeros((len(names), len(targets) + len(legs)), bool)
+            for a, t in pairs:
+                mask[a, targets.index(t)] = True
+            for a in with_legs:
+                mask[a, len(targets):] = True
+            targets += legs
+            shapes = [self._drawn.shapes[names[t]] for t in targets]
+            self._own_geom = [self._geom[names[t]] for t in targets]
+            self._guard = (np.array(targets, np.int64), PosedShapes(shapes), mask, [names[t] for t in targets])
+        return self._guard
 
     def _mover_contacts(self, world: np.ndarray, margin: float, span, movers: MovingBodies) -> list[Contact]:
         """The pairs of the whole body (world (1, S, 4, 4)) and `movers`' parts over
@@ -747,26 +781,6 @@ class CollisionChecker:
             if d <= margin:
                 found.append(Contact(names[s], rows.obstacles.names[o], d))
         return found
-
-    def _guard_pairs(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]]:
-        """Per local group, the guard's own-body pairs as indices into the whole body's
-        shapes: (own (P,), other (P,), the two bounding radii added (P,), the group's
-        shapes checked against the legs as drawn). Made once: the guard asks every frame."""
-        if self._guard is None:
-            names = self._whole.names
-            index = {n: i for i, n in enumerate(names)}
-            self._shape_bounds = np.array([self.skeleton.shapes[n].bound_radius for n in names])
-            self._leg_bounds = np.array([leg.bound_radius for leg in self._legs])
-            self._guard = []
-            for group in LOCAL_GROUPS:
-                own = self._group_shapes[group]
-                pairs = [(index[own[j]], index[other]) for j, other in self._self_pairs[group] + self._root_pairs[group]
-                         if other in index]
-                a = np.array([p[0] for p in pairs], np.int64)
-                b = np.array([p[1] for p in pairs], np.int64)
-                with_legs = [index[n] for n in own] if self._root_pairs[group] else []
-                self._guard.append((a, b, self._shape_bounds[a] + self._shape_bounds[b], with_legs))
-        return self._guard
 
     def root_clear(self, poses: np.ndarray, *, margin: float, spans: np.ndarray | None = None,
                    window: np.ndarray | None = None, movers: MovingBodies | None = None,

@@ -583,6 +583,17 @@ def group_bounds(world, body, obstacles, window, fine_below, want_units, pair, u
 
 
 @njit(**_OPTS)
+def masked_bounds(world, body, obstacles, mask, fine_below, pair, least, exact_below, coal):
+    """:func:`group_bounds` of the pairs mask (S, n) holds alone (the others inf), no
+    units: a body against its own parts (the playback guard's arms against the torso,
+    the head, the pelvis and the legs as drawn)."""
+    ob = obstacles_of(obstacles)
+    scratch = _bounds_scratch(ob.n)
+    return _bounds(world, body_of(body)[1], ob, scratch[6], fine_below, False, pair, np.empty((0, 0)),
+                   np.empty((0, 0, 3)), True, mask, least, exact_below, coal, np.inf, True, scratch[6], scratch)
+
+
+@njit(**_OPTS)
 def env_bounds(q, base, body, obstacles, window, fine_below, want_units, world, pair, unit_d, unit_n, least,
                exact_below, coal, far):
     """The body posed (:func:`ctroad.avatar.chain.fk_core`) then :func:`group_bounds` in

@@ -1,7 +1,7 @@
 """How close avatars come as shown: exact distances between their bodies, frame by frame.
 
 What a run reports as ``avatar_contacts_shown`` (frames where two avatars touch) and
-``closest_avatars_m``. Every avatar's body parts (its shapes and its legs as drawn, no
+``closest_avatars_m``. Every avatar's body parts (its shapes, its legs and feet as drawn, no
 pad) are posed in one call; a pair of avatars whose roots are farther apart than their
 bodies can reach is bounded by that alone, and only a pair that could touch, or come
 closer than the closest yet, has its parts' bounding-sphere gaps worked out and coal's

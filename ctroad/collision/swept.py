@@ -3,7 +3,7 @@
 Each avatar publishes its committed near future (:class:`~ctroad.collision.others.Track`:
 its shown configuration now, then its queue's key frames). Another avatar's planners and
 playback guard check against that future. A track's body parts (the skeleton's shapes and
-its legs as drawn, each grown by ``pad``) are swept over every half key-frame interval
+its legs and feet as drawn, each grown by ``pad``) are swept over every half key-frame interval
 into one box a part (:func:`~ctroad.collision.sweep_kernels.sweep_intervals`: the box
 around the part's corners at eight instants an interval, in the axes of its middle
 pose, grown by how far a corner strays from the chord between two instants), tagged by
@@ -32,7 +32,7 @@ import numpy as np
 
 from ctroad.avatar.chain import FkArrays, fk_frames, joint_arrays
 from ctroad.avatar.skeleton import Shape, Skeleton
-from ctroad.avatar.walk_cycle import leg_angles, leg_segments
+from ctroad.avatar.walk_cycle import drawn_legs, leg_angles
 from ctroad.collision.batched import Obstacles
 from ctroad.collision.others import NOT_A_BODY_PART, PAD_M, Track
 from ctroad.collision.sweep_kernels import merge_windows, sweep_intervals
@@ -96,8 +96,8 @@ class TrackSweeper:
         self.skeleton = skeleton
         self.pad = float(pad)
         self.samples, self.subs = int(samples), int(subs)
-        #: the body parts: the skeleton's shapes and the legs as drawn, in the order of the boxes
-        self.shapes = [s for n, s in skeleton.shapes.items() if n not in NOT_A_BODY_PART] + leg_segments(skeleton)
+        #: the body parts: the skeleton's shapes and the legs and feet as drawn, in the order of the boxes
+        self.shapes = [s for n, s in skeleton.shapes.items() if n not in NOT_A_BODY_PART] + drawn_legs(skeleton)
         shapes = self.shapes
         self.parts = tuple(s.name for s in shapes)
         self.half = np.ascontiguousarray([part_half(s, self.pad) for s in shapes], float).reshape(-1, 3)

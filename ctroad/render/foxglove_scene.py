@@ -23,9 +23,9 @@ from foxglove.messages import (Color, CubePrimitive, CylinderPrimitive, LinePrim
 
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import Shape, Skeleton
-from ctroad.avatar.walk_cycle import leg_segments
+from ctroad.avatar.walk_cycle import drawn_legs
 from ctroad.collision.checker import NOT_A_BODY_PART, CollisionChecker
-from ctroad.render.geometry import FOOT_SIZE, body_parts, finish_line, lane_frame
+from ctroad.render.geometry import finish_line, lane_frame
 from ctroad.render.palette import COLOURS, part_colour
 from ctroad.scene.model import Obstacle, Scene
 
@@ -110,12 +110,7 @@ def body_shapes(skeleton: Skeleton) -> list[BodyShape]:
             name = f"{'foot' if s.kind == 'box' else 'leg'}:{s.name}"
             out.append(BodyShape(name, s, part_colour(name), None))
         return out
-    out += [BodyShape(s.name, s, part_colour(s.name), None) for s in leg_segments(skeleton)]
-    for part in body_parts(skeleton):      # the feet, where the renderer puts them
-        if part.name.startswith("foot:"):
-            foot = Shape(part.name, part.joint, "box", part.local, size=FOOT_SIZE)
-            out.append(BodyShape(part.name, foot, part_colour(part.name), None))
-    return out
+    return out + [BodyShape(s.name, s, part_colour(s.name), None) for s in drawn_legs(skeleton)]
 
 
 def _pieces(kind: str, frame: np.ndarray, shape) -> list[tuple[str, np.ndarray, tuple]]:

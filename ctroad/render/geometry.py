@@ -12,12 +12,10 @@ import numpy as np
 import trimesh
 
 from ctroad.avatar.skeleton import Shape, Skeleton
-from ctroad.avatar.walk_cycle import leg_segments
+from ctroad.avatar.walk_cycle import FOOT_SIZE, feet, leg_segments
 from ctroad.collision.checker import NOT_A_BODY_PART
 from ctroad.scene.model import Scene
 from ctroad.scene.obstacle import Obstacle
-
-FOOT_SIZE = np.array([0.10, 0.06, 0.24])  # m (x, y, z) box under each ankle
 
 
 @dataclass(frozen=True)
@@ -71,20 +69,12 @@ def body_parts(skeleton: Skeleton) -> list[Part]:
     if skeleton.leg_shapes:     # an imported humanoid's own legs and feet
         return parts + [Part(f"{'foot' if s.kind == 'box' else 'leg'}:{s.name}", s.joint, s.local, shape_mesh(s),
                              None, s.kind != "box") for s in skeleton.leg_shapes]
-    legs = leg_segments(skeleton)
-    for leg in legs:
+    for leg in leg_segments(skeleton):
         mesh = trimesh.creation.capsule(height=leg.length, radius=leg.radius, count=[16, 16])
         parts.append(Part(leg.name, leg.joint, leg.local, mesh, None, True))
-    # A foot under each ankle (a leg joint's child that has no children).
-    parents = {j.parent for j in skeleton.joints.values()}
-    leg_joints = {leg.joint for leg in legs}
-    for ankle in skeleton.joints.values():
-        if ankle.parent in leg_joints and ankle.name not in parents:
-            foot = np.eye(4)
-            # Sole on the floor when standing (the ankle is 4 cm up), toes forward.
-            foot[:3, 3] = [0.0, FOOT_SIZE[1] / 2 - 0.04, 0.05]
-            parts.append(Part(f"foot:{ankle.name}", ankle.name, foot,
-                              trimesh.creation.box(extents=FOOT_SIZE), None, False))
+    # the feet as the guard checks them (walk_cycle.feet): a box under each ankle
+    for foot in feet(skeleton):
+        parts.append(Part(foot.name, foot.joint, foot.local, trimesh.creation.box(extents=foot.size), None, False))
     return parts
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ctroad.avatar.walk_cycle import leg_angles, leg_segments, leg_sweep
+from ctroad.avatar.walk_cycle import feet, leg_angles, leg_segments, leg_sweep
 from ctroad.collision.exact import ExactClearance
 from ctroad.params import Params
 from ctroad.planning.context import SegmentContext, lipschitz
@@ -169,8 +169,36 @@ def test_the_boxes_the_arms_are_planned_against_hold_the_legs_at_every_phase():
         points = frames[:, :3, 3] + t * leg.length * frames[:, :3, 2] + leg.radius * u
         inside = (np.abs(points[:, None, :] - centre[None]) <= half[None] + 1e-9).all(axis=2).any(axis=1)
         assert inside.all(), points[~inside][:3]
-    # sideways as tight as the legs: an arm hanging straight keeps its centimetre
-    assert np.isclose(half[:, 0].max(), 0.09 + 0.06)
+    # sideways as tight as the legs where the arms reach (above the one box for the
+    # shins and feet): an arm hanging straight keeps its centimetre
+    assert np.isclose(half[:-1, 0].max(), 0.09 + 0.06)
+
+
+def test_the_boxes_the_global_planner_keeps_clear_hold_the_feet_at_every_phase():
+    """The feet as drawn (a box under each ankle, toes forward) at random phases, in the
+    root joint's frame: every corner of a foot inside one box, so the whole foot is; the
+    feet reach further forward than the legs, and the boxes with them."""
+    world = World.build(scene_of([]))
+    sk, kin = world.skeleton, world.checker.kin
+    boxes = leg_sweep(sk)
+    centre = np.array([b.local[:3, 3] for b in boxes])
+    half = np.array([b.size / 2 for b in boxes])
+    rng = np.random.default_rng(2)
+    n = 400
+    q = np.zeros((n, len(sk.dof_index)))
+    q[:, sk.group_slice("legs")] = leg_angles(sk, rng.uniform(0.0, sk.walk_cycle["stride_length"], n))
+    world = kin.world(q)
+    to_root = np.linalg.inv(world["humanoid_root"])
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+    toes = []
+    for foot in feet(sk):
+        frames = to_root @ world[foot.joint] @ foot.local
+        corners = frames[:, None, :3, 3] + np.einsum("nij,cj->nci", frames[:, :3, :3], signs * foot.size / 2)
+        inside = (np.abs(corners[:, :, None, :] - centre[None, None]) <= half[None, None] + 1e-9).all(axis=3)
+        assert inside.all(axis=1).any(axis=1).all()          # all 8 corners in one box
+        toes.append(corners[..., 2].max())
+    assert len(feet(sk)) == 2 and max(toes) > 0.4        # the legs alone reach 0.36 m
+    assert (centre + half)[:, 2].max() >= max(toes)
 
 
 def bounded(scene: str, group: str):

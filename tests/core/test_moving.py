@@ -166,3 +166,50 @@ def test_a_scene_where_nothing_moves_is_checked_as_before():
     scene = load_scene("C")
     checker = World.build("C").checker
     assert scene.moving == () and checker.at(1.0, 2.0) is checker
+
+
+def test_a_cart_never_runs_into_a_drawn_foot(tmp_path, monkeypatch):
+    """A generated crossing (seed 1, |Q| 5) where a cart passes just ahead of the left
+    foot: checked frame by frame as drawn (the renderer's meshes, python-fcl), no part of
+    the avatar is ever in the cart. With the feet left out of what the global planner
+    keeps clear and the guard off, the same check finds the cart 1 cm into the foot."""
+    from ctroad.avatar import walk_cycle
+    from ctroad.cli.scene_check import torso_passes
+    from ctroad.render.audit import DrawnAudit
+    from ctroad.scene.generate import generate
+
+    scene, _ = generate("crossing", 1, tmp_path / "crossing_1.yaml", check=torso_passes)
+    world = World.build(scene)
+    audit = DrawnAudit(world.skeleton, world.scene)
+    run = run_pass_test(scene, 5, 0, keep_frames=True)
+    assert run.summary["passed"] and run.summary["collisions_shown"] == 0
+    assert audit.run(run.frames) == [] and audit.pairs_tested > 0
+
+    monkeypatch.setattr(walk_cycle, "feet", lambda skeleton: [])
+    monkeypatch.setattr(walk_cycle, "_SWEEPS", {})
+    blind = run_pass_test(scene, 5, 0, keep_frames=True, guard=False)
+    assert {(c.part, c.obstacle) for c in audit.run(blind.frames)} == {("foot:l_ankle", "cart_0")}
+
+
+def test_the_guard_refuses_a_frame_with_a_foot_in_a_moving_box():
+    """A kerb-high box sliding into where the left foot stands: the guard's check names
+    the foot (the legs and feet as drawn are among the shapes it checks), and not before
+    the box gets there."""
+    from ctroad.avatar.walk_cycle import feet
+    from ctroad.scene.model import Obstacle, Scene
+    from ctroad.scene.motion import Motion
+
+    world = World.build("C")
+    sk = world.skeleton
+    q = np.zeros(len(sk.dof_index))
+    foot = next(f for f in feet(sk) if f.name == "foot:l_ankle")
+    at = world.checker.kin.world(q[None])[foot.joint][0] @ foot.local
+    rest = np.eye(4)
+    rest[:3, 3] = [at[0, 3] + 1.0, 0.05, at[2, 3]]
+    end = [at[0, 3], 0.05, at[2, 3]]
+    slide = Motion("path", "once", times=np.array([0.0, 1.0]), centres=np.array([rest[:3, 3], end]), yaws=np.zeros(2))
+    kerb = Obstacle("kerb", "box", rest, size=np.array([0.3, 0.1, 0.3]), motion=slide)
+    checker = CollisionChecker(sk, Scene("K", "generated", (kerb,), np.zeros(3), 4.0, 12.0))
+    assert checker.at(0.0).contacts(q) == []
+    hits = checker.at(1.0).contacts(q)
+    assert {c.shape for c in hits} >= {"foot:l_ankle"} and {c.other for c in hits} == {"kerb"}
