@@ -13,8 +13,12 @@ import signal
 import statistics
 import sys
 import time
+from contextlib import closing
 from dataclasses import dataclass
-from typing import Callable, Iterable
+from typing import TYPE_CHECKING, Callable, Generator, Iterable
+
+if TYPE_CHECKING:
+    from ctroad.scene.model import Scene
 
 import numpy as np
 
@@ -39,19 +43,22 @@ def jobs_for(scenes: Iterable[str], queues: Iterable[int], seeds: Iterable[int],
             for p in planners for sc in scenes for q in queues for s in seeds]
 
 
-def run_one(job: Job) -> dict:
+def run_one(job: Job, scene: Scene | None = None) -> dict:
     """One pass test (every avatar's in one world, for a scene with several) -> its
-    row (:mod:`ctroad.bench.rows`), with the latency (ms) of each planning call."""
+    row (:mod:`ctroad.bench.rows`), with the latency (ms) of each planning call.
+    `scene`: job.scene as loaded elsewhere (a cluster's worker has no scene files);
+    by default it is loaded here."""
     from ctroad.bench.rows import pass_test_row, world_row
     from ctroad.params import Params
     from ctroad.scene.model import load_scene
     from ctroad.sim.runner import run_avatars, run_pass_test
 
     params = Params().with_overrides(job.params)
-    if load_scene(job.scene).avatars:
-        row = world_row(run_avatars(job.scene, job.queue_size, job.seed, job.planner, params=params))
+    scene = scene if scene is not None else load_scene(job.scene)
+    if scene.avatars:
+        row = world_row(run_avatars(scene, job.queue_size, job.seed, job.planner, params=params))
     else:
-        row = pass_test_row(run_pass_test(job.scene, job.queue_size, job.seed, job.planner, params=params))
+        row = pass_test_row(run_pass_test(scene, job.queue_size, job.seed, job.planner, params=params))
     # the paper's rows are keyed by A..D; a generated scene's by its family
     row["scene_name"], row["scene"] = row["scene"], job.label or job.scene
     return row
@@ -88,21 +95,37 @@ def _run_indexed(item: tuple[int, Job]) -> tuple[int, dict]:
     return item[0], run_one(item[1])
 
 
-def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[Job, dict], None] | None = None) -> list[dict]:
+#: What runs a grid's jobs: called with the jobs, a generator of (index in jobs, row) as
+#: each run ends, in the order they end; closing it stops the runs still in hand.
+Runs = Generator[tuple[int, dict], None, None]
+Executor = Callable[[list[Job]], Runs]
+
+
+def local_pool(workers: int) -> Executor:
+    """An executor of `workers` processes on this machine (run_grid's default)."""
+    def run(jobs: list[Job]) -> Runs:
+        # fork: the workers start from this process's imports (the kernels' cache is warm)
+        with multiprocessing.get_context("fork").Pool(workers, initializer=_worker_ignores_ctrl_c) as pool:
+            yield from pool.imap_unordered(_run_indexed, list(enumerate(jobs)))   # leaving: terminate()
+    return run
+
+
+def run_grid(jobs: list[Job], workers: int = 2, on_done: Callable[[Job, dict], None] | None = None,
+             executor: Executor | None = None) -> list[dict]:
     """Every job's row, in the order of `jobs`; `on_done(job, row)` as each one ends
-    (in the order they end). workers <= 1 runs in this process. Ctrl-C
-    (KeyboardInterrupt) stops the workers at once and propagates: what `on_done` has
-    seen is all that ran."""
+    (in the order they end). `executor` runs them (:func:`local_pool`,
+    :class:`ctroad.bench.cluster.DaskCluster`); without one, workers <= 1 runs them in
+    this process, more a local pool of that many. Ctrl-C (KeyboardInterrupt) stops the
+    workers at once and propagates: what `on_done` has seen is all that ran."""
     rows: list[dict | None] = [None] * len(jobs)
-    if workers <= 1:
+    if executor is None and workers <= 1:
         for i, job in enumerate(jobs):
             rows[i] = run_one(job)
             if on_done:
                 on_done(job, rows[i])
         return rows  # type: ignore[return-value]
-    # fork: the workers start from this process's imports (the kernels' cache is warm)
-    with multiprocessing.get_context("fork").Pool(workers, initializer=_worker_ignores_ctrl_c) as pool:
-        for i, row in pool.imap_unordered(_run_indexed, list(enumerate(jobs))):   # leaving: terminate()
+    with closing((executor or local_pool(workers))(jobs)) as runs:   # an error here stops the rest
+        for i, row in runs:
             rows[i] = row
             if on_done:
                 on_done(jobs[i], row)
