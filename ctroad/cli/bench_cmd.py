@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -14,8 +15,8 @@ from ctroad.params import Params
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bench", help="compare planners on the pass test: table, CSV and plots",
-        description="Run the paper's pass test for every scene x |Q| x seed x planner (a process pool), "
-                    "print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out "
+        description="Run the paper's pass test for every scene x |Q| x seed x planner (a process pool, or a Dask "
+                    "cluster), print a Markdown table and write table.md, runs.csv, cells.csv and PNG plots to --out "
                     "(and each run to runs.jsonl as it ends: --resume goes on from there).",
     )
     p.add_argument("--scenes", default="A,B,C,D", help="comma-separated scenes (default A,B,C,D)")
@@ -31,7 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated planner names, or 'all' for every installed one (default all)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="a parameter override for every run (repeatable), e.g. clip_library=deepmimic")
-    p.add_argument("--jobs", "-j", type=int, default=2, help="worker processes (default 2; 1 = in process)")
+    p.add_argument("--jobs", "-j", type=int, default=None, help="worker processes (default 2; 1 = in process)")
+    p.add_argument("--cluster", default="", metavar="tcp://SCHEDULER:8786",
+                   help="run the grid on this Dask distributed scheduler's workers instead of --jobs local "
+                        "processes (the cluster extra; every worker needs the same ctroad)")
     p.add_argument("--out", default="bench_out/planners", help="output folder (default bench_out/planners)")
     p.add_argument("--no-plots", action="store_true", help="write the table and the CSVs only (plots take seconds)")
     p.add_argument("--resume", action="store_true",
@@ -85,6 +89,17 @@ def _avatar_counts(text: str, families: list[tuple[str, int]]) -> list[int]:
     return list(dict.fromkeys(counts))
 
 
+def _cluster(args: argparse.Namespace):
+    """--cluster's executor (not connected yet), or None for the local pool."""
+    if not args.cluster:
+        return None
+    if args.jobs is not None:
+        raise CtroadError("--jobs sizes the local pool; with --cluster the cluster's workers run the grid")
+    from ctroad.bench.cluster import DaskCluster
+
+    return DaskCluster(args.cluster)
+
+
 def main(args: argparse.Namespace) -> int:
     from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
     from ctroad.bench.journal import Journal
@@ -93,6 +108,7 @@ def main(args: argparse.Namespace) -> int:
 
     from ctroad.scene.model import load_scene
 
+    cluster = _cluster(args)
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
     families = _families(args.families)
     if not scenes and not families:
@@ -135,7 +151,8 @@ def main(args: argparse.Namespace) -> int:
         params = Params().with_overrides(overrides)
         clip_library(params, avatar_skeleton(params))
     jobs = jobs_for(scenes, queues, seeds, planners, labels, overrides)
-    with Journal(Path(args.out), resume=args.resume) as journal:
+    # The cluster first: a scheduler out of reach leaves the journal as it was.
+    with cluster or contextlib.nullcontext(), Journal(Path(args.out), resume=args.resume) as journal:
         kept = journal.rows_for(jobs)
         todo = journal.pending(jobs)
         if args.resume:
@@ -148,7 +165,8 @@ def main(args: argparse.Namespace) -> int:
             bar.step(f"{row['planner']} {row['scene']}{crowd} |Q|={row['queue_size']} s{row['seed']}")
 
         try:
-            fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+            fresh = dict(zip(todo, run_grid(todo, workers=2 if args.jobs is None else args.jobs, on_done=done,
+                                               executor=cluster)))
         except KeyboardInterrupt:
             print(f"\nctroad bench: stopped; {len(kept) + bar.done} of {len(jobs)} runs are in {journal.path} "
                   f"(the same command with --resume goes on from there)", file=sys.stderr)
