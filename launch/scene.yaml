@@ -5,7 +5,7 @@
 # runs/<timestamp>, chosen by playback).
 #   ctroad launch launch/scene.yaml scene:=C [queue_size:=N] [seed:=S] [planner:=NAME]
 #       [clock:=wall|lockstep] [out:=DIR] [record:=false] [input:=none await_cmd:=false]
-#       [skeleton:=deepmimic_humanoid]
+#       [skeleton:=deepmimic_humanoid] [viewer:=foxglove port:=8765]
 # (`ctroad launch launch/scene.yaml --show-args` lists every argument with its default.)
 # An argument passed to a node as it is takes that node's declared default (default_from).
 # scene_a.yaml ... scene_d.yaml are this file with the scene chosen; interactive.yaml is
@@ -30,20 +30,25 @@ args:
   width: {default_from: ctroad.nodes.renderer}
   height: {default_from: ctroad.nodes.renderer}
   record: {default: true, doc: "write every message into <out>/run.mcap"}
-  viewer: {default: false, doc: "the browser viewer drives instead of the input node"}
-  port: {default_from: ctroad.nodes.viewer}
+  viewer: {default: false, choices: [false, true, foxglove],
+           doc: "true: the browser viewer drives instead of the input node; foxglove: Foxglove watches live"}
+  port: {default_from: ctroad.nodes.viewer, doc: "the viewer's port: the browser viewer's HTTP, Foxglove's WebSocket (0 picks a free one)"}
   endless: {default_from: ctroad.nodes.playback}
   avatars: {default_from: ctroad.nodes.playback}
 clock: {mode: $(arg clock), tick_ns: 33333333}
 shutdown: {sigint_timeout_s: 180, sigterm_timeout_s: 5}
 nodes:
   - name: input
-    unless: $(arg viewer)
+    unless: $(arg viewer) == true
     module: ctroad.nodes.input
     params: {mode: $(arg input), script: $(arg script), params: $(arg params)}
   - name: viewer
-    if: $(arg viewer)
+    if: $(arg viewer) == true
     module: ctroad.nodes.viewer
+    params: {port: $(arg port)}
+  - name: foxglove
+    if: $(arg viewer) == foxglove
+    module: ctroad.nodes.foxglove
     params: {port: $(arg port)}
   - name: playback
     module: ctroad.nodes.playback

@@ -18,6 +18,7 @@ from typing import Any, Callable
 
 import yaml
 
+from ctroad.runtime.launch_nodes import spelled
 from ctroad.runtime.launch_spec import ENTRY_RE, NAME_RE, REQUIRED, LaunchError, SourceFile
 from ctroad.runtime.parameters import REQUIRED as NO_DEFAULT
 from ctroad.runtime.parameters import declared_parameters
@@ -37,6 +38,7 @@ class Argument:
     doc: str = ""
     default_from: str = ""
     where: str = ""
+    choices: tuple = ()      # the values it may take (none: any)
 
     @property
     def required(self) -> bool:
@@ -71,11 +73,17 @@ def _argument(f: SourceFile, name: str, v: yaml.Node) -> Argument:
     where = f.where(v)
     if not isinstance(v, yaml.MappingNode):
         return Argument(name, f.loader.construct_object(v), where=where)
-    vm = f.mapping(v, f"args.{name}", ("default", "doc", "default_from"))
+    vm = f.mapping(v, f"args.{name}", ("default", "doc", "default_from", "choices"))
     doc = f.typed(vm["doc"], f"args.{name}.doc", str, "a text") if "doc" in vm else ""
+    choices = ()
+    if "choices" in vm:
+        allowed = f.loader.construct_object(vm["choices"], deep=True)
+        if not isinstance(allowed, list) or not allowed:
+            raise f.err(vm["choices"], f"args.{name}.choices", "expected a list of values")
+        choices = tuple(allowed)
     if "default_from" not in vm:
         default = f.loader.construct_object(vm["default"]) if "default" in vm else REQUIRED
-        return Argument(name, default, doc, where=where)
+        return Argument(name, default, doc, where=where, choices=choices)
     fld = f"args.{name}.default_from"
     if "default" in vm:
         raise f.err(vm["default"], f"args.{name}", "give a default or default_from, not both")
@@ -84,7 +92,7 @@ def _argument(f: SourceFile, name: str, v: yaml.Node) -> Argument:
     if not ENTRY_RE.match(f"{module}:{parameter or name}"):
         raise f.err(vm["default_from"], fld, f"expected a node module, or module:parameter, got {target!r}")
     param = _declared(f, vm["default_from"], fld, module, parameter or name)
-    return Argument(name, param.default, doc or param.doc, f"{module}:{param.name}", where)
+    return Argument(name, param.default, doc or param.doc, f"{module}:{param.name}", where, choices)
 
 
 def _declared(f: SourceFile, node: yaml.Node, fld: str, module: str, parameter: str):
@@ -126,16 +134,21 @@ def bind(f: SourceFile, declared: dict[str, Argument], given: dict[str, Bound], 
             if not listing:
                 raise fail(f"{f.path}: argument {name!r} is required (give {name}:=VALUE)")
             value = ""
+        if arg.choices and spelled(value) not in {spelled(c) for c in arg.choices}:
+            raise fail(f"{f.path}: argument {name}:={value!r}: expected one of "
+                       + ", ".join(_text(c) for c in arg.choices))
         f.args[name], f.origins[name] = value, origin
 
 
 def format_arguments(arguments: dict[str, Argument]) -> str:
-    """One line an argument: ``name:=default``, where the default is declared, and
-    what it is."""
+    """One line an argument: ``name:=default``, the values it may take, where the
+    default is declared, and what it is."""
     lines = []
     width = max((len(a.name) for a in arguments.values()), default=0)
     for a in arguments.values():
         default = "(required)" if a.required else f":={_text(a.default)}"
+        if a.choices:
+            default += f"  (one of {', '.join(_text(c) for c in a.choices)})"
         source = f"  [default of {a.default_from}]" if a.default_from else ""
         lines.append(f"  {a.name:<{width}} {default}{source}" + (f"\n  {'':<{width}}   {a.doc}" if a.doc else ""))
     return "\n".join(lines)

@@ -9,6 +9,7 @@ column, the field, and what was expected. Format::
       queue_size: {default_from: ctroad.nodes.playback}   # ... or a node's declared one
                                # (module:parameter when the names differ;
                                # ctroad.runtime.launch_args)
+      mode: {default: a, choices: [a, b]}   # ... and the values it may take
     include:
       - file: other.yaml       # relative to this file
         args: {rate_hz: $(arg rate_hz)}
@@ -35,7 +36,8 @@ column, the field, and what was expected. Format::
         required: false                     # its exit stops the graph
         joins_bus: true                     # false: a program that never reports ready
         argv: []                            # extra command-line arguments
-        if: $(arg use_source)               # or unless: ... (true or false): start it or not
+        if: $(arg use_source)               # or unless: ... (true or false): start it or not;
+                                            # or a comparison: $(arg mode) == b (or !=)
 
 Only the top-level file may hold bus. clock, shutdown and ready_timeout_s may come
 from an included file; the including file's own setting wins.
