@@ -50,12 +50,13 @@ class DaskProcs:
         return self.address
 
     def worker(self, name: str, host: str = "127.0.0.1", wrap: Callable[[list[str]], list[str]] = list,
-               nthreads: int = 1) -> subprocess.Popen:
+               nthreads: int = 1, preload: str = "") -> subprocess.Popen:
         """Start a worker of the scheduler, listening on `host`; `wrap`: how to run the
-        command elsewhere (e.g. :meth:`tests.netns.SecondHost.cmd`)."""
+        command elsewhere (e.g. :meth:`tests.netns.SecondHost.cmd`); `preload`: a script
+        the worker runs first (``dask worker --preload``)."""
         argv = [sys.executable, "-m", "dask", "worker", self.address, "--name", name, "--host", host,
                 "--nthreads", str(nthreads), "--no-nanny", "--dashboard-address", f"{host}:0",
-                "--local-directory", str(self.folder / name)]
+                "--local-directory", str(self.folder / name), *(["--preload", preload] if preload else [])]
         return self._start(name, wrap(argv))
 
     @property

@@ -25,6 +25,7 @@ import subprocess
 import sys
 import time
 from itertools import count
+from pathlib import Path
 
 import pytest
 
@@ -57,21 +58,11 @@ def unavailable() -> str | None:
     return None
 
 
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        pass
-    return True
-
-
 def remove_stale() -> None:
     """Remove namespaces (and their veth pairs) that test runs now gone left behind."""
     for line in _ip("netns", "list", check=False).stdout.splitlines():
         m = re.match(rf"({PREFIX}(\d+)n\d+)\b", line)
-        if m and not _alive(int(m.group(2))):
+        if m and not Path(f"/proc/{m.group(2)}").exists():   # its test run is gone
             _kill_inside(m.group(1))
             subprocess.run(["ip", "netns", "del", m.group(1)], capture_output=True)
 

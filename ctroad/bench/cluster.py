@@ -70,6 +70,18 @@ def run_on_worker(job: Job, scene: Scene, client: Fingerprint) -> dict:
     return run_one(job, scene)
 
 
+def _worker_ctroad():
+    """A function that says which ctroad its process has (a Fingerprint), or why none."""
+    # Local, so that cloudpickle sends it by value: a worker without ctroad can run it.
+    def which():
+        try:
+            from ctroad.bench.cluster import fingerprint
+        except ImportError as exc:
+            return f"cannot import ctroad ({exc})"
+        return fingerprint()
+    return which
+
+
 def _distributed():
     # An optional extra, and a heavy import (tornado, the scheduler's machinery): loaded
     # only for --cluster.
@@ -99,16 +111,33 @@ class DaskCluster:
         self._client = None
 
     def open(self) -> "DaskCluster":
-        """Connect to the scheduler and say what it has.
+        """Connect to the scheduler and check its workers' ctroad.
 
         Raises:
-            CtroadError: the scheduler cannot be reached.
+            CtroadError: the scheduler cannot be reached, or a worker has no ctroad or
+                another one.
         """
         try:
             self._client = self._distributed.Client(self.address)
         except (OSError, TimeoutError, ValueError) as exc:
             raise CtroadError(f"--cluster: cannot reach the Dask scheduler at {self.address}: {exc}") from None
+        try:
+            self._check_workers()
+        except BaseException:
+            self.close()
+            raise
         return self
+
+    def _check_workers(self) -> None:
+        # Up front, so that a grid does not start on a worker it cannot use: a task sent
+        # to a worker without ctroad kills it as it unpickles. (A worker that joins later
+        # is checked by each run it takes: run_on_worker.)
+        mine = fingerprint()
+        for worker, theirs in self._client.run(_worker_ctroad(), on_error="return").items():
+            if theirs != mine:
+                theirs = theirs if isinstance(theirs, str) else f"runs {theirs}"
+                raise CtroadError(f"--cluster: the Dask worker {worker} {theirs}, this bench {mine}: every worker "
+                                  f"needs the same ctroad installed")
 
     def close(self) -> None:
         if self._client is not None:
@@ -125,8 +154,8 @@ class DaskCluster:
         """(index in jobs, row) for each run as it ends.
 
         Raises:
-            CtroadError: not opened, the scheduler was lost, a worker runs another
-                ctroad, or a run killed its workers.
+            CtroadError: not opened, the scheduler was lost, a worker has no ctroad or
+                another one, or a run killed its workers.
         """
         client, distributed = self._client, self._distributed
         if client is None:
@@ -149,8 +178,12 @@ class DaskCluster:
         try:
             return future.result()
         except self._distributed.KilledWorker as exc:
-            raise CtroadError(f"--cluster: run {_name(job)} was on every worker that died while running it "
-                              f"({exc}); the runs done are in the journal") from None
+            raise CtroadError(f"--cluster: the workers running {_name(job)} died too often (Dask's allowed-failures: "
+                              f"{exc}); the run itself may kill them (its memory?); the runs done are in the "
+                              f"journal") from None
+        except ImportError as exc:     # e.g. a planner's optional dependency
+            raise CtroadError(f"--cluster: a Dask worker cannot run {_name(job)}: {exc}: every worker needs the "
+                              f"same ctroad installed, with the same extras") from None
         except CancelledError:
             raise CtroadError(f"--cluster: the Dask scheduler at {self.address} dropped run {_name(job)} "
                               f"(connection lost?); the runs done are in the journal") from None
@@ -160,9 +193,6 @@ class DaskCluster:
         print(f"ctroad bench: {runs} runs on the Dask cluster at {self.address}: {len(nthreads)} workers, "
               f"{sum(nthreads.values())} threads" + ("" if nthreads else " (the runs wait for workers to join)"),
               file=self.log)
-        if any(n > 1 for n in nthreads.values()):
-            print("ctroad bench: a worker with several threads runs several runs in one process, where they take "
-                  "turns at Python's lock: start workers with --nthreads 1 (and --nworkers N)", file=self.log)
 
 
 def _name(job: Job) -> str:

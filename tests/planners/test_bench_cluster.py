@@ -142,6 +142,20 @@ def test_cluster_without_distributed_names_the_extra():
     assert r.returncode == 2 and "pip install 'ctroad[cluster]'" in r.stderr and "Traceback" not in r.stderr
 
 
+def test_a_worker_without_ctroad_is_one_line_naming_what_it_needs(tmp_path):
+    without = tmp_path / "without_ctroad.py"       # the worker's Python cannot import ctroad
+    without.write_text("import sys\nsys.modules['ctroad'] = None\n")
+    with DaskProcs(tmp_path / "dask") as cluster:
+        address = cluster.scheduler()
+        cluster.worker("bare", preload=str(without))
+        cluster.wait_for(1)
+        proc = bench(address, tmp_path / "b")
+        _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 2, err[-2000:]
+    assert "cannot import ctroad" in err and "every worker needs the same ctroad installed" in err
+    assert "Traceback" not in err and not (tmp_path / "b").exists()      # before anything ran
+
+
 def test_a_worker_with_another_ctroad_refuses_the_run():
     from ctroad.bench.cluster import Fingerprint, fingerprint, run_on_worker
     from ctroad.bench.grid import Job
