@@ -9,15 +9,14 @@ the scheduler; a run whose workers die ``distributed.scheduler.allowed-failures`
 
 Each task carries its scene as loaded here, so workers need ctroad but none of the
 scene files: not the OUT/scenes a generated grid writes, nor the meshes a scene names.
-It also carries this ctroad's fingerprint (version, and a digest of its code and
-bundled data); a worker whose ctroad differs refuses the run, because its row would not
-be this ctroad's.
+Every worker's ctroad is checked when the bench connects (its version, and a digest of
+its code and bundled data), and each task carries the bench's, so that a worker joining
+later with another ctroad refuses the run: its row would not be this ctroad's.
 """
 from __future__ import annotations
 
 import functools
 import hashlib
-import socket
 import sys
 import uuid
 from concurrent.futures import CancelledError
@@ -65,8 +64,8 @@ def run_on_worker(job: Job, scene: Scene, client: Fingerprint) -> dict:
     """
     mine = fingerprint()
     if mine != client:
-        raise CtroadError(f"the Dask worker on {socket.gethostname()} runs {mine}, this bench {client}: "
-                          f"every worker needs the same ctroad installed")
+        raise CtroadError(f"--cluster: the Dask worker {_distributed().get_worker().address} runs {mine}, this bench "
+                          f"{client}: every worker needs the same ctroad installed")
     return run_one(job, scene)
 
 

@@ -157,11 +157,17 @@ def test_a_worker_without_ctroad_is_one_line_naming_what_it_needs(tmp_path):
 
 
 def test_a_worker_with_another_ctroad_refuses_the_run():
+    """What a worker that joined after the check does with a run (here, in a worker of
+    a cluster in this process)."""
+    from distributed import Client, LocalCluster
+
     from ctroad.bench.cluster import Fingerprint, fingerprint, run_on_worker
     from ctroad.bench.grid import Job
     from ctroad.scene.model import load_scene
 
     other = Fingerprint(fingerprint().version, "0" * 64)
-    with pytest.raises(CtroadError, match=r"runs ctroad 0\.1\.0 \(files [0-9a-f]{12}\), this bench ctroad "
-                                          r"0\.1\.0 \(files 000000000000\): every worker needs the same ctroad"):
-        run_on_worker(Job("A", 5, 0, "canned"), load_scene("A"), other)
+    with LocalCluster(n_workers=1, processes=False, dashboard_address=None) as cluster, Client(cluster) as client:
+        future = client.submit(run_on_worker, Job("A", 5, 0, "canned"), load_scene("A"), other)
+        with pytest.raises(CtroadError, match=r"the Dask worker .+ runs ctroad 0\.1\.0 \(files [0-9a-f]{12}\), "
+                                              r"this bench ctroad 0\.1\.0 \(files 000000000000\): every worker"):
+            future.result()
