@@ -41,6 +41,14 @@ SHORT = "path shorter than the segment"
 #: Speeds (fractions of the commanded one) tried when the way on is blocked by
 #: something moving, before standing still to let it pass.
 SLOWER = (0.5, 0.25, 0.1)
+#: How far the root turns from the lane's heading towards the path's, tried in turn
+#: until the turned footprint clears the scene (:meth:`GlobalPlanner._faced_clear`).
+FACING = (1.0, 0.5, 0.0)
+#: How far (rad) a key frame may face off the lane's heading with its footprint taken
+#: as the cells' (cleared facing along the lane).
+FACING_TOL = 0.02
+#: Instants a key-frame interval the turned footprint is checked at.
+FACING_STEPS = 4
 #: How far right of the lane's middle (m) the root keeps while another avatar ahead faces
 #: the other way (:meth:`GlobalPlanner._keep_side`).
 KEEP_SIDE_M = 0.3
@@ -156,7 +164,7 @@ class GlobalPlanner:
         self._lane_windows = None   # where others move: this lane's windows, one a station (_station_windows)
         # the compiled timing loads now, not in the first call
         time_profile(np.array([[0.0, 0.0], [0.0, 1.0]]), np.zeros(2), np.array([0.0, 1.0]), np.zeros(2), np.zeros(1),
-                     1.0, 1, np.zeros(3), np.empty((1, 3)))
+                     1.0, 1, 1.0, np.zeros(3), np.empty((1, 3)))
 
     def plan(self, start: np.ndarray, start_distance: float, lane: Lane, command: Command,
              times_s: np.ndarray, others: tuple = ()) -> RootPlan:
@@ -391,13 +399,41 @@ class GlobalPlanner:
         centre, left, lane_yaw, _ = lane.frame(along)
         pts = np.ascontiguousarray(centre + profile[:, None] * left)
         # Face along the path, smoothed over about half a metre so the body turns
-        # gradually instead of snapping at every kink of the lattice path.
+        # gradually instead of snapping at every kink of the lattice path; but the cells
+        # were cleared facing along the lane, and the footprint turned (its legs' boxes
+        # reach half a metre ahead, to the toes) may not clear a wall beside a sidestep:
+        # then the root turns half as far, or not at all (:meth:`_faced_clear`).
         width = max(1, int(round(0.25 / self.ds)))
         poses = np.empty((len(arc), 3))
-        if not time_profile(pts, profile, along, np.ascontiguousarray(lane_yaw, float), np.ascontiguousarray(arc, float),
-                            float(sign), width, np.array(start, dtype=float), poses):
-            return RootPlan(False, reason=SHORT)
+        lane_yaw = np.ascontiguousarray(lane_yaw, float)
+        arc = np.ascontiguousarray(arc, float)
+        walked = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(pts, axis=0).T))])
+        lane_at = np.interp(arc, walked, np.unwrap(lane_yaw))    # the lane's heading at each key frame
+        for facing in FACING:
+            if not time_profile(pts, profile, along, lane_yaw, arc, float(sign), width, facing, np.array(start, float),
+                                poses):
+                return RootPlan(False, reason=SHORT)
+            if facing == FACING[-1] or self._faced_clear(poses, arc, lane_at):
+                break
         return RootPlan(True, poses, start_distance + sign * arc)
+
+    def _faced_clear(self, poses: np.ndarray, arc: np.ndarray, lane_yaw: np.ndarray) -> bool:
+        """Whether the timed poses (n, 3), turned towards the path's heading, clear the
+        scene where they face more than :data:`FACING_TOL` off the lane's heading there
+        (lane_yaw (n,)): the cells were cleared facing along the lane. Checked at
+        :data:`FACING_STEPS` instants a key-frame interval (playback turns the root
+        linearly between key frames), each at its time where things move."""
+        off = np.abs(np.angle(np.exp(1j * (poses[1:, 2] - lane_yaw[1:]))))
+        if not len(off) or float(off.max()) <= FACING_TOL or self._v <= 0:
+            return True
+        u = np.arange(1, FACING_STEPS + 1) / FACING_STEPS
+        a = poses[:-1]
+        b = poses[1:].copy()
+        b[:, 2] = a[:, 2] + np.angle(np.exp(1j * (b[:, 2] - a[:, 2])))    # the short way round
+        samples = (a[:, None, :] * (1 - u)[None, :, None] + b[:, None, :] * u[None, :, None]).reshape(-1, 3)
+        t = self._t0 + arc / self._v
+        times = (t[:-1, None] * (1 - u)[None, :] + t[1:, None] * u[None, :]).ravel()
+        return self._clear_on_time(samples, times)
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
         """Which lateral cells at station `a` along the lane are free (cached per lane)."""

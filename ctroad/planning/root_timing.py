@@ -31,11 +31,12 @@ def _interp(x, xp, fp):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def time_profile(pts, profile, along, lane_yaw, arc, sign, width, start, poses):
+def time_profile(pts, profile, along, lane_yaw, arc, sign, width, facing, start, poses):
     """pts (m, 2) the path's points at stations `along` (m,) (the start's first), their
     lateral offsets `profile` (m,) and the lane's headings there `lane_yaw` (m,); arc
     (n,) the arc lengths walked at the key frames; width: the heading's smoothing
-    half-width in stations. Writes poses (n, 3) (x, z, yaw; the first is `start`) and
+    half-width in stations; facing: how far the root turns from the lane's heading to
+    the path's (1: all the way, 0: it faces along the lane). Writes poses (n, 3) (x, z, yaw; the first is `start`) and
     returns False where the path is shorter than the last arc."""
     m = pts.shape[0]
     s = np.empty(m)
@@ -64,7 +65,7 @@ def time_profile(pts, profile, along, lane_yaw, arc, sign, width, start, poses):
         total = 0.0
         for j in range(i - width, i + width + 1):
             total += slope[min(max(j, 0), m - 1)]
-        yaw_path[i] = lane_yaw[i] + sign * np.arctan(total / k)
+        yaw_path[i] = lane_yaw[i] + facing * sign * np.arctan(total / k)
     px, pz = pts[:, 0].copy(), pts[:, 1].copy()
     for i in range(arc.shape[0]):
         poses[i, 0] = _interp(arc[i], s, px)

@@ -329,3 +329,22 @@ def test_the_exchange_hands_a_frame_the_tracks_after_the_frame_before_and_finish
     wall.add(track("a1", 0.0, 1.0), 5, False)
     wall.add(track("a1", 0.0, 1.5), 40, False)
     assert wall.for_frame(1000)[0].q[0, 0] == 1.5                        # the latest, whatever frame
+
+
+def test_an_avatar_stepping_aside_by_a_wall_turns_only_as_far_as_its_feet_clear_it(tmp_path):
+    """Two avatars meeting in a generated corridor (crowd seed 1): the one that steps
+    aside towards the wall faces along its path only where its footprint turned so (the
+    legs' boxes reach to the toes, half a metre ahead) clears the wall; the guard refuses
+    no frame (it refused four while the root turned fully, feet into the wall)."""
+    from ctroad.avatar.skeleton import load_skeleton
+    from ctroad.collision.checker import CollisionChecker
+    from ctroad.scene.generate import generate
+
+    scene, _ = generate("crowd", 1, tmp_path / "corridor.yaml", check=torso_passes, avatars=2)
+    rec = run_avatars(scene, 5, 0, keep_frames=True)
+    assert rec.summary["passed"] and rec.summary["straight"] and rec.summary["collisions_shown"] == 0
+    loaded, skeleton = load_scene(scene), load_skeleton()
+    root = skeleton.group_slice("root")
+    for name, run in rec.avatars.items():     # nothing moves there but the avatars
+        checker = CollisionChecker(skeleton, loaded.for_avatar(name))
+        assert checker.root_clear(np.array([f.q[root] for f in run.frames]), margin=0.0).all(), name

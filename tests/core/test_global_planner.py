@@ -54,25 +54,26 @@ def test_turning_follows_an_arc():
     assert plan.poses[-1, 0] > 0.5  # turned left (+x)
 
 
-def _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start):
+def _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start, facing=1.0):
     """The root's timing as numpy says it: interpolation at the arcs walked, the lateral
     slope by np.gradient, its edge-padded moving average."""
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1))])
     slope = np.gradient(profile, np.abs(along - along[0]))
     k = 2 * width + 1
     slope = np.convolve(np.pad(slope, width, mode="edge"), np.ones(k) / k, mode="valid")
-    yaw = np.interp(arc, s, lane_yaw + sign * np.arctan(slope))
+    yaw = np.interp(arc, s, lane_yaw + facing * sign * np.arctan(slope))
     poses = np.stack([np.interp(arc, s, pts[:, 0]), np.interp(arc, s, pts[:, 1]), yaw], axis=1)
     poses[0] = start
     return poses
 
 
 @given(st.lists(st.floats(-1.0, 1.0), min_size=3, max_size=40), st.floats(0.01, 0.3), st.booleans(),
-       st.sampled_from([1, -1]), st.integers(0, 2**32 - 1))
-def test_the_compiled_timing_is_numpys(values, step, uniform, sign, seed):
+       st.sampled_from([1, -1]), st.integers(0, 2**32 - 1), st.sampled_from([1.0, 0.5, 0.0]))
+def test_the_compiled_timing_is_numpys(values, step, uniform, sign, seed, facing):
     """The root's poses at the key frames from a lateral profile (compiled) are numpy's
     interpolation, gradient and moving average of it, to rounding, on a uniform grid of
-    stations and on one whose first step differs (the start between two stations)."""
+    stations and on one whose first step differs (the start between two stations); the
+    root turned all the way to the path's heading, half way, or not (facing the lane)."""
     rng = np.random.default_rng(seed)
     profile = np.round(np.array(values) / 0.05) * 0.05
     along = sign * np.arange(len(profile)) * step
@@ -88,11 +89,11 @@ def test_the_compiled_timing_is_numpys(values, step, uniform, sign, seed):
     start = np.array([pts[0, 0], pts[0, 1], yaw0])
     poses = np.empty((len(arc), 3))
     width = int(rng.integers(1, 4))
-    assert time_profile(pts, profile, along, lane_yaw, arc, float(sign), width, start, poses)
-    np.testing.assert_allclose(poses, _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start),
+    assert time_profile(pts, profile, along, lane_yaw, arc, float(sign), width, facing, start, poses)
+    np.testing.assert_allclose(poses, _timed_with_numpy(pts, profile, along, lane_yaw, arc, sign, width, start, facing),
                                rtol=0, atol=1e-9)
     # a path shorter than the walk is no plan
-    assert not time_profile(pts, profile, along, lane_yaw, np.append(arc, length + 0.01), float(sign), width, start,
+    assert not time_profile(pts, profile, along, lane_yaw, np.append(arc, length + 0.01), float(sign), width, 1.0, start,
                             np.empty((len(arc) + 1, 3)))
 
 
