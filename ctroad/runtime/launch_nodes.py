@@ -12,6 +12,7 @@ import yaml
 from ctroad.messages.topics import TopicError, check_name
 from ctroad.runtime.launch_spec import (ARG_RE, ENTRY_RE, NAME_RE, RESERVED_NAMES, LaunchError, NodeSpec,
                                         RespawnSpec, SourceFile)
+from ctroad.runtime.parameters import ParameterError, declared_parameters
 
 
 def check_module(f: SourceFile, node: yaml.Node, fld: str, module: str, func: str | None) -> None:
@@ -133,8 +134,6 @@ def check_node_parameters(n: NodeSpec) -> None:
 
     Raises:
         LaunchError: naming the argument the bad value came from, when it came from one."""
-    from ctroad.runtime.parameters import ParameterError, declared_parameters
-
     if n.module is None:
         return
     try:

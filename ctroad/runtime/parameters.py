@@ -16,6 +16,7 @@ value is an error naming the parameter, the value and what was expected.
 """
 from __future__ import annotations
 
+import importlib
 import math
 from dataclasses import dataclass
 from typing import Any, Callable, Iterable, Iterator, Mapping
@@ -154,14 +155,11 @@ class Parameters:
 
 
 def declared_parameters(module_name: str) -> Parameters | None:
-    """The parameters declared by the node class of a node module (the one Node
-    subclass defined in it that has PARAMETERS), or None when it declares none."""
-    import importlib
-
-    from ctroad.runtime.node import Node
-
+    """The parameters declared by the node class of a node module (the one class
+    defined in it whose PARAMETERS are a :class:`Parameters`), or None when it
+    declares none."""
     module = importlib.import_module(module_name)
     found = [obj for obj in vars(module).values()
-             if isinstance(obj, type) and issubclass(obj, Node) and obj.__module__ == module.__name__
-             and obj.PARAMETERS is not None]
+             if isinstance(obj, type) and obj.__module__ == module.__name__
+             and isinstance(getattr(obj, "PARAMETERS", None), Parameters)]
     return found[0].PARAMETERS if len(found) == 1 else None
