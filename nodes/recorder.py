@@ -40,7 +40,7 @@ from ctroad.messages import DecodeError, decode
 from ctroad.messages.avatar import SCENE, SceneInfo
 from ctroad.messages.runtime import PARAMS, PROBE_NAME, NodeParams
 from ctroad.messages.topics import TopicError, check_name, lookup
-from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker, split
+from ctroad.runtime.bus import FLAG_LATCHED, Frame, FramingError, SeqTracker
 from ctroad.runtime.config import ENV_LAUNCHER_PID, ENV_START
 from ctroad.runtime.introspect import load_all_message_types
 from ctroad.runtime.node import Node, NodeError, run_node
@@ -124,12 +124,7 @@ class Recorder(Node):
         self._chan: dict[str, tuple[int, type]] = {}
         self.node_params: dict[str, dict] = {}
         self._reported = 0
-        sub_all = getattr(self._transport, "subscribe_all", None)
-        if self.only:
-            for t in self.only:
-                self._transport.subscribe(t)
-        elif sub_all is not None:
-            sub_all()
+        self.listen(self.only or None)
         self.create_timer(REPORT_PERIOD_NS, self._report)
         self._halt = threading.Event()
         self._t0 = time.monotonic()
@@ -150,7 +145,7 @@ class Recorder(Node):
         try:
             info = decode(f.body, f.name, SceneInfo)
         except DecodeError as exc:
-            self._refuse(f.name, "cannot read the run folder from it", exc.reason)
+            self.refusals.add(f.name, "cannot read the run folder from it", exc.reason)
             return
         self._open(os.path.join(info.out_dir or ".", self.file_name))
         pending, self._pending = self._pending or [], None
@@ -158,7 +153,7 @@ class Recorder(Node):
             if cls is self._chan.get(held.name, (0, cls))[1]:   # a topic's first type wins
                 self._record(held, cls, at)
             else:
-                self._refuse(held.name, f"expected message type {self._chan[held.name][1].TYPE_NAME!r}")
+                self.refusals.add(held.name, f"expected message type {self._chan[held.name][1].TYPE_NAME!r}")
         self.log(f"recording to {self.writer.path} ({len(pending)} earlier messages written)")
 
     def _metadata(self, launch_file: str, launch_args: dict, seeds: dict) -> None:
@@ -179,11 +174,11 @@ class Recorder(Node):
                 self.log(f"launch file {launch_file} not attached: {exc}", "warning")
 
     # ------------------------------------------------------------------ hot path
-    def _dispatch(self, frames: list[bytes]) -> None:
+    def deliver(self, frames: list[bytes]) -> None:
         try:
-            f = split(frames)
+            f = self.read_frame(frames)
         except FramingError:
-            super()._dispatch(frames)     # counts and logs it once per topic
+            super().deliver(frames)       # counts and logs it once per topic
             return
         wanted = self._wanted.get(f.name)
         if wanted is None:
@@ -200,8 +195,8 @@ class Recorder(Node):
                     self._record(f, cls)
                 else:
                     self._hold(f, cls)
-        if valid and (f.name in self._subs or f.name == PROBE_NAME):
-            super()._dispatch(frames)     # Start, lockstep ticks, our own probe (refused once, above)
+        if valid and (self.subscribed(f.name) or f.name == PROBE_NAME):
+            super().deliver(frames)       # Start, lockstep ticks, our own probe (refused once, above)
 
     def _checked_type(self, f: Frame) -> type | None:
         """The message type of `f` once its body passed the codec in full, or None
@@ -211,7 +206,7 @@ class Recorder(Node):
         try:
             msg = decode(f.body, f.name, expected)
         except DecodeError as exc:
-            self._refuse(f.name, exc.kind, exc.reason)
+            self.refusals.add(f.name, exc.kind, exc.reason)
             return None
         if f.name == PARAMS.name and isinstance(msg, NodeParams):   # low rate: for the summary
             self.node_params[msg.node] = msg.params
@@ -229,7 +224,7 @@ class Recorder(Node):
         is the socket's) until /scene arrives, then write it with its receipt time."""
         now = time.time_ns()
         if len(self._pending) >= self.pending_max and f.name != SCENE.name:  # /scene itself always gets in
-            self._refuse(f.name, "arrived before /scene, beyond pending_max",
+            self.refusals.add(f.name, "arrived before /scene, beyond pending_max",
                          f"more than {self.pending_max} messages arrived before /scene")
             return
         self._pending.append((replace(f, body=memoryview(bytes(f.body))), now, cls))
@@ -243,9 +238,6 @@ class Recorder(Node):
             cid = self.writer.channel(f.name, cls.TYPE_NAME, cls.VERSION, cls, bool(f.flags & FLAG_LATCHED))
             ch = self._chan[f.name] = (cid, cls)
         self.writer.write(ch[0], now, f.stamp_ns, bytes(f.body), f.seq)
-
-    def _refuse(self, topic: str, kind: str, detail: str = "") -> None:
-        self.refusals.add(topic, kind, detail)
 
     # ------------------------------------------------------------------ housekeeping
     def _flush_loop(self) -> None:

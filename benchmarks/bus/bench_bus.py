@@ -6,10 +6,13 @@ For a ~200 B and a ~20 KB message it measures, in separate processes:
   p50 and p99 in µs;
 * throughput: messages sent as fast as the sender can, received messages per second;
 
-for **raw** (PUB bind → SUB connect, bytes with a stamp, no codec) and **bus** (our
+for **raw** (PUB bind → SUB connect, bytes with a stamp, no codec), **bus** (our
 publisher → XSUB/XPUB proxy process → a real ``Node`` subscriber: framing, sequence
-tracking, msgpack codec with validation). It also times the codec (encode + decode)
-in process and reports it as a share of the bus's median hop.
+tracking, msgpack codec with validation; the unsecured bus, libzmq's own proxy) and
+**secured** (the same through the bus every launch now has: CURVE with a key per
+node, the proxy stamping each frame with its sender's authenticated name, the
+subscriber checking it: :mod:`ctroad.runtime.bus_auth`). It also times the codec
+(encode + decode) in process and reports it as a share of the bus's median hop.
 
     .venv/bin/python -m benchmarks.bus.bench_bus [--latency-count 2000] [--repeat 3] [--json out.json]
 
@@ -22,6 +25,7 @@ import argparse
 import json
 import multiprocessing as mp
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -34,6 +38,7 @@ import zmq
 from ctroad.messages import decode, encode
 from ctroad.messages.demo import DEMO_DATA, DemoSample
 from ctroad.runtime.bus import BusAddress, BusClient
+from ctroad.runtime.bus_auth import Credentials, read_token, write_run_secret
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.node import Node
 
@@ -76,6 +81,10 @@ def raw_receiver(addr: str, mode: str, n: int, ready, results) -> None:
 
 
 class _BenchSink(Node):
+    def __init__(self, config: NodeConfig, ready) -> None:
+        super().__init__(config)
+        self.ready = ready
+
     def setup(self) -> None:
         self.n = self.param("n", 0)
         self.lat: list[int] = []
@@ -85,7 +94,7 @@ class _BenchSink(Node):
     def on_msg(self, msg: DemoSample) -> None:
         now = time.monotonic_ns()
         if msg.seq <= 0:
-            self._ready.set()
+            self.ready.set()
             return
         self.first = self.first or now
         self.last = now
@@ -94,9 +103,9 @@ class _BenchSink(Node):
             self.stop("done")
 
 
-def bus_receiver(pub: str, sub: str, mode: str, n: int, ready, results) -> None:
-    node = _BenchSink(NodeConfig("bench_sink", params={"n": n}, bus=BusAddress(pub, sub), hwm=0))
-    node._ready = ready
+def bus_receiver(pub: str, sub: str, mode: str, n: int, ready, results, credentials) -> None:
+    node = _BenchSink(NodeConfig("bench_sink", params={"n": n}, bus=BusAddress(pub, sub), hwm=0,
+                                 credentials=credentials), ready)
     node.run()
     results.put({"latency_ns": node.lat, "received": len(node.lat), "span_ns": node.last - node.first})
 
@@ -133,13 +142,17 @@ def run_raw(size: int, mode: str, n: int, run_dir: str) -> dict:
     return res
 
 
-def run_bus(size: int, mode: str, n: int, address: BusAddress) -> dict:
+def run_bus(size: int, mode: str, n: int, address: BusAddress, token: bytes | None = None) -> dict:
+    """One run through the proxy at `address`; with `token`, as the secured bus's
+    source and sink (each its own keys)."""
     payload = payload_for(size)
-    client = BusClient(f"bench_source/{os.getpid()}", address, hwm=0)
+    keys = (lambda name: Credentials.derive(token, name)) if token else (lambda name: None)
+    client = BusClient(f"bench_source/{os.getpid()}", address, hwm=0, credentials=keys("bench_source"))
     client.open()
     ctx = mp.get_context("spawn")
     ready, results = ctx.Event(), ctx.Queue()
-    p = ctx.Process(target=bus_receiver, args=(address.pub, address.sub, mode, n, ready, results))
+    p = ctx.Process(target=bus_receiver, args=(address.pub, address.sub, mode, n, ready, results,
+                                               keys("bench_sink")))
     p.start()
     name = DEMO_DATA.name
     while not ready.is_set():
@@ -182,6 +195,16 @@ def summarise(res: dict, mode: str) -> dict:
     return out
 
 
+def start_proxy(address: BusAddress, *extra: str) -> subprocess.Popen:
+    proxy = subprocess.Popen([sys.executable, "-m", "ctroad.runtime.proxy", "--pub", address.pub,
+                              "--sub", address.sub, "--hwm", "0", *extra], stdout=subprocess.PIPE)
+    proxy.stdout.readline()   # "proxy ready"
+    return proxy
+
+
+KINDS = ("raw", "bus", "secured")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--latency-count", type=int, default=2000, help="messages per latency run (1 per ms)")
@@ -190,48 +213,61 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--json", help="also write the figures to this file")
     a = ap.parse_args(argv)
     run_dir = tempfile.mkdtemp(prefix="ctroad-bench-")
-    address = BusAddress(f"ipc://{run_dir}/bus-pub", f"ipc://{run_dir}/bus-sub")
-    proxy = subprocess.Popen([sys.executable, "-m", "ctroad.runtime.proxy", "--pub", address.pub,
-                              "--sub", address.sub, "--hwm", "0"], stdout=subprocess.PIPE)
+    plain = BusAddress(f"ipc://{run_dir}/bus-pub", f"ipc://{run_dir}/bus-sub")
+    secured = BusAddress(f"ipc://{run_dir}/sec-pub", f"ipc://{run_dir}/sec-sub")
+    secret = write_run_secret(run_dir)
+    token = read_token(secret)
+    proxies = [start_proxy(plain),
+               start_proxy(secured, "--secret-file", secret, "--admit", "bench_source", "--admit", "bench_sink")]
     figures: dict = {}
     try:
-        proxy.stdout.readline()   # "proxy ready"
         for label, size in SIZES.items():
             tn = a.throughput_count if size < 1000 else max(1000, a.throughput_count // 4)
             row = {}
-            runs: dict[str, list[dict]] = {"raw": [], "bus": []}
-            # Interleaved repeats: the machine is shared and noisy, so raw and bus see
-            # the same load; each figure is the median over the repeats.
-            for _ in range(a.repeat):
-                for kind in ("raw", "bus"):
-                    lat = run_raw(size, "latency", a.latency_count, run_dir) if kind == "raw" else \
-                        run_bus(size, "latency", a.latency_count, address)
-                    thr = run_raw(size, "throughput", tn, run_dir) if kind == "raw" else \
-                        run_bus(size, "throughput", tn, address)
+            runs: dict[str, list[dict]] = {k: [] for k in KINDS}
+            # Interleaved repeats, the order turning: the machine is shared and noisy,
+            # so every kind sees the same load; each figure is the median over the repeats.
+            for rep in range(a.repeat):
+                for kind in KINDS[rep % 3:] + KINDS[:rep % 3]:   # each kind first in turn
+                    def one(mode: str, n: int) -> dict:
+                        if kind == "raw":
+                            return run_raw(size, mode, n, run_dir)
+                        return run_bus(size, mode, n, secured, token) if kind == "secured" else \
+                            run_bus(size, mode, n, plain)
+                    lat, thr = one("latency", a.latency_count), one("throughput", tn)
                     runs[kind].append({**summarise(lat, "latency"), **summarise(thr, "throughput")})
             for kind, rs in runs.items():
                 row[kind] = {k: float(np.median([r[k] for r in rs])) for k in ("p50_us", "p99_us", "msg_per_s")}
                 row[kind]["received"] = int(min(r["received"] for r in rs))
                 row[kind]["sent"] = tn
+                row[kind]["p50_us_each"] = [round(r["p50_us"]) for r in rs]
                 row[kind]["p99_us_each"] = [round(r["p99_us"]) for r in rs]
             row["codec_us"] = codec_us(size)
             row["ratio_p50"] = row["bus"]["p50_us"] / row["raw"]["p50_us"]
             row["ratio_p99"] = row["bus"]["p99_us"] / row["raw"]["p99_us"]
             row["ratio_throughput"] = row["bus"]["msg_per_s"] / row["raw"]["msg_per_s"]
             row["codec_share_of_hop"] = row["codec_us"] / row["bus"]["p50_us"]
+            row["secured_over_bus_p50"] = row["secured"]["p50_us"] / row["bus"]["p50_us"]
+            row["secured_over_bus_p99"] = row["secured"]["p99_us"] / row["bus"]["p99_us"]
+            row["secured_over_bus_throughput"] = row["secured"]["msg_per_s"] / row["bus"]["msg_per_s"]
             figures[label] = row
     finally:
-        proxy.terminate()
-        proxy.wait(5)
-    print(f"{'size':6} {'':4} {'p50 µs':>8} {'p99 µs':>8} {'msg/s':>9} {'recv/sent':>11}")
+        for proxy in proxies:
+            proxy.terminate()
+            proxy.wait(5)
+        shutil.rmtree(run_dir, ignore_errors=True)
+    print(f"{'size':6} {'':7} {'p50 µs':>8} {'p99 µs':>8} {'msg/s':>9} {'recv/sent':>11}")
     for label, row in figures.items():
-        for kind in ("raw", "bus"):
+        for kind in KINDS:
             r = row[kind]
-            print(f"{label:6} {kind:4} {r['p50_us']:8.0f} {r['p99_us']:8.0f} {r['msg_per_s']:9.0f} "
-                  f"{r['received']:>5}/{r['sent']:<5}  p99 per repeat: {r['p99_us_each']}")
+            print(f"{label:6} {kind:7} {r['p50_us']:8.0f} {r['p99_us']:8.0f} {r['msg_per_s']:9.0f} "
+                  f"{r['received']:>5}/{r['sent']:<5}  p50 per repeat: {r['p50_us_each']}  "
+                  f"p99: {r['p99_us_each']}")
         print(f"{label:6} bus/raw: p50 ×{row['ratio_p50']:.2f}  p99 ×{row['ratio_p99']:.2f}  "
               f"throughput ×{row['ratio_throughput']:.2f}  codec {row['codec_us']:.1f} µs = "
               f"{100 * row['codec_share_of_hop']:.1f}% of a bus hop (p50)")
+        print(f"{label:6} secured/bus: p50 ×{row['secured_over_bus_p50']:.2f}  "
+              f"p99 ×{row['secured_over_bus_p99']:.2f}  throughput ×{row['secured_over_bus_throughput']:.2f}")
     if a.json:
         with open(a.json, "w") as f:
             json.dump(figures, f, indent=2)

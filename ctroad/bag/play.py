@@ -112,7 +112,7 @@ def join_bus(bus: BusAddress, ident: str, timeout_s: float = READY_TIMEOUT_S) ->
         c.handle_subscriptions()
         if c.sub.poll(20):
             try:
-                c.handle_probe(split(c.sub.recv_multipart(zmq.NOBLOCK)))
+                c.handle_probe(split(c.sub.recv_multipart(zmq.NOBLOCK), c.secured))
             except (FramingError, zmq.Again):
                 pass
     return c

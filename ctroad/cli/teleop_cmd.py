@@ -79,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     if args.avatar and not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", args.avatar):
         raise CtroadError(f"--avatar: expected a name of letters, digits and '_', got {args.avatar!r}")
     topic = f"/{args.avatar}{CMD.name}" if args.avatar else CMD.name   # the avatar's namespace
-    bus = join_bus(find_graph(args.graph).bus, f"teleop-{os.getpid()}")
+    bus = join_bus(find_graph(args.graph).bus, f"teleop/{os.getpid()}")
     state = KeyState(args.turn_hold)
     source = ActiveSource()
     old = termios.tcgetattr(sys.stdin)

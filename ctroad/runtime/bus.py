@@ -1,6 +1,6 @@
 """The bus: addresses of the XPUB/XSUB proxy and the client sockets a process uses.
 
-Wire format of one message: a single ZeroMQ frame::
+Wire format of one message, as a publisher sends it: a single ZeroMQ frame::
 
     name  \0  suffix  \0  header  sender  body
 
@@ -8,9 +8,11 @@ Wire format of one message: a single ZeroMQ frame::
 stamp ns, flags, length of `sender` (the publisher's identity ``name/pid``, UTF-8).
 The two NULs make ZeroMQ's prefix matching exact (``/a`` does not match ``/ab``); the
 suffix is empty except for the readiness probe. One frame rather than three: the
-proxy forwards frame by frame, so this measured ~20-30 µs less per hop. Receivers use
-(sender, seq) to count messages lost on the way (gaps) and to drop latched re-sends
-they already have.
+proxy forwards frame by frame, so this measured ~20-30 µs less per hop. On a secured
+bus (every launched graph: :mod:`ctroad.runtime.bus_auth`) the proxy forwards it with
+a second frame, the sender's authenticated name, and :func:`split` refuses a frame
+whose claimed sender is another name. Receivers use (sender, seq) to count messages
+lost on the way (gaps) and to drop latched re-sends they already have.
 
 Publishers use an XPUB socket in manual mode. They see every subscription as it
 arrives (and re-send their latched messages to late joiners), and on the first one from
@@ -21,6 +23,11 @@ bound XSUB does not replay its subscriptions to publishers that connect later, s
 "the proxy subscribes to everything" alone is not enough.) Each node proves its path
 with a probe round trip: its probe comes back only once its publisher passes everything
 and its own subscriptions, sent before the probe's, are at the proxy.
+
+Every receiving socket sets ``ZMQ_MAXMSGSIZE``: a frame larger than the largest body
+the codec takes (:data:`MAX_WIRE_BYTES`), or a subscription larger than
+:data:`MAX_CONTROL_BYTES`, makes libzmq drop the connection it came on before the
+frame is read whole.
 """
 from __future__ import annotations
 
@@ -33,6 +40,9 @@ from dataclasses import asdict, dataclass
 import zmq
 
 from ctroad import CtroadError
+from ctroad.messages.codec import MAX_FRAME_BYTES
+from ctroad.messages.runtime import PROBE_NAME
+from ctroad.runtime.bus_auth import Credentials, SecretError, name_of
 
 #: Default high-water mark, messages per socket: 10 s of a 1 kHz topic. Beyond it the
 #: sender counts refusals (tx_dropped) instead of buffering without bound.
@@ -42,6 +52,14 @@ DEFAULT_LINGER_MS = 500
 
 _HEADER = struct.Struct("<QqBB")
 FLAG_LATCHED = 1
+#: The largest frame a receiving socket takes: the codec's largest body, with room for
+#: a topic name, the header and a sender.
+MAX_WIRE_BYTES = MAX_FRAME_BYTES + 64 * 1024
+#: The largest subscription (a topic prefix) an XPUB takes.
+MAX_CONTROL_BYTES = 64 * 1024
+#: The kinds of refusal of a frame a secured bus's proxy did not stamp as its sender's.
+NOT_STAMPED = "not stamped with an authenticated sender"
+IMPERSONATED = "sender is not the authenticated one"
 
 
 class BusError(CtroadError):
@@ -104,7 +122,8 @@ def make_frame(name: str, seq: int, stamp_ns: int, flags: int, sender: bytes, bo
 
 @dataclass
 class Frame:
-    """One received message, split but not decoded (`body` is a view on the frame)."""
+    """One received message, split but not decoded (`body` is a view on the frame).
+    `user`: the sender's name as the proxy authenticated it (None: an unsecured bus)."""
 
     name: str
     suffix: str
@@ -113,26 +132,39 @@ class Frame:
     stamp_ns: int
     flags: int
     body: memoryview
+    user: str | None = None
 
 
 class FramingError(Exception):
-    """A message does not have the runtime's frame layout."""
+    """A message does not have the runtime's frame layout, or (on a secured bus) was
+    not stamped as its claimed sender's. `reason` names the problem without values
+    (refusals are counted by it); `detail` says what was seen."""
 
-    def __init__(self, name: str, reason: str) -> None:
-        super().__init__(reason)
+    def __init__(self, name: str, reason: str, detail: str = "") -> None:
+        super().__init__(f"{reason}: {detail}" if detail else reason)
         self.name = name
         self.reason = reason
+        self.detail = detail
 
 
-def split(frames: list[bytes]) -> Frame:
-    """Parse a received message. Raises FramingError, naming the topic if it can."""
+def split(frames: list[bytes], secured: bool = False) -> Frame:
+    """Parse a received message: one frame, or on a `secured` bus the frame and the
+    name the proxy authenticated its sender as, which must be the name the frame
+    claims (``name/pid``).
+
+    Raises:
+        FramingError: naming the topic if it can.
+    """
     data = frames[0] if frames else b""
     end_name = data.find(b"\0")
     name = data[:max(end_name, 0)].decode("utf-8", "replace")
     if end_name < 0:
         raise FramingError(name, "no topic name terminator")
-    if len(frames) != 1:
-        raise FramingError(name, f"expected 1 frame, got {len(frames)}")
+    parts = 2 if secured else 1
+    if len(frames) != parts:
+        if secured and len(frames) == 1:
+            raise FramingError(name, NOT_STAMPED)
+        raise FramingError(name, f"expected {parts} frame(s)", f"got {len(frames)}")
     end_suffix = data.find(b"\0", end_name + 1)
     if end_suffix < 0 or len(data) < end_suffix + 1 + _HEADER.size:
         raise FramingError(name, "frame too short for its header")
@@ -143,9 +175,12 @@ def split(frames: list[bytes]) -> Frame:
     try:
         sender = data[start:start + n].decode()
         suffix = data[end_name + 1:end_suffix].decode()
+        user = frames[1].decode() if secured else None
     except UnicodeDecodeError:
         raise FramingError(name, "header is not UTF-8") from None
-    return Frame(name, suffix, sender, seq, stamp, flags, memoryview(data)[start + n:])
+    if secured and name_of(sender) != user:
+        raise FramingError(name, IMPERSONATED, f"a frame claiming {sender[:60]!r} came from {user[:60]!r}")
+    return Frame(name, suffix, sender, seq, stamp, flags, memoryview(data)[start + n:], user)
 
 
 class BusClient:
@@ -156,14 +191,20 @@ class BusClient:
         address: the proxy's addresses.
         hwm: send and receive high-water marks, messages.
         linger_ms: bound on close().
+        credentials: this sender's keys on a secured bus (its name is `ident`'s); None:
+            derived from the address's secret file when it names one (a tool), else an
+            unsecured bus.
     """
 
     def __init__(self, ident: str, address: BusAddress, hwm: int = DEFAULT_HWM,
-                 linger_ms: int = DEFAULT_LINGER_MS) -> None:
+                 linger_ms: int = DEFAULT_LINGER_MS, credentials: Credentials | None = None) -> None:
         self.ident = ident
         self.address = address
         self.hwm = hwm
         self.linger_ms = linger_ms
+        if credentials is not None and credentials.name != name_of(ident):
+            raise BusError(f"credentials of {credentials.name!r} for sender {ident!r}")
+        self.credentials = credentials
         self.ctx: zmq.Context | None = None
         self.pub: zmq.Socket | None = None
         self.sub: zmq.Socket | None = None
@@ -180,16 +221,12 @@ class BusClient:
         """Create and connect the sockets (non-blocking: zmq connects in the background)."""
         if self.ctx is not None:
             raise BusError("bus client is already open")
-        self.ctx = zmq.Context()
-        keys = None
-        if self.address.secret_file:
-            from ctroad.runtime.bus_auth import SecretError, curve_keys
+        if self.credentials is None and self.address.secret_file:
             try:
-                keys = curve_keys(self.address.secret_file)
+                self.credentials = Credentials.from_file(self.address.secret_file, name_of(self.ident))
             except SecretError as exc:
-                self.ctx.term()
-                self.ctx = None
                 raise BusError(str(exc)) from None
+        self.ctx = zmq.Context()
         pub = self.ctx.socket(zmq.XPUB)
         pub.setsockopt(zmq.LINGER, self.linger_ms)
         pub.setsockopt(zmq.SNDHWM, self.hwm)
@@ -197,13 +234,21 @@ class BusClient:
         pub.setsockopt(zmq.XPUB_VERBOSE, 1)   # every late joiner's subscribe reaches us
         pub.setsockopt(zmq.XPUB_MANUAL, 1)    # we decide the filter: pass all (see top)
         pub.setsockopt(zmq.XPUB_NODROP, 1)    # full queue → EAGAIN, so drops are counted
+        pub.setsockopt(zmq.MAXMSGSIZE, MAX_CONTROL_BYTES)
         sub = self.ctx.socket(zmq.SUB)
         sub.setsockopt(zmq.LINGER, 0)
         sub.setsockopt(zmq.RCVHWM, self.hwm)
-        if keys is not None:
-            from ctroad.runtime.bus_auth import secure_client
-            secure_client(pub, keys)
-            secure_client(sub, keys)
+        sub.setsockopt(zmq.MAXMSGSIZE, MAX_WIRE_BYTES)
+        if self.credentials is not None:
+            try:
+                self.credentials.secure(pub, self.address.pub)
+                self.credentials.secure(sub, self.address.sub)
+            except SecretError as exc:
+                pub.close(0)
+                sub.close(0)
+                self.ctx.term()
+                self.ctx = None
+                raise BusError(str(exc)) from None
         pub.connect(self.address.pub)
         sub.connect(self.address.sub)
         self.pub, self.sub = pub, sub
@@ -211,6 +256,11 @@ class BusClient:
     @property
     def is_open(self) -> bool:
         return self.ctx is not None
+
+    @property
+    def secured(self) -> bool:
+        """Whether this client speaks on a secured bus (its frames come stamped)."""
+        return self.credentials is not None
 
     def _need(self) -> None:
         if self.ctx is None:
@@ -252,7 +302,6 @@ class BusClient:
         our publisher gets a first subscription (and opens its filter) however late
         its connection came up.
         """
-        from ctroad.messages.runtime import PROBE_NAME
         self.sub.setsockopt(zmq.SUBSCRIBE, wire_prefix(PROBE_NAME, self.ident))
         self.send(PROBE_NAME, b"", suffix=self.ident)
 
@@ -260,7 +309,6 @@ class BusClient:
         """True if `frame` is our own probe: our subscriptions are then all at the proxy
         (they travel in order on one pipe, the probe's last) and our publisher is
         connected (the probe came through it)."""
-        from ctroad.messages.runtime import PROBE_NAME
         if frame.name == PROBE_NAME:
             if frame.suffix == self.ident:
                 self.ready = True
@@ -335,6 +383,10 @@ class SeqTracker:
         self.duplicates = 0
         self.jumps = 0
         self.last_jump: tuple[str, str, int, int] | None = None   # topic, sender, from, to
+
+    def __len__(self) -> int:
+        """(topic, sender) pairs remembered."""
+        return len(self._last)
 
     def accept(self, frame: Frame) -> bool:
         """False if `frame` is a duplicate (a latched re-send already seen)."""

@@ -15,12 +15,16 @@ from typing import Mapping
 
 from ctroad import CtroadError
 from ctroad.runtime.bus import DEFAULT_HWM, BusAddress
+from ctroad.runtime.bus_auth import Credentials, SecretError
 from ctroad.runtime.clock import MODES, WALL
+from ctroad.runtime.graphs import find_graph
 
 ENV_NAME = "CTROAD_NODE_NAME"
 ENV_PARAMS = "CTROAD_PARAMS"
 ENV_REMAP = "CTROAD_REMAP"
 ENV_BUS = "CTROAD_BUS"
+#: The node's own keys on the bus (bus_auth.Credentials), never the graph's secret.
+ENV_CREDENTIALS = "CTROAD_BUS_CREDENTIALS"
 ENV_CLOCK = "CTROAD_CLOCK"
 ENV_WAIT_START = "CTROAD_WAIT_START"
 ENV_HWM = "CTROAD_HWM"
@@ -47,6 +51,8 @@ class NodeConfig:
         params: parameter values (JSON-compatible).
         remap: topic name in the code → name on the wire.
         bus: proxy addresses; None only for the in-memory test double.
+        credentials: the node's own keys on the secured bus (from its launcher); None:
+            derived from the bus's secret file when it names one.
         clock_mode: "wall" or "lockstep".
         wait_for_start: hold timers until the launcher's Start (True under a launcher).
         hwm: socket high-water marks, messages.
@@ -67,6 +73,7 @@ class NodeConfig:
     hwm: int = DEFAULT_HWM
     launch: dict = field(default_factory=dict)
     namespace: str = ""
+    credentials: Credentials | None = None
 
     def __post_init__(self) -> None:
         if self.clock_mode not in MODES:
@@ -83,6 +90,8 @@ class NodeConfig:
             env[ENV_LAUNCH] = json.dumps(self.launch)
         if self.namespace:
             env[ENV_NAMESPACE] = self.namespace
+        if self.credentials is not None:
+            env[ENV_CREDENTIALS] = self.credentials.to_env()
         return env
 
     @classmethod
@@ -106,12 +115,15 @@ class NodeConfig:
         if ENV_BUS in env:
             bus = BusAddress.from_env(env[ENV_BUS])
         else:
-            from ctroad.runtime.graphs import find_graph
             bus = find_graph().bus
+        try:
+            credentials = Credentials.from_env(env[ENV_CREDENTIALS]) if ENV_CREDENTIALS in env else None
+        except SecretError as exc:
+            raise ConfigError(f"node {name}: {exc}") from None
         return cls(name=name, params=params, remap=remap, bus=bus,
                    clock_mode=env.get(ENV_CLOCK, WALL),
                    wait_for_start=env.get(ENV_WAIT_START, "0") == "1", hwm=hwm, launch=launch,
-                   namespace=env.get(ENV_NAMESPACE, ""))
+                   namespace=env.get(ENV_NAMESPACE, ""), credentials=credentials)
 
     def run_folder(self, out: str = "") -> Path:
         """Where a run writes: `out` if given, else ``runs/<the graph's start>`` (one

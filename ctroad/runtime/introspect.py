@@ -40,10 +40,12 @@ def collect_heartbeats(bus: BusAddress, duration_s: float = 1.2) -> dict[str, He
         while (left := end - time.monotonic()) > 0:
             if c.sub.poll(max(1, int(left * 1000))):
                 try:
-                    hb = decode(split(c.sub.recv_multipart()).body, HEARTBEAT.name, Heartbeat)
+                    f = split(c.sub.recv_multipart(), c.secured)
+                    hb = decode(f.body, HEARTBEAT.name, Heartbeat)
                 except (FramingError, DecodeError):
                     continue
-                seen[hb.node] = hb
+                if f.user is None or hb.node == f.user:   # not a heartbeat for another node
+                    seen[hb.node] = hb
         return seen
     finally:
         c.close()
@@ -79,7 +81,7 @@ def messages(bus: BusAddress, name: str, timeout_s: float | None = None) -> Iter
             if not c.sub.poll(int(timeout_s * 1000) if timeout_s else -1):
                 return
             try:
-                f = split(c.sub.recv_multipart())
+                f = split(c.sub.recv_multipart(), c.secured)
                 if seq.accept(f):
                     yield decode(f.body, name)
             except (FramingError, DecodeError):
@@ -107,7 +109,7 @@ def rates(bus: BusAddress, name: str, window_s: float = 1.0) -> Iterator[tuple[f
                         except zmq.Again:
                             break
                         try:
-                            if seq.accept(split(frames)):
+                            if seq.accept(split(frames, c.secured)):
                                 n += 1
                         except FramingError:
                             pass

@@ -8,7 +8,13 @@ respawned once shutdown has begun; the proxy goes last, so nodes can flush throu
 Exit code: 0 when the run reached its end with every node that was still running
 stopping as asked, even if nodes died on the way and were respawned (the respawns are
 reported); 1 if a node failed (crashed or was killed and not respawned, had to be
-killed at shutdown, was never ready). Usage errors are the CLI's 2.
+killed at shutdown, was never ready, or ended once more after its last respawn: the
+graph is then shut down, since it would go on without it). Usage errors are the CLI's 2.
+
+The bus is always CURVE-secured (:mod:`ctroad.runtime.bus_auth`): with the launch
+file's secret file, or one written for the run into its runtime folder. The proxy
+admits the keys of the launch file's node names (and the tools'); each node is given
+its own key pair only.
 
 Cleanup: the runtime folder (ipc sockets, ``ctroad-*`` in the temp directory) and the
 graph file are removed on the way out, and by the proxy when the launcher itself was
@@ -26,6 +32,7 @@ import sys
 import tempfile
 import threading
 import time
+from dataclasses import replace
 from typing import TextIO
 
 import zmq
@@ -33,13 +40,14 @@ import zmq
 from ctroad.messages import DecodeError, decode, encode
 from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PROBE_NAME, READY, RESPAWNS, START,
                                      ClockAck, ClockTick, Heartbeat, LogLine, Ready, Respawns, Start)
-from ctroad.runtime.bus import BusClient, FramingError, make_address, split
+from ctroad.runtime.bus import BusAddress, BusClient, Frame, FramingError, make_address, split
+from ctroad.runtime.bus_auth import Credentials, read_token, write_run_secret
 from ctroad.runtime.config import ENV_LAUNCHER_PID, NodeConfig
 from ctroad.runtime.forked import BOOTSTRAP
 from ctroad.runtime.graphs import announce, graph_file as graph_file_of
 from ctroad.runtime.launch_file import LaunchSpec, NodeSpec
 from ctroad.runtime.lockstep import LockstepDriver
-from ctroad.runtime.refusals import Refusals
+from ctroad.runtime.refusals import MessageRefused, Refusals
 from ctroad.runtime.supervisor import ManagedProcess, describe_exit, wait_all
 
 PROXY_STOP_S = 2.0
@@ -72,6 +80,18 @@ def _remove_stale_run_dirs() -> None:
             shutil.rmtree(d, ignore_errors=True)
         except PermissionError:
             continue
+
+
+def _own(f: Frame, msg):
+    """`msg` (Ready, Heartbeat, ClockAck), when the node it names is the frame's
+    authenticated sender (anyone's on an unsecured bus).
+
+    Raises:
+        MessageRefused: it speaks for another node.
+    """
+    if f.user is not None and msg.node != f.user:
+        raise MessageRefused("speaks for another node", f"{f.user!r} sent one for {msg.node[:60]!r}")
+    return msg
 
 
 def _free_port(host: str) -> int:
@@ -124,12 +144,14 @@ class Launcher:
         target = ["--module", n.module] if n.module else ["--entry", n.entry_point]
         return [*BOOTSTRAP, *target, "--", *n.argv]
 
-    def _node_env(self, n: NodeSpec, bus) -> dict[str, str]:
+    def _node_env(self, n: NodeSpec, bus: BusAddress, token: bytes) -> dict[str, str]:
         env = dict(os.environ)
         env.update(n.env)
-        cfg = NodeConfig(name=n.name, params=n.params, remap=n.remap, bus=bus,
+        # Its own keys, not the secret file: a node cannot derive another's.
+        cfg = NodeConfig(name=n.name, params=n.params, remap=n.remap, bus=replace(bus, secret_file=""),
                          clock_mode=self.spec.clock_mode, wait_for_start=True, hwm=self.spec.hwm,
-                         launch=self.launch_info, namespace=n.namespace)
+                         launch=self.launch_info, namespace=n.namespace,
+                         credentials=Credentials.derive(token, n.name))
         env.update(cfg.to_env())
         env[ENV_LAUNCHER_PID] = str(os.getpid())
         env["PYTHONUNBUFFERED"] = "1"   # line-buffered output, so prefixes interleave cleanly
@@ -146,27 +168,30 @@ class Launcher:
         run_dir = tempfile.mkdtemp(prefix="ctroad-")   # short path: ipc names are ≤ 107 bytes
         with open(os.path.join(run_dir, PID_FILE), "w") as f:
             f.write(str(os.getpid()))
+        secret_file = spec.secret_file or write_run_secret(run_dir)
+        token = read_token(secret_file)
         if spec.transport == "tcp":
             pub_port = spec.pub_port or _free_port(spec.host)
             sub_port = spec.sub_port or _free_port(spec.host)
-            address = make_address("tcp", run_dir, spec.host, pub_port, sub_port, spec.secret_file)
+            address = make_address("tcp", run_dir, spec.host, pub_port, sub_port, secret_file)
             # The proxy binds the host as given (0.0.0.0: every interface); clients
             # here connect through loopback (make_address).
             binds = (f"tcp://{spec.host}:{pub_port}", f"tcp://{spec.host}:{sub_port}")
         else:
-            address = make_address("ipc", run_dir, secret_file=spec.secret_file)
+            address = make_address("ipc", run_dir, secret_file=secret_file)
             binds = (address.pub, address.sub)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        admit = [a for n in spec.nodes for a in ("--admit", n.name)]
         proxy = ManagedProcess("bus", [*BOOTSTRAP, "--module", "ctroad.runtime.proxy", "--", "--pub", binds[0],
-                                       "--sub", binds[1], "--hwm", str(spec.hwm),
-                                       *(["--secret-file", spec.secret_file] if spec.secret_file else []),
-                                       "--remove", run_dir, "--remove", str(graph_file_of(os.getpid()))],
+                                       "--sub", binds[1], "--hwm", str(spec.hwm), "--secret-file", secret_file,
+                                       *admit, "--remove", run_dir, "--remove", str(graph_file_of(os.getpid()))],
                                {**os.environ, ENV_LAUNCHER_PID: str(os.getpid())}, self.out, self.lock)
         bus = self._bus = BusClient(f"launcher/{os.getpid()}", address, hwm=spec.hwm)
         graph_file = None
         try:
+            secured = "CURVE-secured, a key per node" if spec.transport == "tcp" else "secured, a password per node"
             self.log(f"{spec.file}: {len(spec.nodes)} nodes, bus {binds[0]} | {binds[1]}, "
-                     f"clock {spec.clock_mode}" + (", CURVE-secured" if spec.secret_file else ""))
+                     f"clock {spec.clock_mode}, {secured}")
             for why in spec.skipped:
                 self.log(f"not started: {why}")
             proxy.start()
@@ -181,7 +206,7 @@ class Launcher:
                 return 1
             graph_file = announce(spec.file, address)
             for n in spec.nodes:
-                mp = ManagedProcess(n.name, self._node_argv(n), self._node_env(n, address),
+                mp = ManagedProcess(n.name, self._node_argv(n), self._node_env(n, address, token),
                                     self.out, self.lock, n.respawn, n.required, forkable=not n.env)
                 self.nodes[n.name] = mp
                 mp.start()
@@ -224,8 +249,10 @@ class Launcher:
             bus.send_probe()
             bus.handle_subscriptions()
             if bus.sub.poll(20):
-                f = split(bus.sub.recv_multipart())
-                bus.handle_probe(f)
+                try:
+                    bus.handle_probe(split(bus.sub.recv_multipart(), bus.secured))
+                except FramingError:
+                    continue
                 if bus.ready:
                     return True
         self.failed.setdefault("bus", "not reachable within 10 s")
@@ -318,22 +345,24 @@ class Launcher:
             except zmq.Again:
                 return
             try:
-                f = split(frames)
+                f = split(frames, bus.secured)
                 if f.name == READY.name:
-                    msg = decode(f.body, f.name, Ready)
+                    msg = _own(f, decode(f.body, f.name, Ready))
                     self._mark_ready(bus, msg.node, msg.pid)
                 elif f.name == HEARTBEAT.name:
-                    hb = decode(f.body, f.name, Heartbeat)
+                    hb = _own(f, decode(f.body, f.name, Heartbeat))
                     if hb.state in ("ready", "running"):
                         self._mark_ready(bus, hb.node, hb.pid)
                 elif f.name == CLOCK_ACK.name and self.driver is not None:
-                    self.driver.on_ack(decode(f.body, f.name, ClockAck))
+                    self.driver.on_ack(_own(f, decode(f.body, f.name, ClockAck)))
                 elif self.spec.follow and f.name == self.spec.follow:
                     self.follow_ns = max(self.follow_ns, decode(f.body, f.name, ClockTick).now_ns)
             except FramingError as exc:
-                self.refusals.add(exc.name or "?", f"bad frame: {exc.reason}")
+                self.refusals.add(exc.name or "?", f"bad frame: {exc.reason}", exc.detail)
             except DecodeError as exc:
                 self.refusals.add(exc.topic, exc.kind, exc.reason)
+            except MessageRefused as exc:
+                self.refusals.add(f.name, exc.kind, exc.detail)
 
     def _mark_ready(self, bus: BusClient, name: str, pid: int) -> None:
         mp = self.nodes.get(name)
@@ -368,11 +397,16 @@ class Launcher:
                             n: w[-100:] for n, w in self.respawned.items()})), latched=True)
                     self.log(f"{name} {describe_exit(code)}: respawning it in {r.delay_s:g} s "
                              f"({mp.starts}/{r.max} respawns)", True, "warning")
-                else:
-                    if code != 0:
-                        self.failed[name] = describe_exit(code)
-                    if r.enabled:
-                        self.log(f"not respawning {name}: cap of {r.max} respawns reached")
+                elif r.enabled:
+                    # The graph would go on without it for good (a planner: the avatar
+                    # would stand): end the launch, as a failure.
+                    self.failed[name] = f"{describe_exit(code)} after its last respawn ({r.max})"
+                    self.log(f"{name} {describe_exit(code)}: not respawning it, its {r.max} respawns are "
+                             "used up", True, "error")
+                    self._begin_shutdown(f"{name} ended after its {r.max} respawns")
+                    continue
+                elif code != 0:
+                    self.failed[name] = describe_exit(code)
                 if mp.respawn_at is None and mp.required:
                     self._begin_shutdown(f"required node {name} ended")
             elif mp.respawn_at is not None and now >= mp.respawn_at and not self.shutting_down:

@@ -22,6 +22,12 @@ Timers start when the graph starts (the launcher's Start, sent once every node's
 subscriptions are at the proxy). In lockstep mode they fire on clock ticks, and a node
 that waits for answers calls ``hold(key)`` / ``release(key)``: the driver advances time
 only when every node has handled the tick and holds nothing.
+
+A node is driven through a few public methods, whoever drives it: :meth:`Node.run`
+(its own event loop on the bus) or a test double (:mod:`ctroad.runtime.testing`)
+calls :meth:`~Node.configure` once, :meth:`~Node.start`, then :meth:`~Node.deliver`
+for each received message and :meth:`~Node.fire_timers` as its clock moves; what the
+node holds, subscribes to, publishes and has counted is read from its properties.
 """
 from __future__ import annotations
 
@@ -45,6 +51,7 @@ from ctroad.messages.runtime import (CLOCK, CLOCK_ACK, HEARTBEAT, LOG, PARAMS, P
                                      Ready, Start)
 from ctroad.runtime import abort, memory
 from ctroad.runtime.bus import BusClient, Frame, FramingError, SeqTracker, default_ident, split
+from ctroad.runtime.bus_auth import GUEST
 from ctroad.runtime.clock import LOCKSTEP, LockstepClock, Timer, due_timers, make_clock
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.parameters import ParameterError, Parameters
@@ -98,9 +105,14 @@ class Node:
         self.config = config
         self.name = config.name
         self.clock = make_clock(config.clock_mode)
-        self._ident = default_ident(self.name)
+        # A node the launcher started speaks under its own keys, so its own name; one
+        # started by hand on a secured graph joins as a guest (bus_auth.GUEST).
+        joins_as = config.credentials.name if config.credentials is not None else (
+            GUEST if config.bus is not None and config.bus.secret_file else self.name)
+        self._ident = default_ident(joins_as)
         self._transport = transport if transport is not None else (
-            BusClient(self._ident, config.bus, hwm=config.hwm) if config.bus else None)
+            BusClient(self._ident, config.bus, hwm=config.hwm, credentials=config.credentials)
+            if config.bus else None)
         self._subs: dict[str, _Sub] = {}
         self._pubs: dict[str, Publisher] = {}
         self._timers: list[Timer] = []
@@ -189,6 +201,20 @@ class Node:
                 self._transport.subscribe(wire)
         sub.callbacks.append(callback)
 
+    def listen(self, wire_names: list[str] | None = None) -> None:
+        """Receive the messages of these wire names (None: of every topic) whatever
+        they carry, in :meth:`deliver`, which a node that takes frames as they come
+        (the recorder) overrides; no callback is called for them."""
+        if wire_names is None:
+            self._transport.subscribe_all()
+        else:
+            for wire in wire_names:
+                self._transport.subscribe(wire)
+
+    def subscribed(self, wire_name: str) -> bool:
+        """Whether a callback of this node takes messages on `wire_name`."""
+        return wire_name in self._subs
+
     def create_timer(self, period_ns: int, callback: Callable[[], None]) -> Timer:
         """Call `callback()` every `period_ns` of clock time, from the graph's start."""
         t = Timer(period_ns, callback, order=len(self._timers))
@@ -239,8 +265,54 @@ class Node:
     def started(self) -> bool:
         return self._started
 
-    # ------------------------------------------------------------------ machinery
-    def _setup_all(self) -> None:
+    @property
+    def stopping(self) -> bool:
+        """The node asked to leave its loop (:meth:`stop`); see `stop_reason`."""
+        return self._stopping
+
+    @property
+    def holding(self) -> frozenset:
+        """What the node waits for before lockstep time may advance (:meth:`hold`)."""
+        return frozenset(self._holds)
+
+    @property
+    def subscriptions(self) -> dict[str, Topic]:
+        """Wire name → topic, of every subscription (the runtime's own included)."""
+        return {w: s.topic for w, s in self._subs.items()}
+
+    @property
+    def publications(self) -> dict[str, Topic]:
+        """Wire name → topic, of every publisher made."""
+        return {w: p.topic for w, p in self._pubs.items()}
+
+    @property
+    def timers(self) -> tuple[Timer, ...]:
+        """The node's timers, in creation order."""
+        return tuple(self._timers)
+
+    @property
+    def gaps(self) -> int:
+        """Messages lost on the way, seen as gaps in senders' sequence numbers."""
+        return self._seq.gaps
+
+    @property
+    def duplicates(self) -> int:
+        """Messages dropped as already seen (latched re-sends)."""
+        return self._seq.duplicates
+
+    @property
+    def seq_jumps(self) -> int:
+        """Sequence numbers that jumped beyond the window (taken as a sender's restart)."""
+        return self._seq.jumps
+
+    # ------------------------------------------------------------------ driving
+    def configure(self) -> None:
+        """Check the parameters, run `setup`, subscribe to the runtime's topics and
+        publish the parameters: once, before anything is delivered.
+
+        Raises:
+            NodeError: a parameter is missing, unknown or bad.
+        """
         if self.PARAMETERS is not None:
             try:
                 # Under a launcher the checks ran there (building a scene's worlds, a
@@ -260,7 +332,9 @@ class Node:
         self._transport.send(PARAMS.name, encode(NodeParams(self.name, dict(self.config.params))),
                              latched=True)
 
-    def _begin(self) -> None:
+    def start(self) -> None:
+        """Start the timers (from the clock's now) and call `on_start`, once: when the
+        graph starts (the launcher's Start), or at once for a node that does not wait."""
         if self._started:
             return
         self._started = True
@@ -273,7 +347,7 @@ class Node:
         if self.config.wait_for_start:
             if self.graph_started_ns is None:
                 self.graph_started_ns = msg.stamp_ns
-            self._begin()
+            self.start()
 
     def _on_tick(self, tick: ClockTick) -> None:
         assert isinstance(self.clock, LockstepClock)
@@ -288,7 +362,7 @@ class Node:
                 raise MessageRefused("clock tick goes back in time",
                                      f"tick {tick.seq} at {tick.now_ns} ns, now {self.clock.now_ns()} ns")
             self.clock.advance_to(tick.now_ns, tick.seq)
-            self._fire_timers()
+            self.fire_timers()
         # A repeated tick (the driver re-sends it when a node joins late) is only re-acked.
         self._ack()
 
@@ -297,7 +371,8 @@ class Node:
             self._transport.send(CLOCK_ACK.name, encode(
                 ClockAck(self.name, self.clock.tick_seq, len(self._holds))))
 
-    def _fire_timers(self) -> None:
+    def fire_timers(self) -> None:
+        """Call every timer due by the clock's now, in due order (nothing before `start`)."""
         if not self._started:
             return
         for t in due_timers(self._timers, self.clock.timer_ns()):
@@ -330,11 +405,15 @@ class Node:
                          "warning")
         return True
 
-    def _dispatch(self, frames: list[bytes]) -> None:
+    def deliver(self, frames: list[bytes]) -> None:
+        """Hand the node one received message, its frames as they came off the bus:
+        split (on a secured bus, its sender checked), decoded, checked against the
+        sequence numbering, then given to every callback of its topic; anything
+        refused on the way is counted and logged once per (topic, kind)."""
         try:
-            f = split(frames)
+            f = self.read_frame(frames)
         except FramingError as exc:
-            self._refuse(exc.name or "?", f"bad frame: {exc.reason}")
+            self._refuse(exc.name or "?", f"bad frame: {exc.reason}", exc.detail)
             return
         if f.name == PROBE_NAME:
             self._transport.handle_probe(f)
@@ -356,6 +435,15 @@ class Node:
                 cb(msg)
             except MessageRefused as exc:
                 self._refuse(f.name, exc.kind, exc.detail)
+
+    def read_frame(self, frames: list[bytes]) -> Frame:
+        """`frames` as a Frame (:func:`ctroad.runtime.bus.split`), stamped by the proxy
+        as its claimed sender's where the bus is secured.
+
+        Raises:
+            FramingError: not a frame of the runtime, or not its claimed sender's.
+        """
+        return split(frames, self._transport.secured)
 
     def _heartbeat(self) -> None:
         if self.refusals.total != self._trimmed_at:
@@ -393,7 +481,7 @@ class Node:
         try:
             for wire in self._subs:  # made before run(), e.g. by a test
                 bus.subscribe(wire)
-            self._setup_all()
+            self.configure()
             # The probe subscription goes last: when the probe comes back, every
             # subscription before it on the same pipe is at the proxy too.
             bus.subscribe(PROBE_NAME, bus.ident)
@@ -445,13 +533,13 @@ class Node:
                 ready_sent = True
                 bus.send(READY.name, encode(Ready(self.name, os.getpid())))
                 if not self.config.wait_for_start:
-                    self._begin()
+                    self.start()
                 next_hb = now
             if now >= next_hb:
                 self._heartbeat()
                 next_hb = now + HEARTBEAT_PERIOD_NS
             if wall:
-                self._fire_timers()
+                self.fire_timers()
             deadline = next_hb if bus.ready else min(next_hb, next_probe)
             if wall and self._started:
                 pending = [t.next_ns for t in self._timers if not t.cancelled and t.next_ns is not None]
@@ -465,7 +553,7 @@ class Node:
                         frames = bus.sub.recv_multipart(zmq.NOBLOCK)
                     except zmq.Again:
                         break
-                    self._dispatch(frames)
+                    self.deliver(frames)
                     if self._stopping:
                         break
             # Every turn, not only on POLLIN: an XPUB may hold subscriptions replayed on

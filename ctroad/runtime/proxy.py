@@ -1,7 +1,16 @@
 """The bus proxy process: XSUB (publishers connect) ↔ XPUB (subscribers connect).
 
-Run as ``python -m ctroad.runtime.proxy --pub ADDR --sub ADDR [--hwm N]``. It prints
-``proxy ready`` once both sockets are bound, and stops on SIGINT or SIGTERM.
+Run as ``python -m ctroad.runtime.proxy --pub ADDR --sub ADDR [--hwm N]
+[--secret-file FILE --admit NAME ...]``. It prints ``proxy ready`` once both sockets
+are bound, and stops on SIGINT or SIGTERM.
+
+With a secret file (every launched graph) both sockets are secured servers (PLAIN on
+ipc, CURVE on tcp), the ZAP handler admits the credentials of the names given (and
+the tools': :mod:`ctroad.runtime.bus_auth`), and each frame is forwarded with a second frame
+holding its sender's authenticated name, so receivers can refuse a frame that claims
+another sender. Publishers send one frame per message: a message of several frames is
+dropped here (logged once per sender). Without one it is libzmq's own proxy, which
+forwards the frames as they come (a bus without authentication: benchmarks, tests).
 """
 from __future__ import annotations
 
@@ -16,17 +25,22 @@ import time
 import zmq
 
 from ctroad.runtime import memory
-from ctroad.runtime.bus import DEFAULT_HWM
+from ctroad.runtime.bus import DEFAULT_HWM, MAX_CONTROL_BYTES, MAX_WIRE_BYTES
+from ctroad.runtime.bus_auth import ZapHandler, read_token, secure_server
+
+#: Messages forwarded in one turn of a direction before the other is looked at.
+BATCH = 1000
 
 
 def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str] | None = None,
-          secret_file: str = "") -> None:
+          secret_file: str = "", admit: list[str] | None = None) -> None:
     """Bind and forward until SIGINT or SIGTERM, then remove the paths in `remove` (the
     launcher's runtime folder and graph file: when the launcher was killed with
     SIGKILL, the proxy, which it takes down with it, is the one left to clean up).
 
-    With `secret_file`, both sockets are CURVE servers and only clients holding the
-    same secret get in (:mod:`ctroad.runtime.bus_auth`).
+    With `secret_file`, both sockets are secured, only the credentials of the names
+    in `admit` and of the tools get in, and every frame goes out stamped with its
+    sender's name (:mod:`ctroad.runtime.bus_auth`).
 
     Raises:
         zmq.ZMQError: an address is taken.
@@ -47,15 +61,18 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
         s.setsockopt(zmq.LINGER, 0)
         s.setsockopt(zmq.SNDHWM, hwm)
         s.setsockopt(zmq.RCVHWM, hwm)
+    front.setsockopt(zmq.MAXMSGSIZE, MAX_WIRE_BYTES)     # what the codec could take, no more
+    back.setsockopt(zmq.MAXMSGSIZE, MAX_CONTROL_BYTES)   # subscriptions only
     # Forward every subscription, duplicates included, so each publisher's XPUB sees
     # every late joiner and can re-send its latched messages.
     back.setsockopt(zmq.XPUB_VERBOSE, 1)
+    forward = _forward
     if secret_file:
-        from ctroad.runtime.bus_auth import curve_keys, secure_server, start_authenticator
-        keys = curve_keys(secret_file)
-        start_authenticator(ctx, keys)
-        secure_server(front, keys)
-        secure_server(back, keys)
+        token = read_token(secret_file)
+        ZapHandler(ctx, token, admit or ()).start()
+        secure_server(front, token, pub_addr)
+        secure_server(back, token, sub_addr)
+        forward = _forward_stamped
     front.bind(pub_addr)
     back.bind(sub_addr)
     # The XSUB filters what it receives by its own subscriptions: take everything and
@@ -64,7 +81,7 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
     # The forwarding thread never sees a signal (an EINTR would end zmq.proxy); the
     # handlers above run in this thread, which only waits.
     old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    threading.Thread(target=_forward, args=(front, back), name="proxy", daemon=True).start()
+    threading.Thread(target=forward, args=(front, back), name="proxy", daemon=True).start()
     signal.pthread_sigmask(signal.SIG_SETMASK, old)
     print("proxy ready", flush=True)
     turns = 0
@@ -93,6 +110,56 @@ def _forward(front: zmq.Socket, back: zmq.Socket) -> None:
         pass
 
 
+def _forward_stamped(front: zmq.Socket, back: zmq.Socket) -> None:
+    """Forward each publisher's frame with its sender's authenticated name (ZAP
+    User-Id) as a second frame, and the subscriptions back, until the context ends."""
+    poller = zmq.Poller()
+    poller.register(front, zmq.POLLIN)
+    poller.register(back, zmq.POLLIN)
+    stamps: dict[str, bytes] = {}
+    multipart_from: set[str] = set()
+    nb, more = zmq.NOBLOCK, zmq.SNDMORE
+    try:
+        while True:
+            for sock, _ in poller.poll():
+                if sock is back:
+                    for _ in range(BATCH):
+                        try:
+                            front.send(back.recv(nb))
+                        except zmq.Again:
+                            break
+                    continue
+                for _ in range(BATCH):
+                    try:
+                        frame = front.recv(nb, copy=False)
+                    except zmq.Again:
+                        break
+                    try:
+                        user = frame.get("User-Id")
+                    except zmq.ZMQError:     # not through ZAP: cannot happen on a secured socket
+                        _drop_rest(front)
+                        continue
+                    if frame.more:
+                        _drop_rest(front)
+                        if user not in multipart_from and len(multipart_from) < 256:
+                            multipart_from.add(user)
+                            print(f"warning: dropped a message of several frames from {user!r} "
+                                  "(further ones from it are dropped without a line)", file=sys.stderr, flush=True)
+                        continue
+                    stamp = stamps.get(user)
+                    if stamp is None:
+                        stamp = stamps[user] = user.encode()
+                    back.send(frame, more, copy=False)
+                    back.send(stamp)
+    except zmq.ContextTerminated:
+        pass
+
+
+def _drop_rest(sock: zmq.Socket) -> None:
+    while sock.getsockopt(zmq.RCVMORE):
+        sock.recv(copy=False)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="ctroad.runtime.proxy", description=__doc__)
     ap.add_argument("--pub", required=True, help="address publishers connect to (XSUB side)")
@@ -100,9 +167,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--hwm", type=int, default=DEFAULT_HWM, help="high-water mark, messages")
     ap.add_argument("--remove", action="append", default=[], metavar="PATH",
                     help="a file or folder to remove on the way out (repeatable)")
-    ap.add_argument("--secret-file", default="", help="CURVE: the graph's shared secret (bus_auth)")
+    ap.add_argument("--secret-file", default="", help="CURVE: the graph's secret (bus_auth)")
+    ap.add_argument("--admit", action="append", default=[], metavar="NAME",
+                    help="with --secret-file: a sender name whose key gets in (repeatable; the tools' always do)")
     a = ap.parse_args(argv)
-    serve(a.pub, a.sub, a.hwm, a.remove, a.secret_file)
+    serve(a.pub, a.sub, a.hwm, a.remove, a.secret_file, a.admit)
     return 0
 
 

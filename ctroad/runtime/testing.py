@@ -5,8 +5,14 @@
     assert h.sent(DEMO_RELAYED)[0].value == 2.0
     h.advance(10_000_000)          # fire timers due within 10 ms of simulated time
 
-Messages go through the real codec and the node's real dispatch path (framing,
-decode validation, duplicate/gap tracking, refusals), only the sockets are replaced.
+The harness drives a node only through what every node exposes to its driver
+(:class:`ctroad.runtime.node.Node`: ``configure``, ``start``, ``deliver``,
+``fire_timers``, and its clock), and reads only its public properties: what it
+holds, subscribes to and publishes, and what it counted. Messages go through the real
+codec and the node's real delivery path (framing, the sender check of a secured bus,
+decode validation, duplicate/gap tracking, refusals); only the sockets are replaced.
+Like the secured bus's proxy, the harness stamps every frame with its sender's name
+(``user``: the name the frame claims, unless a test forges another).
 
 Several harnesses make a graph without processes (:class:`HarnessGraph`): what one
 node publishes reaches every node subscribed to it, as through the bus, and
@@ -23,17 +29,19 @@ from typing import Any
 
 from ctroad.messages import Message, Topic, decode, encode
 from ctroad.runtime.bus import Frame, make_frame
+from ctroad.runtime.bus_auth import name_of
 from ctroad.runtime.clock import LOCKSTEP
 from ctroad.runtime.config import NodeConfig
 from ctroad.runtime.node import Node
 
 
-
 class MemoryTransport:
-    """Records what a node sends; has the methods of BusClient that Node uses."""
+    """Records what a node sends; has the methods of BusClient that Node uses. It is
+    a secured bus: what is delivered comes stamped with its sender's name."""
 
     is_open = True
     ready = True
+    secured = True
 
     def __init__(self) -> None:
         self.sent: list[tuple[str, bytes, bool]] = []
@@ -50,12 +58,15 @@ class MemoryTransport:
     def subscribe(self, name: str, suffix: str = "") -> None:
         self.subscriptions.append(name)
 
+    def subscribe_all(self) -> None:
+        self.subscriptions.append("")
+
     def handle_probe(self, frame: Frame) -> bool:
         return True
 
 
 class NodeHarness:
-    """Builds `node_cls`, runs its setup and start, and lets a test drive it.
+    """Builds `node_cls`, configures and starts it, and lets a test drive it.
 
     Args:
         node_cls: the Node subclass under test.
@@ -68,30 +79,36 @@ class NodeHarness:
         cfg = NodeConfig(name=name, params=dict(params or {}), remap=dict(remap or {}),
                          clock_mode=LOCKSTEP, namespace=namespace)
         self.node = node_cls(cfg, transport=self.transport)
-        self._seq = 0
-        self.node._setup_all()
-        self.node._begin()
+        self._next_seq: dict[tuple[str, str], int] = {}
+        self.node.configure()
+        self.node.start()
 
     def feed_frames(self, frames: list[bytes]) -> None:
-        """Deliver raw frames as if they came off the bus."""
-        self.node._dispatch(frames)
+        """Deliver raw frames as if they came off the bus (a secured bus's frames are
+        the publisher's frame and its authenticated name)."""
+        self.node.deliver(frames)
 
-    def feed_body(self, wire_name: str, body: bytes, sender: str = "test/0", seq: int | None = None) -> None:
-        """Deliver one body on `wire_name`, correctly framed (with the next sequence
-        number, or `seq`: e.g. a forged one)."""
-        if seq is None:
-            self._seq += 1
-        self.feed_frames([make_frame(wire_name, self._seq if seq is None else seq, self.node.clock.now_ns(), 0,
-                                     sender.encode(), body)])
+    def feed_body(self, wire_name: str, body: bytes, sender: str = "test/0", seq: int | None = None,
+                  user: str | None = None) -> None:
+        """Deliver one body on `wire_name`, correctly framed, from `sender` (``name/pid``)
+        with the sender's next sequence number on that topic, or `seq` (e.g. a forged
+        one, or one already sent: the sender's own numbering goes on unmoved). `user`: the name the proxy authenticated the sender
+        as (default: the one it claims; another: a frame in someone else's name)."""
+        if seq is None:   # a given one (forged, repeated) leaves the sender's own numbering alone
+            key = (wire_name, sender)
+            seq = self._next_seq[key] = self._next_seq.get(key, 0) + 1
+        frame = make_frame(wire_name, seq, self.node.clock.now_ns(), 0, sender.encode(), body)
+        self.feed_frames([frame, (name_of(sender) if user is None else user).encode()])
 
-    def feed(self, topic: Topic, msg: Message) -> None:
+    def feed(self, topic: Topic, msg: Message, sender: str = "test/0") -> None:
         """Deliver `msg` on `topic` (after the node's remapping)."""
-        self.feed_body(self.node.wire_name(topic), encode(msg))
+        self.feed_body(self.node.wire_name(topic), encode(msg), sender)
 
     def advance(self, ns: int) -> None:
         """Move simulated time forward by `ns` and fire the timers that fall due."""
-        self.node.clock.advance_to(self.node.clock.now_ns() + int(ns), self.node.clock.tick_seq + 1)
-        self.node._fire_timers()
+        clock = self.node.clock
+        clock.advance_to(clock.now_ns() + int(ns), clock.tick_seq + 1)
+        self.node.fire_timers()
 
     def sent(self, topic: Topic) -> list[Any]:
         """Messages the node published on `topic` (its wire name after remapping), in order."""
@@ -100,7 +117,13 @@ class NodeHarness:
 
     def subscribes(self, wire_name: str) -> bool:
         """Whether the node listens on `wire_name` (as the bus would route it)."""
-        return wire_name in self.transport.subscriptions
+        subs = self.transport.subscriptions
+        return wire_name in subs or "" in subs
+
+    @property
+    def subscriptions(self) -> dict[str, type[Message]]:
+        """Wire name → message type of each of the node's subscriptions."""
+        return {w: t.msg_type for w, t in self.node.subscriptions.items()}
 
     @property
     def now_ns(self) -> int:
@@ -110,12 +133,12 @@ class NodeHarness:
     @property
     def holding(self) -> frozenset:
         """What the node waits for before lockstep time may advance (``Node.hold``)."""
-        return frozenset(self.node._holds)
+        return self.node.holding
 
     @property
     def stopped(self) -> bool:
         """The node asked to leave its loop (``Node.stop``); see `stop_reason`."""
-        return self.node._stopping
+        return self.node.stopping
 
     @property
     def stop_reason(self) -> str:
@@ -132,9 +155,19 @@ class NodeHarness:
         return dict(self.node.refusals.counts)
 
     @property
+    def gaps(self) -> int:
+        """Messages lost on the way (gaps in a sender's sequence numbers)."""
+        return self.node.gaps
+
+    @property
+    def duplicates(self) -> int:
+        """Messages dropped as already seen (latched re-sends)."""
+        return self.node.duplicates
+
+    @property
     def seq_jumps(self) -> int:
         """Sequence numbers that jumped beyond the window (taken as a sender's restart)."""
-        return self.node._seq.jumps
+        return self.node.seq_jumps
 
     def stop(self) -> None:
         """Run the node's stop path (on_stop)."""
@@ -145,7 +178,7 @@ class NodeHarness:
 class HarnessGraph:
     """Harnesses wired together as the bus wires nodes: every message a node publishes
     is delivered, in order, to each harness subscribed to its wire name (its sender
-    included), with its own sender identity and sequence numbers."""
+    included), with its own sender identity, its name stamped, and sequence numbers."""
 
     def __init__(self, *harnesses: NodeHarness) -> None:
         self.harnesses = list(harnesses)
@@ -167,10 +200,11 @@ class HarnessGraph:
                     moved = True
                     key = (name, src.node.name)
                     self._seq[key] = self._seq.get(key, 0) + 1
-                    frame = make_frame(name, self._seq[key], src.now_ns, 0, f"{src.node.name}/0".encode(), body)
+                    frames = [make_frame(name, self._seq[key], src.now_ns, 0, f"{src.node.name}/0".encode(), body),
+                              src.node.name.encode()]
                     for dst in self.harnesses:
                         if dst.subscribes(name) and not dst.stopped:
-                            dst.feed_frames([frame])
+                            dst.feed_frames(frames)
                             done += 1
                             if done >= limit:
                                 raise RuntimeError(f"more than {limit} deliveries: a message loop?")

@@ -9,6 +9,10 @@ import sys
 import time
 from pathlib import Path
 
+import zmq
+
+from ctroad.runtime.bus_auth import Credentials
+
 REPO = Path(__file__).resolve().parents[2]
 LAUNCH_DIR = REPO / "launch"
 #: `ctroad` without relying on the console script being on PATH.
@@ -148,3 +152,15 @@ def recorded_scene_c(tmp_path_factory) -> Path:
         assert rc == 0, lg.output()[-3000:]
         _RECORDED["path"] = out / "run.mcap"
     return _RECORDED["path"]
+
+
+
+def secured_socket(ctx: zmq.Context, kind: int, bus, name: str = "cli") -> zmq.Socket:
+    """A plain pyzmq socket of `kind` connected to the graph's proxy (its XSUB for a
+    publishing socket, else its XPUB) under the keys of `name` (a tool's: admitted),
+    as any client holding the graph's secret can make it."""
+    sock = ctx.socket(kind)
+    endpoint = bus.pub if kind in (zmq.PUB, zmq.XPUB) else bus.sub
+    Credentials.from_file(bus.secret_file, name).secure(sock, endpoint)
+    sock.connect(endpoint)
+    return sock

@@ -31,7 +31,7 @@ def test_a_forged_frame_with_sequence_2_63_changes_nothing():
     for seq in (4, 5):
         h.feed_body("/demo/data", BODY, sender="source/7", seq=seq)
     assert relayed(h) == 5
-    assert h.node._seq.gaps == 0 and h.node._seq.duplicates == 0 and h.seq_jumps == 0
+    assert h.gaps == 0 and h.duplicates == 0 and h.seq_jumps == 0
     assert h.bad_messages == {"/demo/data": 1}
 
 
@@ -42,7 +42,7 @@ def test_a_forged_valid_frame_is_a_reported_jump_never_a_stall(capsys):
     for seq in (2, 3, 4):                                            # the real sender goes on
         h.feed_body("/demo/data", BODY, sender="source/7", seq=seq)
     assert relayed(h) == 5
-    assert h.seq_jumps == 2 and h.node._seq.gaps == 0
+    assert h.seq_jumps == 2 and h.gaps == 0
     err = capsys.readouterr().err
     assert err.count("jumped from") == 1 and "taken as a restart" in err
 
@@ -52,7 +52,7 @@ def test_fuzzed_sequence_numbers_do_not_inflate_the_gaps():
     rng = random.Random(1)
     for i in range(200):
         h.feed_body("/demo/data", BODY, sender="source/7", seq=rng.getrandbits(64))
-    assert h.node._seq.gaps < SEQ_WINDOW            # at most one window's worth, not 2**64
+    assert h.gaps < SEQ_WINDOW            # at most one window's worth, not 2**64
     assert relayed(h) >= 195                         # a random number is almost never a duplicate
 
 
@@ -70,7 +70,7 @@ def test_forged_sender_names_cannot_grow_the_table():
     t = SeqTracker()
     for i in range(SEQ_MAX_SENDERS * 2):
         t.accept(Frame("/t", "", f"forged/{i}", 1, 0, 0, memoryview(b"")))
-    assert len(t._last) == SEQ_MAX_SENDERS
+    assert len(t) == SEQ_MAX_SENDERS
 
 
 class Picky(Node):

@@ -1,6 +1,7 @@
 """Lockstep time that follows an outside clock (what `ctroad bag play` publishes on /bag/clock)."""
 from __future__ import annotations
 
+import os
 import signal
 import time
 
@@ -18,7 +19,7 @@ def test_lockstep_time_never_runs_ahead_of_the_followed_clock(launch, tmp_path):
     assert lg.wait_for(r"all 3 nodes ready", 60), lg.output()
     time.sleep(1.0)  # nothing published on /bag/clock yet: time must stand still
     graph = next(g for g in running_graphs() if g.pid == lg.pid)
-    bus = join_bus(graph.bus, "test-clock")
+    bus = join_bus(graph.bus, f"bag_play/{os.getpid()}")
     try:
         bus.send(BAG_CLOCK.name, encode(ClockTick(1, 50_000_000)))  # the log is at 50 ms
         time.sleep(2.0)

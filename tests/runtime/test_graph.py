@@ -18,7 +18,7 @@ from ctroad.messages.runtime import Heartbeat
 from ctroad.runtime.bus import make_frame
 from ctroad.runtime.graphs import find_graph, running_graphs
 from ctroad.runtime.introspect import collect_heartbeats, messages
-from .support import LAUNCH_DIR, ctroad, ctroad_popen, pid_alive, wait_until
+from .support import LAUNCH_DIR, ctroad, ctroad_popen, pid_alive, secured_socket, wait_until
 
 GRAPH = LAUNCH_DIR / "demo_graph.yaml"
 READY = r"all 3 nodes ready: starting the graph"
@@ -159,18 +159,17 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
     assert lg.wait_for(READY, 30), lg.output()
     bus = find_graph().bus
     ctx = zmq.Context()
-    pub = ctx.socket(zmq.XPUB)
+    pub = secured_socket(ctx, zmq.XPUB, bus)
     pub.setsockopt(zmq.LINGER, 1000)
     try:
-        pub.connect(bus.pub)
         assert pub.poll(5000), "the proxy never subscribed"   # wait out the slow joiner
         pub.recv()
         wrong = encode(Heartbeat("evil", 1, "running", 0))
         for i in range(10):
-            pub.send_multipart([b"/demo/data\x00\x00", os.urandom(30)])            # bad framing
+            pub.send_multipart([b"/demo/data\x00\x00", os.urandom(30)])            # several frames
             pub.send(b"/demo/data\x00\x00" + os.urandom(10))                        # short header
-            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"attacker/1", os.urandom(50)))  # bad body
-            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"attacker/2", wrong))  # wrong type
+            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"cli/1", os.urandom(50)))  # bad body
+            pub.send(make_frame("/demo/data", 1 + i, 0, 0, b"cli/2", wrong))           # wrong type
     finally:
         pub.close()
         ctx.term()
@@ -181,11 +180,13 @@ def test_garbage_and_wrong_types_are_counted_dropped_and_logged_once(launch):
         hb = collect_heartbeats(bus, 0.7).get("relay")
         beat["hb"] = hb
         return hb.decode_errors if hb else 0
-    assert wait_until(lambda: relay_errors() >= 40, 10), relay_errors()
+    assert wait_until(lambda: relay_errors() >= 30, 10), relay_errors()
     kinds = beat["hb"].refused["/demo/data"]
-    assert sum(kinds.values()) == 40 and len(kinds) <= 8, kinds     # a few kinds, not 40 of them
+    assert sum(kinds.values()) == 30 and len(kinds) <= 8, kinds     # a few kinds, not 30 of them
     # One line per (topic, kind), whatever the bytes were.
     assert lg.output().count("[relay] warning: refused a message on /demo/data") == len(kinds)
+    # A message of several frames goes no further than the proxy (one line for it).
+    assert lg.output().count("[bus] warning: dropped a message of several frames from 'cli'") == 1
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 5)) == 5   # still serving
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-2000:]
@@ -259,8 +260,35 @@ def test_shutdown_escalates(launch, how):
     assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
 
 
-def test_respawn_cap_and_required_node_end_the_graph_with_a_failure(launch, tmp_path):
+@pytest.mark.parametrize("required", [True, False])
+def test_a_node_past_its_respawn_cap_ends_the_graph_with_a_failure(launch, tmp_path, required):
     top = tmp_path / "crashy.yaml"
+    top.write_text(f"""\
+nodes:
+  - name: sink
+    module: ctroad.nodes.demo_sink
+  - name: relay
+    module: ctroad.nodes.demo_relay
+    params: {{crash_after: 30}}
+    respawn: {{delay_s: 0.1, max: 1}}
+    required: {str(required).lower()}
+  - name: source
+    module: ctroad.nodes.demo_source
+    params: {{rate_hz: 300.0}}
+""")
+    lg = launch(top)
+    assert lg.wait(30) == 1, lg.output()
+    out = lg.output()
+    assert "relay exited with code 1: respawning it in 0.1 s (1/1 respawns)" in out
+    assert "relay exited with code 1: not respawning it, its 1 respawns are used up" in out
+    assert "shutdown: relay ended after its 1 respawns" in out
+    assert "[relay] error: crashed:" in out and "crash_after reached" in out
+    assert re.search(r"failed: relay exited with code 1 after its last respawn", out)
+    assert_all_gone(lg)
+
+
+def test_a_required_node_ending_ends_the_graph_with_a_failure(launch, tmp_path):
+    top = tmp_path / "required.yaml"
     top.write_text("""\
 nodes:
   - name: sink
@@ -268,7 +296,6 @@ nodes:
   - name: relay
     module: ctroad.nodes.demo_relay
     params: {crash_after: 30}
-    respawn: {delay_s: 0.1, max: 1}
     required: true
   - name: source
     module: ctroad.nodes.demo_source
@@ -276,12 +303,8 @@ nodes:
 """)
     lg = launch(top)
     assert lg.wait(30) == 1, lg.output()
-    out = lg.output()
-    assert "relay exited with code 1: respawning it in 0.1 s (1/1 respawns)" in out
-    assert "not respawning relay: cap of 1 respawns reached" in out
-    assert "shutdown: required node relay ended" in out
-    assert "[relay] error: crashed:" in out and "crash_after reached" in out
-    assert re.search(r"failed: relay exited with code 1", out)
+    assert "shutdown: required node relay ended" in lg.output()
+    assert re.search(r"failed: relay exited with code 1", lg.output())
     assert_all_gone(lg)
 
 
@@ -348,9 +371,11 @@ def test_a_node_failing_at_start_stops_the_launch_at_once(launch, tmp_path):
     assert "failed: sink exited with code 2" in out
 
 
-def test_a_forged_frame_with_a_real_sender_and_sequence_2_63_stalls_nothing(launch):
-    """Over real sockets: a frame in the source's name with sequence 2**63 (garbage
-    body, then a valid one) and the relay still relays every later real sample."""
+def test_a_frame_in_a_real_senders_name_is_refused_whatever_its_sequence_number(launch):
+    """Over real sockets: a client holding the graph's secret sends frames claiming the
+    source's identity (sequence 2**63, then one inside the window, valid bodies): the
+    proxy stamps them with the client's own name, the relay refuses both and counts
+    them, and its numbering of the real source is untouched."""
     import numpy as np
 
     from ctroad.messages.demo import DemoSample
@@ -359,20 +384,22 @@ def test_a_forged_frame_with_a_real_sender_and_sequence_2_63_stalls_nothing(laun
     bus = find_graph().bus
     source = collect_heartbeats(bus, 1.2)["source"]
     ctx = zmq.Context()
-    pub = ctx.socket(zmq.XPUB)
+    pub = secured_socket(ctx, zmq.XPUB, bus)
     try:
-        pub.connect(bus.pub)
         assert pub.poll(5000)
         pub.recv()
         me = f"source/{source.pid}".encode()
-        pub.send(make_frame("/demo/data", 2**63, 0, 0, me, b"\x93garbage"))
-        pub.send(make_frame("/demo/data", 2**63 + 5, 0, 0, me, encode(DemoSample(1, 0, 1.0, np.zeros(4, np.uint8)))))
+        body = encode(DemoSample(1, 0, 1.0, np.zeros(4, np.uint8)))
+        pub.send(make_frame("/demo/data", 2**63, 0, 0, me, body))
+        pub.send(make_frame("/demo/data", 60_000, 0, 0, me, body))
         time.sleep(0.3)
     finally:
         pub.close(0)
         ctx.term()
     assert len(take(messages(bus, "/demo/relayed", timeout_s=5), 50)) == 50   # still flowing
     relay = collect_heartbeats(bus, 1.2)["relay"]
-    assert relay.decode_errors == 1 and relay.seq_jumps == 2 and relay.rx_gaps == 0
+    assert relay.refused == {"/demo/data": {"bad frame: sender is not the authenticated one": 2}}
+    assert relay.seq_jumps == 0 and relay.rx_gaps == 0
+    assert lg.output().count("[relay] warning: refused a message on /demo/data") == 1
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-2000:]

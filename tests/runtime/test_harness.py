@@ -31,7 +31,7 @@ def test_bad_frames_are_counted_per_kind_logged_once_per_kind_and_dropped(capsys
     for _ in range(3):
         h.feed_body("/demo/data", b"\x00garbage")
         h.feed_body("/demo/data", encode(Heartbeat("x", 1, "running", 0)))
-        h.feed_frames([b"/demo/data\x00\x00", b"x"])           # wrong number of frames
+        h.feed_frames([b"/demo/data\x00\x00", b"x", b"y"])     # wrong number of frames
         h.feed_frames([b"/demo/data\x00\x00abc"])               # too short for a header
     h.feed(DEMO_DATA, DemoSample(1, 0, 1.0, PAYLOAD))      # still served
     assert h.node.decode_errors == {"/demo/data": 12}
@@ -45,11 +45,10 @@ def test_bad_frames_are_counted_per_kind_logged_once_per_kind_and_dropped(capsys
 def test_duplicates_are_dropped_by_sequence_number():
     h = NodeHarness(DemoRelay)
     frames_body = encode(DemoSample(1, 0, 1.0, PAYLOAD))
-    h.feed_body("/demo/data", frames_body)
-    h._seq -= 1                                            # the same seq again: a latched re-send
-    h.feed_body("/demo/data", frames_body)
-    h.feed_body("/demo/data", frames_body)
-    assert len(h.sent(DEMO_RELAYED)) == 2 and h.node._seq.duplicates == 1
+    h.feed_body("/demo/data", frames_body, seq=1)
+    h.feed_body("/demo/data", frames_body, seq=1)          # the same seq again: a latched re-send
+    h.feed_body("/demo/data", frames_body, seq=2)
+    assert len(h.sent(DEMO_RELAYED)) == 2 and h.duplicates == 1
 
 
 def test_publishing_the_wrong_type_is_a_type_error():
@@ -63,7 +62,7 @@ def test_source_holds_lockstep_time_until_answered():
     h.advance(1_000_000)
     sent = h.sent(DEMO_DATA)
     assert [m.seq for m in sent] == [1] and sent[0].stamp_ns == 1_000_000
-    assert h.node._holds == {1}
+    assert h.holding == {1}
     h.feed(DEMO_ACK, DemoAck(1))
     acks = [a for a in h.sent(CLOCK_ACK)]
     assert acks[-1].holds == 0
@@ -90,7 +89,6 @@ def test_gaps_are_counted_per_sender():
     h = NodeHarness(DemoRelay)
     body = encode(DemoSample(1, 0, 1.0, PAYLOAD))
     h.feed_body("/demo/data", body, sender="a/1")        # seq 1
-    h._seq += 3                                           # seqs 2, 3, 4 lost on the way
-    h.feed_body("/demo/data", body, sender="a/1")        # seq 5
+    h.feed_body("/demo/data", body, sender="a/1", seq=5)  # seqs 2, 3, 4 lost on the way
     h.feed_body("/demo/data", body, sender="b/2")        # another sender: its first message
-    assert h.node._seq.gaps == 3 and len(h.sent(DEMO_RELAYED)) == 3
+    assert h.gaps == 3 and len(h.sent(DEMO_RELAYED)) == 3
