@@ -105,6 +105,53 @@ class AvatarTrack(Message, type_name="ctroad/AvatarTrack", version=1):
 
 Tracks = Annotated[list[AvatarTrack], MaxLen(MAX_AVATARS)]
 
+#: Of the work one planning request may cause, what its type cannot bound alone: the
+#: rows of the other avatars' tracks it carries times the body parts of each. A planner
+#: turns every row into :data:`~ctroad.collision.others.SAMPLES_PER_INTERVAL` poses of
+#: every part of that avatar (and as many again for where it is expected to go), its
+#: memory and time in proportion (docs/runtime.md): the most avatars a request may
+#: carry (64) with queues of 15 key frames (16 rows) of 15 parts each is 15,360.
+MAX_OTHER_PART_ROWS = 16_384
+
+
+@dataclass(frozen=True)
+class RequestCost:
+    """What one planning request asks of a planner, known from the message alone,
+    before any of it is done (the cost model of :class:`PlanRequest` and of the
+    :class:`RootPlan` that repeats it).
+
+    span_s: the time its key frames span, s; key_frames: how many it asks for;
+    other_rows: the rows of the other avatars' tracks it carries."""
+
+    span_s: float
+    key_frames: int
+    other_rows: int
+
+    @classmethod
+    def of(cls, times_ns: np.ndarray, others: list[AvatarTrack]) -> "RequestCost":
+        return cls((int(times_ns[-1]) - int(times_ns[0])) / 1e9, len(times_ns) - 1, sum(len(t.q) for t in others))
+
+    def refusal(self, horizon_s: float, parts: int, max_part_rows: int = MAX_OTHER_PART_ROWS
+                ) -> tuple[str, str] | None:
+        """Why a planner whose horizon is `horizon_s` (s) and whose other avatars have
+        `parts` body parts each cannot afford this request, as (kind, detail) for its
+        refusal count; None when it can."""
+        if self.span_s > horizon_s:
+            return ("key frames beyond the planner's horizon",
+                    f"{self.key_frames} key frames over {self.span_s:.6g} s, the horizon is {horizon_s:g} s")
+        if self.other_rows * parts > max_part_rows:
+            return ("other avatars' tracks beyond what one request may cost",
+                    f"{self.other_rows} track rows x {parts} body parts = {self.other_rows * parts}, "
+                    f"at most {max_part_rows}")
+        return None
+
+
+def planning_horizon_s(t_interval_s: float) -> float:
+    """How far ahead (s) a planner with key frames `t_interval_s` apart plans at most:
+    :data:`MAX_KEY_FRAMES` of them (a request's times are that far apart: playback asks
+    for the key frames after its queue's last)."""
+    return MAX_KEY_FRAMES * t_interval_s
+
 
 @dataclass
 class PlanRequest(Message, type_name="ctroad/PlanRequest", version=4):
@@ -140,6 +187,9 @@ class PlanRequest(Message, type_name="ctroad/PlanRequest", version=4):
             return {**fields, "others": []}
         return None
 
+    def cost(self) -> RequestCost:
+        return RequestCost.of(self.times_ns, self.others)
+
     def inconsistency(self) -> str | None:
         if len(self.lane_route) == 1:
             return "a route has the start and at least one more point"
@@ -174,6 +224,10 @@ class RootPlan(Message, type_name="ctroad/RootPlan", version=4):
         if version == 2:
             fields = {**fields, "others": []}
         return {**fields, "elapsed_s": 0.0} if version in (2, 3) else None
+
+    def cost(self) -> RequestCost:
+        """The request's cost (this answer carries its times and tracks on)."""
+        return RequestCost.of(self.times_ns, self.others)
 
     def inconsistency(self) -> str | None:
         rows = {len(self.poses), len(self.distances)}

@@ -244,7 +244,10 @@ class GroupInbox:
     The waist needs the root's answer; an arm needs the root's and one of the waist's
     answers (each waist answer to a segment makes a call: the waist's re-plans are new
     attempts). A failed root or waist answer makes no call (the segment has failed
-    already). Older segments are dropped once a newer one makes a call."""
+    already). Older segments are dropped once a newer one makes a call, and at most
+    :data:`KEEP_SEGMENTS` roots are kept. A waist answer comes after its segment's
+    root (the waist planned on that root, and the bus keeps order): one for a
+    segment whose root is not here (:meth:`unknown`) is dropped at once."""
 
     def __init__(self, group: str) -> None:
         if group not in LOCAL_ORDER:
@@ -252,17 +255,29 @@ class GroupInbox:
         self.group = group
         self._roots: dict[int, RootAnswer] = {}
         self._waists: dict[tuple[int, int], np.ndarray] = {}
+        self._newest = -1   # the newest segment whose root came
 
     def add_root(self, root: RootAnswer) -> list[GroupCall]:
         if not root.plan.success:
             return []
         self._roots[root.segment] = root
+        self._newest = max(self._newest, root.segment)
+        for s in sorted(self._roots)[:-KEEP_SEGMENTS]:
+            del self._roots[s]
         if self.group == "waist":
             return self._ready(root.segment, 0)
         return [call for (s, k) in sorted(self._waists) if s == root.segment for call in self._ready(s, k)]
 
+    def unknown(self, segment: int) -> str | None:
+        """Why an answer for `segment` has nothing to go with: "expired" (older than the
+        newest root, and its own is gone) or "unknown" (no root for it came); None
+        when its root is here."""
+        if segment in self._roots:
+            return None
+        return "expired" if segment < self._newest else "unknown"
+
     def add_waist(self, segment: int, attempt: int, waist: PlanResult) -> list[GroupCall]:
-        if self.group == "waist" or not waist.success:
+        if self.group == "waist" or not waist.success or self.unknown(segment) is not None:
             return []
         self._waists[(segment, attempt)] = waist.keyframes
         return self._ready(segment, attempt)
@@ -307,6 +322,11 @@ class WaistRetry:
         seg.answers[call.attempt] = (answer, call.conflict)
         for s in sorted(self._segments)[:-KEEP_SEGMENTS]:
             del self._segments[s]
+
+    def knows(self, segment: int, attempt: int) -> bool:
+        """Whether the waist answered `segment` at `attempt` (and still keeps it)."""
+        seg = self._segments.get(segment)
+        return seg is not None and attempt in seg.answers
 
     def add_arm(self, segment: int, group: str, attempt: int, answer: PlanResult) -> GroupCall | None:
         seg = self._segments.get(segment)

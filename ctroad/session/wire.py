@@ -84,6 +84,19 @@ def root_message(req: msg.PlanRequest, plan: RootPlan) -> msg.RootPlan:
                         list(req.others), float(plan.elapsed_s))
 
 
+def refused_root(req: msg.PlanRequest, reason: str) -> msg.RootPlan:
+    """The failed answer to a request the global planner refused to plan (so playback
+    tries again, and a lockstep run does not wait for it): without the request's other
+    avatars' tracks, which made it too dear."""
+    return msg.RootPlan(req.segment, False, np.asarray(req.start, float), np.asarray(req.times_ns, np.int64),
+                        np.zeros((0, 3)), np.zeros(0), 0, reason, req.deadline_ns)
+
+
+def refused_group(segment: int, group: str, planner: str, dof: int, reason: str, attempt: int = 0) -> msg.GroupPlan:
+    """A local group's failed answer to a segment it refused to plan."""
+    return group_message(segment, group, planner, PlanResult(False, None, PlanStats(), reason), dof, attempt)
+
+
 def root_from_message(m: msg.RootPlan, skeleton: Skeleton | None = None) -> RootAnswer:
     """Raises MessageRefused (with a skeleton): a start of the wrong length."""
     plan = RootPlan(m.success, np.asarray(m.poses, float), np.asarray(m.distances, float), m.reason, m.checks,

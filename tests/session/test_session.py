@@ -187,9 +187,10 @@ def test_an_arm_plans_on_each_waist_answer_of_its_segment_and_drops_older_segmen
     (again,) = inbox.add_waist(2, 1, ok(np.ones((3, 2))))   # the waist planned again
     assert again.attempt == 1 and again.waist[0, 0] == 1.0
     assert inbox.waiting == 1                         # segment 1 was superseded; 2's root stays
-    early = GroupInbox("hr")
-    assert early.add_waist(3, 0, ok(np.zeros((3, 2)))) == []   # the waist's answer before the root
-    assert [c.segment for c in early.add_root(_root(3))] == [3]
+    early = GroupInbox("hr")          # the bus keeps order: a waist answer never precedes its root
+    assert early.unknown(3) == "unknown" and early.add_waist(3, 0, ok(np.zeros((3, 2)))) == []
+    assert early.add_root(_root(3)) == [] and early.waiting == 1      # nothing of it was kept
+    assert inbox.unknown(1) == "expired" and inbox.add_waist(1, 0, ok(np.zeros((3, 2)))) == []
     waist = GroupInbox("waist")
     assert waist.add_waist(1, 0, ok(np.zeros((3, 2)))) == []   # the waist needs only the root
     assert [c.segment for c in waist.add_root(_root(3))] == [3]
