@@ -17,6 +17,13 @@ browser viewer); a slow subscriber drops pictures, it never slows the renderer.
 In a scene with several avatars (``avatar``: the one it follows) it draws the others
 too, where their tracks on /avatars/track showed them.
 
+It checks at its door what it keeps to draw, so one bad message never costs the video
+(each refusal is counted and logged once per kind): a state or another avatar's track
+before /scene named the avatar, with a configuration of another width than the
+avatar's skeleton, not after the last one kept, or further ahead of the graph's clock
+than ``ahead_s`` (a log played faster than real time into a renderer needs more); a
+track of an avatar the scene does not have.
+
 Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
@@ -68,6 +75,8 @@ class RendererNode(Node):
         Param("jpeg_quality", 80, ge=1, le=100),
         Param("avatar", "", doc="a scene with several avatars: the one it follows (the others are drawn "
                                 "where /avatars/track shows them)"),
+        Param("ahead_s", 10.0, gt=0, le=1e6, doc="a state further ahead of the graph's clock than this (s) is "
+                                                 "refused: the video spans the states it keeps"),
     )
 
     def setup(self) -> None:
@@ -103,6 +112,8 @@ class RendererNode(Node):
         self.subscribe(SCENE, self.on_scene)
         self.subscribe(AVATAR_STATE, self.on_state)
         self.avatar = self.param("avatar")
+        self.ahead_ns = int(self.param("ahead_s") * NS)
+        self.dof: int | None = None                       # the avatar's configuration width, from /scene
         self.others: dict[str, list[ShownFrame]] = {}   # another avatar's shown frames, by name
         self.other_names: tuple = ()                      # the scene's other avatars
         if self.avatar:
@@ -133,18 +144,43 @@ class RendererNode(Node):
                 self.other_names = tuple(n for n in scene.avatar_names if n != self.avatar)
                 scene = scene.for_avatar(self.avatar)
             self.info, self.scene = msg, scene
+            self.dof = len(self.skeleton().dof_index)
             if self.live_fps > 0:   # ready before the first state comes (the graph starting)
                 self._open_renderer()
 
     def on_track(self, msg: AvatarTrack) -> None:
         if msg.name == self.avatar or msg.after_ns < 0:
             return
+        if msg.name not in self.other_names:
+            raise MessageRefused("a track of an avatar the scene does not have",
+                                 f"{msg.name[:60]!r} is not among {', '.join(self.other_names) or 'none'}")
+        self._check_width(msg.q[0], "a track")
         frames = self.others.setdefault(msg.name, [])
         if frames and frames[-1].time_ns >= msg.after_ns:   # a frame's track again (its plan came in)
             frames.pop()
         frames.append(ShownFrame(msg.after_ns, np.array(msg.q[0]), float(msg.distances[0]), Flow.PLAY, 0, False))
 
+    def _check_width(self, q, what: str) -> None:
+        if self.dof is None:
+            raise MessageRefused(f"{what} before /scene", "the avatar it shows is not known yet")
+        if len(q) != self.dof:
+            raise MessageRefused(f"{what} of the wrong width", f"{len(q)} values, the avatar has {self.dof} DOFs")
+
+    def _run_now_ns(self) -> int | None:
+        """The graph's clock as playback stamps its states (ns since the graph started;
+        lockstep: its simulated time), None while not known (no Start yet)."""
+        if self.clock.mode == "lockstep":
+            return self.clock.now_ns()
+        return None if self.graph_started_ns is None else self.clock.now_ns() - self.graph_started_ns
+
     def on_state(self, s: AvatarState) -> None:
+        self._check_width(s.q, "a state")
+        if self.last_ns is not None and s.stamp_ns <= self.last_ns:
+            raise MessageRefused("a state not after the last one", f"at {s.stamp_ns} ns, the last at {self.last_ns} ns")
+        now = self._run_now_ns()
+        if now is not None and s.stamp_ns > now + self.ahead_ns:
+            raise MessageRefused("a state ahead of the graph's clock",
+                                 f"at {s.stamp_ns / NS:.3f} s, the graph is at {now / NS:.3f} s")
         frame = ShownFrame(s.stamp_ns, np.array(s.q), s.distance, Flow(s.flow), s.queue_length, s.colliding)
         if self.write_video:  # keep the run's states only when a video is to be made of them
             self.frames.append(frame)

@@ -72,7 +72,7 @@ def harnesses(tmp_path_factory):
 
 
 def subscriptions(h: NodeHarness) -> list[tuple[str, type]]:
-    return sorted((wire, sub.topic.msg_type) for wire, sub in h.node._subs.items())
+    return sorted(h.subscriptions.items())
 
 
 @pytest.mark.parametrize("name", NODES)
@@ -168,9 +168,10 @@ def test_bad_requests_are_refused_at_the_global_planners_door(change, kind):
     assert len(gp.sent(PLAN_ROOT)) == 1
 
 
-def test_an_unknown_flow_is_refused_at_the_renderer():
+def test_an_unknown_flow_is_refused_at_the_renderer(tmp_path):
     r = NodeHarness(RendererNode, "renderer", params={"nice": 0, "live_fps": 0.0, "video": False})
-    state = AvatarState(0, np.zeros(19), 0.0, 0.0, "play", 0, False, 0, 0)
+    r.feed(SCENE, SceneInfo("A", "A", "", 5, 0, "ctroadmap", "{}", str(tmp_path)))
+    state = AvatarState(0, np.zeros(len(World.build("A").skeleton.dof_names)), 0.0, 0.0, "play", 0, False, 0, 0)
     r.feed(AVATAR_STATE, replace(state, flow="sideways"))
     r.feed(AVATAR_STATE, state)
     assert r.refusals == {("/avatar/state", "field flow: not one of the choices"): 1}
