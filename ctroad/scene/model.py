@@ -12,13 +12,15 @@ expected.
 """
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from ctroad.datafile import DataFileError, Document
+from ctroad.datafile import DataFileError, Document, Limits
+from ctroad.messages.avatar import MAX_OBSTACLES, MAX_TEXT
 from ctroad.motion.rotations import euler_xyz
 from ctroad.scene.motion import MODES, Motion
 from ctroad.scene.route import Route, RouteError
@@ -184,9 +186,45 @@ def resolve_scene(name_or_path: str | Path) -> Path:
     return path
 
 
-def load_scene(name_or_path: str | Path) -> Scene:
-    """Load and validate a scene. Raises DataFileError on any bad field."""
-    doc = Document.load(resolve_scene(name_or_path))
+#: A scene file's limits, the same wherever it is read (the launcher's check, every
+#: node, ``ctroad run``): its text travels whole in /scene, and its obstacles' poses in
+#: one /scene/obstacles message, so neither may exceed what those carry. The size is
+#: far above any real scene (the bundled ones are a few KB); CTROAD_SCENE_MAX_BYTES
+#: sets another, up to what /scene carries.
+SCENE_MAX_BYTES = 1024 * 1024
+SCENE_MAX_BYTES_ENV = "CTROAD_SCENE_MAX_BYTES"
+SCENE_MAX_OBSTACLES = MAX_OBSTACLES
+
+
+def scene_limits(path: Path) -> Limits:
+    """The limits of the scene file `path` (its size: CTROAD_SCENE_MAX_BYTES, else
+    :data:`SCENE_MAX_BYTES`).
+
+    Raises:
+        DataFileError: CTROAD_SCENE_MAX_BYTES is not a number of bytes /scene can carry.
+    """
+    text = os.environ.get(SCENE_MAX_BYTES_ENV, "")
+    if not text:
+        return Limits(SCENE_MAX_BYTES, what="a scene file")
+    try:
+        n = int(text)
+    except ValueError:
+        n = 0
+    if not 1 <= n <= MAX_TEXT:
+        raise DataFileError(path, "", f"{SCENE_MAX_BYTES_ENV}={text!r}: expected a number of bytes from 1 to "
+                                      f"{MAX_TEXT} (what /scene carries)")
+    return Limits(n, what="a scene file")
+
+
+def load_scene(name_or_path: str | Path, *, max_obstacles: int = SCENE_MAX_OBSTACLES) -> Scene:
+    """Load and validate a scene, within its limits (:func:`scene_limits`, at most
+    `max_obstacles` obstacles).
+
+    Raises:
+        DataFileError: on any bad field, or a file beyond a limit (naming it).
+    """
+    path = resolve_scene(name_or_path)
+    doc = Document.load(path, scene_limits(path))
     doc.mapping((), ["name", "description", "start", "finish_distance", "route", "time_limit_s", "obstacles",
                      "avatars"], required=["name", "obstacles"])
     name = doc.string(("name",))
@@ -194,12 +232,18 @@ def load_scene(name_or_path: str | Path) -> Scene:
     limit = doc.number(("time_limit_s",), positive=True) if "time_limit_s" in doc.data else 30.0
     obstacles = []
     names = set()
-    for i, _ in enumerate(doc.sequence(("obstacles",))):
+    entries = doc.sequence(("obstacles",))
+    too_many = f"more than the limit of {max_obstacles} obstacles for a scene"
+    if len(entries) > max_obstacles:
+        raise doc.error(("obstacles",), f"{len(entries)} obstacles, {too_many}")
+    for i, _ in enumerate(entries):
         for ob in _load_obstacles(doc, ("obstacles", i)):
             if ob.name in names:
                 raise doc.error(("obstacles", i, "name"), f"expected a unique name, {ob.name!r} is used twice")
             names.add(ob.name)
             obstacles.append(ob)
+            if len(obstacles) > max_obstacles:   # an entry can hold several (a level's meshes)
+                raise doc.error(("obstacles", i), too_many)
     if "avatars" in doc.data:
         for key in ("start", "finish_distance", "route"):
             if key in doc.data:
