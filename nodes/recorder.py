@@ -15,7 +15,8 @@ the log holds nothing a node would refuse, so every message validates against it
 channel's JSON Schema. A topic's type is its registered type, or for a name this build
 does not register, the type of its first valid message. Refused bodies are counted per
 (topic, kind), logged once each, and not written; a type this build does not know
-cannot be checked, so it is refused too. Log time is the wall clock at receipt,
+cannot be checked, so it is refused too, and so is a valid message on a new name once
+the log holds MAX_CHANNELS channels. Log time is the wall clock at receipt,
 publish time the sender's stamp, both ns. Losses are counted from the senders'
 sequence numbers (`gaps`), taken only from messages that were accepted.
 
@@ -48,6 +49,9 @@ from ctroad.runtime.parameters import Param, Parameters
 
 DEFAULT_EXCLUDE = ["/rt/clock_ack"]
 REPORT_PERIOD_NS = 1_000_000_000
+#: Channels (wire names) one log holds, and nodes whose parameters it keeps: far above
+#: any graph's, so valid messages on ever new names cannot grow the file's tables.
+MAX_CHANNELS = 4096
 
 
 def _graph_launch_file() -> str:
@@ -208,7 +212,11 @@ class Recorder(Node):
         except DecodeError as exc:
             self.refusals.add(f.name, exc.kind, exc.reason)
             return None
-        if f.name == PARAMS.name and isinstance(msg, NodeParams):   # low rate: for the summary
+        if f.name not in self._chan and len(self._chan) >= MAX_CHANNELS:
+            self.refusals.add(f.name, "more topics than a log holds", f"{MAX_CHANNELS} channels already")
+            return None
+        if f.name == PARAMS.name and isinstance(msg, NodeParams) and (
+                msg.node in self.node_params or len(self.node_params) < MAX_CHANNELS):   # for the summary
             self.node_params[msg.node] = msg.params
         return type(msg)
 

@@ -132,3 +132,16 @@ def test_the_waist_refuses_arm_answers_to_answers_it_never_gave(dof):
         waist.feed(PLAN_HL, arm)
     assert waist.refusals == {("/plan/hl", "an answer for an unknown segment"): 100}
     assert waist.sent(PLAN_WAIST) == []
+
+
+def test_valid_messages_on_ever_new_names_cannot_grow_the_log_for_good(tmp_path):
+    from ctroad.messages.demo import DemoSample
+    from ctroad.nodes.recorder import MAX_CHANNELS, Recorder
+    rec = NodeHarness(Recorder, "recorder", params={"out": str(tmp_path / "r.mcap")})
+    body = encode(DemoSample(1, 0, 1.0, np.zeros(4, np.uint8)))
+    for i in range(MAX_CHANNELS + 10):
+        rec.feed_body(f"/fuzz/t{i}", body, sender="cli/1")
+    assert rec.refusals == {(f"/fuzz/t{i}", "more topics than a log holds"): 1
+                            for i in range(MAX_CHANNELS, MAX_CHANNELS + 10)}
+    rec.stop()
+    assert rec.node.stats()["topics"] == MAX_CHANNELS
