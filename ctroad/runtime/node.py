@@ -61,6 +61,8 @@ __all__ = ["MessageRefused", "Node", "NodeError", "Publisher", "run_node"]
 
 HEARTBEAT_PERIOD_NS = 500_000_000
 PROBE_PERIOD_NS = 20_000_000
+#: Heartbeats after a refusal at which the heap is trimmed (memory.trim).
+TRIMS_AFTER_REFUSALS = 4
 _REQUIRED = object()
 
 
@@ -131,6 +133,7 @@ class Node:
         self.refusals = Refusals(lambda text: self.log(text, "warning"))
         self._jumps_logged: set[str] = set()
         self._trimmed_at = 0
+        self._trims_left = 0
 
     # ------------------------------------------------------------------ for subclasses
     def setup(self) -> None:
@@ -447,8 +450,12 @@ class Node:
 
     def _heartbeat(self) -> None:
         if self.refusals.total != self._trimmed_at:
-            # Refused frames may have been large: give their buffers back to the OS.
             self._trimmed_at = self.refusals.total
+            self._trims_left = TRIMS_AFTER_REFUSALS
+        if self._trims_left:
+            # Refused frames may have been large: give their buffers back to the OS, at
+            # a few heartbeats, as the frames still queued behind them are freed too.
+            self._trims_left -= 1
             memory.trim()
         state = "stopping" if self._stopping else "running" if self._started else (
             "ready" if self._transport.ready else "starting")
@@ -477,6 +484,7 @@ class Node:
             for s in (signal.SIGINT, signal.SIGTERM):
                 signal.signal(s, lambda signum, _f: self._on_signal(signum))
         code = 0
+        memory.large_blocks_mapped()
         bus.open()
         try:
             for wire in self._subs:  # made before run(), e.g. by a test
@@ -556,6 +564,7 @@ class Node:
                     self.deliver(frames)
                     if self._stopping:
                         break
+                frames = None   # not kept until the next burst: it may be a large one
             # Every turn, not only on POLLIN: an XPUB may hold subscriptions replayed on
             # attach without signalling them until it is next used.
             bus.handle_subscriptions()

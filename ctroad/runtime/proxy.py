@@ -54,6 +54,7 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
         stop[0] = True
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, on_signal)
+    memory.large_blocks_mapped()
     ctx = zmq.Context()
     front = ctx.socket(zmq.XSUB)
     back = ctx.socket(zmq.XPUB)
@@ -151,6 +152,7 @@ def _forward_stamped(front: zmq.Socket, back: zmq.Socket) -> None:
                         stamp = stamps[user] = user.encode()
                     back.send(frame, more, copy=False)
                     back.send(stamp)
+                frame = None   # not kept until the next message: it may be a large one
     except zmq.ContextTerminated:
         pass
 
