@@ -1,14 +1,18 @@
 """Fuzz a running scene launch from a plain-pyzmq client of its own: random frames,
-well-typed messages with refused values, and frames forged in real senders' names,
-on every topic some node subscribes to. Then drive the avatar to the finish line.
+well-typed messages with refused values, frames forged in real senders' names on
+every topic some node subscribes to, and the cases that once broke a node
+(``benchmarks/bus/fuzz_cases.py``). Then drive the avatar to the finish line.
 
     python benchmarks/fuzz_bus.py                      # the full run: 100 000 / 100 000 / 10 000 per topic
     python benchmarks/fuzz_bus.py --random 10000 --extreme 10000 --forged 1000   # a short one
 
 It launches ``launch/scene_<S>.yaml input:=none await_cmd:=false endless:=true``
 (wall clock, the recorder on, live rendering off unless ``--live-fps``), and plays
-the user itself, publishing /cmd at 30 Hz: standing still while it fuzzes. The
-phases, paced at ``--rate`` frames per second:
+the user itself, publishing /cmd at 30 Hz: standing still while it fuzzes. The bus
+is secured (a password per node): the client holds the graph's tool credentials
+(``cli``), what any process of its user could get; a client without any is tried
+too, and gets nothing through either way. The phases, paced at ``--rate`` frames
+per second:
 
 1. **random** frames: a subscribed topic's prefix and random header and body bytes
    (one in ten: random bytes from the first byte, which only the recorder sees);
@@ -19,16 +23,29 @@ phases, paced at ``--rate`` frames per second:
    numbers 2**63 and other random 64-bit ones; the body is a copy of a real one on
    the cheap topics (/cmd, /avatar/state, /scene, /plan/latency: delivering it again
    costs nothing) and a refused one elsewhere (a valid copy of /plan/request would
-   make every planner plan again: that is load, not a stall test).
+   make every planner plan again: that is load, not a stall test). The proxy stamps
+   them with the client's own name: every one is refused as impersonated.
+4. **cases**: a client without credentials; frames beyond the largest a socket takes
+   (70 MB: the proxy drops the connection unread) and of 50 MB; requests to the end
+   of time (x7, past any respawn cap) and with 64 tracks of 1,101 rows; a real
+   /plan/root in the global planner's name inside the sequence window; 3,000 waist
+   answers for segments nobody asked for; /avatar/state 1000 s ahead and 3 values
+   wide. Then, apart from the graph: every bad scene file (alias bomb, FIFO,
+   /dev/zero, 5 MiB, 50 MB, 5,000 obstacles) through the loader and `launch --check`,
+   and a graph whose node crashes past its respawn cap.
 
 Afterwards it checks and prints: every node still runs (no crash, no respawn), each
-node's RSS against its start (sampled each second until every node is back within 10 %,
-at most ``--settle-s``: the queues a flood fills drain at their readers' pace, and the
-buffers go back to the OS as they empty; the samples and the time it took are printed), that each node logged one line per (topic, kind) of
-refusal (its heartbeat lists the kinds), that the avatar then walks to the finish
-line within the scene's time limit with nothing shown in collision, the launch's
-exit code, and that every message of the log validates against its channel's JSON
-Schema (with the ``jsonschema`` package, after plain msgpack decoding).
+node's and the proxy's RSS against its start (sampled each second until every one is
+back within 10 %, at most ``--settle-s``: the queues a flood fills drain at their
+readers' pace, and the buffers go back to the OS as they empty; the samples and the
+time it took are printed), that each node logged one line per (topic, kind) of
+refusal (its heartbeat lists the kinds), that the avatar walked on after every case
+and then walks to the finish line within the scene's time limit with nothing shown in
+collision, the launch's exit code, that every message of the log validates against
+its channel's JSON Schema (with the ``jsonschema`` package, after plain msgpack
+decoding), each bad scene file's refusal (under a second, the file and the limit
+named; ``launch --check`` exit 2), and the respawn cap's end of the launch. It exits 0
+only when all of these hold.
 """
 from __future__ import annotations
 
@@ -48,7 +65,8 @@ from pathlib import Path
 
 import zmq
 
-from procs import rss_kib   # benchmarks/ is on the path when run as a script
+import bus.fuzz_cases as cases   # benchmarks/ is on the path when run as a script
+from procs import rss_kib
 
 REPO = Path(__file__).resolve().parents[1]
 HEADER = struct.Struct("<QqBB")
@@ -125,12 +143,16 @@ class Graph:
 
 
 class Client:
-    """The fuzzer's own plain-pyzmq sockets: an XPUB into the proxy, a SUB on everything."""
+    """The fuzzer's own plain-pyzmq sockets, under the graph's tool credentials (cli):
+    an XPUB into the proxy, a SUB on everything."""
 
     def __init__(self, bus: dict) -> None:
+        from ctroad.runtime.bus_auth import Credentials
+        keys = Credentials.from_file(bus["secret_file"], "cli")
         self.ctx = zmq.Context()
         self.pub = self.ctx.socket(zmq.XPUB)
         self.pub.setsockopt(zmq.SNDHWM, 100_000)
+        keys.secure(self.pub, bus["pub"])
         self.pub.connect(bus["pub"])
         if not self.pub.poll(10_000):
             raise RuntimeError("the proxy never subscribed")
@@ -138,17 +160,21 @@ class Client:
         self.sub = self.ctx.socket(zmq.SUB)
         self.sub.setsockopt(zmq.RCVHWM, 100_000)
         self.sub.setsockopt(zmq.SUBSCRIBE, b"")
+        keys.secure(self.sub, bus["sub"])
         self.sub.connect(bus["sub"])
-        self.me = f"fuzz-driver/{os.getpid()}".encode()
+        self.me = f"cli/{os.getpid()}".encode()
+        self.other = b"cli/1"                         # the sender of its refused values
         self.seq = 0
         self.speed = 0.0
         self.next_cmd = 0.0
         self.sent = 0
         self.full = 0
         self.last: dict[str, tuple[bytes, bytes]] = {}     # topic -> (sender, body) of a real frame
+        self.last_seq: dict[str, int] = {}                 # topic -> its sequence number
         self.senders: dict[str, set[bytes]] = {}
         self.beats: dict[str, object] = {}
         self.state = None
+        self.planned = 0                              # successful /plan/root answers seen
 
     def send(self, data: bytes) -> None:
         try:
@@ -160,7 +186,7 @@ class Client:
     def pump(self, budget: int = 2000) -> None:
         """Drive (the /cmd at 30 Hz) and read what the graph publishes."""
         from ctroad.messages import DecodeError, decode
-        from ctroad.messages.avatar import AvatarState, Cmd
+        from ctroad.messages.avatar import AvatarState, Cmd, RootPlan
         from ctroad.messages.codec import encode
         from ctroad.messages.runtime import Heartbeat
         now = time.monotonic()
@@ -170,16 +196,17 @@ class Client:
             self.next_cmd = now + 1 / 30
         for _ in range(budget):
             try:
-                data = self.sub.recv(zmq.NOBLOCK)
+                data = self.sub.recv_multipart(zmq.NOBLOCK)[0]   # the frame (its stamp follows)
             except zmq.Again:
                 return
             f = parse(data)
             if f is None:
                 continue
-            topic, sender, _, body = f
-            if sender.startswith(b"fuzz-extreme"):
+            topic, sender, seq, body = f
+            if sender.startswith(b"cli/"):
                 continue
             self.last[topic] = (sender, body)
+            self.last_seq[topic] = seq
             self.senders.setdefault(topic, set()).add(sender)
             try:
                 if topic == "/rt/heartbeat":
@@ -187,6 +214,8 @@ class Client:
                     self.beats[hb.node] = hb
                 elif topic == "/avatar/state":
                     self.state = decode(body, topic, AvatarState)
+                elif topic == "/plan/root":
+                    self.planned += decode(body, topic, RootPlan).success   # playback's segments, planned
             except DecodeError:
                 pass
 
@@ -233,6 +262,7 @@ def main() -> int:
     from ctroad.messages.samples import bad_values, valid_message
     from ctroad.runtime.introspect import load_all_message_types
     from ctroad.scene.model import load_scene
+    from ctroad.session.world import World
     load_all_message_types()
     import ctroad.messages.avatar  # noqa: F401
     import ctroad.messages.viewer  # noqa: F401
@@ -276,7 +306,7 @@ def main() -> int:
 
         def extreme_frame(i: int) -> bytes:
             t, body = pool[i % len(pool)]
-            return frame(t, i + 1, b"fuzz-extreme/1", body)
+            return frame(t, i + 1, c.other, body)
 
         # The real senders of each topic: the nodes whose heartbeat says they publish
         # it (identity name/pid), and this client for /cmd (it is the user).
@@ -303,6 +333,7 @@ def main() -> int:
             print(f"{name:>8}: {n} frames in {wall:.1f} s ({n / max(wall, 1e-9):.0f}/s)"
                   + (f" on {len(forge_topics)} topics, in the names of real senders" if name == "forged" else ""))
         print(f"send queue full (frames not sent): {c.full}")
+        report["cases"] = attack(c, g.bus(), dof=len(World.build(scene).skeleton.dof_names))
         rss1, back_s, trace = settle(c, pids, rss0, a.settle_s)
         report["rss_trace_mib"] = trace
         print("RSS after the fuzz, MiB (each second): "
@@ -362,12 +393,68 @@ def main() -> int:
         report.update(nodes=rows, passed=passed, t_pass_s=round(t_pass, 2), collisions_shown=shown,
                       crashes=crashes, respawns=respawns, exit_code=code, one_line_per_kind=ok_lines)
         report["log_validates"] = validate_log(run / "run.mcap")
+        report["files"] = files = cases.files(REPO / "launch" / "scene.yaml")
+        print(f"\n{'bad scene file':<28} {'refused in':>10} {'named':>6} {'launch --check':>15}")
+        for r in files:
+            print(f"{r['file']:<28} {r['refused_s']:>9.3f}s {'yes' if r['named'] else 'NO':>6} "
+                  f"{'exit ' + str(r['launch_exit']):>9} {r['launch_s']:>4.1f}s  {r['message'][-90:]}")
+        files_ok = all(r["named"] and r["refused_s"] < 1.0 and r["launch_exit"] == 2 and r["launch_named"]
+                       for r in files)
+        report["respawn_cap"] = cap = cases.respawn_cap()
+        print(f"\na node past its respawn cap: the launch ended by itself in {cap['s']} s, exit {cap['exit']}, "
+              f"after {cap['respawns']} respawns, {'saying so' if cap['said'] else 'WITHOUT SAYING SO'}")
+        cap_ok = cap["exit"] == 1 and cap["said"] and cap["respawns"] == 2
         (out / "fuzz_bus.json").write_text(json.dumps(report, indent=1, default=str))
-        good = passed and crashes == 0 and respawns == 0 and ok_lines and code == 0 and report["log_validates"]
+        good = (passed and crashes == 0 and respawns == 0 and ok_lines and code == 0 and report["log_validates"]
+                and back_s is not None and report["cases"]["ok"] and files_ok and cap_ok)
         return 0 if good else 1
     finally:
         g.kill()
         shutil.rmtree(g.rt, ignore_errors=True)
+
+
+def attack(c: Client, bus: dict, dof: int) -> dict:
+    """The cases of fuzz_cases, each followed by a check that the avatar walks on: two
+    more successful /plan/root answers must come after it once the user walks."""
+    out: dict = {}
+    sent, got = cases.unauthenticated(bus)
+    out["unauthenticated"] = {"sent": sent, "received": got}
+    print(f"   cases: a client without credentials sent {sent} frames and received {got}")
+    for what, data in cases.oversized(c.me):
+        c.send(data)
+        c.wait(1.0)                        # the proxy drops a too large frame's connection: let it come back
+    print("   cases: a 70 MB frame and two of 50 MB sent")
+    def in_window() -> list[bytes]:   # after the first round: a real root to copy has come by then
+        (sender, body), seq = c.last["/plan/root"], c.last_seq["/plan/root"]
+        return [cases.in_window_root(sender, seq, body)]
+    rounds = [("requests to the end of time and with a crowd of long tracks", lambda: cases.costly_requests(dof, c.me)),
+              ("a /plan/root in the global planner's name at last + 60,000", in_window),
+              ("3,000 waist answers for segments nobody asked for", lambda: cases.unknown_answers(3000, c.me)),
+              ("states 1000 s ahead and 3 values wide", lambda: cases.renderer_states(dof, c.me))]
+    ok = got == 0
+    for what, make in rounds:
+        frames = make()
+        for data in frames:
+            c.send(data)
+            c.pump()
+        before = c.planned
+        c.speed = 1.0                     # a user standing still asks for no plans: walk a little
+        planning = _wait(c, lambda: c.planned >= before + 2, 30.0)
+        c.speed = 0.0
+        ok &= planning
+        out[what] = {"frames": len(frames), "planning_after": planning}
+        print(f"   cases: {what}: {len(frames)} frames; the graph {'plans on' if planning else 'DOES NOT PLAN'}")
+    out["ok"] = ok
+    return out
+
+
+def _wait(c: Client, pred, timeout_s: float) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        c.wait(0.1)
+        if pred():
+            return True
+    return False
 
 
 def settle(c: Client, pids: dict, rss0: dict, limit_s: float) -> tuple[dict, float | None, dict]:

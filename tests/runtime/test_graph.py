@@ -403,3 +403,28 @@ def test_a_frame_in_a_real_senders_name_is_refused_whatever_its_sequence_number(
     assert lg.output().count("[relay] warning: refused a message on /demo/data") == 1
     lg.signal(signal.SIGINT)
     assert lg.wait(30) == 0, lg.output()[-2000:]
+
+
+def test_a_frame_larger_than_any_message_is_dropped_at_the_proxy_unread(launch):
+    """ZMQ_MAXMSGSIZE: the proxy drops the connection such a frame comes on before it
+    is read whole; nothing reaches a node, and the sender's next connection works."""
+    from ctroad.runtime.bus import MAX_WIRE_BYTES
+    from ctroad.runtime.introspect import collect_heartbeats as beats
+    lg = launch(GRAPH, "rate_hz:=200")
+    assert lg.wait_for(READY, 30), lg.output()
+    bus = find_graph().bus
+    ctx = zmq.Context()
+    pub = secured_socket(ctx, zmq.XPUB, bus)
+    try:
+        assert pub.poll(5000)
+        pub.recv()
+        pub.send(make_frame("/demo/data", 1, 0, 0, b"cli/1", bytes(MAX_WIRE_BYTES + 1)))
+        assert pub.poll(5000), "no subscription from the proxy again: the connection did not come back"
+        pub.send(make_frame("/demo/data", 2, 0, 0, b"cli/1", b"\x93small garbage"))
+        assert wait_until(lambda: beats(bus, 0.7)["relay"].decode_errors == 1, 10)
+    finally:
+        pub.close(0)
+        ctx.term()
+    assert beats(bus, 0.7)["relay"].refused == {"/demo/data": {"not msgpack": 1}}   # the small one only
+    lg.signal(signal.SIGINT)
+    assert lg.wait(30) == 0, lg.output()[-2000:]
