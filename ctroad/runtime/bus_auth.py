@@ -13,8 +13,8 @@ SHA-256 of a label, the name and the token:
   authenticated by the key and encrypted, as a network needs;
 * on an **ipc** bus, a ZMQ PLAIN password: the socket file lives in a folder only its
   user can enter, so there is nothing to eavesdrop on and no need to encrypt every
-  frame (CURVE measured ~4x the hop of a 20 KB message here); the password proves the
-  name.
+  frame (CURVE would, twice on its way: docs/runtime.md has what it costs); the
+  password proves the name.
 
 The launcher hands each node its own credentials only (in the node's environment),
 never the token. The proxy's ZAP handler (:class:`ZapHandler`) admits exactly the
