@@ -177,30 +177,15 @@ def files(launch_file: Path) -> list[dict]:
 
 # ------------------------------------------------------------------ respawn cap
 
-CRASHY = """\
-nodes:
-  - name: sink
-    module: ctroad.nodes.demo_sink
-  - name: relay
-    module: ctroad.nodes.demo_relay
-    params: {crash_after: 30}
-    respawn: {delay_s: 0.1, max: 2}
-  - name: source
-    module: ctroad.nodes.demo_source
-    params: {rate_hz: 300.0}
-"""
-
-
 def respawn_cap(timeout_s: float = 60.0) -> dict:
-    """A graph whose relay crashes after every 30 samples, respawned at most twice:
-    the launch must end by itself once the cap is used up, exit 1, saying so."""
+    """launch/demo_respawn_cap.yaml: a relay that crashes after every 30 samples,
+    respawned at most twice. The launch must end by itself once the cap is used up,
+    exit 1, saying so."""
     with tempfile.TemporaryDirectory(prefix="fuzzcap") as tmp:
-        top = Path(tmp) / "crashy.yaml"
-        top.write_text(CRASHY)
         env = dict(os.environ, CTROAD_RUNTIME_DIR=str(Path(tmp) / "rt"))
         t0 = time.monotonic()
-        r = subprocess.run([sys.executable, "-m", "ctroad", "launch", str(top)], capture_output=True, text=True,
-                           timeout=timeout_s, env=env)
+        r = subprocess.run([sys.executable, "-m", "ctroad", "launch", str(REPO / "launch" / "demo_respawn_cap.yaml")],
+                           capture_output=True, text=True, timeout=timeout_s, env=env)
         out = r.stdout + r.stderr
     return {"exit": r.returncode, "s": round(time.monotonic() - t0, 1),
             "respawns": len(re.findall(r"respawning it in", out)),

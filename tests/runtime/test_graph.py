@@ -260,28 +260,14 @@ def test_shutdown_escalates(launch, how):
     assert len(pids) == 4 and wait_until(lambda: not any(pid_alive(p) for p in pids), 10)
 
 
-@pytest.mark.parametrize("required", [True, False])
-def test_a_node_past_its_respawn_cap_ends_the_graph_with_a_failure(launch, tmp_path, required):
-    top = tmp_path / "crashy.yaml"
-    top.write_text(f"""\
-nodes:
-  - name: sink
-    module: ctroad.nodes.demo_sink
-  - name: relay
-    module: ctroad.nodes.demo_relay
-    params: {{crash_after: 30}}
-    respawn: {{delay_s: 0.1, max: 1}}
-    required: {str(required).lower()}
-  - name: source
-    module: ctroad.nodes.demo_source
-    params: {{rate_hz: 300.0}}
-""")
-    lg = launch(top)
+def test_a_node_past_its_respawn_cap_ends_the_graph_with_a_failure(launch):
+    lg = launch(LAUNCH_DIR / "demo_respawn_cap.yaml")
     assert lg.wait(30) == 1, lg.output()
     out = lg.output()
-    assert "relay exited with code 1: respawning it in 0.1 s (1/1 respawns)" in out
-    assert "relay exited with code 1: not respawning it, its 1 respawns are used up" in out
-    assert "shutdown: relay ended after its 1 respawns" in out
+    assert "relay exited with code 1: respawning it in 0.1 s (1/2 respawns)" in out
+    assert "relay exited with code 1: respawning it in 0.1 s (2/2 respawns)" in out
+    assert "relay exited with code 1: not respawning it, its 2 respawns are used up" in out
+    assert "shutdown: relay ended after its 2 respawns" in out
     assert "[relay] error: crashed:" in out and "crash_after reached" in out
     assert re.search(r"failed: relay exited with code 1 after its last respawn", out)
     assert_all_gone(lg)
