@@ -9,7 +9,7 @@ Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
-from ctroad.collision.others import TrackBodies
+from ctroad.collision.swept import sweeper
 from ctroad.messages.avatar import PLAN_REQUEST, PLAN_ROOT, PlanRequest, planning_horizon_s
 from ctroad.planning.global_planner import GlobalPlanner
 from ctroad.runtime.collector import collection_deferred
@@ -29,7 +29,7 @@ class GlobalPlannerNode(Node):
         self.planner = GlobalPlanner(self.world.checker, self.world.params, yields_to=self.world.yields_to)
         self.world.checker.warm_up()   # compiled kernels load now, not in the first call
         self.horizon_s = planning_horizon_s(self.world.params.t_interval_s)
-        self.parts = len(TrackBodies(self.world.skeleton).shapes)   # another avatar's moving bodies
+        self.parts = len(sweeper(self.world.skeleton).parts)   # another avatar's moving bodies
         self.out = self.publisher(PLAN_ROOT)
         self.subscribe(PLAN_REQUEST, self.on_request)
 

@@ -19,7 +19,7 @@ Parameters: see ``PARAMETERS``.
 """
 from __future__ import annotations
 
-from ctroad.collision.others import TrackBodies
+from ctroad.collision.swept import sweeper
 from ctroad.messages.avatar import (GROUP_TOPICS, PLAN_HL, PLAN_HR, PLAN_ROOT, PLAN_WAIST, GroupPlan, RootPlan,
                                     planning_horizon_s)
 from ctroad.planning import registry
@@ -48,7 +48,7 @@ class LocalPlannerNode(Node):
         self.skeleton = world.skeleton
         self.dof = len(world.skeleton.groups[self.group])
         self.horizon_s = planning_horizon_s(world.params.t_interval_s)
-        self.parts = len(TrackBodies(world.skeleton).shapes)   # another avatar's moving bodies
+        self.parts = len(sweeper(world.skeleton).parts)   # another avatar's moving bodies
         world.checker.warm_up()   # compiled kernels load now, before the graph starts, not in the first call
         self.inbox = GroupInbox(self.group)
         self.retry = WaistRetry() if self.group == "waist" else None

@@ -3,6 +3,12 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
+
+from ctroad import CtroadError
+from ctroad.params import Params
+
+# What the verb runs is imported in its handler: `ctroad --help` imports every verb's module.
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -16,6 +22,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--families", default="", metavar="FAMILY:COUNT,...",
                    help="also generated scenes: COUNT of each FAMILY (seeds 0..COUNT-1, written to OUT/scenes), "
                         "reported per family (ctroad scene generate --list names them)")
+    p.add_argument("--avatars", default="", metavar="N,...",
+                   help="comma-separated avatar counts (1 to 64) of the crowd families in --families: COUNT scenes "
+                        "of each count, a cell per count (default 8)")
     p.add_argument("--queues", default="5", help="comma-separated |Q| values (default 5)")
     p.add_argument("--seeds", default="0,1,2", help="comma-separated seeds (default 0,1,2)")
     p.add_argument("--planners", default="all",
@@ -32,8 +41,6 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def _ints(text: str, what: str) -> list[int]:
-    from ctroad import CtroadError
-
     try:
         values = [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -44,7 +51,6 @@ def _ints(text: str, what: str) -> list[int]:
 
 
 def _families(text: str) -> list[tuple[str, int]]:
-    from ctroad import CtroadError
     from ctroad.scene.generate import FAMILIES
 
     out = []
@@ -62,15 +68,30 @@ def _families(text: str) -> list[tuple[str, int]]:
     return out
 
 
-def main(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _avatar_counts(text: str, families: list[tuple[str, int]]) -> list[int]:
+    """The crowd families' avatar counts (--avatars), each checked."""
+    from ctroad.scene.crowd import DEFAULT_AVATARS, check_avatars
+    from ctroad.scene.generate import FAMILIES
 
-    from ctroad import CtroadError
-    from ctroad.bench.grid import Progress, aggregate, jobs_for, run_grid
+    crowds = [f for f, _ in families if FAMILIES[f].crowd]
+    if text.strip() and not crowds:
+        raise CtroadError("--avatars: counts the avatars of crowd families, and --families names none "
+                          f"(e.g. --families crowd:10; they are {', '.join(f for f in FAMILIES if FAMILIES[f].crowd)})")
+    if not text.strip():
+        return [DEFAULT_AVATARS]
+    counts = [check_avatars(v) for v in text.split(",") if v.strip()]
+    if not counts:
+        raise CtroadError(f"--avatars expects comma-separated integers from 1 to 64, got {text!r}")
+    return list(dict.fromkeys(counts))
+
+
+def main(args: argparse.Namespace) -> int:
+    from ctroad.bench.grid import aggregate, jobs_for, run_grid
     from ctroad.bench.journal import Journal
     from ctroad.bench.report import markdown, paper_rows, write_all
     from ctroad.planning import registry
-
+    from ctroad.precompile import ensure_compiled
+    from ctroad.progress import bar as progress_bar
     from ctroad.scene.model import load_scene
 
     scenes = [s.strip() for s in args.scenes.split(",") if s.strip()]
@@ -79,17 +100,22 @@ def main(args: argparse.Namespace) -> int:
         raise CtroadError("--scenes is empty")
     for scene in scenes:   # here, not in a worker: a usage error is one line and exit 2
         load_scene(scene)
+    counts = _avatar_counts(args.avatars, families)
     labels = {}
     if families:
-        from ctroad.scene.generate import generate
+        from ctroad.cli.scene_check import torso_passes
+        from ctroad.scene.generate import FAMILIES, generate
 
         folder = Path(args.out) / "scenes"
         for family, count in families:
-            for seed in range(count):
-                path, _ = generate(family, seed, folder / f"{family}_{seed}.yaml")
-                scenes.append(str(path))
-                labels[str(path)] = family
-        print(f"ctroad bench: {sum(c for _, c in families)} generated scenes in {folder}", file=sys.stderr)
+            # A crowd family's scenes for each avatar count: its cells are per count.
+            for n in counts if FAMILIES[family].crowd else [None]:
+                for seed in range(count):
+                    name = f"{family}_{seed}.yaml" if n is None else f"{family}_{seed}_n{n}.yaml"
+                    path, _ = generate(family, seed, folder / name, check=torso_passes, avatars=n)
+                    scenes.append(str(path))
+                    labels[str(path)] = family
+        print(f"ctroad bench: {len(labels)} generated scenes in {folder}", file=sys.stderr)
     queues = _ints(args.queues, "queues")
     seeds = _ints(args.seeds, "seeds")
     if min(queues) < 1:
@@ -105,27 +131,33 @@ def main(args: argparse.Namespace) -> int:
             registry.create(name)  # unknown or unavailable: the error says which and why
     overrides = " ".join(args.param)
     if overrides:   # checked here: a bad override is one line and exit 2, not a crash per worker
-        from ctroad.params import Params
         from ctroad.session.world import avatar_skeleton, clip_library
 
         params = Params().with_overrides(overrides)
         clip_library(params, avatar_skeleton(params))
     jobs = jobs_for(scenes, queues, seeds, planners, labels, overrides)
+    # Here, before the workers fork from this process: on a fresh machine each would
+    # compile the kernels itself, at once, in silence.
+    ensure_compiled(who="ctroad bench")
     with Journal(Path(args.out), resume=args.resume) as journal:
         kept = journal.rows_for(jobs)
         todo = journal.pending(jobs)
         if args.resume:
             print(f"ctroad bench: {len(kept)} of {len(jobs)} runs kept from {journal.path}", file=sys.stderr)
-        bar = Progress(len(todo))
+        bar = progress_bar(len(todo), "bench", unit="run")
 
         def done(job, row):
             journal.add(job, row)
-            bar.step(f"{row['planner']} {row['scene']} |Q|={row['queue_size']} s{row['seed']}")
+            crowd = f" n{row['avatars']}" if row.get("avatars", 1) > 1 else ""
+            bar.set_postfix_str(f"{row['planner']} {row['scene']}{crowd} |Q|={row['queue_size']} s{row['seed']}",
+                                refresh=False)
+            bar.update()
 
         try:
-            fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
+            with bar:
+                fresh = dict(zip(todo, run_grid(todo, workers=args.jobs, on_done=done)))
         except KeyboardInterrupt:
-            print(f"\nctroad bench: stopped; {len(kept) + bar.done} of {len(jobs)} runs are in {journal.path} "
+            print(f"ctroad bench: stopped; {len(kept) + bar.n} of {len(jobs)} runs are in {journal.path} "
                   f"(the same command with --resume goes on from there)", file=sys.stderr)
             return 130
     rows = [kept[j] if j in kept else fresh[j] for j in jobs]

@@ -23,17 +23,26 @@ from dataclasses import dataclass, replace
 import coal
 import numpy as np
 
+from ctroad.avatar.chain import FkArrays
 from ctroad.avatar.kinematics import Kinematics
 from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
 from ctroad.avatar.walk_cycle import leg_segments, leg_sweep
 from ctroad.collision import kernels
-from ctroad.collision.batched import FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input
-from ctroad.collision.others import PAD_M, SampledPoses, TrackBodies, track_key
+from ctroad.collision.batched import (FINE_BELOW, Body, Bounds, Obstacles, bounds, kernel_input,
+                                     kernel_windows)
+from ctroad.collision.structs import OwnArrays
+from ctroad.collision.others import PAD_M
+from ctroad.collision.swept import MovingBodies
 from ctroad.collision.geometry import obstacle_geometry, shape_geometry, transform
-from ctroad.scene.model import Obstacle, Scene
+from ctroad.scene.model import Scene
+from ctroad.scene.obstacle import Obstacle
 
 #: The world frame, which the footprint test poses the whole avatar from.
 _EYE = np.eye(4)
+#: The chain of a group that hangs from the world: none (its one output unused).
+_NO_CHAIN = FkArrays(np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64),
+                     np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(1, np.int64),
+                     np.zeros((1, 4, 4)))
 
 # Arms are checked against the waist group's shapes (torso, shoulders, neck, head):
 # their relative pose depends on the arm's own DOFs only; and, in the root's frame
@@ -59,13 +68,36 @@ class Contact:
 
 @dataclass(frozen=True)
 class ObstacleSubset:
-    """Some of the scene's obstacles: their indices in the scene, and their arrays."""
+    """Some of the scene's obstacles, as a query takes them: their indices in the scene
+    (`index`: obstacles 0..len(index)-1 of the arrays), and the arrays, which may hold
+    several windows of time (:meth:`CollisionChecker.window_obstacles`: each window the
+    scene over an interval, its moving obstacles swept over it; `views`, each window's
+    view of the scene, whose swept obstacles a pair near contact is measured against)
+    and, after the scene's, other avatars' parts (boxes). `keys`: per window, what a
+    clearance against it depends on beside the configuration (b"": nothing that changes)."""
 
     index: np.ndarray
     obstacles: Obstacles
+    views: tuple = ()
+    keys: tuple = ()
 
     def __len__(self) -> int:
-        return len(self.index)
+        return len(self.obstacles)
+
+    def geometry(self, checker: "CollisionChecker", window: int, o: int) -> tuple:
+        """Obstacle o of window `window` for coal: (geometry, transform, is it a mesh)."""
+        if o < len(self.index):
+            k = int(self.index[o])
+            where = self.views[window] if self.views else checker
+            return where._ob_geom[k], where._ob_tf[k], bool(checker._ob_mesh[k])
+        made = self.__dict__.setdefault("_boxes", {})
+        got = made.get((window, o))
+        if got is None:   # another avatar's part: a box
+            row = window * len(self.obstacles) + o
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = self.obstacles.axes[row], self.obstacles.centre[row]
+            got = made[(window, o)] = (coal.Box(*(2 * self.obstacles.half[row])), transform(pose), False)
+        return got
 
 
 @dataclass
@@ -137,21 +169,32 @@ class CollisionChecker:
         sweep = {name: box for name, box in self.root_shapes.items() if name not in ROOT_TARGETS}
         walking = replace(skeleton, shapes={**skeleton.shapes, **sweep})
         root_names = tuple(s for s in self._group_shapes["root"] if s not in NOT_A_BODY_PART) + tuple(sweep) + ("torso",)
-        self._footprint = Body.whole(walking, root_names)
+        # posed by the joints that carry those shapes alone (a lattice's thousand cells a
+        # call: the arms' and the legs' joints would be most of their forward kinematics)
+        carrying = set()
+        for name in root_names:
+            j = walking.shapes[name].joint
+            while j is not None and j not in carrying:
+                carrying.add(j)
+                j = walking.joints[j].parent
+        self._footprint = Body(walking, [j for j in walking.joints if j in carrying], root_names,
+                               dict(walking.dof_index))
         self._req = coal.DistanceRequest()
         self._res = coal.DistanceResult()
         self._tf_a = coal.Transform3s()
         self._tf_b = coal.Transform3s()
         self._base: CollisionChecker | None = None   # the checker a time view was made from
         self._inv_root: np.ndarray | None = None     # root_frame_inverse(), made when first asked
-        self._own: dict[str, tuple] = {}              # own_args, per group
+        self._own: dict[str, tuple] = {}              # own_body, per group
+        self._chains: dict[str, tuple] = {}           # base_chain, per group
         self._counts: CollisionChecker = self        # the one whose guard_checks count (views, others share it)
         self.moving = scene.moving
         self._views: dict[tuple[int, int], CollisionChecker] = {}
         self._moving_only: CollisionChecker | None = None
-        self.others_key = b""                         # which other avatars' tracks are in the scene
-        self._with_others: dict[bytes, CollisionChecker] = {}
-        self._track_bodies: dict[float, TrackBodies] = {}   # by pad
+        self._static_only: CollisionChecker | None = None
+        #: whether queries leave out the other avatars that come nowhere near (the
+        #: verdicts are the same either way: tested)
+        self.cull_others = True
 
     @property
     def scene(self) -> Scene:
@@ -173,8 +216,19 @@ class CollisionChecker:
         if base._moving_only is None:
             base._moving_only = base._with_obstacles([base.scene.obstacles[i] for i in base.moving], [
                 (base._ob_geom[i], base._ob_tf[i]) for i in base.moving])
-            base._moving_only.others_key = base.others_key
         return base._moving_only
+
+    def static_only(self) -> "CollisionChecker":
+        """A checker against the obstacles that stand still alone (itself where none
+        moves)."""
+        base = self._base or self
+        if not base.moving:
+            return base
+        if base._static_only is None:
+            keep = [i for i in range(len(base.scene.obstacles)) if i not in set(base.moving)]
+            base._static_only = base._with_obstacles([base.scene.obstacles[i] for i in keep], [
+                (base._ob_geom[i], base._ob_tf[i]) for i in keep])
+        return base._static_only
 
     def _with_obstacles(self, obstacles, geometry=None) -> "CollisionChecker":
         """A checker of its own (its own time views) against `obstacles` instead of the
@@ -189,7 +243,7 @@ class CollisionChecker:
         out._ob_tf = [tf for _, tf in geometry]
         out._ob_mesh = np.array([o.kind == "mesh" for o in obstacles], bool)
         out.moving = out.scene.moving
-        out._views, out._moving_only, out._with_others = {}, None, {}
+        out._views, out._moving_only, out._static_only = {}, None, None
         return out
 
     def at(self, t0: float, t1: float | None = None) -> "CollisionChecker":
@@ -213,27 +267,15 @@ class CollisionChecker:
 
     def _swept_view(self, t0: float, t1: float) -> "CollisionChecker":
         """The view of :meth:`at`. The moving obstacles' swept poses and growths are
-        worked out at once (an other avatar's body parts share one motion: one call for
-        all of them) and written into the batched arrays directly; the swept obstacles
-        as objects, and their coal geometry, are made only when a query asks for one
-        (a pair the batched bound cannot settle, a contact's name)."""
+        written into the batched arrays directly; the swept obstacles as objects, and
+        their coal geometry, are made only when a query asks for one (a pair the batched
+        bound cannot settle, a contact's name)."""
         base = self
         view = copy.copy(base)
         view._base = base
         obstacles = base.scene.obstacles
-        moving = [i for i in base.moving if obstacles[i].kind != "mesh"]
-        sweeps: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        shared: dict[int, tuple[object, list[int]]] = {}
-        for i in moving:
-            motion = obstacles[i].motion
-            if isinstance(motion, SampledPoses):
-                shared.setdefault(id(motion.parts), (motion.parts, []))[1].append(i)
-            else:
-                sweeps[i] = motion.sweep(obstacles[i].pose, obstacles[i].corners_local(), t0, t1)
-        for parts, members in shared.values():
-            pose, grow = parts.sweeps(t0, t1)
-            for i in members:
-                sweeps[i] = (pose[obstacles[i].motion.index], grow[obstacles[i].motion.index])
+        sweeps = {i: obstacles[i].motion.sweep(obstacles[i].pose, obstacles[i].corners_local(), t0, t1)
+                  for i in base.moving if obstacles[i].kind != "mesh"}
         index = np.array(sorted(sweeps), np.int64)
         arrays = base.obstacles
         if len(index):
@@ -265,32 +307,38 @@ class CollisionChecker:
         view._ob_tf = _Lazy(base._ob_tf, view._swept.transform, sweeps)
         return view
 
-    def with_others(self, tracks, *, pad: float = PAD_M) -> "CollisionChecker":
-        """This checker with other avatars in the scene: each track's body parts as
-        moving obstacles after the scene's own (:mod:`ctroad.collision.others`). Itself
-        when there are none. A checker of its own (its own time views), sharing the
-        counters; the last few are kept, keyed by the tracks."""
+    # -- other avatars --------------------------------------------------------------------------
+    def movers(self, tracks, *, pad: float = PAD_M) -> MovingBodies:
+        """Other avatars' tracks as moving bodies for this checker's queries, each body
+        part grown by `pad` (:mod:`ctroad.collision.swept`)."""
+        return MovingBodies(self.skeleton, tracks, pad, cull=self.cull_others)
+
+    def window_obstacles(self, lo, hi, spans, movers: MovingBodies | None = None, *, with_keys: bool = True
+                         ) -> ObstacleSubset:
+        """The obstacles that can come within `cap` of the box lo..hi (3 floats each) over
+        each of W windows of time (spans (W, 2) s, [a, b] each): the scene's (the moving
+        ones swept over each window, :meth:`at`; one window's worth where nothing moves and
+        no other avatar is given) and, after them, the parts of the other avatars among
+        `movers` that come near in some window (their boxes over each window). `with_keys`:
+        what a clearance against each window depends on (:attr:`ObstacleSubset.keys`), for
+        a caller that keeps clearances."""
+        spans = np.asarray(spans, float).reshape(-1, 2)
         base = self._base or self
-        if base.others_key:
-            raise ValueError("with_others() of a checker that has others already")
-        tracks = tuple(tracks)
-        if not tracks:
-            return base
-        key = track_key(tracks, pad)
-        found = base._with_others.get(key)
-        if found is not None:
-            return found
-        if len(base._with_others) >= 8:      # the tracks of the last few ticks
-            base._with_others.pop(next(iter(base._with_others)))
-        bodies = base._track_bodies.get(pad)
-        if bodies is None:
-            bodies = base._track_bodies[pad] = TrackBodies(base.skeleton, pad=pad)
-        extra = [ob for track in tracks for ob in bodies.obstacles(track)]
-        geometry = list(zip(base._ob_geom, base._ob_tf)) + [(obstacle_geometry(o), transform(o.pose)) for o in extra]
-        out = base._with_obstacles(tuple(base.scene.obstacles) + tuple(extra), geometry)
-        out.others_key = key
-        base._with_others[key] = out
-        return out
+        if base.moving:
+            views = tuple(base.at(float(a), float(b)) for a, b in spans)
+            index = np.unique(np.concatenate([v.near_obstacles(lo, hi).index for v in views]).astype(np.int64))
+            scene = Obstacles.stack([v.obstacles.take(index) for v in views])
+            keys = [span.tobytes() for span in spans] if with_keys else []
+        else:
+            near = base.near_obstacles(lo, hi)
+            views, index, scene, keys = (), near.index, near.obstacles, [b""] * len(spans) if with_keys else []
+        rows = movers.rows(spans, lo, hi, self.cap, with_keys=with_keys) if movers else None
+        if rows is None or not len(rows.obstacles):
+            if not base.moving:
+                return near
+            return ObstacleSubset(index, scene, views, tuple(keys))
+        return ObstacleSubset(index, Obstacles.side_by_side(scene, rows.obstacles), views,
+                              tuple(k + m for k, m in zip(keys, rows.keys)))
 
     # -- set-up -------------------------------------------------------------------------------
     def _pairs_for(self, group: str) -> list[tuple[int, str]]:
@@ -355,27 +403,21 @@ class CollisionChecker:
             self.env_units_of(group, values, base)
             self.self_clearance(group, np.zeros((1, len(self.skeleton.groups[group]))))
         self.contacts(q[0])
-        from ctroad.collision import kernels
         one = np.zeros((1, 1))
-        kernels.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros(1), np.zeros(1),
-                               np.zeros(1), np.zeros((1, 1)), np.zeros(1, np.int64), 1, np.zeros(1, bool))
+        self.intervals_safe(one, np.zeros((1, 1, 3)), one, np.zeros((1, 1, 3)), np.zeros((1, 3)), np.zeros((1, 1)),
+                            np.zeros(1, np.int64), 1)
         # the motion check's whole bisection: one motion that stands still, no units
-        body, chain, obs = self.bodies["hl"], self.kin.base_chain("hl"), self.obstacles
         dof = len(self.skeleton.groups["hl"])
-        kernels.certify_motions(
-            np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64), np.zeros((2, len(self.skeleton.dof_index))),
-            np.zeros(1), np.zeros(1), np.zeros(1), np.zeros((1, 0)), np.zeros((1, 0)), np.zeros((1, 0, 3)),
-            np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros(0, np.int64), 0, 1, *chain.kernel_args(), True,
-            *body.kernel_args(), *obs.kernel_args(), 0.1, np.zeros(1, np.int64), np.zeros(1, np.int64),
-            np.zeros(1, np.int64))
+        self.certify_motions("hl", np.zeros((1, dof)), np.zeros((1, dof)), np.ones(1, np.int64),
+                             np.zeros((2, len(self.skeleton.dof_index))), np.zeros((1, 3)), np.zeros((1, 0)),
+                             (np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros((1, 0)), np.zeros((1, 0, 3))),
+                             np.zeros(0, np.int64), 0, 1, self.obstacles)
         # and against the avatar's own body: one motion whose ends are far apart enough
         # to need one midpoint
         waist = self.skeleton.group_slice("waist")
-        kernels.certify_self_motions(
-            np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
-            np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01),
-            np.ones((1, 2, len(self._group_shapes["hl"]))), 1, *self.own_args("hl", True), self.exact_below,
-            np.zeros(1, np.int64), np.zeros(1, np.int64))
+        self.certify_self_motions("hl", np.zeros((1, dof)), np.zeros((1, dof)), np.zeros((1, waist.stop - waist.start)),
+                                  np.zeros((1, waist.stop - waist.start)), np.full(1, 0.01), np.full(1, 0.01),
+                                  np.ones((1, 2, len(self._group_shapes["hl"]))), 1, True)
         # In place: time views (:meth:`at`) share these counters.
         self.checks.clear()
         self.checks.update(checks)
@@ -398,48 +440,52 @@ class CollisionChecker:
         return obs.kept(("near", index), lambda: ObstacleSubset(np.array(index, np.int64), obs.take(index)))
 
     # -- the planner's queries ------------------------------------------------------------------
-    def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None
-                      ) -> np.ndarray:
+    # Each takes the obstacles that can matter (an ObstacleSubset: default all) and, where
+    # the subset holds several windows of time (:meth:`ObstacleSubset.windows`), each
+    # configuration's window (window (N,) int64; None: the first).
+    def env_clearance(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None,
+                      window: np.ndarray | None = None) -> np.ndarray:
         """Clearances (m) of N configurations of one group from the scene: (N, S, 4, 4)
         world transforms of the group's shapes (:meth:`Kinematics.group_shape_names`
-        order) -> (N,); `obstacles`: those that can matter (default all). Counts N
-        collision checks for the group."""
+        order) -> (N,). Counts N collision checks for the group."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs, exact_below=self.exact_below, far=self.cap)
-        return self._refined(group, shapes_world, obstacles, b, exact_pairs=False)[0]
+        b = bounds(self.bodies[group], shapes_world, obs, window=window, exact_below=self.exact_below, far=self.cap)
+        return self._refined(group, shapes_world, obstacles, b, window, exact_pairs=False)[0]
 
     def env_clearance_of(self, group: str, values: np.ndarray, base: np.ndarray,
-                         obstacles: ObstacleSubset | None = None) -> np.ndarray:
+                         obstacles: ObstacleSubset | None = None, window: np.ndarray | None = None) -> np.ndarray:
         """:meth:`env_clearance` of N configurations ((N, dof) values on (N, 4, 4) base
         frames), their shapes posed and bounded in one compiled call. Counts N checks."""
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, far=self.cap)
-        return self._refined(group, world, obstacles, b, exact_pairs=False)[0]
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, window=window, far=self.cap)
+        return self._refined(group, world, obstacles, b, window, exact_pairs=False)[0]
 
-    def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None) -> Units:
+    def env_units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None = None,
+                  window: np.ndarray | None = None) -> Units:
         """Like :meth:`env_clearance`, with the configurations' units for the exact
         motion check. Counts N checks."""
         self.checks[group] += shapes_world.shape[0]
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        b = bounds(self.bodies[group], shapes_world, obs, units=True, exact_below=self.exact_below)
-        return self._units(group, shapes_world, obstacles, b)
+        b = bounds(self.bodies[group], shapes_world, obs, window=window, units=True, exact_below=self.exact_below)
+        return self._units(group, shapes_world, obstacles, b, window)
 
     def env_units_of(self, group: str, values: np.ndarray, base: np.ndarray,
-                     obstacles: ObstacleSubset | None = None) -> Units:
+                     obstacles: ObstacleSubset | None = None, window: np.ndarray | None = None) -> Units:
         """:meth:`env_units` of N configurations ((N, dof) values on (N, 4, 4) base
         frames), posed and bounded in one compiled call. Counts N checks."""
         self.checks[group] += len(values)
         obs = self.obstacles if obstacles is None else obstacles.obstacles
-        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, units=True)
-        return self._units(group, world, obstacles, b)
+        world, b = self.bodies[group].bounds_of(values, base, obs, self.exact_below, window=window, units=True)
+        return self._units(group, world, obstacles, b, window)
 
-    def _units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds) -> Units:
+    def _units(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds,
+               window: np.ndarray | None) -> Units:
         """The units of bounds `b` (with units) of the shapes `shapes_world`, coal's exact
         distance and direction given to every unit of a pair near contact."""
         body = self.bodies[group]
-        clearance, exact = self._refined(group, shapes_world, obstacles, b)
+        clearance, exact = self._refined(group, shapes_world, obstacles, b, window)
         o = b.pair.shape[2]
         pair = body.unit_pairs(o)
         d, nrm = b.unit_d, b.unit_n
@@ -450,8 +496,9 @@ class CollisionChecker:
                 nrm[i, mask] = ne
         return Units(d, nrm, pair, clearance, body.n_shapes * o)
 
-    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds, *,
-                 exact_pairs: bool = True) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
+    def _refined(self, group: str, shapes_world: np.ndarray, obstacles: ObstacleSubset | None, b: Bounds,
+                 window: np.ndarray | None, *, exact_pairs: bool = True
+                 ) -> tuple[np.ndarray, dict[int, dict[tuple[int, int], tuple[float, np.ndarray]]]]:
         """The clearances with coal's exact distance for every pair the kernel left
         for coal (`b.coal`), and (with `exact_pairs`; else none) those exact pairs per
         configuration: {i: {(s, o): (d, n)}} (o: position in `obstacles`; n zero for a
@@ -461,17 +508,20 @@ class CollisionChecker:
             return np.minimum(b.least, self.cap), exact
         # some pairs are for coal (the kernel counted them), so there are pairs at all
         names = self._group_shapes[group]
-        ob_index = np.arange(len(self.obstacles)) if obstacles is None else obstacles.index
         pair = b.pair.copy()
         res, req, tf = self._res, self._req, self._tf_a
         for i, s, o in zip(*(a.tolist() for a in np.nonzero(b.coal))):
-            k = int(ob_index[o])
+            # the obstacle as the configuration's window has it (swept, where it moves)
+            if obstacles is None:
+                geom, ob_tf, mesh = self._ob_geom[o], self._ob_tf[o], bool(self._ob_mesh[o])
+            else:
+                geom, ob_tf, mesh = obstacles.geometry(self, int(window[i]) if window is not None else 0, o)
             transform(shapes_world[i, s], tf)
             res.clear()
-            d = coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res)
+            d = coal.distance(self._geom[names[s]], tf, geom, ob_tf, req, res)
             pair[i, s, o] = max(d, pair[i, s, o])
             if exact_pairs:
-                normal = np.zeros(3) if self._ob_mesh[k] or d <= 0 else -np.array(res.normal, dtype=float)
+                normal = np.zeros(3) if mesh or d <= 0 else -np.array(res.normal, dtype=float)
                 exact.setdefault(int(i), {})[(int(s), int(o))] = (float(pair[i, s, o]), normal)
         return np.minimum(pair.min(axis=(1, 2)), self.cap), exact
 
@@ -492,36 +542,37 @@ class CollisionChecker:
         for each."""
         values = kernel_input(np.atleast_2d(values))
         n = values.shape[0]
-        obs, mask = self._self_obstacles[group]
+        obs, _ = self._self_obstacles[group]
         with_root = waist is not None and self.has_root_pairs(group)
         if not len(obs) and not with_root:
             return np.full(n, self.cap), None
-        args = self.own_args(group, with_root)
+        chain, own = self.own_body(group)
         n_shapes = len(self._group_shapes[group])
-        w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, len(args[1])))
+        waist_cols = len(self.skeleton.groups["waist"])
+        w = kernel_input(np.atleast_2d(waist)) if with_root else np.zeros((n, waist_cols))
         local = np.empty((n, n_shapes, 4, 4))
         root = np.empty((n if with_root else 0, n_shapes, 4, 4))
         s_pair = np.empty((n, n_shapes, len(obs)))
         r_pair = np.empty((n if with_root else 0, n_shapes, len(self.root_obstacles)))
         s_least, r_least = np.empty(n), np.empty(n)
         s_coal, r_coal = np.empty(s_pair.shape, np.bool_), np.empty(r_pair.shape, np.bool_)
-        near = kernels.own_bounds(values, w, *args, self.exact_below, local, root, s_pair, r_pair, s_least, r_least,
-                                  s_coal, r_coal)
+        near = kernels.own_bounds(values, w, chain, self.bodies[group].struct, own, with_root, FINE_BELOW,
+                                  self.exact_below, local, root, s_pair, r_pair, s_least, r_least, s_coal, r_coal)
         if not near:   # no pair for coal: the kernel's least are the clearances
             self.self_checks[group] += n * (bool(len(obs)) + with_root)
-            own = np.minimum(s_least, self.cap)
-            return own, (np.minimum(r_least, self.cap) if with_root else None)
-        own = np.full(n, self.cap)
+            own_c = np.minimum(s_least, self.cap)
+            return own_c, (np.minimum(r_least, self.cap) if with_root else None)
+        own_c = np.full(n, self.cap)
         if len(obs):
             self.self_checks[group] += n
             self._exact_near(group, s_pair, s_coal, local, self._self_targets, obs)
-            own = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
+            own_c = np.minimum(s_pair.min(axis=(1, 2)), self.cap)
         if not with_root:
-            return own, None
+            return own_c, None
         self.self_checks[group] += n
         self._exact_near(group, r_pair, r_coal, root, self._root_targets, self.root_obstacles)
         pelvis = np.minimum(r_pair.min(axis=(1, 2)), self.cap) if r_pair.size else np.full(n, self.cap)
-        return own, pelvis
+        return own_c, pelvis
 
     def _exact_near(self, group: str, pair: np.ndarray, for_coal: np.ndarray, shapes: np.ndarray,
                     targets: dict[str, np.ndarray], obs: Obstacles) -> None:
@@ -537,42 +588,110 @@ class CollisionChecker:
             d = coal.distance(self._geom[names[s]], ta, self._geom[obs.names[t]], tb, req, res)
             pair[i, s, t] = max(d, pair[i, s, t])
 
-    def own_args(self, group: str, with_root: bool) -> tuple:
-        """The arguments of the own-body kernels (:func:`kernels.own_bounds`,
-        :func:`kernels.certify_self_motions`) after their motions or configurations: the
-        chain to the arm's base, the root joint's frame inverted, whether the pelvis is
-        checked, the arm's body, the avatar's own parts and their masks. Made once per
-        group (the flag aside)."""
+    def base_chain(self, group: str) -> tuple[FkArrays, bool]:
+        """The compiled chain of joints to the frame `group` hangs from and whether there
+        is one (a group that hangs from the world has none: an empty chain stands in)."""
+        got = self._chains.get(group)
+        if got is None:
+            chain = self.kin.base_chain(group)
+            got = self._chains[group] = (chain.struct, True) if chain is not None else (_NO_CHAIN, False)
+        return got
+
+    def own_body(self, group: str) -> tuple[FkArrays, OwnArrays]:
+        """An arm's records for the own-body kernels (:func:`kernels.own_bounds`,
+        :func:`kernels.certify_self_motions`): the chain to its base, and the avatar's
+        own parts (:class:`~ctroad.collision.structs.OwnArrays`). Made once per group."""
         got = self._own.get(group)
         if got is None:
             own, own_mask = self._self_obstacles[group]
             waist = self.skeleton.group_slice("waist")
-            got = self._own[group] = (
-                (int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
-                 *self.kin.base_chain(group).kernel_args(), self.root_frame_inverse()),
-                (*self.bodies[group].kernel_args(), *own.kernel_args(), np.ascontiguousarray(own_mask),
-                 *self.root_obstacles.kernel_args(), np.ascontiguousarray(self._root_mask[group]), FINE_BELOW))
-        return (*got[0], bool(with_root), *got[1])
+            got = self._own[group] = (self.base_chain(group)[0], OwnArrays(
+                int(len(self.skeleton.dof_index)), np.arange(waist.start, waist.stop, dtype=np.int64),
+                self.root_frame_inverse(), own.struct, np.ascontiguousarray(own_mask), self.root_obstacles.struct,
+                np.ascontiguousarray(self._root_mask[group])))
+        return got
+
+    # -- the motion checks ----------------------------------------------------------------------
+    def intervals_safe(self, da: np.ndarray, na: np.ndarray, db: np.ndarray, nb: np.ndarray, translation: np.ndarray,
+                       rot: np.ndarray, unit_pair: np.ndarray, n_pairs: int) -> np.ndarray:
+        """For M motions between two ends a and b, whether no (shape, obstacle) pair can
+        meet (:func:`kernels.intervals_safe`): each end's unit bounds da, db (M, U) and
+        directions na, nb (M, U, 3), the root's translation (M, 3), each unit's rotation
+        bound rot (M, U), each unit's pair unit_pair (U,) in 0..n_pairs. -> (M,) bool."""
+        out = np.empty(len(da), bool)
+        t = np.ascontiguousarray(np.asarray(translation, float).T)
+        kernels.intervals_safe(da, na, db, nb, t[0].copy(), t[1].copy(), t[2].copy(), rot,
+                               np.ascontiguousarray(unit_pair, np.int64), int(n_pairs), out)
+        return out
+
+    def certify_motions(self, group: str, qa: np.ndarray, qb: np.ndarray, depth: np.ndarray, parents: np.ndarray,
+                        translation: np.ndarray, rot: np.ndarray, ends: tuple[np.ndarray, ...], unit_pair: np.ndarray,
+                        n_pairs: int, max_depth: int, obstacles: ObstacleSubset | Obstacles,
+                        window: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The exact motion check of M motions of `group` against `obstacles`, bisection
+        and all, with the kernels' bounds at the midpoints (:func:`kernels.certify_motions`):
+        motion i from values qa[i] at key frame depth[i]-1 to qb[i] at depth[i], the groups
+        above it moving as `parents` (n+1, D) interpolated; the root's translation (M, 3)
+        and each unit's rotation bound rot (M, U); the ends' units ends = (da, na, db, nb);
+        motion i's midpoints against window window[i] (None: the first). -> (status (M,),
+        midpoints bounded (M,), pairs bounded by a capsule's gap (M,)); a midpoint is not
+        counted here (the caller counts its checks)."""
+        f = kernel_input   # writable C float64 arrays: the types the warm-up compiled for
+        obs = obstacles.obstacles if isinstance(obstacles, ObstacleSubset) else obstacles
+        m = len(qa)
+        status, midpoints, gapped = np.empty(m, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64)
+        tx, ty, tz = np.ascontiguousarray(np.asarray(translation, float).T)
+        chain, has_chain = self.base_chain(group)
+        da, na, db, nb = ends
+        kernels.certify_motions(f(qa), f(qb), np.ascontiguousarray(depth, np.int64), kernel_windows(window),
+                                f(parents), tx, ty, tz, f(rot), f(da), f(na), f(db), f(nb),
+                                np.ascontiguousarray(unit_pair, np.int64), int(n_pairs), int(max_depth), chain,
+                                has_chain, self.bodies[group].struct, obs.struct, FINE_BELOW, status, midpoints, gapped)
+        return status, midpoints, gapped
+
+    def certify_self_motions(self, group: str, qa: np.ndarray, qb: np.ndarray, wa: np.ndarray, wb: np.ndarray,
+                             ca: np.ndarray, cb: np.ndarray, bound: np.ndarray, max_depth: int, with_root: bool
+                             ) -> tuple[np.ndarray, np.ndarray]:
+        """The motion check of an arm against the avatar's own body, bisection and all
+        (:func:`kernels.certify_self_motions`): the arm from qa[i] to qb[i] while the waist
+        goes from wa[i] to wb[i], the ends' own-body clearances ca, cb, each shape's motion
+        bound (M, 2, S) (relative to the torso, and to the pelvis); `with_root`: the
+        pelvis and the legs checked too. -> (status (M,), midpoints bounded (M,)); counts
+        nothing (the caller does)."""
+        f = kernel_input
+        m = len(qa)
+        status, midpoints = np.empty(m, np.int64), np.zeros(m, np.int64)
+        chain, own = self.own_body(group)
+        kernels.certify_self_motions(f(qa), f(qb), f(wa), f(wb), f(ca), f(cb), f(bound), int(max_depth), chain,
+                                     self.bodies[group].struct, own, bool(with_root), FINE_BELOW, self.exact_below,
+                                     status, midpoints)
+        return status, midpoints
 
     # -- the playback guard's query ------------------------------------------------------------
-    def contacts(self, q_full: np.ndarray, *, margin: float = 0.0) -> list[Contact]:
+    def contacts(self, q_full: np.ndarray, *, margin: float = 0.0, span: tuple[float, float] | None = None,
+                 movers: MovingBodies | None = None) -> list[Contact]:
         """Every (shape, obstacle-or-own-shape) pair closer than `margin` for one full
-        configuration (D,). Exact for every pair that is near by its bound; counts one
-        guard check."""
+        configuration (D,): against the scene (over `span` (s) where things move: what
+        may be anywhere then), against the avatar's own body, and against `movers`'
+        parts over `span` (named ``<avatar>:<part>``). Exact for every pair that is near by
+        its bound; counts one guard check."""
         self._counts.guard_checks += 1
         q = np.atleast_2d(np.asarray(q_full, dtype=float))
         world = self._whole.world(q)                                   # (1, S, 4, 4)
         names = self._whole.names
         found: list[Contact] = []
         res, req, ta, tb = self._res, self._req, self._tf_a, self._tf_b
-        if len(self.obstacles):
-            pair = bounds(self._whole, world, self.obstacles).pair[0]
+        scene = self.at(*span) if span is not None and self.moving else self
+        if len(scene.obstacles):
+            pair = bounds(self._whole, world, scene.obstacles).pair[0]
             for s, k in np.argwhere(pair <= margin):
                 transform(world[0, s], ta)
                 res.clear()
-                d = coal.distance(self._geom[names[s]], ta, self._ob_geom[k], self._ob_tf[k], req, res)
+                d = coal.distance(self._geom[names[s]], ta, scene._ob_geom[k], scene._ob_tf[k], req, res)
                 if d <= margin:
-                    found.append(Contact(names[s], self.scene.obstacles[k].name, float(d)))
+                    found.append(Contact(names[s], scene.scene.obstacles[k].name, float(d)))
+        if movers:
+            found += self._mover_contacts(world, margin, span, movers)
         # The arms against the legs as drawn at this frame's phase of the walk.
         legs = []
         if self._legs:
@@ -598,6 +717,32 @@ class CollisionChecker:
                     found.append(Contact(names[a], f"self:{other_name}", float(d)))
         return found
 
+    def _mover_contacts(self, world: np.ndarray, margin: float, span, movers: MovingBodies) -> list[Contact]:
+        """The pairs of the whole body (world (1, S, 4, 4)) and `movers`' parts over
+        `span` closer than `margin`: every pair's bound at once (the kernels make a near
+        pair's exact against a box, which every part is), coal for what they leave."""
+        reach = self._whole.shape_reach
+        centre = world[0, :, :3, 3]
+        lo, hi = (centre - reach[:, None]).min(axis=0), (centre + reach[:, None]).max(axis=0)
+        rows = movers.rows(np.array([span if span is not None else (0.0, 0.0)], float), lo, hi, max(margin, 0.0))
+        if not len(rows.obstacles):
+            return []
+        names = self._whole.names
+        b = bounds(self._whole, world, rows.obstacles, exact_below=max(margin, 0.0) + self.exact_below)
+        found = []
+        sub = ObstacleSubset(np.zeros(0, np.int64), rows.obstacles)
+        res, req, ta = self._res, self._req, self._tf_a
+        for s, o in np.argwhere(b.pair[0] <= margin).tolist():
+            d = float(b.pair[0, s, o])
+            if b.coal[0, s, o]:
+                geom, tf, _ = sub.geometry(self, 0, o)
+                transform(world[0, s], ta)
+                res.clear()
+                d = coal.distance(self._geom[names[s]], ta, geom, tf, req, res)
+            if d <= margin:
+                found.append(Contact(names[s], rows.obstacles.names[o], d))
+        return found
+
     def _guard_pairs(self) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, list[int]]]:
         """Per local group, the guard's own-body pairs as indices into the whole body's
         shapes: (own (P,), other (P,), the two bounding radii added (P,), the group's
@@ -618,35 +763,97 @@ class CollisionChecker:
                 self._guard.append((a, b, self._shape_bounds[a] + self._shape_bounds[b], with_legs))
         return self._guard
 
-    def root_clear(self, poses: np.ndarray, *, margin: float) -> np.ndarray:
+    def root_clear(self, poses: np.ndarray, *, margin: float, spans: np.ndarray | None = None,
+                   window: np.ndarray | None = None, movers: MovingBodies | None = None) -> np.ndarray:
         """Footprint test for the global planner: (n, 3) root (x, z, yaw) with the waist
         upright -> (n,) bool, True where the root's shapes and the upright torso are
-        farther than `margin` from every obstacle. Counts n root checks."""
+        farther than `margin` from every obstacle. With `spans` (W, 2) s, pose i is tested
+        against the scene over window window[i] (None: the first), its moving obstacles
+        swept over it, and against `movers`' parts then: every pose of a lattice's rows,
+        each at its own time, in one call. Counts n root checks."""
         poses = np.atleast_2d(poses)
-        q = np.zeros((poses.shape[0], len(self.skeleton.dof_index)))
+        n = poses.shape[0]
+        q = np.zeros((n, len(self.skeleton.dof_index)))
         q[:, self.skeleton.group_slice("root")] = poses
-        self.checks["root"] += poses.shape[0]
-        if not len(self.obstacles):
-            return np.ones(poses.shape[0], bool)
-        frames = np.empty((len(q), 4, 4))
+        self.checks["root"] += n
+        if spans is None:
+            subset, window = None, None
+            obs = self.obstacles
+        else:
+            # the region the footprints can reach: about the roots, as far as the footprint
+            radius, low, high = self._footprint_extent
+            lo = [float(poses[:, 0].min()) - radius, low, float(poses[:, 1].min()) - radius]
+            hi = [float(poses[:, 0].max()) + radius, high, float(poses[:, 1].max()) + radius]
+            subset = self.window_obstacles(lo, hi, spans, movers, with_keys=False)
+            obs = subset.obstacles
+            window = window if obs.windows > 1 else None
+        if not len(obs):
+            return np.ones(n, bool)
+        frames = np.empty((n, 4, 4))
         frames[:] = _EYE
         # posed and bounded in one compiled call; pairs beyond the margin are all this
-        # test reads: the far ones are bounded so
-        world, b = self._footprint.bounds_of(q, frames, self.obstacles, 0.0, far=float(np.nextafter(margin, np.inf)))
+        # test reads: the far ones are bounded so, and the near ones made exact where the
+        # kernel can (the footprint's shapes are boxes: against a box, exactly)
+        beyond = float(np.nextafter(margin, np.inf))
+        world, b = self._footprint.bounds_of(q, frames, obs, beyond, window=window, far=beyond)
         pair, clear = b.pair, b.least > margin
+        if not b.near:
+            return clear
         res, req, tf = self._res, self._req, self._tf_a
         names = self._footprint.names
-        for i in np.nonzero(~clear)[0]:
-            # only pairs whose bound says "maybe": coal decides
+        for i in np.nonzero(~clear & b.coal.any(axis=(1, 2)))[0]:
+            # the pairs within the margin: exact ones decide, coal for those left to it
+            if (pair[i] <= margin)[~b.coal[i]].any():
+                continue
             ok = True
-            for s, k in np.argwhere(pair[i] <= margin):
+            for s, k in np.argwhere(b.coal[i]):
+                if subset is None:
+                    geom, ob_tf = self._ob_geom[k], self._ob_tf[k]
+                else:
+                    geom, ob_tf, _ = subset.geometry(self, int(window[i]) if window is not None else 0, int(k))
                 transform(world[i, s], tf)
                 res.clear()
-                if coal.distance(self._geom[names[s]], tf, self._ob_geom[k], self._ob_tf[k], req, res) <= margin:
+                if coal.distance(self._geom[names[s]], tf, geom, ob_tf, req, res) <= margin:
                     ok = False
                     break
             clear[i] = ok
         return clear
+
+    def overhang(self) -> float:
+        """How far (m) the upper body standing upright reaches sideways beyond the torso
+        the footprint holds: the shoulders beside it, what a root path beside a wall must
+        leave room for when it need not (the global planner's keeping to a side)."""
+        got = self.__dict__.get("_overhang")
+        if got is None:
+            names = tuple(n for n in self._group_shapes["waist"] if n not in NOT_A_BODY_PART)
+            body = Body.whole(self.skeleton, names)
+            world = body.world(np.zeros((1, len(self.skeleton.dof_index))))[0]
+
+            def side(name: str, m: np.ndarray) -> float:
+                shape = self.skeleton.shapes[name]
+                if shape.kind == "box":
+                    reach = float(np.abs(m[0, :3]) @ (np.asarray(shape.size) / 2))
+                else:
+                    reach = shape.radius + (abs(m[0, 2]) * shape.length / 2 if shape.kind == "capsule" else 0.0)
+                return abs(float(m[0, 3])) + reach
+
+            widths = {n: side(n, m) for n, m in zip(names, world)}
+            got = self.__dict__["_overhang"] = max(0.0, max(widths.values()) - widths.get("torso", 0.0))
+        return got
+
+    @property
+    def _footprint_extent(self) -> tuple[float, float, float]:
+        """How far (m) the footprint reaches from the root across the ground, and how low
+        and high: (radius, lowest, highest), whatever the yaw."""
+        got = self.__dict__.get("_footprint_reach")
+        if got is None:
+            zero = np.zeros((1, len(self.skeleton.dof_index)))
+            centre = self._footprint.world(zero)[0, :, :3, 3]
+            reach = self._footprint.shape_reach
+            got = self.__dict__["_footprint_reach"] = (
+                float((np.hypot(centre[:, 0], centre[:, 2]) + reach).max()),
+                float((centre[:, 1] - reach).min()), float((centre[:, 1] + reach).max()))
+        return got
 
 
 class _SweptObstacles:

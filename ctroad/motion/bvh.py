@@ -22,21 +22,40 @@ from pathlib import Path
 
 import numpy as np
 
+from ctroad.axes import FORWARD_AXES, basis
 from ctroad.datafile import DataFileError
 from ctroad.motion.capture import CapturedMotion
-from ctroad.motion.rotations import axis_rotations
+from ctroad.rotations import axis_rotations
 
 _AXIS = {"X": np.array([1.0, 0.0, 0.0]), "Y": np.array([0.0, 1.0, 0.0]), "Z": np.array([0.0, 0.0, 1.0])}
-_FORWARD = {"+x": [1.0, 0, 0], "-x": [-1.0, 0, 0], "+z": [0, 0, 1.0], "-z": [0, 0, -1.0]}
-FORWARD_AXES = tuple(_FORWARD)
 
 
-def basis(forward: str) -> np.ndarray:
-    """The source's axes into ctroad's (rows: ctroad's x, y, z in the source's axes), for
-    a y-up character facing `forward` at rest."""
-    f = np.array(_FORWARD[forward])
-    up = np.array([0.0, 1.0, 0.0])
-    return np.stack([np.cross(up, f), up, f])
+def format_bvh(joints: list[tuple[str, str | None, tuple]], frames: np.ndarray, frame_time_s: float,
+               end_offset: tuple = (0, -5, 0), digits: int = 10) -> str:
+    """A BVH file's text: `joints` (name, parent name or None, offset), parents before
+    children, the first the root (position channels, then Zrotation Xrotation Yrotation;
+    the others the rotations); `frames` (n, channels) their values in that order."""
+    lines = ["HIERARCHY"]
+
+    def block(i: int, depth: int) -> None:
+        name, _, offset = joints[i]
+        pad = "  " * depth
+        lines.extend([f"{pad}{'ROOT' if i == 0 else 'JOINT'} {name}", f"{pad}{{",
+                      f"{pad}  OFFSET {' '.join(f'{float(v):g}' for v in offset)}",
+                      f"{pad}  CHANNELS {6 if i == 0 else 3} " + ("Xposition Yposition Zposition " if i == 0 else "")
+                      + "Zrotation Xrotation Yrotation"])
+        children = [k for k, j in enumerate(joints) if j[1] == name]
+        for k in children:
+            block(k, depth + 1)
+        if not children:
+            lines.extend([f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {' '.join(f'{v:g}' for v in end_offset)}",
+                          f"{pad}  }}"])
+        lines.append(f"{pad}}}")
+
+    block(0, 0)
+    lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {frame_time_s:.10f}"]
+    lines += [" ".join(f"{v:.{digits}f}" for v in row) for row in frames]
+    return "\n".join(lines) + "\n"
 
 
 class _Lines:
@@ -119,8 +138,8 @@ def load_bvh(path: str | Path, name: str | None = None, *, scale: float = 1.0, f
         DataFileError: missing, or malformed (naming the line and what was expected).
     """
     path = Path(path)
-    if forward not in _FORWARD:
-        raise ValueError(f"forward must be one of {', '.join(_FORWARD)}, got {forward!r}")
+    if forward not in FORWARD_AXES:
+        raise ValueError(f"forward must be one of {', '.join(FORWARD_AXES)}, got {forward!r}")
     try:
         text = path.read_text()
     except (OSError, UnicodeDecodeError) as exc:

@@ -12,13 +12,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ctroad.avatar.skeleton import LOCAL_GROUPS, Skeleton
+from ctroad.avatar.skeleton import LOCAL_GROUPS
 from ctroad.collision.checker import CollisionChecker
 from ctroad.collision.others import planned_around, right_of_way
 from ctroad.motion.activity_graph import ActivityGraph
-from ctroad.motion.goal import FixedGoal, GoalFunction, PeriodicGoal
+from ctroad.motion.goal import goal_functions
 from ctroad.motion.library import ClipLibrary, bundled_library
-from ctroad.params import Params
+from ctroad.params import Params, ParamsError
 from ctroad.planning.base import Budget, LocalProblem, PlanResult, PlanStats, PreviousAnswer
 from ctroad.planning.context import ClearanceCache, SegmentContext, group_reach, lipschitz, lipschitz_units
 from ctroad.planning.global_planner import Command, Lane
@@ -58,22 +58,11 @@ class SegmentPlan:
     root_elapsed_s: float = 0.0   # the global planner's own time on it
 
 
-def goal_functions(skeleton: Skeleton, library: ClipLibrary) -> dict[str, GoalFunction]:
-    """The paper's goals: the waist upright and untwisted; each arm its natural swing
-    (the library's: the hand-written one with the right arm half a stride behind the
-    left, or a captured walk's), phase-locked to the distance walked."""
-    stride = skeleton.walk_cycle["stride_length"]
-    return {
-        "waist": FixedGoal(np.zeros(len(skeleton.groups["waist"]))),
-        **{arm: PeriodicGoal(clip, stride, phase) for arm, (clip, phase) in library.swing.items()},
-    }
-
-
 def build_graph(group: str, library: ClipLibrary, params: Params) -> ActivityGraph:
     names = library.waist if group == "waist" else library.arm
     missing = [n for n in names if n not in library.clips]
     if missing:
-        raise ValueError(f"clips not found for group {group}: {missing}")
+        raise ParamsError(f"parameter {'waist_clips' if group == 'waist' else 'arm_clips'}: no clip {', '.join(map(repr, missing))} in clip library {library.name!r} (it has: {', '.join(sorted(library.clips))})")
     r = params.r_waist if group == "waist" else params.r_arm
     return ActivityGraph.from_clips([library.clips[n] for n in names], params.k_per_clip, r,
                                     max_added=params.max_added)
@@ -87,7 +76,7 @@ class GroupPlanner:
         if group not in LOCAL_GROUPS:
             raise ValueError(f"not a local group: {group!r}")
         self.group = group
-        self.checker = self.scene_checker = checker   # checker: this call's (the scene and the other avatars)
+        self.checker = checker
         self.skeleton = checker.skeleton
         self.params = params
         self.planner = planner
@@ -112,10 +101,10 @@ class GroupPlanner:
         otherwise the work budget alone ends the call, so runs are deterministic);
         conflict: configurations not to take, per key frame (see LocalProblem);
         others: the other avatars' tracks to plan around."""
-        self.checker = self.scene_checker.with_others(planned_around(others, self.yields_to))
+        movers = self.checker.movers(planned_around(others, self.yields_to))
         context = SegmentContext(self.checker, self.group, parents, lipschitz_env=self._lip, lipschitz_self=self._lip,
                                  reach=self._reach, cache=self.cache, times_s=np.asarray(times_s, float),
-                                 lipschitz_per_unit=self._lip_units)
+                                 lipschitz_per_unit=self._lip_units, movers=movers)
         problem = LocalProblem(
             group=self.group, start=np.asarray(start, float), times_s=np.asarray(times_s, float),
             goals=self.goal.sample(times_s, distances), context=context, graph=self.graph,

@@ -1,5 +1,5 @@
-"""Rotation matrices, vectorised over frames: what importing captured motion needs, and
-what sweeping another avatar's body parts between samples does (the log and exp maps).
+"""Rotation matrices, vectorised over frames: what importing captured motion and
+humanoids needs (a ground-floor helper, like the axes conventions beside it).
 
 Every function takes stacks — ``(n, 4)`` quaternions, ``(n, 3, 3)`` matrices — so a
 clip of thousands of frames is converted in a few numpy calls.
