@@ -113,46 +113,45 @@ def _forward(front: zmq.Socket, back: zmq.Socket) -> None:
 
 def _forward_stamped(front: zmq.Socket, back: zmq.Socket) -> None:
     """Forward each publisher's frame with its sender's authenticated name (ZAP
-    User-Id) as a second frame, and the subscriptions back, until the context ends."""
+    User-Id) as a second frame, and the subscriptions back, until the context ends.
+    Each wake-up drains both sides (by their EVENTS, at most BATCH messages each)."""
     poller = zmq.Poller()
     poller.register(front, zmq.POLLIN)
     poller.register(back, zmq.POLLIN)
     stamps: dict[str, bytes] = {}
     multipart_from: set[str] = set()
-    nb, more = zmq.NOBLOCK, zmq.SNDMORE
+    events, pollin, more = zmq.EVENTS, zmq.POLLIN, zmq.SNDMORE
+    front_events, back_events = front.get, back.get   # bound once: this is the bus's hot loop
+    receive, forward = front.recv, back.send
     try:
         while True:
-            for sock, _ in poller.poll():
-                if sock is back:
-                    for _ in range(BATCH):
-                        try:
-                            front.send(back.recv(nb))
-                        except zmq.Again:
-                            break
+            poller.poll()
+            n = 0
+            while n < BATCH and back_events(events) & pollin:
+                front.send(back.recv())
+                n += 1
+            n = 0
+            while n < BATCH and front_events(events) & pollin:
+                n += 1
+                frame = receive(copy=False)
+                try:
+                    user = frame.get("User-Id")
+                except zmq.ZMQError:     # not through ZAP: cannot happen on a secured socket
+                    _drop_rest(front)
                     continue
-                for _ in range(BATCH):
-                    try:
-                        frame = front.recv(nb, copy=False)
-                    except zmq.Again:
-                        break
-                    try:
-                        user = frame.get("User-Id")
-                    except zmq.ZMQError:     # not through ZAP: cannot happen on a secured socket
-                        _drop_rest(front)
-                        continue
-                    if frame.more:
-                        _drop_rest(front)
-                        if user not in multipart_from and len(multipart_from) < 256:
-                            multipart_from.add(user)
-                            print(f"warning: dropped a message of several frames from {user!r} "
-                                  "(further ones from it are dropped without a line)", file=sys.stderr, flush=True)
-                        continue
-                    stamp = stamps.get(user)
-                    if stamp is None:
-                        stamp = stamps[user] = user.encode()
-                    back.send(frame, more, copy=False)
-                    back.send(stamp)
-                frame = None   # not kept until the next message: it may be a large one
+                if frame.more:
+                    _drop_rest(front)
+                    if user not in multipart_from and len(multipart_from) < 256:
+                        multipart_from.add(user)
+                        print(f"warning: dropped a message of several frames from {user!r} "
+                              "(further ones from it are dropped without a line)", file=sys.stderr, flush=True)
+                    continue
+                stamp = stamps.get(user)
+                if stamp is None:
+                    stamp = stamps[user] = user.encode()
+                forward(frame, more, copy=False)
+                forward(stamp)
+            frame = None   # not kept until the next message: it may be a large one
     except zmq.ContextTerminated:
         pass
 
