@@ -30,6 +30,8 @@ from ctroad.runtime.bus_auth import ZapHandler, read_token, secure_server
 
 #: Messages forwarded in one turn of a direction before the other is looked at.
 BATCH = 1000
+#: How long the stamping loop waits for a frame before it looks at its stop flag, ms.
+POLL_MS = 200
 
 
 def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str] | None = None,
@@ -67,30 +69,34 @@ def serve(pub_addr: str, sub_addr: str, hwm: int = DEFAULT_HWM, remove: list[str
     # Forward every subscription, duplicates included, so each publisher's XPUB sees
     # every late joiner and can re-send its latched messages.
     back.setsockopt(zmq.XPUB_VERBOSE, 1)
-    forward = _forward
     if secret_file:
         token = read_token(secret_file)
         ZapHandler(ctx, token, admit or ()).start()
         secure_server(front, token, pub_addr)
         secure_server(back, token, sub_addr)
-        forward = _forward_stamped
     front.bind(pub_addr)
     back.bind(sub_addr)
     # The XSUB filters what it receives by its own subscriptions: take everything and
     # let the XPUB side filter per subscriber. (Publishers open their own filter: bus.py.)
     front.send(b"\x01")
-    # The forwarding thread never sees a signal (an EINTR would end zmq.proxy); the
-    # handlers above run in this thread, which only waits.
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
-    threading.Thread(target=forward, args=(front, back), name="proxy", daemon=True).start()
-    signal.pthread_sigmask(signal.SIG_SETMASK, old)
-    print("proxy ready", flush=True)
-    turns = 0
-    while not stop[0]:          # a signal taken by another thread is seen within 0.2 s
-        time.sleep(0.2)
-        turns += 1
-        if turns % 5 == 0:      # the queues of a burst of large frames, back to the OS
-            memory.trim()
+    if secret_file:
+        # In this thread, which takes the signals: a loop in another thread measured
+        # ~100 µs a hop dearer.
+        print("proxy ready", flush=True)
+        _forward_stamped(front, back, stop)
+    else:
+        # libzmq's loop never sees a signal (an EINTR would end zmq.proxy); the handlers
+        # above run in this thread, which only waits.
+        old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+        threading.Thread(target=_forward, args=(front, back), name="proxy", daemon=True).start()
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        print("proxy ready", flush=True)
+        turns = 0
+        while not stop[0]:          # a signal taken by another thread is seen within 0.2 s
+            time.sleep(0.2)
+            turns += 1
+            if turns % 5 == 0:      # the queues of a burst of large frames, back to the OS
+                memory.trim()
     for path in remove or ():
         shutil.rmtree(path, ignore_errors=True) if os.path.isdir(path) else _unlink(path)
     # Nothing is held here (LINGER 0): leave at once, without joining the C loop.
@@ -111,10 +117,11 @@ def _forward(front: zmq.Socket, back: zmq.Socket) -> None:
         pass
 
 
-def _forward_stamped(front: zmq.Socket, back: zmq.Socket) -> None:
+def _forward_stamped(front: zmq.Socket, back: zmq.Socket, stop: list[bool]) -> None:
     """Forward each publisher's frame with its sender's authenticated name (ZAP
-    User-Id) as a second frame, and the subscriptions back, until the context ends.
-    Each wake-up drains both sides (by their EVENTS, at most BATCH messages each)."""
+    User-Id) as a second frame, and the subscriptions back, until `stop[0]` (set by a
+    signal handler: seen within POLL_MS). Each wake-up drains both sides (by their
+    EVENTS, at most BATCH messages each); the heap is trimmed about once a second."""
     poller = zmq.Poller()
     poller.register(front, zmq.POLLIN)
     poller.register(back, zmq.POLLIN)
@@ -123,37 +130,38 @@ def _forward_stamped(front: zmq.Socket, back: zmq.Socket) -> None:
     events, pollin, more = zmq.EVENTS, zmq.POLLIN, zmq.SNDMORE
     front_events, back_events = front.get, back.get   # bound once: this is the bus's hot loop
     receive, forward = front.recv, back.send
-    try:
-        while True:
-            poller.poll()
-            n = 0
-            while n < BATCH and back_events(events) & pollin:
-                front.send(back.recv())
-                n += 1
-            n = 0
-            while n < BATCH and front_events(events) & pollin:
-                n += 1
-                frame = receive(copy=False)
-                try:
-                    user = frame.get("User-Id")
-                except zmq.ZMQError:     # not through ZAP: cannot happen on a secured socket
-                    _drop_rest(front)
-                    continue
-                if frame.more:
-                    _drop_rest(front)
-                    if user not in multipart_from and len(multipart_from) < 256:
-                        multipart_from.add(user)
-                        print(f"warning: dropped a message of several frames from {user!r} "
-                              "(further ones from it are dropped without a line)", file=sys.stderr, flush=True)
-                    continue
-                stamp = stamps.get(user)
-                if stamp is None:
-                    stamp = stamps[user] = user.encode()
-                forward(frame, more, copy=False)
-                forward(stamp)
-            frame = None   # not kept until the next message: it may be a large one
-    except zmq.ContextTerminated:
-        pass
+    next_trim = time.monotonic() + 1.0
+    while not stop[0]:
+        poller.poll(POLL_MS)
+        n = 0
+        while n < BATCH and back_events(events) & pollin:
+            front.send(back.recv())
+            n += 1
+        n = 0
+        while n < BATCH and front_events(events) & pollin:
+            n += 1
+            frame = receive(copy=False)
+            try:
+                user = frame.get("User-Id")
+            except zmq.ZMQError:     # not through ZAP: cannot happen on a secured socket
+                _drop_rest(front)
+                continue
+            if frame.more:
+                _drop_rest(front)
+                if user not in multipart_from and len(multipart_from) < 256:
+                    multipart_from.add(user)
+                    print(f"warning: dropped a message of several frames from {user!r} "
+                          "(further ones from it are dropped without a line)", file=sys.stderr, flush=True)
+                continue
+            stamp = stamps.get(user)
+            if stamp is None:
+                stamp = stamps[user] = user.encode()
+            forward(frame, more, copy=False)
+            forward(stamp)
+        frame = None   # not kept until the next message: it may be a large one
+        if time.monotonic() >= next_trim:   # the queues of a burst of large frames, back to the OS
+            memory.trim()
+            next_trim = time.monotonic() + 1.0
 
 
 def _drop_rest(sock: zmq.Socket) -> None:
