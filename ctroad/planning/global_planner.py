@@ -47,8 +47,9 @@ FACING = (1.0, 0.5, 0.0)
 #: How far (rad) a key frame may face off the lane's heading with its footprint taken
 #: as the cells' (cleared facing along the lane).
 FACING_TOL = 0.02
-#: Instants a key-frame interval the turned footprint is checked at.
-FACING_STEPS = 4
+#: Instants a key-frame interval the turned footprint is checked at (the root turns up
+#: to about 0.1 rad between two of them).
+FACING_STEPS = 8
 #: How far right of the lane's middle (m) the root keeps while another avatar ahead faces
 #: the other way (:meth:`GlobalPlanner._keep_side`).
 KEEP_SIDE_M = 0.3
@@ -422,7 +423,10 @@ class GlobalPlanner:
         scene where they face more than :data:`FACING_TOL` off the lane's heading there
         (lane_yaw (n,)): the cells were cleared facing along the lane. Checked at
         :data:`FACING_STEPS` instants a key-frame interval (playback turns the root
-        linearly between key frames), each at its time where things move."""
+        linearly between key frames), each at its time where things move, with no margin
+        (the footprint's boxes hold the legs and feet at every phase already; a margin
+        there turned avatars away from walls their feet never came near). Other avatars
+        are left to the guard and to their own planners: they move out of the way too."""
         off = np.abs(np.angle(np.exp(1j * (poses[1:, 2] - lane_yaw[1:]))))
         if not len(off) or float(off.max()) <= FACING_TOL or self._v <= 0:
             return True
@@ -431,9 +435,14 @@ class GlobalPlanner:
         b = poses[1:].copy()
         b[:, 2] = a[:, 2] + np.angle(np.exp(1j * (b[:, 2] - a[:, 2])))    # the short way round
         samples = (a[:, None, :] * (1 - u)[None, :, None] + b[:, None, :] * u[None, :, None]).reshape(-1, 3)
+        margin = 0.0
+        if not self.checker.moving:
+            return bool(self.checker.root_clear(samples, margin=margin).all())
         t = self._t0 + arc / self._v
         times = (t[:-1, None] * (1 - u)[None, :] + t[1:, None] * u[None, :]).ravel()
-        return self._clear_on_time(samples, times)
+        half = float(np.max(np.diff(times))) / 2
+        return bool(self.checker.root_clear(samples, margin=margin, spans=np.column_stack([times - half, times + half]),
+                                            window=np.arange(len(samples))).all())
 
     def _free_row(self, lane: Lane, a: float, lateral: np.ndarray) -> np.ndarray:
         """Which lateral cells at station `a` along the lane are free (cached per lane)."""
