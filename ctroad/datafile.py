@@ -83,12 +83,12 @@ def _kind_of(mode: int) -> str:
     return "not a regular file"
 
 
-def read_limited(path: Path, limits: Limits) -> str:
-    """The text of `path`, a regular file of at most `limits.max_bytes` bytes, UTF-8.
+def read_limited_bytes(path: Path, limits: Limits) -> bytes:
+    """The bytes of `path`, a regular file of at most `limits.max_bytes` bytes.
 
     Raises:
         DataFileError: missing or unreadable, not a regular file (checked without
-            waiting on it: a FIFO is refused at once), too large, or not UTF-8.
+            waiting on it: a FIFO is refused at once), or too large.
     """
     try:
         # O_NONBLOCK: opening a FIFO must not wait for a writer; the descriptor's own
@@ -109,6 +109,16 @@ def read_limited(path: Path, limits: Limits) -> str:
             raise DataFileError(path, "", f"cannot read file ({exc.strerror})") from None
     if len(data) > limits.max_bytes:
         raise DataFileError(path, "", f"more than {limits.max_bytes} bytes, {too_large}")
+    return data
+
+
+def read_limited(path: Path, limits: Limits) -> str:
+    """The text of `path`, a regular file of at most `limits.max_bytes` bytes, UTF-8.
+
+    Raises:
+        DataFileError: as :func:`read_limited_bytes`, or not UTF-8.
+    """
+    data = read_limited_bytes(path, limits)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:

@@ -12,6 +12,7 @@ expected.
 """
 from __future__ import annotations
 
+import io
 import os
 import re
 from dataclasses import dataclass, replace
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import ctroad.scenes
-from ctroad.datafile import DataFileError, Document, Limits
+from ctroad.datafile import DataFileError, Document, Limits, read_limited_bytes
 from ctroad.messages.avatar import MAX_OBSTACLES, MAX_TEXT
 from ctroad.rotations import euler_xyz
 from ctroad.scene.motion import MODES, Motion
@@ -130,6 +131,11 @@ def resolve_scene(name_or_path: str | Path) -> Path:
 SCENE_MAX_BYTES = 1024 * 1024
 SCENE_MAX_BYTES_ENV = "CTROAD_SCENE_MAX_BYTES"
 SCENE_MAX_OBSTACLES = MAX_OBSTACLES
+#: The most a mesh or level file a scene names may be (bytes), and its triangles: far
+#: above a furnished level, well below what would take a node's memory (a mesh's
+#: triangles are collision geometry in every planner).
+MESH_MAX_BYTES = 64 * 1024 * 1024
+MESH_MAX_TRIANGLES = 1_000_000
 
 
 def scene_limits(path: Path) -> Limits:
@@ -317,13 +323,19 @@ def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
         place[:3, :3] = euler_xyz(np.radians(doc.vector(p + ("rotation_deg",), 3)))
     if path.suffix.lower() in (".wrl", ".vrml", ".x3d"):
         return _vrml_level(name, path, place, scale)
+    data = _mesh_bytes(doc, p, path, "expected a level file trimesh can load (glTF, OBJ, PLY...)")
     try:
         import trimesh
 
-        level = trimesh.load(path, force="scene")
+        level = trimesh.load(io.BytesIO(data), file_type=path.suffix[1:].lower(), force="scene")
     except Exception as exc:  # trimesh raises many kinds; all mean the same to a user
         raise doc.error(p + ("file",), f"expected a level file trimesh can load (glTF, OBJ, PLY...), "
                                        f"got {file!r} ({exc})") from None
+    triangles = sum(len(getattr(level.geometry[g], "faces", ())) for _, g in
+                    (level.graph[n] for n in level.graph.nodes_geometry))
+    if triangles > MESH_MAX_TRIANGLES:
+        raise doc.error(p + ("file",), f"{file!r} has {triangles} triangles, more than the limit of "
+                                       f"{MESH_MAX_TRIANGLES} for a level")
     out = []
     for node in level.graph.nodes_geometry:
         transform, geometry = level.graph[node]
@@ -351,7 +363,7 @@ def _load_level(doc: Document, p: tuple, raw: dict) -> list[Obstacle]:
 def _vrml_level(name: str, path: Path, place: np.ndarray, scale: float) -> list[Obstacle]:
     """A VRML97 / X3D level's boxes and cylinders as box and cylinder obstacles."""
     out = []
-    for ob in load_vrml(path):
+    for ob in load_vrml(path, MESH_MAX_BYTES):
         pose = ob.pose.copy()
         pose[:3, 3] *= scale
         out.append(replace(ob, name=f"{name}/{ob.name}", pose=place @ pose,
@@ -393,16 +405,30 @@ def _load_obstacle(doc: Document, p: tuple) -> Obstacle:
     file = doc.string(p + ("file",))
     path = (doc.file.parent / file) if not Path(file).is_absolute() else Path(file)
     scale = doc.number(p + ("scale",), positive=True) if "scale" in raw else 1.0
+    data = _mesh_bytes(doc, p, path, "expected a mesh file trimesh can load")
     try:
         import trimesh
 
-        mesh = trimesh.load(path, force="mesh")
+        mesh = trimesh.load(io.BytesIO(data), file_type=path.suffix[1:].lower(), force="mesh")
     except Exception as exc:  # trimesh raises many kinds; all mean the same to a user
         raise doc.error(p + ("file",), f"expected a mesh file trimesh can load, got {file!r} ({exc})") from None
+    if len(mesh.faces) > MESH_MAX_TRIANGLES:
+        raise doc.error(p + ("file",), f"{file!r} has {len(mesh.faces)} triangles, more than the limit of "
+                                       f"{MESH_MAX_TRIANGLES} for a mesh")
     if len(mesh.faces) == 0:
         raise doc.error(p + ("file",), f"expected a mesh with triangles, {file!r} has none")
     return Obstacle(name, kind, pose, vertices=np.asarray(mesh.vertices, float) * scale,
                     faces=np.asarray(mesh.faces, np.int64))
+
+
+def _mesh_bytes(doc: Document, p: tuple, path: Path, expected: str) -> bytes:
+    """The bytes of a mesh or level file a scene names, within :data:`MESH_MAX_BYTES`
+    (a regular file: a FIFO is refused at once). Raises DataFileError at the scene's
+    field: `expected`, what the file is, and why not."""
+    try:
+        return read_limited_bytes(path, Limits(MESH_MAX_BYTES, what=expected.removeprefix("expected ")))
+    except DataFileError as exc:
+        raise doc.error(p + ("file",), f"{expected}, got {doc.string(p + ('file',))!r} ({exc.message})") from None
 
 
 MOTION_TYPES = ("path", "hinge")

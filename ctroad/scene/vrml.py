@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ctroad.datafile import DataFileError
+from ctroad.datafile import DataFileError, Limits, read_limited
 from ctroad.rotations import euler_xyz
 from ctroad.scene.obstacle import Obstacle
 
@@ -244,19 +244,17 @@ def _solids(nodes: list[_Node], path: Path) -> list[Obstacle]:
     return out
 
 
-def load_vrml(path: str | Path) -> list[Obstacle]:
+def load_vrml(path: str | Path, max_bytes: int = 64 * 1024 * 1024) -> list[Obstacle]:
     """The boxes and cylinders of a VRML97 (``.wrl``) or X3D (``.x3d``) level, as
     obstacles named by their ``DEF`` (cylinders along their pose's z, as ctroad's are),
     posed in the level's frame.
 
     Raises:
-        DataFileError: unreadable, not VRML97 / X3D, or outside the subset (named).
+        DataFileError: unreadable, not a regular file or over `max_bytes`, not VRML97 /
+            X3D, or outside the subset (named).
     """
     path = Path(path)
-    try:
-        text = path.read_text()
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataFileError(path, "", f"cannot read the level file ({exc})") from None
+    text = read_limited(path, Limits(max_bytes, what="a level file"))
     nodes = _parse_x3d(path, text) if path.suffix.lower() == ".x3d" else _parse_vrml(path, text)
     solids = _solids(nodes, path)
     if not solids:

@@ -121,6 +121,32 @@ def test_a_scene_with_more_obstacles_than_the_limit_is_refused(tmp_path):
     assert err.line == 5
 
 
+def _mesh_scene(d: Path, mesh: str, kind: str = "mesh") -> Path:
+    where = "center: [0, 1, 50], " if kind == "mesh" else ""
+    p = d / "meshy.yaml"
+    p.write_text("name: meshy\nstart: {x: 0, z: 0}\nfinish_distance: 3\nobstacles:\n"
+                 f"  - {{name: m, type: {kind}, {where}file: {mesh}}}\n")
+    return p
+
+
+@pytest.mark.parametrize("kind", ["mesh", "level"])
+def test_a_mesh_or_level_a_scene_names_is_read_within_limits(tmp_path, monkeypatch, kind):
+    """A FIFO where a mesh should be is refused at once; a file over the size limit
+    unread; a mesh of more triangles than the limit after parsing, naming the count."""
+    import trimesh
+    import ctroad.scene.model as model
+
+    os.mkfifo(tmp_path / "pipe.obj")
+    refused_fast(_mesh_scene(tmp_path, "pipe.obj", kind), match="a FIFO: a mesh file trimesh can load" if kind == "mesh"
+                 else "a FIFO: a level file trimesh can load")
+    trimesh.creation.icosphere(subdivisions=3).export(tmp_path / "ball.obj")     # 1,280 triangles
+    assert load_scene(_mesh_scene(tmp_path, "ball.obj", kind)).obstacles
+    monkeypatch.setattr(model, "MESH_MAX_TRIANGLES", 1000)
+    refused_fast(_mesh_scene(tmp_path, "ball.obj", kind), match="has 1280 triangles, more than the limit of 1000")
+    monkeypatch.setattr(model, "MESH_MAX_BYTES", 1000)
+    refused_fast(_mesh_scene(tmp_path, "ball.obj", kind), match="bytes, larger than the limit of 1000 bytes")
+
+
 @pytest.mark.parametrize("make, what", [
     (lambda d: (d / "bomb.yaml", (d / "bomb.yaml").write_text(BOMB))[0], "YAML nodes"),
     (lambda d: (d / "s.fifo", os.mkfifo(d / "s.fifo"))[0], "a FIFO"),
