@@ -37,7 +37,8 @@ from ctroad.planning import registry
 from ctroad.planning.global_planner import Command
 from ctroad.runtime.node import MessageRefused, Node, run_node
 from ctroad.runtime.parameters import Param, Parameters
-from ctroad.scene.model import load_scene
+from ctroad.datafile import read_limited
+from ctroad.scene.model import load_scene, scene_limits
 from ctroad.session import Session
 from ctroad.session import parameters as run_params
 from ctroad.session.avatars import BEFORE_FIRST, format_world_summary
@@ -106,7 +107,8 @@ class PlaybackNode(Node):
         self.latency_pub = self.publisher(PLAN_LATENCY)
         scene_path = Path(w.scene.source) if w.scene.source else None
         self.publisher(SCENE).publish(SceneInfo(
-            w.scene.name, str(scene_path or self.param("scene")), scene_path.read_text() if scene_path else "",
+            w.scene.name, str(scene_path or self.param("scene")),
+            read_limited(scene_path, scene_limits(scene_path)) if scene_path else "",
             self.queue_size, self.seed, self.planner, json.dumps(w.params.to_dict()), str(self.out_dir)))
         self.respawns: dict[str, list[str]] = {}
         self.subscribe(RESPAWNS, self.on_respawns)
@@ -125,11 +127,19 @@ class PlaybackNode(Node):
         self.release(("cmd", msg.stamp_ns))
 
     def on_root(self, msg: RootPlan) -> None:
+        self._asked(msg.segment)
         self._decided(msg.segment, self.answers.add_root(msg.segment, root_from_message(msg, self.world.skeleton).plan))
 
     def on_group(self, msg: GroupPlan) -> None:
+        self._asked(msg.segment)
         self._decided(msg.segment, self.answers.add_group(msg.segment, msg.group, msg.attempt,
                                                           group_from_message(msg, self.world.skeleton)))
+
+    def _asked(self, segment: int) -> None:
+        """An answer is kept only for a segment still open: one decided, abandoned (its
+        time ran out) or never asked for is refused, counted and logged once."""
+        if segment not in self.answers:
+            raise MessageRefused("an answer for a segment not open", f"segment {segment}")
 
     def on_respawns(self, msg: Respawns) -> None:
         self.respawns = {node: list(why) for node, why in msg.nodes.items()}
@@ -291,7 +301,7 @@ class PlaybackNode(Node):
             if dropped is not None:
                 self.log(f"no complete answer for segment {dropped} in time; retrying", "warning")
                 self.answers.drop(dropped)
-                for per_call in (self.sent_at, self.slack_at, self.budget_at):
+                for per_call in (self.sent_at, self.sent_ns, self.slack_at, self.budget_at):
                     per_call.pop(dropped, None)
         if self.exchange is not None:
             frame, request = self.world_session.tick(self.world.avatar, now, self.cmd)

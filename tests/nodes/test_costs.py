@@ -145,3 +145,20 @@ def test_valid_messages_on_ever_new_names_cannot_grow_the_log_for_good(tmp_path)
                             for i in range(MAX_CHANNELS, MAX_CHANNELS + 10)}
     rec.stop()
     assert rec.node.stats()["topics"] == MAX_CHANNELS
+
+
+def test_playback_refuses_answers_for_segments_it_has_no_open_request_for(tmp_path):
+    """Answers for segments playback never asked for (or has decided) are refused and
+    counted at its door, and nothing is kept for them; the avatar plans on."""
+    from ctroad.messages.avatar import CMD, PLAN_REQUEST, Cmd
+    from ctroad.nodes.playback import PlaybackNode
+
+    pb = NodeHarness(PlaybackNode, "playback", params={"scene": "A", "queue_size": 4, "out": str(tmp_path)})
+    pb.advance(33_333_333)
+    pb.feed(CMD, Cmd(pb.now_ns, 1.0, 0.0, "test"))
+    pb.advance(33_333_333)
+    (req,) = pb.sent(PLAN_REQUEST)
+    for s in range(100, 1100):
+        pb.feed(PLAN_ROOT, root_plan(len(req.start), segment=s))
+    assert pb.refusals == {("/plan/root", "an answer for a segment not open"): 1000}
+    assert len(pb.node.answers) == 1 and req.segment in pb.node.answers
